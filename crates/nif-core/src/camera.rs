@@ -1,0 +1,219 @@
+//! A pinhole camera in normalised space: look-at, vertical field of view, resolution, orbits, and
+//! N views spread evenly on a Fibonacci sphere (the paper's 200-camera benchmark).
+//!
+//! Rays go through pixel centres on an image plane at unit distance. A pixel position is given in
+//! *full-resolution* pixel units, so a coarse level-of-detail pass at scale `s` shoots its pixel
+//! `i` through `(i + ½)·s`, and its rays line up with the finer passes under it.
+
+use glam::Vec3;
+use serde::{Deserialize, Serialize};
+
+use crate::{Error, Result};
+
+/// A pinhole camera.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Camera {
+    /// Where the camera is (normalised space).
+    pub eye: Vec3,
+    /// The point it looks at.
+    pub target: Vec3,
+    /// Which way is up (need not be orthogonal to the view direction).
+    pub up: Vec3,
+    /// Vertical field of view, degrees.
+    pub fov_y_deg: f32,
+    /// Image width in pixels.
+    pub width: u32,
+    /// Image height in pixels.
+    pub height: u32,
+}
+
+/// The camera's orthonormal frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CameraBasis {
+    /// Image-plane x axis (to the right).
+    pub right: Vec3,
+    /// Image-plane y axis (up).
+    pub up: Vec3,
+    /// Viewing direction.
+    pub forward: Vec3,
+    /// `tan(fov_y / 2)`.
+    pub tan_half_fov: f32,
+}
+
+/// Default distance of orbit cameras from the origin (the unit sphere fills most of a 45° view).
+pub const DEFAULT_DISTANCE: f32 = 3.0;
+/// Default vertical field of view, degrees.
+pub const DEFAULT_FOV_DEG: f32 = 45.0;
+
+impl Camera {
+    /// A camera at `eye` looking at `target`.
+    pub fn look_at(
+        eye: Vec3,
+        target: Vec3,
+        up: Vec3,
+        fov_y_deg: f32,
+        width: u32,
+        height: u32,
+    ) -> Self {
+        Self {
+            eye,
+            target,
+            up,
+            fov_y_deg,
+            width,
+            height,
+        }
+    }
+
+    /// A camera on a sphere of radius `distance` around the origin, looking at the origin:
+    /// `azimuth` around the y axis from +z, `elevation` above the xz plane, both degrees.
+    pub fn orbit(
+        azimuth_deg: f32,
+        elevation_deg: f32,
+        distance: f32,
+        width: u32,
+        height: u32,
+    ) -> Self {
+        let (az, el) = (azimuth_deg.to_radians(), elevation_deg.to_radians());
+        let eye = distance * Vec3::new(el.cos() * az.sin(), el.sin(), el.cos() * az.cos());
+        let up = if el.cos().abs() < 1e-4 {
+            Vec3::Z
+        } else {
+            Vec3::Y
+        };
+        Self::look_at(eye, Vec3::ZERO, up, DEFAULT_FOV_DEG, width, height)
+    }
+
+    /// `n` cameras spread evenly on a Fibonacci sphere of radius `distance`, looking at the origin.
+    pub fn fibonacci(n: usize, distance: f32, width: u32, height: u32) -> Vec<Self> {
+        let golden = std::f32::consts::PI * (3.0 - 5f32.sqrt());
+        (0..n)
+            .map(|i| {
+                let y = if n == 1 {
+                    0.0
+                } else {
+                    1.0 - 2.0 * (i as f32 + 0.5) / n as f32
+                };
+                let ring = (1.0 - y * y).max(0.0).sqrt();
+                let phi = golden * i as f32;
+                let eye = distance * Vec3::new(ring * phi.cos(), y, ring * phi.sin());
+                let up = if ring < 1e-3 { Vec3::Z } else { Vec3::Y };
+                Self::look_at(eye, Vec3::ZERO, up, DEFAULT_FOV_DEG, width, height)
+            })
+            .collect()
+    }
+
+    /// The same camera at another resolution.
+    pub fn with_size(mut self, width: u32, height: u32) -> Self {
+        self.width = width;
+        self.height = height;
+        self
+    }
+
+    /// Checks the camera can produce rays.
+    pub fn validate(&self) -> Result<()> {
+        if self.width == 0 || self.height == 0 || self.width > 16384 || self.height > 16384 {
+            return Err(Error::InvalidCamera(format!(
+                "resolution {}×{} must lie in 1..=16384 on each side",
+                self.width, self.height
+            )));
+        }
+        if !(self.fov_y_deg > 0.0 && self.fov_y_deg < 179.0) {
+            return Err(Error::InvalidCamera(format!(
+                "field of view {}° must lie in (0, 179)",
+                self.fov_y_deg
+            )));
+        }
+        let f = self.target - self.eye;
+        if !f.is_finite() || !self.up.is_finite() || f.length() < 1e-6 {
+            return Err(Error::InvalidCamera(
+                "eye and target must be distinct and finite".into(),
+            ));
+        }
+        if f.normalize().cross(self.up).length() < 1e-6 {
+            return Err(Error::InvalidCamera(
+                "the up vector is parallel to the view".into(),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The camera's frame.
+    pub fn basis(&self) -> CameraBasis {
+        let forward = (self.target - self.eye).normalize();
+        let right = forward.cross(self.up).normalize();
+        let up = right.cross(forward);
+        CameraBasis {
+            right,
+            up,
+            forward,
+            tan_half_fov: (self.fov_y_deg.to_radians() * 0.5).tan(),
+        }
+    }
+
+    /// The unit direction of the ray through full-resolution pixel position `(x, y)` (pixel
+    /// centres are at `i + ½`; y grows downwards).
+    pub fn ray_dir(&self, basis: &CameraBasis, x: f32, y: f32) -> Vec3 {
+        let (w, h) = (self.width as f32, self.height as f32);
+        let u = (2.0 * x / w - 1.0) * basis.tan_half_fov * (w / h);
+        let v = (1.0 - 2.0 * y / h) * basis.tan_half_fov;
+        (basis.forward + u * basis.right + v * basis.up).normalize()
+    }
+
+    /// Angular size of one full-resolution pixel, `2 tan(fov/2) / height`: the pixel footprint
+    /// at unit distance.
+    pub fn pixel_angle(&self) -> f32 {
+        2.0 * (self.fov_y_deg.to_radians() * 0.5).tan() / self.height as f32
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn centre_ray_looks_at_the_target() {
+        let c = Camera::orbit(30.0, 20.0, 3.0, 64, 48);
+        c.validate().unwrap();
+        assert!((c.eye.length() - 3.0).abs() < 1e-5);
+        let b = c.basis();
+        let d = c.ray_dir(&b, 32.0, 24.0);
+        assert!((d - (-c.eye.normalize())).length() < 1e-5);
+        // The top edge of the image is fov/2 above the axis.
+        let top = c.ray_dir(&b, 32.0, 0.0);
+        assert!((top.dot(b.forward).acos().to_degrees() - 22.5).abs() < 1e-3);
+        assert!(top.dot(b.up) > 0.0);
+        let right = c.ray_dir(&b, 64.0, 24.0);
+        assert!(right.dot(b.right) > 0.0);
+    }
+
+    #[test]
+    fn fibonacci_cameras_are_spread_on_the_sphere() {
+        let cams = Camera::fibonacci(200, 3.0, 8, 8);
+        assert_eq!(cams.len(), 200);
+        let mean: Vec3 = cams.iter().map(|c| c.eye).sum::<Vec3>() / 200.0;
+        assert!(mean.length() < 0.05, "{mean}");
+        for c in &cams {
+            assert!((c.eye.length() - 3.0).abs() < 1e-4);
+            c.validate().unwrap();
+        }
+        let min_gap = cams
+            .iter()
+            .enumerate()
+            .flat_map(|(i, a)| cams[i + 1..].iter().map(move |b| (a.eye - b.eye).length()))
+            .fold(f32::INFINITY, f32::min);
+        assert!(min_gap > 0.3, "cameras bunch together: {min_gap}");
+    }
+
+    #[test]
+    fn bad_cameras_are_rejected() {
+        assert!(Camera::orbit(0.0, 0.0, 3.0, 0, 10).validate().is_err());
+        let mut c = Camera::orbit(0.0, 0.0, 3.0, 10, 10);
+        c.up = c.eye;
+        assert!(c.validate().is_err());
+        c = Camera::orbit(0.0, 0.0, 3.0, 10, 10);
+        c.fov_y_deg = 180.0;
+        assert!(c.validate().is_err());
+        assert!(Camera::orbit(0.0, 90.0, 3.0, 4, 4).validate().is_ok());
+    }
+}

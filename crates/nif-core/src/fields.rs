@@ -1,0 +1,395 @@
+//! Analytic stand-ins for both networks, in **world** coordinates: value fields (the tangle-cube
+//! and a few test fields) and exact signed distance functions (sphere, box, torus) with union,
+//! intersection and difference, so test scenes such as a thin shell can be built. A [`crate::Scene`]
+//! maps them into normalised space once.
+//!
+//! Every SDF here is 1-Lipschitz and never overestimates the distance (union is exact outside;
+//! intersection and difference are lower bounds), so sphere tracing with κ = 1 is safe on them.
+
+use glam::Vec3;
+use serde::{Deserialize, Serialize};
+
+use crate::{Error, Result};
+
+/// An analytic value field `f(x)` in world coordinates.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum AnalyticValue {
+    /// The tangle-cube `x⁴ + y⁴ + z⁴ − (x² + y² + z²)`; on [−1, 1]³ its range is [−¾, 0] and
+    /// its gradient norm at most 2√3.
+    Tangle,
+    /// A constant field: L = 0, no isosurface except the degenerate one.
+    Constant {
+        /// The value everywhere.
+        value: f32,
+    },
+    /// Distance from a centre, `|x − c|`: spherical isosurfaces, gradient norm exactly 1.
+    Radial {
+        /// The centre.
+        centre: [f32; 3],
+    },
+    /// A Gaussian bump `a · exp(−|x − c|² / (2σ²))`: a thin feature when σ is small.
+    Gaussian {
+        /// The centre.
+        centre: [f32; 3],
+        /// The width σ.
+        sigma: f32,
+        /// The peak value a.
+        amplitude: f32,
+    },
+}
+
+impl AnalyticValue {
+    /// The field at a world point.
+    #[inline]
+    pub fn eval(&self, p: Vec3) -> f32 {
+        match self {
+            Self::Tangle => {
+                let q = p * p;
+                q.dot(q) - q.x - q.y - q.z
+            }
+            Self::Constant { value } => *value,
+            Self::Radial { centre } => (p - Vec3::from(*centre)).length(),
+            Self::Gaussian {
+                centre,
+                sigma,
+                amplitude,
+            } => {
+                let d2 = (p - Vec3::from(*centre)).length_squared();
+                amplitude * (-d2 / (2.0 * sigma * sigma)).exp()
+            }
+        }
+    }
+
+    /// A bound on `|∇f|` over the axis-aligned box `[lo, hi]`, when one is known in closed form.
+    pub fn gradient_bound(&self, lo: Vec3, hi: Vec3) -> Option<f32> {
+        match self {
+            Self::Tangle => {
+                // |∂f/∂x| = |4x³ − 2x| on [−a, a] peaks at the end x = a or at the interior
+                // extremum x = 1/√6 (where 12x² = 2) when that lies inside.
+                let per_axis = |a: f32| {
+                    let d = |x: f32| (4.0 * x * x * x - 2.0 * x).abs();
+                    let c = (1.0f32 / 6.0).sqrt();
+                    if a >= c { d(a).max(d(c)) } else { d(a) }
+                };
+                let a = lo.abs().max(hi.abs());
+                Some(Vec3::new(per_axis(a.x), per_axis(a.y), per_axis(a.z)).length())
+            }
+            Self::Constant { .. } => Some(0.0),
+            Self::Radial { .. } => Some(1.0),
+            Self::Gaussian {
+                sigma, amplitude, ..
+            } => {
+                // max |∇| of a·exp(−r²/2σ²) is |a|/σ · e^{−½}.
+                Some(amplitude.abs() / sigma * (-0.5f32).exp())
+            }
+        }
+    }
+
+    /// Checks the parameters are finite and meaningful.
+    pub fn validate(&self) -> Result<()> {
+        let ok = match self {
+            Self::Tangle => true,
+            Self::Constant { value } => value.is_finite(),
+            Self::Radial { centre } => centre.iter().all(|c| c.is_finite()),
+            Self::Gaussian {
+                centre,
+                sigma,
+                amplitude,
+            } => centre.iter().all(|c| c.is_finite()) && *sigma > 0.0 && amplitude.is_finite(),
+        };
+        if ok {
+            Ok(())
+        } else {
+            Err(Error::InvalidScene(format!("bad analytic field {self:?}")))
+        }
+    }
+}
+
+/// An analytic signed distance function in world coordinates (negative inside).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum AnalyticSdf {
+    /// A ball.
+    Sphere {
+        /// Its centre.
+        centre: [f32; 3],
+        /// Its radius.
+        radius: f32,
+    },
+    /// An axis-aligned box.
+    Box {
+        /// Its centre.
+        centre: [f32; 3],
+        /// Half its size along each axis.
+        half_extents: [f32; 3],
+    },
+    /// A torus around the y axis through `centre`.
+    Torus {
+        /// Its centre.
+        centre: [f32; 3],
+        /// Distance from the centre to the tube's centre line.
+        major: f32,
+        /// The tube's radius.
+        minor: f32,
+    },
+    /// Inside either.
+    Union {
+        /// One operand.
+        a: Box<AnalyticSdf>,
+        /// The other.
+        b: Box<AnalyticSdf>,
+    },
+    /// Inside both.
+    Intersection {
+        /// One operand.
+        a: Box<AnalyticSdf>,
+        /// The other.
+        b: Box<AnalyticSdf>,
+    },
+    /// Inside `a` but not `b`.
+    Difference {
+        /// What is kept.
+        a: Box<AnalyticSdf>,
+        /// What is cut away.
+        b: Box<AnalyticSdf>,
+    },
+}
+
+impl AnalyticSdf {
+    /// The cube [−1, 1]³, the tangle-cube's domain.
+    pub fn unit_cube() -> Self {
+        Self::Box {
+            centre: [0.0; 3],
+            half_extents: [1.0; 3],
+        }
+    }
+
+    /// A spherical shell of outer radius `outer` and thickness `thickness`: a thin wall.
+    pub fn shell(centre: [f32; 3], outer: f32, thickness: f32) -> Self {
+        Self::Sphere {
+            centre,
+            radius: outer,
+        }
+        .difference(Self::Sphere {
+            centre,
+            radius: outer - thickness,
+        })
+    }
+
+    /// `self ∪ other`.
+    pub fn union(self, other: Self) -> Self {
+        Self::Union {
+            a: Box::new(self),
+            b: Box::new(other),
+        }
+    }
+
+    /// `self ∩ other`.
+    pub fn intersection(self, other: Self) -> Self {
+        Self::Intersection {
+            a: Box::new(self),
+            b: Box::new(other),
+        }
+    }
+
+    /// `self \ other`.
+    pub fn difference(self, other: Self) -> Self {
+        Self::Difference {
+            a: Box::new(self),
+            b: Box::new(other),
+        }
+    }
+
+    /// The signed distance at a world point.
+    pub fn eval(&self, p: Vec3) -> f32 {
+        match self {
+            Self::Sphere { centre, radius } => (p - Vec3::from(*centre)).length() - radius,
+            Self::Box {
+                centre,
+                half_extents,
+            } => {
+                let q = (p - Vec3::from(*centre)).abs() - Vec3::from(*half_extents);
+                q.max(Vec3::ZERO).length() + q.max_element().min(0.0)
+            }
+            Self::Torus {
+                centre,
+                major,
+                minor,
+            } => {
+                let d = p - Vec3::from(*centre);
+                let ring = (d.x * d.x + d.z * d.z).sqrt() - major;
+                (ring * ring + d.y * d.y).sqrt() - minor
+            }
+            Self::Union { a, b } => a.eval(p).min(b.eval(p)),
+            Self::Intersection { a, b } => a.eval(p).max(b.eval(p)),
+            Self::Difference { a, b } => a.eval(p).max(-b.eval(p)),
+        }
+    }
+
+    /// An axis-aligned box that contains the inside of the shape.
+    pub fn bounds(&self) -> (Vec3, Vec3) {
+        match self {
+            Self::Sphere { centre, radius } => {
+                let c = Vec3::from(*centre);
+                (c - Vec3::splat(*radius), c + Vec3::splat(*radius))
+            }
+            Self::Box {
+                centre,
+                half_extents,
+            } => {
+                let (c, h) = (Vec3::from(*centre), Vec3::from(*half_extents));
+                (c - h, c + h)
+            }
+            Self::Torus {
+                centre,
+                major,
+                minor,
+            } => {
+                let c = Vec3::from(*centre);
+                let h = Vec3::new(major + minor, *minor, major + minor);
+                (c - h, c + h)
+            }
+            Self::Union { a, b } => {
+                let ((a0, a1), (b0, b1)) = (a.bounds(), b.bounds());
+                (a0.min(b0), a1.max(b1))
+            }
+            Self::Intersection { a, b } => {
+                let ((a0, a1), (b0, b1)) = (a.bounds(), b.bounds());
+                (a0.max(b0), a1.min(b1))
+            }
+            Self::Difference { a, .. } => a.bounds(),
+        }
+    }
+
+    /// The smallest sphere (centre, radius) nif uses to normalise this shape: the sphere around
+    /// its bounding box, exact for a box, a sphere and a torus.
+    pub fn bounding_sphere(&self) -> (Vec3, f32) {
+        if let Self::Sphere { centre, radius } = self {
+            return (Vec3::from(*centre), *radius);
+        }
+        let (lo, hi) = self.bounds();
+        ((lo + hi) * 0.5, (hi - lo).length() * 0.5)
+    }
+
+    /// Checks every parameter is finite and positive where it must be.
+    pub fn validate(&self) -> Result<()> {
+        let finite = |v: &[f32]| v.iter().all(|x| x.is_finite());
+        let ok = match self {
+            Self::Sphere { centre, radius } => finite(centre) && *radius > 0.0,
+            Self::Box {
+                centre,
+                half_extents,
+            } => finite(centre) && half_extents.iter().all(|h| *h > 0.0 && h.is_finite()),
+            Self::Torus {
+                centre,
+                major,
+                minor,
+            } => finite(centre) && *minor > 0.0 && *major > 0.0 && major.is_finite(),
+            Self::Union { a, b } | Self::Intersection { a, b } | Self::Difference { a, b } => {
+                a.validate()?;
+                b.validate()?;
+                true
+            }
+        };
+        if ok {
+            Ok(())
+        } else {
+            Err(Error::InvalidScene(format!("bad analytic SDF {self:?}")))
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tangle_values_and_bound() {
+        let t = AnalyticValue::Tangle;
+        assert_eq!(t.eval(Vec3::ZERO), 0.0);
+        assert!((t.eval(Vec3::splat(0.5f32.sqrt())) + 0.75).abs() < 1e-6);
+        assert!((t.eval(Vec3::new(1.0, 1.0, 1.0))).abs() < 1e-6);
+        let b = t
+            .gradient_bound(Vec3::splat(-1.0), Vec3::splat(1.0))
+            .unwrap();
+        assert!((b - 2.0 * 3f32.sqrt()).abs() < 1e-5);
+        // The bound holds on a grid of finite differences.
+        let h = 1e-3;
+        for i in 0..10 {
+            let p = Vec3::new(-1.0 + 0.2 * i as f32, 0.3, -0.7);
+            let g = Vec3::new(
+                t.eval(p + Vec3::X * h) - t.eval(p - Vec3::X * h),
+                t.eval(p + Vec3::Y * h) - t.eval(p - Vec3::Y * h),
+                t.eval(p + Vec3::Z * h) - t.eval(p - Vec3::Z * h),
+            ) / (2.0 * h);
+            assert!(g.length() <= b + 1e-3);
+        }
+    }
+
+    #[test]
+    fn exact_sdfs() {
+        let s = AnalyticSdf::Sphere {
+            centre: [1.0, 0.0, 0.0],
+            radius: 0.5,
+        };
+        assert!((s.eval(Vec3::new(3.0, 0.0, 0.0)) - 1.5).abs() < 1e-6);
+        assert!((s.eval(Vec3::new(1.0, 0.0, 0.0)) + 0.5).abs() < 1e-6);
+        let b = AnalyticSdf::unit_cube();
+        assert!((b.eval(Vec3::new(2.0, 0.0, 0.0)) - 1.0).abs() < 1e-6);
+        assert!((b.eval(Vec3::new(2.0, 2.0, 0.0)) - 2f32.sqrt()).abs() < 1e-6);
+        assert!((b.eval(Vec3::new(0.5, 0.0, 0.0)) + 0.5).abs() < 1e-6);
+        let t = AnalyticSdf::Torus {
+            centre: [0.0; 3],
+            major: 1.0,
+            minor: 0.25,
+        };
+        assert!((t.eval(Vec3::new(1.0, 0.0, 0.0)) + 0.25).abs() < 1e-6);
+        assert!((t.eval(Vec3::new(0.0, 0.0, 0.0)) - 0.75).abs() < 1e-6);
+        assert!((t.eval(Vec3::new(0.0, 0.0, 2.0)) - 0.75).abs() < 1e-6);
+    }
+
+    #[test]
+    fn boolean_operations() {
+        let shell = AnalyticSdf::shell([0.0; 3], 1.0, 0.1);
+        assert!(shell.eval(Vec3::new(0.95, 0.0, 0.0)) < 0.0);
+        assert!(shell.eval(Vec3::new(0.5, 0.0, 0.0)) > 0.0);
+        assert!(shell.eval(Vec3::new(1.5, 0.0, 0.0)) > 0.0);
+        let a = AnalyticSdf::Sphere {
+            centre: [-0.5, 0.0, 0.0],
+            radius: 0.6,
+        };
+        let b = AnalyticSdf::Sphere {
+            centre: [0.5, 0.0, 0.0],
+            radius: 0.6,
+        };
+        let u = a.clone().union(b.clone());
+        let i = a.intersection(b);
+        assert!(u.eval(Vec3::new(-0.9, 0.0, 0.0)) < 0.0 && i.eval(Vec3::new(-0.9, 0.0, 0.0)) > 0.0);
+        assert!(i.eval(Vec3::ZERO) < 0.0);
+        let (lo, hi) = u.bounds();
+        assert_eq!((lo.x, hi.x), (-1.1, 1.1));
+    }
+
+    #[test]
+    fn bounding_sphere_of_the_cube() {
+        let (c, r) = AnalyticSdf::unit_cube().bounding_sphere();
+        assert_eq!(c, Vec3::ZERO);
+        assert!((r - 3f32.sqrt()).abs() < 1e-6);
+    }
+
+    #[test]
+    fn serde_round_trip() {
+        let s = AnalyticSdf::shell([0.0, 1.0, 0.0], 1.0, 0.05);
+        let j = serde_json::to_string(&s).unwrap();
+        assert_eq!(serde_json::from_str::<AnalyticSdf>(&j).unwrap(), s);
+        assert!(
+            AnalyticSdf::Sphere {
+                centre: [0.0; 3],
+                radius: -1.0
+            }
+            .validate()
+            .is_err()
+        );
+    }
+}

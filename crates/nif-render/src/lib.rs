@@ -1,1 +1,20 @@
-//! nif-render
+//! `nif-render`: one renderer contract (DESIGN.md, "The renderer contract"), several backends.
+//!
+//! - [`march`]: the contract as pure per-ray stage functions (sphere entry, the hybrid
+//!   sphere-tracing / ray-marching state machine, LoD retraction and upscale, shading).
+//! - [`cpu`]: the CPU reference backend, parallel over tiles with rayon.
+//! - [`settings`], [`frame`]: what a caller asks for and what every backend returns.
+//! - [`output`]: PNG, step heat map with colour bar, OpenEXR.
+
+mod backend;
+pub mod cpu;
+mod error;
+pub mod frame;
+pub mod march;
+pub mod output;
+pub mod settings;
+
+pub use backend::{BackendChoice, BackendKind, Renderer, create_renderer};
+pub use error::{Error, Result};
+pub use frame::{Frame, FrameStats, PassStats};
+pub use settings::{MarchMode, RenderSettings, Retraction};

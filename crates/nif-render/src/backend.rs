@@ -1,0 +1,85 @@
+//! The renderer contract as a trait, and picking a backend.
+
+use nif_core::{Camera, Scene};
+
+use crate::frame::Frame;
+use crate::settings::RenderSettings;
+use crate::{Error, Result};
+
+/// Which backend renders.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum BackendKind {
+    /// The CPU reference.
+    Cpu,
+    /// WGSL compute shaders through wgpu.
+    Wgpu,
+    /// CUDA (feature `cuda`).
+    Cuda,
+}
+
+impl BackendKind {
+    /// The backend's name as the CLI spells it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Cpu => "cpu",
+            Self::Wgpu => "wgpu",
+            Self::Cuda => "cuda",
+        }
+    }
+}
+
+/// What the user asked for: a backend, or `auto`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
+pub enum BackendChoice {
+    /// A GPU through wgpu when there is one, else the CPU.
+    #[default]
+    Auto,
+    /// This backend and no other.
+    Only(BackendKind),
+}
+
+impl std::str::FromStr for BackendChoice {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        Ok(match s {
+            "auto" => Self::Auto,
+            "cpu" => Self::Only(BackendKind::Cpu),
+            "wgpu" => Self::Only(BackendKind::Wgpu),
+            "cuda" => Self::Only(BackendKind::Cuda),
+            _ => {
+                return Err(Error::InvalidSettings(format!(
+                    "unknown backend {s:?} (expected auto, cpu, wgpu or cuda)"
+                )));
+            }
+        })
+    }
+}
+
+/// Every backend renders exactly the contract of DESIGN.md.
+pub trait Renderer {
+    /// Which backend this is.
+    fn kind(&self) -> BackendKind;
+    /// The device it runs on, in words.
+    fn device(&self) -> &str;
+    /// Renders one frame.
+    fn render(&mut self, scene: &Scene, camera: &Camera, settings: &RenderSettings) -> Result<Frame>;
+}
+
+/// Creates the backend asked for. With [`BackendChoice::Auto`] the second value says what was
+/// chosen and why.
+pub fn create_renderer(choice: BackendChoice) -> Result<(Box<dyn Renderer>, String)> {
+    match choice {
+        BackendChoice::Only(BackendKind::Cpu) => {
+            Ok((Box::new(crate::cpu::CpuRenderer::new()), "cpu backend, as asked".into()))
+        }
+        BackendChoice::Only(BackendKind::Wgpu) | BackendChoice::Auto => {
+            // The wgpu backend lands with step 3; until then `auto` is the CPU.
+            if choice == BackendChoice::Auto {
+                Ok((Box::new(crate::cpu::CpuRenderer::new()), "auto: cpu backend".into()))
+            } else {
+                Err(Error::NotCompiled("wgpu"))
+            }
+        }
+        BackendChoice::Only(BackendKind::Cuda) => Err(Error::NotCompiled("cuda")),
+    }
+}

@@ -1,0 +1,94 @@
+//! What every backend returns: per-pixel colour, depth, hit flag and exact counts, plus totals
+//! per pass and per frame. Counts are exact, so two backends can be compared number for number.
+
+use serde::{Deserialize, Serialize};
+
+/// Totals of one pass of the cascade (or the only pass without it).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PassStats {
+    /// Pass width in pixels.
+    pub width: u32,
+    /// Pass height in pixels.
+    pub height: u32,
+    /// Rays that hit the isosurface.
+    pub hits: u64,
+    /// Steps of every ray.
+    pub steps: u64,
+    /// SDF queries (one per step).
+    pub sdf_queries: u64,
+    /// Value queries (marching, plus shading in the last pass).
+    pub value_queries: u64,
+}
+
+/// Totals of a frame.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct FrameStats {
+    /// Pixels of the final image.
+    pub pixels: u64,
+    /// Pixels that show the isosurface.
+    pub hits: u64,
+    /// Steps over every pass.
+    pub total_steps: u64,
+    /// SDF queries over every pass.
+    pub sdf_queries: u64,
+    /// Value queries over every pass (shading included).
+    pub value_queries: u64,
+    /// Wall-clock seconds of the render (device work included).
+    pub seconds: f64,
+    /// Backend name (`cpu`, `wgpu`, `cuda`).
+    pub backend: String,
+    /// Device name (CPU model and thread count, or the GPU adapter).
+    pub device: String,
+    /// Marching mode.
+    pub mode: String,
+    /// Per-pass totals, coarsest first.
+    pub passes: Vec<PassStats>,
+}
+
+impl FrameStats {
+    /// SDF plus value queries per final pixel.
+    pub fn queries_per_pixel(&self) -> f64 {
+        (self.sdf_queries + self.value_queries) as f64 / self.pixels.max(1) as f64
+    }
+
+    /// Steps per final pixel.
+    pub fn steps_per_pixel(&self) -> f64 {
+        self.total_steps as f64 / self.pixels.max(1) as f64
+    }
+}
+
+/// A rendered frame, row-major from the top-left pixel. Per-pixel counts are those of the final
+/// pass; the totals in [`FrameStats`] include every pass.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Frame {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// RGBA8 colour.
+    pub color: Vec<[u8; 4]>,
+    /// Hit depth along the (unit) ray, normalised units; +∞ for misses.
+    pub depth: Vec<f32>,
+    /// Whether the pixel shows the isosurface.
+    pub hit: Vec<bool>,
+    /// Steps of the final pass.
+    pub steps: Vec<u32>,
+    /// SDF queries of the final pass.
+    pub sdf_queries: Vec<u32>,
+    /// Value queries of the final pass (shading included).
+    pub value_queries: Vec<u32>,
+    /// Totals.
+    pub stats: FrameStats,
+}
+
+impl Frame {
+    /// The fraction of pixels whose hit flag agrees with `other`'s (1 when sizes differ is never
+    /// returned: different sizes agree on nothing).
+    pub fn hit_agreement(&self, other: &Frame) -> f64 {
+        if self.hit.len() != other.hit.len() || self.hit.is_empty() {
+            return 0.0;
+        }
+        let same = self.hit.iter().zip(&other.hit).filter(|(a, b)| a == b).count();
+        same as f64 / self.hit.len() as f64
+    }
+}

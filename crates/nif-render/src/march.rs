@@ -1,0 +1,414 @@
+//! The renderer contract of DESIGN.md as small pure functions, one per stage: bounding-sphere
+//! entry, the per-ray hybrid sphere-tracing / ray-marching state machine, the level-of-detail
+//! retraction and upscale, and shading. The CPU backend calls them directly; the WGSL kernels in
+//! `shaders/` are line-for-line ports and are tested against them.
+//!
+//! One ray, per step (each step is one SDF query, plus one value query when inside):
+//!
+//! ```text
+//! t = start; prev_inside = false
+//! loop:
+//!   if t > t_exit or steps == max_steps: miss
+//!   s = sdf(o + t·d); steps += 1
+//!   if s > 0:  prev_inside = false; t += max(κ·s, ε)            // sphere-trace, never a hit
+//!   else:      r = f(o + t·d) − iso
+//!              if prev_inside: slope = (r − r_prev)/(t − t_prev)
+//!                              if sign(r) ≠ sign(r_prev): hit
+//!              prev_inside = true; r_prev = r; t_prev = t
+//!              t += δ  (baseline)  or  max(δ, |r|/L)  (adaptive, Eq. 3)
+//! ```
+//! The sign test is `(r_prev ≤ 0) ≠ (r ≤ 0)`. With L = 0 an adaptive step is infinite when
+//! r ≠ 0 (a constant field has no crossing) and δ when r = 0: nothing divides by zero.
+
+use glam::Vec3;
+use nif_core::{Camera, Scene};
+
+use crate::settings::{Retraction, RenderSettings};
+use crate::{Error, Result};
+
+/// The numbers one pass of the march needs, resolved from the scene and the settings. The WGSL
+/// uniform block carries the same fields.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MarchParams {
+    /// Normalised isovalue.
+    pub iso: f32,
+    /// Marching step δ (normalised).
+    pub delta: f32,
+    /// L × the safety factor (normalised).
+    pub lipschitz: f32,
+    /// Sphere-tracing factor κ.
+    pub kappa: f32,
+    /// Smallest sphere-tracing step ε.
+    pub epsilon: f32,
+    /// Steps per ray per pass.
+    pub max_steps: u32,
+    /// Lipschitz-adaptive steps inside the domain.
+    pub adaptive: bool,
+    /// Interpolate hits between their last two samples.
+    pub refine: bool,
+}
+
+impl MarchParams {
+    /// Resolves the scene's and the settings' numbers, checking both.
+    pub fn new(scene: &Scene, settings: &RenderSettings) -> Result<Self> {
+        scene.validate()?;
+        settings.validate()?;
+        Ok(Self {
+            iso: scene.iso_normalised(),
+            delta: scene.step_delta,
+            lipschitz: scene.lipschitz * settings.lipschitz_safety,
+            kappa: settings.kappa.unwrap_or_else(|| scene.default_kappa()),
+            epsilon: scene.step_delta * settings.epsilon_factor,
+            max_steps: settings.max_steps.unwrap_or_else(|| scene.default_max_steps()),
+            adaptive: settings.mode.adaptive(),
+            refine: settings.refine_hits,
+        })
+    }
+
+    /// The step inside the domain for residual `r`: δ, or `max(δ, |r|/L)` when adaptive.
+    #[inline]
+    pub fn inside_step(&self, r: f32) -> f32 {
+        if !self.adaptive {
+            self.delta
+        } else if self.lipschitz > 0.0 {
+            self.delta.max(r.abs() / self.lipschitz)
+        } else if r != 0.0 {
+            f32::INFINITY
+        } else {
+            self.delta
+        }
+    }
+}
+
+/// Where a ray `o + t·d` (unit `d`) is inside the unit sphere: `[max(t0, 0), t1]`, or `None` if it
+/// misses it or the sphere lies behind the camera. A camera inside the sphere starts at 0.
+#[inline]
+pub fn sphere_interval(origin: Vec3, dir: Vec3) -> Option<(f32, f32)> {
+    let b = origin.dot(dir);
+    let c = origin.length_squared() - 1.0;
+    let disc = b * b - c;
+    if disc < 0.0 {
+        return None;
+    }
+    let sq = disc.sqrt();
+    let t1 = -b + sq;
+    if t1 < 0.0 {
+        return None;
+    }
+    Some(((-b - sq).max(0.0), t1))
+}
+
+/// Whether a ray is still marching or how it ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RayStatus {
+    /// Still stepping.
+    Marching,
+    /// Crossed the isosurface inside the domain.
+    Hit,
+    /// Left the sphere or ran out of steps.
+    Miss,
+}
+
+/// The state of one ray in one pass: the contract's loop, split at its two queries so a batched
+/// backend can gather the points of many rays between them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RayState {
+    /// Current depth along the ray.
+    pub t: f32,
+    /// Where the ray leaves the unit sphere.
+    pub t_exit: f32,
+    /// How the ray stands.
+    pub status: RayStatus,
+    /// Steps taken (one SDF query each).
+    pub steps: u32,
+    /// Value queries made while marching.
+    pub value_queries: u32,
+    /// The previous sample was inside the domain.
+    pub prev_inside: bool,
+    /// Residual at the previous inside sample.
+    pub prev_r: f32,
+    /// Depth of the previous inside sample.
+    pub prev_t: f32,
+    /// Backward-difference slope of f along the ray at the last consecutive inside pair (0 if
+    /// there was none).
+    pub slope: f32,
+    /// The hit depth (refined if asked), valid when `status == Hit`.
+    pub t_hit: f32,
+    /// The start depth the cascade handed this ray (−∞ if none).
+    pub handed: f32,
+}
+
+impl RayState {
+    /// A ray that starts marching at `t_start` and leaves the sphere at `t_exit`.
+    pub fn new(t_start: f32, t_exit: f32) -> Self {
+        Self {
+            t: t_start,
+            t_exit,
+            status: RayStatus::Marching,
+            steps: 0,
+            value_queries: 0,
+            prev_inside: false,
+            prev_r: 0.0,
+            prev_t: t_start,
+            slope: 0.0,
+            t_hit: f32::INFINITY,
+            handed: f32::NEG_INFINITY,
+        }
+    }
+
+    /// The same ray, remembering the start depth the cascade handed it.
+    pub fn with_handed(mut self, handed: f32) -> Self {
+        self.handed = handed;
+        self
+    }
+
+    /// A ray that misses the bounding sphere: finished before it starts.
+    pub fn missed() -> Self {
+        Self { status: RayStatus::Miss, ..Self::new(f32::INFINITY, f32::NEG_INFINITY) }
+    }
+
+    /// Starts the next step: returns the depth at which to query the SDF, or `None` when the ray
+    /// is finished (it becomes a miss if it left the sphere or ran out of steps).
+    #[inline]
+    pub fn begin_step(&mut self, params: &MarchParams) -> Option<f32> {
+        if self.status != RayStatus::Marching {
+            return None;
+        }
+        if self.t > self.t_exit || self.steps >= params.max_steps {
+            self.status = RayStatus::Miss;
+            return None;
+        }
+        self.steps += 1;
+        Some(self.t)
+    }
+
+    /// Takes the SDF sample of the current step; returns whether the value is needed (inside).
+    #[inline]
+    pub fn on_sdf(&mut self, s: f32, params: &MarchParams) -> bool {
+        if s > 0.0 {
+            self.prev_inside = false;
+            self.t += (params.kappa * s).max(params.epsilon);
+            false
+        } else {
+            self.value_queries += 1;
+            true
+        }
+    }
+
+    /// Takes the value sample (normalised) of the current step, inside the domain.
+    #[inline]
+    pub fn on_value(&mut self, v: f32, params: &MarchParams) {
+        let r = v - params.iso;
+        if self.prev_inside {
+            let dt = self.t - self.prev_t;
+            if dt > 0.0 {
+                self.slope = (r - self.prev_r) / dt;
+            }
+            if (self.prev_r <= 0.0) != (r <= 0.0) {
+                self.status = RayStatus::Hit;
+                self.t_hit = if params.refine {
+                    self.prev_t + dt * (self.prev_r / (self.prev_r - r))
+                } else {
+                    self.t
+                };
+                return;
+            }
+        }
+        self.prev_inside = true;
+        self.prev_r = r;
+        self.prev_t = self.t;
+        self.t += params.inside_step(r);
+    }
+
+    /// The furthest depth this ray reached, which the cascade hands down: the last sample of a
+    /// hit, the exit (or where it gave up) for a miss.
+    pub fn reached(&self) -> f32 {
+        match self.status {
+            RayStatus::Hit => self.t,
+            _ => self.t.min(self.t_exit),
+        }
+    }
+}
+
+/// Marches one ray to the end with single-point queries: the contract in its plainest form,
+/// against which the batched backends are tested.
+pub fn march_ray(scene: &Scene, params: &MarchParams, origin: Vec3, dir: Vec3, t_start: f32, t_exit: f32) -> RayState {
+    let mut ray = RayState::new(t_start, t_exit);
+    while let Some(t) = ray.begin_step(params) {
+        let p = origin + t * dir;
+        if ray.on_sdf(scene.sdf_at(p), params) {
+            ray.on_value(scene.value_at(p), params);
+        }
+    }
+    ray
+}
+
+/// Pulls a coarse ray's reached depth `d` back before finer rays reuse it (DESIGN.md, Eq. 4):
+/// `d − δ − L·d·p / (2|slope|)` (derived) or `d − δ − d·p·L·δ / (2|slope|)` (literal), where
+/// `p` is the coarse pixel's angular size. A vanishing slope, or a ray that reached nothing,
+/// returns −∞: "start from your own sphere entry".
+#[inline]
+pub fn retract_depth(d: f32, slope: f32, pixel_angle: f32, params: &MarchParams, kind: Retraction) -> f32 {
+    let g = slope.abs();
+    if !d.is_finite() || !(g > 1e-6) {
+        return f32::NEG_INFINITY;
+    }
+    let back = match kind {
+        Retraction::Derived => params.lipschitz * d * pixel_angle / (2.0 * g),
+        Retraction::Literal => d * pixel_angle * params.lipschitz * params.delta / (2.0 * g),
+    };
+    d - params.delta - back
+}
+
+/// Upscales a coarse depth image ×2 nearest-neighbour to `fw × fh` and min-pools it with a 3×3
+/// cross (centre and its four neighbours, clamped at the edges), into `out`.
+pub fn upscale_min_pool(coarse: &[f32], cw: u32, ch: u32, fw: u32, fh: u32, out: &mut Vec<f32>) {
+    debug_assert_eq!(coarse.len(), (cw * ch) as usize);
+    let up = |x: i64, y: i64| {
+        let x = x.clamp(0, fw as i64 - 1) as u32 / 2;
+        let y = y.clamp(0, fh as i64 - 1) as u32 / 2;
+        coarse[(y.min(ch - 1) * cw + x.min(cw - 1)) as usize]
+    };
+    out.clear();
+    out.reserve((fw * fh) as usize);
+    for y in 0..fh as i64 {
+        for x in 0..fw as i64 {
+            let m = up(x, y).min(up(x - 1, y)).min(up(x + 1, y)).min(up(x, y - 1)).min(up(x, y + 1));
+            out.push(m);
+        }
+    }
+}
+
+/// Resolutions of the cascade's passes, coarsest first: the full size halved K − 1 times,
+/// rounding up, so every fine pixel has a coarse parent at `(x/2, y/2)`.
+pub fn pass_sizes(width: u32, height: u32, passes: u32) -> Vec<(u32, u32)> {
+    let mut sizes = vec![(width, height)];
+    for _ in 1..passes {
+        let &(w, h) = sizes.last().unwrap_or(&(width, height));
+        sizes.push((w.div_ceil(2), h.div_ceil(2)));
+    }
+    sizes.reverse();
+    sizes
+}
+
+/// The six points of the central-difference normal at `p` with step `h`: ±x, ±y, ±z.
+pub fn gradient_points(p: Vec3, h: f32) -> [Vec3; 6] {
+    [p + Vec3::X * h, p - Vec3::X * h, p + Vec3::Y * h, p - Vec3::Y * h, p + Vec3::Z * h, p - Vec3::Z * h]
+}
+
+/// Value queries shading costs per hit.
+pub const SHADE_QUERIES: u32 = 6;
+
+/// The surface colour (linear RGB) before lighting.
+pub const SURFACE: [f32; 3] = [0.32, 0.56, 0.88];
+/// The background colour (RGBA8).
+pub const BACKGROUND: [u8; 4] = [255, 255, 255, 255];
+
+/// Headlight shading from the six central-difference samples `f(p ± h·e_i)`: two-sided Lambert
+/// plus a small specular term, light at the eye. A vanishing gradient faces the camera.
+pub fn shade(samples: [f32; 6], dir: Vec3) -> [u8; 4] {
+    let g = Vec3::new(samples[0] - samples[1], samples[2] - samples[3], samples[4] - samples[5]);
+    let len = g.length();
+    let n = if len > 0.0 && len.is_finite() { g / len } else { -dir };
+    let ndotv = n.dot(-dir).abs();
+    let spec = ndotv.powi(32) * 0.3;
+    let c = |b: f32| {
+        let v = (b * (0.15 + 0.85 * ndotv) + spec).clamp(0.0, 1.0);
+        (v * 255.0 + 0.5) as u8
+    };
+    [c(SURFACE[0]), c(SURFACE[1]), c(SURFACE[2]), 255]
+}
+
+/// Checks a camera can be rendered, as an error of this crate.
+pub fn check_camera(camera: &Camera) -> Result<()> {
+    camera.validate().map_err(Error::from)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::settings::MarchMode;
+
+    #[test]
+    fn sphere_interval_cases() {
+        let (t0, t1) = sphere_interval(Vec3::new(0.0, 0.0, 3.0), -Vec3::Z).unwrap();
+        assert!((t0 - 2.0).abs() < 1e-6 && (t1 - 4.0).abs() < 1e-6);
+        // Inside: starts at 0.
+        let (t0, t1) = sphere_interval(Vec3::ZERO, Vec3::X).unwrap();
+        assert_eq!(t0, 0.0);
+        assert!((t1 - 1.0).abs() < 1e-6);
+        // Behind the camera, and a clean miss.
+        assert!(sphere_interval(Vec3::new(0.0, 0.0, 3.0), Vec3::Z).is_none());
+        assert!(sphere_interval(Vec3::new(0.0, 2.0, 3.0), -Vec3::Z).is_none());
+        // Grazing: tangent ray has a (near-)empty interval, never NaN.
+        let (t0, t1) = sphere_interval(Vec3::new(0.0, 1.0 - 1e-7, 3.0), -Vec3::Z).unwrap();
+        assert!(t0.is_finite() && t1 >= t0 && (t1 - t0) < 0.01);
+    }
+
+    #[test]
+    fn inside_step_never_divides_by_zero() {
+        let mut p = MarchParams::new(&Scene::tangle(), &RenderSettings::mode(MarchMode::Adaptive))
+            .unwrap();
+        assert!(p.inside_step(0.5) > p.delta);
+        assert_eq!(p.inside_step(0.0), p.delta);
+        p.lipschitz = 0.0;
+        assert_eq!(p.inside_step(0.0), p.delta);
+        assert_eq!(p.inside_step(0.1), f32::INFINITY);
+        p.adaptive = false;
+        assert_eq!(p.inside_step(0.5), p.delta);
+    }
+
+    #[test]
+    fn retraction_pulls_back_and_handles_flat_slopes() {
+        let p = MarchParams::new(&Scene::tangle(), &RenderSettings::default()).unwrap();
+        let d = retract_depth(2.5, 4.0, 0.01, &p, Retraction::Derived);
+        let want = 2.5 - p.delta - p.lipschitz * 2.5 * 0.01 / 8.0;
+        assert!((d - want).abs() < 1e-6);
+        assert!(retract_depth(2.5, 4.0, 0.01, &p, Retraction::Literal) > d);
+        assert_eq!(retract_depth(2.5, 0.0, 0.01, &p, Retraction::Derived), f32::NEG_INFINITY);
+        assert_eq!(retract_depth(f32::INFINITY, 1.0, 0.01, &p, Retraction::Derived), f32::NEG_INFINITY);
+    }
+
+    #[test]
+    fn upscale_takes_the_cross_minimum() {
+        // 2×2 coarse → 4×4 fine (and 3×3 for odd sizes).
+        let coarse = [1.0, 2.0, 3.0, 4.0];
+        let mut out = Vec::new();
+        upscale_min_pool(&coarse, 2, 2, 4, 4, &mut out);
+        assert_eq!(out[0], 1.0);
+        assert_eq!(out[3], 1.0); // (3,0): its left neighbour (2,0) maps to coarse 2; up (3,-1) clamps
+        assert_eq!(out[4 * 3 + 3], 2.0); // (3,3): up neighbour (3,2) → coarse (1,1)=4, left (2,3) → 4, …
+        let mut odd = Vec::new();
+        upscale_min_pool(&coarse, 2, 2, 3, 3, &mut odd);
+        assert_eq!(odd.len(), 9);
+        assert!(odd.iter().all(|v| coarse.contains(v)));
+        let inf = [f32::NEG_INFINITY, 5.0, 5.0, 5.0];
+        upscale_min_pool(&inf, 2, 2, 4, 4, &mut out);
+        assert_eq!(out[2], f32::NEG_INFINITY); // (2,0) sees (1,0), a child of the missing parent
+        assert_eq!(out[15], 5.0);
+    }
+
+    #[test]
+    fn pass_sizes_halve_and_round_up() {
+        assert_eq!(pass_sizes(1080, 1080, 4), vec![(135, 135), (270, 270), (540, 540), (1080, 1080)]);
+        assert_eq!(pass_sizes(5, 3, 3), vec![(2, 1), (3, 2), (5, 3)]);
+        assert_eq!(pass_sizes(7, 7, 1), vec![(7, 7)]);
+    }
+
+    #[test]
+    fn hits_are_never_outside_the_domain() {
+        // A value field with its isosurface everywhere outside the domain: the cube's complement.
+        let scene = Scene::analytic(
+            nif_core::AnalyticValue::Radial { centre: [0.0; 3] },
+            nif_core::AnalyticSdf::Sphere { centre: [0.0; 3], radius: 1.0 },
+            2.0,
+            9,
+        )
+        .unwrap();
+        let params = MarchParams::new(&scene, &RenderSettings::mode(MarchMode::Baseline)).unwrap();
+        let o = Vec3::new(0.0, 0.0, 3.0);
+        let (t0, t1) = sphere_interval(o, -Vec3::Z).unwrap();
+        let ray = march_ray(&scene, &params, o, -Vec3::Z, t0, t1);
+        assert_eq!(ray.status, RayStatus::Miss);
+    }
+}

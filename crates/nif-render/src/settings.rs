@@ -1,0 +1,141 @@
+//! What a caller can ask of a render: the marching mode of DESIGN.md and its knobs.
+
+use serde::{Deserialize, Serialize};
+
+use crate::{Error, Result};
+
+/// The four modes of the renderer contract; they differ only in where rays start and how far
+/// they step inside the domain.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MarchMode {
+    /// Fixed steps δ inside the domain, one pass at full resolution.
+    Baseline,
+    /// Lipschitz-adaptive steps `max(δ, |r|/L)` (Eq. 3), one pass.
+    Adaptive,
+    /// Fixed steps, with the level-of-detail cascade (Eq. 4).
+    Lod,
+    /// Adaptive steps and the cascade.
+    Combined,
+}
+
+impl MarchMode {
+    /// All four, in the paper's order.
+    pub const ALL: [Self; 4] = [Self::Baseline, Self::Adaptive, Self::Lod, Self::Combined];
+
+    /// Whether steps inside the domain are Lipschitz-adaptive.
+    pub fn adaptive(self) -> bool {
+        matches!(self, Self::Adaptive | Self::Combined)
+    }
+
+    /// Whether the level-of-detail cascade runs.
+    pub fn lod(self) -> bool {
+        matches!(self, Self::Lod | Self::Combined)
+    }
+
+    /// The mode's name as the CLI spells it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Baseline => "baseline",
+            Self::Adaptive => "adaptive",
+            Self::Lod => "lod",
+            Self::Combined => "combined",
+        }
+    }
+}
+
+impl std::str::FromStr for MarchMode {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        Self::ALL.into_iter().find(|m| m.name() == s).ok_or_else(|| {
+            Error::InvalidSettings(format!(
+                "unknown mode {s:?} (expected baseline, adaptive, lod or combined)"
+            ))
+        })
+    }
+}
+
+/// How a coarse pass's depth is pulled back before a finer pass reuses it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Retraction {
+    /// DESIGN.md's dimensionally consistent form `d̂ = d − δ − L·d·p / (2‖∇f‖)`.
+    Derived,
+    /// Eq. 4 as printed, `d̂ = d − δ − d·p·L·δ / (2‖∇f‖)`, kept so the stability suite can
+    /// measure it.
+    Literal,
+}
+
+/// Everything about a render except the scene and the camera.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RenderSettings {
+    /// Marching mode.
+    pub mode: MarchMode,
+    /// Steps per ray per pass before it gives up (a miss); `None`: the scene's default.
+    pub max_steps: Option<u32>,
+    /// Sphere-tracing factor κ ∈ (0, 1]; `None`: the scene's default (1 analytic, 0.9 neural).
+    pub kappa: Option<f32>,
+    /// Smallest sphere-tracing step ε as a multiple of δ (stops rays stalling at the wall).
+    pub epsilon_factor: f32,
+    /// Multiplies the scene's L before adaptive steps and retraction (≥ 1 is safer).
+    pub lipschitz_safety: f32,
+    /// Passes K of the level-of-detail cascade (the paper's 4); ignored without LoD.
+    pub lod_levels: u32,
+    /// Which retraction the cascade uses.
+    pub retraction: Retraction,
+    /// Place a hit between its last two samples by linear interpolation of the residual (costs
+    /// no queries); otherwise the hit is the first sample past the crossing.
+    pub refine_hits: bool,
+}
+
+impl Default for RenderSettings {
+    fn default() -> Self {
+        Self {
+            mode: MarchMode::Combined,
+            max_steps: None,
+            kappa: None,
+            epsilon_factor: 1.0,
+            lipschitz_safety: 1.0,
+            lod_levels: 4,
+            retraction: Retraction::Derived,
+            refine_hits: true,
+        }
+    }
+}
+
+impl RenderSettings {
+    /// Default settings in `mode`.
+    pub fn mode(mode: MarchMode) -> Self {
+        Self { mode, ..Self::default() }
+    }
+
+    /// Passes this render makes: K with the cascade, else 1.
+    pub fn passes(&self) -> u32 {
+        if self.mode.lod() { self.lod_levels } else { 1 }
+    }
+
+    /// Checks the knobs are in range.
+    pub fn validate(&self) -> Result<()> {
+        if let Some(k) = self.kappa {
+            if !(k > 0.0 && k <= 1.0) {
+                return Err(Error::InvalidSettings(format!("κ = {k} must lie in (0, 1]")));
+            }
+        }
+        if !(self.epsilon_factor > 0.0 && self.epsilon_factor.is_finite()) {
+            return Err(Error::InvalidSettings("ε factor must be positive".into()));
+        }
+        if !(self.lipschitz_safety > 0.0 && self.lipschitz_safety.is_finite()) {
+            return Err(Error::InvalidSettings("Lipschitz safety factor must be positive".into()));
+        }
+        if self.lod_levels == 0 || self.lod_levels > 8 {
+            return Err(Error::InvalidSettings(format!(
+                "{} LoD levels: must lie in 1..=8",
+                self.lod_levels
+            )));
+        }
+        if self.max_steps == Some(0) {
+            return Err(Error::InvalidSettings("max steps must be at least 1".into()));
+        }
+        Ok(())
+    }
+}

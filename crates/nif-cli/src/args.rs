@@ -1,0 +1,149 @@
+//! Arguments shared by several commands: the scene, the camera, the marching settings.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use nif_core::weights::NifFile;
+use nif_core::{Camera, Scene, Vec3};
+use nif_render::{BackendChoice, MarchMode, RenderSettings};
+
+/// Which scene to render.
+#[derive(Args, Debug, Clone)]
+pub(crate) struct SceneArgs {
+    /// `tangle` (the built-in analytic tangle-cube of the paper) or a `.nif` file.
+    #[arg(long, default_value = "tangle", value_name = "tangle|FILE")]
+    pub scene: String,
+    /// Isovalue in data units (default: the scene's own, −0.4 for the tangle-cube).
+    #[arg(long, allow_negative_numbers = true)]
+    pub iso: Option<f32>,
+}
+
+impl SceneArgs {
+    /// Loads the scene, applying `--iso`.
+    pub(crate) fn load(&self) -> Result<Scene> {
+        let mut scene = if self.scene == "tangle" {
+            Scene::tangle()
+        } else {
+            load_file(Path::new(&self.scene))?.scene
+        };
+        if let Some(iso) = self.iso {
+            if !iso.is_finite() {
+                bail!("--iso {iso} is not a finite number");
+            }
+            scene.iso = iso;
+        }
+        Ok(scene)
+    }
+}
+
+/// Reads a `.nif` file, saying which file failed.
+pub(crate) fn load_file(path: &Path) -> Result<NifFile> {
+    if !path.exists() {
+        bail!("{}: no such file (expected `tangle` or a .nif file written by `nif compress`)", path.display());
+    }
+    Ok(NifFile::read(path)?)
+}
+
+/// Where the camera is and what it sees.
+#[derive(Args, Debug, Clone)]
+pub(crate) struct CameraArgs {
+    /// Image size in pixels.
+    #[arg(long, default_value = "512x512", value_parser = parse_size, value_name = "WxH")]
+    pub size: (u32, u32),
+    /// Camera azimuth around the vertical axis, degrees.
+    #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
+    pub azimuth: f32,
+    /// Camera elevation above the horizontal plane, degrees.
+    #[arg(long, default_value_t = 20.0, allow_negative_numbers = true)]
+    pub elevation: f32,
+    /// Camera distance from the centre, in units of the domain's bounding-sphere radius.
+    #[arg(long, default_value_t = nif_core::camera::DEFAULT_DISTANCE)]
+    pub distance: f32,
+    /// Vertical field of view, degrees.
+    #[arg(long, default_value_t = nif_core::camera::DEFAULT_FOV_DEG)]
+    pub fov: f32,
+}
+
+impl CameraArgs {
+    /// The camera these arguments describe.
+    pub(crate) fn camera(&self) -> Result<Camera> {
+        let (w, h) = self.size;
+        let mut cam = Camera::orbit(self.azimuth, self.elevation, self.distance, w, h);
+        cam.fov_y_deg = self.fov;
+        cam.validate()?;
+        if cam.eye.length() <= 1.0 {
+            eprintln!("note: the camera is inside the bounding sphere (distance {} ≤ 1)", self.distance);
+        }
+        let _ = Vec3::ZERO;
+        Ok(cam)
+    }
+}
+
+/// `WxH` → (W, H).
+pub(crate) fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| format!("{s:?} is not WxH (e.g. 800x600)"))?;
+    let parse = |v: &str| v.trim().parse::<u32>().map_err(|_| format!("{v:?} in {s:?} is not a whole number"));
+    let (w, h) = (parse(w)?, parse(h)?);
+    if w == 0 || h == 0 || w > 16384 || h > 16384 {
+        return Err(format!("{s}: each side must lie in 1..=16384"));
+    }
+    Ok((w, h))
+}
+
+/// How to march.
+#[derive(Args, Debug, Clone)]
+pub(crate) struct MarchArgs {
+    /// Marching mode: baseline, adaptive (Lipschitz steps), lod (level-of-detail cascade) or
+    /// combined (both).
+    #[arg(long, default_value = "combined", value_parser = parse_mode)]
+    pub mode: MarchMode,
+    /// Backend: auto (a GPU if there is one, else the CPU), cpu, wgpu or cuda.
+    #[arg(long, default_value = "auto", value_parser = parse_backend)]
+    pub backend: BackendChoice,
+    /// Steps per ray per pass before giving up (default: enough for a baseline ray across the
+    /// bounding sphere).
+    #[arg(long)]
+    pub max_steps: Option<u32>,
+    /// Sphere-tracing factor κ in (0, 1] (default 1 for analytic SDFs, 0.9 for neural ones).
+    #[arg(long)]
+    pub kappa: Option<f32>,
+    /// Passes of the level-of-detail cascade.
+    #[arg(long, default_value_t = 4)]
+    pub lod_levels: u32,
+    /// Multiply the Lipschitz bound L by this (≥ 1 trades speed for safety).
+    #[arg(long, default_value_t = 1.0)]
+    pub lipschitz_safety: f32,
+}
+
+impl MarchArgs {
+    /// The render settings these arguments describe.
+    pub(crate) fn settings(&self) -> Result<RenderSettings> {
+        let s = RenderSettings {
+            mode: self.mode,
+            max_steps: self.max_steps,
+            kappa: self.kappa,
+            lod_levels: self.lod_levels,
+            lipschitz_safety: self.lipschitz_safety,
+            ..RenderSettings::default()
+        };
+        s.validate().context("bad render settings")?;
+        Ok(s)
+    }
+}
+
+fn parse_mode(s: &str) -> Result<MarchMode, String> {
+    s.parse().map_err(|e: nif_render::Error| e.to_string())
+}
+
+fn parse_backend(s: &str) -> Result<BackendChoice, String> {
+    s.parse().map_err(|e: nif_render::Error| e.to_string())
+}
+
+/// Creates the parent directory of an output path if it is missing.
+pub(crate) fn ensure_parent(path: &Path) -> Result<PathBuf> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    Ok(path.to_path_buf())
+}

@@ -1,0 +1,76 @@
+//! `nif info`: what a `.nif` file holds.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use clap::Args;
+use nif_core::{DomainSdf, ValueField};
+
+use crate::args::load_file;
+
+/// Arguments of `nif info`.
+#[derive(Args, Debug)]
+pub(crate) struct InfoArgs {
+    /// The .nif file.
+    file: PathBuf,
+    /// Print the whole metadata document as JSON instead.
+    #[arg(long)]
+    json: bool,
+}
+
+pub(crate) fn run(a: &InfoArgs) -> Result<()> {
+    let file = load_file(&a.file)?;
+    let s = &file.scene;
+    if a.json {
+        let bytes = std::fs::metadata(&a.file)?.len();
+        let (vp, dp) = file.parameters();
+        let v = serde_json::json!({
+            "file": a.file.display().to_string(),
+            "bytes": bytes,
+            "value_parameters": vp,
+            "domain_parameters": dp,
+            "normalisation": s.norm,
+            "iso": s.iso,
+            "lipschitz": s.lipschitz,
+            "step_delta": s.step_delta,
+            "provenance": file.meta.provenance,
+            "training": file.meta.training,
+            "metrics": file.meta.metrics,
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(());
+    }
+    println!("{}: {} bytes", a.file.display(), std::fs::metadata(&a.file)?.len());
+    match &s.value {
+        ValueField::Net(n) => println!(
+            "value network: {} parameters — Fourier L = {}, width {}, {} residual blocks, ω0 = {}",
+            n.parameters(),
+            n.spec.fourier,
+            n.spec.width,
+            n.spec.blocks,
+            n.spec.omega0
+        ),
+        ValueField::Analytic(f) => println!("value field: analytic {f:?}"),
+    }
+    match &s.domain {
+        DomainSdf::Net(n) => println!(
+            "domain network: {} parameters — {} ReLU layers of width {}",
+            n.parameters(),
+            n.spec.hidden_layers,
+            n.spec.width
+        ),
+        DomainSdf::Analytic(f) => println!("domain: analytic {f:?}"),
+    }
+    println!(
+        "normalisation: centre {:?}, radius {}, values [{}, {}]",
+        s.norm.centre, s.norm.radius, s.norm.vmin, s.norm.vmax
+    );
+    println!("isovalue {} · L = {} · δ = {} (normalised units)", s.iso, s.lipschitz, s.step_delta);
+    println!("precision: {:?}", file.meta.precision);
+    for (k, v) in [("provenance", &file.meta.provenance), ("training", &file.meta.training), ("metrics", &file.meta.metrics)] {
+        if !v.is_null() && v.as_object().is_none_or(|o| !o.is_empty()) {
+            println!("{k}: {v}");
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,215 @@
+//! The CPU reference against the renderer contract: the four modes agree with each other and with
+//! an exhaustive fine-step march, the optimisations save queries, and the awkward cases (camera
+//! inside the sphere or the domain, constant fields, an isovalue out of range, grazing rays)
+//! neither panic nor draw anything false.
+
+use nif_core::{AnalyticSdf, AnalyticValue, Camera, Scene, Vec3};
+use nif_render::cpu::CpuRenderer;
+use nif_render::march::{MarchParams, RayStatus, march_ray, sphere_interval};
+use nif_render::{Frame, MarchMode, RenderSettings, Renderer};
+
+fn render(scene: &Scene, camera: &Camera, mode: MarchMode) -> Frame {
+    CpuRenderer::new().render(scene, camera, &RenderSettings::mode(mode)).expect("render")
+}
+
+/// An exhaustive march of one pixel at a tenth of δ, baseline rules: the trusted reference.
+fn fine_march(scene: &Scene, camera: &Camera, x: u32, y: u32) -> Option<f32> {
+    let mut params = MarchParams::new(scene, &RenderSettings::mode(MarchMode::Baseline)).unwrap();
+    params.delta /= 10.0;
+    params.epsilon /= 10.0;
+    params.max_steps *= 10;
+    let dir = camera.ray_dir(&camera.basis(), x as f32 + 0.5, y as f32 + 0.5);
+    let (t0, t1) = sphere_interval(camera.eye, dir)?;
+    let ray = march_ray(scene, &params, camera.eye, dir, t0, t1);
+    (ray.status == RayStatus::Hit).then_some(ray.t_hit)
+}
+
+fn cameras(size: u32) -> Vec<Camera> {
+    vec![
+        Camera::orbit(30.0, 20.0, 3.0, size, size),
+        Camera::orbit(-110.0, -35.0, 2.6, size, size),
+        Camera::orbit(200.0, 65.0, 3.5, size, size),
+    ]
+}
+
+fn total_queries(f: &Frame) -> u64 {
+    f.stats.sdf_queries + f.stats.value_queries
+}
+
+#[test]
+fn modes_agree_with_baseline_and_save_queries() {
+    let scene = Scene::tangle();
+    for cam in cameras(256) {
+        let base = render(&scene, &cam, MarchMode::Baseline);
+        assert!(base.stats.hits > 1000, "the tangle should fill part of the view");
+        for mode in [MarchMode::Adaptive, MarchMode::Lod, MarchMode::Combined] {
+            let f = render(&scene, &cam, mode);
+            let agree = f.hit_agreement(&base);
+            assert!(agree >= 0.995, "{mode:?} from {:?}: hit masks agree on {agree}", cam.eye);
+            assert!(
+                total_queries(&f) < total_queries(&base),
+                "{mode:?} from {:?}: {} queries, baseline {}",
+                cam.eye,
+                total_queries(&f),
+                total_queries(&base)
+            );
+        }
+    }
+}
+
+#[test]
+fn hit_positions_match_an_exhaustive_fine_march() {
+    let scene = Scene::tangle();
+    let cam = Camera::orbit(30.0, 20.0, 3.0, 96, 96);
+    for mode in MarchMode::ALL {
+        let f = render(&scene, &cam, mode);
+        let (mut checked, mut mask_diff, mut far) = (0, 0, 0);
+        for y in (0..96).step_by(3) {
+            for x in (0..96).step_by(3) {
+                let i = (y * 96 + x) as usize;
+                let fine = fine_march(&scene, &cam, x, y);
+                match (fine, f.hit[i]) {
+                    (Some(t), true) => {
+                        // Both hit: within one marching step of the fine answer, except where a
+                        // ray grazes a fold of the surface thinner than δ, which a march of step
+                        // δ can step over (then it hits the next sheet behind).
+                        let err = (f.depth[i] - t).abs();
+                        far += usize::from(err > scene.step_delta);
+                        checked += 1;
+                    }
+                    (None, false) => {}
+                    _ => mask_diff += 1,
+                }
+            }
+        }
+        assert!(checked > 100, "{mode:?}: only {checked} hits checked");
+        assert!(far * 100 <= checked, "{mode:?}: {far} of {checked} hits are more than δ from the fine march");
+        assert!(mask_diff * 200 <= 32 * 32, "{mode:?}: {mask_diff} of 1024 pixels disagree with the fine march");
+    }
+}
+
+#[test]
+fn camera_inside_the_sphere_and_inside_the_domain() {
+    let scene = Scene::tangle();
+    // Inside the unit sphere, outside the cube (whose faces are at 1/√3 ≈ 0.577).
+    let inside_sphere = Camera::look_at(Vec3::new(0.1, 0.2, 0.85), Vec3::ZERO, Vec3::Y, 60.0, 64, 64);
+    // Inside the cube itself.
+    let inside_domain = Camera::look_at(Vec3::new(0.05, 0.1, 0.2), Vec3::new(0.3, 0.0, -1.0), Vec3::Y, 70.0, 64, 64);
+    for cam in [inside_sphere, inside_domain] {
+        for mode in MarchMode::ALL {
+            let f = render(&scene, &cam, mode);
+            assert!(f.depth.iter().all(|d| d.is_finite() || *d == f32::INFINITY));
+            let mut diff = 0;
+            for y in (0..64).step_by(4) {
+                for x in (0..64).step_by(4) {
+                    let fine = fine_march(&scene, &cam, x, y).is_some();
+                    diff += usize::from(fine != f.hit[(y * 64 + x) as usize]);
+                }
+            }
+            assert!(diff <= 2, "{mode:?} from {:?}: {diff} of 256 pixels disagree", cam.eye);
+            assert!(f.stats.hits > 0, "{mode:?} from {:?} sees nothing", cam.eye);
+        }
+    }
+}
+
+#[test]
+fn constant_field_renders_nothing_and_never_divides_by_zero() {
+    let scene = Scene::analytic(AnalyticValue::Constant { value: 1.0 }, AnalyticSdf::unit_cube(), 0.5, 65).unwrap();
+    assert_eq!(scene.lipschitz, 0.0);
+    let cam = Camera::orbit(10.0, 10.0, 3.0, 48, 48);
+    for mode in MarchMode::ALL {
+        let f = render(&scene, &cam, mode);
+        assert_eq!(f.stats.hits, 0, "{mode:?}");
+        assert!(f.steps.iter().all(|s| *s <= scene.default_max_steps()));
+    }
+    // Adaptive steps on a constant field leave the domain in one step per ray.
+    let a = render(&scene, &cam, MarchMode::Adaptive);
+    let b = render(&scene, &cam, MarchMode::Baseline);
+    assert!(a.stats.value_queries * 10 < b.stats.value_queries);
+}
+
+#[test]
+fn isovalue_outside_the_range_misses_everywhere() {
+    let scene = Scene::tangle().with_iso(0.5);
+    assert!(!scene.iso_in_range());
+    let cam = Camera::orbit(30.0, 20.0, 3.0, 64, 64);
+    for mode in MarchMode::ALL {
+        assert_eq!(render(&scene, &cam, mode).stats.hits, 0, "{mode:?}");
+    }
+}
+
+#[test]
+fn grazing_rays_at_the_sphere_silhouette() {
+    // The sphere fills the view exactly to its silhouette: many rays graze it. A domain that is
+    // the whole ball and a radial field puts the isosurface right at the sphere too.
+    let scene = Scene::analytic(
+        AnalyticValue::Radial { centre: [0.0; 3] },
+        AnalyticSdf::Sphere { centre: [0.0; 3], radius: 1.0 },
+        0.97,
+        129,
+    )
+    .unwrap();
+    let d: f32 = 3.0;
+    let fov = 2.0 * (1.0 / d).asin().to_degrees();
+    let cam = Camera::look_at(Vec3::new(0.0, 0.0, d), Vec3::ZERO, Vec3::Y, fov, 64, 64);
+    for mode in MarchMode::ALL {
+        let f = render(&scene, &cam, mode);
+        assert!(f.depth.iter().all(|d| !d.is_nan()));
+        let mut diff = 0;
+        for y in 0..64 {
+            for x in 0..64 {
+                diff += usize::from(fine_march(&scene, &cam, x, y).is_some() != f.hit[(y * 64 + x) as usize]);
+            }
+        }
+        assert!(diff <= 20, "{mode:?}: {diff} of 4096 grazing pixels disagree with the fine march");
+    }
+}
+
+#[test]
+fn thin_shell_domain_bounds_the_isosurface() {
+    // A shell domain: the tangle's isosurface is only drawn where it lies inside the shell.
+    let domain = AnalyticSdf::shell([0.0; 3], 1.0, 0.15);
+    let scene = Scene::analytic(AnalyticValue::Tangle, domain.clone(), -0.4, 64).unwrap();
+    let cam = Camera::orbit(20.0, 30.0, 3.0, 64, 64);
+    let f = render(&scene, &cam, MarchMode::Combined);
+    assert!(f.stats.hits > 0);
+    let basis = cam.basis();
+    for y in 0..64 {
+        for x in 0..64 {
+            let i = (y * 64 + x) as usize;
+            if f.hit[i] {
+                let dir = cam.ray_dir(&basis, x as f32 + 0.5, y as f32 + 0.5);
+                let p = scene.norm.to_world(cam.eye + f.depth[i] * dir);
+                assert!(domain.eval(p) <= 2.0 * scene.step_delta * scene.norm.radius, "hit outside the shell at {p}");
+            }
+        }
+    }
+}
+
+#[test]
+fn rendering_is_deterministic_across_thread_counts() {
+    let scene = Scene::tangle();
+    let cam = Camera::orbit(45.0, 10.0, 3.0, 80, 60);
+    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let a = one.install(|| render(&scene, &cam, MarchMode::Combined));
+    let b = render(&scene, &cam, MarchMode::Combined);
+    assert_eq!(a.color, b.color);
+    assert_eq!(a.steps, b.steps);
+    assert_eq!(a.stats.total_steps, b.stats.total_steps);
+}
+
+#[test]
+fn per_pixel_counts_sum_to_the_last_pass_totals() {
+    let scene = Scene::tangle();
+    let cam = Camera::orbit(45.0, 10.0, 3.0, 70, 50);
+    for mode in MarchMode::ALL {
+        let f = render(&scene, &cam, mode);
+        let last = f.stats.passes.last().unwrap();
+        assert_eq!(f.steps.iter().map(|&s| u64::from(s)).sum::<u64>(), last.steps);
+        assert_eq!(f.value_queries.iter().map(|&s| u64::from(s)).sum::<u64>(), last.value_queries);
+        assert_eq!(f.stats.passes.len(), if mode.lod() { 4 } else { 1 });
+        assert_eq!((last.width, last.height), (70, 50));
+        let sum: u64 = f.stats.passes.iter().map(|p| p.steps).sum();
+        assert_eq!(sum, f.stats.total_steps);
+    }
+}

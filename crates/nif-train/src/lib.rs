@@ -5,9 +5,11 @@
 //! - [`preprocess`]: normalisation (minimal bounding sphere), δ, L, NaN/Inf checks.
 //! - [`boundary`]: boundary-surface extraction from unstructured cells.
 //! - [`sdf_sampling`]: signed-distance training samples around a triangle surface.
+//! - [`compress`]: the whole pipeline behind `nif compress` and `nif demo`.
 //! - [`train`]: forward and backward passes written by hand, Adam, schedules, metrics.
 
 pub mod boundary;
+pub mod compress;
 pub mod dataset;
 mod error;
 pub mod preprocess;

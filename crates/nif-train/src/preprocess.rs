@@ -1,0 +1,1191 @@
+//! Preprocessing (DESIGN.md, "The two networks" and "The renderer contract"): from a [`Dataset`]
+//! in world units to the normalised samples the networks are trained on, plus the two numbers the
+//! renderer needs.
+//!
+//! - **Normalisation**: centre c and radius r of the *minimal* bounding sphere of the domain's
+//!   points, `x̂ = (x − c)/r`; values to [−1, 1] by [`Normalisation::value`] (a constant field maps
+//!   to 0). For a complete structured grid the box's 8 corners define the sphere (the box's
+//!   circumsphere). The sphere is computed by Welzl's algorithm, randomised with a fixed seed
+//!   (so results are reproducible), in f64 ([`bounding_sphere`]); r is then taken as the largest
+//!   distance from the f32 centre, rounded up, so every point satisfies `|x̂| ≤ 1`.
+//! - **δ** (marching step): the 0.1 percentile (nearest rank: the ⌈0.001 n⌉-th smallest) of the
+//!   cell-edge lengths, in normalised units (÷ r). Grids: the smallest spacing. Unstructured
+//!   meshes: every unique edge of every cell. Point clouds: the distance from each point to its
+//!   nearest other point. Zero-length edges (coincident points) are left out.
+//! - **L** (Lipschitz bound of the data): the largest finite-difference slope `|Δv̂| / |Δx̂|`
+//!   between neighbours, in normalised units: grid neighbours along x, y, z; cell edges;
+//!   for point clouds each point's [`CLOUD_NEIGHBOURS`] nearest neighbours. A constant field
+//!   has L = 0.
+//! - **NaN / Inf**: a sample whose value or position is not finite is [`Error::NonFinite`]
+//!   unless [`PrepareOptions::drop_nonfinite`] is set; then such samples are dropped, and with
+//!   them every cell that touches one. A grid that loses samples is no longer complete, so its box
+//!   is no longer its domain ([`Prepared::complete_grid`] is false): its remaining grid cells are
+//!   handed back as hexahedra ([`Prepared::cells`]) for boundary extraction and a domain SDF.
+//!
+//! Hand-written rather than a crate: the only minimal-enclosing-ball crate found (`miniball`)
+//! pulls in nalgebra and a stack-growing recursion for what is ~100 lines here.
+
+use std::collections::HashMap;
+
+use nif_core::Normalisation;
+use rand::SeedableRng;
+use rand::seq::SliceRandom;
+use rayon::prelude::*;
+use rstar::RTree;
+use rstar::primitives::GeomWithData;
+
+use crate::dataset::{CellKind, Cells, Dataset, GridInfo};
+use crate::{Error, Result};
+
+/// How many nearest neighbours of each point of a point cloud the slope L looks at.
+pub const CLOUD_NEIGHBOURS: usize = 8;
+
+/// The percentile of edge lengths that sets δ.
+pub const STEP_PERCENTILE: f64 = 0.1;
+
+/// Options for [`prepare`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct PrepareOptions {
+    /// Drop NaN / Inf samples instead of failing.
+    pub drop_nonfinite: bool,
+}
+
+/// A dataset ready for training: normalised samples and the renderer's δ and L.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Prepared {
+    /// World ↔ normalised maps (minimal bounding sphere, value range).
+    pub norm: Normalisation,
+    /// δ: the 0.1 percentile of cell-edge lengths, normalised units.
+    pub step_delta: f32,
+    /// L: the largest finite-difference slope between neighbours, normalised units.
+    pub lipschitz: f32,
+    /// The kept sample positions, normalised (all within the unit sphere).
+    pub points: Vec<[f32; 3]>,
+    /// The kept values, normalised to [−1, 1] (0 for a constant field).
+    pub values: Vec<f32>,
+    /// How many NaN / Inf samples were dropped.
+    pub dropped: usize,
+    /// Whether this is a structured grid with every sample kept: its domain is its box, and no
+    /// domain network is needed.
+    pub complete_grid: bool,
+    /// The cells over [`Self::points`] (indices into it): the input's cells less those that
+    /// touched a dropped sample, or for an incomplete grid its remaining cells as hexahedra.
+    /// `None` for a complete grid and for point clouds.
+    pub cells: Option<Cells>,
+    /// What the user should know (dropped samples and what follows, degenerate edges).
+    pub notes: Vec<String>,
+}
+
+/// Normalises `ds` and measures δ and L (see the module docs).
+pub fn prepare(ds: &Dataset, opts: &PrepareOptions) -> Result<Prepared> {
+    let src = ds.source.display();
+    let n = ds.points.len();
+    if n == 0 {
+        return Err(Error::BadInput(format!(
+            "{src}: the dataset has no samples"
+        )));
+    }
+    if ds.values.len() != n {
+        return Err(Error::BadInput(format!(
+            "{src}: {} values for {n} points",
+            ds.values.len()
+        )));
+    }
+    if let Some(g) = &ds.grid {
+        check_grid(ds, g)?;
+    }
+    if let Some(c) = &ds.cells {
+        check_cells(ds, c)?;
+    }
+
+    let bad: Vec<bool> = ds
+        .points
+        .iter()
+        .zip(&ds.values)
+        .map(|(p, v)| !v.is_finite() || p.iter().any(|c| !c.is_finite()))
+        .collect();
+    let dropped = bad.iter().filter(|&&b| b).count();
+    let mut notes = Vec::new();
+    if dropped > 0 {
+        let first_index = bad.iter().position(|&b| b).unwrap_or(0);
+        if !opts.drop_nonfinite {
+            return Err(Error::NonFinite {
+                count: dropped,
+                total: n,
+                first_index,
+                first_point: ds.points[first_index],
+            });
+        }
+        if dropped == n {
+            return Err(Error::BadInput(format!(
+                "{src}: all {n} samples are NaN or Inf: nothing is left to model"
+            )));
+        }
+        notes.push(format!(
+            "dropped {dropped} of {n} NaN/Inf samples (first at index {first_index})"
+        ));
+    }
+    // Old index → new index of each kept sample.
+    let mut remap = vec![u32::MAX; n];
+    let mut kept_world = Vec::with_capacity(n - dropped);
+    let mut kept_values = Vec::with_capacity(n - dropped);
+    for i in 0..n {
+        if !bad[i] {
+            remap[i] = kept_world.len() as u32;
+            kept_world.push(ds.points[i]);
+            kept_values.push(ds.values[i]);
+        }
+    }
+
+    let complete_grid = ds.grid.is_some() && dropped == 0;
+    let cells = match (&ds.grid, &ds.cells) {
+        (Some(_), _) if complete_grid => None,
+        (Some(g), _) => {
+            let all = grid_hexahedra(g.dims);
+            let total = all.len();
+            let c = filter_cells(&all, &remap);
+            notes.push(format!(
+                "the grid lost {dropped} samples, so its box is no longer its domain: {} of \
+                 {total} grid cells remain (as hexahedra) and the domain needs an SDF from their \
+                 boundary",
+                c.len()
+            ));
+            Some(c)
+        }
+        (None, Some(cells)) => {
+            let c = filter_cells(cells, &remap);
+            if c.len() < cells.len() {
+                notes.push(format!(
+                    "{} of {} cells touched a dropped sample and were removed: the domain \
+                     shrinks there",
+                    cells.len() - c.len(),
+                    cells.len()
+                ));
+            }
+            Some(c)
+        }
+        (None, None) => None,
+    };
+
+    // The sphere: a complete grid's box corners; otherwise every kept point.
+    let sphere_points: Vec<[f32; 3]> = match &ds.grid {
+        Some(g) if complete_grid => grid_corner_indices(g.dims)
+            .into_iter()
+            .map(|i| ds.points[i])
+            .collect(),
+        _ => kept_world.clone(),
+    };
+    let (centre, radius) = fitted_sphere(&sphere_points).ok_or_else(|| {
+        Error::BadInput(format!(
+            "{src}: all {} points coincide: the domain has no extent",
+            kept_world.len()
+        ))
+    })?;
+    let (vmin, vmax) = kept_values
+        .iter()
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &v| {
+            (lo.min(v), hi.max(v))
+        });
+    let norm = Normalisation {
+        centre,
+        radius,
+        vmin,
+        vmax,
+    };
+    norm.validate()?;
+
+    let r = f64::from(radius);
+    let nv: Vec<f64> = kept_values
+        .iter()
+        .map(|&v| f64::from(norm.value(v)))
+        .collect();
+    let (delta_world, slope) = match (&ds.grid, &cells) {
+        (Some(g), _) => grid_delta_slope(g, &bad, &nv, &remap, r),
+        (None, Some(c)) if !c.is_empty() => {
+            let (d, s, degenerate) = edge_delta_slope(c, &kept_world, &nv, r);
+            if degenerate > 0 {
+                notes.push(format!(
+                    "{degenerate} cell edge(s) have zero length (coincident points) and were \
+                     left out of δ and L"
+                ));
+            }
+            (d, s)
+        }
+        _ => {
+            let (d, s, dup) = cloud_delta_slope(&kept_world, &nv, r);
+            if dup > 0 {
+                notes.push(format!(
+                    "{dup} point(s) coincide with another point; coincident pairs were left out \
+                     of δ and L"
+                ));
+            }
+            (d, s)
+        }
+    };
+    let delta_world = delta_world.ok_or_else(|| {
+        Error::BadInput(format!(
+            "{src}: no two distinct neighbouring samples: cannot measure the step δ"
+        ))
+    })?;
+
+    let points = kept_world
+        .iter()
+        .map(|&p| norm.to_normalised(p.into()).to_array())
+        .collect();
+    Ok(Prepared {
+        norm,
+        step_delta: (delta_world / r) as f32,
+        lipschitz: slope as f32,
+        points,
+        values: nv.iter().map(|&v| v as f32).collect(),
+        dropped,
+        complete_grid,
+        cells,
+        notes,
+    })
+}
+
+fn check_grid(ds: &Dataset, g: &GridInfo) -> Result<()> {
+    let count = g.dims.iter().try_fold(1usize, |a, &d| a.checked_mul(d));
+    if count != Some(ds.points.len()) {
+        return Err(Error::BadInput(format!(
+            "{}: grid dims {:?} do not match the {} points",
+            ds.source.display(),
+            g.dims,
+            ds.points.len()
+        )));
+    }
+    Ok(())
+}
+
+fn check_cells(ds: &Dataset, c: &Cells) -> Result<()> {
+    let bad = |what: String| Error::BadInput(format!("{}: {what}", ds.source.display()));
+    if c.offsets.len() != c.kinds.len() + 1 || c.offsets.last() != Some(&c.connectivity.len()) {
+        return Err(bad("inconsistent cell offsets".into()));
+    }
+    for i in 0..c.len() {
+        let (a, b) = (c.offsets[i], c.offsets[i + 1]);
+        if b < a || b - a != c.kinds[i].nodes() {
+            return Err(bad(format!("cell {i} has the wrong number of nodes")));
+        }
+    }
+    if let Some(&v) = c
+        .connectivity
+        .iter()
+        .find(|&&v| v as usize >= ds.points.len())
+    {
+        return Err(bad(format!("a cell uses point {v} of {}", ds.points.len())));
+    }
+    Ok(())
+}
+
+/// Indices of the (up to 8 distinct) corner points of a grid.
+fn grid_corner_indices(dims: [usize; 3]) -> Vec<usize> {
+    let mut out = Vec::with_capacity(8);
+    for k in [0, dims[2] - 1] {
+        for j in [0, dims[1] - 1] {
+            for i in [0, dims[0] - 1] {
+                out.push(i + dims[0] * (j + dims[1] * k));
+            }
+        }
+    }
+    out.sort_unstable();
+    out.dedup();
+    out
+}
+
+/// The cells of a grid of `dims` points as hexahedra (VTK node order), point indices x fastest.
+/// Empty when the grid is flat along some axis.
+pub fn grid_hexahedra(dims: [usize; 3]) -> Cells {
+    let [nx, ny, nz] = dims;
+    let mut cells = Cells {
+        kinds: Vec::new(),
+        offsets: vec![0],
+        connectivity: Vec::new(),
+    };
+    if nx < 2 || ny < 2 || nz < 2 {
+        return cells;
+    }
+    let id = |i: usize, j: usize, k: usize| (i + nx * (j + ny * k)) as u32;
+    let count = (nx - 1) * (ny - 1) * (nz - 1);
+    cells.kinds.reserve(count);
+    cells.connectivity.reserve(count * 8);
+    for k in 0..nz - 1 {
+        for j in 0..ny - 1 {
+            for i in 0..nx - 1 {
+                cells.connectivity.extend_from_slice(&[
+                    id(i, j, k),
+                    id(i + 1, j, k),
+                    id(i + 1, j + 1, k),
+                    id(i, j + 1, k),
+                    id(i, j, k + 1),
+                    id(i + 1, j, k + 1),
+                    id(i + 1, j + 1, k + 1),
+                    id(i, j + 1, k + 1),
+                ]);
+                cells.kinds.push(CellKind::Hexahedron);
+                cells.offsets.push(cells.connectivity.len());
+            }
+        }
+    }
+    cells
+}
+
+/// The cells whose nodes are all kept, renumbered (`remap[old]`, `u32::MAX` = dropped).
+fn filter_cells(cells: &Cells, remap: &[u32]) -> Cells {
+    let mut out = Cells {
+        kinds: Vec::new(),
+        offsets: vec![0],
+        connectivity: Vec::new(),
+    };
+    for i in 0..cells.len() {
+        let nodes = cells.cell(i);
+        if nodes.iter().all(|&v| remap[v as usize] != u32::MAX) {
+            out.connectivity
+                .extend(nodes.iter().map(|&v| remap[v as usize]));
+            out.kinds.push(cells.kinds[i]);
+            out.offsets.push(out.connectivity.len());
+        }
+    }
+    out
+}
+
+/// The edges of one cell kind, as pairs of local node numbers (VTK node order).
+fn kind_edges(kind: CellKind) -> &'static [[usize; 2]] {
+    match kind {
+        CellKind::Tetra => &[[0, 1], [1, 2], [2, 0], [0, 3], [1, 3], [2, 3]],
+        CellKind::Hexahedron => &[
+            [0, 1],
+            [1, 2],
+            [2, 3],
+            [3, 0],
+            [4, 5],
+            [5, 6],
+            [6, 7],
+            [7, 4],
+            [0, 4],
+            [1, 5],
+            [2, 6],
+            [3, 7],
+        ],
+        CellKind::Wedge => &[
+            [0, 1],
+            [1, 2],
+            [2, 0],
+            [3, 4],
+            [4, 5],
+            [5, 3],
+            [0, 3],
+            [1, 4],
+            [2, 5],
+        ],
+        CellKind::Pyramid => &[
+            [0, 1],
+            [1, 2],
+            [2, 3],
+            [3, 0],
+            [0, 4],
+            [1, 4],
+            [2, 4],
+            [3, 4],
+        ],
+    }
+}
+
+/// Every edge of every cell once, as (smaller, larger) point index.
+pub fn unique_edges(cells: &Cells) -> Vec<[u32; 2]> {
+    let mut keys: Vec<u64> = Vec::new();
+    for i in 0..cells.len() {
+        let nodes = cells.cell(i);
+        for &[a, b] in kind_edges(cells.kinds[i]) {
+            let (a, b) = (nodes[a], nodes[b]);
+            if a != b {
+                let (lo, hi) = if a < b { (a, b) } else { (b, a) };
+                keys.push((u64::from(lo) << 32) | u64::from(hi));
+            }
+        }
+    }
+    keys.sort_unstable();
+    keys.dedup();
+    keys.into_iter()
+        .map(|k| [(k >> 32) as u32, k as u32])
+        .collect()
+}
+
+/// The nearest-rank `p`-th percentile (the ⌈p/100 · n⌉-th smallest value); reorders `v`.
+fn percentile(v: &mut [f64], p: f64) -> Option<f64> {
+    if v.is_empty() {
+        return None;
+    }
+    let rank = ((p / 100.0) * v.len() as f64).ceil() as usize;
+    let idx = rank.clamp(1, v.len()) - 1;
+    let (_, x, _) = v.select_nth_unstable_by(idx, f64::total_cmp);
+    Some(*x)
+}
+
+/// Grid δ (smallest spacing, world units) and L (normalised), skipping dropped samples.
+fn grid_delta_slope(
+    g: &GridInfo,
+    bad: &[bool],
+    nv: &[f64],
+    remap: &[u32],
+    r: f64,
+) -> (Option<f64>, f64) {
+    let [nx, ny, nz] = g.dims;
+    let axes: Vec<usize> = (0..3).filter(|&a| g.dims[a] > 1).collect();
+    let delta = axes
+        .iter()
+        .map(|&a| g.spacing[a].abs())
+        .filter(|&h| h > 0.0)
+        .min_by(f64::total_cmp);
+    let stride = [1, nx, nx * ny];
+    let mut slope = 0.0f64;
+    for &a in &axes {
+        let h = g.spacing[a].abs() / r;
+        if h <= 0.0 {
+            continue;
+        }
+        for k in 0..nz - usize::from(a == 2) {
+            for j in 0..ny - usize::from(a == 1) {
+                for i in 0..nx - usize::from(a == 0) {
+                    let p = i + nx * (j + ny * k);
+                    let q = p + stride[a];
+                    if bad[p] || bad[q] {
+                        continue;
+                    }
+                    let dv = (nv[remap[p] as usize] - nv[remap[q] as usize]).abs();
+                    slope = slope.max(dv / h);
+                }
+            }
+        }
+    }
+    (delta, slope)
+}
+
+/// Unstructured δ (world units) and L (normalised) over unique cell edges; also the number of
+/// zero-length edges left out.
+fn edge_delta_slope(
+    cells: &Cells,
+    world: &[[f32; 3]],
+    nv: &[f64],
+    r: f64,
+) -> (Option<f64>, f64, usize) {
+    let edges = unique_edges(cells);
+    let mut lengths = Vec::with_capacity(edges.len());
+    let mut slope = 0.0f64;
+    let mut degenerate = 0;
+    for [a, b] in edges {
+        let len = dist(world[a as usize], world[b as usize]);
+        if len <= 0.0 {
+            degenerate += 1;
+            continue;
+        }
+        lengths.push(len);
+        slope = slope.max((nv[a as usize] - nv[b as usize]).abs() / (len / r));
+    }
+    (percentile(&mut lengths, STEP_PERCENTILE), slope, degenerate)
+}
+
+/// Point-cloud δ (world units: nearest-neighbour distances) and L (normalised: slopes to the
+/// [`CLOUD_NEIGHBOURS`] nearest points); also how many points coincide with another.
+fn cloud_delta_slope(world: &[[f32; 3]], nv: &[f64], r: f64) -> (Option<f64>, f64, usize) {
+    let tree = RTree::bulk_load(
+        world
+            .iter()
+            .enumerate()
+            .map(|(i, &p)| GeomWithData::new(p, i))
+            .collect(),
+    );
+    let per_point: Vec<(Option<f64>, f64, bool)> = world
+        .par_iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let mut nearest = None;
+            let mut slope = 0.0f64;
+            let mut duplicate = false;
+            let mut seen = 0;
+            for other in tree.nearest_neighbor_iter(*p) {
+                if other.data == i {
+                    continue;
+                }
+                let d = dist(*p, *other.geom());
+                if d <= 0.0 {
+                    duplicate = true;
+                    continue;
+                }
+                nearest.get_or_insert(d);
+                slope = slope.max((nv[i] - nv[other.data]).abs() / (d / r));
+                seen += 1;
+                if seen == CLOUD_NEIGHBOURS {
+                    break;
+                }
+            }
+            (nearest, slope, duplicate)
+        })
+        .collect();
+    let mut nn: Vec<f64> = per_point.iter().filter_map(|x| x.0).collect();
+    let slope = per_point.iter().map(|x| x.1).fold(0.0, f64::max);
+    let dup = per_point.iter().filter(|x| x.2).count();
+    (percentile(&mut nn, STEP_PERCENTILE), slope, dup)
+}
+
+fn dist(a: [f32; 3], b: [f32; 3]) -> f64 {
+    (0..3)
+        .map(|k| (f64::from(a[k]) - f64::from(b[k])).powi(2))
+        .sum::<f64>()
+        .sqrt()
+}
+
+/// The minimal sphere, its centre rounded to f32 and its radius the largest distance from that
+/// centre, rounded up: every point is inside. `None` if the points coincide.
+fn fitted_sphere(points: &[[f32; 3]]) -> Option<([f32; 3], f32)> {
+    let (c, _) = bounding_sphere(points)?;
+    let c32 = c.map(|x| x as f32);
+    let r = points.iter().map(|&p| dist(p, c32)).fold(0.0f64, f64::max);
+    let mut r32 = r as f32;
+    if f64::from(r32) < r {
+        r32 = r32.next_up();
+    }
+    (r32 > 0.0 && r32.is_finite()).then_some((c32, r32))
+}
+
+// ---------------------------------------------------------------------------------------------
+// Minimal enclosing sphere: Welzl's algorithm in its iterative "move nothing" form (nested
+// loops, each level fixing one more point on the boundary), expected linear time on a random
+// order. Degenerate supports (collinear triples, coplanar quadruples: every box) fall back to the
+// smallest enclosing ball of the support points by brute force.
+// ---------------------------------------------------------------------------------------------
+
+type P = [f64; 3];
+
+#[derive(Clone, Copy, Debug)]
+struct Ball {
+    c: P,
+    r: f64,
+}
+
+fn sub(a: P, b: P) -> P {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+fn dot(a: P, b: P) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+fn cross(a: P, b: P) -> P {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+fn norm(a: P) -> f64 {
+    dot(a, a).sqrt()
+}
+
+impl Ball {
+    fn contains(&self, p: P, tol: f64) -> bool {
+        norm(sub(p, self.c)) <= self.r + tol
+    }
+
+    fn two(a: P, b: P) -> Self {
+        let c = [
+            (a[0] + b[0]) / 2.0,
+            (a[1] + b[1]) / 2.0,
+            (a[2] + b[2]) / 2.0,
+        ];
+        Self {
+            c,
+            r: norm(sub(a, b)) / 2.0,
+        }
+    }
+
+    /// The smallest ball with a, b, c on its surface (their circumcircle's ball).
+    fn three(a: P, b: P, c: P, tol: f64) -> Self {
+        let (u, v) = (sub(b, a), sub(c, a));
+        let w = cross(u, v);
+        let w2 = dot(w, w);
+        if w2 <= f64::EPSILON * dot(u, u) * dot(v, v) {
+            return smallest_of(&[a, b, c], tol);
+        }
+        let t1 = cross(w, u);
+        let t2 = cross(v, w);
+        let (uu, vv) = (dot(u, u), dot(v, v));
+        let off: P = std::array::from_fn(|k| (vv * t1[k] + uu * t2[k]) / (2.0 * w2));
+        Self {
+            c: [a[0] + off[0], a[1] + off[1], a[2] + off[2]],
+            r: norm(off),
+        }
+    }
+
+    /// The ball with a, b, c, d on its surface (their circumsphere).
+    fn four(a: P, b: P, c: P, d: P, tol: f64) -> Self {
+        let (u, v, w) = (sub(b, a), sub(c, a), sub(d, a));
+        let det = dot(u, cross(v, w));
+        let scale = norm(u) * norm(v) * norm(w);
+        if det.abs() <= 1e-12 * scale {
+            return smallest_of(&[a, b, c, d], tol);
+        }
+        // Solve 2 [u; v; w] x = [|u|², |v|², |w|²] by Cramer's rule.
+        let (uu, vv, ww) = (dot(u, u), dot(v, v), dot(w, w));
+        let vw = cross(v, w);
+        let wu = cross(w, u);
+        let uv = cross(u, v);
+        let off: P = std::array::from_fn(|k| (uu * vw[k] + vv * wu[k] + ww * uv[k]) / (2.0 * det));
+        Self {
+            c: [a[0] + off[0], a[1] + off[1], a[2] + off[2]],
+            r: norm(off),
+        }
+    }
+}
+
+/// The smallest ball enclosing up to 4 points, by trying every pair and every non-degenerate
+/// triple (and the quadruple's circumsphere); the fallback for degenerate supports.
+fn smallest_of(pts: &[P], tol: f64) -> Ball {
+    let encloses = |b: &Ball| pts.iter().all(|&p| b.contains(p, tol));
+    let mut best: Option<Ball> = None;
+    let mut offer = |b: Ball| {
+        if b.r.is_finite() && encloses(&b) && best.is_none_or(|x| b.r < x.r) {
+            best = Some(b);
+        }
+    };
+    for i in 0..pts.len() {
+        for j in i + 1..pts.len() {
+            offer(Ball::two(pts[i], pts[j]));
+            for k in j + 1..pts.len() {
+                let (u, v) = (sub(pts[j], pts[i]), sub(pts[k], pts[i]));
+                let w = cross(u, v);
+                if dot(w, w) > f64::EPSILON * dot(u, u) * dot(v, v) {
+                    offer(Ball::three(pts[i], pts[j], pts[k], tol));
+                }
+            }
+        }
+    }
+    best.unwrap_or_else(|| {
+        // Cannot happen for finite points (the farthest pair's ball with tolerance encloses
+        // collinear sets); keep a safe answer anyway.
+        let c = pts.first().copied().unwrap_or([0.0; 3]);
+        let r = pts.iter().map(|&p| norm(sub(p, c))).fold(0.0, f64::max);
+        Ball { c, r }
+    })
+}
+
+/// The minimal sphere enclosing `points` (centre, radius), by randomised Welzl with a fixed
+/// seed, in f64. `None` for no points or non-finite coordinates.
+pub fn bounding_sphere(points: &[[f32; 3]]) -> Option<([f64; 3], f64)> {
+    if points.is_empty() || points.iter().flatten().any(|c| !c.is_finite()) {
+        return None;
+    }
+    let mut p: Vec<P> = points.iter().map(|q| q.map(f64::from)).collect();
+    // Duplicates add nothing but work to the nested loops.
+    let mut seen = HashMap::with_capacity(p.len());
+    p.retain(|q| seen.insert(q.map(f64::to_bits), ()).is_none());
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(0x6E69_665F_5765_6C7A);
+    p.shuffle(&mut rng);
+    let (lo, hi) = p
+        .iter()
+        .fold(([f64::MAX; 3], [f64::MIN; 3]), |(lo, hi), q| {
+            (
+                std::array::from_fn(|k| lo[k].min(q[k])),
+                std::array::from_fn(|k| hi[k].max(q[k])),
+            )
+        });
+    let tol = 1e-10 * norm(sub(hi, lo)).max(f64::MIN_POSITIVE);
+    let mut b = Ball { c: p[0], r: 0.0 };
+    for i in 1..p.len() {
+        if b.contains(p[i], tol) {
+            continue;
+        }
+        // p[i] is on the boundary of the ball of p[..=i].
+        b = Ball { c: p[i], r: 0.0 };
+        for j in 0..i {
+            if b.contains(p[j], tol) {
+                continue;
+            }
+            b = Ball::two(p[i], p[j]);
+            for k in 0..j {
+                if b.contains(p[k], tol) {
+                    continue;
+                }
+                b = Ball::three(p[i], p[j], p[k], tol);
+                for l in 0..k {
+                    if !b.contains(p[l], tol) {
+                        b = Ball::four(p[i], p[j], p[k], p[l], tol);
+                    }
+                }
+            }
+        }
+    }
+    // Guarantee containment whatever the rounding did.
+    let r = p.iter().map(|&q| norm(sub(q, b.c))).fold(0.0, f64::max);
+    Some((b.c, r))
+}
+
+#[cfg(test)]
+mod tests {
+    use std::path::PathBuf;
+
+    use rand::Rng;
+
+    use super::*;
+
+    fn rng(seed: u64) -> rand_pcg::Pcg64 {
+        rand_pcg::Pcg64::seed_from_u64(seed)
+    }
+
+    /// The minimal ball by brute force over every pair, triple and quadruple: the reference.
+    fn brute_force(points: &[[f32; 3]]) -> (P, f64) {
+        let p: Vec<P> = points.iter().map(|q| q.map(f64::from)).collect();
+        let tol = 1e-9;
+        let encloses = |b: &Ball| p.iter().all(|&q| b.contains(q, tol));
+        let mut best = (f64::INFINITY, [0.0; 3]);
+        let mut offer = |b: Ball| {
+            if b.r < best.0 && encloses(&b) {
+                best = (b.r, b.c);
+            }
+        };
+        let n = p.len();
+        for i in 0..n {
+            for j in i + 1..n {
+                offer(Ball::two(p[i], p[j]));
+                for k in j + 1..n {
+                    offer(Ball::three(p[i], p[j], p[k], tol));
+                    for l in k + 1..n {
+                        offer(Ball::four(p[i], p[j], p[k], p[l], tol));
+                    }
+                }
+            }
+        }
+        (best.1, best.0)
+    }
+
+    fn random_points(r: &mut rand_pcg::Pcg64, n: usize, scale: f32) -> Vec<[f32; 3]> {
+        (0..n)
+            .map(|_| std::array::from_fn(|_| r.random_range(-scale..scale)))
+            .collect()
+    }
+
+    #[test]
+    fn welzl_matches_brute_force_on_small_sets() {
+        let mut r = rng(1);
+        for case in 0..60 {
+            let n = 2 + case % 11;
+            let pts = random_points(&mut r, n, 10.0);
+            let (c, rad) = bounding_sphere(&pts).unwrap();
+            let (bc, brad) = brute_force(&pts);
+            assert!(
+                (rad - brad).abs() <= 1e-9 * brad,
+                "case {case}: {rad} vs {brad}"
+            );
+            assert!(
+                norm(sub(c, bc)) <= 1e-6 * brad,
+                "case {case}: centre {c:?} vs {bc:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn welzl_contains_every_point_and_cannot_be_shrunk() {
+        let mut r = rng(2);
+        for (n, scale) in [(1000, 1.0), (20_000, 1000.0), (200_000, 3.0)] {
+            let mut pts = random_points(&mut r, n, scale);
+            // An elongated, offset cloud, so the sphere is not the cube's.
+            for p in &mut pts {
+                p[0] = 3.0 * p[0] + 50.0;
+            }
+            let (c, rad) = bounding_sphere(&pts).unwrap();
+            let d = |q: [f32; 3], c: P| norm(sub(q.map(f64::from), c));
+            assert!(pts.iter().all(|&q| d(q, c) <= rad * (1.0 + 1e-12)));
+            // Minimal: the farthest distance grows whichever way the centre moves (convexity
+            // makes this local test a global one).
+            for _ in 0..64 {
+                let dir: P = std::array::from_fn(|_| r.random_range(-1.0..1.0));
+                let h = 1e-3 * rad / norm(dir);
+                let moved: P = std::array::from_fn(|k| c[k] + h * dir[k]);
+                let far = pts.iter().map(|&q| d(q, moved)).fold(0.0, f64::max);
+                assert!(
+                    far >= rad * (1.0 - 1e-9),
+                    "n = {n}: moving the centre shrank the ball"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn known_spheres() {
+        // Points on a sphere (and inside it): that sphere.
+        let mut r = rng(3);
+        let (c0, r0) = ([3.0f64, -2.0, 5.0], 7.0f64);
+        let mut pts = Vec::new();
+        for i in 0..4000 {
+            let v: P = std::array::from_fn(|_| r.random_range(-1.0..1.0));
+            let len = norm(v);
+            let s = if i % 2 == 0 {
+                r0 / len
+            } else {
+                r0 * 0.9 * r.random::<f64>() / len
+            };
+            pts.push(std::array::from_fn(|k| (c0[k] + s * v[k]) as f32));
+        }
+        let (c, rad) = bounding_sphere(&pts).unwrap();
+        assert!(
+            (rad - r0).abs() < 1e-2 && rad <= r0 * (1.0 + 1e-6),
+            "radius {rad}"
+        );
+        assert!(norm(sub(c, c0)) < 2e-2, "centre {c:?}");
+        // A box's corners: its circumsphere (a fully degenerate, co-spherical support).
+        let (lo, hi) = ([1.0f32, -2.0, 0.0], [4.0f32, 0.0, 10.0]);
+        let corners: Vec<[f32; 3]> = (0..8)
+            .map(|m| std::array::from_fn(|k| if m >> k & 1 == 1 { hi[k] } else { lo[k] }))
+            .collect();
+        let (c, rad) = bounding_sphere(&corners).unwrap();
+        assert!(norm(sub(c, [2.5, -1.0, 5.0])) < 1e-12);
+        assert!((rad - (9.0f64 + 4.0 + 100.0).sqrt() / 2.0).abs() < 1e-12);
+        // An obtuse triangle: the ball on its longest side, not its circumcircle.
+        let (c, rad) =
+            bounding_sphere(&[[0.0, 0.0, 0.0], [4.0, 0.0, 0.0], [2.0, 0.5, 0.0]]).unwrap();
+        assert!(norm(sub(c, [2.0, 0.0, 0.0])) < 1e-12 && (rad - 2.0).abs() < 1e-12);
+        // A regular tetrahedron: its circumsphere, radius √(3/8) · edge.
+        let t = [
+            [1.0f32, 1.0, 1.0],
+            [1.0, -1.0, -1.0],
+            [-1.0, 1.0, -1.0],
+            [-1.0, -1.0, 1.0],
+        ];
+        let (c, rad) = bounding_sphere(&t).unwrap();
+        assert!(norm(c) < 1e-12 && (rad - 3f64.sqrt()).abs() < 1e-12);
+        // Collinear and duplicate points.
+        let line: Vec<[f32; 3]> = (0..50).map(|i| [i as f32, 2.0 * i as f32, 0.0]).collect();
+        let (_, rad) = bounding_sphere(&line).unwrap();
+        assert!((rad - 49.0 * 5f64.sqrt() / 2.0).abs() < 1e-9);
+        assert_eq!(
+            bounding_sphere(&[[1.0, 2.0, 3.0]; 5]),
+            Some(([1.0, 2.0, 3.0], 0.0))
+        );
+        assert_eq!(bounding_sphere(&[]), None);
+        assert_eq!(bounding_sphere(&[[f32::NAN, 0.0, 0.0]]), None);
+    }
+
+    /// A grid of `dims` points with spacing `h` from the origin, v = f(x, y, z).
+    fn grid(dims: [usize; 3], h: [f64; 3], f: impl Fn([f32; 3]) -> f32) -> Dataset {
+        let mut points = Vec::new();
+        for k in 0..dims[2] {
+            for j in 0..dims[1] {
+                for i in 0..dims[0] {
+                    points.push([
+                        (i as f64 * h[0]) as f32,
+                        (j as f64 * h[1]) as f32,
+                        (k as f64 * h[2]) as f32,
+                    ]);
+                }
+            }
+        }
+        Dataset {
+            values: points.iter().map(|&p| f(p)).collect(),
+            points,
+            grid: Some(GridInfo {
+                dims,
+                origin: [0.0; 3],
+                spacing: h,
+            }),
+            cells: None,
+            source: PathBuf::from("grid"),
+            field: "v".into(),
+        }
+    }
+
+    fn close(a: f32, b: f64, what: &str) {
+        assert!(
+            (f64::from(a) - b).abs() <= 1e-5 * b.abs().max(1e-3),
+            "{what}: {a} vs {b}"
+        );
+    }
+
+    #[test]
+    fn grid_delta_and_lipschitz_by_hand() {
+        // Box [0,1]×[0,1]×[0,2]; v = 4x + y ranges over [0, 5]; the steepest neighbour pair is
+        // along x: 2 per 0.5 = 4 (world). r = √6 / 2, so L = 4 · r · 2/5 and δ = 0.5 / r.
+        let ds = grid([3, 2, 2], [0.5, 1.0, 2.0], |p| 4.0 * p[0] + p[1]);
+        let p = prepare(&ds, &PrepareOptions::default()).unwrap();
+        let r = 6f64.sqrt() / 2.0;
+        close(p.norm.radius, r, "radius");
+        assert_eq!(p.norm.centre, [0.5, 0.5, 1.0]);
+        assert_eq!((p.norm.vmin, p.norm.vmax), (0.0, 5.0));
+        close(p.lipschitz, 4.0 * r * 2.0 / 5.0, "L");
+        close(p.step_delta, 0.5 / r, "δ");
+        assert!(p.complete_grid && p.cells.is_none() && p.dropped == 0);
+        assert!(
+            p.points
+                .iter()
+                .all(|q| glam::Vec3::from(*q).length() <= 1.0 + 1e-6)
+        );
+        let (lo, hi) = range(&p.values);
+        assert_eq!((lo, hi), (-1.0, 1.0));
+    }
+
+    fn range(v: &[f32]) -> (f32, f32) {
+        v.iter()
+            .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &x| {
+                (a.min(x), b.max(x))
+            })
+    }
+
+    /// Two hexahedra side by side: x ∈ {0, 1, 3}, y ∈ {0, 1}, z ∈ {0, 2}; v = x².
+    fn two_hexes() -> Dataset {
+        let xs = [0.0f32, 1.0, 3.0];
+        let mut points = Vec::new();
+        for z in [0.0, 2.0] {
+            for y in [0.0, 1.0] {
+                for x in xs {
+                    points.push([x, y, z]);
+                }
+            }
+        }
+        // Index of (ix, iy, iz).
+        let id = |i: u32, j: u32, k: u32| i + 3 * (j + 2 * k);
+        let hex = |i: u32| {
+            [
+                id(i, 0, 0),
+                id(i + 1, 0, 0),
+                id(i + 1, 1, 0),
+                id(i, 1, 0),
+                id(i, 0, 1),
+                id(i + 1, 0, 1),
+                id(i + 1, 1, 1),
+                id(i, 1, 1),
+            ]
+        };
+        let mut connectivity = hex(0).to_vec();
+        connectivity.extend_from_slice(&hex(1));
+        Dataset {
+            values: points.iter().map(|p| p[0] * p[0]).collect(),
+            points,
+            grid: None,
+            cells: Some(Cells {
+                kinds: vec![CellKind::Hexahedron; 2],
+                offsets: vec![0, 8, 16],
+                connectivity,
+            }),
+            source: PathBuf::from("two-hexes"),
+            field: "v".into(),
+        }
+    }
+
+    #[test]
+    fn two_hex_mesh_delta_and_lipschitz_by_hand() {
+        let ds = two_hexes();
+        // 2 × 12 edges, 4 shared: 20. Lengths: 10 of 1, 4 of 2 along x, 6 of 2 along z.
+        let edges = unique_edges(ds.cells.as_ref().unwrap());
+        assert_eq!(edges.len(), 20);
+        let p = prepare(&ds, &PrepareOptions::default()).unwrap();
+        // Minimal sphere: the box [0,3]×[0,1]×[0,2], r = √14 / 2.
+        let r = 14f64.sqrt() / 2.0;
+        close(p.norm.radius, r, "radius");
+        close(p.step_delta, 1.0 / r, "δ");
+        // Steepest edge: x from 1 to 3, v from 1 to 9: slope 4; values span 9.
+        close(p.lipschitz, 4.0 * r * 2.0 / 9.0, "L");
+        assert!(!p.complete_grid);
+        assert_eq!(p.cells.as_ref().unwrap().len(), 2);
+    }
+
+    #[test]
+    fn delta_is_the_0_1_percentile() {
+        let mut v: Vec<f64> = (1..=2000).map(f64::from).rev().collect();
+        v.shuffle(&mut rng(4));
+        assert_eq!(percentile(&mut v, 0.1), Some(2.0));
+        assert_eq!(percentile(&mut [5.0, 3.0, 9.0], 0.1), Some(3.0));
+        assert_eq!(percentile(&mut [], 0.1), None);
+    }
+
+    #[test]
+    fn a_point_cloud_of_a_lattice_matches_the_grid() {
+        let g = grid([5, 4, 3], [0.5, 1.0, 2.0], |p| 4.0 * p[0] + p[1]);
+        let mut cloud = g.clone();
+        cloud.grid = None;
+        let a = prepare(&g, &PrepareOptions::default()).unwrap();
+        let b = prepare(&cloud, &PrepareOptions::default()).unwrap();
+        close(b.norm.radius, f64::from(a.norm.radius), "radius");
+        close(b.step_delta, f64::from(a.step_delta), "δ");
+        close(b.lipschitz, f64::from(a.lipschitz), "L");
+        assert!(!b.complete_grid && b.cells.is_none());
+    }
+
+    #[test]
+    fn constant_fields_have_zero_slope() {
+        let ds = grid([3, 3, 3], [1.0; 3], |_| 2.5);
+        let p = prepare(&ds, &PrepareOptions::default()).unwrap();
+        assert_eq!(p.lipschitz, 0.0);
+        assert!(p.values.iter().all(|&v| v == 0.0));
+        assert_eq!((p.norm.vmin, p.norm.vmax), (2.5, 2.5));
+        let mut cloud = ds.clone();
+        cloud.grid = None;
+        assert_eq!(
+            prepare(&cloud, &PrepareOptions::default())
+                .unwrap()
+                .lipschitz,
+            0.0
+        );
+    }
+
+    #[test]
+    fn nonfinite_samples_are_named_or_dropped() {
+        let mut ds = grid([4, 2, 2], [1.0; 3], |p| p[0] + p[2]);
+        ds.values[3] = f32::NAN;
+        ds.values[9] = f32::INFINITY;
+        match prepare(&ds, &PrepareOptions::default()) {
+            Err(e @ Error::NonFinite { .. }) => {
+                let Error::NonFinite {
+                    count,
+                    total,
+                    first_index,
+                    first_point,
+                } = e
+                else {
+                    unreachable!()
+                };
+                assert_eq!((count, total, first_index), (2, 16, 3));
+                assert_eq!(first_point, [3.0, 0.0, 0.0]);
+                let msg = e.to_string();
+                assert!(msg.contains("2 of 16") && msg.contains("index 3"), "{msg}");
+            }
+            other => panic!("expected NonFinite, got {other:?}"),
+        }
+        let p = prepare(
+            &ds,
+            &PrepareOptions {
+                drop_nonfinite: true,
+            },
+        )
+        .unwrap();
+        assert_eq!((p.dropped, p.points.len(), p.values.len()), (2, 14, 14));
+        assert!(!p.complete_grid);
+        // Of the 3 grid cells, index 3 = (3,0,0) is in the last, 9 = (1,0,1) in the first two.
+        let cells = p.cells.as_ref().unwrap();
+        assert_eq!(cells.len(), 0);
+        assert!(p.notes.iter().any(|n| n.contains("no longer its domain")));
+        assert!(p.values.iter().all(|v| v.is_finite()));
+
+        // Only index 3 dropped: the first two cells remain, renumbered into the kept points.
+        let mut ds = grid([4, 2, 2], [1.0; 3], |p| p[0] + p[2]);
+        ds.points[3][1] = f32::NEG_INFINITY;
+        let p = prepare(
+            &ds,
+            &PrepareOptions {
+                drop_nonfinite: true,
+            },
+        )
+        .unwrap();
+        let cells = p.cells.as_ref().unwrap();
+        assert_eq!(cells.len(), 2);
+        assert!(
+            cells
+                .connectivity
+                .iter()
+                .all(|&v| (v as usize) < p.points.len())
+        );
+        // Old cell 0 is (0, 1, 5, 4, 8, 9, 13, 12); every index past 3 moves down by one.
+        assert_eq!(cells.cell(0), &[0, 1, 4, 3, 7, 8, 12, 11]);
+        // δ and L still come from the grid neighbours that remain.
+        close(p.step_delta, 1.0 / f64::from(p.norm.radius), "δ");
+    }
+
+    #[test]
+    fn dropping_from_a_mesh_removes_the_cells_that_touch() {
+        let mut ds = two_hexes();
+        ds.values[2] = f32::NAN; // (3, 0, 0): only the second hexahedron uses it
+        let p = prepare(
+            &ds,
+            &PrepareOptions {
+                drop_nonfinite: true,
+            },
+        )
+        .unwrap();
+        assert_eq!(p.dropped, 1);
+        let cells = p.cells.as_ref().unwrap();
+        assert_eq!(cells.len(), 1);
+        // The first hexahedron (0, 1, 4, 3, 6, 7, 10, 9), every index past 2 moved down by one.
+        assert_eq!(cells.cell(0), &[0, 1, 3, 2, 5, 6, 9, 8]);
+        assert!(p.notes.iter().any(|n| n.contains("1 of 2 cells")));
+    }
+
+    #[test]
+    fn degenerate_datasets_are_errors() {
+        let empty = Dataset::default();
+        assert!(
+            prepare(&empty, &PrepareOptions::default())
+                .unwrap_err()
+                .to_string()
+                .contains("no samples")
+        );
+        let mut one = grid([1, 1, 1], [1.0; 3], |_| 1.0);
+        assert!(
+            prepare(&one, &PrepareOptions::default())
+                .unwrap_err()
+                .to_string()
+                .contains("coincide")
+        );
+        one.values.push(2.0);
+        assert!(prepare(&one, &PrepareOptions::default()).is_err());
+        let mut all_nan = grid([2, 2, 2], [1.0; 3], |_| f32::NAN);
+        assert!(
+            prepare(
+                &all_nan,
+                &PrepareOptions {
+                    drop_nonfinite: true
+                }
+            )
+            .unwrap_err()
+            .to_string()
+            .contains("all 8")
+        );
+        all_nan.grid.as_mut().unwrap().dims = [3, 2, 2];
+        assert!(
+            prepare(&all_nan, &PrepareOptions::default())
+                .unwrap_err()
+                .to_string()
+                .contains("dims")
+        );
+        let mut bad = two_hexes();
+        bad.cells.as_mut().unwrap().connectivity[3] = 99;
+        assert!(
+            prepare(&bad, &PrepareOptions::default())
+                .unwrap_err()
+                .to_string()
+                .contains("99")
+        );
+    }
+
+    #[test]
+    fn real_data_normalises_into_the_unit_sphere() {
+        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data/");
+        let opts = crate::readers::ReadOptions::default();
+        let h = crate::readers::read(&PathBuf::from(dir).join("hydrogen.vti"), &opts).unwrap();
+        let p = prepare(&h, &PrepareOptions::default()).unwrap();
+        // 64³ grid, spacing 1: the box's half diagonal is 63 √3 / 2, δ = 1 / r.
+        let r = 63.0 * 3f64.sqrt() / 2.0;
+        close(p.norm.radius, r, "hydrogen radius");
+        close(p.step_delta, 1.0 / r, "hydrogen δ");
+        assert!(p.complete_grid && p.lipschitz > 0.0);
+        let d = crate::readers::read(&PathBuf::from(dir).join("disk_out_ref.vtu"), &opts).unwrap();
+        let q = prepare(&d, &PrepareOptions::default()).unwrap();
+        assert!(q.step_delta > 0.0 && q.step_delta < 0.1);
+        assert!(q.lipschitz.is_finite() && q.lipschitz > 0.0);
+        for pr in [&p, &q] {
+            assert!(
+                pr.points
+                    .iter()
+                    .all(|x| glam::Vec3::from(*x).length() <= 1.0 + 1e-6)
+            );
+            let (lo, hi) = range(&pr.values);
+            assert!(lo >= -1.0 && hi <= 1.0 + 1e-6 && lo < -0.99 && hi > 0.99);
+        }
+        eprintln!(
+            "hydrogen: r = {}, δ = {}, L = {}; disk_out_ref: c = {:?}, r = {}, δ = {}, L = {}",
+            p.norm.radius,
+            p.step_delta,
+            p.lipschitz,
+            q.norm.centre,
+            q.norm.radius,
+            q.step_delta,
+            q.lipschitz
+        );
+    }
+}

@@ -1,0 +1,681 @@
+//! VTK readers through `vtkio`: XML ImageData (`.vti`) and UnstructuredGrid (`.vtu`), and the
+//! legacy `.vtk` equivalents, in every encoding vtkio decodes (ascii, inline binary, base64
+//! appended, zlib / lz4 / lzma compression). Raw appended data, which vtkio 0.7.0-rc2 does not
+//! decode, is rewritten to inline binary first ([`super::vtk_fixups`]).
+//!
+//! The ImageData `Direction` matrix is ignored (vtkio does not read it): grids are axis-aligned.
+//! Multi-piece files are assembled: ImageData pieces into the whole extent, UnstructuredGrid
+//! pieces concatenated (shared points are duplicated, as VTK stores them).
+
+use std::collections::BTreeMap;
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::path::Path;
+
+use vtkio::Vtk;
+use vtkio::model::{
+    Attribute, Attributes, CellType, DataSet, Extent, ImageDataPiece, UnstructuredGridPiece,
+    VertexNumbers,
+};
+
+use super::ReadReport;
+use super::fields::{self, Array, Choice};
+use crate::dataset::{CellKind, Cells, Dataset, GridInfo};
+use crate::{Error, Result};
+
+/// The identity `Direction` of an ImageData.
+const IDENTITY: [f64; 9] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+
+/// Reads a `.vti`, `.vtu` or legacy `.vtk` file.
+pub(super) fn read_vtk(
+    path: &Path,
+    field: Option<&str>,
+    report: &mut ReadReport,
+) -> Result<Dataset> {
+    let (vtk, declared) = import(path)?;
+    let legacy = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("vtk"));
+    let expected = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    let (kind, ds) = match vtk.data {
+        DataSet::ImageData {
+            extent,
+            origin,
+            spacing,
+            pieces,
+            ..
+        } => {
+            let pieces = load_pieces(path, pieces)?;
+            let first = pieces.first().map(|p| &p.data);
+            check_decoded(path, first, &declared.point_arrays, field, report)?;
+            if let Some(d) = declared.direction.filter(|d| *d != IDENTITY) {
+                report.warnings.push(format!(
+                    "{}: the grid's Direction matrix {d:?} is ignored: the grid is read \
+                     axis-aligned",
+                    path.display()
+                ));
+            }
+            (
+                "ImageData",
+                image_data(path, &extent, origin, spacing, &pieces, field, report)?,
+            )
+        }
+        DataSet::UnstructuredGrid { pieces, .. } => {
+            let pieces = load_pieces(path, pieces)?;
+            let first = pieces.first().map(|p| &p.data);
+            check_decoded(path, first, &declared.point_arrays, field, report)?;
+            (
+                "UnstructuredGrid",
+                unstructured(path, &pieces, field, report)?,
+            )
+        }
+        other => {
+            let kind = match other {
+                DataSet::PolyData { .. } => "PolyData",
+                DataSet::StructuredGrid { .. } => "StructuredGrid",
+                DataSet::RectilinearGrid { .. } => "RectilinearGrid",
+                _ => "a field-only data set",
+            };
+            return Err(Error::BadInput(format!(
+                "{}: the file holds VTK {kind}; nif reads ImageData (.vti) and UnstructuredGrid \
+                 (.vtu) volumes (in ParaView, resample to an image or save as an unstructured grid)",
+                path.display()
+            )));
+        }
+    };
+    let matches = match (expected.as_deref(), kind) {
+        (Some("vti"), "ImageData") | (Some("vtu"), "UnstructuredGrid") => true,
+        _ => legacy,
+    };
+    if !matches {
+        report.warnings.push(format!(
+            "{}: the extension says {} but the file holds {kind}; read as {kind}",
+            path.display(),
+            expected.as_deref().unwrap_or("?")
+        ));
+    }
+    Ok(ds)
+}
+
+/// Fails if vtkio silently dropped the array asked for (or, with no field, the first one), and
+/// warns about any other array it dropped. `declared` lists the file's point arrays.
+fn check_decoded(
+    path: &Path,
+    data: Option<&Attributes>,
+    declared: &[String],
+    field: Option<&str>,
+    report: &mut ReadReport,
+) -> Result<()> {
+    let Some(data) = data else { return Ok(()) };
+    let (point, _) = arrays(data);
+    let lost: Vec<&String> = declared
+        .iter()
+        .filter(|d| !point.iter().any(|a| a.name == d.as_str()))
+        .collect();
+    if lost.is_empty() {
+        return Ok(());
+    }
+    let wanted: Option<&str> = match field {
+        None => declared.first().map(String::as_str),
+        Some(f) if point.iter().any(|a| a.name == f) => None,
+        Some(f) => Some(f.rsplit_once(':').map_or(f, |(b, _)| b)),
+    };
+    if let Some(w) = wanted
+        && lost.iter().any(|l| l.as_str() == w)
+    {
+        return Err(Error::Parse {
+            path: path.to_path_buf(),
+            problem: format!(
+                "point array {w:?} is declared but could not be decoded (a damaged or \
+                 unsupported encoding)"
+            ),
+        });
+    }
+    report.warnings.push(format!(
+        "{}: could not decode point array(s) {}",
+        path.display(),
+        lost.iter()
+            .map(|l| format!("{l:?}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    ));
+    Ok(())
+}
+
+/// Parses the file; also returns the point arrays an XML file declares. vtkio indexes its input unchecked in places and can panic on a malformed
+/// file; that panic is turned into a [`Error::Parse`] so that bad input never aborts a caller.
+fn import(path: &Path) -> Result<(Vtk, super::vtk_fixups::Declared)> {
+    let legacy = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("vtk"));
+    let bytes = if legacy {
+        Vec::new()
+    } else {
+        std::fs::read(path).map_err(|source| Error::Io {
+            path: path.to_path_buf(),
+            source,
+        })?
+    };
+    if !legacy && !looks_like_vtk_xml(&bytes) {
+        return Err(Error::Parse {
+            path: path.to_path_buf(),
+            problem: "not a VTK XML file (no <VTKFile> element near the start)".into(),
+        });
+    }
+    let parsed = catch_unwind(AssertUnwindSafe(|| -> Result<Vtk> {
+        let mut vtk = if legacy {
+            if !path.exists() {
+                return Err(Error::Io {
+                    path: path.to_path_buf(),
+                    source: std::io::Error::from(std::io::ErrorKind::NotFound),
+                });
+            }
+            Vtk::import(path).map_err(|e| parse_error(path, &e))?
+        } else {
+            let inlined = super::vtk_fixups::fix(&bytes).map_err(|problem| Error::Parse {
+                path: path.to_path_buf(),
+                problem,
+            })?;
+            let xml: &[u8] = inlined.as_deref().unwrap_or(&bytes);
+            Vtk::parse_xml(xml).map_err(|e| parse_error(path, &e))?
+        };
+        vtk.file_path = Some(path.to_path_buf());
+        Ok(vtk)
+    }));
+    let vtk = parsed.unwrap_or_else(|panic| Err(panic_error(path, &*panic)))?;
+    Ok((vtk, super::vtk_fixups::declared(&bytes)))
+}
+
+/// Whether the first 4 KiB mention a `<VTKFile` element.
+fn looks_like_vtk_xml(bytes: &[u8]) -> bool {
+    let head = &bytes[..bytes.len().min(4096)];
+    head.windows(8).any(|w| w == b"<VTKFile")
+}
+
+fn parse_error(path: &Path, e: &vtkio::Error) -> Error {
+    Error::Parse {
+        path: path.to_path_buf(),
+        problem: format!("not a readable VTK file: {e}"),
+    }
+}
+
+fn panic_error(path: &Path, panic: &(dyn std::any::Any + Send)) -> Error {
+    let msg = panic
+        .downcast_ref::<String>()
+        .map(String::as_str)
+        .or_else(|| panic.downcast_ref::<&str>().copied())
+        .unwrap_or("unknown reason");
+    Error::Parse {
+        path: path.to_path_buf(),
+        problem: format!("malformed VTK file (the parser gave up: {msg})"),
+    }
+}
+
+/// Loads every piece (inline, or stored in a separate file for parallel formats).
+fn load_pieces<P>(path: &Path, pieces: Vec<vtkio::model::Piece<P>>) -> Result<Vec<P>>
+where
+    P: vtkio::model::PieceData,
+{
+    if pieces.is_empty() {
+        return Err(Error::Parse {
+            path: path.to_path_buf(),
+            problem: "the data set has no pieces".into(),
+        });
+    }
+    pieces
+        .into_iter()
+        .map(
+            |p| match catch_unwind(AssertUnwindSafe(|| p.into_loaded_piece_data(Some(path)))) {
+                Ok(Ok(piece)) => Ok(piece),
+                Ok(Err(e)) => Err(Error::Parse {
+                    path: path.to_path_buf(),
+                    problem: format!("cannot load a piece: {e}"),
+                }),
+                Err(panic) => Err(panic_error(path, &*panic)),
+            },
+        )
+        .collect()
+}
+
+/// The point arrays (legacy FIELD arrays included) and the names of the cell arrays.
+fn arrays(data: &Attributes) -> (Vec<Array<'_>>, Vec<String>) {
+    fn collect<'a>(attrs: &'a [Attribute], out: &mut Vec<Array<'a>>) {
+        for a in attrs {
+            match a {
+                Attribute::DataArray(d) => out.push(Array {
+                    name: &d.name,
+                    components: d.elem.num_comp() as usize,
+                    data: &d.data,
+                }),
+                Attribute::Field { data_array, .. } => {
+                    out.extend(data_array.iter().map(|f| Array {
+                        name: &f.name,
+                        components: f.elem as usize,
+                        data: &f.data,
+                    }));
+                }
+            }
+        }
+    }
+    let mut point = Vec::new();
+    collect(&data.point, &mut point);
+    let mut cell = Vec::new();
+    collect(&data.cell, &mut cell);
+    (point, cell.iter().map(|a| a.name.to_owned()).collect())
+}
+
+/// Chooses the field among a piece's arrays (and remembers the choice in the report).
+fn choose(
+    path: &Path,
+    data: &Attributes,
+    spec: Option<&str>,
+    report: &mut ReadReport,
+) -> Result<Choice> {
+    let (point, cell) = arrays(data);
+    let choice = fields::choose(path, &point, &cell, spec)?;
+    report.point_arrays = fields::describe(&point);
+    report.field_was_default = choice.default;
+    if let Some(w) = &choice.warning {
+        report.warnings.push(w.clone());
+    }
+    Ok(choice)
+}
+
+/// The chosen scalar of each of `n` points of a piece.
+fn values(path: &Path, data: &Attributes, choice: &Choice, n: usize) -> Result<Vec<f32>> {
+    let (point, cell) = arrays(data);
+    let Some(a) = point.iter().find(|a| a.name == choice.array) else {
+        // Later pieces must carry the same arrays as the first.
+        return Err(fields::choose(path, &point, &cell, Some(&choice.array))
+            .err()
+            .unwrap_or_else(|| Error::Parse {
+                path: path.to_path_buf(),
+                problem: format!("array {:?} missing from a piece", choice.array),
+            }));
+    };
+    fields::scalars(path, a.name, a.data, a.components, choice.pick, Some(n))
+}
+
+/// `(start, dims)` of an extent.
+fn extent_dims(path: &Path, extent: &Extent) -> Result<([i64; 3], [usize; 3])> {
+    let bad = |what: String| Error::Parse {
+        path: path.to_path_buf(),
+        problem: what,
+    };
+    match extent {
+        Extent::Dims(d) => Ok(([0; 3], d.map(|n| n as usize))),
+        Extent::Ranges(r) => {
+            let mut start = [0i64; 3];
+            let mut dims = [0usize; 3];
+            for a in 0..3 {
+                let (s, e) = (i64::from(*r[a].start()), i64::from(*r[a].end()));
+                if e < s {
+                    return Err(bad(format!("empty extent {s}..{e} along axis {a}")));
+                }
+                start[a] = s;
+                dims[a] = (e - s + 1) as usize;
+            }
+            Ok((start, dims))
+        }
+    }
+}
+
+fn image_data(
+    path: &Path,
+    whole: &Extent,
+    origin: [f32; 3],
+    spacing: [f32; 3],
+    pieces: &[ImageDataPiece],
+    field: Option<&str>,
+    report: &mut ReadReport,
+) -> Result<Dataset> {
+    let (start, dims) = extent_dims(path, whole)?;
+    let n = dims
+        .iter()
+        .try_fold(1usize, |acc, &d| acc.checked_mul(d))
+        .filter(|&n| n > 0)
+        .ok_or_else(|| Error::Parse {
+            path: path.to_path_buf(),
+            problem: format!("bad grid dimensions {dims:?}"),
+        })?;
+    for a in 0..3 {
+        if dims[a] > 1 && !(spacing[a].is_finite() && spacing[a] != 0.0) {
+            return Err(Error::BadInput(format!(
+                "{}: grid spacing {:?} along axis {a} must be finite and non-zero",
+                path.display(),
+                spacing[a]
+            )));
+        }
+    }
+    if origin.iter().any(|o| !o.is_finite()) {
+        return Err(Error::BadInput(format!(
+            "{}: grid origin {origin:?} is not finite",
+            path.display()
+        )));
+    }
+    let spacing = spacing.map(f64::from);
+    // VTK's Origin is the position of index (0, 0, 0); the extent may start elsewhere.
+    let grid_origin: [f64; 3] =
+        std::array::from_fn(|a| f64::from(origin[a]) + start[a] as f64 * spacing[a]);
+    let first = pieces.first().ok_or_else(|| Error::Parse {
+        path: path.to_path_buf(),
+        problem: "no pieces".into(),
+    })?;
+    let choice = choose(path, &first.data, field, report)?;
+    let mut values = vec![f32::NAN; n];
+    let mut covered = vec![false; n];
+    for piece in pieces {
+        let (ps, pd) = extent_dims(path, &piece.extent)?;
+        let pn = pd.iter().product();
+        let v = self::values(path, &piece.data, &choice, pn)?;
+        let mut src = 0;
+        for k in 0..pd[2] {
+            for j in 0..pd[1] {
+                for i in 0..pd[0] {
+                    let g = [i as i64 + ps[0], j as i64 + ps[1], k as i64 + ps[2]];
+                    let rel: [i64; 3] = std::array::from_fn(|a| g[a] - start[a]);
+                    if (0..3).any(|a| rel[a] < 0 || rel[a] >= dims[a] as i64) {
+                        return Err(Error::Parse {
+                            path: path.to_path_buf(),
+                            problem: format!(
+                                "piece extent {:?} lies outside the whole extent",
+                                piece.extent
+                            ),
+                        });
+                    }
+                    let idx =
+                        rel[0] as usize + dims[0] * (rel[1] as usize + dims[1] * rel[2] as usize);
+                    values[idx] = v[src];
+                    covered[idx] = true;
+                    src += 1;
+                }
+            }
+        }
+    }
+    if let Some(missing) = covered.iter().position(|c| !c) {
+        return Err(Error::Parse {
+            path: path.to_path_buf(),
+            problem: format!(
+                "the pieces do not cover the whole extent (point {missing} has no value)"
+            ),
+        });
+    }
+    let mut points = Vec::with_capacity(n);
+    for k in 0..dims[2] {
+        for j in 0..dims[1] {
+            for i in 0..dims[0] {
+                let ijk = [i, j, k];
+                points.push(std::array::from_fn(|a| {
+                    (grid_origin[a] + ijk[a] as f64 * spacing[a]) as f32
+                }));
+            }
+        }
+    }
+    Ok(Dataset {
+        points,
+        values,
+        grid: Some(GridInfo {
+            dims,
+            origin: grid_origin,
+            spacing,
+        }),
+        cells: None,
+        source: path.to_path_buf(),
+        field: choice.label,
+    })
+}
+
+/// What nif does with a VTK cell type.
+enum CellUse {
+    /// Keep it as this kind.
+    Keep(CellKind),
+    /// A voxel: keep as a hexahedron, nodes reordered.
+    Voxel,
+    /// 0-, 1- or 2-D: skip it.
+    Skip,
+    /// A 3-D cell nif cannot model.
+    Unsupported,
+}
+
+fn cell_use(t: CellType) -> CellUse {
+    use CellType as T;
+    match t {
+        T::Tetra => CellUse::Keep(CellKind::Tetra),
+        T::Hexahedron => CellUse::Keep(CellKind::Hexahedron),
+        T::Wedge => CellUse::Keep(CellKind::Wedge),
+        T::Pyramid => CellUse::Keep(CellKind::Pyramid),
+        T::Voxel => CellUse::Voxel,
+        T::Vertex
+        | T::PolyVertex
+        | T::Line
+        | T::PolyLine
+        | T::Triangle
+        | T::TriangleStrip
+        | T::Polygon
+        | T::Pixel
+        | T::Quad
+        | T::QuadraticEdge
+        | T::QuadraticTriangle
+        | T::QuadraticQuad
+        | T::BiquadraticQuad
+        | T::QuadraticLinearQuad
+        | T::BiquadraticTriangle
+        | T::CubicLine
+        | T::ParametricCurve
+        | T::ParametricSurface
+        | T::ParametricTriSurface
+        | T::ParametricQuadSurface
+        | T::HigherOrderEdge
+        | T::HigherOrderTriangle
+        | T::HigherOrderQuad
+        | T::HigherOrderPolygon
+        | T::LagrangeCurve
+        | T::LagrangeTriangle
+        | T::LagrangeQuadrilateral
+        | T::BezierCurve
+        | T::BezierTriangle
+        | T::BezierQuadrilateral => CellUse::Skip,
+        _ => CellUse::Unsupported,
+    }
+}
+
+/// A cell type's name and VTK number, for messages.
+fn type_name(t: CellType) -> String {
+    format!("{t:?} ({})", t as u8)
+}
+
+/// `(offsets with a leading 0, connectivity)` of a piece's cells.
+fn cell_lists(
+    path: &Path,
+    verts: &VertexNumbers,
+    n_cells: usize,
+) -> Result<(Vec<usize>, Vec<u64>)> {
+    let bad = |problem: String| Error::Parse {
+        path: path.to_path_buf(),
+        problem,
+    };
+    match verts {
+        VertexNumbers::XML {
+            connectivity,
+            offsets,
+        } => {
+            // VTK XML stores end offsets; some writers add a leading 0.
+            let ends: &[u64] = if offsets.len() == n_cells + 1 && offsets.first() == Some(&0) {
+                &offsets[1..]
+            } else if offsets.len() == n_cells {
+                offsets
+            } else {
+                return Err(bad(format!(
+                    "{} cell offsets for {n_cells} cells",
+                    offsets.len()
+                )));
+            };
+            let mut out = Vec::with_capacity(n_cells + 1);
+            out.push(0usize);
+            for &e in ends {
+                let e = usize::try_from(e).map_err(|_| bad("cell offset too large".into()))?;
+                if e < *out.last().unwrap_or(&0) || e > connectivity.len() {
+                    return Err(bad(format!(
+                        "cell offset {e} out of order or past the connectivity ({})",
+                        connectivity.len()
+                    )));
+                }
+                out.push(e);
+            }
+            Ok((out, connectivity.clone()))
+        }
+        VertexNumbers::Legacy {
+            num_cells,
+            vertices,
+        } => {
+            if *num_cells as usize != n_cells {
+                return Err(bad(format!("{num_cells} cells but {n_cells} cell types")));
+            }
+            let mut offsets = vec![0usize];
+            let mut conn = Vec::with_capacity(vertices.len().saturating_sub(n_cells));
+            let mut i = 0;
+            while i < vertices.len() {
+                let k = vertices[i] as usize;
+                let cell = vertices
+                    .get(i + 1..i + 1 + k)
+                    .ok_or_else(|| bad("truncated legacy cell list".into()))?;
+                conn.extend(cell.iter().map(|&v| u64::from(v)));
+                offsets.push(conn.len());
+                i += 1 + k;
+            }
+            if offsets.len() != n_cells + 1 {
+                return Err(bad(format!(
+                    "the cell list holds {} cells, expected {n_cells}",
+                    offsets.len() - 1
+                )));
+            }
+            Ok((offsets, conn))
+        }
+    }
+}
+
+fn unstructured(
+    path: &Path,
+    pieces: &[UnstructuredGridPiece],
+    field: Option<&str>,
+    report: &mut ReadReport,
+) -> Result<Dataset> {
+    let first = pieces.first().ok_or_else(|| Error::Parse {
+        path: path.to_path_buf(),
+        problem: "no pieces".into(),
+    })?;
+    let choice = choose(path, &first.data, field, report)?;
+    let mut points: Vec<[f32; 3]> = Vec::new();
+    let mut values = Vec::new();
+    let mut cells = Cells {
+        kinds: Vec::new(),
+        offsets: vec![0],
+        connectivity: Vec::new(),
+    };
+    let mut skipped: BTreeMap<String, usize> = BTreeMap::new();
+    let mut unsupported: BTreeMap<String, usize> = BTreeMap::new();
+    let mut voxels = 0usize;
+    for piece in pieces {
+        let coords = fields::to_f32(path, "Points", &piece.points)?;
+        if coords.len() % 3 != 0 {
+            return Err(Error::Parse {
+                path: path.to_path_buf(),
+                problem: format!("{} point coordinates is not a multiple of 3", coords.len()),
+            });
+        }
+        let base = points.len();
+        let n = coords.len() / 3;
+        points.extend(coords.chunks_exact(3).map(|c| [c[0], c[1], c[2]]));
+        values.extend(self::values(path, &piece.data, &choice, n)?);
+        let n_cells = piece.cells.types.len();
+        let (offsets, conn) = cell_lists(path, &piece.cells.cell_verts, n_cells)?;
+        for (c, &t) in piece.cells.types.iter().enumerate() {
+            let nodes = &conn[offsets[c]..offsets[c + 1]];
+            let kind = match cell_use(t) {
+                CellUse::Keep(k) => k,
+                CellUse::Voxel => CellKind::Hexahedron,
+                CellUse::Skip => {
+                    *skipped.entry(type_name(t)).or_default() += 1;
+                    continue;
+                }
+                CellUse::Unsupported => {
+                    *unsupported.entry(type_name(t)).or_default() += 1;
+                    continue;
+                }
+            };
+            if nodes.len() != kind.nodes() {
+                return Err(Error::Parse {
+                    path: path.to_path_buf(),
+                    problem: format!(
+                        "cell {c} ({}) has {} nodes, expected {}",
+                        type_name(t),
+                        nodes.len(),
+                        kind.nodes()
+                    ),
+                });
+            }
+            let mut ids = [0u32; 8];
+            for (slot, &v) in ids.iter_mut().zip(nodes) {
+                let v = usize::try_from(v)
+                    .ok()
+                    .filter(|&v| v < n)
+                    .ok_or_else(|| Error::Parse {
+                        path: path.to_path_buf(),
+                        problem: format!("cell {c} uses point {v}, but the piece has {n} points"),
+                    })?;
+                *slot = u32::try_from(base + v).map_err(|_| {
+                    Error::BadInput(format!("{}: more than 2³² points", path.display()))
+                })?;
+            }
+            if matches!(cell_use(t), CellUse::Voxel) {
+                // Voxel nodes go x, y, z like a pixel; hexahedron nodes go round each face.
+                ids = [
+                    ids[0], ids[1], ids[3], ids[2], ids[4], ids[5], ids[7], ids[6],
+                ];
+                voxels += 1;
+            }
+            cells.kinds.push(kind);
+            cells.connectivity.extend_from_slice(&ids[..kind.nodes()]);
+            cells.offsets.push(cells.connectivity.len());
+        }
+    }
+    if !unsupported.is_empty() {
+        let list: Vec<String> = unsupported
+            .iter()
+            .map(|(t, n)| format!("{n} × {t}"))
+            .collect();
+        return Err(Error::BadInput(format!(
+            "{}: unsupported cell types: {}; nif reads linear 3-D cells (tetra, hexahedron, \
+             wedge, pyramid, voxel): tessellate or linearise the mesh first (e.g. ParaView's \
+             Tessellate filter)",
+            path.display(),
+            list.join(", ")
+        )));
+    }
+    report.skipped_cells = skipped.into_iter().collect();
+    if voxels > 0 {
+        report
+            .warnings
+            .push(format!("{voxels} voxel cell(s) read as hexahedra"));
+    }
+    let cells = if cells.is_empty() {
+        report.warnings.push(format!(
+            "{}: no 3-D cells: read as a point cloud of {} points",
+            path.display(),
+            points.len()
+        ));
+        None
+    } else {
+        Some(cells)
+    };
+    Ok(Dataset {
+        points,
+        values,
+        grid: None,
+        cells,
+        source: path.to_path_buf(),
+        field: choice.label,
+    })
+}

@@ -1,0 +1,345 @@
+//! `nif compress` and `nif demo`: a dataset into one `.nif` file, with a progress bar.
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use nif_core::weights::Precision;
+use nif_core::{Camera, Scene};
+use nif_render::output::{write_heatmap_png, write_png};
+use nif_render::{MarchMode, RenderSettings, create_renderer};
+use nif_train::compress::{CompressObserver, CompressOptions, DomainChoice, Summary, compress, compress_dataset, compress_surface, tangle_grid};
+use nif_train::preprocess::PrepareOptions;
+use nif_train::readers::{RawType, ReadOptions};
+use nif_train::train::{Control, Progress, Role, TrainPreset};
+
+use crate::args::{MarchArgs, ensure_parent};
+
+/// Training knobs shared by `compress` and `demo`.
+#[derive(Args, Debug, Clone)]
+pub(crate) struct TrainArgs {
+    /// Training preset: `default` (nif's measured best accuracy per second) or `paper` (8 blocks,
+    /// 40 epochs, learning-rate half-life of 2 epochs).
+    #[arg(long, default_value = "default", value_parser = parse_preset)]
+    preset: TrainPreset,
+    /// Passes over the data (overrides the preset's step budget).
+    #[arg(long)]
+    epochs: Option<usize>,
+    /// Optimiser steps (overrides the preset's).
+    #[arg(long)]
+    steps: Option<usize>,
+    /// Samples per optimiser step.
+    #[arg(long)]
+    batch: Option<usize>,
+    /// Value network width m (default: the widest that fits the ratio).
+    #[arg(long)]
+    width: Option<usize>,
+    /// Value network residual blocks l (default: chosen with the width for the budget).
+    #[arg(long)]
+    blocks: Option<usize>,
+    /// Fourier frequencies L of the value network's input encoding (0 = raw coordinates).
+    #[arg(long, default_value_t = nif_core::nets::DEFAULT_FOURIER)]
+    fourier: u32,
+    /// Seed of initialisation, shuffling and SDF sampling: same seed and threads, same file.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Worker threads (0 = all cores).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// Store weights as f16 (half the bytes, about 3 decimal digits).
+    #[arg(long)]
+    f16: bool,
+    /// Print nothing but errors (and the JSON with --json).
+    #[arg(short, long)]
+    quiet: bool,
+    /// Print the summary as JSON (keys parameters, ratio, psnr_db, max_abs_error,
+    /// sdf_sign_accuracy, seconds, …).
+    #[arg(long)]
+    json: bool,
+}
+
+/// Arguments of `nif compress`.
+#[derive(Args, Debug)]
+pub(crate) struct CompressArgs {
+    /// The dataset: .vti, .vtu, .vtk, .npy, .raw/.bin (with --dims and --dtype), or an .obj
+    /// surface (trains the domain network alone).
+    input: PathBuf,
+    /// Point array to compress: a name (`Temp`), a vector component (`V:0`) or magnitude (`V:mag`).
+    #[arg(long)]
+    field: Option<String>,
+    /// Target compression ratio γ: samples per value-network parameter.
+    #[arg(long, default_value_t = 50.0)]
+    ratio: f64,
+    /// Target ratio of the domain network (coordinates per parameter; default: --ratio).
+    #[arg(long)]
+    domain_ratio: Option<f64>,
+    /// Domain representation: auto (box for a complete grid, neural SDF for a mesh), box, sphere,
+    /// neural, or a boundary surface FILE.obj to train the neural SDF on.
+    #[arg(long, default_value = "auto")]
+    domain: String,
+    /// SDF training samples.
+    #[arg(long, default_value_t = 1_000_000)]
+    sdf_samples: usize,
+    /// Grid dimensions of a raw file, `X,Y,Z`.
+    #[arg(long, value_parser = parse_dims)]
+    dims: Option<[usize; 3]>,
+    /// Sample type of a raw file: f32, f64, u8, u16, i16, i32.
+    #[arg(long)]
+    dtype: Option<String>,
+    /// Drop NaN/Inf samples instead of refusing them.
+    #[arg(long)]
+    drop_nonfinite: bool,
+    /// Write a checkpoint next to the output every N optimiser steps.
+    #[arg(long, value_name = "N")]
+    checkpoint_every: Option<usize>,
+    /// Resume from the checkpoints next to the output.
+    #[arg(long)]
+    resume: bool,
+    /// Where to write the .nif file (written atomically: temporary file, then rename).
+    #[arg(short, long)]
+    output: PathBuf,
+    #[command(flatten)]
+    train: TrainArgs,
+}
+
+fn parse_preset(s: &str) -> Result<TrainPreset, String> {
+    match s {
+        "default" => Ok(TrainPreset::Default),
+        "paper" => Ok(TrainPreset::Paper),
+        _ => Err(format!("unknown preset {s:?} (expected default or paper)")),
+    }
+}
+
+fn parse_dims(s: &str) -> Result<[usize; 3], String> {
+    let v: Vec<usize> = s.split(',').map(|p| p.trim().parse::<usize>()).collect::<Result<_, _>>().map_err(|_| format!("{s:?} is not X,Y,Z"))?;
+    match v[..] {
+        [x, y, z] if x > 0 && y > 0 && z > 0 => Ok([x, y, z]),
+        _ => Err(format!("{s:?}: give three positive sizes, X,Y,Z")),
+    }
+}
+
+impl TrainArgs {
+    fn apply(&self, o: &mut CompressOptions) {
+        o.preset = self.preset;
+        o.epochs = self.epochs;
+        o.steps = self.steps;
+        o.batch = self.batch;
+        o.width = self.width;
+        o.blocks = self.blocks;
+        o.fourier = self.fourier;
+        o.seed = self.seed;
+        o.threads = self.threads;
+        o.precision = if self.f16 { Precision::F16 } else { Precision::F32 };
+    }
+
+    fn quiet(&self) -> bool {
+        self.quiet || self.json
+    }
+}
+
+pub(crate) fn set_threads(threads: usize) {
+    if threads > 0 {
+        // Fails only if the pool already exists, which it does not this early.
+        let _ = rayon::ThreadPoolBuilder::new().num_threads(threads).build_global();
+    }
+}
+
+pub(crate) fn run(a: &CompressArgs) -> Result<()> {
+    set_threads(a.train.threads);
+    let raw = match (&a.dims, &a.dtype) {
+        (Some(d), Some(t)) => Some((*d, t.parse::<RawType>().map_err(|e| anyhow::anyhow!("--dtype: {e}"))?)),
+        (None, None) => None,
+        _ => bail!("a raw file needs both --dims X,Y,Z and --dtype"),
+    };
+    let mut opts = CompressOptions {
+        read: ReadOptions { field: a.field.clone(), raw },
+        prepare: PrepareOptions { drop_nonfinite: a.drop_nonfinite },
+        ratio: a.ratio,
+        domain_ratio: a.domain_ratio,
+        domain: a.domain.parse::<DomainChoice>()?,
+        sdf_samples: a.sdf_samples,
+        checkpoint_every: a.checkpoint_every,
+        resume: a.resume,
+        output: a.output.clone(),
+        ..CompressOptions::default()
+    };
+    a.train.apply(&mut opts);
+    if !a.input.exists() {
+        bail!("{}: no such file", a.input.display());
+    }
+    let mut obs = Bar::new(a.train.quiet());
+    let is_obj = a.input.extension().is_some_and(|e| e.eq_ignore_ascii_case("obj"));
+    let (file, summary) = if is_obj {
+        compress_surface(&a.input, &opts, &mut obs)?
+    } else {
+        compress(&a.input, &opts, &mut obs)?
+    };
+    obs.finish();
+    file.write(&ensure_parent(&a.output)?).with_context(|| format!("writing {}", a.output.display()))?;
+    for role in ["value", "domain"] {
+        let _ = std::fs::remove_file(nif_train::compress::checkpoint_path(&a.output, role));
+    }
+    report(&summary, &a.output, a.train.json, a.train.quiet)
+}
+
+fn report(s: &Summary, out: &Path, json: bool, quiet: bool) -> Result<()> {
+    if json {
+        println!("{}", serde_json::to_string_pretty(s)?);
+        return Ok(());
+    }
+    if quiet {
+        return Ok(());
+    }
+    println!("wrote {} ({} bytes)", out.display(), s.file_bytes);
+    println!(
+        "  parameters: {} value + {} domain · ratio γ = {:.1} samples/parameter · byte ratio {:.1}×",
+        s.value_parameters, s.domain_parameters, s.ratio, s.byte_ratio
+    );
+    if s.value_parameters > 0 {
+        println!(
+            "  values: PSNR {:.2} dB · max |error| {:.4} ({:.4} in data units) · mean |error| {:.5}",
+            s.psnr_db, s.max_abs_error, s.max_abs_error_data, s.mean_abs_error
+        );
+    }
+    match (s.sdf_sign_accuracy, s.sdf_mean_abs_error) {
+        (Some(acc), Some(err)) => println!("  domain: {} · SDF sign accuracy {:.2} % · mean |error| {:.4} r", s.domain, 100.0 * acc, err),
+        _ => println!("  domain: {} (analytic, no network)", s.domain),
+    }
+    println!("  time: {:.1} s (value training {:.1} s, domain {:.1} s)", s.seconds, s.value_train_seconds, s.domain_seconds);
+    Ok(())
+}
+
+/// Progress bar and stage messages on stderr.
+struct Bar {
+    quiet: bool,
+    bar: Option<ProgressBar>,
+}
+
+impl Bar {
+    fn new(quiet: bool) -> Self {
+        Self { quiet, bar: None }
+    }
+
+    fn finish(&mut self) {
+        if let Some(b) = self.bar.take() {
+            b.finish_and_clear();
+        }
+    }
+}
+
+impl CompressObserver for Bar {
+    fn stage(&mut self, stage: &str) {
+        self.finish();
+        if !self.quiet {
+            eprintln!("{stage}…");
+        }
+    }
+
+    fn note(&mut self, note: &str) {
+        if !self.quiet {
+            eprintln!("note: {note}");
+        }
+    }
+
+    fn progress(&mut self, role: Role, p: &Progress) -> Control {
+        if self.quiet {
+            return Control::Continue;
+        }
+        let bar = self.bar.get_or_insert_with(|| {
+            let b = ProgressBar::new(p.total_steps as u64);
+            b.set_style(
+                ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} steps · {msg} · ETA {eta}")
+                    .unwrap_or_else(|_| ProgressStyle::default_bar())
+                    .progress_chars("=> "),
+            );
+            b.set_prefix(match role {
+                Role::Value => "value ",
+                Role::Domain => "domain",
+            });
+            b.enable_steady_tick(Duration::from_millis(250));
+            b
+        });
+        bar.set_position(p.step as u64);
+        let quality = match role {
+            Role::Value => format!("PSNR {:.1} dB", p.psnr_db),
+            Role::Domain => format!("loss {:.2e}", p.loss),
+        };
+        bar.set_message(format!("loss {:.2e} · {quality} · {:.0}k samples/s", p.loss, p.samples_per_s / 1e3));
+        Control::Continue
+    }
+}
+
+/// Arguments of `nif demo`.
+#[derive(Args, Debug)]
+pub(crate) struct DemoArgs {
+    /// Lattice points per axis on which the tangle-cube is sampled.
+    #[arg(long, default_value_t = 64)]
+    grid: usize,
+    /// Value-network parameters to aim for (the paper's CUDA benchmark used 703).
+    #[arg(long, default_value_t = 700)]
+    parameters: usize,
+    /// Where to write the compressed scene.
+    #[arg(short, long, default_value = "demo.nif")]
+    output: PathBuf,
+    /// Where to write the rendered image (a step heat map is written beside it).
+    #[arg(long, default_value = "demo.png")]
+    image: PathBuf,
+    /// Image size.
+    #[arg(long, default_value = "512x512", value_parser = crate::args::parse_size)]
+    size: (u32, u32),
+    #[command(flatten)]
+    march: MarchArgs,
+    #[command(flatten)]
+    train: TrainArgs,
+}
+
+pub(crate) fn demo(a: &DemoArgs) -> Result<()> {
+    set_threads(a.train.threads);
+    if a.grid < 4 || a.grid > 512 {
+        bail!("--grid {} must lie in 4..=512", a.grid);
+    }
+    let quiet = a.train.quiet();
+    let ds = tangle_grid(a.grid);
+    let samples = ds.values.len();
+    let mut opts = CompressOptions { ratio: samples as f64 / a.parameters.max(1) as f64, output: a.output.clone(), ..Default::default() };
+    a.train.apply(&mut opts);
+    if !quiet {
+        eprintln!("nif demo: the tangle-cube sampled on {}³ = {samples} points, compressed to ~{} value parameters", a.grid, a.parameters);
+    }
+    let mut obs = Bar::new(quiet);
+    let (mut file, summary) = compress_dataset(&ds, &opts, &mut obs)?;
+    obs.finish();
+    file.scene.iso = Scene::tangle().iso;
+    file.write(&ensure_parent(&a.output)?)?;
+    report(&summary, &a.output, a.train.json, a.train.quiet)?;
+
+    let (w, h) = a.size;
+    let camera = Camera::orbit(30.0, 20.0, nif_core::camera::DEFAULT_DISTANCE, w, h);
+    let settings = a.march.settings()?;
+    let (mut renderer, note) = create_renderer(a.march.backend)?;
+    if !quiet {
+        eprintln!("rendering: {note} on {}", renderer.device());
+    }
+    let frame = renderer.render(&file.scene, &camera, &settings)?;
+    write_png(&ensure_parent(&a.image)?, w, h, &frame.color)?;
+    let heat = a.image.with_file_name(format!("{}-steps.png", a.image.file_stem().and_then(|s| s.to_str()).unwrap_or("demo")));
+    write_heatmap_png(&heat, w, h, &frame.steps, None, "steps per pixel")?;
+    // How true is the picture? The same view of the exact analytic scene.
+    let exact = renderer.render(&Scene::tangle(), &camera, &RenderSettings::mode(MarchMode::Combined))?;
+    if !quiet {
+        println!(
+            "rendered {}×{} {} in {:.3} s: {:.2} queries/pixel → {} (steps: {})",
+            w,
+            h,
+            frame.stats.mode,
+            frame.stats.seconds,
+            frame.stats.queries_per_pixel(),
+            a.image.display(),
+            heat.display()
+        );
+        println!("  hit mask agrees with the exact analytic tangle-cube on {:.2} % of pixels", 100.0 * frame.hit_agreement(&exact));
+    }
+    Ok(())
+}

@@ -261,13 +261,27 @@ impl Scene {
                 self.step_delta
             )));
         }
+        // A NaN weight would render a silently blank image: refuse it.
+        fn finite<'a>(mut layers: impl Iterator<Item = &'a crate::nets::Dense>) -> bool {
+            layers.all(|l| l.weight.iter().chain(&l.bias).all(|w| w.is_finite()))
+        }
         match &self.value {
             ValueField::Analytic(v) => v.validate()?,
-            ValueField::Net(n) => n.spec.validate()?,
+            ValueField::Net(n) => {
+                n.spec.validate()?;
+                if !finite(n.layers()) {
+                    return Err(Error::InvalidScene("the value network has NaN or Inf weights".into()));
+                }
+            }
         }
         match &self.domain {
             DomainSdf::Analytic(d) => d.validate()?,
-            DomainSdf::Net(n) => n.spec.validate()?,
+            DomainSdf::Net(n) => {
+                n.spec.validate()?;
+                if !finite(n.layers()) {
+                    return Err(Error::InvalidScene("the domain network has NaN or Inf weights".into()));
+                }
+            }
         }
         Ok(())
     }
@@ -417,6 +431,11 @@ mod tests {
         let mut s = Scene::tangle();
         s.lipschitz = f32::NAN;
         assert!(s.validate().is_err());
+        let mut net = crate::ValueNet::init(crate::ValueNetSpec { fourier: 0, width: 4, blocks: 1, omega0: 30.0 }, 1).unwrap();
+        net.blocks[0].a.weight[3] = f32::NAN;
+        let mut s = Scene::tangle();
+        s.value = ValueField::Net(net);
+        assert!(s.validate().unwrap_err().to_string().contains("NaN"));
         assert!(
             Scene::analytic(
                 AnalyticValue::Tangle,

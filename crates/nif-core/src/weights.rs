@@ -524,7 +524,14 @@ impl NifFile {
     /// that overflows f16, or free-form metadata that is not a JSON object.
     pub fn to_bytes(&self) -> Result<Vec<u8>> {
         let scene = &self.scene;
-        scene.validate()?;
+        // Shapes first; the rest of `Scene::validate` runs once the tensors are encoded, so a
+        // non-finite weight is reported by its tensor name.
+        if let ValueField::Net(n) = &scene.value {
+            n.spec.validate()?;
+        }
+        if let DomainSdf::Net(n) = &scene.domain {
+            n.spec.validate()?;
+        }
         let precision = self.meta.precision;
         for (key, v) in [
             ("provenance", &self.meta.provenance),
@@ -558,6 +565,7 @@ impl NifFile {
                 DomainHeader::Neural(net.spec)
             }
         };
+        scene.validate()?;
         let header = Header {
             format_version: FORMAT_VERSION,
             value,

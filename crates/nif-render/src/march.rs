@@ -376,8 +376,15 @@ mod tests {
         let mut out = Vec::new();
         upscale_min_pool(&coarse, 2, 2, 4, 4, &mut out);
         assert_eq!(out[0], 1.0);
-        assert_eq!(out[3], 1.0); // (3,0): its left neighbour (2,0) maps to coarse 2; up (3,-1) clamps
-        assert_eq!(out[4 * 3 + 3], 2.0); // (3,3): up neighbour (3,2) → coarse (1,1)=4, left (2,3) → 4, …
+        // (1,0) sees (2,0), a child of coarse (1,0) = 2, but its own parent is coarse (0,0) = 1.
+        assert_eq!(out[1], 1.0);
+        // (2,0): its left neighbour (1,0) is a child of coarse (0,0) = 1.
+        assert_eq!(out[2], 1.0);
+        // (3,0): every cross neighbour (clamped at the edges) is a child of coarse (1,0) = 2.
+        assert_eq!(out[3], 2.0);
+        // (3,3) sees only children of coarse (1,1) = 4; (2,2) sees (1,2) → 3 and (2,1) → 2.
+        assert_eq!(out[4 * 3 + 3], 4.0);
+        assert_eq!(out[4 * 2 + 2], 2.0);
         let mut odd = Vec::new();
         upscale_min_pool(&coarse, 2, 2, 3, 3, &mut odd);
         assert_eq!(odd.len(), 9);

@@ -147,20 +147,23 @@ impl ValueNetSpec {
         Self::widest(budget, PAPER_BLOCKS, fourier, DEFAULT_OMEGA0)
     }
 
-    /// nif's default sizing: depth and width chosen together for the budget. Small budgets get one
-    /// block (a fixed depth starves them of width), mid-sized ones two, large ones up to four,
-    /// keeping the width at least 16 per block. The thresholds come from the measurements in
-    /// BENCHMARKS.md (`nif compress --blocks` sweeps).
+    /// nif's default sizing: depth and width chosen together for the budget. Two residual blocks
+    /// from 1000 parameters up, three below (where the Fourier layer would eat most of a wider,
+    /// shallower net), fewer if even width 1 does not fit. Measured with the trainer's default
+    /// preset on hydrogen.vti and a 64³ sum of Gaussians at ratios 20–500, blocks 1–6 (BENCHMARKS.md):
+    /// two blocks were best or within 0.7 dB of the best at 1.2k–13k parameters; at ~450, three
+    /// blocks were within 1.5 dB of the best on both fields where one block lost 1.5–2.5 dB; four
+    /// and more lose up to 3 dB at ≥ 1.2k and cost more sines per sample.
     pub fn for_budget(budget: usize, fourier: u32) -> Result<Self> {
-        let one = Self::widest(budget, 1, fourier, DEFAULT_OMEGA0)?;
-        let mut best = one;
-        for blocks in 2..=4 {
+        let preferred = if budget < 1000 { 3 } else { 2 };
+        let mut last = None;
+        for blocks in (0..=preferred).rev() {
             match Self::widest(budget, blocks, fourier, DEFAULT_OMEGA0) {
-                Ok(spec) if spec.width >= 16 * blocks => best = spec,
-                _ => break,
+                Ok(spec) => return Ok(spec),
+                Err(e) => last = Some(e),
             }
         }
-        Ok(best)
+        Err(last.unwrap_or(Error::InvalidNetwork("no value network fits".into())))
     }
 
     /// Checks the shape is one the code can build and render.

@@ -1,0 +1,212 @@
+//! Forward and backward passes of the domain network gΦ (a ReLU MLP) over a chunk of points, on
+//! the flat parameter vector of [`DomainNet::flat_params`], feature-major like [`super::value`].
+//!
+//! ```text
+//! h₀ = x,  h_i = max(W_i h_{i−1} + b_i, 0),  y = W_out h_p + b_out
+//! g = W_outᵀ dy;  per layer, last first:  dz = g ⊙ [h_i > 0];  g ← W_iᵀ dz
+//! ```
+
+use nif_core::{DomainNet, DomainNetSpec};
+
+use super::gemm::{Mat, MatMut, gemm};
+use super::simd;
+use super::{ChunkModel, fill_rows};
+
+/// The shape of a domain network as the trainer sees it.
+#[derive(Clone, Debug)]
+pub(crate) struct DomainModel {
+    spec: DomainNetSpec,
+    params: usize,
+}
+
+/// Activations of one chunk, kept for the backward pass.
+#[derive(Debug, Default)]
+pub(crate) struct DomainScratch {
+    /// Coordinates, feature-major `3 × n` (h₀).
+    x: Vec<f32>,
+    /// Targets of the chunk.
+    targets: Vec<f32>,
+    /// h₁ … h_p, each `q × n`.
+    h: Vec<Vec<f32>>,
+    /// Outputs, then output gradients.
+    y: Vec<f32>,
+    /// Gradient with respect to the current h, then the pre-activation gradient.
+    g: Vec<f32>,
+    /// The next g.
+    g2: Vec<f32>,
+}
+
+impl DomainModel {
+    pub(crate) fn new(spec: DomainNetSpec) -> Self {
+        Self {
+            spec,
+            params: spec.parameters(),
+        }
+    }
+
+    /// Inputs of hidden layer `i`.
+    fn inputs(&self, i: usize) -> usize {
+        if i == 0 { 3 } else { self.spec.width }
+    }
+
+    /// Offset of hidden layer `i`'s weights (layer `p` is the output layer).
+    fn offset(&self, i: usize) -> usize {
+        let q = self.spec.width;
+        (0..i).map(|j| self.inputs(j) * q + q).sum()
+    }
+
+    fn forward(&self, theta: &[f32], s: &mut DomainScratch, n: usize) {
+        let q = self.spec.width;
+        let qn = q * n;
+        for i in 0..self.spec.hidden_layers {
+            let (k, off) = (self.inputs(i), self.offset(i));
+            let w = &theta[off..off + q * k];
+            let b = &theta[off + q * k..off + q * k + q];
+            let (done, rest) = s.h.split_at_mut(i);
+            let x: &[f32] = if i == 0 {
+                &s.x[..3 * n]
+            } else {
+                &done[i - 1][..qn]
+            };
+            let z = &mut rest[0][..qn];
+            fill_rows(z, b, n);
+            gemm(
+                1.0,
+                Mat::rm(w, q, k),
+                Mat::rm(x, k, n),
+                1.0,
+                MatMut::rm(z, q, n),
+            );
+            simd::relu_in_place(z);
+        }
+        let off = self.offset(self.spec.hidden_layers);
+        let y = &mut s.y[..n];
+        y.fill(theta[off + q]);
+        let hp = &s.h[self.spec.hidden_layers - 1][..qn];
+        gemm(
+            1.0,
+            Mat::rm(&theta[off..off + q], 1, q),
+            Mat::rm(hp, q, n),
+            1.0,
+            MatMut::rm(y, 1, n),
+        );
+    }
+}
+
+impl ChunkModel for DomainModel {
+    type Scratch = DomainScratch;
+
+    fn parameters(&self) -> usize {
+        self.params
+    }
+
+    fn widest(&self) -> usize {
+        self.spec.width.max(3)
+    }
+
+    fn scratch(&self, n: usize) -> DomainScratch {
+        let q = self.spec.width;
+        DomainScratch {
+            x: vec![0.0; 3 * n],
+            targets: vec![0.0; n],
+            h: (0..self.spec.hidden_layers)
+                .map(|_| vec![0.0; q * n])
+                .collect(),
+            y: vec![0.0; n],
+            g: vec![0.0; q * n],
+            g2: vec![0.0; q * n],
+        }
+    }
+
+    fn load(&self, s: &mut DomainScratch, points: &[[f32; 3]], targets: &[f32], idx: &[u32]) {
+        let n = idx.len();
+        for (j, &i) in idx.iter().enumerate() {
+            let p = points[i as usize];
+            for (c, &v) in p.iter().enumerate() {
+                s.x[c * n + j] = v;
+            }
+            s.targets[j] = targets[i as usize];
+        }
+    }
+
+    #[cfg(test)]
+    fn outputs<'s>(&self, theta: &[f32], s: &'s mut DomainScratch, n: usize) -> &'s [f32] {
+        self.forward(theta, s, n);
+        &s.y[..n]
+    }
+
+    fn gradient(
+        &self,
+        theta: &[f32],
+        s: &mut DomainScratch,
+        n: usize,
+        scale: f32,
+        grad: &mut [f32],
+    ) -> f64 {
+        let (q, p) = (self.spec.width, self.spec.hidden_layers);
+        let qn = q * n;
+        self.forward(theta, s, n);
+        let mut sq = 0.0f64;
+        for (y, &t) in s.y[..n].iter_mut().zip(&s.targets[..n]) {
+            let r = *y - t;
+            sq += f64::from(r) * f64::from(r);
+            *y = 2.0 * scale * r;
+        }
+        let dy = &s.y[..n];
+        let off = self.offset(p);
+        {
+            let (gw, gb) = grad[off..off + q + 1].split_at_mut(q);
+            gemm(
+                1.0,
+                Mat::rm(dy, 1, n),
+                Mat::rm(&s.h[p - 1][..qn], q, n).t(),
+                0.0,
+                MatMut::rm(gw, 1, q),
+            );
+            simd::row_sums(dy, n, gb);
+        }
+        gemm(
+            1.0,
+            Mat::rm(&theta[off..off + q], 1, q).t(),
+            Mat::rm(dy, 1, n),
+            0.0,
+            MatMut::rm(&mut s.g[..qn], q, n),
+        );
+        for i in (0..p).rev() {
+            let (k, off) = (self.inputs(i), self.offset(i));
+            let dz = &mut s.g[..qn];
+            simd::relu_backward(dz, &s.h[i][..qn]);
+            let x: &[f32] = if i == 0 {
+                &s.x[..3 * n]
+            } else {
+                &s.h[i - 1][..qn]
+            };
+            let (gw, gb) = grad[off..off + q * k + q].split_at_mut(q * k);
+            gemm(
+                1.0,
+                Mat::rm(dz, q, n),
+                Mat::rm(x, k, n).t(),
+                0.0,
+                MatMut::rm(gw, q, k),
+            );
+            simd::row_sums(dz, n, gb);
+            if i > 0 {
+                let w = &theta[off..off + q * k];
+                gemm(
+                    1.0,
+                    Mat::rm(w, q, k).t(),
+                    Mat::rm(dz, q, n),
+                    0.0,
+                    MatMut::rm(&mut s.g2[..qn], k, n),
+                );
+                std::mem::swap(&mut s.g, &mut s.g2);
+            }
+        }
+        sq
+    }
+}
+
+/// The trainer's view of a [`DomainNet`].
+pub(crate) fn model_of(net: &DomainNet) -> DomainModel {
+    DomainModel::new(net.spec)
+}

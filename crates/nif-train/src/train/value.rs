@@ -1,0 +1,340 @@
+//! Forward and backward passes of the value network fΘ over a chunk of points, on the flat
+//! parameter vector of [`ValueNet::flat_params`].
+//!
+//! Activations are feature-major (`features × n`, as in `nif_core::nets`), so every layer is one
+//! matrix product `Z = W · X` with the chunk's points as columns, and the weight gradients are
+//! `dW = dZ · Xᵀ`, reductions over the chunk.
+//!
+//! The pass, for inputs `x` (already ω0-scaled, the layout of [`ValueNet::encode_chunk`]):
+//! ```text
+//! h₀ = sin(W₀ x + b₀)
+//! h_{k+1} = ½ (h_k + sin(W_kb · sin(W_ka h_k + b_ka) + b_kb))
+//! y = W_out h_l + b_out,   loss = Σ_j (y_j − t_j)² · scale
+//! ```
+//! and its derivatives, with the cosines kept from the forward pass:
+//! ```text
+//! g = ∂loss/∂h_l = W_outᵀ dy
+//! per block, last first:  dz_b = ½ g ⊙ cos(z_b);  ds = W_bᵀ dz_b;  dz_a = ds ⊙ cos(z_a)
+//!                         g ← ½ g + W_aᵀ dz_a
+//! dz₀ = g ⊙ cos(z₀)
+//! ```
+
+use nif_core::{ValueNet, ValueNetSpec};
+
+use super::gemm::{Mat, MatMut, gemm};
+use super::simd;
+use super::{ChunkModel, fill_rows};
+
+/// The shape of a value network as the trainer sees it, with the offsets of each layer in the
+/// flat parameter vector.
+#[derive(Clone, Debug)]
+pub(crate) struct ValueModel {
+    spec: ValueNetSpec,
+    n_in: usize,
+    m: usize,
+    params: usize,
+}
+
+/// Activations of one chunk, kept for the backward pass.
+#[derive(Debug, Default)]
+pub(crate) struct ValueScratch {
+    /// Point coordinates, feature-major `3 × n`.
+    coords: Vec<f32>,
+    /// Targets of the chunk.
+    targets: Vec<f32>,
+    /// Encoded, ω0-scaled inputs, `n_in × n`.
+    x0: Vec<f32>,
+    /// cos(z₀).
+    c0: Vec<f32>,
+    /// h₀ … h_l, each `m × n`.
+    h: Vec<Vec<f32>>,
+    /// sin(z_a) of each block.
+    s: Vec<Vec<f32>>,
+    /// cos(z_a) of each block.
+    ca: Vec<Vec<f32>>,
+    /// cos(z_b) of each block.
+    cb: Vec<Vec<f32>>,
+    /// Outputs, then output gradients.
+    y: Vec<f32>,
+    /// Gradient with respect to the current h.
+    g: Vec<f32>,
+    /// Pre-activation gradients.
+    dz: Vec<f32>,
+    /// Gradient with respect to sin(z_a).
+    ds: Vec<f32>,
+    /// sin(z_b) before the residual merge.
+    u: Vec<f32>,
+}
+
+impl ValueModel {
+    pub(crate) fn new(spec: ValueNetSpec) -> Self {
+        Self {
+            spec,
+            n_in: spec.inputs(),
+            m: spec.width,
+            params: spec.parameters(),
+        }
+    }
+
+    /// Offset of block `k`'s inner layer `a` (its outer layer `b` follows `m² + m` later).
+    fn block_offset(&self, k: usize) -> usize {
+        let m = self.m;
+        self.n_in * m + m + k * 2 * (m * m + m)
+    }
+
+    fn out_offset(&self) -> usize {
+        self.block_offset(self.spec.blocks)
+    }
+
+    /// Fills `x0` with the encoded, ω0-scaled inputs of the chunk, the layout of
+    /// [`ValueNet::encode_chunk`], using the fast sine (≤ 2 ulp from `f32::sin`).
+    fn encode(&self, coords: &[f32], x0: &mut [f32], n: usize) {
+        let w = self.spec.omega0;
+        let l = self.spec.fourier as usize;
+        if l == 0 {
+            for (x, &c) in x0[..3 * n].iter_mut().zip(coords) {
+                *x = w * c;
+            }
+            return;
+        }
+        for c in 0..3 {
+            let xs = &coords[c * n..(c + 1) * n];
+            for k in 0..l {
+                let freq = (1u32 << k) as f32 * std::f32::consts::PI;
+                let base = (c * 2 * l) * n;
+                let (sin_part, cos_part) = x0[base..base + 2 * l * n].split_at_mut(l * n);
+                let srow = &mut sin_part[k * n..(k + 1) * n];
+                let crow = &mut cos_part[k * n..(k + 1) * n];
+                for (s, &x) in srow.iter_mut().zip(xs) {
+                    *s = freq * x;
+                }
+                simd::sincos_in_place(srow, crow);
+                for v in srow.iter_mut().chain(crow.iter_mut()) {
+                    *v *= w;
+                }
+            }
+        }
+    }
+
+    /// The forward pass of a chunk whose coordinates and targets are already in `s`; leaves the
+    /// outputs in `s.y[..n]`.
+    fn forward(&self, theta: &[f32], s: &mut ValueScratch, n: usize) {
+        let (n_in, m) = (self.n_in, self.m);
+        let mn = m * n;
+        self.encode(&s.coords, &mut s.x0, n);
+        let (w0, rest) = theta.split_at(n_in * m);
+        let b0 = &rest[..m];
+        let h0 = &mut s.h[0][..mn];
+        fill_rows(h0, b0, n);
+        gemm(
+            1.0,
+            Mat::rm(w0, m, n_in),
+            Mat::rm(&s.x0, n_in, n),
+            1.0,
+            MatMut::rm(h0, m, n),
+        );
+        simd::sincos_in_place(h0, &mut s.c0);
+        for k in 0..self.spec.blocks {
+            let off = self.block_offset(k);
+            let wa = &theta[off..off + m * m];
+            let ba = &theta[off + m * m..off + m * m + m];
+            let off_b = off + m * m + m;
+            let wb = &theta[off_b..off_b + m * m];
+            let bb = &theta[off_b + m * m..off_b + m * m + m];
+            let (done, next) = s.h.split_at_mut(k + 1);
+            let h = &done[k][..mn];
+            let sk = &mut s.s[k][..mn];
+            fill_rows(sk, ba, n);
+            gemm(
+                1.0,
+                Mat::rm(wa, m, m),
+                Mat::rm(h, m, n),
+                1.0,
+                MatMut::rm(sk, m, n),
+            );
+            simd::sincos_in_place(sk, &mut s.ca[k]);
+            let u = &mut s.u[..mn];
+            fill_rows(u, bb, n);
+            gemm(
+                1.0,
+                Mat::rm(wb, m, m),
+                Mat::rm(sk, m, n),
+                1.0,
+                MatMut::rm(u, m, n),
+            );
+            simd::sincos_in_place(u, &mut s.cb[k]);
+            simd::half_sum(&mut next[0][..mn], h, u);
+        }
+        let off = self.out_offset();
+        let wo = &theta[off..off + m];
+        let bo = theta[off + m];
+        let y = &mut s.y[..n];
+        y.fill(bo);
+        let hl = &s.h[self.spec.blocks][..mn];
+        gemm(
+            1.0,
+            Mat::rm(wo, 1, m),
+            Mat::rm(hl, m, n),
+            1.0,
+            MatMut::rm(y, 1, n),
+        );
+    }
+}
+
+impl ChunkModel for ValueModel {
+    type Scratch = ValueScratch;
+
+    fn parameters(&self) -> usize {
+        self.params
+    }
+
+    fn widest(&self) -> usize {
+        self.n_in.max(self.m)
+    }
+
+    fn scratch(&self, n: usize) -> ValueScratch {
+        let (m, l) = (self.m, self.spec.blocks);
+        let mat = || vec![0.0f32; m * n];
+        ValueScratch {
+            coords: vec![0.0; 3 * n],
+            targets: vec![0.0; n],
+            x0: vec![0.0; self.n_in * n],
+            c0: mat(),
+            h: (0..=l).map(|_| mat()).collect(),
+            s: (0..l).map(|_| mat()).collect(),
+            ca: (0..l).map(|_| mat()).collect(),
+            cb: (0..l).map(|_| mat()).collect(),
+            y: vec![0.0; n],
+            g: mat(),
+            dz: mat(),
+            ds: mat(),
+            u: mat(),
+        }
+    }
+
+    fn load(&self, s: &mut ValueScratch, points: &[[f32; 3]], targets: &[f32], idx: &[u32]) {
+        let n = idx.len();
+        for (j, &i) in idx.iter().enumerate() {
+            let p = points[i as usize];
+            for (c, &v) in p.iter().enumerate() {
+                s.coords[c * n + j] = v;
+            }
+            s.targets[j] = targets[i as usize];
+        }
+    }
+
+    #[cfg(test)]
+    fn outputs<'s>(&self, theta: &[f32], s: &'s mut ValueScratch, n: usize) -> &'s [f32] {
+        self.forward(theta, s, n);
+        &s.y[..n]
+    }
+
+    fn gradient(
+        &self,
+        theta: &[f32],
+        s: &mut ValueScratch,
+        n: usize,
+        scale: f32,
+        grad: &mut [f32],
+    ) -> f64 {
+        let (n_in, m, l) = (self.n_in, self.m, self.spec.blocks);
+        let mn = m * n;
+        self.forward(theta, s, n);
+        // dy = 2·scale·(y − t); the squared residuals are summed in f64, in point order.
+        let mut sq = 0.0f64;
+        for (y, &t) in s.y[..n].iter_mut().zip(&s.targets[..n]) {
+            let r = *y - t;
+            sq += f64::from(r) * f64::from(r);
+            *y = 2.0 * scale * r;
+        }
+        let dy = &s.y[..n];
+        let off = self.out_offset();
+        let wo = &theta[off..off + m];
+        {
+            let (gw, gb) = grad[off..off + m + 1].split_at_mut(m);
+            let hl = &s.h[l][..mn];
+            gemm(
+                1.0,
+                Mat::rm(dy, 1, n),
+                Mat::rm(hl, m, n).t(),
+                0.0,
+                MatMut::rm(gw, 1, m),
+            );
+            simd::row_sums(dy, n, &mut gb[..1]);
+        }
+        // g = W_outᵀ dy: an outer product.
+        let g = &mut s.g[..mn];
+        gemm(
+            1.0,
+            Mat::rm(wo, 1, m).t(),
+            Mat::rm(dy, 1, n),
+            0.0,
+            MatMut::rm(g, m, n),
+        );
+        for k in (0..l).rev() {
+            let off = self.block_offset(k);
+            let off_b = off + m * m + m;
+            let wa = &theta[off..off + m * m];
+            let wb = &theta[off_b..off_b + m * m];
+            let h = &s.h[k][..mn];
+            let sk = &s.s[k][..mn];
+            let dz = &mut s.dz[..mn];
+            simd::mul_into(dz, &s.g[..mn], &s.cb[k][..mn], 0.5);
+            {
+                let (gw, gb) = grad[off_b..off_b + m * m + m].split_at_mut(m * m);
+                gemm(
+                    1.0,
+                    Mat::rm(dz, m, n),
+                    Mat::rm(sk, m, n).t(),
+                    0.0,
+                    MatMut::rm(gw, m, m),
+                );
+                simd::row_sums(dz, n, gb);
+            }
+            let ds = &mut s.ds[..mn];
+            gemm(
+                1.0,
+                Mat::rm(wb, m, m).t(),
+                Mat::rm(dz, m, n),
+                0.0,
+                MatMut::rm(ds, m, n),
+            );
+            simd::mul_in_place(ds, &s.ca[k][..mn]);
+            {
+                let (gw, gb) = grad[off..off + m * m + m].split_at_mut(m * m);
+                gemm(
+                    1.0,
+                    Mat::rm(ds, m, n),
+                    Mat::rm(h, m, n).t(),
+                    0.0,
+                    MatMut::rm(gw, m, m),
+                );
+                simd::row_sums(ds, n, gb);
+            }
+            gemm(
+                1.0,
+                Mat::rm(wa, m, m).t(),
+                Mat::rm(ds, m, n),
+                0.5,
+                MatMut::rm(&mut s.g[..mn], m, n),
+            );
+        }
+        let dz = &mut s.g[..mn];
+        simd::mul_in_place(dz, &s.c0[..mn]);
+        let (gw, gb) = grad[..n_in * m + m].split_at_mut(n_in * m);
+        gemm(
+            1.0,
+            Mat::rm(dz, m, n),
+            Mat::rm(&s.x0, n_in, n).t(),
+            0.0,
+            MatMut::rm(gw, m, n_in),
+        );
+        simd::row_sums(dz, n, gb);
+        sq
+    }
+}
+
+/// The trainer's view of a [`ValueNet`].
+pub(crate) fn model_of(net: &ValueNet) -> ValueModel {
+    ValueModel::new(net.spec)
+}

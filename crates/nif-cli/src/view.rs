@@ -1,0 +1,133 @@
+//! `nif view`: an interactive preview window (eframe on its wgpu renderer) with progressive
+//! level of detail. The state machine lives in [`app`]; this module parses arguments, checks for
+//! a display and runs the window.
+//!
+//! Renders run on a worker thread through [`nif_render::Renderer`] (the backend `--backend`
+//! picks) and each finished frame is uploaded once as an egui texture.
+
+pub(crate) mod app;
+
+use std::path::PathBuf;
+
+use anyhow::{Result, bail};
+use clap::Args;
+use nif_render::create_renderer;
+
+use crate::args::{MarchArgs, SceneArgs, ensure_parent};
+use app::{ViewerApp, Worker};
+
+/// Arguments of `nif view`.
+#[derive(Args, Debug)]
+pub(crate) struct ViewArgs {
+    /// A `.nif` file to view (overrides `--scene`).
+    #[arg(value_name = "FILE")]
+    file: Option<PathBuf>,
+    #[command(flatten)]
+    scene: SceneArgs,
+    #[command(flatten)]
+    march: MarchArgs,
+    /// Window size in points.
+    #[arg(long, default_value = "1100x720", value_parser = crate::args::parse_size, value_name = "WxH")]
+    size: (u32, u32),
+    /// With `--screenshot`: UI frames to run before the screenshot (it also waits for the image
+    /// to reach full resolution, at most 60 s).
+    #[arg(long, default_value_t = 30)]
+    frames: u64,
+    /// Save what the window shows to this PNG after `--frames` frames, then exit.
+    #[arg(long, value_name = "PNG")]
+    screenshot: Option<PathBuf>,
+}
+
+/// Whether a windowing system is reachable: eframe is built for X11 only.
+fn display_available() -> bool {
+    std::env::var_os("DISPLAY").is_some_and(|d| !d.is_empty())
+}
+
+pub(crate) fn run(a: &ViewArgs) -> Result<()> {
+    let mut scene_args = a.scene.clone();
+    if let Some(f) = &a.file {
+        scene_args.scene = f.to_string_lossy().into_owned();
+    }
+    let scene = scene_args.load()?;
+    let settings = a.march.settings()?;
+    if !display_available() {
+        bail!(
+            "no display: DISPLAY is not set, so `nif view` cannot open a window (it needs X11, or \
+             XWayland under Wayland). Render to a file instead: `nif render --scene {} -o out.png`",
+            scene_args.scene
+        );
+    }
+    let shot = a
+        .screenshot
+        .as_ref()
+        .map(|p| ensure_parent(p))
+        .transpose()?;
+    let choice = a.march.backend;
+    let (w, h) = a.size;
+    let options = eframe::NativeOptions {
+        viewport: egui::ViewportBuilder::default()
+            .with_title("nif view")
+            .with_inner_size([w as f32, h as f32]),
+        renderer: eframe::Renderer::Wgpu,
+        ..Default::default()
+    };
+    let frames = a.frames;
+    let outcome = std::sync::Arc::new(std::sync::Mutex::new(None));
+    let outcome_app = std::sync::Arc::clone(&outcome);
+    let result = eframe::run_native(
+        "nif view",
+        options,
+        Box::new(move |cc| {
+            let ctx = cc.egui_ctx.clone();
+            let (worker, device, note) = Worker::spawn(
+                move || create_renderer(choice).map_err(|e| e.to_string()),
+                move || ctx.request_repaint(),
+            )?;
+            let mut app = ViewerApp::new(scene, settings, worker, device, note);
+            if let Some(p) = shot {
+                app.screenshot_after(frames, p);
+            }
+            Ok(Box::new(Window {
+                app,
+                outcome: outcome_app,
+            }))
+        }),
+    );
+    match result {
+        Ok(()) => {}
+        Err(eframe::Error::AppCreation(e)) => bail!("cannot start the viewer: {e}"),
+        Err(e) => {
+            bail!("cannot open the window: {e}. Without a display, use `nif render` to write a PNG")
+        }
+    }
+    let finished = outcome.lock().map(|mut o| o.take()).unwrap_or(None);
+    match (finished, &a.screenshot) {
+        (Some(Ok(p)), _) => {
+            println!("screenshot → {}", p.display());
+            Ok(())
+        }
+        (Some(Err(e)), Some(p)) => bail!("writing the screenshot {}: {e}", p.display()),
+        (None, Some(p)) => bail!(
+            "the window closed before the screenshot {} was taken",
+            p.display()
+        ),
+        _ => Ok(()),
+    }
+}
+
+/// The eframe app: the viewer plus where it reports the screenshot's outcome.
+struct Window {
+    app: ViewerApp,
+    outcome: std::sync::Arc<std::sync::Mutex<Option<Result<PathBuf, String>>>>,
+}
+
+impl eframe::App for Window {
+    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+        self.app.show(ui);
+        if let Some(done) = self.app.finished.take()
+            && let Ok(mut o) = self.outcome.lock()
+        {
+            *o = Some(done);
+        }
+    }
+}

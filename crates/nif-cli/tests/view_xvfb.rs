@@ -1,0 +1,119 @@
+//! The real `nif view` window under Xvfb: `nif view --scene tangle --frames 30 --screenshot
+//! out.png` must exit 0 and the screenshot must show the surface (blue pixels), not a blank or
+//! background-only window. Without `xvfb-run` the test prints a loud SKIP, and fails when
+//! `NIF_REQUIRE_DISPLAY=1`. Also: with no display at all, the command fails with a message that
+//! points to `nif render`.
+
+use std::path::Path;
+use std::process::Command;
+
+fn have(tool: &str) -> bool {
+    std::env::var_os("PATH")
+        .is_some_and(|p| std::env::split_paths(&p).any(|d| d.join(tool).is_file()))
+}
+
+/// A surface pixel of the tangle's headlight shading: clearly blue.
+fn is_surface_blue(p: &[u8; 4]) -> bool {
+    let (r, g, b) = (i32::from(p[0]), i32::from(p[1]), i32::from(p[2]));
+    b > 80 && b > r + 25 && b >= g
+}
+
+#[test]
+fn window_screenshot_shows_the_surface() {
+    if !have("xvfb-run") || !have("Xvfb") {
+        assert!(
+            std::env::var_os("NIF_REQUIRE_DISPLAY").is_none_or(|v| v != "1"),
+            "NIF_REQUIRE_DISPLAY=1 but xvfb-run/Xvfb is not installed"
+        );
+        eprintln!("\n*** SKIP window_screenshot_shows_the_surface: xvfb-run/Xvfb not found ***\n");
+        return;
+    }
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("out.png");
+    let output = Command::new("xvfb-run")
+        .args(["-a", "-s", "-screen 0 1024x768x24"])
+        .arg(env!("CARGO_BIN_EXE_nif"))
+        .args([
+            "view",
+            "--scene",
+            "tangle",
+            "--backend",
+            "cpu",
+            "--size",
+            "480x320",
+            "--frames",
+            "30",
+        ])
+        .arg("--screenshot")
+        .arg(&out)
+        .output()
+        .expect("run xvfb-run");
+    let log = format!(
+        "stdout:\n{}\nstderr:\n{}",
+        String::from_utf8_lossy(&output.stdout),
+        String::from_utf8_lossy(&output.stderr)
+    );
+    assert!(
+        output.status.success(),
+        "nif view failed ({}):\n{log}",
+        output.status
+    );
+    check_screenshot(&out, &log);
+}
+
+/// Points the side panel may take at the right edge.
+const SIDE_PANEL: u32 = 280;
+
+fn check_screenshot(path: &Path, log: &str) {
+    let img = image::open(path)
+        .unwrap_or_else(|e| panic!("screenshot {}: {e}\n{log}", path.display()))
+        .to_rgba8();
+    let total = (img.width() * img.height()) as usize;
+    assert!(
+        img.width() >= 200 && img.height() >= 150,
+        "tiny screenshot {:?}",
+        img.dimensions()
+    );
+    // Only the viewport, left of the side panel (whose slider fills are blue too).
+    let view_w = img.width().saturating_sub(SIDE_PANEL);
+    let view_total = (view_w * img.height()) as usize;
+    let blue = img
+        .enumerate_pixels()
+        .filter(|(x, _, p)| *x < view_w && is_surface_blue(&p.0))
+        .count();
+    let first = img.get_pixel(0, 0).0;
+    let same_as_corner = img.pixels().filter(|p| p.0 == first).count();
+    eprintln!(
+        "screenshot {}×{}: {blue} surface-blue pixels, {same_as_corner} like the corner",
+        img.width(),
+        img.height()
+    );
+    assert!(
+        blue > view_total / 20,
+        "only {blue} of {view_total} viewport pixels are surface blue\n{log}"
+    );
+    assert!(
+        same_as_corner < total * 95 / 100,
+        "the screenshot is nearly one colour\n{log}"
+    );
+}
+
+#[test]
+fn no_display_points_to_render() {
+    let output = Command::new(env!("CARGO_BIN_EXE_nif"))
+        .args(["view", "--scene", "tangle"])
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .expect("run nif");
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        !output.status.success(),
+        "nif view without a display must fail"
+    );
+    assert!(
+        stderr.contains("nif render"),
+        "message should point to `nif render`: {stderr}"
+    );
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}

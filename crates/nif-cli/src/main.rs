@@ -2,9 +2,13 @@
 //! from them. This binary only parses arguments and prints; the work lives in the library crates.
 
 mod args;
+mod chart;
+mod eval;
+mod bench;
 mod compress;
 mod info;
 mod render;
+mod view;
 
 use std::process::ExitCode;
 
@@ -29,8 +33,22 @@ enum Command {
     /// Compress the tangle-cube sampled on a grid into ~700 parameters and render it: the
     /// whole pipeline in about a minute.
     Demo(compress::DemoArgs),
+    /// Benchmark every mode on every backend asked for, from N cameras on a Fibonacci sphere:
+    /// queries per pixel, reduction against baseline, queries/s, median frame time, GFLOP/s.
+    Bench(bench::BenchArgs),
     /// Describe a .nif file: networks, normalisation, isovalue, L, δ, provenance and metrics.
     Info(info::InfoArgs),
+    /// Measure a .nif file against its source: value PSNR and errors, domain sign accuracy, IoU
+    /// and Chamfer distance, and image IoU, depth error and colour PSNR against ground-truth
+    /// renders from several cameras.
+    Eval(eval::EvalArgs),
+    /// Draw charts: `psnr` (PSNR against compression ratio per method), `cost` (queries per
+    /// pixel and frame time against image error per mode), `heatmap` (baseline and combined step
+    /// heat maps side by side, Fig. 9). PNG or SVG by the output's extension.
+    Chart(chart::ChartArgs),
+    /// Open an interactive preview window with progressive level of detail (needs a display;
+    /// `--screenshot` saves what it shows and exits).
+    View(view::ViewArgs),
 }
 
 fn main() -> ExitCode {
@@ -38,8 +56,12 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Render(a) => render::run(&a),
         Command::Info(a) => info::run(&a),
+        Command::Eval(a) => eval::run(&a),
+        Command::Chart(a) => chart::run(&a),
+        Command::Bench(a) => bench::run(&a),
         Command::Compress(a) => compress::run(&a),
         Command::Demo(a) => compress::demo(&a),
+        Command::View(a) => view::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -12,6 +12,8 @@ pub mod boundary;
 pub mod compress;
 pub mod dataset;
 mod error;
+pub mod eval;
+pub mod isosurface;
 pub mod preprocess;
 pub mod readers;
 pub mod sdf_sampling;

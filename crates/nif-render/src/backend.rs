@@ -72,13 +72,32 @@ pub fn create_renderer(choice: BackendChoice) -> Result<(Box<dyn Renderer>, Stri
         BackendChoice::Only(BackendKind::Cpu) => {
             Ok((Box::new(crate::cpu::CpuRenderer::new()), "cpu backend, as asked".into()))
         }
-        BackendChoice::Only(BackendKind::Wgpu) | BackendChoice::Auto => {
-            // The wgpu backend lands with step 3; until then `auto` is the CPU.
-            if choice == BackendChoice::Auto {
-                Ok((Box::new(crate::cpu::CpuRenderer::new()), "auto: cpu backend".into()))
-            } else {
-                Err(Error::NotCompiled("wgpu"))
-            }
+        BackendChoice::Only(BackendKind::Wgpu) => {
+            let r = crate::gpu::WgpuRenderer::new()?;
+            let note = format!("wgpu backend on {}, as asked", r.device());
+            Ok((Box::new(r), note))
+        }
+        BackendChoice::Auto => {
+            let cpu = || Box::new(crate::cpu::CpuRenderer::new());
+            // On a machine without a GPU the only adapter is a software rasteriser (lavapipe):
+            // measured slower than the CPU backend on neural scenes (BENCHMARKS.md), so `auto`
+            // takes the CPU there; `--backend wgpu` still forces it.
+            Ok(match crate::gpu::WgpuRenderer::new() {
+                Ok(r) if !r.is_software() => {
+                    let note = format!("auto: wgpu backend on {}", r.device());
+                    (Box::new(r), note)
+                }
+                Ok(r) => (
+                    cpu(),
+                    format!(
+                        "auto: cpu backend; the only GPU adapter, {}, is a software rasteriser, \
+                         slower than the CPU backend (use --backend wgpu to force it)",
+                        r.device()
+                    ),
+                ),
+                Err(Error::NoAdapter(why)) => (cpu(), format!("auto: cpu backend; no GPU adapter ({why})")),
+                Err(e) => (cpu(), format!("auto: cpu backend; the GPU failed to start ({e})")),
+            })
         }
         BackendChoice::Only(BackendKind::Cuda) => Err(Error::NotCompiled("cuda")),
     }

@@ -11,10 +11,15 @@ pub mod cpu;
 mod error;
 pub mod frame;
 pub mod march;
+pub mod mesh_tracer;
 pub mod output;
 pub mod settings;
+pub mod stability;
+pub mod bench;
+pub mod gpu;
 
 pub use backend::{BackendChoice, BackendKind, Renderer, create_renderer};
+pub use gpu::WgpuRenderer;
 pub use error::{Error, Result};
 pub use frame::{Frame, FrameStats, PassStats};
 pub use settings::{MarchMode, RenderSettings, Retraction};

@@ -57,7 +57,8 @@ fn value_networks_of_every_width_depth_and_encoding() {
                 // Looped code is small at every size; unrolled code grows as width² × blocks, so
                 // the largest unrolled shapes are checked at the corners only (below).
                 let mut layouts = vec![Layout::Looped];
-                if width <= 32 || blocks <= 1 {
+                // Unrolled wherever `NetLayout::Auto` would unroll (blocks dominate the MACs).
+                if 2 * width * width * blocks <= nif_render::gpu::codegen::UNROLL_MAX_MACS {
                     layouts.push(Layout::Unrolled);
                 }
                 for layout in layouts {
@@ -76,10 +77,13 @@ fn value_networks_of_every_width_depth_and_encoding() {
     );
 }
 
+/// `NetLayout::Unrolled` forces these even though `Auto` loops above `UNROLL_MAX_MACS`: 260 k
+/// multiply-adds of straight-line code, 7 MB of WGSL. Seconds, because the generator splits
+/// layers into small functions (naga's front end is quadratic in a function's size).
 #[test]
 fn the_largest_unrolled_networks() {
     let t = Instant::now();
-    for (fourier, width, blocks) in [(10, 64, 8), (0, 128, 8), (10, 128, 2)] {
+    for (fourier, width, blocks) in [(0, 128, 8), (10, 128, 2)] {
         let shape = ShaderShape {
             value: value_net(fourier, width, blocks, Layout::Unrolled),
             domain: DomainShape::Net {
@@ -215,10 +219,19 @@ fn shapes_of_real_scenes_and_their_parameter_buffers() {
     codegen::validate_wgsl(&codegen::lod_wgsl(), "the LoD kernels").unwrap();
 }
 
+/// How naga's parse and validation time grows with the generated code (a measurement, not a
+/// check: `cargo test --test shader_shapes -- --ignored --nocapture naga_time`).
 #[test]
-#[ignore]
+#[ignore = "a measurement; prints naga's time per module size"]
 fn naga_time_by_size() {
-    for (fourier, width, blocks) in [(0, 32, 2), (0, 32, 8), (0, 64, 2), (10, 64, 2), (0, 64, 4), (0, 64, 8)] {
+    for (fourier, width, blocks) in [
+        (0, 32, 2),
+        (0, 32, 8),
+        (0, 64, 2),
+        (10, 64, 2),
+        (0, 64, 4),
+        (0, 64, 8),
+    ] {
         let shape = ShaderShape {
             value: value_net(fourier, width, blocks, Layout::Unrolled),
             domain: DomainShape::Analytic(SdfShape::Box),
@@ -231,7 +244,16 @@ fn naga_time_by_size() {
         let m = naga::front::wgsl::parse_str(&src).unwrap();
         let parse_s = t.elapsed().as_secs_f64();
         let t = Instant::now();
-        naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::empty()).validate(&m).unwrap();
-        eprintln!("{shape}: {} bytes, gen {gen_s:.2} s, parse {parse_s:.2} s, validate {:.2} s", src.len(), t.elapsed().as_secs_f64());
+        naga::valid::Validator::new(
+            naga::valid::ValidationFlags::all(),
+            naga::valid::Capabilities::empty(),
+        )
+        .validate(&m)
+        .unwrap();
+        eprintln!(
+            "{shape}: {} bytes, gen {gen_s:.2} s, parse {parse_s:.2} s, validate {:.2} s",
+            src.len(),
+            t.elapsed().as_secs_f64()
+        );
     }
 }

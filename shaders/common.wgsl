@@ -39,8 +39,6 @@ struct Params {
 @group(0) @binding(2) var<storage, read_write> records: array<vec4<u32>>;
 // Per pixel of every pass, for the cascade: reached depth, slope, handed-down depth, 0.
 @group(0) @binding(3) var<storage, read_write> lod_state: array<vec4<f32>>;
-// The retracted depths of the last coarse pass (coarse resolution).
-@group(0) @binding(4) var<storage, read_write> retracted: array<f32>;
 // The start depths handed to the next pass (its resolution).
 @group(0) @binding(5) var<storage, read_write> start: array<f32>;
 

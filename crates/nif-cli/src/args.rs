@@ -40,7 +40,10 @@ impl SceneArgs {
 /// Reads a `.nif` file, saying which file failed.
 pub(crate) fn load_file(path: &Path) -> Result<NifFile> {
     if !path.exists() {
-        bail!("{}: no such file (expected `tangle` or a .nif file written by `nif compress`)", path.display());
+        bail!(
+            "{}: no such file (expected `tangle` or a .nif file written by `nif compress`)",
+            path.display()
+        );
     }
     Ok(NifFile::read(path)?)
 }
@@ -73,7 +76,10 @@ impl CameraArgs {
         cam.fov_y_deg = self.fov;
         cam.validate()?;
         if cam.eye.length() <= 1.0 {
-            eprintln!("note: the camera is inside the bounding sphere (distance {} ≤ 1)", self.distance);
+            eprintln!(
+                "note: the camera is inside the bounding sphere (distance {} ≤ 1)",
+                self.distance
+            );
         }
         let _ = Vec3::ZERO;
         Ok(cam)
@@ -82,8 +88,14 @@ impl CameraArgs {
 
 /// `WxH` → (W, H).
 pub(crate) fn parse_size(s: &str) -> Result<(u32, u32), String> {
-    let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| format!("{s:?} is not WxH (e.g. 800x600)"))?;
-    let parse = |v: &str| v.trim().parse::<u32>().map_err(|_| format!("{v:?} in {s:?} is not a whole number"));
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .ok_or_else(|| format!("{s:?} is not WxH (e.g. 800x600)"))?;
+    let parse = |v: &str| {
+        v.trim()
+            .parse::<u32>()
+            .map_err(|_| format!("{v:?} in {s:?} is not a whole number"))
+    };
     let (w, h) = (parse(w)?, parse(h)?);
     if w == 0 || h == 0 || w > 16384 || h > 16384 {
         return Err(format!("{s}: each side must lie in 1..=16384"));

@@ -27,7 +27,11 @@ pub(crate) struct BenchArgs {
     #[arg(long, default_value = "800x800", value_parser = parse_size, value_name = "WxH")]
     size: (u32, u32),
     /// Modes to measure, comma-separated.
-    #[arg(long, default_value = "baseline,adaptive,lod,combined", value_delimiter = ',')]
+    #[arg(
+        long,
+        default_value = "baseline,adaptive,lod,combined",
+        value_delimiter = ','
+    )]
     modes: Vec<String>,
     /// Backends to measure, comma-separated (cpu, wgpu, cuda, auto).
     #[arg(long, default_value = "auto", value_delimiter = ',')]
@@ -45,10 +49,17 @@ pub(crate) fn run(a: &BenchArgs) -> Result<()> {
     if a.cameras == 0 {
         bail!("--cameras must be at least 1");
     }
-    let modes: Vec<MarchMode> = a.modes.iter().map(|m| m.parse()).collect::<Result<_, _>>()?;
+    let modes: Vec<MarchMode> = a
+        .modes
+        .iter()
+        .map(|m| m.parse())
+        .collect::<Result<_, _>>()?;
     let (w, h) = a.size;
     let cameras = Camera::fibonacci(a.cameras, a.distance, w, h);
-    let settings = RenderSettings { lod_levels: a.lod_levels, ..RenderSettings::default() };
+    let settings = RenderSettings {
+        lod_levels: a.lod_levels,
+        ..RenderSettings::default()
+    };
     let mut reports = Vec::new();
     for b in &a.backends {
         let choice: BackendChoice = b.parse()?;
@@ -60,7 +71,11 @@ pub(crate) fn run(a: &BenchArgs) -> Result<()> {
             }
             Err(e) => return Err(e.into()),
         };
-        eprintln!("{note} on {}: {} cameras at {w}×{h}", renderer.device(), a.cameras);
+        eprintln!(
+            "{note} on {}: {} cameras at {w}×{h}",
+            renderer.device(),
+            a.cameras
+        );
         let report = bench(renderer.as_mut(), &scene, &cameras, &modes, &settings)
             .with_context(|| format!("benchmarking the {} backend", renderer.kind().name()))?;
         print_table(&report);
@@ -78,7 +93,10 @@ pub(crate) fn run(a: &BenchArgs) -> Result<()> {
 }
 
 fn print_table(r: &BenchReport) {
-    println!("\n{} — {} ({}×{}, {} cameras)", r.backend, r.device, r.width, r.height, r.cameras);
+    println!(
+        "\n{} — {} ({}×{}, {} cameras)",
+        r.backend, r.device, r.width, r.height, r.cameras
+    );
     println!(
         "{:<9} {:>12} {:>10} {:>14} {:>12} {:>9} {:>9}",
         "mode", "queries/px", "reduction", "queries/s", "median ms", "FPS", "GFLOP/s"

@@ -10,7 +10,10 @@ use nif_core::weights::Precision;
 use nif_core::{Camera, Scene};
 use nif_render::output::{write_heatmap_png, write_png};
 use nif_render::{MarchMode, RenderSettings, create_renderer};
-use nif_train::compress::{CompressObserver, CompressOptions, DomainChoice, Summary, compress, compress_dataset, compress_surface, tangle_grid};
+use nif_train::compress::{
+    CompressObserver, CompressOptions, DomainChoice, Summary, compress, compress_dataset,
+    compress_surface, tangle_grid,
+};
 use nif_train::preprocess::PrepareOptions;
 use nif_train::readers::{RawType, ReadOptions};
 use nif_train::train::{Control, Progress, Role, TrainPreset};
@@ -113,7 +116,11 @@ fn parse_preset(s: &str) -> Result<TrainPreset, String> {
 }
 
 fn parse_dims(s: &str) -> Result<[usize; 3], String> {
-    let v: Vec<usize> = s.split(',').map(|p| p.trim().parse::<usize>()).collect::<Result<_, _>>().map_err(|_| format!("{s:?} is not X,Y,Z"))?;
+    let v: Vec<usize> = s
+        .split(',')
+        .map(|p| p.trim().parse::<usize>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("{s:?} is not X,Y,Z"))?;
     match v[..] {
         [x, y, z] if x > 0 && y > 0 && z > 0 => Ok([x, y, z]),
         _ => Err(format!("{s:?}: give three positive sizes, X,Y,Z")),
@@ -131,7 +138,11 @@ impl TrainArgs {
         o.fourier = self.fourier;
         o.seed = self.seed;
         o.threads = self.threads;
-        o.precision = if self.f16 { Precision::F16 } else { Precision::F32 };
+        o.precision = if self.f16 {
+            Precision::F16
+        } else {
+            Precision::F32
+        };
     }
 
     fn quiet(&self) -> bool {
@@ -142,20 +153,31 @@ impl TrainArgs {
 pub(crate) fn set_threads(threads: usize) {
     if threads > 0 {
         // Fails only if the pool already exists, which it does not this early.
-        let _ = rayon::ThreadPoolBuilder::new().num_threads(threads).build_global();
+        let _ = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build_global();
     }
 }
 
 pub(crate) fn run(a: &CompressArgs) -> Result<()> {
     set_threads(a.train.threads);
     let raw = match (&a.dims, &a.dtype) {
-        (Some(d), Some(t)) => Some((*d, t.parse::<RawType>().map_err(|e| anyhow::anyhow!("--dtype: {e}"))?)),
+        (Some(d), Some(t)) => Some((
+            *d,
+            t.parse::<RawType>()
+                .map_err(|e| anyhow::anyhow!("--dtype: {e}"))?,
+        )),
         (None, None) => None,
         _ => bail!("a raw file needs both --dims X,Y,Z and --dtype"),
     };
     let mut opts = CompressOptions {
-        read: ReadOptions { field: a.field.clone(), raw },
-        prepare: PrepareOptions { drop_nonfinite: a.drop_nonfinite },
+        read: ReadOptions {
+            field: a.field.clone(),
+            raw,
+        },
+        prepare: PrepareOptions {
+            drop_nonfinite: a.drop_nonfinite,
+        },
         ratio: a.ratio,
         domain_ratio: a.domain_ratio,
         domain: a.domain.parse::<DomainChoice>()?,
@@ -170,14 +192,18 @@ pub(crate) fn run(a: &CompressArgs) -> Result<()> {
         bail!("{}: no such file", a.input.display());
     }
     let mut obs = Bar::new(a.train.quiet());
-    let is_obj = a.input.extension().is_some_and(|e| e.eq_ignore_ascii_case("obj"));
+    let is_obj = a
+        .input
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("obj"));
     let (file, summary) = if is_obj {
         compress_surface(&a.input, &opts, &mut obs)?
     } else {
         compress(&a.input, &opts, &mut obs)?
     };
     obs.finish();
-    file.write(&ensure_parent(&a.output)?).with_context(|| format!("writing {}", a.output.display()))?;
+    file.write(&ensure_parent(&a.output)?)
+        .with_context(|| format!("writing {}", a.output.display()))?;
     for role in ["value", "domain"] {
         let _ = std::fs::remove_file(nif_train::compress::checkpoint_path(&a.output, role));
     }
@@ -204,10 +230,18 @@ fn report(s: &Summary, out: &Path, json: bool, quiet: bool) -> Result<()> {
         );
     }
     match (s.sdf_sign_accuracy, s.sdf_mean_abs_error) {
-        (Some(acc), Some(err)) => println!("  domain: {} · SDF sign accuracy {:.2} % · mean |error| {:.4} r", s.domain, 100.0 * acc, err),
+        (Some(acc), Some(err)) => println!(
+            "  domain: {} · SDF sign accuracy {:.2} % · mean |error| {:.4} r",
+            s.domain,
+            100.0 * acc,
+            err
+        ),
         _ => println!("  domain: {} (analytic, no network)", s.domain),
     }
-    println!("  time: {:.1} s (value training {:.1} s, domain {:.1} s)", s.seconds, s.value_train_seconds, s.domain_seconds);
+    println!(
+        "  time: {:.1} s (value training {:.1} s, domain {:.1} s)",
+        s.seconds, s.value_train_seconds, s.domain_seconds
+    );
     Ok(())
 }
 
@@ -250,9 +284,11 @@ impl CompressObserver for Bar {
         let bar = self.bar.get_or_insert_with(|| {
             let b = ProgressBar::new(p.total_steps as u64);
             b.set_style(
-                ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} steps · {msg} · ETA {eta}")
-                    .unwrap_or_else(|_| ProgressStyle::default_bar())
-                    .progress_chars("=> "),
+                ProgressStyle::with_template(
+                    "{prefix} [{bar:30}] {pos}/{len} steps · {msg} · ETA {eta}",
+                )
+                .unwrap_or_else(|_| ProgressStyle::default_bar())
+                .progress_chars("=> "),
             );
             b.set_prefix(match role {
                 Role::Value => "value ",
@@ -266,7 +302,11 @@ impl CompressObserver for Bar {
             Role::Value => format!("PSNR {:.1} dB", p.psnr_db),
             Role::Domain => format!("loss {:.2e}", p.loss),
         };
-        bar.set_message(format!("loss {:.2e} · {quality} · {:.0}k samples/s", p.loss, p.samples_per_s / 1e3));
+        bar.set_message(format!(
+            "loss {:.2e} · {quality} · {:.0}k samples/s",
+            p.loss,
+            p.samples_per_s / 1e3
+        ));
         Control::Continue
     }
 }
@@ -303,10 +343,17 @@ pub(crate) fn demo(a: &DemoArgs) -> Result<()> {
     let quiet = a.train.quiet();
     let ds = tangle_grid(a.grid);
     let samples = ds.values.len();
-    let mut opts = CompressOptions { ratio: samples as f64 / a.parameters.max(1) as f64, output: a.output.clone(), ..Default::default() };
+    let mut opts = CompressOptions {
+        ratio: samples as f64 / a.parameters.max(1) as f64,
+        output: a.output.clone(),
+        ..Default::default()
+    };
     a.train.apply(&mut opts);
     if !quiet {
-        eprintln!("nif demo: the tangle-cube sampled on {}³ = {samples} points, compressed to ~{} value parameters", a.grid, a.parameters);
+        eprintln!(
+            "nif demo: the tangle-cube sampled on {}³ = {samples} points, compressed to ~{} value parameters",
+            a.grid, a.parameters
+        );
     }
     let mut obs = Bar::new(quiet);
     let (mut file, summary) = compress_dataset(&ds, &opts, &mut obs)?;
@@ -324,10 +371,20 @@ pub(crate) fn demo(a: &DemoArgs) -> Result<()> {
     }
     let frame = renderer.render(&file.scene, &camera, &settings)?;
     write_png(&ensure_parent(&a.image)?, w, h, &frame.color)?;
-    let heat = a.image.with_file_name(format!("{}-steps.png", a.image.file_stem().and_then(|s| s.to_str()).unwrap_or("demo")));
+    let heat = a.image.with_file_name(format!(
+        "{}-steps.png",
+        a.image
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or("demo")
+    ));
     write_heatmap_png(&heat, w, h, &frame.steps, None, "steps per pixel")?;
     // How true is the picture? The same view of the exact analytic scene.
-    let exact = renderer.render(&Scene::tangle(), &camera, &RenderSettings::mode(MarchMode::Combined))?;
+    let exact = renderer.render(
+        &Scene::tangle(),
+        &camera,
+        &RenderSettings::mode(MarchMode::Combined),
+    )?;
     if !quiet {
         println!(
             "rendered {}×{} {} in {:.3} s: {:.2} queries/pixel → {} (steps: {})",
@@ -339,7 +396,10 @@ pub(crate) fn demo(a: &DemoArgs) -> Result<()> {
             a.image.display(),
             heat.display()
         );
-        println!("  hit mask agrees with the exact analytic tangle-cube on {:.2} % of pixels", 100.0 * frame.hit_agreement(&exact));
+        println!(
+            "  hit mask agrees with the exact analytic tangle-cube on {:.2} % of pixels",
+            100.0 * frame.hit_agreement(&exact)
+        );
     }
     Ok(())
 }

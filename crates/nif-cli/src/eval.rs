@@ -65,7 +65,10 @@ fn parse_mode(s: &str) -> Result<MarchMode, String> {
     s.parse().map_err(|e: nif_render::Error| e.to_string())
 }
 
-#[expect(clippy::large_enum_variant, reason = "one value per run, never stored in bulk")]
+#[expect(
+    clippy::large_enum_variant,
+    reason = "one value per run, never stored in bulk"
+)]
 /// The ground truth a scene is compared with.
 enum Reference {
     /// Trilinear grid, marched finely.

@@ -40,7 +40,11 @@ pub(crate) fn run(a: &InfoArgs) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
-    println!("{}: {} bytes", a.file.display(), std::fs::metadata(&a.file)?.len());
+    println!(
+        "{}: {} bytes",
+        a.file.display(),
+        std::fs::metadata(&a.file)?.len()
+    );
     match &s.value {
         ValueField::Net(n) => println!(
             "value network: {} parameters — Fourier L = {}, width {}, {} residual blocks, ω0 = {}",
@@ -65,9 +69,16 @@ pub(crate) fn run(a: &InfoArgs) -> Result<()> {
         "normalisation: centre {:?}, radius {}, values [{}, {}]",
         s.norm.centre, s.norm.radius, s.norm.vmin, s.norm.vmax
     );
-    println!("isovalue {} · L = {} · δ = {} (normalised units)", s.iso, s.lipschitz, s.step_delta);
+    println!(
+        "isovalue {} · L = {} · δ = {} (normalised units)",
+        s.iso, s.lipschitz, s.step_delta
+    );
     println!("precision: {:?}", file.meta.precision);
-    for (k, v) in [("provenance", &file.meta.provenance), ("training", &file.meta.training), ("metrics", &file.meta.metrics)] {
+    for (k, v) in [
+        ("provenance", &file.meta.provenance),
+        ("training", &file.meta.training),
+        ("metrics", &file.meta.metrics),
+    ] {
         if !v.is_null() && v.as_object().is_none_or(|o| !o.is_empty()) {
             println!("{k}: {v}");
         }

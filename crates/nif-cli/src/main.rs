@@ -2,10 +2,10 @@
 //! from them. This binary only parses arguments and prints; the work lives in the library crates.
 
 mod args;
-mod chart;
-mod eval;
 mod bench;
+mod chart;
 mod compress;
+mod eval;
 mod info;
 mod render;
 mod view;

@@ -74,14 +74,30 @@ fn write_outputs(a: &RenderArgs, frame: &Frame) -> Result<()> {
     let (w, h) = (frame.width, frame.height);
     write_png(&ensure_parent(&a.output)?, w, h, &frame.color)?;
     if let Some(p) = &a.heatmap {
-        write_heatmap_png(&ensure_parent(p)?, w, h, &frame.steps, None, "steps per pixel")?;
+        write_heatmap_png(
+            &ensure_parent(p)?,
+            w,
+            h,
+            &frame.steps,
+            None,
+            "steps per pixel",
+        )?;
     }
     if let Some(p) = &a.exr {
-        write_exr(&ensure_parent(p)?, w, h, &frame.depth, &frame.steps, &frame.sdf_queries, &frame.value_queries)?;
+        write_exr(
+            &ensure_parent(p)?,
+            w,
+            h,
+            &frame.depth,
+            &frame.steps,
+            &frame.sdf_queries,
+            &frame.value_queries,
+        )?;
     }
     if let Some(p) = &a.stats_json {
         let json = stats_json(frame)?;
-        std::fs::write(ensure_parent(p)?, json).with_context(|| format!("writing {}", p.display()))?;
+        std::fs::write(ensure_parent(p)?, json)
+            .with_context(|| format!("writing {}", p.display()))?;
     }
     Ok(())
 }
@@ -92,8 +108,14 @@ pub(crate) fn stats_json(frame: &Frame) -> Result<String> {
     if let Some(o) = v.as_object_mut() {
         o.insert("width".into(), frame.width.into());
         o.insert("height".into(), frame.height.into());
-        o.insert("queries_per_pixel".into(), frame.stats.queries_per_pixel().into());
-        o.insert("steps_per_pixel".into(), frame.stats.steps_per_pixel().into());
+        o.insert(
+            "queries_per_pixel".into(),
+            frame.stats.queries_per_pixel().into(),
+        );
+        o.insert(
+            "steps_per_pixel".into(),
+            frame.stats.steps_per_pixel().into(),
+        );
     }
     Ok(serde_json::to_string_pretty(&v)?)
 }

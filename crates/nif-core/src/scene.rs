@@ -270,7 +270,9 @@ impl Scene {
             ValueField::Net(n) => {
                 n.spec.validate()?;
                 if !finite(n.layers()) {
-                    return Err(Error::InvalidScene("the value network has NaN or Inf weights".into()));
+                    return Err(Error::InvalidScene(
+                        "the value network has NaN or Inf weights".into(),
+                    ));
                 }
             }
         }
@@ -279,7 +281,9 @@ impl Scene {
             DomainSdf::Net(n) => {
                 n.spec.validate()?;
                 if !finite(n.layers()) {
-                    return Err(Error::InvalidScene("the domain network has NaN or Inf weights".into()));
+                    return Err(Error::InvalidScene(
+                        "the domain network has NaN or Inf weights".into(),
+                    ));
                 }
             }
         }
@@ -431,7 +435,16 @@ mod tests {
         let mut s = Scene::tangle();
         s.lipschitz = f32::NAN;
         assert!(s.validate().is_err());
-        let mut net = crate::ValueNet::init(crate::ValueNetSpec { fourier: 0, width: 4, blocks: 1, omega0: 30.0 }, 1).unwrap();
+        let mut net = crate::ValueNet::init(
+            crate::ValueNetSpec {
+                fourier: 0,
+                width: 4,
+                blocks: 1,
+                omega0: 30.0,
+            },
+            1,
+        )
+        .unwrap();
         net.blocks[0].a.weight[3] = f32::NAN;
         let mut s = Scene::tangle();
         s.value = ValueField::Net(net);

@@ -1,12 +1,17 @@
 //! GPU vs CPU measurements, side by side in one run (`harness = false`):
 //!
 //! ```text
-//! cargo bench -p nif-render --bench gpu -- tangle  [cameras]   # tangle-cube, 256² and 800², combined
-//! cargo bench -p nif-render --bench gpu -- net700  [cameras]   # 703-param value net in the cube
-//! cargo bench -p nif-render --bench gpu -- layouts             # unrolled vs looped nets by width
+//! cargo bench --profile ci -p nif-render --bench gpu -- tangle [cameras]  # tangle, 256² and 800², combined
+//! cargo bench --profile ci -p nif-render --bench gpu -- tangle-modes [n]  # tangle, 256², every mode
+//! cargo bench --profile ci -p nif-render --bench gpu -- net700 [cameras]  # 703-param value net in the cube
+//! cargo bench --profile ci -p nif-render --bench gpu -- layouts           # unrolled vs looped, by width
+//! cargo bench --profile ci -p nif-render --bench gpu -- mlp               # the network alone, 4 ways
+//! cargo bench --profile ci -p nif-render --bench gpu -- quick | repeat    # small frames; steadiness
 //! ```
 //!
-//! Every GPU time waits for the device (the frame is read back before the clock stops).
+//! Every GPU time waits for the device (the frame is read back before the clock stops). On
+//! lavapipe the first frames after a kernel is first built also compete with Mesa's disk-cache
+//! writer thread; run a benchmark twice and quote the second run.
 
 use std::time::Instant;
 
@@ -168,12 +173,16 @@ fn repeat() {
         },
         11,
     );
-    let cam = Camera::orbit(-120.0, -35.0, 2.6, 128, 128);
+    let size: u32 = std::env::var("NIF_BENCH_SIZE")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(128);
+    let cam = Camera::orbit(-120.0, -35.0, 2.6, size, size);
     let mut gpu = WgpuRenderer::new().expect("a wgpu adapter");
     let mut cpu = CpuRenderer::new();
     let tangle = std::env::var("NIF_BENCH_TANGLE").is_ok();
     let scene = if tangle { Scene::tangle() } else { scene };
-    let cams = [cam, Camera::orbit(30.0, 20.0, 3.0, 128, 128)];
+    let cams = [cam, Camera::orbit(30.0, 20.0, 3.0, size, size)];
     for round in 0..4 {
         let cam = cams[round % 2];
         for mode in [

@@ -62,16 +62,22 @@ pub trait Renderer {
     /// The device it runs on, in words.
     fn device(&self) -> &str;
     /// Renders one frame.
-    fn render(&mut self, scene: &Scene, camera: &Camera, settings: &RenderSettings) -> Result<Frame>;
+    fn render(
+        &mut self,
+        scene: &Scene,
+        camera: &Camera,
+        settings: &RenderSettings,
+    ) -> Result<Frame>;
 }
 
 /// Creates the backend asked for. With [`BackendChoice::Auto`] the second value says what was
 /// chosen and why.
 pub fn create_renderer(choice: BackendChoice) -> Result<(Box<dyn Renderer>, String)> {
     match choice {
-        BackendChoice::Only(BackendKind::Cpu) => {
-            Ok((Box::new(crate::cpu::CpuRenderer::new()), "cpu backend, as asked".into()))
-        }
+        BackendChoice::Only(BackendKind::Cpu) => Ok((
+            Box::new(crate::cpu::CpuRenderer::new()),
+            "cpu backend, as asked".into(),
+        )),
         BackendChoice::Only(BackendKind::Wgpu) => {
             let r = crate::gpu::WgpuRenderer::new()?;
             let note = format!("wgpu backend on {}, as asked", r.device());
@@ -95,8 +101,13 @@ pub fn create_renderer(choice: BackendChoice) -> Result<(Box<dyn Renderer>, Stri
                         r.device()
                     ),
                 ),
-                Err(Error::NoAdapter(why)) => (cpu(), format!("auto: cpu backend; no GPU adapter ({why})")),
-                Err(e) => (cpu(), format!("auto: cpu backend; the GPU failed to start ({e})")),
+                Err(Error::NoAdapter(why)) => {
+                    (cpu(), format!("auto: cpu backend; no GPU adapter ({why})"))
+                }
+                Err(e) => (
+                    cpu(),
+                    format!("auto: cpu backend; the GPU failed to start ({e})"),
+                ),
             })
         }
         BackendChoice::Only(BackendKind::Cuda) => Err(Error::NotCompiled("cuda")),

@@ -2,8 +2,8 @@
 //!
 //! Query counts are exact and machine-independent; times are wall-clock around
 //! [`Renderer::render`], which for a GPU backend includes waiting for the device and reading the
-//! frame back, so the clock never stops before the work is done. One untimed frame first builds
-//! the pipelines. Medians, not means, summarise frame times.
+//! frame back, so the clock never stops before the work is done. One untimed frame per mode
+//! first builds the pipelines. Medians, not means, summarise frame times.
 
 use serde::{Deserialize, Serialize};
 
@@ -103,15 +103,10 @@ pub fn bench(
         ));
     }
     let (value_flops, sdf_flops) = scene.flops_per_query();
-    // Warm-up: pipelines and buffers are built outside the clock.
-    renderer.render(
-        scene,
-        first,
-        &RenderSettings {
-            mode: modes[0],
-            ..*settings
-        },
-    )?;
+    // Warm-up, one frame per mode: pipelines and buffers are built outside the clock.
+    for &mode in modes {
+        renderer.render(scene, first, &RenderSettings { mode, ..*settings })?;
+    }
     let mut reports = Vec::with_capacity(modes.len());
     for &mode in modes {
         let s = RenderSettings { mode, ..*settings };

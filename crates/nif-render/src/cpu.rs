@@ -47,7 +47,9 @@ impl CpuRenderer {
                     .map(|m| m.trim().to_string())
             })
             .unwrap_or_else(|| std::env::consts::ARCH.to_string());
-        Self { device: format!("{model} ({} threads)", rayon::current_num_threads()) }
+        Self {
+            device: format!("{model} ({} threads)", rayon::current_num_threads()),
+        }
     }
 }
 
@@ -89,17 +91,40 @@ struct TileScratch {
 }
 
 /// Marches every ray of one pass. Deterministic: each pixel depends only on its own inputs.
-pub fn march_pass(scene: &Scene, camera: &Camera, params: &MarchParams, pass: &PassSpec<'_>) -> Vec<PixelResult> {
+pub fn march_pass(
+    scene: &Scene,
+    camera: &Camera,
+    params: &MarchParams,
+    pass: &PassSpec<'_>,
+) -> Vec<PixelResult> {
     let basis = camera.basis();
     let (tx, ty) = (pass.width.div_ceil(TILE), pass.height.div_ceil(TILE));
     let tiles: Vec<Vec<(usize, PixelResult)>> = (0..tx * ty)
         .into_par_iter()
         .map_init(
-            || TileScratch { query: QueryScratch::new(scene), ..Default::default() },
-            |scratch, tile| march_tile(scene, camera, &basis, params, pass, tile % tx, tile / tx, scratch),
+            || TileScratch {
+                query: QueryScratch::new(scene),
+                ..Default::default()
+            },
+            |scratch, tile| {
+                march_tile(
+                    scene,
+                    camera,
+                    &basis,
+                    params,
+                    pass,
+                    tile % tx,
+                    tile / tx,
+                    scratch,
+                )
+            },
         )
         .collect();
-    let blank = PixelResult { ray: RayState::missed(), color: march::BACKGROUND, shade_queries: 0 };
+    let blank = PixelResult {
+        ray: RayState::missed(),
+        color: march::BACKGROUND,
+        shade_queries: 0,
+    };
     let mut out = vec![blank; (pass.width * pass.height) as usize];
     for (i, px) in tiles.into_iter().flatten() {
         out[i] = px;
@@ -107,7 +132,10 @@ pub fn march_pass(scene: &Scene, camera: &Camera, params: &MarchParams, pass: &P
     out
 }
 
-#[expect(clippy::too_many_arguments, reason = "one tile of one pass: all of it is needed")]
+#[expect(
+    clippy::too_many_arguments,
+    reason = "one tile of one pass: all of it is needed"
+)]
 fn march_tile(
     scene: &Scene,
     camera: &Camera,
@@ -123,7 +151,11 @@ fn march_tile(
     for y in tile_y * TILE..((tile_y + 1) * TILE).min(pass.height) {
         for x in tile_x * TILE..((tile_x + 1) * TILE).min(pass.width) {
             let i = (y * pass.width + x) as usize;
-            let dir = camera.ray_dir(basis, (x as f32 + 0.5) * pass.scale, (y as f32 + 0.5) * pass.scale);
+            let dir = camera.ray_dir(
+                basis,
+                (x as f32 + 0.5) * pass.scale,
+                (y as f32 + 0.5) * pass.scale,
+            );
             let ray = match sphere_interval(eye, dir) {
                 None => RayState::missed(),
                 Some((t0, t1)) => {
@@ -168,7 +200,8 @@ fn march_tile(
         for (_, dir, ray) in &rays {
             if ray.status == RayStatus::Hit {
                 let p = eye + ray.t_hit * *dir;
-                s.vpts.extend(gradient_points(p, params.delta).map(|v| v.to_array()));
+                s.vpts
+                    .extend(gradient_points(p, params.delta).map(|v| v.to_array()));
             }
         }
         s.vout.resize(s.vpts.len(), 0.0);
@@ -177,7 +210,11 @@ fn march_tile(
     let mut next_hit = 0;
     rays.into_iter()
         .map(|(i, dir, ray)| {
-            let mut px = PixelResult { ray, color: march::BACKGROUND, shade_queries: 0 };
+            let mut px = PixelResult {
+                ray,
+                color: march::BACKGROUND,
+                shade_queries: 0,
+            };
             if pass.shade && ray.status == RayStatus::Hit {
                 let g: [f32; 6] = std::array::from_fn(|k| s.vout[next_hit * 6 + k]);
                 px.color = shade(g, dir);
@@ -204,7 +241,13 @@ pub fn hand_down(
         .map(|px| {
             // A ray that missed the sphere reached −∞ and hands down nothing; one that learnt
             // nothing new (no slope) passes on the depth it was handed, still a safe start.
-            let own = retract_depth(px.ray.reached(), px.ray.slope, pixel_angle, params, settings.retraction);
+            let own = retract_depth(
+                px.ray.reached(),
+                px.ray.slope,
+                pixel_angle,
+                params,
+                settings.retraction,
+            );
             own.max(px.ray.handed)
         })
         .collect();
@@ -220,7 +263,12 @@ impl Renderer for CpuRenderer {
         &self.device
     }
 
-    fn render(&mut self, scene: &Scene, camera: &Camera, settings: &RenderSettings) -> Result<Frame> {
+    fn render(
+        &mut self,
+        scene: &Scene,
+        camera: &Camera,
+        settings: &RenderSettings,
+    ) -> Result<Frame> {
         let started = Instant::now();
         march::check_camera(camera)?;
         let params = MarchParams::new(scene, settings)?;
@@ -236,7 +284,13 @@ impl Renderer for CpuRenderer {
         for (level, &(w, h)) in sizes.iter().enumerate() {
             let scale = (1u32 << (sizes.len() - 1 - level)) as f32;
             let is_last = level + 1 == sizes.len();
-            let pass = PassSpec { width: w, height: h, scale, start: start.as_deref(), shade: is_last };
+            let pass = PassSpec {
+                width: w,
+                height: h,
+                scale,
+                start: start.as_deref(),
+                shade: is_last,
+            };
             let results = march_pass(scene, camera, &params, &pass);
             stats.passes.push(pass_stats(w, h, &results));
             if is_last {
@@ -244,7 +298,15 @@ impl Renderer for CpuRenderer {
             } else {
                 let mut next = Vec::new();
                 let angle = camera.pixel_angle() * scale;
-                hand_down(&results, (w, h), sizes[level + 1], angle, &params, settings, &mut next);
+                hand_down(
+                    &results,
+                    (w, h),
+                    sizes[level + 1],
+                    angle,
+                    &params,
+                    settings,
+                    &mut next,
+                );
                 start = Some(next);
             }
         }
@@ -259,7 +321,11 @@ impl Renderer for CpuRenderer {
 }
 
 fn pass_stats(width: u32, height: u32, results: &[PixelResult]) -> PassStats {
-    let mut p = PassStats { width, height, ..Default::default() };
+    let mut p = PassStats {
+        width,
+        height,
+        ..Default::default()
+    };
     for px in results {
         p.hits += u64::from(px.ray.status == RayStatus::Hit);
         p.steps += u64::from(px.ray.steps);
@@ -269,8 +335,17 @@ fn pass_stats(width: u32, height: u32, results: &[PixelResult]) -> PassStats {
     p
 }
 
-fn assemble(width: u32, height: u32, results: &[PixelResult], mut stats: FrameStats, started: Instant) -> Frame {
-    let hit: Vec<bool> = results.iter().map(|p| p.ray.status == RayStatus::Hit).collect();
+fn assemble(
+    width: u32,
+    height: u32,
+    results: &[PixelResult],
+    mut stats: FrameStats,
+    started: Instant,
+) -> Frame {
+    let hit: Vec<bool> = results
+        .iter()
+        .map(|p| p.ray.status == RayStatus::Hit)
+        .collect();
     stats.pixels = u64::from(width) * u64::from(height);
     stats.hits = hit.iter().filter(|h| **h).count() as u64;
     stats.seconds = started.elapsed().as_secs_f64();
@@ -280,12 +355,21 @@ fn assemble(width: u32, height: u32, results: &[PixelResult], mut stats: FrameSt
         color: results.iter().map(|p| p.color).collect(),
         depth: results
             .iter()
-            .map(|p| if p.ray.status == RayStatus::Hit { p.ray.t_hit } else { f32::INFINITY })
+            .map(|p| {
+                if p.ray.status == RayStatus::Hit {
+                    p.ray.t_hit
+                } else {
+                    f32::INFINITY
+                }
+            })
             .collect(),
         hit,
         steps: results.iter().map(|p| p.ray.steps).collect(),
         sdf_queries: results.iter().map(|p| p.ray.steps).collect(),
-        value_queries: results.iter().map(|p| p.ray.value_queries + p.shade_queries).collect(),
+        value_queries: results
+            .iter()
+            .map(|p| p.ray.value_queries + p.shade_queries)
+            .collect(),
         stats,
     }
 }

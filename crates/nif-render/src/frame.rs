@@ -88,7 +88,12 @@ impl Frame {
         if self.hit.len() != other.hit.len() || self.hit.is_empty() {
             return 0.0;
         }
-        let same = self.hit.iter().zip(&other.hit).filter(|(a, b)| a == b).count();
+        let same = self
+            .hit
+            .iter()
+            .zip(&other.hit)
+            .filter(|(a, b)| a == b)
+            .count();
         same as f64 / self.hit.len() as f64
     }
 }

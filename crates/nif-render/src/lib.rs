@@ -7,19 +7,19 @@
 //! - [`output`]: PNG, step heat map with colour bar, OpenEXR.
 
 mod backend;
+pub mod bench;
 pub mod cpu;
 mod error;
 pub mod frame;
+pub mod gpu;
 pub mod march;
 pub mod mesh_tracer;
 pub mod output;
 pub mod settings;
 pub mod stability;
-pub mod bench;
-pub mod gpu;
 
 pub use backend::{BackendChoice, BackendKind, Renderer, create_renderer};
-pub use gpu::WgpuRenderer;
 pub use error::{Error, Result};
 pub use frame::{Frame, FrameStats, PassStats};
+pub use gpu::WgpuRenderer;
 pub use settings::{MarchMode, RenderSettings, Retraction};

@@ -23,7 +23,7 @@
 use glam::Vec3;
 use nif_core::{Camera, Scene};
 
-use crate::settings::{Retraction, RenderSettings};
+use crate::settings::{RenderSettings, Retraction};
 use crate::{Error, Result};
 
 /// The numbers one pass of the march needs, resolved from the scene and the settings. The WGSL
@@ -59,7 +59,9 @@ impl MarchParams {
             lipschitz: scene.lipschitz * settings.lipschitz_safety,
             kappa: settings.kappa.unwrap_or_else(|| scene.default_kappa()),
             epsilon: scene.step_delta * settings.epsilon_factor,
-            max_steps: settings.max_steps.unwrap_or_else(|| scene.default_max_steps()),
+            max_steps: settings
+                .max_steps
+                .unwrap_or_else(|| scene.default_max_steps()),
             adaptive: settings.mode.adaptive(),
             refine: settings.refine_hits,
         })
@@ -164,7 +166,10 @@ impl RayState {
 
     /// A ray that misses the bounding sphere: finished before it starts.
     pub fn missed() -> Self {
-        Self { status: RayStatus::Miss, ..Self::new(f32::INFINITY, f32::NEG_INFINITY) }
+        Self {
+            status: RayStatus::Miss,
+            ..Self::new(f32::INFINITY, f32::NEG_INFINITY)
+        }
     }
 
     /// Starts the next step: returns the depth at which to query the SDF, or `None` when the ray
@@ -232,7 +237,14 @@ impl RayState {
 
 /// Marches one ray to the end with single-point queries: the contract in its plainest form,
 /// against which the batched backends are tested.
-pub fn march_ray(scene: &Scene, params: &MarchParams, origin: Vec3, dir: Vec3, t_start: f32, t_exit: f32) -> RayState {
+pub fn march_ray(
+    scene: &Scene,
+    params: &MarchParams,
+    origin: Vec3,
+    dir: Vec3,
+    t_start: f32,
+    t_exit: f32,
+) -> RayState {
     let mut ray = RayState::new(t_start, t_exit);
     while let Some(t) = ray.begin_step(params) {
         let p = origin + t * dir;
@@ -248,9 +260,16 @@ pub fn march_ray(scene: &Scene, params: &MarchParams, origin: Vec3, dir: Vec3, t
 /// `p` is the coarse pixel's angular size. A vanishing slope, or a ray that reached nothing,
 /// returns −∞: "start from your own sphere entry".
 #[inline]
-pub fn retract_depth(d: f32, slope: f32, pixel_angle: f32, params: &MarchParams, kind: Retraction) -> f32 {
+pub fn retract_depth(
+    d: f32,
+    slope: f32,
+    pixel_angle: f32,
+    params: &MarchParams,
+    kind: Retraction,
+) -> f32 {
     let g = slope.abs();
-    if !d.is_finite() || !(g > 1e-6) {
+    // `g.is_nan()` too: a NaN slope must not pull a start depth anywhere.
+    if !d.is_finite() || g.is_nan() || g <= 1e-6 {
         return f32::NEG_INFINITY;
     }
     let back = match kind {
@@ -273,7 +292,11 @@ pub fn upscale_min_pool(coarse: &[f32], cw: u32, ch: u32, fw: u32, fh: u32, out:
     out.reserve((fw * fh) as usize);
     for y in 0..fh as i64 {
         for x in 0..fw as i64 {
-            let m = up(x, y).min(up(x - 1, y)).min(up(x + 1, y)).min(up(x, y - 1)).min(up(x, y + 1));
+            let m = up(x, y)
+                .min(up(x - 1, y))
+                .min(up(x + 1, y))
+                .min(up(x, y - 1))
+                .min(up(x, y + 1));
             out.push(m);
         }
     }
@@ -293,7 +316,14 @@ pub fn pass_sizes(width: u32, height: u32, passes: u32) -> Vec<(u32, u32)> {
 
 /// The six points of the central-difference normal at `p` with step `h`: ±x, ±y, ±z.
 pub fn gradient_points(p: Vec3, h: f32) -> [Vec3; 6] {
-    [p + Vec3::X * h, p - Vec3::X * h, p + Vec3::Y * h, p - Vec3::Y * h, p + Vec3::Z * h, p - Vec3::Z * h]
+    [
+        p + Vec3::X * h,
+        p - Vec3::X * h,
+        p + Vec3::Y * h,
+        p - Vec3::Y * h,
+        p + Vec3::Z * h,
+        p - Vec3::Z * h,
+    ]
 }
 
 /// Value queries shading costs per hit.
@@ -307,9 +337,17 @@ pub const BACKGROUND: [u8; 4] = [255, 255, 255, 255];
 /// Headlight shading from the six central-difference samples `f(p ± h·e_i)`: two-sided Lambert
 /// plus a small specular term, light at the eye. A vanishing gradient faces the camera.
 pub fn shade(samples: [f32; 6], dir: Vec3) -> [u8; 4] {
-    let g = Vec3::new(samples[0] - samples[1], samples[2] - samples[3], samples[4] - samples[5]);
+    let g = Vec3::new(
+        samples[0] - samples[1],
+        samples[2] - samples[3],
+        samples[4] - samples[5],
+    );
     let len = g.length();
-    let n = if len > 0.0 && len.is_finite() { g / len } else { -dir };
+    let n = if len > 0.0 && len.is_finite() {
+        g / len
+    } else {
+        -dir
+    };
     let ndotv = n.dot(-dir).abs();
     let spec = ndotv.powi(32) * 0.3;
     let c = |b: f32| {
@@ -347,8 +385,8 @@ mod tests {
 
     #[test]
     fn inside_step_never_divides_by_zero() {
-        let mut p = MarchParams::new(&Scene::tangle(), &RenderSettings::mode(MarchMode::Adaptive))
-            .unwrap();
+        let mut p =
+            MarchParams::new(&Scene::tangle(), &RenderSettings::mode(MarchMode::Adaptive)).unwrap();
         assert!(p.inside_step(0.5) > p.delta);
         assert_eq!(p.inside_step(0.0), p.delta);
         p.lipschitz = 0.0;
@@ -365,8 +403,14 @@ mod tests {
         let want = 2.5 - p.delta - p.lipschitz * 2.5 * 0.01 / 8.0;
         assert!((d - want).abs() < 1e-6);
         assert!(retract_depth(2.5, 4.0, 0.01, &p, Retraction::Literal) > d);
-        assert_eq!(retract_depth(2.5, 0.0, 0.01, &p, Retraction::Derived), f32::NEG_INFINITY);
-        assert_eq!(retract_depth(f32::INFINITY, 1.0, 0.01, &p, Retraction::Derived), f32::NEG_INFINITY);
+        assert_eq!(
+            retract_depth(2.5, 0.0, 0.01, &p, Retraction::Derived),
+            f32::NEG_INFINITY
+        );
+        assert_eq!(
+            retract_depth(f32::INFINITY, 1.0, 0.01, &p, Retraction::Derived),
+            f32::NEG_INFINITY
+        );
     }
 
     #[test]
@@ -397,7 +441,10 @@ mod tests {
 
     #[test]
     fn pass_sizes_halve_and_round_up() {
-        assert_eq!(pass_sizes(1080, 1080, 4), vec![(135, 135), (270, 270), (540, 540), (1080, 1080)]);
+        assert_eq!(
+            pass_sizes(1080, 1080, 4),
+            vec![(135, 135), (270, 270), (540, 540), (1080, 1080)]
+        );
         assert_eq!(pass_sizes(5, 3, 3), vec![(2, 1), (3, 2), (5, 3)]);
         assert_eq!(pass_sizes(7, 7, 1), vec![(7, 7)]);
     }
@@ -407,7 +454,10 @@ mod tests {
         // A value field with its isosurface everywhere outside the domain: the cube's complement.
         let scene = Scene::analytic(
             nif_core::AnalyticValue::Radial { centre: [0.0; 3] },
-            nif_core::AnalyticSdf::Sphere { centre: [0.0; 3], radius: 1.0 },
+            nif_core::AnalyticSdf::Sphere {
+                centre: [0.0; 3],
+                radius: 1.0,
+            },
             2.0,
             9,
         )

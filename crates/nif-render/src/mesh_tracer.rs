@@ -407,12 +407,6 @@ mod tests {
         let same = compare_frames(&traced, &traced).unwrap();
         assert_eq!((same.image_iou, same.color_mse), (1.0, 0.0));
         assert_eq!(color_psnr(0.0), 100.0);
-        assert!(
-            compare_frames(
-                &traced,
-                &tracer.render(&cam.with_size(8, 8)).unwrap()
-            )
-            .is_err()
-        );
+        assert!(compare_frames(&traced, &tracer.render(&cam.with_size(8, 8)).unwrap()).is_err());
     }
 }

@@ -47,11 +47,14 @@ impl MarchMode {
 impl std::str::FromStr for MarchMode {
     type Err = Error;
     fn from_str(s: &str) -> Result<Self> {
-        Self::ALL.into_iter().find(|m| m.name() == s).ok_or_else(|| {
-            Error::InvalidSettings(format!(
-                "unknown mode {s:?} (expected baseline, adaptive, lod or combined)"
-            ))
-        })
+        Self::ALL
+            .into_iter()
+            .find(|m| m.name() == s)
+            .ok_or_else(|| {
+                Error::InvalidSettings(format!(
+                    "unknown mode {s:?} (expected baseline, adaptive, lod or combined)"
+                ))
+            })
     }
 }
 
@@ -106,7 +109,10 @@ impl Default for RenderSettings {
 impl RenderSettings {
     /// Default settings in `mode`.
     pub fn mode(mode: MarchMode) -> Self {
-        Self { mode, ..Self::default() }
+        Self {
+            mode,
+            ..Self::default()
+        }
     }
 
     /// Passes this render makes: K with the cascade, else 1.
@@ -116,16 +122,20 @@ impl RenderSettings {
 
     /// Checks the knobs are in range.
     pub fn validate(&self) -> Result<()> {
-        if let Some(k) = self.kappa {
-            if !(k > 0.0 && k <= 1.0) {
-                return Err(Error::InvalidSettings(format!("κ = {k} must lie in (0, 1]")));
-            }
+        if let Some(k) = self.kappa
+            && !(k > 0.0 && k <= 1.0)
+        {
+            return Err(Error::InvalidSettings(format!(
+                "κ = {k} must lie in (0, 1]"
+            )));
         }
         if !(self.epsilon_factor > 0.0 && self.epsilon_factor.is_finite()) {
             return Err(Error::InvalidSettings("ε factor must be positive".into()));
         }
         if !(self.lipschitz_safety > 0.0 && self.lipschitz_safety.is_finite()) {
-            return Err(Error::InvalidSettings("Lipschitz safety factor must be positive".into()));
+            return Err(Error::InvalidSettings(
+                "Lipschitz safety factor must be positive".into(),
+            ));
         }
         if self.lod_levels == 0 || self.lod_levels > 8 {
             return Err(Error::InvalidSettings(format!(
@@ -134,7 +144,9 @@ impl RenderSettings {
             )));
         }
         if self.max_steps == Some(0) {
-            return Err(Error::InvalidSettings("max steps must be at least 1".into()));
+            return Err(Error::InvalidSettings(
+                "max steps must be at least 1".into(),
+            ));
         }
         Ok(())
     }

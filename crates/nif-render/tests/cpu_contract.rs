@@ -3,13 +3,17 @@
 //! inside the sphere or the domain, constant fields, an isovalue out of range, grazing rays)
 //! neither panic nor draw anything false.
 
+#![allow(clippy::unwrap_used, reason = "tests")]
+
 use nif_core::{AnalyticSdf, AnalyticValue, Camera, Scene, Vec3};
 use nif_render::cpu::CpuRenderer;
 use nif_render::march::{MarchParams, RayStatus, march_ray, sphere_interval};
 use nif_render::{Frame, MarchMode, RenderSettings, Renderer};
 
 fn render(scene: &Scene, camera: &Camera, mode: MarchMode) -> Frame {
-    CpuRenderer::new().render(scene, camera, &RenderSettings::mode(mode)).expect("render")
+    CpuRenderer::new()
+        .render(scene, camera, &RenderSettings::mode(mode))
+        .expect("render")
 }
 
 /// An exhaustive march of one pixel at a tenth of δ, baseline rules: the trusted reference.
@@ -41,11 +45,18 @@ fn modes_agree_with_baseline_and_save_queries() {
     let scene = Scene::tangle();
     for cam in cameras(256) {
         let base = render(&scene, &cam, MarchMode::Baseline);
-        assert!(base.stats.hits > 1000, "the tangle should fill part of the view");
+        assert!(
+            base.stats.hits > 1000,
+            "the tangle should fill part of the view"
+        );
         for mode in [MarchMode::Adaptive, MarchMode::Lod, MarchMode::Combined] {
             let f = render(&scene, &cam, mode);
             let agree = f.hit_agreement(&base);
-            assert!(agree >= 0.995, "{mode:?} from {:?}: hit masks agree on {agree}", cam.eye);
+            assert!(
+                agree >= 0.995,
+                "{mode:?} from {:?}: hit masks agree on {agree}",
+                cam.eye
+            );
             assert!(
                 total_queries(&f) < total_queries(&base),
                 "{mode:?} from {:?}: {} queries, baseline {}",
@@ -83,8 +94,14 @@ fn hit_positions_match_an_exhaustive_fine_march() {
             }
         }
         assert!(checked > 100, "{mode:?}: only {checked} hits checked");
-        assert!(far * 100 <= checked, "{mode:?}: {far} of {checked} hits are more than δ from the fine march");
-        assert!(mask_diff * 200 <= 32 * 32, "{mode:?}: {mask_diff} of 1024 pixels disagree with the fine march");
+        assert!(
+            far * 100 <= checked,
+            "{mode:?}: {far} of {checked} hits are more than δ from the fine march"
+        );
+        assert!(
+            mask_diff * 200 <= 32 * 32,
+            "{mode:?}: {mask_diff} of 1024 pixels disagree with the fine march"
+        );
     }
 }
 
@@ -92,9 +109,17 @@ fn hit_positions_match_an_exhaustive_fine_march() {
 fn camera_inside_the_sphere_and_inside_the_domain() {
     let scene = Scene::tangle();
     // Inside the unit sphere, outside the cube (whose faces are at 1/√3 ≈ 0.577).
-    let inside_sphere = Camera::look_at(Vec3::new(0.1, 0.2, 0.85), Vec3::ZERO, Vec3::Y, 60.0, 64, 64);
+    let inside_sphere =
+        Camera::look_at(Vec3::new(0.1, 0.2, 0.85), Vec3::ZERO, Vec3::Y, 60.0, 64, 64);
     // Inside the cube itself.
-    let inside_domain = Camera::look_at(Vec3::new(0.05, 0.1, 0.2), Vec3::new(0.3, 0.0, -1.0), Vec3::Y, 70.0, 64, 64);
+    let inside_domain = Camera::look_at(
+        Vec3::new(0.05, 0.1, 0.2),
+        Vec3::new(0.3, 0.0, -1.0),
+        Vec3::Y,
+        70.0,
+        64,
+        64,
+    );
     for cam in [inside_sphere, inside_domain] {
         for mode in MarchMode::ALL {
             let f = render(&scene, &cam, mode);
@@ -106,7 +131,11 @@ fn camera_inside_the_sphere_and_inside_the_domain() {
                     diff += usize::from(fine != f.hit[(y * 64 + x) as usize]);
                 }
             }
-            assert!(diff <= 2, "{mode:?} from {:?}: {diff} of 256 pixels disagree", cam.eye);
+            assert!(
+                diff <= 2,
+                "{mode:?} from {:?}: {diff} of 256 pixels disagree",
+                cam.eye
+            );
             assert!(f.stats.hits > 0, "{mode:?} from {:?} sees nothing", cam.eye);
         }
     }
@@ -114,7 +143,13 @@ fn camera_inside_the_sphere_and_inside_the_domain() {
 
 #[test]
 fn constant_field_renders_nothing_and_never_divides_by_zero() {
-    let scene = Scene::analytic(AnalyticValue::Constant { value: 1.0 }, AnalyticSdf::unit_cube(), 0.5, 65).unwrap();
+    let scene = Scene::analytic(
+        AnalyticValue::Constant { value: 1.0 },
+        AnalyticSdf::unit_cube(),
+        0.5,
+        65,
+    )
+    .unwrap();
     assert_eq!(scene.lipschitz, 0.0);
     let cam = Camera::orbit(10.0, 10.0, 3.0, 48, 48);
     for mode in MarchMode::ALL {
@@ -144,7 +179,10 @@ fn grazing_rays_at_the_sphere_silhouette() {
     // the whole ball and a radial field puts the isosurface right at the sphere too.
     let scene = Scene::analytic(
         AnalyticValue::Radial { centre: [0.0; 3] },
-        AnalyticSdf::Sphere { centre: [0.0; 3], radius: 1.0 },
+        AnalyticSdf::Sphere {
+            centre: [0.0; 3],
+            radius: 1.0,
+        },
         0.97,
         129,
     )
@@ -158,10 +196,15 @@ fn grazing_rays_at_the_sphere_silhouette() {
         let mut diff = 0;
         for y in 0..64 {
             for x in 0..64 {
-                diff += usize::from(fine_march(&scene, &cam, x, y).is_some() != f.hit[(y * 64 + x) as usize]);
+                diff += usize::from(
+                    fine_march(&scene, &cam, x, y).is_some() != f.hit[(y * 64 + x) as usize],
+                );
             }
         }
-        assert!(diff <= 20, "{mode:?}: {diff} of 4096 grazing pixels disagree with the fine march");
+        assert!(
+            diff <= 20,
+            "{mode:?}: {diff} of 4096 grazing pixels disagree with the fine march"
+        );
     }
 }
 
@@ -180,7 +223,10 @@ fn thin_shell_domain_bounds_the_isosurface() {
             if f.hit[i] {
                 let dir = cam.ray_dir(&basis, x as f32 + 0.5, y as f32 + 0.5);
                 let p = scene.norm.to_world(cam.eye + f.depth[i] * dir);
-                assert!(domain.eval(p) <= 2.0 * scene.step_delta * scene.norm.radius, "hit outside the shell at {p}");
+                assert!(
+                    domain.eval(p) <= 2.0 * scene.step_delta * scene.norm.radius,
+                    "hit outside the shell at {p}"
+                );
             }
         }
     }
@@ -190,7 +236,10 @@ fn thin_shell_domain_bounds_the_isosurface() {
 fn rendering_is_deterministic_across_thread_counts() {
     let scene = Scene::tangle();
     let cam = Camera::orbit(45.0, 10.0, 3.0, 80, 60);
-    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
     let a = one.install(|| render(&scene, &cam, MarchMode::Combined));
     let b = render(&scene, &cam, MarchMode::Combined);
     assert_eq!(a.color, b.color);
@@ -205,8 +254,14 @@ fn per_pixel_counts_sum_to_the_last_pass_totals() {
     for mode in MarchMode::ALL {
         let f = render(&scene, &cam, mode);
         let last = f.stats.passes.last().unwrap();
-        assert_eq!(f.steps.iter().map(|&s| u64::from(s)).sum::<u64>(), last.steps);
-        assert_eq!(f.value_queries.iter().map(|&s| u64::from(s)).sum::<u64>(), last.value_queries);
+        assert_eq!(
+            f.steps.iter().map(|&s| u64::from(s)).sum::<u64>(),
+            last.steps
+        );
+        assert_eq!(
+            f.value_queries.iter().map(|&s| u64::from(s)).sum::<u64>(),
+            last.value_queries
+        );
         assert_eq!(f.stats.passes.len(), if mode.lod() { 4 } else { 1 });
         assert_eq!((last.width, last.height), (70, 50));
         let sum: u64 = f.stats.passes.iter().map(|p| p.steps).sum();

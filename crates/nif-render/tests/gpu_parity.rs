@@ -522,3 +522,29 @@ fn bad_inputs_are_refused_before_the_device() {
         .is_err()
     );
 }
+
+/// `auto` takes a hardware adapter, and the CPU when there is none or only a software one
+/// (measured slower than the CPU backend); `wgpu` takes whatever adapter there is.
+#[test]
+fn auto_and_wgpu_choices() {
+    use nif_render::{BackendChoice, BackendKind, create_renderer};
+    let _turn = DEVICE
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let (auto, note) = create_renderer(BackendChoice::Auto).expect("auto never fails");
+    match WgpuRenderer::new() {
+        Ok(gpu) if gpu.is_software() => {
+            assert_eq!(auto.kind(), BackendKind::Cpu, "{note}");
+            assert!(note.contains("software"), "{note}");
+        }
+        Ok(_) => assert_eq!(auto.kind(), BackendKind::Wgpu, "{note}"),
+        Err(_) => assert_eq!(auto.kind(), BackendKind::Cpu, "{note}"),
+    }
+    match create_renderer(BackendChoice::Only(BackendKind::Wgpu)) {
+        Ok((r, note)) => {
+            assert_eq!(r.kind(), BackendKind::Wgpu);
+            assert!(note.contains("as asked"), "{note}");
+        }
+        Err(e) => assert!(matches!(e, Error::NoAdapter(_)), "{e}"),
+    }
+}

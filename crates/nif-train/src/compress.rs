@@ -186,7 +186,11 @@ pub struct Quiet;
 impl CompressObserver for Quiet {}
 
 /// Reads `input` and compresses it.
-pub fn compress(input: &Path, opts: &CompressOptions, obs: &mut dyn CompressObserver) -> Result<(NifFile, Summary)> {
+pub fn compress(
+    input: &Path,
+    opts: &CompressOptions,
+    obs: &mut dyn CompressObserver,
+) -> Result<(NifFile, Summary)> {
     obs.stage("reading");
     let (ds, report) = read_with_report(input, &opts.read)?;
     let mut notes = report.messages();
@@ -200,10 +204,17 @@ pub fn compress(input: &Path, opts: &CompressOptions, obs: &mut dyn CompressObse
 }
 
 /// Compresses a dataset already in memory (the demo's sampled tangle-cube, tests).
-pub fn compress_dataset(ds: &Dataset, opts: &CompressOptions, obs: &mut dyn CompressObserver) -> Result<(NifFile, Summary)> {
+pub fn compress_dataset(
+    ds: &Dataset,
+    opts: &CompressOptions,
+    obs: &mut dyn CompressObserver,
+) -> Result<(NifFile, Summary)> {
     let started = Instant::now();
     if !(opts.ratio.is_finite() && opts.ratio > 0.0) {
-        return Err(Error::BadInput(format!("--ratio {} must be a positive number", opts.ratio)));
+        return Err(Error::BadInput(format!(
+            "--ratio {} must be a positive number",
+            opts.ratio
+        )));
     }
     obs.stage("preparing");
     let prep = prepare(ds, &opts.prepare)?;
@@ -237,14 +248,26 @@ pub fn compress_dataset(ds: &Dataset, opts: &CompressOptions, obs: &mut dyn Comp
     obs.stage("training value network");
     let t = Instant::now();
     let resume = load_checkpoint(opts, "value")?;
-    let mut bridge = Bridge { obs, role: Role::Value, path: checkpoint_path(&opts.output, "value") };
-    train_value(&mut value, &prep.points, &prep.values, &cfg, resume.as_ref(), &mut bridge)?;
+    let mut bridge = Bridge {
+        obs,
+        role: Role::Value,
+        path: checkpoint_path(&opts.output, "value"),
+    };
+    train_value(
+        &mut value,
+        &prep.points,
+        &prep.values,
+        &cfg,
+        resume.as_ref(),
+        &mut bridge,
+    )?;
     let value_train_seconds = t.elapsed().as_secs_f64();
     let vm = value_metrics(&value, &prep.points, &prep.values)?;
 
     // The domain.
     let t = Instant::now();
-    let (domain, domain_name, sdf_metrics_out) = build_domain(ds, &prep, opts, bridge.obs, &mut notes)?;
+    let (domain, domain_name, sdf_metrics_out) =
+        build_domain(ds, &prep, opts, bridge.obs, &mut notes)?;
     let domain_seconds = t.elapsed().as_secs_f64();
 
     let scene = Scene {
@@ -297,7 +320,8 @@ pub fn compress_dataset(ds: &Dataset, opts: &CompressOptions, obs: &mut dyn Comp
         let coords = if ds.grid.is_some() { 0 } else { 12 * samples };
         summary.byte_ratio = (4 * samples + coords) as f64 / summary.file_bytes as f64;
         summary.seconds = started.elapsed().as_secs_f64();
-        file.meta.metrics = serde_json::to_value(&summary).map_err(|e| Error::Training(e.to_string()))?;
+        file.meta.metrics =
+            serde_json::to_value(&summary).map_err(|e| Error::Training(e.to_string()))?;
     }
     Ok((file, summary))
 }
@@ -323,7 +347,10 @@ fn train_config(opts: &CompressOptions, role: Role, samples: usize) -> TrainConf
 
 /// Where the checkpoint of one network of a run that writes `output` lives.
 pub fn checkpoint_path(output: &Path, role: &str) -> PathBuf {
-    let mut name = output.file_name().map(|n| n.to_os_string()).unwrap_or_default();
+    let mut name = output
+        .file_name()
+        .map(|n| n.to_os_string())
+        .unwrap_or_default();
     name.push(format!(".{role}.ckpt"));
     output.with_file_name(name)
 }
@@ -385,11 +412,23 @@ fn build_domain(
             if !prep.complete_grid && ds.grid.is_none() {
                 note(obs, "--domain box on data that is not a complete grid: the box may include space the data does not cover".into());
             }
-            Ok((DomainSdf::Analytic(AnalyticSdf::Box { centre, half_extents: half }), "box".into(), None))
+            Ok((
+                DomainSdf::Analytic(AnalyticSdf::Box {
+                    centre,
+                    half_extents: half,
+                }),
+                "box".into(),
+                None,
+            ))
         }
-        DomainChoice::Sphere => {
-            Ok((DomainSdf::Analytic(AnalyticSdf::Sphere { centre: c, radius: r }), "sphere".into(), None))
-        }
+        DomainChoice::Sphere => Ok((
+            DomainSdf::Analytic(AnalyticSdf::Sphere {
+                centre: c,
+                radius: r,
+            }),
+            "sphere".into(),
+            None,
+        )),
         DomainChoice::Neural | DomainChoice::Obj(_) => {
             let mesh = match &choice {
                 DomainChoice::Obj(p) => read_obj(p)?,
@@ -410,7 +449,9 @@ fn build_domain(
 }
 
 fn unreachable_auto() -> Result<(DomainSdf, String, SdfScore)> {
-    Err(Error::BadInput("internal: the automatic domain choice was not resolved".into()))
+    Err(Error::BadInput(
+        "internal: the automatic domain choice was not resolved".into(),
+    ))
 }
 
 fn bounds(points: &[[f32; 3]]) -> ([f32; 3], [f32; 3]) {
@@ -427,7 +468,11 @@ fn bounds(points: &[[f32; 3]]) -> ([f32; 3], [f32; 3]) {
 
 /// The boundary surface of the data's cells (a grid's cells are its hexahedra).
 fn boundary_of(ds: &Dataset, prep: &Prepared) -> Result<TriMesh> {
-    let world: Vec<[f32; 3]> = prep.points.iter().map(|p| prep.norm.to_world((*p).into()).to_array()).collect();
+    let world: Vec<[f32; 3]> = prep
+        .points
+        .iter()
+        .map(|p| prep.norm.to_world((*p).into()).to_array())
+        .collect();
     if let Some(cells) = &prep.cells {
         return crate::boundary::extract_boundary(&world, cells);
     }
@@ -442,7 +487,11 @@ fn boundary_of(ds: &Dataset, prep: &Prepared) -> Result<TriMesh> {
 
 fn normalised(samples: &SdfSamples, prep: &Prepared) -> (Vec<[f32; 3]>, Vec<f32>) {
     let r = prep.norm.radius;
-    let pts = samples.points.iter().map(|p| prep.norm.to_normalised((*p).into()).to_array()).collect();
+    let pts = samples
+        .points
+        .iter()
+        .map(|p| prep.norm.to_normalised((*p).into()).to_array())
+        .collect();
     (pts, samples.distances.iter().map(|d| d / r).collect())
 }
 
@@ -467,13 +516,18 @@ fn train_sdf(
         notes.push(w.clone());
     }
     let (pts, sdf) = normalised(&samples, prep);
-    let budget = nif_core::nets::budget_for_ratio(points, 3, opts.domain_ratio.unwrap_or(opts.ratio))?;
+    let budget =
+        nif_core::nets::budget_for_ratio(points, 3, opts.domain_ratio.unwrap_or(opts.ratio))?;
     let spec = domain_spec_for(budget)?;
     let mut net = DomainNet::init(spec, opts.seed.wrapping_add(1))?;
     let cfg = train_config(opts, Role::Domain, pts.len());
     obs.stage("training domain network");
     let resume = load_checkpoint(opts, "domain")?;
-    let mut bridge = Bridge { obs, role: Role::Domain, path: checkpoint_path(&opts.output, "domain") };
+    let mut bridge = Bridge {
+        obs,
+        role: Role::Domain,
+        path: checkpoint_path(&opts.output, "domain"),
+    };
     train_domain(&mut net, &pts, &sdf, &cfg, resume.as_ref(), &mut bridge)?;
     let held = held_out_near_surface(mesh, 20_000, opts.seed.wrapping_add(7))?;
     let (hp, hd) = normalised(&held, prep);
@@ -484,7 +538,11 @@ fn train_sdf(
 /// Compresses a surface alone (an OBJ given as the input): a neural SDF for the domain, and the
 /// distance from the bounding sphere's centre as an analytic value field, so a render shows the
 /// domain carved by a sphere at the default isovalue.
-pub fn compress_surface(input: &Path, opts: &CompressOptions, obs: &mut dyn CompressObserver) -> Result<(NifFile, Summary)> {
+pub fn compress_surface(
+    input: &Path,
+    opts: &CompressOptions,
+    obs: &mut dyn CompressObserver,
+) -> Result<(NifFile, Summary)> {
     let started = Instant::now();
     obs.stage("reading");
     let mesh = read_obj(input)?;
@@ -501,7 +559,9 @@ pub fn compress_surface(input: &Path, opts: &CompressOptions, obs: &mut dyn Comp
     let mut notes = Vec::new();
     let (net, (acc, err)) = train_sdf(&mesh, mesh.vertices.len(), &prep, opts, obs, &mut notes)?;
     let scene = Scene {
-        value: ValueField::Analytic(AnalyticValue::Radial { centre: prep.norm.centre }),
+        value: ValueField::Analytic(AnalyticValue::Radial {
+            centre: prep.norm.centre,
+        }),
         domain: DomainSdf::Net(net),
         norm: prep.norm,
         iso: 0.6 * prep.norm.radius,
@@ -523,10 +583,13 @@ pub fn compress_surface(input: &Path, opts: &CompressOptions, obs: &mut dyn Comp
     };
     summary.ratio = (3 * mesh.vertices.len()) as f64 / dp.max(1) as f64;
     summary.file_bytes = file.to_bytes()?.len();
-    summary.byte_ratio = (12 * mesh.vertices.len() + 12 * mesh.triangles.len()) as f64 / summary.file_bytes as f64;
+    summary.byte_ratio =
+        (12 * mesh.vertices.len() + 12 * mesh.triangles.len()) as f64 / summary.file_bytes as f64;
     summary.seconds = started.elapsed().as_secs_f64();
-    file.meta.provenance = serde_json::json!({ "source": input.display().to_string(), "field": "surface" });
-    file.meta.metrics = serde_json::to_value(&summary).map_err(|e| Error::Training(e.to_string()))?;
+    file.meta.provenance =
+        serde_json::json!({ "source": input.display().to_string(), "field": "surface" });
+    file.meta.metrics =
+        serde_json::to_value(&summary).map_err(|e| Error::Training(e.to_string()))?;
     Ok((file, summary))
 }
 
@@ -539,7 +602,12 @@ pub fn tangle_grid(n: usize) -> Dataset {
     for k in 0..n {
         for j in 0..n {
             for i in 0..n {
-                let p = [-1.0 + h * i as f64, -1.0 + h * j as f64, -1.0 + h * k as f64].map(|v| v as f32);
+                let p = [
+                    -1.0 + h * i as f64,
+                    -1.0 + h * j as f64,
+                    -1.0 + h * k as f64,
+                ]
+                .map(|v| v as f32);
                 values.push(AnalyticValue::Tangle.eval(p.into()));
                 points.push(p);
             }
@@ -548,7 +616,11 @@ pub fn tangle_grid(n: usize) -> Dataset {
     Dataset {
         points,
         values,
-        grid: Some(crate::GridInfo { dims: [n; 3], origin: [-1.0; 3], spacing: [h; 3] }),
+        grid: Some(crate::GridInfo {
+            dims: [n; 3],
+            origin: [-1.0; 3],
+            spacing: [h; 3],
+        }),
         cells: None,
         source: PathBuf::from(format!("tangle-cube sampled on {n}³")),
         field: "tangle".into(),

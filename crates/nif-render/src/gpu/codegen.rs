@@ -550,6 +550,22 @@ fn lit(x: f32) -> String {
     format!("{x:?}f")
 }
 
+/// Multiply-adds per generated function of an unrolled layer (see `Gen::dense_unrolled`).
+const UNROLL_TERMS_PER_FN: usize = 1024;
+
+/// The activation after an unrolled dense layer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Act {
+    /// `sin(y)`.
+    Sin,
+    /// `max(y, 0)`.
+    Relu,
+    /// `½ (h + sin(y))`, `h` the residual block's input.
+    Residual,
+    /// `y`.
+    Linear,
+}
+
 #[derive(Default)]
 struct Gen {
     src: String,
@@ -712,51 +728,149 @@ impl Gen {
         names
     }
 
-    /// The value network as straight-line code (`ValueNet::eval_batch` for one point).
+    /// Emits the functions of one dense layer, unrolled, and the caller's `let {out}` (an
+    /// `array<f32, n_out>`) into `glue`. Output `o` is `act(w(b + o) + Σ_i w(w + o·n_in + i)·x[i])`.
+    ///
+    /// A layer is split into functions of at most [`UNROLL_TERMS_PER_FN`] multiply-adds: naga's
+    /// WGSL front end types each new expression with a scan over the function's expressions
+    /// (`Typifier::grow`), so its time grows with the square of a function's size — 35 s for
+    /// a single 1.3 MB function, against a fraction of a second split up.
+    #[expect(clippy::too_many_arguments, reason = "one layer: all of it is needed")]
+    fn dense_unrolled(
+        &mut self,
+        glue: &mut String,
+        name: &str,
+        (w, b): (usize, usize),
+        (n_in, n_out): (usize, usize),
+        act: Act,
+        x: &str,
+        out: &str,
+    ) {
+        let rows = (UNROLL_TERMS_PER_FN / n_in.max(1)).clamp(1, n_out);
+        let chunks = n_out.div_ceil(rows);
+        let residual = if act == Act::Residual {
+            format!(", h: array<f32, {n_out}>")
+        } else {
+            String::new()
+        };
+        let mut term = String::new();
+        for c in 0..chunks {
+            let (o0, o1) = (c * rows, ((c + 1) * rows).min(n_out));
+            let _ = writeln!(
+                self.src,
+                "fn {name}_{c}(x: array<f32, {n_in}>{residual}) -> array<f32, {}> {{",
+                o1 - o0
+            );
+            for i in 0..n_in {
+                let _ = writeln!(self.src, "    let x{i} = x[{i}];");
+            }
+            let _ = writeln!(self.src, "    return array<f32, {}>(", o1 - o0);
+            let inputs: Vec<String> = (0..n_in).map(|i| format!("x{i}")).collect();
+            for o in o0..o1 {
+                term.clear();
+                Self::affine(&mut term, w + o * n_in, b + o, &inputs);
+                let expr = match act {
+                    Act::Sin => format!("sin({term})"),
+                    Act::Relu => format!("max({term}, 0.0)"),
+                    Act::Residual => format!("0.5 * (h[{o}] + sin({term}))"),
+                    Act::Linear => term.clone(),
+                };
+                let _ = writeln!(self.src, "        {expr},");
+            }
+            self.line(
+                "    );
+}
+",
+            );
+        }
+        let h_arg = if act == Act::Residual {
+            format!(", {x}_h")
+        } else {
+            String::new()
+        };
+        if chunks == 1 {
+            let _ = writeln!(glue, "    let {out} = {name}_0({x}{h_arg});");
+            return;
+        }
+        for c in 0..chunks {
+            let _ = writeln!(glue, "    let {out}_{c} = {name}_{c}({x}{h_arg});");
+        }
+        let parts: Vec<String> = (0..n_out)
+            .map(|o| format!("{out}_{}[{}]", o / rows, o % rows))
+            .collect();
+        let _ = writeln!(
+            glue,
+            "    let {out} = array<f32, {n_out}>({});",
+            parts.join(", ")
+        );
+    }
+
+    /// The value network as straight-line code (`ValueNet::eval_batch` for one point), split into
+    /// one function per layer (or per chunk of a layer) that take and return activations as
+    /// arrays indexed by constants only, so they stay in registers once inlined.
     fn value_net_unrolled(&mut self, base: usize, fourier: u32, m: usize, blocks: usize) {
         let n_in = if fourier > 0 { 6 * fourier as usize } else { 3 };
         let _ = writeln!(
             self.src,
             "const OMEGA0: u32 = {base}u;\n\n// The value network fΘ, unrolled: L = {fourier}, width {m}, {blocks} blocks.\n\
-             fn value_net(p: vec3<f32>) -> f32 {{"
+             fn value_net_inputs(p: vec3<f32>) -> array<f32, {n_in}> {{"
         );
         let inputs = self.value_inputs(fourier);
+        let _ = writeln!(
+            self.src,
+            "    return array<f32, {n_in}>({});\n}}\n",
+            inputs.join(", ")
+        );
+        let mut glue = String::from("    let x = value_net_inputs(p);\n");
         let mut off = base + 1;
-        let mut h: Vec<String> = Vec::with_capacity(m);
-        let mut line = String::new();
-        for o in 0..m {
-            line.clear();
-            Self::affine(&mut line, off + o * n_in, off + m * n_in + o, &inputs);
-            let _ = writeln!(self.src, "    let h0_{o} = sin({line});");
-            h.push(format!("h0_{o}"));
-        }
+        self.dense_unrolled(
+            &mut glue,
+            "value_first",
+            (off, off + m * n_in),
+            (n_in, m),
+            Act::Sin,
+            "x",
+            "h0",
+        );
         off += m * n_in + m;
         for k in 0..blocks {
-            let mut t = Vec::with_capacity(m);
-            for o in 0..m {
-                line.clear();
-                Self::affine(&mut line, off + o * m, off + m * m + o, &h);
-                let _ = writeln!(self.src, "    let t{k}_{o} = sin({line});");
-                t.push(format!("t{k}_{o}"));
-            }
+            let (h, t, next) = (format!("h{k}"), format!("t{k}"), format!("h{}", k + 1));
+            self.dense_unrolled(
+                &mut glue,
+                &format!("value_block{k}_a"),
+                (off, off + m * m),
+                (m, m),
+                Act::Sin,
+                &h,
+                &t,
+            );
             off += m * m + m;
-            let mut next = Vec::with_capacity(m);
-            for (o, ho) in h.iter().enumerate() {
-                line.clear();
-                Self::affine(&mut line, off + o * m, off + m * m + o, &t);
-                let _ = writeln!(
-                    self.src,
-                    "    let h{}_{o} = 0.5 * ({ho} + sin({line}));",
-                    k + 1
-                );
-                next.push(format!("h{}_{o}", k + 1));
-            }
+            // The residual layer takes t and, as `h`, the block's input.
+            let _ = writeln!(glue, "    let {t}_h = {h};");
+            self.dense_unrolled(
+                &mut glue,
+                &format!("value_block{k}_b"),
+                (off, off + m * m),
+                (m, m),
+                Act::Residual,
+                &t,
+                &next,
+            );
             off += m * m + m;
-            h = next;
         }
-        line.clear();
-        Self::affine(&mut line, off, off + m, &h);
-        let _ = writeln!(self.src, "    return {line};\n}}\n");
+        self.dense_unrolled(
+            &mut glue,
+            "value_out",
+            (off, off + m),
+            (m, 1),
+            Act::Linear,
+            &format!("h{blocks}"),
+            "y",
+        );
+        let _ = writeln!(
+            self.src,
+            "fn value_net(p: vec3<f32>) -> f32 {{\n{glue}    return y[0];\n}}\n"
+        );
     }
 
     /// `acc = w(b); for i { acc += w(w + i)·x[i] }` over private arrays.
@@ -810,31 +924,45 @@ impl Gen {
         );
     }
 
-    /// The domain network as straight-line code (`DomainNet::eval_batch` for one point).
+    /// The domain network as straight-line code (`DomainNet::eval_batch` for one point), one
+    /// function per layer as for the value network.
     fn domain_net_unrolled(&mut self, base: usize, layers: usize, q: usize) {
         let _ = writeln!(
             self.src,
-            "// The domain network gΦ, unrolled: {layers} ReLU layers of width {q}.\n\
-             fn domain_net(p: vec3<f32>) -> f32 {{"
+            "// The domain network gΦ, unrolled: {layers} ReLU layers of width {q}."
         );
-        let mut x: Vec<String> = XYZ.iter().map(|a| format!("p.{a}")).collect();
+        let mut glue = String::from("    let d = array<f32, 3>(p.x, p.y, p.z);\n");
         let mut off = base;
-        let mut line = String::new();
+        let mut x = "d".to_string();
+        let mut n_in = 3;
         for l in 0..layers {
-            let n_in = x.len();
-            let mut next = Vec::with_capacity(q);
-            for o in 0..q {
-                line.clear();
-                Self::affine(&mut line, off + o * n_in, off + q * n_in + o, &x);
-                let _ = writeln!(self.src, "    let d{l}_{o} = max({line}, 0.0);");
-                next.push(format!("d{l}_{o}"));
-            }
+            let out = format!("d{l}");
+            self.dense_unrolled(
+                &mut glue,
+                &format!("domain_layer{l}"),
+                (off, off + q * n_in),
+                (n_in, q),
+                Act::Relu,
+                &x,
+                &out,
+            );
             off += q * n_in + q;
-            x = next;
+            x = out;
+            n_in = q;
         }
-        line.clear();
-        Self::affine(&mut line, off, off + q, &x);
-        let _ = writeln!(self.src, "    return {line};\n}}\n");
+        self.dense_unrolled(
+            &mut glue,
+            "domain_out",
+            (off, off + q),
+            (q, 1),
+            Act::Linear,
+            &x,
+            "y",
+        );
+        let _ = writeln!(
+            self.src,
+            "fn domain_net(p: vec3<f32>) -> f32 {{\n{glue}    return y[0];\n}}\n"
+        );
     }
 
     /// The domain network as loops over the weight buffer.

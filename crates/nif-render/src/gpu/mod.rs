@@ -1,13 +1,14 @@
 //! The wgpu backend: the renderer contract as WGSL compute kernels, held to the CPU reference.
 //!
 //! One frame is one submission: for each pass of the cascade, the march kernel (in row bands, so
-//! no single dispatch runs long enough to trip a driver watchdog), then the retraction and the ×2
-//! upscale with the 3×3 cross min-pool that hand its depths to the next pass; the last pass
-//! shades its hits. The per-pixel records of every pass (depth, steps, value queries, hit,
+//! no single dispatch runs long enough to trip a driver watchdog), then one dispatch that
+//! retracts its depths, upscales them ×2 and min-pools them with the 3×3 cross for the next
+//! pass; the last pass shades its hits. The per-pixel records of every pass (depth, steps, value queries, hit,
 //! colour) are copied back once, so [`FrameStats`] totals are exact and defined as the CPU's.
 //!
 //! The march kernel is generated per scene shape ([`codegen`]): networks become unrolled
-//! straight-line WGSL (or loops, for very wide nets), weights live in a storage buffer. Pipelines
+//! straight-line WGSL (or loops, for wide nets), weights live in a uniform buffer (a storage
+//! buffer when they do not fit). Pipelines
 //! are cached by [`codegen::ShaderShape`]; buffers are reused across frames and grown when a frame
 //! needs more; weights are re-uploaded only when they change.
 //!
@@ -22,7 +23,30 @@
 //! Nowhere in logic: every stage is a line-for-line port (`shaders/*.wgsl`). In arithmetic, the
 //! GPU may contract `a·b + c` into a fused multiply-add and its `sin`/`exp` are not correctly
 //! rounded, so a sample within an ulp of the isovalue or of the domain wall can fall the other
-//! way; `tests/gpu_parity.rs` measures how often (a fraction of a percent of pixels).
+//! way; `tests/gpu_parity.rs` measures how often (on lavapipe: step counts equal on ≥ 99.95 % of
+//! pixels, hit masks and colours identical in every case so far).
+//!
+//! ## Kernel structure, and what lavapipe taught it (measured, `benches/gpu.rs`)
+//!
+//! - Shading is folded into the march loop, so `scene_value` / `scene_sdf` have one call site
+//!   each and a network is inlined once, not seven times (lavapipe's LLVM build time is
+//!   superlinear in kernel size).
+//! - The scene's numbers sit in a *uniform* buffer whenever they fit (16 k floats): on lavapipe a
+//!   storage-buffer load inside the divergent march loop is a per-lane gather; a uniform load at
+//!   a constant offset is a scalar broadcast. A 16-wide unrolled net evaluated in a divergent
+//!   loop: 0.03 M evals/s from storage vs 0.18 M/s from uniform (`-- mlp`).
+//! - Unrolled vs looped networks ([`codegen::Layout`]): on lavapipe, inside the march loop,
+//!   unrolling only pays up to width ~8 (2 blocks: 0.90 vs 0.77 M value queries/s); at width 16
+//!   both run alike, and the unrolled kernel's first frame (LLVM build) grows from 0.8 s (width
+//!   16) to 2 s (24) to 92 s (32) while looped kernels build in 0.5–3 s. Hence
+//!   [`codegen::SOFTWARE_UNROLL_MAX_MACS`] on software adapters. On hardware the threshold is
+//!   [`codegen::UNROLL_MAX_MACS`], not yet measured on a real GPU.
+//! - Wide nets: naga's own WGSL front end is quadratic in a function's size (35 s for one
+//!   1.3 MB function); the generator splits unrolled layers into functions of ≤ 1024
+//!   multiply-adds, and 7 MB of WGSL (width 128, 8 blocks) then validates in ~5 s.
+//! - lavapipe vs the CPU backend (2 busy cores): the tangle is about even (×0.75–1.4 frame time
+//!   by mode and size); neural scenes run 2–4× slower on lavapipe, which is why `auto` prefers
+//!   the CPU backend when the only adapter is a software one.
 
 pub mod codegen;
 mod layout;
@@ -104,11 +128,6 @@ struct Buffers {
         dead_code,
         reason = "only the bind group reads it; kept to show what it binds"
     )]
-    retracted: wgpu::Buffer,
-    #[expect(
-        dead_code,
-        reason = "only the bind group reads it; kept to show what it binds"
-    )]
     start: wgpu::Buffer,
     staging: wgpu::Buffer,
     /// One per [`WeightBinding`], in [`binding_index`] order.
@@ -119,7 +138,6 @@ struct Buffers {
 struct Binding {
     bind_layout: wgpu::BindGroupLayout,
     pipeline_layout: wgpu::PipelineLayout,
-    retract: wgpu::ComputePipeline,
     upscale: wgpu::ComputePipeline,
 }
 
@@ -246,7 +264,6 @@ fn make_binding(
             weights_entry,
             storage_entry(2, false),
             storage_entry(3, false),
-            storage_entry(4, false),
             storage_entry(5, false),
         ],
     });
@@ -265,12 +282,10 @@ fn make_binding(
             cache: None,
         })
     };
-    let retract = make("retract");
     let upscale = make("upscale_min_pool");
     Binding {
         bind_layout,
         pipeline_layout,
-        retract,
         upscale,
     }
 }
@@ -293,17 +308,22 @@ impl WgpuRenderer {
             .ok()
             .filter(|s| !s.is_empty());
         let name = options.adapter_name.clone().or(env_name);
-        let mut found = Err(Error::NoAdapter("no backend to search".into()));
+        let mut adapter = None;
+        let mut why = Vec::new();
         for backends in tries {
             let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
             desc.backends = backends;
             let instance = wgpu::Instance::new(desc);
-            found = pollster::block_on(choose_adapter(&instance, backends, name.as_deref()));
-            if found.is_ok() {
-                break;
+            match pollster::block_on(choose_adapter(&instance, backends, name.as_deref())) {
+                Ok(a) => {
+                    adapter = Some(a);
+                    break;
+                }
+                Err(Error::NoAdapter(msg)) => why.push(msg),
+                Err(e) => return Err(e),
             }
         }
-        let adapter = found?;
+        let adapter = adapter.ok_or_else(|| Error::NoAdapter(why.join("; ")))?;
         let info = adapter.get_info();
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("nif"),
@@ -513,7 +533,6 @@ impl WgpuRenderer {
             storage | wgpu::BufferUsages::COPY_SRC,
         );
         let lod_state = make("nif lod state", records * RECORD_BYTES, storage);
-        let retracted = make("nif retracted", pass_cap * 4, storage);
         let start = make("nif start", pass_cap * 4, storage);
         let staging = make(
             "nif staging",
@@ -555,10 +574,6 @@ impl WgpuRenderer {
                         resource: lod_state.as_entire_binding(),
                     },
                     wgpu::BindGroupEntry {
-                        binding: 4,
-                        resource: retracted.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
                         binding: 5,
                         resource: start.as_entire_binding(),
                     },
@@ -580,7 +595,6 @@ impl WgpuRenderer {
             weights: weights_buf,
             records: records_buf,
             lod_state,
-            retracted,
             start,
             staging,
             bind_groups,
@@ -613,10 +627,6 @@ impl Drop for WgpuRenderer {
 /// What the encoder runs, in order.
 enum Dispatch {
     March {
-        params: GpuParams,
-        groups: (u32, u32),
-    },
-    Retract {
         params: GpuParams,
         groups: (u32, u32),
     },
@@ -704,10 +714,6 @@ impl Renderer for WgpuRenderer {
                 let (fw, fh) = sizes[level + 1];
                 let mut pl = p;
                 pl.fine = [fw, fh, 0, 0];
-                plan.push(Dispatch::Retract {
-                    params: pl,
-                    groups: (w.div_ceil(8), h.div_ceil(8)),
-                });
                 plan.push(Dispatch::Upscale {
                     params: pl,
                     groups: (fw.div_ceil(8), fh.div_ceil(8)),
@@ -734,9 +740,7 @@ impl Renderer for WgpuRenderer {
         let stride = self.slot_stride as usize;
         let mut slots = vec![0u8; plan.len() * stride];
         for (k, d) in plan.iter().enumerate() {
-            let (Dispatch::March { params, .. }
-            | Dispatch::Retract { params, .. }
-            | Dispatch::Upscale { params, .. }) = d;
+            let (Dispatch::March { params, .. } | Dispatch::Upscale { params, .. }) = d;
             slots[k * stride..k * stride + size_of::<GpuParams>()]
                 .copy_from_slice(bytemuck::bytes_of(params));
         }
@@ -754,7 +758,6 @@ impl Renderer for WgpuRenderer {
             for (k, d) in plan.iter().enumerate() {
                 let (pipe, groups) = match d {
                     Dispatch::March { groups, .. } => (pipeline, groups),
-                    Dispatch::Retract { groups, .. } => (&binding.retract, groups),
                     Dispatch::Upscale { groups, .. } => (&binding.upscale, groups),
                 };
                 pass.set_pipeline(pipe);

@@ -25,7 +25,7 @@ def run(src, ratio, field=None):
         cmd += ["--field", field]
     r = subprocess.run(cmd, capture_output=True, text=True)
     if r.returncode != 0:
-        sys.exit(f"{' '.join(cmd)} failed:\n{r.stderr}")
+        return {"error": r.stderr.strip().splitlines()[-1] if r.stderr.strip() else "failed"}
     return json.loads(r.stdout)
 
 def fmt(v, f):
@@ -39,6 +39,9 @@ rows = [("hydrogen.vti", None, r) for r in a.ratios.split(",")] + \
 for src, field, ratio in rows:
     s = run(src, ratio, field)
     name = src + (f" ({field})" if field else "")
+    if "error" in s:
+        print(f"| {name} | {ratio} | {s['error']} |", flush=True)
+        continue
     psnr = None if s["value_parameters"] == 0 else s["psnr_db"]
     mx = None if s["value_parameters"] == 0 else s["max_abs_error"]
     acc = s.get("sdf_sign_accuracy")

@@ -2,8 +2,9 @@
 //! level of detail. The state machine lives in [`app`]; this module parses arguments, checks for
 //! a display and runs the window.
 //!
-//! Renders run on a worker thread through [`nif_render::Renderer`] (the backend `--backend`
-//! picks) and each finished frame is uploaded once as an egui texture.
+//! Renders run on a worker thread. With the wgpu backend they go through eframe's own wgpu device
+//! into a texture the viewport samples (zero-copy); otherwise each finished frame is uploaded
+//! once as an egui texture ([`app`] explains both).
 
 pub(crate) mod app;
 
@@ -11,10 +12,9 @@ use std::path::PathBuf;
 
 use anyhow::{Result, bail};
 use clap::Args;
-use nif_render::create_renderer;
 
 use crate::args::{MarchArgs, SceneArgs, ensure_parent};
-use app::{ViewerApp, Worker};
+use app::ViewerApp;
 
 /// Arguments of `nif view`.
 #[derive(Args, Debug)]
@@ -79,11 +79,13 @@ pub(crate) fn run(a: &ViewArgs) -> Result<()> {
         options,
         Box::new(move |cc| {
             let ctx = cc.egui_ctx.clone();
-            let (worker, device, note) = Worker::spawn(
-                move || create_renderer(choice).map_err(|e| e.to_string()),
+            let mut app = app::start(
+                scene,
+                settings,
+                choice,
+                cc.wgpu_render_state.as_ref(),
                 move || ctx.request_repaint(),
             )?;
-            let mut app = ViewerApp::new(scene, settings, worker, device, note);
             if let Some(p) = shot {
                 app.screenshot_after(frames, p);
             }

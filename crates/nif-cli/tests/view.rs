@@ -288,3 +288,111 @@ fn snapshot_64() {
         "{bad} pixels differ by more than {TOLERANCE} ({frac:.3})"
     );
 }
+
+/// The zero-copy path, headless: the wgpu backend renders on the same device an egui wgpu
+/// renderer draws with, into textures registered as one egui texture id; no frame's pixels reach
+/// the CPU (`shown_frame` is `None`). Progressive refinement still goes level by level, the PNG
+/// button reads the texture back, and its pixels are those of a direct render of the same view.
+/// Skips loudly without an adapter (fails under `NIF_REQUIRE_GPU=1`).
+#[test]
+fn zero_copy_path_on_a_shared_device() {
+    use eframe::{egui_wgpu, wgpu};
+    use nif_render::gpu::{WgpuOptions, WgpuRenderer};
+    let owner = match WgpuRenderer::new() {
+        Ok(r) => r,
+        Err(e) => {
+            assert!(
+                !std::env::var("NIF_REQUIRE_GPU").is_ok_and(|v| v == "1"),
+                "NIF_REQUIRE_GPU=1 but no GPU: {e}"
+            );
+            eprintln!("\n*** SKIP zero_copy_path_on_a_shared_device: no GPU ({e}) ***\n");
+            return;
+        }
+    };
+    let device = owner.wgpu_device().clone();
+    let queue = owner.wgpu_queue().clone();
+    let egui_renderer = egui_wgpu::Renderer::new(
+        &device,
+        wgpu::TextureFormat::Rgba8Unorm,
+        egui_wgpu::RendererOptions::default(),
+    );
+    let egui_renderer = std::sync::Arc::new(egui::mutex::RwLock::new(egui_renderer));
+    let shared = WgpuRenderer::from_device(
+        device.clone(),
+        queue.clone(),
+        owner.adapter_info().clone(),
+        WgpuOptions::default(),
+    )
+    .expect("a renderer on the shared device");
+    let mut app = ViewerApp::new(
+        Scene::tangle(),
+        RenderSettings::default(),
+        Worker::inline_engine(app::Engine::Shared(Box::new(shared))),
+        "shared".into(),
+        "test".into(),
+    );
+    app.set_presenter(app::Presenter::new(
+        device,
+        queue,
+        std::sync::Arc::clone(&egui_renderer),
+    ));
+    app.size_override = Some((64, 64));
+    assert_eq!(app.viewport_path(), "zero-copy");
+    let mut h = harness(app);
+    refine(&mut h);
+    assert_progressive(h.state(), current_generation(h.state()));
+    assert_eq!(h.state().viewport_path(), "zero-copy");
+    assert!(h.state().shown_frame().is_none(), "no pixels on the CPU");
+    let (w, ht, stats) = h.state().shown_stats().expect("something shown");
+    assert_eq!((w, ht), (64, 64));
+    assert!(stats.hits > 200, "hits {}", stats.hits);
+    // One egui texture id, pointed at the newest texture.
+    let id = egui_renderer
+        .read()
+        .texture(&egui::TextureId::User(0))
+        .map(|_| ());
+    assert!(
+        id.is_some(),
+        "the frame is registered as egui user texture 0"
+    );
+
+    let dir = tempfile::tempdir().expect("tempdir");
+    let p = dir.path().join("zero-copy.png");
+    h.state().save_png(&p).expect("save reads the texture back");
+    let got = image::open(&p).expect("png").to_rgba8();
+    let mut direct = WgpuRenderer::new().expect("renderer");
+    let want = direct
+        .render(
+            &Scene::tangle(),
+            &h.state().orbit().camera(64, 64),
+            &h.state().settings(),
+        )
+        .expect("direct render");
+    let got_px: Vec<[u8; 4]> = got.pixels().map(|p| p.0).collect();
+    assert!(
+        got_px == want.color,
+        "the zero-copy picture differs from a direct render of the same view"
+    );
+    assert_eq!(stats.total_steps, want.stats.total_steps);
+
+    // The heat map is painted on the device: toggling it renders again.
+    h.get_by_label("heat map of steps per pixel").click();
+    refine(&mut h);
+    assert!(h.state().controls().heatmap);
+    let heat = dir.path().join("heat.png");
+    h.state().save_png(&heat).expect("save heat map");
+    let img = image::open(&heat).expect("png").to_rgba8();
+    assert_eq!(
+        img.dimensions(),
+        (64, 64),
+        "the texture holds the image only"
+    );
+    let max = *want.steps.iter().max().expect("steps");
+    let top = nif_render::output::viridis(1.0);
+    let at_max = want.steps.iter().position(|&s| s == max).expect("a max");
+    let px = img.get_pixel(at_max as u32 % 64, at_max as u32 / 64).0;
+    assert!(
+        (0..3).all(|c| px[c].abs_diff(top[c]) <= 1),
+        "the pixel with the most steps is the top of the scale: {px:?} vs {top:?}"
+    );
+}

@@ -1,6 +1,8 @@
 //! The real `nif view` window under Xvfb: `nif view --scene tangle --frames 30 --screenshot
 //! out.png` must exit 0 and the screenshot must show the surface (blue pixels), not a blank or
-//! background-only window. Without `xvfb-run` the test prints a loud SKIP, and fails when
+//! background-only window; with `--backend cpu` through the upload path, with `--backend wgpu`
+//! through the zero-copy path (the command prints which; a SKIP without a GPU adapter unless
+//! `NIF_REQUIRE_GPU=1`). Without `xvfb-run` the test prints a loud SKIP, and fails when
 //! `NIF_REQUIRE_DISPLAY=1`. Also: with no display at all, the command fails with a message that
 //! points to `nif render`.
 
@@ -18,18 +20,22 @@ fn is_surface_blue(p: &[u8; 4]) -> bool {
     b > 80 && b > r + 25 && b >= g
 }
 
-#[test]
-fn window_screenshot_shows_the_surface() {
-    if !have("xvfb-run") || !have("Xvfb") {
-        assert!(
-            std::env::var_os("NIF_REQUIRE_DISPLAY").is_none_or(|v| v != "1"),
-            "NIF_REQUIRE_DISPLAY=1 but xvfb-run/Xvfb is not installed"
-        );
-        eprintln!("\n*** SKIP window_screenshot_shows_the_surface: xvfb-run/Xvfb not found ***\n");
-        return;
+/// Whether xvfb-run is here; without it, a loud SKIP (a failure under `NIF_REQUIRE_DISPLAY=1`).
+fn xvfb_or_skip(test: &str) -> bool {
+    if have("xvfb-run") && have("Xvfb") {
+        return true;
     }
-    let dir = tempfile::tempdir().expect("tempdir");
-    let out = dir.path().join("out.png");
+    assert!(
+        std::env::var_os("NIF_REQUIRE_DISPLAY").is_none_or(|v| v != "1"),
+        "NIF_REQUIRE_DISPLAY=1 but xvfb-run/Xvfb is not installed"
+    );
+    eprintln!("\n*** SKIP {test}: xvfb-run/Xvfb not found ***\n");
+    false
+}
+
+/// Runs `nif view --backend <backend> … --screenshot <out>` under Xvfb; returns whether it
+/// succeeded, its stdout, and both streams for messages.
+fn view_under_xvfb(backend: &str, out: &Path) -> (bool, String, String) {
     let output = Command::new("xvfb-run")
         .args(["-a", "-s", "-screen 0 1024x768x24"])
         .arg(env!("CARGO_BIN_EXE_nif"))
@@ -38,25 +44,64 @@ fn window_screenshot_shows_the_surface() {
             "--scene",
             "tangle",
             "--backend",
-            "cpu",
+            backend,
             "--size",
             "480x320",
             "--frames",
             "30",
         ])
         .arg("--screenshot")
-        .arg(&out)
+        .arg(out)
         .output()
         .expect("run xvfb-run");
+    let stdout = String::from_utf8_lossy(&output.stdout).into_owned();
     let log = format!(
-        "stdout:\n{}\nstderr:\n{}",
-        String::from_utf8_lossy(&output.stdout),
+        "status {}\nstdout:\n{stdout}\nstderr:\n{}",
+        output.status,
         String::from_utf8_lossy(&output.stderr)
     );
+    (output.status.success(), stdout, log)
+}
+
+#[test]
+fn window_screenshot_shows_the_surface() {
+    if !xvfb_or_skip("window_screenshot_shows_the_surface") {
+        return;
+    }
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("out.png");
+    let (ok, stdout, log) = view_under_xvfb("cpu", &out);
+    assert!(ok, "nif view failed:\n{log}");
     assert!(
-        output.status.success(),
-        "nif view failed ({}):\n{log}",
-        output.status
+        stdout.contains("viewport: upload"),
+        "the CPU backend's frames are uploaded:\n{log}"
+    );
+    check_screenshot(&out, &log);
+}
+
+/// With `--backend wgpu`, eframe's own wgpu device renders the viewport into a texture egui
+/// samples (no copy through the CPU), and the screenshot still shows the surface. Without a GPU
+/// adapter (so no zero-copy), a loud SKIP; with `NIF_REQUIRE_GPU=1` a failure.
+#[test]
+fn wgpu_window_takes_the_zero_copy_path() {
+    if !xvfb_or_skip("wgpu_window_takes_the_zero_copy_path") {
+        return;
+    }
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("out.png");
+    let (ok, stdout, log) = view_under_xvfb("wgpu", &out);
+    let require = std::env::var_os("NIF_REQUIRE_GPU").is_some_and(|v| v == "1");
+    let zero_copy = ok && stdout.contains("viewport: zero-copy");
+    if !(zero_copy || require) {
+        eprintln!(
+            "\n*** SKIP wgpu_window_takes_the_zero_copy_path: no zero-copy here:\n{log} ***\n"
+        );
+        return;
+    }
+    assert!(ok, "nif view --backend wgpu failed:\n{log}");
+    assert!(
+        stdout.contains("viewport: zero-copy"),
+        "the wgpu backend on eframe's device should draw the viewport without a CPU copy:\n{log}"
     );
     check_screenshot(&out, &log);
 }

@@ -8,18 +8,34 @@
 //! of an older generation is dropped and the coarsest level of the current one is asked for at
 //! once. With a threaded [`Worker`] the UI thread never waits for a render.
 //!
-//! The frame is shown as an egui texture (one upload per finished render, none per UI frame). A
-//! zero-copy path would need the wgpu backend to render on eframe's own device into a texture.
+//! How a frame reaches the screen ([`ViewerApp::viewport_path`]):
+//! - **zero-copy**: when eframe runs on wgpu and the backend is wgpu, the worker renders with a
+//!   [`WgpuRenderer`] made on eframe's own device and queue ([`WgpuRenderer::from_device`]) into
+//!   a fresh RGBA8 texture ([`WgpuRenderer::render_to_texture`]: the cascade, the heat map and
+//!   the per-pass counters all run on the device; only a few counters come back). The UI thread
+//!   points one egui texture id at it ([`Presenter`]); no pixel goes through the CPU.
+//! - **upload**: otherwise (the CPU backend, eframe on another renderer, or a device that cannot
+//!   run the kernels) the worker returns a [`Frame`] and its pixels are uploaded once as an egui
+//!   texture (none per UI frame).
 
 use std::path::{Path, PathBuf};
 use std::sync::mpsc::{Receiver, Sender, TryRecvError, channel};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use egui::{Color32, ColorImage, PointerButton, Rect, Sense, TextureHandle, TextureOptions, Vec2};
+use eframe::{egui_wgpu, wgpu};
+use egui::{
+    Color32, ColorImage, PointerButton, Rect, Sense, TextureHandle, TextureId, TextureOptions, Vec2,
+};
 use nif_core::{Camera, Scene, Vec3};
-use nif_render::output::{heatmap_rgba, write_png};
-use nif_render::{Frame, MarchMode, RenderSettings, Renderer};
+use nif_render::gpu::{
+    Picture, TextureFrame, WgpuOptions, WgpuRenderer, create_texture, read_texture,
+};
+use nif_render::output::{heatmap_rgba, viridis, write_png};
+use nif_render::{
+    BackendChoice, BackendKind, Frame, FrameStats, MarchMode, RenderSettings, Renderer,
+    create_renderer,
+};
 
 /// One render asked of the worker.
 #[derive(Clone, Debug)]
@@ -34,6 +50,132 @@ pub(crate) struct Job {
     pub camera: Camera,
     /// Marching settings.
     pub settings: RenderSettings,
+    /// What a texture render paints (a [`Frame`] holds both).
+    pub picture: Picture,
+}
+
+/// What a render produced.
+#[derive(Debug)]
+pub(crate) enum Rendered {
+    /// Pixels on the CPU, to upload.
+    Pixels(Frame),
+    /// A texture on eframe's device, drawn as it is.
+    Texture {
+        /// Size and totals.
+        frame: TextureFrame,
+        /// The picture.
+        texture: wgpu::Texture,
+    },
+}
+
+/// What renders: a renderer of [`Frame`]s, or the wgpu backend on eframe's device.
+pub(crate) enum Engine {
+    /// Any backend; frames come back as pixels.
+    Frames(Box<dyn Renderer>),
+    /// The wgpu backend on the window's device; frames stay there as textures.
+    Shared(Box<WgpuRenderer>),
+}
+
+impl Engine {
+    fn device(&self) -> String {
+        match self {
+            Self::Frames(r) => r.device().to_string(),
+            Self::Shared(r) => r.device().to_string(),
+        }
+    }
+
+    fn run(&mut self, job: &Job) -> Result<Rendered, String> {
+        match self {
+            Self::Frames(r) => r
+                .render(&job.scene, &job.camera, &job.settings)
+                .map(Rendered::Pixels)
+                .map_err(|e| e.to_string()),
+            Self::Shared(r) => {
+                let texture = create_texture(r.wgpu_device(), job.camera.width, job.camera.height)
+                    .map_err(|e| e.to_string())?;
+                let frame = r
+                    .render_to_texture(
+                        &job.scene,
+                        &job.camera,
+                        &job.settings,
+                        job.picture,
+                        &texture,
+                    )
+                    .map_err(|e| e.to_string())?;
+                Ok(Rendered::Texture { frame, texture })
+            }
+        }
+    }
+}
+
+/// The UI side of the zero-copy path: one egui texture id, pointed at each new frame's texture.
+pub(crate) struct Presenter {
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    renderer: Arc<egui::mutex::RwLock<egui_wgpu::Renderer>>,
+    id: Option<TextureId>,
+}
+
+impl Presenter {
+    /// A presenter drawing through `renderer` (egui's) on `device` / `queue`.
+    pub(crate) fn new(
+        device: wgpu::Device,
+        queue: wgpu::Queue,
+        renderer: Arc<egui::mutex::RwLock<egui_wgpu::Renderer>>,
+    ) -> Self {
+        Self {
+            device,
+            queue,
+            renderer,
+            id: None,
+        }
+    }
+
+    /// A presenter on eframe's wgpu state.
+    pub(crate) fn of(state: &egui_wgpu::RenderState) -> Self {
+        Self::new(
+            state.device.clone(),
+            state.queue.clone(),
+            Arc::clone(&state.renderer),
+        )
+    }
+
+    /// Points the texture id at `texture` (registering it the first time) and returns the id.
+    /// No pixels move: egui samples the texture where the renderer wrote it.
+    fn show(&mut self, texture: &wgpu::Texture) -> TextureId {
+        let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
+        let mut r = self.renderer.write();
+        match self.id {
+            Some(id) => {
+                r.update_egui_texture_from_wgpu_texture(
+                    &self.device,
+                    &view,
+                    wgpu::FilterMode::Linear,
+                    id,
+                );
+                id
+            }
+            None => {
+                let id = r.register_native_texture(&self.device, &view, wgpu::FilterMode::Linear);
+                self.id = Some(id);
+                id
+            }
+        }
+    }
+
+    /// Reads `texture` back (the PNG button; waits for the device).
+    fn read(&self, texture: &wgpu::Texture) -> Result<Vec<[u8; 4]>, String> {
+        read_texture(&self.device, &self.queue, texture, Duration::from_secs(30))
+            .map_err(|e| e.to_string())
+    }
+}
+
+impl Drop for Presenter {
+    fn drop(&mut self) {
+        if let Some(id) = self.id.take() {
+            self.renderer.write().free_texture(&id);
+        }
+    }
 }
 
 /// A finished render.
@@ -44,7 +186,7 @@ pub(crate) struct Reply {
     /// The job's level.
     pub level: u32,
     /// The frame, or what went wrong.
-    pub frame: Result<Frame, String>,
+    pub frame: Result<Rendered, String>,
 }
 
 /// Where renders happen.
@@ -53,7 +195,7 @@ pub(crate) enum Worker {
     #[allow(dead_code, reason = "tests/view.rs uses it")]
     Inline {
         /// The renderer.
-        renderer: Box<dyn Renderer>,
+        engine: Engine,
         /// The last reply, not yet collected.
         ready: Option<Box<Reply>>,
     },
@@ -70,18 +212,23 @@ pub(crate) enum Worker {
 impl Worker {
     /// A worker that renders on the calling thread.
     pub(crate) fn inline(renderer: Box<dyn Renderer>) -> Self {
+        Self::inline_engine(Engine::Frames(renderer))
+    }
+
+    /// A worker that renders with `engine` on the calling thread.
+    pub(crate) fn inline_engine(engine: Engine) -> Self {
         Self::Inline {
-            renderer,
+            engine,
             ready: None,
         }
     }
 
-    /// A worker thread whose renderer `make` creates there (renderers need not be `Send`). It
+    /// A worker thread whose engine `make` creates there (renderers need not be `Send`). It
     /// returns the renderer's device description, or the error that stopped its creation.
     /// `wake` is called after each reply (e.g. to repaint the UI).
     pub(crate) fn spawn<F, W>(make: F, wake: W) -> Result<(Self, String, String), String>
     where
-        F: FnOnce() -> Result<(Box<dyn Renderer>, String), String> + Send + 'static,
+        F: FnOnce() -> Result<(Engine, String), String> + Send + 'static,
         W: Fn() + Send + 'static,
     {
         let (jobs, job_rx) = channel::<Job>();
@@ -90,9 +237,9 @@ impl Worker {
         std::thread::Builder::new()
             .name("nif-view-render".into())
             .spawn(move || {
-                let mut renderer = match make() {
+                let mut engine = match make() {
                     Ok((r, note)) => {
-                        let _ = hello_tx.send(Ok((r.device().to_string(), note)));
+                        let _ = hello_tx.send(Ok((r.device(), note)));
                         r
                     }
                     Err(e) => {
@@ -101,9 +248,7 @@ impl Worker {
                     }
                 };
                 while let Ok(job) = job_rx.recv() {
-                    let frame = renderer
-                        .render(&job.scene, &job.camera, &job.settings)
-                        .map_err(|e| e.to_string());
+                    let frame = engine.run(&job);
                     if reply_tx
                         .send(Reply {
                             generation: job.generation,
@@ -126,10 +271,8 @@ impl Worker {
 
     fn submit(&mut self, job: Job) -> Result<(), String> {
         match self {
-            Self::Inline { renderer, ready } => {
-                let frame = renderer
-                    .render(&job.scene, &job.camera, &job.settings)
-                    .map_err(|e| e.to_string());
+            Self::Inline { engine, ready } => {
+                let frame = engine.run(&job);
                 *ready = Some(Box::new(Reply {
                     generation: job.generation,
                     level: job.level,
@@ -230,12 +373,96 @@ pub(crate) struct Controls {
 
 /// What is on screen.
 struct Shown {
-    frame: Frame,
     level: u32,
-    texture: TextureHandle,
-    /// The texture's pixels (colour or heat map), kept for the PNG button.
-    image: Arc<ColorImage>,
+    width: u32,
+    height: u32,
+    stats: FrameStats,
     heatmap_max: Option<u32>,
+    picture: ShownPicture,
+}
+
+/// Where the picture on screen lives.
+enum ShownPicture {
+    /// Uploaded from the CPU.
+    Upload {
+        frame: Box<Frame>,
+        texture: TextureHandle,
+        /// The texture's pixels (colour or heat map, with its bar), kept for the PNG button.
+        image: Arc<ColorImage>,
+    },
+    /// Rendered into a texture on eframe's device and drawn as it is.
+    Native {
+        texture: wgpu::Texture,
+        id: TextureId,
+    },
+}
+
+/// Starts the viewer for the window: with eframe on wgpu (`render_state`) and the wgpu backend
+/// chosen (`wgpu`, or `auto` on a hardware adapter), renders go to textures on eframe's device
+/// (zero-copy); otherwise, or when that device cannot run the kernels, to the backend
+/// `create_renderer` picks, uploaded (the note says why). `wake` repaints the UI.
+pub(crate) fn start<W>(
+    scene: Scene,
+    settings: RenderSettings,
+    choice: BackendChoice,
+    render_state: Option<&egui_wgpu::RenderState>,
+    wake: W,
+) -> Result<ViewerApp, String>
+where
+    W: Fn() + Clone + Send + 'static,
+{
+    let mut why_not = None;
+    match render_state {
+        None if choice == BackendChoice::Only(BackendKind::Wgpu) => {
+            why_not = Some("eframe is not on wgpu".to_string());
+        }
+        None => {}
+        Some(state) => {
+            let info = state.adapter.get_info();
+            let wanted = match choice {
+                BackendChoice::Only(BackendKind::Wgpu) => true,
+                // As `create_renderer`: a software adapter loses to the CPU backend.
+                BackendChoice::Auto => info.device_type != wgpu::DeviceType::Cpu,
+                BackendChoice::Only(_) => false,
+            };
+            if wanted {
+                let (device, queue) = (state.device.clone(), state.queue.clone());
+                let auto = choice == BackendChoice::Auto;
+                let made = Worker::spawn(
+                    move || {
+                        let mut r =
+                            WgpuRenderer::from_device(device, queue, info, WgpuOptions::default())
+                                .map_err(|e| e.to_string())?;
+                        r.set_submission_steps(submission_steps(r.is_software()));
+                        let how = if auto { "auto: wgpu" } else { "wgpu" };
+                        let note = format!("{how} backend on eframe's device, {}", r.device());
+                        Ok((Engine::Shared(Box::new(r)), note))
+                    },
+                    wake.clone(),
+                );
+                match made {
+                    Ok((worker, device, note)) => {
+                        let mut app = ViewerApp::new(scene, settings, worker, device, note);
+                        app.presenter = Some(Presenter::of(state));
+                        return Ok(app);
+                    }
+                    Err(e) => why_not = Some(e),
+                }
+            }
+        }
+    }
+    let (worker, device, mut note) = Worker::spawn(
+        move || {
+            create_renderer(choice)
+                .map(|(r, note)| (Engine::Frames(r), note))
+                .map_err(|e| e.to_string())
+        },
+        wake,
+    )?;
+    if let Some(why) = why_not {
+        note = format!("{note}; no zero-copy viewport: {why}");
+    }
+    Ok(ViewerApp::new(scene, settings, worker, device, note))
 }
 
 /// A screenshot the CLI asked for: taken once `frames` UI frames have passed and the image is
@@ -264,11 +491,16 @@ pub(crate) struct ViewerApp {
     /// The last finished level of the current generation.
     reached: Option<u32>,
     shown: Option<Shown>,
+    /// The zero-copy path's egui side, when renders go to textures on eframe's device.
+    presenter: Option<Presenter>,
     view_px: (u32, u32),
     /// Render at this size instead of the viewport's (tests).
     pub size_override: Option<(u32, u32)>,
     /// UI frames drawn.
     ui_frames: u64,
+    /// When the last UI frame started, and the longest gap between two (after the first 3).
+    last_ui_frame: Option<Instant>,
+    longest_ui_gap: Duration,
     /// (UI frame, generation, level) of every render shown, oldest first (bounded).
     log: Vec<(u64, u64, u32)>,
     status: String,
@@ -311,9 +543,12 @@ impl ViewerApp {
             in_flight: None,
             reached: None,
             shown: None,
+            presenter: None,
             view_px: (512, 512),
             size_override: None,
             ui_frames: 0,
+            last_ui_frame: None,
+            longest_ui_gap: Duration::ZERO,
             log: Vec::new(),
             status: String::new(),
             png_path: "nif-view.png".into(),
@@ -369,9 +604,34 @@ impl ViewerApp {
     }
 
     #[allow(dead_code, reason = "tests/view.rs uses it")]
-    /// The frame on screen.
+    /// The frame on screen, when its pixels are on the CPU (the upload path).
     pub(crate) fn shown_frame(&self) -> Option<&Frame> {
-        self.shown.as_ref().map(|s| &s.frame)
+        match &self.shown.as_ref()?.picture {
+            ShownPicture::Upload { frame, .. } => Some(frame),
+            ShownPicture::Native { .. } => None,
+        }
+    }
+
+    #[allow(dead_code, reason = "tests/view.rs uses it")]
+    /// Size and totals of what is on screen, on either path.
+    pub(crate) fn shown_stats(&self) -> Option<(u32, u32, &FrameStats)> {
+        self.shown.as_ref().map(|s| (s.width, s.height, &s.stats))
+    }
+
+    #[allow(dead_code, reason = "tests/view.rs uses it")]
+    /// Sets the zero-copy path's egui side (tests; [`start`] sets it for the window).
+    pub(crate) fn set_presenter(&mut self, p: Presenter) {
+        self.presenter = Some(p);
+    }
+
+    /// How frames reach the screen: `zero-copy` (rendered into a texture on eframe's device) or
+    /// `upload` (pixels through the CPU); that of the frame on screen, else of the set-up.
+    pub(crate) fn viewport_path(&self) -> &'static str {
+        let native = match &self.shown {
+            Some(s) => matches!(s.picture, ShownPicture::Native { .. }),
+            None => self.presenter.is_some(),
+        };
+        if native { "zero-copy" } else { "upload" }
     }
 
     /// Whether the current generation has reached full resolution.
@@ -439,6 +699,11 @@ impl ViewerApp {
             scene: Arc::new(scene),
             camera: self.orbit.camera(lw, lh),
             settings: self.settings(),
+            picture: if self.controls.heatmap {
+                Picture::Heatmap { max: None }
+            } else {
+                Picture::Shaded
+            },
         };
         match self.worker.submit(job) {
             Ok(()) => self.in_flight = Some((self.generation, level)),
@@ -454,8 +719,8 @@ impl ViewerApp {
                 self.in_flight = None;
                 if reply.generation == self.generation {
                     match reply.frame {
-                        Ok(frame) => {
-                            self.show_frame(ctx, frame, reply.level);
+                        Ok(rendered) => {
+                            self.show_rendered(ctx, rendered, reply.level);
                             if self.log.len() >= 1024 {
                                 self.log.clear();
                             }
@@ -482,6 +747,27 @@ impl ViewerApp {
         }
     }
 
+    fn show_rendered(&mut self, ctx: &egui::Context, rendered: Rendered, level: u32) {
+        match rendered {
+            Rendered::Pixels(frame) => self.show_frame(ctx, frame, level),
+            Rendered::Texture { frame, texture } => {
+                let Some(p) = self.presenter.as_mut() else {
+                    self.status = "a texture frame arrived without a zero-copy presenter".into();
+                    return;
+                };
+                let id = p.show(&texture);
+                self.shown = Some(Shown {
+                    level,
+                    width: frame.width,
+                    height: frame.height,
+                    stats: frame.stats,
+                    heatmap_max: frame.heatmap_max,
+                    picture: ShownPicture::Native { texture, id },
+                });
+            }
+        }
+    }
+
     fn show_frame(&mut self, ctx: &egui::Context, frame: Frame, level: u32) {
         let (image, heatmap_max) = match self.image_of(&frame) {
             Ok(v) => v,
@@ -492,19 +778,24 @@ impl ViewerApp {
         };
         let image = Arc::new(image);
         let options = TextureOptions::LINEAR;
-        let texture = match self.shown.take() {
-            Some(mut s) => {
-                s.texture.set(Arc::clone(&image), options);
-                s.texture
+        let texture = match self.shown.take().map(|s| s.picture) {
+            Some(ShownPicture::Upload { mut texture, .. }) => {
+                texture.set(Arc::clone(&image), options);
+                texture
             }
-            None => ctx.load_texture("nif-view", Arc::clone(&image), options),
+            _ => ctx.load_texture("nif-view", Arc::clone(&image), options),
         };
         self.shown = Some(Shown {
-            frame,
             level,
-            texture,
-            image,
+            width: frame.width,
+            height: frame.height,
+            stats: frame.stats.clone(),
             heatmap_max,
+            picture: ShownPicture::Upload {
+                frame: Box::new(frame),
+                texture,
+                image,
+            },
         });
     }
 
@@ -519,12 +810,25 @@ impl ViewerApp {
         }
     }
 
-    /// Writes what the viewport shows (colour or heat map) as a PNG.
+    /// Writes what the viewport shows (colour or heat map) as a PNG. On the zero-copy path the
+    /// texture is read back now (the heat map then without its bar).
     pub(crate) fn save_png(&self, path: &Path) -> Result<(), String> {
         let s = self.shown.as_ref().ok_or("nothing rendered yet")?;
-        let px: Vec<[u8; 4]> = s.image.pixels.iter().map(|c| c.to_array()).collect();
-        let [w, h] = s.image.size;
-        write_png(path, w as u32, h as u32, &px).map_err(|e| e.to_string())
+        match &s.picture {
+            ShownPicture::Upload { image, .. } => {
+                let px: Vec<[u8; 4]> = image.pixels.iter().map(|c| c.to_array()).collect();
+                let [w, h] = image.size;
+                write_png(path, w as u32, h as u32, &px).map_err(|e| e.to_string())
+            }
+            ShownPicture::Native { texture, .. } => {
+                let p = self
+                    .presenter
+                    .as_ref()
+                    .ok_or("no zero-copy presenter to read the texture with")?;
+                let px = p.read(texture)?;
+                write_png(path, s.width, s.height, &px).map_err(|e| e.to_string())
+            }
+        }
     }
 
     /// Draws one UI frame: side panel, viewport, input; then asks for the next level and collects
@@ -532,6 +836,12 @@ impl ViewerApp {
     pub(crate) fn show(&mut self, ui: &mut egui::Ui) {
         let ctx = ui.ctx().clone();
         self.ui_frames += 1;
+        let now = Instant::now();
+        if let Some(last) = self.last_ui_frame.replace(now)
+            && self.ui_frames > 3
+        {
+            self.longest_ui_gap = self.longest_ui_gap.max(now - last);
+        }
         egui::Panel::right("nif-view-controls")
             .resizable(false)
             .default_size(250.0)
@@ -573,9 +883,21 @@ impl ViewerApp {
         if heatmap_changed {
             // Only the picture changes: redraw what is shown, no new render.
             self.controls.heatmap = c.heatmap;
-            if let Some(s) = self.shown.take() {
-                let ctx = ui.ctx().clone();
-                self.show_frame(&ctx, s.frame, s.level);
+            match self.shown.take() {
+                Some(Shown {
+                    picture: ShownPicture::Upload { frame, .. },
+                    level,
+                    ..
+                }) => {
+                    let ctx = ui.ctx().clone();
+                    self.show_frame(&ctx, *frame, level);
+                }
+                // Zero-copy: the pixels are painted on the device, so render again.
+                Some(native) => {
+                    self.shown = Some(native);
+                    self.invalidate();
+                }
+                None => {}
             }
         }
         self.set_controls(c);
@@ -602,16 +924,13 @@ impl ViewerApp {
         let o = &self.orbit;
         match &self.shown {
             Some(s) => {
-                let st = &s.frame.stats;
+                let st = &s.stats;
                 let level = if s.level == 0 {
                     "full resolution".to_string()
                 } else {
                     format!("level {} of {}", s.level, self.controls.levels)
                 };
-                ui.label(format!(
-                    "shown: {}×{} ({level})",
-                    s.frame.width, s.frame.height
-                ));
+                ui.label(format!("shown: {}×{} ({level})", s.width, s.height));
                 ui.label(format!("frame time: {:.1} ms", st.seconds * 1e3));
                 ui.label(format!(
                     "queries per frame: {} ({:.2}/pixel)",
@@ -624,6 +943,14 @@ impl ViewerApp {
                         "heat map: 0 … {max} steps per pixel (bar on the right)"
                     ));
                 }
+                ui.label(format!(
+                    "viewport: {}",
+                    match s.picture {
+                        ShownPicture::Native { .. } =>
+                            "zero-copy (rendered into a texture on eframe's wgpu device)",
+                        ShownPicture::Upload { .. } => "upload (pixels copied through the CPU)",
+                    }
+                ));
             }
             None => {
                 ui.label("rendering…");
@@ -665,10 +992,20 @@ impl ViewerApp {
         let painter = ui.painter_at(rect);
         painter.rect_filled(rect, 0.0, Color32::from_gray(20));
         if let Some(s) = &self.shown {
-            let [iw, ih] = s.image.size;
-            let fit = fit_rect(rect, iw as f32, ih as f32, self.controls.heatmap);
             let uv = Rect::from_min_max(egui::pos2(0.0, 0.0), egui::pos2(1.0, 1.0));
-            painter.image(s.texture.id(), fit, uv, Color32::WHITE);
+            match &s.picture {
+                ShownPicture::Upload { texture, image, .. } => {
+                    let [iw, ih] = image.size;
+                    let fit = fit_rect(rect, iw as f32, ih as f32, s.heatmap_max.is_some());
+                    painter.image(texture.id(), fit, uv, Color32::WHITE);
+                }
+                ShownPicture::Native { id, .. } => {
+                    painter.image(*id, rect, uv, Color32::WHITE);
+                    if let Some(max) = s.heatmap_max {
+                        heat_legend(&painter, rect, max);
+                    }
+                }
+            }
         }
         let shift = ui.input(|i| i.modifiers.shift);
         let delta = response.drag_delta();
@@ -698,6 +1035,7 @@ impl ViewerApp {
 
     fn screenshot_step(&mut self, ctx: &egui::Context) {
         let refined = self.refined();
+        let path = self.viewport_path();
         let Some(plan) = &mut self.screenshot else {
             return;
         };
@@ -708,6 +1046,11 @@ impl ViewerApp {
             let r = write_png(&plan.path, w as u32, h as u32, &px)
                 .map(|()| plan.path.clone())
                 .map_err(|e| e.to_string());
+            // For scripts and tests: which path drew the viewport.
+            println!(
+                "viewport: {path} (longest gap between UI frames: {:.1} ms)",
+                self.longest_ui_gap.as_secs_f64() * 1e3
+            );
             self.finished = Some(r);
             self.screenshot = None;
             ctx.send_viewport_cmd(egui::ViewportCommand::Close);
@@ -726,6 +1069,58 @@ impl ViewerApp {
             });
         }
         ctx.request_repaint();
+    }
+}
+
+/// Worst-case ray steps per submission on the shared queue (see
+/// [`WgpuRenderer::set_submission_steps`]): on a hardware GPU the window's frames then wait for
+/// at most one such submission, not a whole frame. On a software adapter (lavapipe) the "GPU"
+/// is the CPU the UI also draws on, so interleaving gains nothing and each split costs a UI
+/// frame: one submission (measured: splitting stretched a 1100×720 refinement from seconds to
+/// ~30 s under Xvfb). `NIF_VIEW_SUBMISSION_STEPS` overrides it (0: one submission).
+fn submission_steps(software: bool) -> Option<u64> {
+    let asked = std::env::var("NIF_VIEW_SUBMISSION_STEPS")
+        .ok()
+        .and_then(|v| v.parse::<u64>().ok());
+    match asked {
+        Some(0) => None,
+        Some(n) => Some(n),
+        None if software => None,
+        None => Some(1 << 26),
+    }
+}
+
+/// The heat map's colour bar, drawn by egui over the right edge of the viewport (the zero-copy
+/// texture holds only the image): viridis from 0 (bottom) to `max` (top).
+fn heat_legend(painter: &egui::Painter, rect: Rect, max: u32) {
+    let (w, pad) = (12.0, 8.0);
+    let top = rect.top() + pad + 8.0;
+    let bottom = rect.bottom() - pad - 8.0;
+    if bottom - top < 20.0 {
+        return;
+    }
+    let x = rect.right() - pad - w;
+    let n = 48;
+    for k in 0..n {
+        let (t0, t1) = (k as f32 / n as f32, (k + 1) as f32 / n as f32);
+        let c = viridis((t0 + t1) / 2.0);
+        let y0 = bottom - t1 * (bottom - top);
+        let y1 = bottom - t0 * (bottom - top);
+        painter.rect_filled(
+            Rect::from_min_max(egui::pos2(x, y0), egui::pos2(x + w, y1)),
+            0.0,
+            Color32::from_rgb(c[0], c[1], c[2]),
+        );
+    }
+    let font = egui::FontId::monospace(11.0);
+    for (v, y) in [(0, bottom), (max, top)] {
+        painter.text(
+            egui::pos2(x - 4.0, y),
+            egui::Align2::RIGHT_CENTER,
+            v.to_string(),
+            font.clone(),
+            Color32::from_gray(235),
+        );
     }
 }
 

@@ -6,6 +6,14 @@
 //! pass; the last pass shades its hits. The per-pixel records of every pass (depth, steps, value queries, hit,
 //! colour) are copied back once, so [`FrameStats`] totals are exact and defined as the CPU's.
 //!
+//! [`WgpuRenderer::render_to_texture`] is the same cascade without the copy back: a counting
+//! kernel sums every pass's totals with atomics (64-bit by hand) and a painting kernel writes
+//! the last pass's colours, or the heat map of its steps (viridis as [`crate::output::viridis`]),
+//! into the caller's RGBA8 texture. Only the counters come back (8 words per pass), so a UI on
+//! the same device ([`WgpuRenderer::from_device`], e.g. eframe's) can show frames no pixel of
+//! which passes through the CPU; `tests/gpu_parity_texture.rs` holds it to [`Renderer::render`]
+//! pixel for pixel.
+//!
 //! The march kernel is generated per scene shape ([`codegen`]): networks become unrolled
 //! straight-line WGSL (or loops, for wide nets), weights live in a uniform buffer (a storage
 //! buffer when they do not fit). Pipelines
@@ -50,6 +58,7 @@
 
 pub mod codegen;
 mod layout;
+mod present;
 
 use std::collections::HashMap;
 use std::num::NonZeroU64;
@@ -165,6 +174,11 @@ pub struct WgpuRenderer {
     buffers: Option<Buffers>,
     /// What the parameter buffer holds now.
     uploaded: Vec<f32>,
+    /// The kernels of [`Self::render_to_texture`], built on first use.
+    present: Option<present::Pipelines>,
+    /// See [`Self::set_submission_steps`].
+    submission_steps: Option<u64>,
+    present_buffers: Option<present::PresentBuffers>,
 }
 
 impl std::fmt::Debug for WgpuRenderer {
@@ -333,13 +347,52 @@ impl WgpuRenderer {
             ..Default::default()
         }))
         .map_err(|e| Error::Gpu(format!("cannot open {}: {e}", info.name)))?;
+        Self::on_device(device, queue, info, options, true)
+    }
+
+    /// A renderer on a device someone else opened (e.g. eframe's, so frames can be drawn into
+    /// textures the UI samples: [`Self::render_to_texture`]). The device must offer compute and
+    /// storage buffers (any Vulkan, Metal or DX12 device; not WebGL-level GL). It keeps its
+    /// owner's handler of uncaptured errors (this renderer checks its own work with error
+    /// scopes) but gets this renderer's device-lost callback. `options.backends` and
+    /// `options.adapter_name` are ignored: the device is given.
+    pub fn from_device(
+        device: wgpu::Device,
+        queue: wgpu::Queue,
+        info: wgpu::AdapterInfo,
+        options: WgpuOptions,
+    ) -> Result<Self> {
+        let limits = device.limits();
+        if limits.max_storage_buffers_per_shader_stage < 4
+            || limits.max_compute_invocations_per_workgroup < 64
+        {
+            return Err(Error::Gpu(format!(
+                "the device on {} offers {} storage buffers per stage and {} invocations per \
+                 workgroup; the wgpu backend needs 4 and 64",
+                info.name,
+                limits.max_storage_buffers_per_shader_stage,
+                limits.max_compute_invocations_per_workgroup
+            )));
+        }
+        Self::on_device(device, queue, info, options, false)
+    }
+
+    fn on_device(
+        device: wgpu::Device,
+        queue: wgpu::Queue,
+        info: wgpu::AdapterInfo,
+        options: WgpuOptions,
+        own_error_handler: bool,
+    ) -> Result<Self> {
         let health = Arc::new(Mutex::new(DeviceHealth::default()));
         let h = Arc::clone(&health);
         device.set_device_lost_callback(move |reason, msg| {
             lock(&h).lost = Some(format!("{reason:?}: {msg}"));
         });
-        let h = Arc::clone(&health);
-        device.on_uncaptured_error(Arc::new(move |e| lock(&h).uncaptured.push(e.to_string())));
+        if own_error_handler {
+            let h = Arc::clone(&health);
+            device.on_uncaptured_error(Arc::new(move |e| lock(&h).uncaptured.push(e.to_string())));
+        }
 
         let lod_src = codegen::lod_wgsl();
         codegen::validate_wgsl(&lod_src, "the LoD kernels")?;
@@ -369,6 +422,9 @@ impl WgpuRenderer {
             slot_stride,
             buffers: None,
             uploaded: Vec::new(),
+            present: None,
+            submission_steps: None,
+            present_buffers: None,
         })
     }
 
@@ -606,9 +662,10 @@ impl WgpuRenderer {
 
     /// Rows per march dispatch for a pass `width` wide: under the step budget, a multiple of the
     /// workgroup height when it can be.
-    fn band_rows(&self, width: u32, max_steps: u32) -> u32 {
+    fn band_rows(&self, width: u32, max_steps: u32, budget: u64) -> u32 {
         let per_row = u64::from(width) * u64::from(max_steps.max(1));
-        let rows = (self.options.max_steps_per_dispatch / per_row.max(1)).clamp(1, 1 << 20) as u32;
+        let budget = budget.min(self.options.max_steps_per_dispatch);
+        let rows = (budget / per_row.max(1)).clamp(1, 1 << 20) as u32;
         if rows >= 8 { rows / 8 * 8 } else { rows }
     }
 }
@@ -656,22 +713,242 @@ fn base_params(camera: &Camera, params: &MarchParams, settings: &RenderSettings)
     }
 }
 
-impl Renderer for WgpuRenderer {
-    fn kind(&self) -> BackendKind {
-        BackendKind::Wgpu
-    }
+/// The plan of one frame: its passes, their records, the dispatches, the scene's numbers.
+struct FramePlan {
+    shape: ShaderShape,
+    weights: Vec<f32>,
+    sizes: Vec<(u32, u32)>,
+    offsets: Vec<u64>,
+    /// Records over every pass.
+    total: u64,
+    /// Pixels of the final image.
+    full: u64,
+    plan: Vec<Dispatch>,
+}
 
-    fn device(&self) -> &str {
-        &self.name
-    }
+/// What a frame rendered into a texture shows.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Picture {
+    /// The shaded image (the colours [`Frame::color`] would hold).
+    #[default]
+    Shaded,
+    /// The heat map of steps per pixel, coloured as [`crate::output::heatmap_rgba`] colours its
+    /// image part (no colour bar): viridis over `0 ..= max`, `None`: the frame's largest count.
+    Heatmap {
+        /// The top of the scale; `None`: the frame's largest step count.
+        max: Option<u32>,
+    },
+}
 
-    fn render(
+/// A frame rendered into a texture: its size and totals, no pixels.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TextureFrame {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// The totals, exact and equal to those [`Renderer::render`] reports for the same frame.
+    pub stats: FrameStats,
+    /// With [`Picture::Heatmap`]: the top of the scale used (at least 1).
+    pub heatmap_max: Option<u32>,
+}
+
+/// The format of the textures [`WgpuRenderer::render_to_texture`] writes.
+pub const TEXTURE_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
+
+/// Usages a target texture needs: written by a compute kernel, then sampled (e.g. by egui) or
+/// copied out ([`read_texture`]).
+pub const TEXTURE_USAGES: wgpu::TextureUsages = wgpu::TextureUsages::STORAGE_BINDING
+    .union(wgpu::TextureUsages::TEXTURE_BINDING)
+    .union(wgpu::TextureUsages::COPY_SRC);
+
+/// Creates a `width × height` target texture for [`WgpuRenderer::render_to_texture`] on
+/// `device`: [`TEXTURE_FORMAT`], [`TEXTURE_USAGES`].
+pub fn create_texture(device: &wgpu::Device, width: u32, height: u32) -> Result<wgpu::Texture> {
+    let max = device.limits().max_texture_dimension_2d;
+    if width == 0 || height == 0 || width > max || height > max {
+        return Err(Error::InvalidSettings(format!(
+            "a {width}×{height} texture: each side must be 1 ..= {max} on this device"
+        )));
+    }
+    Ok(device.create_texture(&wgpu::TextureDescriptor {
+        label: Some("nif frame"),
+        size: wgpu::Extent3d {
+            width,
+            height,
+            depth_or_array_layers: 1,
+        },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format: TEXTURE_FORMAT,
+        usage: TEXTURE_USAGES,
+        view_formats: &[],
+    }))
+}
+
+/// Reads an RGBA8 texture (with `COPY_SRC`) back to the CPU, row-major from the top-left pixel.
+/// Waits for the device; meant for saving a picture or for tests, not for every frame.
+pub fn read_texture(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    texture: &wgpu::Texture,
+    timeout: Duration,
+) -> Result<Vec<[u8; 4]>> {
+    if texture.format() != TEXTURE_FORMAT
+        || !texture.usage().contains(wgpu::TextureUsages::COPY_SRC)
+    {
+        return Err(Error::InvalidSettings(format!(
+            "read_texture needs an {TEXTURE_FORMAT:?} texture with COPY_SRC, not {:?} with {:?}",
+            texture.format(),
+            texture.usage()
+        )));
+    }
+    let (w, h) = (texture.width(), texture.height());
+    let row = u64::from(w) * 4;
+    let padded = row.next_multiple_of(u64::from(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT));
+    let buffer = device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("nif texture read-back"),
+        size: padded * u64::from(h),
+        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+        label: Some("nif texture read-back"),
+    });
+    encoder.copy_texture_to_buffer(
+        wgpu::TexelCopyTextureInfo {
+            texture,
+            mip_level: 0,
+            origin: wgpu::Origin3d::ZERO,
+            aspect: wgpu::TextureAspect::All,
+        },
+        wgpu::TexelCopyBufferInfo {
+            buffer: &buffer,
+            layout: wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(padded as u32),
+                rows_per_image: Some(h),
+            },
+        },
+        texture.size(),
+    );
+    let index = queue.submit([encoder.finish()]);
+    let bytes = map_read(
+        device,
+        &buffer,
+        padded * u64::from(h),
+        index,
+        timeout,
+        "the texture",
+    )
+    .map_err(|(e, _)| Error::Gpu(e))?;
+    let mut px = Vec::with_capacity(w as usize * h as usize);
+    for r in bytes.chunks_exact(padded as usize) {
+        px.extend(
+            r[..row as usize]
+                .chunks_exact(4)
+                .map(|c| [c[0], c[1], c[2], c[3]]),
+        );
+    }
+    Ok(px)
+}
+
+/// Waits at most `timeout` for submission `index`; the flag says the device timed out (and is
+/// in an unknown state).
+fn wait_for(
+    device: &wgpu::Device,
+    index: wgpu::SubmissionIndex,
+    timeout: Duration,
+    what: &str,
+) -> std::result::Result<(), (String, bool)> {
+    let waited = device.poll(wgpu::PollType::Wait {
+        submission_index: Some(index),
+        timeout: Some(timeout),
+    });
+    match waited {
+        Ok(_) => Ok(()),
+        Err(wgpu::PollError::Timeout) => Err((
+            format!(
+                "{what} did not finish within {timeout:?}; the device is in an unknown state, \
+                 create a new renderer"
+            ),
+            true,
+        )),
+        Err(other) => Err((format!("waiting for {what} failed: {other}"), false)),
+    }
+}
+
+/// Maps `bytes` of `buffer` after submission `index`, waiting at most `timeout`; the flag says
+/// the device timed out (and is in an unknown state).
+fn map_read(
+    device: &wgpu::Device,
+    buffer: &wgpu::Buffer,
+    bytes: u64,
+    index: wgpu::SubmissionIndex,
+    timeout: Duration,
+    what: &str,
+) -> std::result::Result<Vec<u8>, (String, bool)> {
+    let slice = buffer.slice(0..bytes);
+    let (tx, rx) = std::sync::mpsc::channel();
+    slice.map_async(wgpu::MapMode::Read, move |r| {
+        let _ = tx.send(r);
+    });
+    wait_for(device, index, timeout, what)?;
+    match rx.try_recv() {
+        Ok(Ok(())) => {}
+        Ok(Err(e)) => {
+            return Err((format!("reading {what} back failed: {e}"), false));
+        }
+        Err(_) => {
+            return Err((format!("the read-back of {what} never completed"), false));
+        }
+    }
+    let out = {
+        let view = slice
+            .get_mapped_range()
+            .map_err(|e| (format!("mapping {what} failed: {e}"), false))?;
+        view.to_vec()
+    };
+    buffer.unmap();
+    Ok(out)
+}
+
+/// Splits `plan` into runs of dispatches of at most `budget` worst-case ray steps each
+/// (a dispatch over the budget runs alone); at least one run.
+fn submission_chunks(plan: &[Dispatch], budget: u64) -> Vec<std::ops::Range<usize>> {
+    let mut chunks = Vec::new();
+    let (mut start, mut used) = (0, 0u64);
+    for (k, d) in plan.iter().enumerate() {
+        let cost = match d {
+            Dispatch::March { params, .. } => {
+                u64::from(params.band[1])
+                    * u64::from(params.pass_info[0])
+                    * u64::from(params.flags[0].max(1))
+            }
+            Dispatch::Upscale { .. } => 0,
+        };
+        if k > start && used.saturating_add(cost) > budget {
+            chunks.push(start..k);
+            (start, used) = (k, 0);
+        }
+        used = used.saturating_add(cost);
+    }
+    chunks.push(start..plan.len());
+    chunks
+}
+
+impl WgpuRenderer {
+    /// Checks the inputs, builds the pipeline and sizes the buffers for one frame.
+    /// March dispatches take at most `budget` ray steps (and at most
+    /// [`WgpuOptions::max_steps_per_dispatch`]).
+    fn plan_frame(
         &mut self,
         scene: &Scene,
         camera: &Camera,
         settings: &RenderSettings,
-    ) -> Result<Frame> {
-        let started = Instant::now();
+        budget: u64,
+    ) -> Result<FramePlan> {
         self.check_health()?;
         march::check_camera(camera)?;
         let params = MarchParams::new(scene, settings)?;
@@ -698,7 +975,7 @@ impl Renderer for WgpuRenderer {
             p.lod[0] = scale;
             p.lod[1] = camera.pixel_angle() * scale;
             p.pass_info = [w, h, offset, u32::from(level > 0)];
-            let rows = self.band_rows(w, params.max_steps);
+            let rows = self.band_rows(w, params.max_steps, budget);
             let mut row0 = 0;
             while row0 < h {
                 let band = rows.min(h - row0);
@@ -722,51 +999,71 @@ impl Renderer for WgpuRenderer {
         }
         let full = u64::from(camera.width) * u64::from(camera.height);
         self.ensure_buffers(total, full, plan.len() as u64, weights.len() as u64)?;
+        Ok(FramePlan {
+            shape,
+            weights,
+            sizes,
+            offsets,
+            total,
+            full,
+            plan,
+        })
+    }
+
+    /// Records dispatches `range` of the frame's cascade into `encoder`; with the first, queues
+    /// the frame's uploads (weights, every dispatch's parameters).
+    fn encode_cascade(
+        &self,
+        fp: &FramePlan,
+        encoder: &mut wgpu::CommandEncoder,
+        range: std::ops::Range<usize>,
+    ) -> Result<()> {
         let Some(bufs) = self.buffers.as_ref() else {
             return Err(Error::Gpu("frame buffers missing".into()));
         };
         let pipeline = self
             .marchers
-            .get(&shape)
-            .ok_or_else(|| Error::Gpu(format!("no pipeline for {shape}")))?;
-        let binding = &self.bindings[binding_index(shape.weights)];
-        let bind_group = &bufs.bind_groups[binding_index(shape.weights)];
-
-        let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
-        if self.uploaded != weights {
-            self.queue
-                .write_buffer(&bufs.weights, 0, bytemuck::cast_slice(&weights));
-        }
+            .get(&fp.shape)
+            .ok_or_else(|| Error::Gpu(format!("no pipeline for {}", fp.shape)))?;
+        let binding = &self.bindings[binding_index(fp.shape.weights)];
+        let bind_group = &bufs.bind_groups[binding_index(fp.shape.weights)];
         let stride = self.slot_stride as usize;
-        let mut slots = vec![0u8; plan.len() * stride];
-        for (k, d) in plan.iter().enumerate() {
-            let (Dispatch::March { params, .. } | Dispatch::Upscale { params, .. }) = d;
-            slots[k * stride..k * stride + size_of::<GpuParams>()]
-                .copy_from_slice(bytemuck::bytes_of(params));
-        }
-        self.queue.write_buffer(&bufs.params, 0, &slots);
-        let mut encoder = self
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                label: Some("nif frame"),
-            });
-        {
-            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("nif cascade"),
-                timestamp_writes: None,
-            });
-            for (k, d) in plan.iter().enumerate() {
-                let (pipe, groups) = match d {
-                    Dispatch::March { groups, .. } => (pipeline, groups),
-                    Dispatch::Upscale { groups, .. } => (&binding.upscale, groups),
-                };
-                pass.set_pipeline(pipe);
-                pass.set_bind_group(0, bind_group, &[(k * stride) as u32]);
-                pass.dispatch_workgroups(groups.0, groups.1, 1);
+        if range.start == 0 {
+            if self.uploaded != fp.weights {
+                self.queue
+                    .write_buffer(&bufs.weights, 0, bytemuck::cast_slice(&fp.weights));
             }
+            let mut slots = vec![0u8; fp.plan.len() * stride];
+            for (k, d) in fp.plan.iter().enumerate() {
+                let (Dispatch::March { params, .. } | Dispatch::Upscale { params, .. }) = d;
+                slots[k * stride..k * stride + size_of::<GpuParams>()]
+                    .copy_from_slice(bytemuck::bytes_of(params));
+            }
+            self.queue.write_buffer(&bufs.params, 0, &slots);
         }
-        let bytes = total * RECORD_BYTES;
-        encoder.copy_buffer_to_buffer(&bufs.records, 0, &bufs.staging, 0, bytes);
+        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some("nif cascade"),
+            timestamp_writes: None,
+        });
+        for (k, d) in fp.plan.iter().enumerate().take(range.end).skip(range.start) {
+            let (pipe, groups) = match d {
+                Dispatch::March { groups, .. } => (pipeline, groups),
+                Dispatch::Upscale { groups, .. } => (&binding.upscale, groups),
+            };
+            pass.set_pipeline(pipe);
+            pass.set_bind_group(0, bind_group, &[(k * stride) as u32]);
+            pass.dispatch_workgroups(groups.0, groups.1, 1);
+        }
+        Ok(())
+    }
+
+    /// Submits `encoder` inside a validation scope; an error names the frame's shape.
+    fn submit_checked(
+        &self,
+        scope: wgpu::ErrorScopeGuard,
+        encoder: wgpu::CommandEncoder,
+        shape: &ShaderShape,
+    ) -> Result<wgpu::SubmissionIndex> {
         let index = self.queue.submit([encoder.finish()]);
         if let Some(e) = pollster::block_on(scope.pop()) {
             return Err(Error::Gpu(format!(
@@ -774,60 +1071,330 @@ impl Renderer for WgpuRenderer {
                 self.name
             )));
         }
-        self.uploaded = weights;
+        Ok(index)
+    }
 
-        // Read back, waiting at most the timeout.
-        let slice = bufs.staging.slice(0..bytes);
-        let (tx, rx) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        let waited = self.device.poll(wgpu::PollType::Wait {
-            submission_index: Some(index),
-            timeout: Some(self.options.timeout),
-        });
-        if let Err(e) = waited {
-            let msg = match e {
-                wgpu::PollError::Timeout => format!(
-                    "{}: the frame did not finish within {:?}; the device is in an unknown state, \
-                     create a new renderer",
-                    self.name, self.options.timeout
-                ),
-                other => format!("{}: waiting for the frame failed: {other}", self.name),
-            };
-            self.poisoned = Some(msg.clone());
-            return Err(Error::Gpu(msg));
-        }
-        self.check_health()?;
-        match rx.try_recv() {
-            Ok(Ok(())) => {}
-            Ok(Err(e)) => {
-                return Err(Error::Gpu(format!(
-                    "{}: reading the frame back failed: {e}",
-                    self.name
-                )));
+    /// [`map_read`] of one of this renderer's buffers: a timeout poisons the renderer.
+    fn read_buffer(
+        &mut self,
+        buffer: &wgpu::Buffer,
+        bytes: u64,
+        index: wgpu::SubmissionIndex,
+        what: &str,
+    ) -> Result<Vec<u8>> {
+        match map_read(
+            &self.device,
+            buffer,
+            bytes,
+            index,
+            self.options.timeout,
+            what,
+        ) {
+            Ok(b) => {
+                self.check_health()?;
+                Ok(b)
             }
-            Err(_) => {
-                return Err(Error::Gpu(format!(
-                    "{}: the frame's read-back never completed",
-                    self.name
-                )));
+            Err((e, timed_out)) => {
+                let msg = format!("{}: {e}", self.name);
+                if timed_out {
+                    self.poisoned = Some(msg.clone());
+                }
+                self.check_health()?;
+                Err(Error::Gpu(msg))
             }
         }
-        let records: Vec<[u32; 4]> = {
-            let view = slice
-                .get_mapped_range()
-                .map_err(|e| Error::Gpu(format!("{}: mapping the frame failed: {e}", self.name)))?;
-            bytemuck::pod_collect_to_vec(&view)
+    }
+
+    /// Splits each frame of [`Self::render_to_texture`] into submissions of at most `steps`
+    /// worst-case ray steps (rows × width × max steps), waiting for each before the next, so
+    /// other work on a shared queue (a UI's frames) waits for at most one of them rather than
+    /// for the whole frame. `None` (the default): one submission per frame. The picture is the
+    /// same either way.
+    pub fn set_submission_steps(&mut self, steps: Option<u64>) {
+        self.submission_steps = steps.map(|s| s.max(1));
+    }
+
+    /// The device this renderer runs on (shared with its owner after [`Self::from_device`]).
+    pub fn wgpu_device(&self) -> &wgpu::Device {
+        &self.device
+    }
+
+    /// The queue this renderer submits to.
+    pub fn wgpu_queue(&self) -> &wgpu::Queue {
+        &self.queue
+    }
+
+    /// Renders one frame into `target` (made by [`create_texture`] on this renderer's device, or
+    /// any [`TEXTURE_FORMAT`] texture with `STORAGE_BINDING`, of the camera's size), without
+    /// reading its pixels back: the cascade, the counting kernel and the painting kernel run in
+    /// one submission. Only the counters come back (a few words per pass), so the totals are
+    /// exact and equal to [`Renderer::render`]'s. The texture holds the shaded colours, or the
+    /// heat map of steps per pixel ([`Picture`]). Returns when the frame is done on the device.
+    pub fn render_to_texture(
+        &mut self,
+        scene: &Scene,
+        camera: &Camera,
+        settings: &RenderSettings,
+        picture: Picture,
+        target: &wgpu::Texture,
+    ) -> Result<TextureFrame> {
+        let started = Instant::now();
+        if target.format() != TEXTURE_FORMAT
+            || !target
+                .usage()
+                .contains(wgpu::TextureUsages::STORAGE_BINDING)
+            || (target.width(), target.height()) != (camera.width, camera.height)
+        {
+            return Err(Error::InvalidSettings(format!(
+                "the target must be a {}×{} {TEXTURE_FORMAT:?} texture with STORAGE_BINDING, \
+                 not {}×{} {:?} with {:?}",
+                camera.width,
+                camera.height,
+                target.width(),
+                target.height(),
+                target.format(),
+                target.usage()
+            )));
+        }
+        let budget = self.submission_steps.unwrap_or(u64::MAX);
+        let fp = self.plan_frame(scene, camera, settings, budget)?;
+        let passes = fp.sizes.len() as u64;
+        self.ensure_present(passes)?;
+        let (Some(pipes), Some(pb), Some(bufs)) = (
+            self.present.as_ref(),
+            self.present_buffers.as_ref(),
+            self.buffers.as_ref(),
+        ) else {
+            return Err(Error::Gpu("present buffers missing".into()));
         };
-        bufs.staging.unmap();
 
-        let mut stats = FrameStats {
+        let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let (heat, fixed_max) = match picture {
+            Picture::Shaded => (0, 0),
+            Picture::Heatmap { max } => (1, max.map_or(0, |m| m.max(1))),
+        };
+        let last = fp.sizes.len() - 1;
+        let stride = self.slot_stride as usize;
+        let mut slots = vec![0u8; (fp.sizes.len() + 1) * stride];
+        for (k, &(w, h)) in fp.sizes.iter().enumerate() {
+            let p = present::PresentParams {
+                pass_info: [fp.offsets[k] as u32, w * h, k as u32, u32::from(k == last)],
+                image: [w, h, heat, fixed_max],
+            };
+            slots[k * stride..k * stride + size_of::<present::PresentParams>()]
+                .copy_from_slice(bytemuck::bytes_of(&p));
+        }
+        let (lw, lh) = fp.sizes[last];
+        let paint = present::PresentParams {
+            pass_info: [fp.offsets[last] as u32, lw * lh, last as u32, 1],
+            image: [lw, lh, heat, fixed_max],
+        };
+        let at = (last + 1) * stride;
+        slots[at..at + size_of::<present::PresentParams>()]
+            .copy_from_slice(bytemuck::bytes_of(&paint));
+        self.queue.write_buffer(&pb.params, 0, &slots);
+        let view = target.create_view(&wgpu::TextureViewDescriptor::default());
+        let group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("nif present"),
+            layout: &pipes.layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                        buffer: &pb.params,
+                        offset: 0,
+                        size: NonZeroU64::new(present::PARAMS_BYTES),
+                    }),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: bufs.records.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: pb.counters.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 3,
+                    resource: wgpu::BindingResource::TextureView(&view),
+                },
+            ],
+        });
+        // Submissions of at most `budget` worst-case steps, each waited for before the next, so
+        // other work on a shared queue gets in between; the last one also presents.
+        let chunks = submission_chunks(&fp.plan, budget);
+        let new_encoder = || {
+            self.device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("nif frame to texture"),
+                })
+        };
+        let mut encoder = new_encoder();
+        encoder.clear_buffer(&pb.counters, 0, None);
+        for (i, range) in chunks.iter().enumerate() {
+            self.encode_cascade(&fp, &mut encoder, range.clone())?;
+            if i + 1 < chunks.len() {
+                let done = std::mem::replace(&mut encoder, new_encoder());
+                let index = self.queue.submit([done.finish()]);
+                if let Err((e, timed_out)) = wait_for(
+                    &self.device,
+                    index,
+                    self.options.timeout,
+                    "a part of the frame",
+                ) {
+                    let msg = format!("{}: {e}", self.name);
+                    if timed_out {
+                        self.poisoned = Some(msg.clone());
+                    }
+                    return Err(Error::Gpu(msg));
+                }
+            }
+        }
+        {
+            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("nif present"),
+                timestamp_writes: None,
+            });
+            pass.set_pipeline(&pipes.count);
+            for (k, &(w, h)) in fp.sizes.iter().enumerate() {
+                let groups = (w * h).div_ceil(64).clamp(1, present::MAX_COUNT_GROUPS);
+                pass.set_bind_group(0, &group, &[(k * stride) as u32]);
+                pass.dispatch_workgroups(groups, 1, 1);
+            }
+            pass.set_pipeline(&pipes.paint);
+            pass.set_bind_group(0, &group, &[at as u32]);
+            pass.dispatch_workgroups(lw.div_ceil(8), lh.div_ceil(8), 1);
+        }
+        let bytes = present::counter_bytes(passes);
+        encoder.copy_buffer_to_buffer(&pb.counters, 0, &pb.staging, 0, bytes);
+        let index = self.submit_checked(scope, encoder, &fp.shape)?;
+        let staging = pb.staging.clone();
+        self.uploaded = fp.weights.clone();
+        let raw = self.read_buffer(&staging, bytes, index, "the frame's counters")?;
+        let words: Vec<u32> = bytemuck::pod_collect_to_vec(&raw);
+
+        let mut stats = self.empty_stats(settings);
+        for (k, &(w, h)) in fp.sizes.iter().enumerate() {
+            let c = &words[(present::HEADER_WORDS + present::PASS_WORDS * k as u64) as usize..];
+            let wide = |lo: u32, hi: u32| u64::from(lo) | (u64::from(hi) << 32);
+            let steps = wide(c[1], c[2]);
+            let p = PassStats {
+                width: w,
+                height: h,
+                hits: u64::from(c[0]),
+                steps,
+                sdf_queries: steps,
+                value_queries: wide(c[3], c[4]),
+            };
+            stats.total_steps += p.steps;
+            stats.sdf_queries += p.sdf_queries;
+            stats.value_queries += p.value_queries;
+            stats.passes.push(p);
+        }
+        stats.pixels = fp.full;
+        stats.hits = stats.passes.last().map_or(0, |p| p.hits);
+        stats.seconds = started.elapsed().as_secs_f64();
+        let heatmap_max = match picture {
+            Picture::Shaded => None,
+            Picture::Heatmap { max } => Some(max.unwrap_or(words[0]).max(1)),
+        };
+        Ok(TextureFrame {
+            width: camera.width,
+            height: camera.height,
+            stats,
+            heatmap_max,
+        })
+    }
+
+    /// Builds the present pipelines (once) and sizes their buffers for `passes` passes.
+    fn ensure_present(&mut self, passes: u64) -> Result<()> {
+        if self.present.is_none() {
+            let src = present::wgsl();
+            codegen::validate_wgsl(&src, "the present kernels")?;
+            let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+            let module = self
+                .device
+                .create_shader_module(wgpu::ShaderModuleDescriptor {
+                    label: Some("nif present"),
+                    source: wgpu::ShaderSource::Wgsl(src.into()),
+                });
+            let pipes = present::pipelines(&self.device, &module);
+            if let Some(e) = pollster::block_on(scope.pop()) {
+                return Err(Error::Gpu(format!(
+                    "{}: the present kernels failed to build: {e}",
+                    self.name
+                )));
+            }
+            self.present = Some(pipes);
+        }
+        if self
+            .present_buffers
+            .as_ref()
+            .is_none_or(|b| b.passes_cap < passes)
+        {
+            let scope = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+            let b = present::buffers(&self.device, passes.max(8), self.slot_stride);
+            if let Some(e) = pollster::block_on(scope.pop()) {
+                return Err(Error::Gpu(format!(
+                    "{}: cannot allocate the present buffers: {e}",
+                    self.name
+                )));
+            }
+            self.present_buffers = Some(b);
+        }
+        Ok(())
+    }
+
+    fn empty_stats(&self, settings: &RenderSettings) -> FrameStats {
+        FrameStats {
             backend: "wgpu".into(),
             device: self.name.clone(),
             mode: settings.mode.name().into(),
             ..Default::default()
+        }
+    }
+}
+
+impl Renderer for WgpuRenderer {
+    fn kind(&self) -> BackendKind {
+        BackendKind::Wgpu
+    }
+
+    fn device(&self) -> &str {
+        &self.name
+    }
+
+    fn render(
+        &mut self,
+        scene: &Scene,
+        camera: &Camera,
+        settings: &RenderSettings,
+    ) -> Result<Frame> {
+        let started = Instant::now();
+        let fp = self.plan_frame(scene, camera, settings, u64::MAX)?;
+        let Some(bufs) = self.buffers.as_ref() else {
+            return Err(Error::Gpu("frame buffers missing".into()));
         };
+        let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let mut encoder = self
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("nif frame"),
+            });
+        self.encode_cascade(&fp, &mut encoder, 0..fp.plan.len())?;
+        let bytes = fp.total * RECORD_BYTES;
+        encoder.copy_buffer_to_buffer(&bufs.records, 0, &bufs.staging, 0, bytes);
+        let index = self.submit_checked(scope, encoder, &fp.shape)?;
+        let staging = bufs.staging.clone();
+        self.uploaded = fp.weights.clone();
+
+        // Read back, waiting at most the timeout.
+        let raw = self.read_buffer(&staging, bytes, index, "the frame")?;
+        let records: Vec<[u32; 4]> = bytemuck::pod_collect_to_vec(&raw);
+
+        let sizes = &fp.sizes;
+        let offsets = &fp.offsets;
+        let mut stats = self.empty_stats(settings);
         for (level, &(w, h)) in sizes.iter().enumerate() {
             let from = offsets[level] as usize;
             let n = (u64::from(w) * u64::from(h)) as usize;
@@ -847,9 +1414,9 @@ impl Renderer for WgpuRenderer {
             stats.value_queries += p.value_queries;
             stats.passes.push(p);
         }
-        let last = &records[offsets[sizes.len() - 1] as usize..];
+        let last = &records[offsets[sizes.len() - 1] as usize..fp.total as usize];
         let hit: Vec<bool> = last.iter().map(|r| r[2] & HIT_BIT != 0).collect();
-        stats.pixels = full;
+        stats.pixels = fp.full;
         stats.hits = hit.iter().filter(|h| **h).count() as u64;
         stats.seconds = started.elapsed().as_secs_f64();
         Ok(Frame {

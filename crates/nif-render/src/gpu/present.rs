@@ -1,0 +1,277 @@
+//! Presenting a frame on the device: the kernels that turn the last pass's records into a
+//! caller's RGBA8 texture (shaded colours, or the heat map of steps per pixel) and count the
+//! per-pass totals with atomics, so a frame can be shown without its pixels leaving the device.
+//!
+//! Counters (`u32` words, cleared per frame): word 0 is the largest step count of the last pass
+//! (the heat map's scale); pass `k` owns words `8 + 8k ..`: hits, steps (low, high), value
+//! queries (low, high). 64-bit totals are carried by hand: WGSL has no 64-bit atomics.
+
+use std::num::NonZeroU64;
+
+use crate::output::viridis;
+
+/// Bytes of one [`PresentParams`] slot before alignment.
+pub(crate) const PARAMS_BYTES: u64 = 32;
+
+/// Words of the counters buffer before the first pass's.
+pub(crate) const HEADER_WORDS: u64 = 8;
+
+/// Words per pass in the counters buffer.
+pub(crate) const PASS_WORDS: u64 = 8;
+
+/// Workgroups of the counting kernel at most (a 1-D dispatch; each thread strides).
+pub(crate) const MAX_COUNT_GROUPS: u32 = 65_535;
+
+/// One present dispatch's parameters; must match `Present` in [`wgsl`].
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub(crate) struct PresentParams {
+    /// First record, records, pass index, whether it is the last pass.
+    pub(crate) pass_info: [u32; 4],
+    /// Width, height, heat map (0/1), fixed heat-map maximum (0: the frame's own).
+    pub(crate) image: [u32; 4],
+}
+
+/// The WGSL of the present kernels, with the viridis control points of
+/// [`crate::output::viridis`] baked in so the heat map matches the CPU's.
+pub(crate) fn wgsl() -> String {
+    let points: Vec<String> = (0..=10)
+        .map(|i| {
+            let c = viridis(i as f32 / 10.0);
+            format!("vec3<f32>({}.0, {}.0, {}.0)", c[0], c[1], c[2])
+        })
+        .collect();
+    format!(
+        "const VIRIDIS = array<vec3<f32>, 11>({});\n{}",
+        points.join(", "),
+        PRESENT_WGSL
+    )
+}
+
+const PRESENT_WGSL: &str = r"
+struct Present {
+    pass_info: vec4<u32>,
+    image: vec4<u32>,
+}
+
+@group(0) @binding(0) var<uniform> pr: Present;
+@group(0) @binding(1) var<storage, read> records: array<vec4<u32>>;
+@group(0) @binding(2) var<storage, read_write> counters: array<atomic<u32>>;
+@group(0) @binding(3) var target_tex: texture_storage_2d<rgba8unorm, write>;
+
+const HIT_BIT: u32 = 0x80000000u;
+const GROUP: u32 = 64u;
+
+var<workgroup> wg_hits: array<u32, 64>;
+var<workgroup> wg_steps: array<vec2<u32>, 64>;
+var<workgroup> wg_vq: array<vec2<u32>, 64>;
+var<workgroup> wg_max: array<u32, 64>;
+
+fn add64(a: vec2<u32>, b: vec2<u32>) -> vec2<u32> {
+    let lo = a.x + b.x;
+    return vec2<u32>(lo, a.y + b.y + select(0u, 1u, lo < a.x));
+}
+
+fn atomic_add64(at: u32, v: vec2<u32>) {
+    let old = atomicAdd(&counters[at], v.x);
+    let carry = select(0u, 1u, old + v.x < old);
+    atomicAdd(&counters[at + 1u], v.y + carry);
+}
+
+@compute @workgroup_size(64)
+fn count(
+    @builtin(local_invocation_index) li: u32,
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+) {
+    let first = pr.pass_info.x;
+    let n = pr.pass_info.y;
+    let stride = nwg.x * GROUP;
+    var hits = 0u;
+    var steps = vec2<u32>(0u, 0u);
+    var vq = vec2<u32>(0u, 0u);
+    var mx = 0u;
+    for (var i = wid.x * GROUP + li; i < n; i += stride) {
+        let r = records[first + i];
+        hits += select(0u, 1u, (r.z & HIT_BIT) != 0u);
+        steps = add64(steps, vec2<u32>(r.y, 0u));
+        vq = add64(vq, vec2<u32>(r.z & ~HIT_BIT, 0u));
+        mx = max(mx, r.y);
+    }
+    wg_hits[li] = hits;
+    wg_steps[li] = steps;
+    wg_vq[li] = vq;
+    wg_max[li] = mx;
+    workgroupBarrier();
+    for (var s = GROUP / 2u; s > 0u; s = s >> 1u) {
+        if (li < s) {
+            wg_hits[li] = wg_hits[li] + wg_hits[li + s];
+            wg_steps[li] = add64(wg_steps[li], wg_steps[li + s]);
+            wg_vq[li] = add64(wg_vq[li], wg_vq[li + s]);
+            wg_max[li] = max(wg_max[li], wg_max[li + s]);
+        }
+        workgroupBarrier();
+    }
+    if (li == 0u) {
+        let at = 8u + 8u * pr.pass_info.z;
+        atomicAdd(&counters[at], wg_hits[0]);
+        atomic_add64(at + 1u, wg_steps[0]);
+        atomic_add64(at + 3u, wg_vq[0]);
+        if (pr.pass_info.w != 0u) {
+            atomicMax(&counters[0], wg_max[0]);
+        }
+    }
+}
+
+// The CPU's viridis (output.rs), step for step; rounding half away from zero as Rust does.
+fn heat(v: u32, m: u32) -> vec4<f32> {
+    var table = VIRIDIS;
+    let t = clamp(f32(v) / f32(m), 0.0, 1.0);
+    let x = t * 10.0;
+    let i = min(u32(floor(x)), 9u);
+    let f = x - f32(i);
+    let a = table[i];
+    let b = table[i + 1u];
+    let y = a + f * (b - a);
+    return vec4<f32>(floor(y + vec3<f32>(0.5)) / 255.0, 1.0);
+}
+
+@compute @workgroup_size(8, 8)
+fn paint(@builtin(global_invocation_id) g: vec3<u32>) {
+    let w = pr.image.x;
+    let h = pr.image.y;
+    if (g.x >= w || g.y >= h) {
+        return;
+    }
+    let r = records[pr.pass_info.x + g.y * w + g.x];
+    var c: vec4<f32>;
+    if (pr.image.z == 0u) {
+        c = unpack4x8unorm(r.w);
+    } else {
+        var m = pr.image.w;
+        if (m == 0u) {
+            m = atomicLoad(&counters[0]);
+        }
+        m = max(m, 1u);
+        c = heat(min(r.y, m), m);
+    }
+    textureStore(target_tex, vec2<i32>(g.xy), c);
+}
+";
+
+/// The present pipelines and their bind group layout.
+pub(crate) struct Pipelines {
+    pub(crate) layout: wgpu::BindGroupLayout,
+    pub(crate) count: wgpu::ComputePipeline,
+    pub(crate) paint: wgpu::ComputePipeline,
+}
+
+/// Builds the present pipelines on `device` (the caller holds an error scope).
+pub(crate) fn pipelines(device: &wgpu::Device, module: &wgpu::ShaderModule) -> Pipelines {
+    let storage = |binding: u32, read_only: bool| wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    };
+    let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("nif present"),
+        entries: &[
+            wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::COMPUTE,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Uniform,
+                    has_dynamic_offset: true,
+                    min_binding_size: NonZeroU64::new(PARAMS_BYTES),
+                },
+                count: None,
+            },
+            storage(1, true),
+            storage(2, false),
+            wgpu::BindGroupLayoutEntry {
+                binding: 3,
+                visibility: wgpu::ShaderStages::COMPUTE,
+                ty: wgpu::BindingType::StorageTexture {
+                    access: wgpu::StorageTextureAccess::WriteOnly,
+                    format: wgpu::TextureFormat::Rgba8Unorm,
+                    view_dimension: wgpu::TextureViewDimension::D2,
+                },
+                count: None,
+            },
+        ],
+    });
+    let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some("nif present"),
+        bind_group_layouts: &[Some(&layout)],
+        immediate_size: 0,
+    });
+    let make = |entry: &str| {
+        device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some(entry),
+            layout: Some(&pipeline_layout),
+            module,
+            entry_point: Some(entry),
+            compilation_options: Default::default(),
+            cache: None,
+        })
+    };
+    Pipelines {
+        count: make("count"),
+        paint: make("paint"),
+        layout,
+    }
+}
+
+/// Buffers of the present step, sized for the most passes so far.
+pub(crate) struct PresentBuffers {
+    /// Passes they hold.
+    pub(crate) passes_cap: u64,
+    /// One parameter slot per pass, plus one for painting.
+    pub(crate) params: wgpu::Buffer,
+    /// The counters (see the module docs).
+    pub(crate) counters: wgpu::Buffer,
+    /// Where the counters are read back.
+    pub(crate) staging: wgpu::Buffer,
+}
+
+/// Bytes of the counters for `passes` passes.
+pub(crate) fn counter_bytes(passes: u64) -> u64 {
+    (HEADER_WORDS + PASS_WORDS * passes) * 4
+}
+
+/// Buffers for `passes` passes with parameter slots `slot_stride` bytes apart.
+pub(crate) fn buffers(device: &wgpu::Device, passes: u64, slot_stride: u64) -> PresentBuffers {
+    let make = |label: &str, size: u64, usage: wgpu::BufferUsages| {
+        device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size,
+            usage,
+            mapped_at_creation: false,
+        })
+    };
+    PresentBuffers {
+        passes_cap: passes,
+        params: make(
+            "nif present params",
+            (passes + 1) * slot_stride,
+            wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        ),
+        counters: make(
+            "nif counters",
+            counter_bytes(passes),
+            wgpu::BufferUsages::STORAGE
+                | wgpu::BufferUsages::COPY_SRC
+                | wgpu::BufferUsages::COPY_DST,
+        ),
+        staging: make(
+            "nif counters staging",
+            counter_bytes(passes),
+            wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        ),
+    }
+}

@@ -19,8 +19,9 @@ use nif_render::mesh_tracer::{
 };
 use nif_render::output::write_png;
 use nif_render::{Frame, MarchMode, RenderSettings, Renderer};
-use nif_train::eval::{EvalOptions, TrilinearGrid, evaluate, reference_isosurface};
-use nif_train::readers::{ReadOptions, read};
+use nif_train::domain_baselines::scene_domain_metrics;
+use nif_train::eval::{EvalOptions, TrilinearGrid, evaluate, reference_isosurface, true_boundary};
+use nif_train::readers::{ReadOptions, read, read_obj};
 use serde_json::{Value, json};
 
 use crate::args::{ensure_parent, load_file, parse_size};
@@ -59,6 +60,12 @@ pub(crate) struct EvalArgs {
     /// Also write each camera's render and ground truth as PNGs into this folder.
     #[arg(long, value_name = "DIR")]
     save_renders: Option<PathBuf>,
+    /// Also measure the domain against its baselines at equal bytes (the exact boundary mesh,
+    /// the boundary decimated to the domain's bytes, the bounding sphere): sign accuracy, IoU,
+    /// Chamfer, and pixels the isosurface shows outside the true domain (`domain_baselines` in
+    /// the JSON).
+    #[arg(long)]
+    domain_baselines: bool,
 }
 
 fn parse_mode(s: &str) -> Result<MarchMode, String> {
@@ -197,8 +204,36 @@ pub(crate) fn run(a: &EvalArgs) -> Result<()> {
             .and_then(Value::as_str)
             .map(str::to_string)
     });
-    let ds = read(&a.source, &ReadOptions { field, raw: None })
-        .with_context(|| format!("reading the source {}", a.source.display()))?;
+    let is_obj = a
+        .source
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("obj"));
+    // A surface (OBJ) is its own boundary; its value field is the scene's analytic one, so the
+    // value metrics are those of the field at the surface's vertices against itself.
+    let (ds, obj) = if is_obj {
+        let mesh = read_obj(&a.source)
+            .with_context(|| format!("reading the source {}", a.source.display()))?;
+        let values = mesh
+            .vertices
+            .iter()
+            .map(|v| {
+                let p = scene.norm.to_normalised(Vec3::from(*v));
+                scene.norm.value_to_data(scene.value_at(p))
+            })
+            .collect();
+        let ds = nif_train::Dataset {
+            points: mesh.vertices.clone(),
+            values,
+            source: a.source.clone(),
+            field: "surface".into(),
+            ..Default::default()
+        };
+        (ds, Some(mesh))
+    } else {
+        let ds = read(&a.source, &ReadOptions { field, raw: None })
+            .with_context(|| format!("reading the source {}", a.source.display()))?;
+        (ds, None)
+    };
     if a.modes.is_empty() {
         bail!("--modes needs at least one mode");
     }
@@ -207,7 +242,16 @@ pub(crate) fn run(a: &EvalArgs) -> Result<()> {
         grid: a.grid,
         ..EvalOptions::default()
     };
-    let fm = evaluate(&scene, &ds, &opts)?;
+    let mut fm = evaluate(&scene, &ds, &opts)?;
+    if let Some(mesh) = &obj {
+        let d = scene_domain_metrics(&scene, mesh, &opts)?;
+        fm.sign_accuracy = d.sign_accuracy;
+        fm.sign_accuracy_near = d.sign_accuracy_near;
+        fm.sign_accuracy_uniform = d.sign_accuracy_uniform;
+        fm.iou = d.iou;
+        fm.chamfer = d.chamfer;
+        fm.boundary = "obj".into();
+    }
     let mut out = serde_json::to_value(&fm)?;
     let o = out.as_object_mut().context("metrics are an object")?;
     o.insert("method".into(), "nif".into());
@@ -223,6 +267,19 @@ pub(crate) fn run(a: &EvalArgs) -> Result<()> {
     o.insert("width".into(), a.size.0.into());
     o.insert("height".into(), a.size.1.into());
     let mut notes: Vec<String> = Vec::new();
+    if obj.is_some() {
+        notes.push(
+            "the source is a surface: its value field is the scene's analytic one (value \
+             metrics are exact by construction), the domain is measured against the OBJ"
+                .into(),
+        );
+    }
+    let cams = Camera::fibonacci(
+        a.cameras,
+        nif_core::camera::DEFAULT_DISTANCE,
+        a.size.0,
+        a.size.1,
+    );
     let mut modes_json = Vec::new();
     let (mut image_iou, mut depth_error, mut cpsnr) = (Value::Null, Value::Null, Value::Null);
     let mut ref_name = "none";
@@ -231,12 +288,6 @@ pub(crate) fn run(a: &EvalArgs) -> Result<()> {
             Err(e) => notes.push(format!("no ground-truth render: {e:#}")),
             Ok(r) => {
                 ref_name = r.name();
-                let cams = Camera::fibonacci(
-                    a.cameras,
-                    nif_core::camera::DEFAULT_DISTANCE,
-                    a.size.0,
-                    a.size.1,
-                );
                 let refs: Vec<Frame> = cams
                     .iter()
                     .map(|c| r.render(&scene, c))
@@ -271,6 +322,32 @@ pub(crate) fn run(a: &EvalArgs) -> Result<()> {
     o.insert("mode".into(), a.modes[0].name().into());
     o.insert("reference".into(), ref_name.into());
     o.insert("modes".into(), Value::Array(modes_json));
+    let mut baseline_table = None;
+    if a.domain_baselines {
+        let boundary = match obj {
+            Some(m) => Some(m),
+            None => true_boundary(&ds)?.map(|(m, _)| m),
+        };
+        match boundary {
+            None => {
+                notes
+                    .push("no domain baselines: the source has no boundary (a point cloud)".into());
+                o.insert("domain_baselines".into(), Value::Array(Vec::new()));
+            }
+            Some(b) => {
+                let (rows, table) = crate::domain_eval::run(
+                    &scene,
+                    &b,
+                    file.meta.precision,
+                    &opts,
+                    &cams,
+                    a.modes[0],
+                )?;
+                o.insert("domain_baselines".into(), rows);
+                baseline_table = Some(table);
+            }
+        }
+    }
     o.insert("notes".into(), notes.clone().into());
     o.insert("seconds".into(), started.elapsed().as_secs_f64().into());
     if a.json {
@@ -314,6 +391,9 @@ pub(crate) fn run(a: &EvalArgs) -> Result<()> {
         f("depth_error"),
         f("color_psnr")
     );
+    if let Some(t) = baseline_table {
+        print!("{t}");
+    }
     Ok(())
 }
 

@@ -353,122 +353,186 @@ pub fn evaluate(scene: &Scene, ds: &Dataset, opts: &EvalOptions) -> Result<Field
         return Ok(m);
     };
     m.boundary = kind.into();
-    let truth = MeshSdf::new(&mesh)?;
-    let r = norm.radius;
-    let world = |p: [f32; 3]| norm.to_world(Vec3::from(p)).to_array();
-    let band = 1e-5f32;
-    let right = |p: &[[f32; 3]], d: &[f32]| -> (usize, usize) {
-        let g = scene_values(scene, p, true);
-        let mut right = 0;
-        let mut counted = 0;
-        for (g, d) in g.iter().zip(d) {
-            if d.abs() >= band {
-                counted += 1;
-                right += usize::from((*g <= 0.0) == (*d <= 0.0));
+    let d = DomainProbe::new(&mesh, &norm, opts)?.score(&|p| scene_values(scene, p, true))?;
+    m.sign_accuracy_near = d.sign_accuracy_near;
+    m.sign_accuracy_uniform = d.sign_accuracy_uniform;
+    m.sign_accuracy = d.sign_accuracy;
+    m.iou = Some(d.iou);
+    m.chamfer = d.chamfer;
+    Ok(m)
+}
+
+/// The domain metrics of one SDF (see the module docs), normalised space.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) struct DomainScores {
+    pub(crate) sign_accuracy: Option<f64>,
+    pub(crate) sign_accuracy_near: Option<f64>,
+    pub(crate) sign_accuracy_uniform: Option<f64>,
+    pub(crate) iou: f64,
+    pub(crate) chamfer: Option<f64>,
+}
+
+/// The points every domain is measured on, with their true sides: built once per boundary, so
+/// that several representations of the domain are scored on the same points.
+pub(crate) struct DomainProbe {
+    near: (Vec<[f32; 3]>, Vec<f32>),
+    uniform: (Vec<[f32; 3]>, Vec<f32>),
+    lo: Vec3,
+    h: Vec3,
+    g: usize,
+    lattice: Vec<[f32; 3]>,
+    true_in: Vec<bool>,
+    true_soup: Vec<[[f32; 3]; 3]>,
+    rng: Pcg64Mcg,
+    surface_points: usize,
+}
+
+impl DomainProbe {
+    /// Samples the points of [`evaluate`] around `mesh` (world coordinates).
+    pub(crate) fn new(mesh: &TriMesh, norm: &Normalisation, opts: &EvalOptions) -> Result<Self> {
+        let truth = MeshSdf::new(mesh)?;
+        let r = norm.radius;
+        let world = |p: [f32; 3]| norm.to_world(Vec3::from(p)).to_array();
+        // Near-surface points (held out from any training stream), inside the unit sphere.
+        let held = held_out_near_surface(mesh, opts.near_points.max(1), opts.seed)?;
+        let near: (Vec<[f32; 3]>, Vec<f32>) = held
+            .points
+            .iter()
+            .zip(&held.distances)
+            .map(|(p, d)| (to_normalised(norm, *p), d / r))
+            .filter(|(p, _)| Vec3::from(*p).length() <= 1.0)
+            .unzip();
+        // The lattice box: the boundary's box enlarged by 10 %, clipped to [−1, 1]³.
+        let (lo, hi) = bounds(&mesh.vertices)
+            .ok_or_else(|| Error::BadInput("the boundary has no finite vertex".into()))?;
+        let (lo, hi) = (
+            Vec3::from(to_normalised(norm, lo)),
+            Vec3::from(to_normalised(norm, hi)),
+        );
+        let pad = (hi - lo) * 0.1 + Vec3::splat(1e-3);
+        let (lo, hi) = (
+            (lo - pad).max(Vec3::splat(-1.0)),
+            (hi + pad).min(Vec3::splat(1.0)),
+        );
+        let mut rng = Pcg64Mcg::seed_from_u64(opts.seed ^ 0x5EED_E7A1);
+        let mut up = Vec::with_capacity(opts.uniform_points);
+        while up.len() < opts.uniform_points {
+            let p = lo + (hi - lo) * Vec3::new(rng.random(), rng.random(), rng.random());
+            if p.length() <= 1.0 {
+                up.push(p.to_array());
             }
         }
-        (right, counted)
-    };
-
-    // Near-surface points (held out from any training stream), inside the unit sphere.
-    let held = held_out_near_surface(&mesh, opts.near_points.max(1), opts.seed)?;
-    let (np, nd): (Vec<[f32; 3]>, Vec<f32>) = held
-        .points
-        .iter()
-        .zip(&held.distances)
-        .map(|(p, d)| (to_normalised(&norm, *p), d / r))
-        .filter(|(p, _)| Vec3::from(*p).length() <= 1.0)
-        .unzip();
-    // The lattice box: the boundary's box enlarged by 10 %, clipped to [−1, 1]³.
-    let (lo, hi) = bounds(&mesh.vertices)
-        .ok_or_else(|| Error::BadInput("the boundary has no finite vertex".into()))?;
-    let (lo, hi) = (
-        Vec3::from(to_normalised(&norm, lo)),
-        Vec3::from(to_normalised(&norm, hi)),
-    );
-    let pad = (hi - lo) * 0.1 + Vec3::splat(1e-3);
-    let (lo, hi) = (
-        (lo - pad).max(Vec3::splat(-1.0)),
-        (hi + pad).min(Vec3::splat(1.0)),
-    );
-    let mut rng = Pcg64Mcg::seed_from_u64(opts.seed ^ 0x5EED_E7A1);
-    let mut up = Vec::with_capacity(opts.uniform_points);
-    while up.len() < opts.uniform_points {
-        let p = lo + (hi - lo) * Vec3::new(rng.random(), rng.random(), rng.random());
-        if p.length() <= 1.0 {
-            up.push(p.to_array());
-        }
-    }
-    let ud: Vec<f32> = up
-        .par_iter()
-        .map(|p| truth.signed_distance(world(*p)) / r)
-        .collect();
-    let (rn, cn) = right(&np, &nd);
-    let (ru, cu) = right(&up, &ud);
-    let frac = |a: usize, b: usize| (b > 0).then(|| a as f64 / b as f64);
-    m.sign_accuracy_near = frac(rn, cn);
-    m.sign_accuracy_uniform = frac(ru, cu);
-    m.sign_accuracy = frac(rn + ru, cn + cu);
-
-    // IoU on the lattice.
-    let g = opts.grid.max(2);
-    let h = (hi - lo) / (g - 1) as f32;
-    let lattice: Vec<[f32; 3]> = (0..g * g * g)
-        .map(|i| {
-            (lo + h * Vec3::new((i % g) as f32, ((i / g) % g) as f32, (i / (g * g)) as f32))
-                .to_array()
-        })
-        .collect();
-    let pred_sdf = scene_values(scene, &lattice, true);
-    let true_in: Vec<bool> = lattice
-        .par_iter()
-        .map(|p| truth.signed_distance(world(*p)) < 0.0)
-        .collect();
-    let (mut inter, mut union) = (0usize, 0usize);
-    for ((p, g), t) in lattice.iter().zip(&pred_sdf).zip(&true_in) {
-        if Vec3::from(*p).length() <= 1.0 {
-            let a = *g <= 0.0;
-            inter += usize::from(a && *t);
-            union += usize::from(a || *t);
-        }
-    }
-    m.iou = Some(if union == 0 {
-        1.0
-    } else {
-        inter as f64 / union as f64
-    });
-
-    // Chamfer between the zero level set and the true boundary.
-    let level: Vec<[[f32; 3]; 3]> =
-        marching_tets_grid([g; 3], lo.to_array(), h.to_array(), &pred_sdf, 0.0)?
-            .into_iter()
-            .filter(|t| {
-                ((Vec3::from(t[0]) + Vec3::from(t[1]) + Vec3::from(t[2])) / 3.0).length() <= 1.0
+        let ud: Vec<f32> = up
+            .par_iter()
+            .map(|p| truth.signed_distance(world(*p)) / r)
+            .collect();
+        let g = opts.grid.max(2);
+        let h = (hi - lo) / (g - 1) as f32;
+        let lattice: Vec<[f32; 3]> = (0..g * g * g)
+            .map(|i| {
+                (lo + h * Vec3::new((i % g) as f32, ((i / g) % g) as f32, (i / (g * g)) as f32))
+                    .to_array()
             })
             .collect();
-    let true_soup: Vec<[[f32; 3]; 3]> = mesh
-        .triangles
-        .iter()
-        .map(|t| t.map(|i| to_normalised(&norm, mesh.vertices[i as usize])))
-        .collect();
-    if !level.is_empty() {
-        let (pm, tm) = (parry(&level)?, parry(&true_soup)?);
-        let ps = sample_surface(&level, opts.surface_points.max(1), &mut rng);
-        let ts = sample_surface(&true_soup, opts.surface_points.max(1), &mut rng);
-        let mean_dist = |pts: &[[f32; 3]], to: &ParryMesh| -> f64 {
-            let s: f64 = pts
-                .par_iter()
-                .map(|p| {
-                    f64::from(to.distance_to_local_point(Vector::new(p[0], p[1], p[2]), false))
-                })
-                .sum();
-            s / pts.len().max(1) as f64
-        };
-        if !ps.is_empty() && !ts.is_empty() {
-            m.chamfer = Some(0.5 * (mean_dist(&ps, &tm) + mean_dist(&ts, &pm)));
-        }
+        let true_in: Vec<bool> = lattice
+            .par_iter()
+            .map(|p| truth.signed_distance(world(*p)) < 0.0)
+            .collect();
+        let true_soup: Vec<[[f32; 3]; 3]> = mesh
+            .triangles
+            .iter()
+            .map(|t| t.map(|i| to_normalised(norm, mesh.vertices[i as usize])))
+            .collect();
+        Ok(Self {
+            near,
+            uniform: (up, ud),
+            lo,
+            h,
+            g,
+            lattice,
+            true_in,
+            true_soup,
+            rng,
+            surface_points: opts.surface_points.max(1),
+        })
     }
-    Ok(m)
+
+    /// Scores `sdf` (normalised points → normalised signed distances, negative inside).
+    pub(crate) fn score(
+        &self,
+        sdf: &(dyn Fn(&[[f32; 3]]) -> Vec<f32> + Sync),
+    ) -> Result<DomainScores> {
+        let band = 1e-5f32;
+        let right = |p: &[[f32; 3]], d: &[f32]| -> (usize, usize) {
+            let g = sdf(p);
+            let mut right = 0;
+            let mut counted = 0;
+            for (g, d) in g.iter().zip(d) {
+                if d.abs() >= band {
+                    counted += 1;
+                    right += usize::from((*g <= 0.0) == (*d <= 0.0));
+                }
+            }
+            (right, counted)
+        };
+        let mut m = DomainScores::default();
+        let (rn, cn) = right(&self.near.0, &self.near.1);
+        let (ru, cu) = right(&self.uniform.0, &self.uniform.1);
+        let frac = |a: usize, b: usize| (b > 0).then(|| a as f64 / b as f64);
+        m.sign_accuracy_near = frac(rn, cn);
+        m.sign_accuracy_uniform = frac(ru, cu);
+        m.sign_accuracy = frac(rn + ru, cn + cu);
+
+        // IoU on the lattice.
+        let pred_sdf = sdf(&self.lattice);
+        let (mut inter, mut union) = (0usize, 0usize);
+        for ((p, g), t) in self.lattice.iter().zip(&pred_sdf).zip(&self.true_in) {
+            if Vec3::from(*p).length() <= 1.0 {
+                let a = *g <= 0.0;
+                inter += usize::from(a && *t);
+                union += usize::from(a || *t);
+            }
+        }
+        m.iou = if union == 0 {
+            1.0
+        } else {
+            inter as f64 / union as f64
+        };
+
+        // Chamfer between the zero level set and the true boundary.
+        let g = self.g;
+        let level: Vec<[[f32; 3]; 3]> = marching_tets_grid(
+            [g; 3],
+            self.lo.to_array(),
+            self.h.to_array(),
+            &pred_sdf,
+            0.0,
+        )?
+        .into_iter()
+        .filter(|t| {
+            ((Vec3::from(t[0]) + Vec3::from(t[1]) + Vec3::from(t[2])) / 3.0).length() <= 1.0
+        })
+        .collect();
+        if !level.is_empty() {
+            let mut rng = self.rng.clone();
+            let (pm, tm) = (parry(&level)?, parry(&self.true_soup)?);
+            let ps = sample_surface(&level, self.surface_points, &mut rng);
+            let ts = sample_surface(&self.true_soup, self.surface_points, &mut rng);
+            let mean_dist = |pts: &[[f32; 3]], to: &ParryMesh| -> f64 {
+                let s: f64 = pts
+                    .par_iter()
+                    .map(|p| {
+                        f64::from(to.distance_to_local_point(Vector::new(p[0], p[1], p[2]), false))
+                    })
+                    .sum();
+                s / pts.len().max(1) as f64
+            };
+            if !ps.is_empty() && !ts.is_empty() {
+                m.chamfer = Some(0.5 * (mean_dist(&ps, &tm) + mean_dist(&ts, &pm)));
+            }
+        }
+        Ok(m)
+    }
 }
 
 #[cfg(test)]

@@ -1,0 +1,162 @@
+//! `nif eval --domain-baselines` through the real binary: compress the disk quickly, then compare
+//! its neural SDF with the exact boundary, the decimated boundary and the bounding sphere.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+use serde_json::Value;
+
+fn nif(dir: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_nif"))
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .expect("run nif")
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+fn num(v: &Value, k: &str) -> f64 {
+    v[k].as_f64()
+        .unwrap_or_else(|| panic!("{k} is not a number in {v}"))
+}
+
+#[test]
+fn disk_domain_baselines() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let src = format!(
+        "{}/../../../shared/data/disk_out_ref.vtu",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let o = nif(
+        d,
+        &[
+            "compress",
+            &src,
+            "--field",
+            "Temp",
+            "--ratio",
+            "50",
+            "--steps",
+            "300",
+            "--sdf-samples",
+            "100000",
+            "-o",
+            "d.nif",
+            "--json",
+        ],
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    let c: Value = serde_json::from_slice(&o.stdout).unwrap();
+    let domain_bytes = 4.0 * num(&c, "domain_parameters");
+    assert!(domain_bytes > 0.0, "{c}");
+
+    let o = nif(
+        d,
+        &[
+            "eval",
+            "d.nif",
+            "--source",
+            &src,
+            "--json",
+            "--size",
+            "40x40",
+            "--cameras",
+            "2",
+            "--grid",
+            "32",
+            "--domain-baselines",
+        ],
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    let v: Value =
+        serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", text(&o)));
+    let rows = v["domain_baselines"]
+        .as_array()
+        .unwrap_or_else(|| panic!("no domain_baselines array: {v}"));
+    let names: Vec<&str> = rows.iter().filter_map(|r| r["name"].as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "exact-mesh",
+            "decimated-mesh",
+            "bounding-sphere",
+            "neural-sdf"
+        ]
+    );
+    for r in rows {
+        for k in [
+            "bytes",
+            "sign_accuracy",
+            "sign_accuracy_near",
+            "sign_accuracy_uniform",
+            "iou",
+            "chamfer",
+            "hit_pixels",
+            "outside_pixels",
+            "missing_pixels",
+            "extra_pixels",
+            "image_iou_vs_exact",
+        ] {
+            assert!(r[k].is_number(), "{k} in {r}");
+        }
+        let (s, iou) = (num(r, "sign_accuracy"), num(r, "iou"));
+        assert!(
+            (0.0..=1.0).contains(&s) && (0.0..=1.0).contains(&iou),
+            "{r}"
+        );
+        assert!(num(r, "outside_pixels") <= num(r, "hit_pixels"), "{r}");
+        assert!(num(r, "hit_pixels") <= 2.0 * 40.0 * 40.0, "{r}");
+    }
+    let [exact, dec, sphere, neural] = [0, 1, 2, 3].map(|i| &rows[i]);
+    // The exact boundary is the truth: every sign right, no artefacts, nothing missing.
+    assert_eq!(num(exact, "sign_accuracy"), 1.0, "{exact}");
+    assert!(num(exact, "iou") > 0.999, "{exact}");
+    assert!(
+        num(exact, "hit_pixels") > 50.0,
+        "the isosurface shows: {exact}"
+    );
+    assert_eq!(num(exact, "outside_pixels"), 0.0, "{exact}");
+    assert_eq!(num(exact, "missing_pixels"), 0.0, "{exact}");
+    // The decimated boundary fits the neural SDF's bytes, and far fewer than the exact mesh.
+    assert_eq!(num(neural, "bytes"), domain_bytes, "{neural}");
+    assert!(num(dec, "bytes") <= domain_bytes, "{dec}");
+    assert!(num(dec, "bytes") < num(exact, "bytes") / 4.0, "{dec}");
+    assert!(num(dec, "triangles") >= 4.0, "{dec}");
+    // The bounding sphere shows the isosurface where there is no data (Fig. 1).
+    assert!(
+        num(sphere, "outside_pixels") > 10.0
+            && num(sphere, "outside_pixels") > num(exact, "outside_pixels"),
+        "{sphere}"
+    );
+    assert!(num(sphere, "iou") < num(exact, "iou"), "{sphere}");
+
+    // The text output has the table.
+    let o = nif(
+        d,
+        &[
+            "eval",
+            "d.nif",
+            "--source",
+            &src,
+            "--cameras",
+            "0",
+            "--grid",
+            "24",
+            "--domain-baselines",
+        ],
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    let t = text(&o);
+    assert!(
+        t.contains("domain baselines") && t.contains("decimated-mesh") && t.contains("n/a"),
+        "{t}"
+    );
+}

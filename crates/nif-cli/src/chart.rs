@@ -4,7 +4,8 @@
 //! - `nif chart psnr FILES… -o psnr.png -o psnr.svg`: PSNR against compression ratio, one
 //!   series per method. Each file is a `nif compress --json` summary or a `nif eval --json`
 //!   report (method `nif`, or `--label`), or baseline rows: one object or an array of objects
-//!   `{"method": "SZ3", "ratio": 200, "psnr_db": 61.2}`.
+//!   `{"method": "SZ3", "ratio": 200, "psnr_db": 61.2}` (`nif baselines --json` writes such an
+//!   array; rows with an `error` are skipped with a note).
 //! - `nif chart cost FILES… -o cost.png`: queries per pixel (left) and median frame time (right)
 //!   against image error, one series per marching mode, one point per file (per ratio). Each file
 //!   is a `nif eval --json --modes baseline,adaptive,lod,combined` report, whose `modes` entries
@@ -237,6 +238,16 @@ fn psnr_rows(v: &Value, label: &str, file: &Path) -> Result<Vec<(String, f64, f6
     };
     let mut out = Vec::new();
     for r in rows {
+        // A baseline that could not reach a ratio (`nif baselines`) has a reason, no point.
+        if let Some(e) = r.get("error").and_then(Value::as_str) {
+            eprintln!(
+                "{}: skipping {} at ratio {}: {e}",
+                file.display(),
+                r.get("method").and_then(Value::as_str).unwrap_or("?"),
+                r.get("ratio_target").unwrap_or(&Value::Null)
+            );
+            continue;
+        }
         let (Some(ratio), Some(p)) = (num(r, "ratio"), num(r, "psnr_db")) else {
             bail!(
                 "{}: a row lacks a numeric \"ratio\" or \"psnr_db\": {r}",

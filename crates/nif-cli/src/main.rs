@@ -2,9 +2,11 @@
 //! from them. This binary only parses arguments and prints; the work lives in the library crates.
 
 mod args;
+mod baselines;
 mod bench;
 mod chart;
 mod compress;
+mod domain_eval;
 mod eval;
 mod info;
 mod render;
@@ -42,6 +44,9 @@ enum Command {
     /// and Chamfer distance, and image IoU, depth error and colour PSNR against ground-truth
     /// renders from several cameras.
     Eval(eval::EvalArgs),
+    /// Compress a dataset's values with SZ3, ZFP, SPERR and TTHRESH at nif's ratios and measure
+    /// them as nif measures itself (needs the `baselines` feature).
+    Baselines(baselines::BaselinesArgs),
     /// Draw charts: `psnr` (PSNR against compression ratio per method), `cost` (queries per
     /// pixel and frame time against image error per mode), `heatmap` (baseline and combined step
     /// heat maps side by side, Fig. 9). PNG or SVG by the output's extension.
@@ -58,6 +63,7 @@ fn main() -> ExitCode {
         Command::Info(a) => info::run(&a),
         Command::Eval(a) => eval::run(&a),
         Command::Chart(a) => chart::run(&a),
+        Command::Baselines(a) => baselines::run(&a),
         Command::Bench(a) => bench::run(&a),
         Command::Compress(a) => compress::run(&a),
         Command::Demo(a) => compress::demo(&a),

@@ -1,0 +1,124 @@
+//! `nif baselines` through the real binary: SZ3, ZFP, SPERR and TTHRESH on the shared datasets at
+//! nif's ratios, and their rows charted beside nif's own in `nif chart psnr`.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn nif(dir: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_nif"))
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .expect("run nif")
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+#[cfg(feature = "baselines")]
+fn data(name: &str) -> String {
+    format!("{}/../../../shared/data/{name}", env!("CARGO_MANIFEST_DIR"))
+}
+
+#[cfg(not(feature = "baselines"))]
+#[test]
+fn without_the_feature_the_command_says_how_to_get_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = nif(dir.path(), &["baselines", "x.vti"]);
+    assert!(!o.status.success());
+    assert!(text(&o).contains("--features baselines"), "{}", text(&o));
+}
+
+#[cfg(feature = "baselines")]
+fn rows(dir: &Path, args: &[&str]) -> Vec<serde_json::Value> {
+    let mut all = vec!["baselines"];
+    all.extend_from_slice(args);
+    all.push("--json");
+    let o = nif(dir, &all);
+    assert!(o.status.success(), "{}", text(&o));
+    serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", text(&o)))
+}
+
+/// Hydrogen is a 128³ grid: every method reaches ratio 50 within its budget and is measured.
+#[cfg(feature = "baselines")]
+#[test]
+fn hydrogen_every_method_within_budget_then_charted() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let r = rows(d, &[&data("hydrogen.vti"), "--ratios", "50"]);
+    assert_eq!(r.len(), 4);
+    let n = 128.0 * 128.0 * 128.0;
+    for row in &r {
+        assert!(row["error"].is_null(), "{row}");
+        let bytes = row["bytes"].as_f64().unwrap();
+        assert!(bytes <= 4.0 * n / 50.0, "{row}");
+        assert!(row["ratio"].as_f64().unwrap() >= 50.0, "{row}");
+        // Hydrogen is smooth: every one of these compressors is far above 30 dB at ratio 50
+        // (pysz's SZ3 gets 71 dB at ratio 100, ../shared/bench/README.md).
+        assert!(row["psnr_db"].as_f64().unwrap() > 30.0, "{row}");
+        assert_eq!(row["coordinate_bytes"].as_f64(), Some(0.0), "{row}");
+    }
+    std::fs::write(d.join("b.json"), serde_json::to_vec(&r).unwrap()).unwrap();
+    let o = nif(d, &["chart", "psnr", "b.json", "-o", "psnr.png"]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(std::fs::metadata(d.join("psnr.png")).unwrap().len() > 1000);
+}
+
+/// disk_out_ref is unstructured: values in file order, coordinates counted, TTHRESH refused
+/// with a reason, and ZFP's 1-D floor (≥ 9 bits per 4 values) shows as a row, not a crash.
+#[cfg(feature = "baselines")]
+#[test]
+fn disk_out_ref_file_order() {
+    let dir = tempfile::tempdir().unwrap();
+    let r = rows(
+        dir.path(),
+        &[
+            &data("disk_out_ref.vtu"),
+            "--field",
+            "Temp",
+            "--ratios",
+            "8,50",
+        ],
+    );
+    assert_eq!(r.len(), 8);
+    for row in &r {
+        let m = row["method"].as_str().unwrap();
+        assert!(row["coordinate_bytes"].as_f64().unwrap() > 0.0, "{row}");
+        assert_eq!(row["layout"], "file order");
+        match (m, row["ratio_target"].as_f64().unwrap()) {
+            ("TTHRESH", _) => assert!(row["error"].as_str().unwrap().contains("3-D")),
+            ("ZFP", g) if g > 20.0 => {
+                assert!(
+                    row["error"].as_str().unwrap().contains("cannot reach"),
+                    "{row}"
+                )
+            }
+            _ => {
+                assert!(row["error"].is_null(), "{row}");
+                let br = row["byte_ratio"].as_f64().unwrap();
+                assert!(br > 1.0 && br < 4.0 / 3.0, "{row}");
+            }
+        }
+    }
+}
+
+/// Bad input: an unknown method and a missing file are errors that say what is wrong.
+#[cfg(feature = "baselines")]
+#[test]
+fn bad_arguments_are_explained() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = nif(
+        dir.path(),
+        &["baselines", &data("hydrogen.vti"), "--methods", "gzip"],
+    );
+    assert!(!o.status.success());
+    assert!(text(&o).contains("unknown baseline"), "{}", text(&o));
+    let o = nif(dir.path(), &["baselines", "missing.vti"]);
+    assert!(!o.status.success());
+    assert!(text(&o).contains("no such file"), "{}", text(&o));
+}

@@ -109,6 +109,18 @@ pub(crate) fn run(a: &ChartArgs) -> Result<()> {
     }
 }
 
+/// A series keeps its colour from chart to chart: the known methods and modes have their own,
+/// anything else takes the next after them by position.
+fn series_colour(name: &str, position: usize) -> usize {
+    const KNOWN: [&str; 9] = [
+        "nif", "SZ3", "ZFP", "SPERR", "TTHRESH", "baseline", "adaptive", "lod", "combined",
+    ];
+    KNOWN
+        .iter()
+        .position(|k| *k == name)
+        .unwrap_or(KNOWN.len() + position)
+}
+
 fn read_json(p: &Path) -> Result<Value> {
     let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
     serde_json::from_str(&text).with_context(|| format!("{}: not JSON", p.display()))
@@ -185,7 +197,7 @@ fn plot<DB: DrawingBackend>(
                     .map_err(pe)?;
             }
             for (i, (name, pts)) in series.iter().enumerate() {
-                let color = Palette99::pick(i).to_rgba();
+                let color = Palette99::pick(series_colour(name, i)).to_rgba();
                 let line = chart
                     .draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2)))
                     .map_err(pe)?;

@@ -42,9 +42,12 @@ pub(crate) struct TrainArgs {
     /// Value network residual blocks l (default: chosen with the width for the budget).
     #[arg(long)]
     blocks: Option<usize>,
-    /// Fourier frequencies L of the value network's input encoding (0 = raw coordinates).
-    #[arg(long, default_value_t = nif_core::nets::DEFAULT_FOURIER)]
-    fourier: u32,
+    /// Fourier frequencies L of the value network's input encoding (0 = raw coordinates), or
+    /// `auto`: 10 on a grid; on unstructured or scattered data the one of 10, 6, 4, 2, 0 whose
+    /// short trial predicts held-out samples best (tiny networks with L = 10 can fit every
+    /// sample and be noise between them).
+    #[arg(long, default_value = "auto", value_parser = parse_fourier)]
+    fourier: Fourier,
     /// Seed of initialisation, shuffling and SDF sampling: same seed and threads, same file.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -115,6 +118,19 @@ fn parse_preset(s: &str) -> Result<TrainPreset, String> {
     }
 }
 
+/// `--fourier`: `auto` (`None`) or a number.
+#[derive(Clone, Copy, Debug)]
+struct Fourier(Option<u32>);
+
+fn parse_fourier(s: &str) -> Result<Fourier, String> {
+    if s == "auto" {
+        return Ok(Fourier(None));
+    }
+    s.parse::<u32>()
+        .map(|l| Fourier(Some(l)))
+        .map_err(|_| format!("{s:?}: expected auto or a number of frequencies"))
+}
+
 fn parse_dims(s: &str) -> Result<[usize; 3], String> {
     let v: Vec<usize> = s
         .split(',')
@@ -135,7 +151,7 @@ impl TrainArgs {
         o.batch = self.batch;
         o.width = self.width;
         o.blocks = self.blocks;
-        o.fourier = self.fourier;
+        o.fourier = self.fourier.0;
         o.seed = self.seed;
         o.threads = self.threads;
         o.precision = if self.f16 {

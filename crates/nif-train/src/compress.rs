@@ -81,8 +81,10 @@ pub struct CompressOptions {
     pub width: Option<usize>,
     /// Override: residual blocks.
     pub blocks: Option<usize>,
-    /// Fourier frequencies L of the value network's encoding.
-    pub fourier: u32,
+    /// Fourier frequencies L of the value network's encoding; `None` chooses: L = 10 on a grid,
+    /// and on scattered or unstructured samples the candidate of [`FOURIER_CANDIDATES`] whose
+    /// short training predicts 1 in 10 held-out samples best.
+    pub fourier: Option<u32>,
     /// Seed of initialisation, shuffling and SDF sampling.
     pub seed: u64,
     /// Worker threads (0 = all cores).
@@ -113,7 +115,7 @@ impl Default for CompressOptions {
             batch: None,
             width: None,
             blocks: None,
-            fourier: nif_core::nets::DEFAULT_FOURIER,
+            fourier: None,
             seed: 0,
             threads: 0,
             sdf_samples: 1_000_000,
@@ -226,9 +228,15 @@ pub fn compress_dataset(
 
     // The value network.
     let budget = nif_core::nets::budget_for_ratio(samples, 1, opts.ratio)?;
-    let mut spec = value_spec_for(opts.preset, budget, opts.fourier)?;
+    let fourier = match opts.fourier {
+        Some(l) => l,
+        // Deterministic for a seed and thread count, so `--resume` finds the same L again.
+        None if ds.grid.is_some() => nif_core::nets::DEFAULT_FOURIER,
+        None => choose_fourier(&prep, budget, opts, obs, &mut notes)?,
+    };
+    let mut spec = value_spec_for(opts.preset, budget, fourier)?;
     if let Some(b) = opts.blocks {
-        spec = nif_core::ValueNetSpec::widest(budget, b, opts.fourier, spec.omega0)?;
+        spec = nif_core::ValueNetSpec::widest(budget, b, fourier, spec.omega0)?;
     }
     if let Some(w) = opts.width {
         spec.width = w;
@@ -324,6 +332,133 @@ pub fn compress_dataset(
             serde_json::to_value(&summary).map_err(|e| Error::Training(e.to_string()))?;
     }
     Ok((file, summary))
+}
+
+/// The Fourier frequencies `fourier: None` chooses from, first the default.
+pub const FOURIER_CANDIDATES: [u32; 5] = [nif_core::nets::DEFAULT_FOURIER, 6, 4, 2, 0];
+
+/// Optimiser steps of each candidate's trial run.
+const FOURIER_TRIAL_STEPS: usize = 4_000;
+
+/// Chooses L for unstructured or scattered samples. A tiny network with L = 10 can fit every
+/// sample and still be noise between them (BENCHMARKS.md: disk_out_ref at γ 50 has a sample
+/// PSNR of 32.9 dB and an image IoU of 0.17). Each candidate that fits the budget trains for
+/// [`FOURIER_TRIAL_STEPS`] and is scored between the samples: at cell centres drawn by cell
+/// size (their value the mean of the cell's nodes) when there are cells, else at 1 in 10
+/// samples held out of its training. The best PSNR there wins (ties to the larger L).
+fn choose_fourier(
+    prep: &Prepared,
+    budget: usize,
+    opts: &CompressOptions,
+    obs: &mut dyn CompressObserver,
+    notes: &mut Vec<String>,
+) -> Result<u32> {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(opts.seed ^ 0x4c5f_6368_6f6f_7365);
+    let (mut tp, mut tv, mut hp, mut hv) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let checked_on;
+    match prep.cells.as_ref().filter(|c| !c.is_empty()) {
+        // With cells, the space between samples is known: the centre of each cell, where the
+        // linear (or trilinear) interpolant is the mean of its nodes. Centres are drawn in
+        // proportion to the cell's size, as a ray meets them; training keeps every sample.
+        Some(cells) => {
+            let mut centres = Vec::with_capacity(cells.len());
+            let mut cumulative = Vec::with_capacity(cells.len());
+            let mut total = 0f64;
+            for i in 0..cells.len() {
+                let nodes = cells.cell(i);
+                let (mut c, mut v) = ([0f32; 3], 0f32);
+                let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
+                for &n in nodes {
+                    let p = prep.points[n as usize];
+                    for k in 0..3 {
+                        c[k] += p[k];
+                        lo[k] = lo[k].min(p[k]);
+                        hi[k] = hi[k].max(p[k]);
+                    }
+                    v += prep.values[n as usize];
+                }
+                let k = nodes.len().max(1) as f32;
+                centres.push((c.map(|x| x / k), v / k));
+                total += (0..3).map(|a| f64::from(hi[a] - lo[a])).product::<f64>();
+                cumulative.push(total);
+            }
+            if total > 0.0 {
+                for _ in 0..cells.len().min(20_000) {
+                    let x = rng.random_range(0.0..total);
+                    let i = cumulative
+                        .partition_point(|&c| c <= x)
+                        .min(centres.len() - 1);
+                    hp.push(centres[i].0);
+                    hv.push(centres[i].1);
+                }
+            }
+            tp.clone_from(&prep.points);
+            tv.clone_from(&prep.values);
+            checked_on = "cell centres";
+        }
+        None => {
+            for (p, v) in prep.points.iter().zip(&prep.values) {
+                if rng.random_range(0..10) == 0 {
+                    hp.push(*p);
+                    hv.push(*v);
+                } else {
+                    tp.push(*p);
+                    tv.push(*v);
+                }
+            }
+            checked_on = "held-out samples";
+        }
+    }
+    if hp.len() < 20 {
+        return Ok(nif_core::nets::DEFAULT_FOURIER);
+    }
+    obs.stage("choosing Fourier L between the samples");
+    let mut best: Option<(u32, f64)> = None;
+    let mut tried = Vec::new();
+    for l in FOURIER_CANDIDATES {
+        let Ok(mut spec) = value_spec_for(opts.preset, budget, l) else {
+            continue;
+        };
+        if let Some(b) = opts.blocks {
+            match nif_core::ValueNetSpec::widest(budget, b, l, spec.omega0) {
+                Ok(s) => spec = s,
+                Err(_) => continue,
+            }
+        }
+        if spec.parameters() > budget {
+            continue;
+        }
+        let mut net = ValueNet::init(spec, opts.seed)?;
+        let mut cfg = train_config(opts, Role::Value, tp.len());
+        cfg.max_steps = Some(
+            cfg.max_steps
+                .unwrap_or(FOURIER_TRIAL_STEPS)
+                .min(FOURIER_TRIAL_STEPS),
+        );
+        cfg.checkpoint_every = None;
+        // A candidate that diverges is simply not chosen.
+        if train_value(&mut net, &tp, &tv, &cfg, None, &mut crate::train::Silent).is_err() {
+            tried.push(format!("L={l}: diverged"));
+            continue;
+        }
+        let held = value_metrics(&net, &hp, &hv)?.psnr_db;
+        tried.push(format!("L={l}: {held:.1} dB"));
+        if best.is_none_or(|(_, b)| held > b) {
+            best = Some((l, held));
+        }
+    }
+    let Some((l, _)) = best else {
+        return Ok(nif_core::nets::DEFAULT_FOURIER);
+    };
+    let n = format!(
+        "Fourier L = {l}, chosen on {} {checked_on} ({}); pass --fourier N to set it",
+        hp.len(),
+        tried.join(", ")
+    );
+    obs.note(&n);
+    notes.push(n);
+    Ok(l)
 }
 
 fn train_config(opts: &CompressOptions, role: Role, samples: usize) -> TrainConfig {
@@ -624,5 +759,118 @@ pub fn tangle_grid(n: usize) -> Dataset {
         cells: None,
         source: PathBuf::from(format!("tangle-cube sampled on {n}³")),
         field: "tangle".into(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    fn truth(p: [f32; 3]) -> f32 {
+        (3.0 * p[0]).sin() * (2.0 * p[1]).cos() + p[2]
+    }
+
+    fn cloud(n: usize, seed: u64) -> Vec<[f32; 3]> {
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
+        (0..n)
+            .map(|_| std::array::from_fn(|_| rng.random_range(-1.0f32..1.0)))
+            .collect()
+    }
+
+    /// RMSE, normalised units, at points that are not samples.
+    fn between_rmse(file: &NifFile, points: &[[f32; 3]]) -> f64 {
+        let s = &file.scene;
+        let se: f64 = points
+            .iter()
+            .map(|&p| {
+                let got = s.value_at(s.norm.to_normalised(p.into()));
+                let want = s.norm.value(truth(p));
+                f64::from(got - want).powi(2)
+            })
+            .sum();
+        (se / points.len() as f64).sqrt()
+    }
+
+    /// Scattered samples and a tiny budget: the chosen L predicts the field between the samples
+    /// at least as well as L = 10, and says which it chose.
+    #[test]
+    fn auto_fourier_is_judged_between_the_samples() {
+        let points = cloud(2000, 1);
+        let ds = Dataset {
+            values: points.iter().map(|&p| truth(p)).collect(),
+            points,
+            ..Default::default()
+        };
+        let run = |fourier| {
+            let opts = CompressOptions {
+                ratio: 16.0,
+                fourier,
+                steps: Some(4000),
+                threads: 1,
+                domain: DomainChoice::Sphere,
+                output: std::env::temp_dir().join("nif-auto-fourier-test.nif"),
+                ..CompressOptions::default()
+            };
+            compress_dataset(&ds, &opts, &mut Quiet).unwrap()
+        };
+        let fresh = cloud(3000, 2);
+        let (l10, _) = run(Some(10));
+        let (auto, summary) = run(None);
+        let note = summary
+            .notes
+            .iter()
+            .find(|n| n.contains("chosen on"))
+            .expect("a note on the choice");
+        assert!(note.contains("L=10") && note.contains("L=0"), "{note}");
+        let (e10, ea) = (between_rmse(&l10, &fresh), between_rmse(&auto, &fresh));
+        eprintln!("auto {ea} against L = 10 {e10}: {note}");
+        assert!(ea <= e10 * 1.05, "auto {ea} against L = 10 {e10}: {note}");
+    }
+
+    /// With cells, L is judged at the cell centres, and training keeps every sample.
+    #[test]
+    fn auto_fourier_uses_cell_centres_when_there_are_cells() {
+        let dims = [9, 8, 7];
+        let mut ds = Dataset::default();
+        for z in 0..dims[2] {
+            for y in 0..dims[1] {
+                for x in 0..dims[0] {
+                    // A jittered lattice, so that it is not a grid.
+                    let p = [
+                        x as f32 / 4.0 - 1.0 + 0.01 * (y as f32).sin(),
+                        y as f32 / 3.5 - 1.0,
+                        z as f32 / 3.0 - 1.0,
+                    ];
+                    ds.values.push(truth(p));
+                    ds.points.push(p);
+                }
+            }
+        }
+        ds.cells = Some(crate::preprocess::grid_hexahedra(dims));
+        let opts = CompressOptions {
+            ratio: 8.0,
+            steps: Some(2000),
+            threads: 1,
+            domain: DomainChoice::Sphere,
+            output: std::env::temp_dir().join("nif-auto-fourier-cells.nif"),
+            ..CompressOptions::default()
+        };
+        let (file, summary) = compress_dataset(&ds, &opts, &mut Quiet).unwrap();
+        let note = summary
+            .notes
+            .iter()
+            .find(|n| n.contains("chosen on"))
+            .expect("a note on the choice");
+        assert!(note.contains("cell centres"), "{note}");
+        assert_eq!(summary.samples, ds.points.len());
+        let nif_core::ValueField::Net(net) = &file.scene.value else {
+            panic!("a value network");
+        };
+        assert!(FOURIER_CANDIDATES.contains(&net.spec.fourier), "{note}");
+        assert!(
+            note.contains(&format!("Fourier L = {},", net.spec.fourier)),
+            "{note}"
+        );
     }
 }

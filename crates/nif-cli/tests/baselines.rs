@@ -1,29 +1,12 @@
 //! `nif baselines` through the real binary: SZ3, ZFP, SPERR and TTHRESH on the shared datasets at
 //! nif's ratios, and their rows charted beside nif's own in `nif chart psnr`.
 
-use std::path::Path;
-use std::process::{Command, Output};
-
-fn nif(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_nif"))
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .expect("run nif")
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
-
+mod common;
 #[cfg(feature = "baselines")]
-fn data(name: &str) -> String {
-    format!("{}/../../../shared/data/{name}", env!("CARGO_MANIFEST_DIR"))
-}
+use common::data;
+use common::{nif, text};
+#[cfg(feature = "baselines")]
+use std::path::Path;
 
 #[cfg(not(feature = "baselines"))]
 #[test]

@@ -1,27 +1,11 @@
 //! The real `nif` binary, run in a temporary directory (ripgrep's habit): what a user types,
 //! what they get back.
 
-use std::path::Path;
-use std::process::{Command, Output};
+mod common;
+use common::{nif, text};
 
 use nif_core::weights::{NifFile, Precision};
 use nif_core::{DomainNet, DomainNetSpec, DomainSdf, Scene, ValueField, ValueNet, ValueNetSpec};
-
-fn nif(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_nif"))
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .expect("run nif")
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
 
 #[test]
 fn render_tangle_writes_every_output() {

@@ -1,26 +1,10 @@
 //! `nif eval --domain-baselines` through the real binary: compress the disk quickly, then compare
 //! its neural SDF with the exact boundary, the decimated boundary and the bounding sphere.
 
-use std::path::Path;
-use std::process::{Command, Output};
+mod common;
+use common::{nif, text};
 
 use serde_json::Value;
-
-fn nif(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_nif"))
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .expect("run nif")
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
 
 fn num(v: &Value, k: &str) -> f64 {
     v[k].as_f64()

@@ -1,30 +1,12 @@
 //! `nif eval` and `nif chart` through the real binary in a temporary directory: compress a real
 //! dataset, measure it against its source, chart the JSON.
 
+mod common;
+use common::{data, nif, text};
+
 use std::path::Path;
-use std::process::{Command, Output};
 
 use serde_json::Value;
-
-fn nif(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_nif"))
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .expect("run nif")
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
-
-fn data(name: &str) -> String {
-    format!("{}/../../../shared/data/{name}", env!("CARGO_MANIFEST_DIR"))
-}
 
 fn num(v: &Value, k: &str) -> f64 {
     v[k].as_f64()

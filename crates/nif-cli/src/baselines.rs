@@ -53,6 +53,17 @@ pub(crate) fn run(a: &BaselinesArgs) -> Result<()> {
     if !a.input.exists() {
         anyhow::bail!("{}: no such file", a.input.display());
     }
+    if a.input
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("obj"))
+    {
+        anyhow::bail!(
+            "{}: a surface has no values to compress; the baselines take a dataset (.vti, .vtu, \
+             .vtk, .npy). For its domain, `nif eval FILE.nif --source {} --domain-baselines`",
+            a.input.display(),
+            a.input.display()
+        );
+    }
     let ds = read(
         &a.input,
         &ReadOptions {

@@ -104,4 +104,7 @@ fn bad_arguments_are_explained() {
     let o = nif(dir.path(), &["baselines", "missing.vti"]);
     assert!(!o.status.success());
     assert!(text(&o).contains("no such file"), "{}", text(&o));
+    let o = nif(dir.path(), &["baselines", &data("bunny.obj")]);
+    assert!(!o.status.success());
+    assert!(text(&o).contains("no values to compress"), "{}", text(&o));
 }

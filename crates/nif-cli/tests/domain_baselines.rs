@@ -2,7 +2,7 @@
 //! its neural SDF with the exact boundary, the decimated boundary and the bounding sphere.
 
 mod common;
-use common::{nif, text};
+use common::{compress_disk, data, nif, text};
 
 use serde_json::Value;
 
@@ -15,30 +15,8 @@ fn num(v: &Value, k: &str) -> f64 {
 fn disk_domain_baselines() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let src = format!(
-        "{}/../../../shared/data/disk_out_ref.vtu",
-        env!("CARGO_MANIFEST_DIR")
-    );
-    let o = nif(
-        d,
-        &[
-            "compress",
-            &src,
-            "--field",
-            "Temp",
-            "--ratio",
-            "50",
-            "--steps",
-            "300",
-            "--sdf-samples",
-            "100000",
-            "-o",
-            "d.nif",
-            "--json",
-        ],
-    );
-    assert!(o.status.success(), "{}", text(&o));
-    let c: Value = serde_json::from_slice(&o.stdout).unwrap();
+    let src = data("disk_out_ref.vtu");
+    let c = compress_disk(d);
     let domain_bytes = 4.0 * num(&c, "domain_parameters");
     assert!(domain_bytes > 0.0, "{c}");
 

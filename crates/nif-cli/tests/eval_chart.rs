@@ -2,7 +2,7 @@
 //! dataset, measure it against its source, chart the JSON.
 
 mod common;
-use common::{data, nif, text};
+use common::{compress_disk, data, nif, text};
 
 use std::path::Path;
 
@@ -164,26 +164,7 @@ fn disk_eval_with_a_neural_domain() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let src = data("disk_out_ref.vtu");
-    let o = nif(
-        d,
-        &[
-            "compress",
-            &src,
-            "--field",
-            "Temp",
-            "--ratio",
-            "50",
-            "--steps",
-            "300",
-            "--sdf-samples",
-            "100000",
-            "-o",
-            "d.nif",
-            "--json",
-        ],
-    );
-    assert!(o.status.success(), "{}", text(&o));
-    let c: Value = serde_json::from_slice(&o.stdout).unwrap();
+    let c = compress_disk(d);
     let v = eval(d, "d.nif", &src, &["--field", "Temp"]);
     assert_eq!(v["boundary"], "cells");
     assert_eq!(v["reference"], "isosurface-mesh");

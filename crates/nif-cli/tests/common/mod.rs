@@ -28,3 +28,29 @@ pub(crate) fn text(o: &Output) -> String {
 pub(crate) fn data(name: &str) -> String {
     format!("{}/../../../shared/data/{name}", env!("CARGO_MANIFEST_DIR"))
 }
+
+/// `nif compress disk_out_ref.vtu --field Temp --ratio 50` at test size (300 steps, 10⁵ SDF
+/// samples) into `dir/d.nif`; its JSON summary.
+pub(crate) fn compress_disk(dir: &Path) -> serde_json::Value {
+    let src = data("disk_out_ref.vtu");
+    let o = nif(
+        dir,
+        &[
+            "compress",
+            &src,
+            "--field",
+            "Temp",
+            "--ratio",
+            "50",
+            "--steps",
+            "300",
+            "--sdf-samples",
+            "100000",
+            "-o",
+            "d.nif",
+            "--json",
+        ],
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    serde_json::from_slice(&o.stdout).expect("compress JSON")
+}

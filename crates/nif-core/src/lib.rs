@@ -3,6 +3,7 @@
 //! - [`nets`]: the value network fΘ and the domain network gΦ, their shapes, sizing from a
 //!   compression ratio, initialisation and CPU inference (one point or a batch).
 //! - [`fields`]: analytic stand-ins for both roles, in world coordinates.
+//! - [`lipschitz`]: Lipschitz bounds of the fields, sampled or certified from a network's weights.
 //! - [`scene`]: value field + domain SDF + normalisation + isovalue + L + δ, in normalised space.
 //! - [`camera`]: a pinhole camera, orbits and Fibonacci-sphere views.
 //! - [`weights`]: the `.nif` weight file (safetensors + JSON metadata).
@@ -10,6 +11,7 @@
 pub mod camera;
 mod error;
 pub mod fields;
+pub mod lipschitz;
 pub mod nets;
 pub mod scene;
 pub mod weights;

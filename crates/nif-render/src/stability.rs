@@ -1,8 +1,8 @@
 //! The stability suite's library half (DESIGN.md, "Where the methods fail"): scenes that provoke
 //! each failure mode of the renderer contract, a trusted reference to measure them against, the
 //! measurements (hit-mask disagreement, depth error, hits outside the true domain, queries per
-//! pixel), the guards as scene or settings transformations, and Lipschitz bounds measured on the
-//! networks themselves.
+//! pixel), and the guards as scene or settings transformations. The Lipschitz bounds they use are
+//! measured on the fields and networks themselves by [`nif_core::lipschitz`].
 //!
 //! The trusted reference is an exhaustive baseline march of the *true* scene at a tenth of δ
 //! (κ = 1 on an exact SDF, ε = δ/100, four times the default step budget): the same rule as the
@@ -24,11 +24,20 @@
 //!    inside the sphere and inside the domain. Guard: ε = δ/10.
 //! 5. Degenerate data: [`empty_domain_net_scene`], constant fields, isovalues out of range, and
 //!    non-finite network weights ([`check_finite_networks`]).
+//!
+//! [`sampled_lipschitz`]: nif_core::lipschitz::sampled_lipschitz
+//! [`value_net_lipschitz_bound`]: nif_core::lipschitz::value_net_lipschitz_bound
+//! [`safe_kappa`]: nif_core::lipschitz::safe_kappa
+//! [`domain_net_lipschitz_bound`]: nif_core::lipschitz::domain_net_lipschitz_bound
+//! [`sampled_sdf_lipschitz`]: nif_core::lipschitz::sampled_sdf_lipschitz
 
+use nif_core::lipschitz::{
+    domain_net_lipschitz_bound, lattice_lipschitz, safe_kappa, sampled_sdf_lipschitz,
+    value_net_lipschitz_bound, with_measured_lipschitz,
+};
 use nif_core::nets::{Dense, DomainNet, DomainNetSpec, ValueNet, ValueNetSpec};
 use nif_core::{
-    AnalyticSdf, AnalyticValue, Camera, DomainSdf, Normalisation, QueryScratch, Scene, ValueField,
-    Vec3,
+    AnalyticSdf, AnalyticValue, Camera, DomainSdf, Normalisation, Scene, ValueField, Vec3,
 };
 use serde::Serialize;
 
@@ -178,233 +187,6 @@ pub struct StabilityRow {
     pub guarded: bool,
     /// The measurement against the reference.
     pub cmp: Comparison,
-}
-
-// ---------------------------------------------------------------------------------------------
-// Lipschitz bounds measured on the field or the network
-// ---------------------------------------------------------------------------------------------
-
-/// The i-th point of the 3-D Halton sequence (bases 2, 3, 5) in [−1, 1]³.
-fn halton(i: usize) -> Vec3 {
-    let radical = |mut n: usize, base: usize| {
-        let (mut f, mut r) = (1.0f64, 0.0f64);
-        while n > 0 {
-            f /= base as f64;
-            r += f * (n % base) as f64;
-            n /= base;
-        }
-        r as f32
-    };
-    Vec3::new(radical(i + 1, 2), radical(i + 1, 3), radical(i + 1, 5)) * 2.0 - Vec3::ONE
-}
-
-/// Up to `n` quasi-random points of the unit ball inside the scene's domain (all points of the
-/// ball if none is inside).
-fn domain_samples(scene: &Scene, n: usize) -> Vec<[f32; 3]> {
-    let ball: Vec<[f32; 3]> = (0..n * 2)
-        .map(halton)
-        .filter(|p| p.length_squared() <= 1.0)
-        .take(n)
-        .map(|p| p.to_array())
-        .collect();
-    let mut sdf = vec![0.0; ball.len()];
-    scene.sdfs(&ball, &mut sdf, &mut QueryScratch::new(scene));
-    let inside: Vec<[f32; 3]> = ball
-        .iter()
-        .zip(&sdf)
-        .filter(|(_, s)| **s <= 0.0)
-        .map(|(p, _)| *p)
-        .collect();
-    if inside.is_empty() { ball } else { inside }
-}
-
-/// Central-difference step of the sampled gradients (normalised units).
-const GRADIENT_STEP: f32 = 1e-3;
-
-/// Largest central-difference gradient norm of `f` over `points`, evaluated in one batch.
-fn max_gradient(points: &[[f32; 3]], eval: impl FnOnce(&[[f32; 3]], &mut [f32])) -> f32 {
-    let h = GRADIENT_STEP;
-    let mut pts = Vec::with_capacity(points.len() * 6);
-    for p in points {
-        let p = Vec3::from(*p);
-        for e in [Vec3::X, Vec3::Y, Vec3::Z] {
-            pts.push((p + e * h).to_array());
-            pts.push((p - e * h).to_array());
-        }
-    }
-    let mut out = vec![0.0; pts.len()];
-    eval(&pts, &mut out);
-    out.chunks(6)
-        .map(|v| Vec3::new(v[0] - v[1], v[2] - v[3], v[4] - v[5]).length() / (2.0 * h))
-        .filter(|g| g.is_finite())
-        .fold(0.0, f32::max)
-}
-
-/// The largest gradient norm of the scene's normalised value field found by central differences
-/// at `n` quasi-random points inside its domain: a *lower* estimate of the real L, to be used with
-/// a margin (the measured fields of [`thin_bump_scene`] need about 1.25).
-pub fn sampled_lipschitz(scene: &Scene, n: usize) -> f32 {
-    let pts = domain_samples(scene, n);
-    let mut scratch = QueryScratch::new(scene);
-    max_gradient(&pts, |p, o| scene.values(p, o, &mut scratch))
-}
-
-/// The largest gradient norm of the scene's SDF found by central differences at `n` quasi-random
-/// points of the unit ball (a lower estimate of the SDF's Lipschitz constant; 1 for an exact SDF).
-pub fn sampled_sdf_lipschitz(scene: &Scene, n: usize) -> f32 {
-    let pts: Vec<[f32; 3]> = (0..n * 2)
-        .map(halton)
-        .filter(|p| p.length_squared() <= 1.0)
-        .take(n)
-        .map(|p| p.to_array())
-        .collect();
-    let mut scratch = QueryScratch::new(scene);
-    max_gradient(&pts, |p, o| scene.sdfs(p, o, &mut scratch))
-}
-
-/// The largest finite-difference slope of the scene's normalised value field along the edges of an
-/// `n³` lattice over [−1, 1]³ whose base point is inside the domain: what preprocessing measures
-/// from data sampled on that lattice.
-pub fn lattice_lipschitz(scene: &Scene, n: usize) -> f32 {
-    let n = n.max(2);
-    let h = 2.0 / (n - 1) as f32;
-    let at = |i: usize, j: usize, k: usize| Vec3::new(i as f32, j as f32, k as f32) * h - Vec3::ONE;
-    let mut slope = 0.0f32;
-    for i in 0..n {
-        for j in 0..n {
-            for k in 0..n {
-                let p = at(i, j, k);
-                if scene.sdf_at(p) > 0.0 {
-                    continue;
-                }
-                let v = scene.value_at(p);
-                for (di, dj, dk) in [(1, 0, 0), (0, 1, 0), (0, 0, 1)] {
-                    if i + di < n && j + dj < n && k + dk < n {
-                        let q = at(i + di, j + dj, k + dk);
-                        slope = slope.max((scene.value_at(q) - v).abs() / h);
-                    }
-                }
-            }
-        }
-    }
-    slope
-}
-
-/// A certified upper bound on the spectral norm ‖W‖₂ of a layer's weight matrix: the smallest of
-/// the Frobenius norm, `√(‖W‖₁‖W‖∞)`, and `‖(WᵀW)^(2^j)‖_F^(1/2^(j+1))` after six squarings (for
-/// the PSD matrix M = WᵀW, λmax(M)^k = λmax(M^k) ≤ ‖M^k‖_F; the bound converges to ‖W‖₂ within a
-/// factor n^(1/128)). Computed in f64 and rounded up.
-pub fn spectral_norm_bound(layer: &Dense) -> f64 {
-    if layer.weight.iter().any(|w| !w.is_finite()) {
-        return f64::INFINITY;
-    }
-    let (rows, cols) = (layer.outputs, layer.inputs);
-    let w = |r: usize, c: usize| f64::from(layer.weight[r * cols + c]);
-    let frob = (0..rows * cols)
-        .map(|i| f64::from(layer.weight[i]).powi(2))
-        .sum::<f64>()
-        .sqrt();
-    let col_sum = (0..cols)
-        .map(|c| (0..rows).map(|r| w(r, c).abs()).sum::<f64>())
-        .fold(0.0, f64::max);
-    let row_sum = (0..rows)
-        .map(|r| (0..cols).map(|c| w(r, c).abs()).sum::<f64>())
-        .fold(0.0, f64::max);
-    let mut best = frob.min((col_sum * row_sum).sqrt());
-    if frob > 0.0 && frob.is_finite() {
-        // M = WᵀW (cols × cols), kept as c·N with ‖N‖_F = 1; log c in `log_c`.
-        let mut m: Vec<f64> = (0..cols * cols)
-            .map(|ij| (0..rows).map(|r| w(r, ij / cols) * w(r, ij % cols)).sum())
-            .collect();
-        let norm = |m: &[f64]| m.iter().map(|x| x * x).sum::<f64>().sqrt();
-        let f = norm(&m);
-        m.iter_mut().for_each(|x| *x /= f);
-        let mut log_c = f.ln();
-        let mut power = 1.0f64;
-        for _ in 0..6 {
-            let sq: Vec<f64> = (0..cols * cols)
-                .map(|ij| {
-                    (0..cols)
-                        .map(|k| m[(ij / cols) * cols + k] * m[k * cols + ij % cols])
-                        .sum()
-                })
-                .collect();
-            let f = norm(&sq);
-            if !(f > 0.0 && f.is_finite()) {
-                break;
-            }
-            m = sq.into_iter().map(|x| x / f).collect();
-            log_c = 2.0 * log_c + f.ln();
-            power *= 2.0;
-            // λmax(M)^power ≤ c: ‖W‖₂ = √λmax(M) ≤ c^(1/(2·power)).
-            best = best.min((log_c / (2.0 * power)).exp());
-        }
-    }
-    best * (1.0 + 1e-9)
-}
-
-/// Lipschitz constant of the value network's input encoding: ω0 for raw coordinates, and
-/// `ω0·π·√((4^L − 1)/3)` with L Fourier frequencies (the Jacobian's three columns are orthogonal,
-/// each of norm ω0·π·√Σ 4^k).
-pub fn encoding_lipschitz(spec: &ValueNetSpec) -> f64 {
-    let omega = f64::from(spec.omega0);
-    if spec.fourier == 0 {
-        omega
-    } else {
-        let sum = (0..spec.fourier).map(|k| 4f64.powi(k as i32)).sum::<f64>();
-        omega * std::f64::consts::PI * sum.sqrt()
-    }
-}
-
-/// A true upper bound on `|∇fΘ|` (normalised units) of a value network: the encoding's constant ×
-/// ‖first‖ × Π over blocks of ½(1 + ‖A‖‖B‖) × ‖out‖, with certified spectral-norm bounds (sine is
-/// 1-Lipschitz). Returns +∞ for non-finite weights.
-pub fn value_net_lipschitz_bound(net: &ValueNet) -> f32 {
-    let mut b = encoding_lipschitz(&net.spec) * spectral_norm_bound(&net.first);
-    for block in &net.blocks {
-        b *= 0.5 * (1.0 + spectral_norm_bound(&block.a) * spectral_norm_bound(&block.b));
-    }
-    b *= spectral_norm_bound(&net.out);
-    round_up(b)
-}
-
-/// A true upper bound on the Lipschitz constant of a domain network (ReLU is 1-Lipschitz): the
-/// product of its layers' spectral-norm bounds. Returns +∞ for non-finite weights.
-pub fn domain_net_lipschitz_bound(net: &DomainNet) -> f32 {
-    round_up(net.layers().map(spectral_norm_bound).product())
-}
-
-fn round_up(b: f64) -> f32 {
-    if b.is_finite() {
-        (b * (1.0 + 1e-6)) as f32
-    } else {
-        f32::INFINITY
-    }
-}
-
-/// The largest sphere-tracing factor that cannot step through a surface when the SDF is
-/// `g`-Lipschitz and vanishes on the true surface: g(p) ≤ g·dist(p), so κ ≤ 1/g is safe.
-pub fn safe_kappa(g: f32) -> f32 {
-    if g > 1.0 && g.is_finite() {
-        1.0 / g
-    } else {
-        1.0
-    }
-}
-
-/// The Lipschitz guard as a scene transformation: L ← max(L, bound), where the bound is
-/// [`value_net_lipschitz_bound`] for a value network and `margin` × [`sampled_lipschitz`] (`n`
-/// samples) for an analytic field.
-pub fn with_measured_lipschitz(scene: &Scene, n: usize, margin: f32) -> Scene {
-    let bound = match &scene.value {
-        ValueField::Net(net) => value_net_lipschitz_bound(net),
-        ValueField::Analytic(_) => margin * sampled_lipschitz(scene, n),
-    };
-    let mut s = scene.clone();
-    if bound.is_finite() {
-        s.lipschitz = s.lipschitz.max(bound);
-    }
-    s
 }
 
 /// Rejects networks with a non-finite weight or bias, naming the layer: the renderer would
@@ -801,6 +583,8 @@ impl Case<'_> {
 /// Failure 1 rows: the thin bump (adaptive, L from the 17³ lattice; safety ×2, ×4; L from
 /// [`sampled_lipschitz`] × 1.25) and the aliased slab network (L from the 9³ lattice; from
 /// [`value_net_lipschitz_bound`]); the baseline's cost for comparison.
+///
+/// [`sampled_lipschitz`]: nif_core::lipschitz::sampled_lipschitz
 pub fn lipschitz_rows(size: u32) -> Result<Vec<StabilityRow>> {
     let mut rows = Vec::new();
     let bump = thin_bump_scene()?;

@@ -8,8 +8,13 @@
 //! `non_finite_weights_are_named`); non-watertight, inverted and zero-area boundary meshes are
 //! handled in nif-train (`sdf_sampling.rs`: `open_box_warns_and_keeps_sensible_signs`,
 //! `inconsistent_orientation_falls_back_to_winding_numbers`,
-//! `inverted_and_welded_surfaces_are_repaired`, `bad_surfaces_and_options_are_errors`).
+//! `inverted_and_welded_surfaces_are_repaired`, `bad_surfaces_and_options_are_errors`). The
+//! certified spectral-norm bound on its own is tested with it in nif-core (`lipschitz.rs`).
 
+use nif_core::lipschitz::{
+    domain_net_lipschitz_bound, safe_kappa, sampled_lipschitz, sampled_sdf_lipschitz,
+    value_net_lipschitz_bound, with_measured_lipschitz,
+};
 use nif_core::nets::{DomainNet, DomainNetSpec, ValueNet, ValueNetSpec};
 use nif_core::{AnalyticSdf, AnalyticValue, Camera, DomainSdf, Scene, ValueField};
 use nif_render::cpu::CpuRenderer;
@@ -69,57 +74,6 @@ fn lattice_lipschitz_lets_adaptive_steps_jump_over_a_thin_bump() {
     assert!(
         good.queries_per_pixel > bad.queries_per_pixel,
         "the guard costs queries"
-    );
-}
-
-#[test]
-fn spectral_norm_bound_is_an_upper_bound_and_tight() {
-    let mut d = nif_core::nets::Dense::zeros(3, 2);
-    d.weight = vec![3.0, 0.0, 0.0, 0.0, 1.0, 0.0];
-    let b = spectral_norm_bound(&d);
-    assert!((3.0..3.0 * 1.02).contains(&b), "{b}");
-    // A rank-one matrix u vᵀ has norm |u||v|.
-    d.weight = vec![1.0, 2.0, 2.0, 2.0, 4.0, 4.0];
-    let want = 5f64.sqrt() * 3.0;
-    let b = spectral_norm_bound(&d);
-    assert!(b >= want && b <= want * 1.01, "{b} vs {want}");
-    // Random layers: never below a power-iteration estimate (a lower bound).
-    let net = ValueNet::init(
-        ValueNetSpec {
-            fourier: 0,
-            width: 24,
-            blocks: 1,
-            omega0: 30.0,
-        },
-        3,
-    )
-    .unwrap();
-    let a = &net.blocks[0].a;
-    let mut v = vec![1.0f64; a.inputs];
-    let mut est = 0.0;
-    for _ in 0..200 {
-        let u: Vec<f64> = (0..a.outputs)
-            .map(|r| {
-                (0..a.inputs)
-                    .map(|c| f64::from(a.weight[r * a.inputs + c]) * v[c])
-                    .sum()
-            })
-            .collect();
-        let w: Vec<f64> = (0..a.inputs)
-            .map(|c| {
-                (0..a.outputs)
-                    .map(|r| f64::from(a.weight[r * a.inputs + c]) * u[r])
-                    .sum()
-            })
-            .collect();
-        let n = w.iter().map(|x| x * x).sum::<f64>().sqrt();
-        est = n.sqrt();
-        v = w.into_iter().map(|x| x / n).collect();
-    }
-    let b = spectral_norm_bound(a);
-    assert!(
-        b >= est * (1.0 - 1e-6) && b <= est * 1.05,
-        "bound {b}, power iteration {est}"
     );
 }
 

@@ -1,7 +1,8 @@
 //! The renderer contract of DESIGN.md as small pure functions, one per stage: bounding-sphere
-//! entry, the per-ray hybrid sphere-tracing / ray-marching state machine, the level-of-detail
-//! retraction and upscale, and shading. The CPU backend calls them directly; the WGSL kernels in
-//! `shaders/` are line-for-line ports and are tested against them.
+//! entry, the per-ray hybrid sphere-tracing / ray-marching state machine ([`RayState`]), and
+//! shading. The ray loop that drives them over many rays is [`crate::ray_loop`], the
+//! level-of-detail cascade between passes [`crate::cascade`]. The WGSL kernels in `shaders/` are
+//! line-for-line ports and are tested against them.
 //!
 //! One ray, per step (each step is one SDF query, plus one value query when inside):
 //!
@@ -23,7 +24,8 @@
 use glam::Vec3;
 use nif_core::{Camera, Scene};
 
-use crate::settings::{RenderSettings, Retraction};
+use crate::ray_loop::{Lane, PointFields, RayLoop};
+use crate::settings::RenderSettings;
 use crate::{Error, Result};
 
 /// The numbers one pass of the march needs, resolved from the scene and the settings. The WGSL
@@ -235,8 +237,9 @@ impl RayState {
     }
 }
 
-/// Marches one ray to the end with single-point queries: the contract in its plainest form,
-/// against which the batched backends are tested.
+/// Marches one ray to the end with single-point queries ([`Scene::sdf_at`],
+/// [`Scene::value_at`]): the contract in its plainest form, one lane of the [`RayLoop`], against
+/// which the batched backends are tested. No shading.
 pub fn march_ray(
     scene: &Scene,
     params: &MarchParams,
@@ -245,73 +248,18 @@ pub fn march_ray(
     t_start: f32,
     t_exit: f32,
 ) -> RayState {
-    let mut ray = RayState::new(t_start, t_exit);
-    while let Some(t) = ray.begin_step(params) {
-        let p = origin + t * dir;
-        if ray.on_sdf(scene.sdf_at(p), params) {
-            ray.on_value(scene.value_at(p), params);
-        }
-    }
-    ray
-}
-
-/// Pulls a coarse ray's reached depth `d` back before finer rays reuse it (DESIGN.md, Eq. 4):
-/// `d − δ − L·d·p / (2|slope|)` (derived) or `d − δ − d·p·L·δ / (2|slope|)` (literal), where
-/// `p` is the coarse pixel's angular size. A vanishing slope, or a ray that reached nothing,
-/// returns −∞: "start from your own sphere entry".
-#[inline]
-pub fn retract_depth(
-    d: f32,
-    slope: f32,
-    pixel_angle: f32,
-    params: &MarchParams,
-    kind: Retraction,
-) -> f32 {
-    let g = slope.abs();
-    // `g.is_nan()` too: a NaN slope must not pull a start depth anywhere.
-    if !d.is_finite() || g.is_nan() || g <= 1e-6 {
-        return f32::NEG_INFINITY;
-    }
-    let back = match kind {
-        Retraction::Derived => params.lipschitz * d * pixel_angle / (2.0 * g),
-        Retraction::Literal => d * pixel_angle * params.lipschitz * params.delta / (2.0 * g),
+    let mut lane = [Lane::with_ray(
+        0,
+        origin,
+        dir,
+        RayState::new(t_start, t_exit),
+    )];
+    let mut fields = PointFields {
+        sdf: |p| scene.sdf_at(p),
+        value: |p| scene.value_at(p),
     };
-    d - params.delta - back
-}
-
-/// Upscales a coarse depth image ×2 nearest-neighbour to `fw × fh` and min-pools it with a 3×3
-/// cross (centre and its four neighbours, clamped at the edges), into `out`.
-pub fn upscale_min_pool(coarse: &[f32], cw: u32, ch: u32, fw: u32, fh: u32, out: &mut Vec<f32>) {
-    debug_assert_eq!(coarse.len(), (cw * ch) as usize);
-    let up = |x: i64, y: i64| {
-        let x = x.clamp(0, fw as i64 - 1) as u32 / 2;
-        let y = y.clamp(0, fh as i64 - 1) as u32 / 2;
-        coarse[(y.min(ch - 1) * cw + x.min(cw - 1)) as usize]
-    };
-    out.clear();
-    out.reserve((fw * fh) as usize);
-    for y in 0..fh as i64 {
-        for x in 0..fw as i64 {
-            let m = up(x, y)
-                .min(up(x - 1, y))
-                .min(up(x + 1, y))
-                .min(up(x, y - 1))
-                .min(up(x, y + 1));
-            out.push(m);
-        }
-    }
-}
-
-/// Resolutions of the cascade's passes, coarsest first: the full size halved K − 1 times,
-/// rounding up, so every fine pixel has a coarse parent at `(x/2, y/2)`.
-pub fn pass_sizes(width: u32, height: u32, passes: u32) -> Vec<(u32, u32)> {
-    let mut sizes = vec![(width, height)];
-    for _ in 1..passes {
-        let &(w, h) = sizes.last().unwrap_or(&(width, height));
-        sizes.push((w.div_ceil(2), h.div_ceil(2)));
-    }
-    sizes.reverse();
-    sizes
+    RayLoop::new().march(&mut fields, params, &mut lane, false);
+    lane[0].ray
 }
 
 /// The six points of the central-difference normal at `p` with step `h`: ±x, ±y, ±z.
@@ -394,59 +342,6 @@ mod tests {
         assert_eq!(p.inside_step(0.1), f32::INFINITY);
         p.adaptive = false;
         assert_eq!(p.inside_step(0.5), p.delta);
-    }
-
-    #[test]
-    fn retraction_pulls_back_and_handles_flat_slopes() {
-        let p = MarchParams::new(&Scene::tangle(), &RenderSettings::default()).unwrap();
-        let d = retract_depth(2.5, 4.0, 0.01, &p, Retraction::Derived);
-        let want = 2.5 - p.delta - p.lipschitz * 2.5 * 0.01 / 8.0;
-        assert!((d - want).abs() < 1e-6);
-        assert!(retract_depth(2.5, 4.0, 0.01, &p, Retraction::Literal) > d);
-        assert_eq!(
-            retract_depth(2.5, 0.0, 0.01, &p, Retraction::Derived),
-            f32::NEG_INFINITY
-        );
-        assert_eq!(
-            retract_depth(f32::INFINITY, 1.0, 0.01, &p, Retraction::Derived),
-            f32::NEG_INFINITY
-        );
-    }
-
-    #[test]
-    fn upscale_takes_the_cross_minimum() {
-        // 2×2 coarse → 4×4 fine (and 3×3 for odd sizes).
-        let coarse = [1.0, 2.0, 3.0, 4.0];
-        let mut out = Vec::new();
-        upscale_min_pool(&coarse, 2, 2, 4, 4, &mut out);
-        assert_eq!(out[0], 1.0);
-        // (1,0) sees (2,0), a child of coarse (1,0) = 2, but its own parent is coarse (0,0) = 1.
-        assert_eq!(out[1], 1.0);
-        // (2,0): its left neighbour (1,0) is a child of coarse (0,0) = 1.
-        assert_eq!(out[2], 1.0);
-        // (3,0): every cross neighbour (clamped at the edges) is a child of coarse (1,0) = 2.
-        assert_eq!(out[3], 2.0);
-        // (3,3) sees only children of coarse (1,1) = 4; (2,2) sees (1,2) → 3 and (2,1) → 2.
-        assert_eq!(out[4 * 3 + 3], 4.0);
-        assert_eq!(out[4 * 2 + 2], 2.0);
-        let mut odd = Vec::new();
-        upscale_min_pool(&coarse, 2, 2, 3, 3, &mut odd);
-        assert_eq!(odd.len(), 9);
-        assert!(odd.iter().all(|v| coarse.contains(v)));
-        let inf = [f32::NEG_INFINITY, 5.0, 5.0, 5.0];
-        upscale_min_pool(&inf, 2, 2, 4, 4, &mut out);
-        assert_eq!(out[2], f32::NEG_INFINITY); // (2,0) sees (1,0), a child of the missing parent
-        assert_eq!(out[15], 5.0);
-    }
-
-    #[test]
-    fn pass_sizes_halve_and_round_up() {
-        assert_eq!(
-            pass_sizes(1080, 1080, 4),
-            vec![(135, 135), (270, 270), (540, 540), (1080, 1080)]
-        );
-        assert_eq!(pass_sizes(5, 3, 3), vec![(2, 1), (3, 2), (5, 3)]);
-        assert_eq!(pass_sizes(7, 7, 1), vec![(7, 7)]);
     }
 
     #[test]

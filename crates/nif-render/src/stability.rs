@@ -17,8 +17,8 @@
 //!    [`domain_net_lipschitz_bound`] or [`sampled_sdf_lipschitz`].
 //! 3. [`sub_pixel_bars_scene`]: bars thinner than a coarse pixel in front of a surface; the
 //!    cascade hands their fine rays a start depth behind them. Guards: fewer LoD levels, a larger
-//!    `lipschitz_safety` in the retraction. [`render_cascade`] rebuilds the cascade from the
-//!    public stage functions to measure a proposed change ([`MissHandDown`]).
+//!    `lipschitz_safety` in the retraction. [`render_cascade`] runs the renderer's one cascade
+//!    with another policy for coarse misses ([`MissHandDown`]) to measure a proposed change.
 //! 4. [`grazing_face_scene`]: an isosurface meeting the domain boundary at a grazing angle is lost
 //!    in a band up to ε deep (the first inside sample lands past it); rays grazing a face; cameras
 //!    inside the sphere and inside the domain. Guard: ε = δ/10.
@@ -41,9 +41,8 @@ use nif_core::{
 };
 use serde::Serialize;
 
-use crate::cpu::{CpuRenderer, PassSpec, march_pass};
-use crate::march::{self, MarchParams, RayStatus};
-use crate::{Error, Frame, FrameStats, MarchMode, RenderSettings, Renderer, Result, Retraction};
+use crate::cpu::CpuRenderer;
+use crate::{Error, Frame, MarchMode, RenderSettings, Renderer, Result, Retraction};
 
 /// How much finer than δ the reference march steps.
 pub const REFERENCE_REFINEMENT: f32 = 10.0;
@@ -426,106 +425,18 @@ pub fn empty_domain_net_scene() -> Result<Scene> {
 // An experimental cascade: what a coarse miss hands down
 // ---------------------------------------------------------------------------------------------
 
-/// What a coarse ray that missed hands down to the finer passes.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
-pub enum MissHandDown {
-    /// The contract: its reached depth (the sphere exit, or where it gave up), retracted, when it
-    /// measured a slope on the way.
-    Contract,
-    /// Only what it was handed itself (−∞ at the coarsest pass): a miss teaches nothing about
-    /// where a neighbour's surface is.
-    Handed,
-}
+pub use crate::cascade::MissHandDown;
 
-/// The CPU renderer's cascade rebuilt from the public stage functions, with a choice of what a
-/// coarse miss hands down; with [`MissHandDown::Contract`] it reproduces
-/// [`CpuRenderer::render`]'s hits, depths and counts exactly (tested). Colour is not assembled.
+/// The CPU renderer with its cascade's coarse misses handing down `miss`
+/// ([`CpuRenderer::render_with_hand_down`]); with [`MissHandDown::Contract`] it is
+/// [`CpuRenderer::render`] exactly.
 pub fn render_cascade(
     scene: &Scene,
     camera: &Camera,
     settings: &RenderSettings,
     miss: MissHandDown,
 ) -> Result<Frame> {
-    march::check_camera(camera)?;
-    let params = MarchParams::new(scene, settings)?;
-    let sizes = march::pass_sizes(camera.width, camera.height, settings.passes());
-    let mut start: Option<Vec<f32>> = None;
-    let mut stats = FrameStats::default();
-    let mut last = Vec::new();
-    for (level, &(w, h)) in sizes.iter().enumerate() {
-        let scale = (1u32 << (sizes.len() - 1 - level)) as f32;
-        let is_last = level + 1 == sizes.len();
-        let pass = PassSpec {
-            width: w,
-            height: h,
-            scale,
-            start: start.as_deref(),
-            shade: is_last,
-        };
-        let results = march_pass(scene, camera, &params, &pass);
-        for px in &results {
-            stats.total_steps += u64::from(px.ray.steps);
-            stats.sdf_queries += u64::from(px.ray.steps);
-            stats.value_queries += u64::from(px.ray.value_queries + px.shade_queries);
-        }
-        if is_last {
-            last = results;
-        } else {
-            let angle = camera.pixel_angle() * scale;
-            let retracted: Vec<f32> = results
-                .iter()
-                .map(|px| {
-                    let own = if px.ray.status == RayStatus::Hit || miss == MissHandDown::Contract {
-                        march::retract_depth(
-                            px.ray.reached(),
-                            px.ray.slope,
-                            angle,
-                            &params,
-                            settings.retraction,
-                        )
-                    } else {
-                        f32::NEG_INFINITY
-                    };
-                    own.max(px.ray.handed)
-                })
-                .collect();
-            let (fw, fh) = sizes[level + 1];
-            let mut next = Vec::new();
-            march::upscale_min_pool(&retracted, w, h, fw, fh, &mut next);
-            start = Some(next);
-        }
-    }
-    let hit: Vec<bool> = last
-        .iter()
-        .map(|p| p.ray.status == RayStatus::Hit)
-        .collect();
-    stats.pixels = u64::from(camera.width) * u64::from(camera.height);
-    stats.hits = hit.iter().filter(|h| **h).count() as u64;
-    stats.mode = settings.mode.name().into();
-    stats.backend = "cpu (stability cascade)".into();
-    Ok(Frame {
-        width: camera.width,
-        height: camera.height,
-        depth: last
-            .iter()
-            .map(|p| {
-                if p.ray.status == RayStatus::Hit {
-                    p.ray.t_hit
-                } else {
-                    f32::INFINITY
-                }
-            })
-            .collect(),
-        hit,
-        steps: last.iter().map(|p| p.ray.steps).collect(),
-        sdf_queries: last.iter().map(|p| p.ray.steps).collect(),
-        value_queries: last
-            .iter()
-            .map(|p| p.ray.value_queries + p.shade_queries)
-            .collect(),
-        color: last.iter().map(|p| p.color).collect(),
-        stats,
-    })
+    CpuRenderer::new().render_with_hand_down(scene, camera, settings, miss)
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -67,8 +67,9 @@ use std::time::{Duration, Instant};
 
 use nif_core::{Camera, Scene};
 
+use crate::cascade::LodCascade;
 use crate::frame::{Frame, FrameStats, PassStats};
-use crate::march::{self, MarchParams, pass_sizes};
+use crate::march::{self, MarchParams};
 use crate::settings::{RenderSettings, Retraction};
 use crate::{BackendKind, Error, Renderer, Result};
 
@@ -957,7 +958,7 @@ impl WgpuRenderer {
         self.pipeline(&shape)?;
 
         // The frame's plan: passes, their records, the dispatches.
-        let sizes = pass_sizes(camera.width, camera.height, settings.passes());
+        let sizes = LodCascade::pass_sizes(camera.width, camera.height, settings.passes());
         let mut offsets = Vec::with_capacity(sizes.len());
         let mut total = 0u64;
         for &(w, h) in &sizes {

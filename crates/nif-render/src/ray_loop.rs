@@ -1,0 +1,362 @@
+//! The ray loop of the renderer contract, written once: many rays ([`Lane`]s) advanced in
+//! lock-step by [`RayLoop`], as a GPU wavefront would, over any evaluator of the two fields
+//! ([`FieldEval`]). Every step gathers the points of the lanes still marching into one SDF batch,
+//! then those that landed inside into one value batch; a finished hit is shaded from its six
+//! central-difference value samples, again as one batch. Per lane the logic is exactly
+//! [`RayState`]'s, so a ray's result does not depend on which other rays share its batches.
+//!
+//! Three callers: the CPU backend marches the 64 rays of an 8×8 tile as one set of lanes
+//! ([`crate::cpu::march_pass`]), [`crate::march::march_ray`] marches one lane with single-point
+//! queries ([`PointFields`]), and a reference render over arbitrary closures (the mesh tracer's
+//! `march_reference`) does the same per pixel. The lanes belong to the caller, not to the loop:
+//! a scheduler that refills a pool of lanes as rays finish calls [`RayLoop::step`] and
+//! [`RayLoop::shade`] itself.
+//!
+//! `shaders/march.wgsl` is the same loop for one lane per invocation, with shading folded in.
+
+use glam::Vec3;
+use nif_core::{QueryScratch, Scene};
+
+use crate::march::{
+    BACKGROUND, MarchParams, RayState, RayStatus, SHADE_QUERIES, gradient_points, shade,
+    sphere_interval,
+};
+
+/// Evaluates a scene's two fields at batches of normalised points: the only thing the ray loop
+/// needs of a scene.
+pub trait FieldEval {
+    /// Normalised signed distances at `points`, into `out` (of the same length).
+    fn sdfs(&mut self, points: &[[f32; 3]], out: &mut [f32]);
+    /// Normalised values at `points`, into `out` (of the same length).
+    fn values(&mut self, points: &[[f32; 3]], out: &mut [f32]);
+}
+
+/// A [`Scene`] with its query scratch: batched evaluation ([`Scene::sdfs`], [`Scene::values`]),
+/// as the CPU backend uses it. Make one per thread.
+#[derive(Clone, Debug)]
+pub struct SceneFields<'a> {
+    /// The scene evaluated.
+    pub scene: &'a Scene,
+    /// Working memory of its networks.
+    pub scratch: QueryScratch,
+}
+
+impl<'a> SceneFields<'a> {
+    /// The scene's fields with fresh scratch sized for its networks.
+    pub fn new(scene: &'a Scene) -> Self {
+        Self {
+            scene,
+            scratch: QueryScratch::new(scene),
+        }
+    }
+}
+
+impl FieldEval for SceneFields<'_> {
+    fn sdfs(&mut self, points: &[[f32; 3]], out: &mut [f32]) {
+        self.scene.sdfs(points, out, &mut self.scratch);
+    }
+
+    fn values(&mut self, points: &[[f32; 3]], out: &mut [f32]) {
+        self.scene.values(points, out, &mut self.scratch);
+    }
+}
+
+/// Two per-point functions of a normalised point, the SDF and the value field, evaluated one
+/// point at a time: a scene's single-point queries ([`Scene::sdf_at`], [`Scene::value_at`]) or
+/// any stand-in (a trilinear interpolant of source data, a mesh's distance).
+#[derive(Clone, Copy, Debug)]
+pub struct PointFields<S, V> {
+    /// The normalised signed distance at a point.
+    pub sdf: S,
+    /// The normalised value at a point.
+    pub value: V,
+}
+
+impl<S, V> FieldEval for PointFields<S, V>
+where
+    S: FnMut(Vec3) -> f32,
+    V: FnMut(Vec3) -> f32,
+{
+    fn sdfs(&mut self, points: &[[f32; 3]], out: &mut [f32]) {
+        for (o, p) in out.iter_mut().zip(points) {
+            *o = (self.sdf)(Vec3::from(*p));
+        }
+    }
+
+    fn values(&mut self, points: &[[f32; 3]], out: &mut [f32]) {
+        for (o, p) in out.iter_mut().zip(points) {
+            *o = (self.value)(Vec3::from(*p));
+        }
+    }
+}
+
+/// What one ray leaves: its final state, its colour and what shading cost.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PixelResult {
+    /// The ray's final state.
+    pub ray: RayState,
+    /// Shaded colour (background for misses, or when not shading).
+    pub color: [u8; 4],
+    /// Value queries spent on shading.
+    pub shade_queries: u32,
+}
+
+impl PixelResult {
+    /// A pixel whose ray misses the bounding sphere.
+    pub fn missed() -> Self {
+        Self {
+            ray: RayState::missed(),
+            color: BACKGROUND,
+            shade_queries: 0,
+        }
+    }
+
+    /// The hit depth, +∞ for a miss: what [`crate::Frame::depth`] holds.
+    pub fn depth(&self) -> f32 {
+        if self.ray.status == RayStatus::Hit {
+            self.ray.t_hit
+        } else {
+            f32::INFINITY
+        }
+    }
+
+    /// Value queries of the pixel: marching plus shading.
+    pub fn value_queries(&self) -> u32 {
+        self.ray.value_queries + self.shade_queries
+    }
+}
+
+impl AsRef<RayState> for PixelResult {
+    fn as_ref(&self) -> &RayState {
+        &self.ray
+    }
+}
+
+/// One ray of the loop: where it comes from, its state, and (once shaded) its colour.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Lane {
+    /// The caller's index of this ray (a pixel); the loop does not read it.
+    pub pixel: usize,
+    /// The ray's origin (the eye).
+    pub origin: Vec3,
+    /// The ray's unit direction.
+    pub dir: Vec3,
+    /// The contract's per-ray state.
+    pub ray: RayState,
+    /// Shaded colour; [`BACKGROUND`] until a hit is shaded.
+    pub color: [u8; 4],
+    /// Value queries spent on shading (0 until shaded).
+    pub shade_queries: u32,
+}
+
+impl Lane {
+    /// The ray `origin + t·dir` of pixel `pixel`, starting at its sphere entry or at the depth
+    /// `handed` down by the cascade, whichever is further (−∞: none); a ray that misses the unit
+    /// sphere is finished before it starts.
+    pub fn new(pixel: usize, origin: Vec3, dir: Vec3, handed: f32) -> Self {
+        let ray = match sphere_interval(origin, dir) {
+            None => RayState::missed(),
+            Some((t0, t1)) => RayState::new(t0.max(handed), t1).with_handed(handed),
+        };
+        Self::with_ray(pixel, origin, dir, ray)
+    }
+
+    /// A lane with an explicit state (e.g. a march over `[t_start, t_exit]`).
+    pub fn with_ray(pixel: usize, origin: Vec3, dir: Vec3, ray: RayState) -> Self {
+        Self {
+            pixel,
+            origin,
+            dir,
+            ray,
+            color: BACKGROUND,
+            shade_queries: 0,
+        }
+    }
+
+    /// The point at depth `t` along the ray.
+    #[inline]
+    pub fn at(&self, t: f32) -> Vec3 {
+        self.origin + t * self.dir
+    }
+
+    /// Whether the lane is a hit that has not been shaded yet.
+    #[inline]
+    fn needs_shading(&self) -> bool {
+        self.ray.status == RayStatus::Hit && self.shade_queries == 0
+    }
+
+    /// What the lane leaves for its pixel.
+    pub fn result(&self) -> PixelResult {
+        PixelResult {
+            ray: self.ray,
+            color: self.color,
+            shade_queries: self.shade_queries,
+        }
+    }
+}
+
+/// The ray loop's working memory (the batches it gathers); make one per thread and reuse it.
+#[derive(Clone, Debug, Default)]
+pub struct RayLoop {
+    pts: Vec<[f32; 3]>,
+    who: Vec<usize>,
+    out: Vec<f32>,
+    vpts: Vec<[f32; 3]>,
+    vwho: Vec<usize>,
+    vout: Vec<f32>,
+}
+
+impl RayLoop {
+    /// A loop with empty batches (they grow to the largest set of lanes seen).
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// One step of every lane still marching: one SDF batch over their current points, then one
+    /// value batch over those that landed inside the domain. Returns how many lanes took the step
+    /// (0: every lane is finished; a lane that just left the sphere or ran out of steps becomes a
+    /// miss here without a query).
+    pub fn step<F: FieldEval + ?Sized>(
+        &mut self,
+        fields: &mut F,
+        params: &MarchParams,
+        lanes: &mut [Lane],
+    ) -> usize {
+        self.pts.clear();
+        self.who.clear();
+        for (k, lane) in lanes.iter_mut().enumerate() {
+            if let Some(t) = lane.ray.begin_step(params) {
+                self.pts.push(lane.at(t).to_array());
+                self.who.push(k);
+            }
+        }
+        if self.pts.is_empty() {
+            return 0;
+        }
+        self.out.resize(self.pts.len(), 0.0);
+        fields.sdfs(&self.pts, &mut self.out);
+        self.vpts.clear();
+        self.vwho.clear();
+        for (j, &k) in self.who.iter().enumerate() {
+            if lanes[k].ray.on_sdf(self.out[j], params) {
+                self.vpts.push(self.pts[j]);
+                self.vwho.push(k);
+            }
+        }
+        self.vout.resize(self.vpts.len(), 0.0);
+        fields.values(&self.vpts, &mut self.vout);
+        for (j, &k) in self.vwho.iter().enumerate() {
+            lanes[k].ray.on_value(self.vout[j], params);
+        }
+        self.who.len()
+    }
+
+    /// Shades every hit lane not shaded yet: [`SHADE_QUERIES`] central-difference value samples
+    /// at step δ around its hit point ([`gradient_points`]), all lanes in one batch, then
+    /// [`shade`]. Lanes still marching are left alone.
+    pub fn shade<F: FieldEval + ?Sized>(
+        &mut self,
+        fields: &mut F,
+        params: &MarchParams,
+        lanes: &mut [Lane],
+    ) {
+        self.vpts.clear();
+        for lane in lanes.iter() {
+            if lane.needs_shading() {
+                let p = lane.at(lane.ray.t_hit);
+                self.vpts
+                    .extend(gradient_points(p, params.delta).map(|v| v.to_array()));
+            }
+        }
+        if self.vpts.is_empty() {
+            return;
+        }
+        self.vout.resize(self.vpts.len(), 0.0);
+        fields.values(&self.vpts, &mut self.vout);
+        let mut next = 0;
+        for lane in lanes.iter_mut() {
+            if lane.needs_shading() {
+                let s = SHADE_QUERIES as usize;
+                let g: [f32; 6] = std::array::from_fn(|k| self.vout[next * s + k]);
+                lane.color = shade(g, lane.dir);
+                lane.shade_queries = SHADE_QUERIES;
+                next += 1;
+            }
+        }
+    }
+
+    /// Marches every lane to its end ([`Self::step`] until none is left), then shades the hits
+    /// when `shade` is set.
+    pub fn march<F: FieldEval + ?Sized>(
+        &mut self,
+        fields: &mut F,
+        params: &MarchParams,
+        lanes: &mut [Lane],
+        shade: bool,
+    ) {
+        while self.step(fields, params, lanes) > 0 {}
+        if shade {
+            self.shade(fields, params, lanes);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::settings::{MarchMode, RenderSettings};
+
+    /// Lanes marched together end exactly as lanes marched alone, and a per-point evaluator of a
+    /// scene gives the batched one's answers on an analytic scene.
+    #[test]
+    fn batching_does_not_change_a_lane() {
+        let scene = Scene::tangle();
+        let params = MarchParams::new(&scene, &RenderSettings::mode(MarchMode::Adaptive)).unwrap();
+        let eye = Vec3::new(0.3, 0.4, 2.8);
+        let lanes: Vec<Lane> = (0..40)
+            .map(|i| {
+                let d = (Vec3::new(i as f32 * 0.01 - 0.2, 0.05, 0.0) - eye).normalize();
+                Lane::new(i, eye, d, f32::NEG_INFINITY)
+            })
+            .collect();
+        let mut together = lanes.clone();
+        let mut fields = SceneFields::new(&scene);
+        RayLoop::new().march(&mut fields, &params, &mut together, true);
+        assert!(together.iter().any(|l| l.ray.status == RayStatus::Hit));
+        for (lane, want) in lanes.iter().zip(&together) {
+            let mut alone = [*lane];
+            let mut point = PointFields {
+                sdf: |p| scene.sdf_at(p),
+                value: |p| scene.value_at(p),
+            };
+            RayLoop::new().march(&mut point, &params, &mut alone, true);
+            assert_eq!(alone[0], *want, "lane {}", lane.pixel);
+        }
+    }
+
+    #[test]
+    fn shading_costs_six_queries_once() {
+        let scene = Scene::tangle();
+        let params = MarchParams::new(&scene, &RenderSettings::default()).unwrap();
+        let cam = nif_core::Camera::orbit(30.0, 20.0, 3.0, 16, 16);
+        let basis = cam.basis();
+        let mut lanes: Vec<Lane> = (0..256)
+            .map(|i| {
+                let dir = cam.ray_dir(&basis, (i % 16) as f32 + 0.5, (i / 16) as f32 + 0.5);
+                Lane::new(i, cam.eye, dir, f32::NEG_INFINITY)
+            })
+            .collect();
+        let mut fields = SceneFields::new(&scene);
+        let mut rl = RayLoop::new();
+        rl.march(&mut fields, &params, &mut lanes, true);
+        assert!(lanes.iter().any(|l| l.ray.status == RayStatus::Hit));
+        for l in &lanes {
+            let hit = l.ray.status == RayStatus::Hit;
+            assert_eq!(l.shade_queries, if hit { SHADE_QUERIES } else { 0 });
+            assert_eq!(l.color == BACKGROUND, !hit);
+        }
+        let before = lanes.clone();
+        rl.shade(&mut fields, &params, &mut lanes);
+        assert_eq!(lanes, before);
+    }
+}

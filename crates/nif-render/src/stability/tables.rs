@@ -1,0 +1,462 @@
+//! The stability table: every failure mode's scene measured unguarded and guarded, one
+//! [`StabilityRow`] per setting, and [`markdown_table`] to print them.
+
+use nif_core::lipschitz::{
+    domain_net_lipschitz_bound, safe_kappa, sampled_sdf_lipschitz, with_measured_lipschitz,
+};
+use nif_core::{AnalyticSdf, AnalyticValue, Camera, DomainSdf, Scene, Vec3};
+use serde::Serialize;
+
+use super::measurement::{Comparison, compare, measure, reference_frame, render_cascade};
+use super::scenes::*;
+use crate::cascade::MissHandDown;
+use crate::{Error, Frame, MarchMode, RenderSettings, Result, Retraction};
+
+/// One line of the stability table.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct StabilityRow {
+    /// The failure mode (DESIGN.md's list).
+    pub failure: &'static str,
+    /// The scene that provokes it.
+    pub scene: String,
+    /// The setting measured.
+    pub setting: String,
+    /// Whether this is a guarded (safe) setting.
+    pub guarded: bool,
+    /// The measurement against the reference.
+    pub cmp: Comparison,
+}
+
+fn settings(mode: MarchMode) -> RenderSettings {
+    RenderSettings::mode(mode)
+}
+
+struct Case<'a> {
+    failure: &'static str,
+    scene_name: &'a str,
+    truth: &'a Scene,
+    reference: &'a Frame,
+    camera: &'a Camera,
+}
+
+impl Case<'_> {
+    fn row(
+        &self,
+        scene: &Scene,
+        setting: String,
+        guarded: bool,
+        s: &RenderSettings,
+    ) -> Result<StabilityRow> {
+        Ok(StabilityRow {
+            failure: self.failure,
+            scene: self.scene_name.to_string(),
+            setting,
+            guarded,
+            cmp: measure(scene, self.truth, self.reference, self.camera, s)?,
+        })
+    }
+
+    /// A row rendered by [`render_cascade`] with [`MissHandDown::Handed`].
+    fn row_handed(
+        &self,
+        scene: &Scene,
+        setting: String,
+        s: &RenderSettings,
+    ) -> Result<StabilityRow> {
+        let frame = render_cascade(scene, self.camera, s, MissHandDown::Handed)?;
+        let tol = 2.0 * self.truth.step_delta;
+        Ok(StabilityRow {
+            failure: self.failure,
+            scene: self.scene_name.to_string(),
+            setting,
+            guarded: false,
+            cmp: compare(&frame, self.reference, self.truth, self.camera, tol),
+        })
+    }
+}
+
+/// Failure 1 rows: the thin bump (adaptive, L from the 17³ lattice; safety ×2, ×4; L from
+/// [`sampled_lipschitz`] × 1.25) and the aliased slab network (L from the 9³ lattice; from
+/// [`value_net_lipschitz_bound`]); the baseline's cost for comparison.
+///
+/// [`sampled_lipschitz`]: nif_core::lipschitz::sampled_lipschitz
+/// [`value_net_lipschitz_bound`]: nif_core::lipschitz::value_net_lipschitz_bound
+pub fn lipschitz_rows(size: u32) -> Result<Vec<StabilityRow>> {
+    let mut rows = Vec::new();
+    let bump = thin_bump_scene()?;
+    let cam = thin_bump_camera(size);
+    let reference = reference_frame(&bump, &cam)?;
+    let name = format!(
+        "Gaussian bump σ=0.04 between 17³ lattice points; L {:.2} (true {:.1})",
+        bump.lipschitz,
+        thin_bump_true_lipschitz(&bump)
+    );
+    let case = Case {
+        failure: "1. L below the real slope",
+        scene_name: &name,
+        truth: &bump,
+        reference: &reference,
+        camera: &cam,
+    };
+    let adaptive = settings(MarchMode::Adaptive);
+    rows.push(case.row(&bump, "adaptive, lattice L".into(), false, &adaptive)?);
+    for s in [2.0f32, 4.0] {
+        let st = RenderSettings {
+            lipschitz_safety: s,
+            ..adaptive
+        };
+        rows.push(case.row(&bump, format!("adaptive, lipschitz_safety {s}"), false, &st)?);
+    }
+    let guarded = with_measured_lipschitz(&bump, 20_000, 1.25);
+    rows.push(case.row(
+        &guarded,
+        format!("adaptive, L = 1.25 × sampled ({:.1})", guarded.lipschitz),
+        true,
+        &adaptive,
+    )?);
+    rows.push(case.row(
+        &bump,
+        "baseline (fixed δ)".into(),
+        true,
+        &settings(MarchMode::Baseline),
+    )?);
+
+    let slabs = aliased_slab_net_scene()?;
+    let cam = slab_camera(size);
+    let reference = reference_frame(&slabs, &cam)?;
+    let name = format!(
+        "value net sin(kx), k={SLAB_WAVE:.1}, iso 0.9; L {:.2} from a 9³ lattice",
+        slabs.lipschitz
+    );
+    let case = Case {
+        failure: "1. L below the real slope",
+        scene_name: &name,
+        truth: &slabs,
+        reference: &reference,
+        camera: &cam,
+    };
+    rows.push(case.row(&slabs, "adaptive, lattice L".into(), false, &adaptive)?);
+    let guarded = with_measured_lipschitz(&slabs, 0, 1.0);
+    rows.push(case.row(
+        &guarded,
+        format!("adaptive, L = network bound ({:.1})", guarded.lipschitz),
+        true,
+        &adaptive,
+    )?);
+    rows.push(case.row(
+        &slabs,
+        "baseline (fixed δ)".into(),
+        true,
+        &settings(MarchMode::Baseline),
+    )?);
+    Ok(rows)
+}
+
+/// Failure 2 rows: the ×2 overestimating wall at κ = 1, 0.9, 0.5, and κ from the network's bound
+/// and from its sampled gradient × 1.1.
+pub fn kappa_rows(size: u32) -> Result<Vec<StabilityRow>> {
+    let (neural, truth) = overestimating_wall_scene(2.0)?;
+    let cam = wall_camera(size);
+    let reference = reference_frame(&truth, &cam)?;
+    let name = "ReLU-net SDF = 2 × wall SDF (wall 0.06 ≈ 4δ)";
+    let case = Case {
+        failure: "2. SDF overestimates",
+        scene_name: name,
+        truth: &truth,
+        reference: &reference,
+        camera: &cam,
+    };
+    let mut rows = Vec::new();
+    for k in [1.0f32, 0.9, 0.5] {
+        let s = RenderSettings {
+            kappa: Some(k),
+            ..settings(MarchMode::Combined)
+        };
+        rows.push(case.row(&neural, format!("combined, κ = {k}"), k <= 0.5, &s)?);
+    }
+    let DomainSdf::Net(net) = &neural.domain else {
+        return Err(Error::InvalidSettings(
+            "the wall's domain is a network".into(),
+        ));
+    };
+    let kb = safe_kappa(domain_net_lipschitz_bound(net));
+    let s = RenderSettings {
+        kappa: Some(kb),
+        ..settings(MarchMode::Combined)
+    };
+    rows.push(case.row(
+        &neural,
+        format!("combined, κ = 1/bound = {kb:.3}"),
+        true,
+        &s,
+    )?);
+    let ks = safe_kappa(1.1 * sampled_sdf_lipschitz(&neural, 4000));
+    let s = RenderSettings {
+        kappa: Some(ks),
+        ..settings(MarchMode::Combined)
+    };
+    rows.push(case.row(
+        &neural,
+        format!("combined, κ = 1/(1.1 × sampled) = {ks:.3}"),
+        true,
+        &s,
+    )?);
+    let exact = RenderSettings {
+        kappa: Some(1.0),
+        ..settings(MarchMode::Combined)
+    };
+    rows.push(case.row(&truth, "exact SDF, κ = 1 (cost floor)".into(), true, &exact)?);
+    Ok(rows)
+}
+
+/// Failure 3 rows: the sub-pixel bars in the combined and LoD modes with 4 levels (derived and
+/// literal retraction, each also with [`MissHandDown::Handed`]), 2 levels, safety ×8 in the
+/// retraction, and one level (no cascade); the tangle with either retraction.
+pub fn cascade_rows(size: u32) -> Result<Vec<StabilityRow>> {
+    let scene = sub_pixel_bars_scene()?;
+    let cam = bars_camera(size);
+    let reference = reference_frame(&scene, &cam)?;
+    let name = "5 bars 0.024 wide (≈ 1/10 coarse px at 64²) in front of a surface";
+    let case = Case {
+        failure: "3. cascade skips sub-pixel features",
+        scene_name: name,
+        truth: &scene,
+        reference: &reference,
+        camera: &cam,
+    };
+    let mut rows = Vec::new();
+    for mode in [MarchMode::Lod, MarchMode::Combined] {
+        for retraction in [Retraction::Derived, Retraction::Literal] {
+            let s = RenderSettings {
+                retraction,
+                ..settings(mode)
+            };
+            rows.push(case.row(
+                &scene,
+                format!("{}, K = 4, {retraction:?}", mode.name()),
+                false,
+                &s,
+            )?);
+            let setting = format!(
+                "{}, K = 4, {retraction:?}, misses hand down nothing",
+                mode.name()
+            );
+            rows.push(case.row_handed(&scene, setting, &s)?);
+        }
+        let s = RenderSettings {
+            lod_levels: 2,
+            ..settings(mode)
+        };
+        rows.push(case.row(&scene, format!("{}, K = 2", mode.name()), false, &s)?);
+        let s = RenderSettings {
+            lipschitz_safety: 8.0,
+            ..settings(mode)
+        };
+        rows.push(case.row(
+            &scene,
+            format!("{}, K = 4, lipschitz_safety 8", mode.name()),
+            false,
+            &s,
+        )?);
+    }
+    rows.push(case.row(
+        &scene,
+        "adaptive (K = 1, no cascade)".into(),
+        true,
+        &settings(MarchMode::Adaptive),
+    )?);
+    rows.push(case.row(
+        &scene,
+        "baseline (K = 1)".into(),
+        true,
+        &settings(MarchMode::Baseline),
+    )?);
+    let tangle = Scene::tangle();
+    let cam = Camera::orbit(30.0, 20.0, 3.0, size, size);
+    let reference = reference_frame(&tangle, &cam)?;
+    let case = Case {
+        failure: "3. cascade retraction",
+        scene_name: "tangle",
+        truth: &tangle,
+        reference: &reference,
+        camera: &cam,
+    };
+    for retraction in [Retraction::Derived, Retraction::Literal] {
+        let s = RenderSettings {
+            retraction,
+            ..settings(MarchMode::Combined)
+        };
+        rows.push(case.row(
+            &tangle,
+            format!("combined, K = 4, {retraction:?}"),
+            retraction == Retraction::Derived,
+            &s,
+        )?);
+        let setting = format!("combined, K = 4, {retraction:?}, misses hand down nothing");
+        rows.push(case.row_handed(&tangle, setting, &s)?);
+    }
+    rows.push(case.row(
+        &tangle,
+        "adaptive (K = 1)".into(),
+        true,
+        &settings(MarchMode::Adaptive),
+    )?);
+    Ok(rows)
+}
+
+/// Failure 4 rows: the grazing seam with ε = δ (the default), δ/10 and δ/100, and with 4× the
+/// step budget (which is not what binds); the tangle seen from inside the sphere and from inside
+/// the domain.
+pub fn grazing_rows(size: u32) -> Result<Vec<StabilityRow>> {
+    let mut rows = Vec::new();
+    let scene = grazing_face_scene()?;
+    let cam = grazing_camera(size);
+    let reference = reference_frame(&scene, &cam)?;
+    let name = "sheet meeting a box face at a grazing angle; rays grazing a lower face";
+    let case = Case {
+        failure: "4. grazing rays, seams",
+        scene_name: name,
+        truth: &scene,
+        reference: &reference,
+        camera: &cam,
+    };
+    let budget = scene.default_max_steps();
+    for mode in [MarchMode::Baseline, MarchMode::Combined] {
+        rows.push(case.row(
+            &scene,
+            format!("{}, ε = δ (default)", mode.name()),
+            false,
+            &settings(mode),
+        )?);
+        let more = RenderSettings {
+            max_steps: Some(budget * 4),
+            ..settings(mode)
+        };
+        rows.push(case.row(
+            &scene,
+            format!("{}, ε = δ, 4× step budget", mode.name()),
+            false,
+            &more,
+        )?);
+        for f in [0.1f32, 0.01] {
+            let small = RenderSettings {
+                epsilon_factor: f,
+                ..settings(mode)
+            };
+            rows.push(case.row(
+                &scene,
+                format!("{}, ε = δ/{}", mode.name(), (1.0 / f).round()),
+                true,
+                &small,
+            )?);
+        }
+    }
+    let tangle = Scene::tangle();
+    let inside_sphere = Camera::look_at(
+        Vec3::new(0.1, 0.2, 0.85),
+        Vec3::ZERO,
+        Vec3::Y,
+        60.0,
+        size,
+        size,
+    );
+    let inside_domain = Camera::look_at(
+        Vec3::new(0.05, 0.1, 0.2),
+        Vec3::new(0.3, 0.0, -1.0),
+        Vec3::Y,
+        70.0,
+        size,
+        size,
+    );
+    for (cam, name) in [
+        (inside_sphere, "tangle, camera inside the sphere"),
+        (inside_domain, "tangle, camera inside the domain"),
+    ] {
+        let reference = reference_frame(&tangle, &cam)?;
+        let case = Case {
+            failure: "4. camera inside",
+            scene_name: name,
+            truth: &tangle,
+            reference: &reference,
+            camera: &cam,
+        };
+        for mode in [MarchMode::Baseline, MarchMode::Combined] {
+            rows.push(case.row(&tangle, mode.name().into(), true, &settings(mode))?);
+        }
+    }
+    Ok(rows)
+}
+
+/// Failure 5 rows: a constant field (L = 0), an isovalue outside the range, an empty (neural)
+/// domain; each in the baseline and combined modes. The reference of each is empty.
+pub fn degenerate_rows(size: u32) -> Result<Vec<StabilityRow>> {
+    let mut rows = Vec::new();
+    let cam = Camera::orbit(30.0, 20.0, 3.0, size, size);
+    let constant = Scene::analytic(
+        AnalyticValue::Constant { value: 1.0 },
+        AnalyticSdf::unit_cube(),
+        0.5,
+        65,
+    )?;
+    let out_of_range = Scene::tangle().with_iso(0.5);
+    let empty = empty_domain_net_scene()?;
+    for (scene, name) in [
+        (&constant, "constant field, L = 0"),
+        (&out_of_range, "tangle, isovalue 0.5 above the range"),
+        (&empty, "domain net +0.3 everywhere (empty domain)"),
+    ] {
+        let reference = reference_frame(scene, &cam)?;
+        let case = Case {
+            failure: "5. degenerate data",
+            scene_name: name,
+            truth: scene,
+            reference: &reference,
+            camera: &cam,
+        };
+        for mode in [MarchMode::Baseline, MarchMode::Combined] {
+            rows.push(case.row(scene, mode.name().into(), true, &settings(mode))?);
+        }
+    }
+    Ok(rows)
+}
+
+/// Every row of the stability table at `size`² pixels.
+pub fn all_rows(size: u32) -> Result<Vec<StabilityRow>> {
+    let mut rows = lipschitz_rows(size)?;
+    rows.extend(kappa_rows(size)?);
+    rows.extend(cascade_rows(size)?);
+    rows.extend(grazing_rows(size)?);
+    rows.extend(degenerate_rows(size)?);
+    Ok(rows)
+}
+
+/// The rows as a markdown table.
+pub fn markdown_table(rows: &[StabilityRow]) -> String {
+    let mut s = String::from(
+        "| failure | scene | setting | guard | ref hits | wrong (% of ref) | missed | spurious | far > 2δ | mean / max depth err | outside domain | NaN | queries/px | max steps |\n\
+         |---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+    );
+    for r in rows {
+        let c = &r.cmp;
+        s += &format!(
+            "| {} | {} | {} | {} | {} | {} ({:.1} %) | {} | {} | {} | {:.4} / {:.3} | {} | {} | {:.1} | {} |\n",
+            r.failure,
+            r.scene,
+            r.setting,
+            if r.guarded { "yes" } else { "no" },
+            c.reference_hits,
+            c.wrong(),
+            100.0 * c.wrong_fraction(),
+            c.missed,
+            c.spurious,
+            c.depth_far,
+            c.depth_mean,
+            c.depth_max,
+            c.outside_domain,
+            c.nan_depths,
+            c.queries_per_pixel,
+            c.max_steps,
+        );
+    }
+    s
+}

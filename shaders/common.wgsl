@@ -1,33 +1,58 @@
 // common.wgsl — shared by every nif compute pipeline (march and LoD).
 //
 // The dispatch parameters, the buffers, and the small vector helpers of glam written out in
-// glam's operation order, so that the kernels compute what `crates/nif-render/src/march.rs` and
-// `nif_core::Camera::ray_dir` compute on the CPU (DESIGN.md, "The renderer contract").
+// glam's operation order, so that the kernels compute what `crates/nif-render/src/march.rs`,
+// `ray_loop.rs`, `cascade.rs` and `nif_core::Camera::ray_dir` compute on the CPU (DESIGN.md, "The renderer contract").
 //
-// `Params` must match `GpuParams` in `crates/nif-render/src/gpu/layout.rs`.
+// `Params` must match `GpuParams` in `crates/nif-render/src/gpu/layout.rs` field for field (a
+// test there compares naga's layout of it with the Rust struct). Each vec3 is completed to 16
+// bytes by the scalar after it.
 
 struct Params {
-    // xyz: the eye (normalised space); w: tan(fov_y / 2).
-    eye: vec4<f32>,
-    // xyz: the image-plane x axis; w: the full-resolution width in pixels.
-    right: vec4<f32>,
-    // xyz: the image-plane y axis; w: the full-resolution height in pixels.
-    up: vec4<f32>,
-    // xyz: the viewing direction; w: the normalised isovalue.
-    forward: vec4<f32>,
-    // δ, L (× safety), κ, ε — `MarchParams`.
-    march: vec4<f32>,
-    // this pass's scale (full-resolution pixels per pass pixel), this pass's pixel angle
-    // (for the retraction), +∞, −∞ (WGSL has no infinity literal).
-    lod: vec4<f32>,
-    // max_steps, adaptive (0/1), refine (0/1), retraction (0 derived, 1 literal).
-    flags: vec4<u32>,
-    // pass width, pass height, index of this pass's first record, has a handed-down start (0/1).
-    pass_info: vec4<u32>,
-    // first row of this dispatch's band, rows in the band, shade hits (0/1), 0.
-    band: vec4<u32>,
-    // the finer pass the LoD kernels write for: width, height, 0, 0.
-    fine: vec4<u32>,
+    // The camera (`Camera::basis`): the eye in normalised space, tan(fov_y / 2), the image
+    // plane's axes and the viewing direction, the full-resolution size in pixels.
+    eye: vec3<f32>,
+    tan_half_fov: f32,
+    right: vec3<f32>,
+    full_width: f32,
+    up: vec3<f32>,
+    full_height: f32,
+    forward: vec3<f32>,
+    // `MarchParams`: the normalised isovalue, δ, L (× safety), κ, ε.
+    iso: f32,
+    delta: f32,
+    lipschitz: f32,
+    kappa: f32,
+    epsilon: f32,
+    // This pass of the `LodCascade` (`CascadePass`): full-resolution pixels per pass pixel, the
+    // pass pixel's angle (for the retraction).
+    pass_scale: f32,
+    pixel_angle: f32,
+    // +∞ and −∞ (WGSL has no infinity literal).
+    infinity: f32,
+    neg_infinity: f32,
+    // `MarchParams` again: steps per ray, adaptive (0/1), refine (0/1); the retraction
+    // (0 derived, 1 literal).
+    max_steps: u32,
+    adaptive: u32,
+    refine: u32,
+    literal_retraction: u32,
+    // The pass: its size, the index of its first record (`CascadePass::first_pixel`), whether
+    // it has start depths handed down (0/1).
+    pass_width: u32,
+    pass_height: u32,
+    first_record: u32,
+    has_start: u32,
+    // This dispatch's band of rows: the first, how many, whether to shade hits (0/1).
+    band_start: u32,
+    band_rows: u32,
+    shade_hits: u32,
+    pad0: u32,
+    // The finer pass the LoD kernel writes for.
+    fine_width: u32,
+    fine_height: u32,
+    pad1: u32,
+    pad2: u32,
 }
 
 @group(0) @binding(0) var<uniform> P: Params;
@@ -43,11 +68,11 @@ struct Params {
 @group(0) @binding(5) var<storage, read_write> start: array<f32>;
 
 fn inf() -> f32 {
-    return P.lod.z;
+    return P.infinity;
 }
 
 fn neg_inf() -> f32 {
-    return P.lod.w;
+    return P.neg_infinity;
 }
 
 // glam's `Vec3::dot`: (x·x') + (y·y') + (z·z'), left to right.
@@ -72,11 +97,11 @@ fn max_element3(a: vec3<f32>) -> f32 {
 
 // `Camera::ray_dir`: the unit direction through full-resolution pixel position (x, y).
 fn ray_dir(x: f32, y: f32) -> vec3<f32> {
-    let w = P.right.w;
-    let h = P.up.w;
-    let u = (2.0 * x / w - 1.0) * P.eye.w * (w / h);
-    let v = (1.0 - 2.0 * y / h) * P.eye.w;
-    return normalize3(P.forward.xyz + u * P.right.xyz + v * P.up.xyz);
+    let w = P.full_width;
+    let h = P.full_height;
+    let u = (2.0 * x / w - 1.0) * P.tan_half_fov * (w / h);
+    let v = (1.0 - 2.0 * y / h) * P.tan_half_fov;
+    return normalize3(P.forward + u * P.right + v * P.up);
 }
 
 // `march::sphere_interval`: (max(t0, 0), t1, 1) inside the unit sphere, (0, 0, 0) on a miss.

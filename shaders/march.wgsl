@@ -1,5 +1,6 @@
 // march.wgsl — one pass of the hybrid sphere-tracing / ray-marching loop, one invocation per
-// pixel. A line-for-line port of `RayState` in `crates/nif-render/src/march.rs`:
+// pixel: `RayLoop::march` of `crates/nif-render/src/ray_loop.rs` for a single lane, and a
+// line-for-line port of `RayState` in `crates/nif-render/src/march.rs`:
 //
 //   t = start; prev_inside = false
 //   loop:
@@ -43,9 +44,9 @@ fn ray_missed() -> RayState {
 
 // `MarchParams::inside_step`.
 fn inside_step(r: f32) -> f32 {
-    let delta = P.march.x;
-    let lipschitz = P.march.y;
-    if P.flags.y == 0u {
+    let delta = P.delta;
+    let lipschitz = P.lipschitz;
+    if P.adaptive == 0u {
         return delta;
     } else if lipschitz > 0.0 {
         return max(delta, abs(r) / lipschitz);
@@ -61,7 +62,7 @@ fn begin_step(ray: ptr<function, RayState>) -> bool {
     if (*ray).status != MARCHING {
         return false;
     }
-    if (*ray).t > (*ray).t_exit || (*ray).steps >= P.flags.x {
+    if (*ray).t > (*ray).t_exit || (*ray).steps >= P.max_steps {
         (*ray).status = MISS;
         return false;
     }
@@ -73,7 +74,7 @@ fn begin_step(ray: ptr<function, RayState>) -> bool {
 fn on_sdf(ray: ptr<function, RayState>, s: f32) -> bool {
     if s > 0.0 {
         (*ray).prev_inside = false;
-        (*ray).t += max(P.march.z * s, P.march.w);
+        (*ray).t += max(P.kappa * s, P.epsilon);
         return false;
     } else {
         (*ray).value_queries += 1u;
@@ -83,7 +84,7 @@ fn on_sdf(ray: ptr<function, RayState>, s: f32) -> bool {
 
 // `RayState::on_value`.
 fn on_value(ray: ptr<function, RayState>, v: f32) {
-    let r = v - P.forward.w;
+    let r = v - P.iso;
     if (*ray).prev_inside {
         let dt = (*ray).t - (*ray).prev_t;
         if dt > 0.0 {
@@ -91,7 +92,7 @@ fn on_value(ray: ptr<function, RayState>, v: f32) {
         }
         if ((*ray).prev_r <= 0.0) != (r <= 0.0) {
             (*ray).status = HIT;
-            if P.flags.z != 0u {
+            if P.refine != 0u {
                 (*ray).t_hit = (*ray).prev_t + dt * ((*ray).prev_r / ((*ray).prev_r - r));
             } else {
                 (*ray).t_hit = (*ray).t;
@@ -113,7 +114,9 @@ fn reached(ray: RayState) -> f32 {
     return min(ray.t, ray.t_exit);
 }
 
-// One pass (or one band of rows of it): `cpu::march_pass` for one pixel.
+// One pass (or one band of rows of it): `cpu::march_pass` for one pixel, i.e. its `Lane::new`
+// (the ray through the pixel of this `CascadePass`, starting at its sphere entry or the handed-down
+// depth) marched by `RayLoop::step` until it ends, then `RayLoop::shade`.
 //
 // Shading is folded into the march loop: once a ray has hit, the loop goes on for the six
 // central-difference samples. So `scene_value` and `scene_sdf` each have exactly one call site and
@@ -122,27 +125,29 @@ fn reached(ray: RayState) -> f32 {
 @compute @workgroup_size(8, 8, 1)
 fn march(@builtin(global_invocation_id) gid: vec3<u32>) {
     let x = gid.x;
-    let y = P.band.x + gid.y;
-    if x >= P.pass_info.x || y >= P.pass_info.y || gid.y >= P.band.y {
+    let y = P.band_start + gid.y;
+    if x >= P.pass_width || y >= P.pass_height || gid.y >= P.band_rows {
         return;
     }
-    let i = y * P.pass_info.x + x;
-    let scale = P.lod.x;
-    let eye = P.eye.xyz;
+    let i = y * P.pass_width + x;
+    let scale = P.pass_scale;
+    let eye = P.eye;
     let dir = ray_dir((f32(x) + 0.5) * scale, (f32(y) + 0.5) * scale);
+    // `Lane::new`.
     var ray: RayState;
     let interval = sphere_interval(eye, dir);
     if interval.z == 0.0 {
         ray = ray_missed();
     } else {
         var handed = neg_inf();
-        if P.pass_info.w != 0u {
+        if P.has_start != 0u {
             handed = start[i];
         }
         ray = ray_new(max(interval.x, handed), interval.y);
         ray.handed = handed;
     }
-    let shading = P.band.z != 0u;
+    // `RayLoop::step` until the ray ends, then `RayLoop::shade` (for a hit, when shading).
+    let shading = P.shade_hits != 0u;
     var samples: array<f32, 6>;
     var shade_k = 0u;
     loop {
@@ -173,7 +178,7 @@ fn march(@builtin(global_invocation_id) gid: vec3<u32>) {
     if shade_k == SHADE_QUERIES {
         color = shade(samples, dir);
     }
-    let o = P.pass_info.z + i;
+    let o = P.first_record + i;
     lod_state[o] = vec4<f32>(reached(ray), ray.slope, ray.handed, 0.0);
     var depth = inf();
     var hit = 0u;

@@ -20,7 +20,7 @@ fn channel(b: f32, ndotv: f32, spec: f32) -> u32 {
 
 // `march::gradient_points(p, δ)[k]`: p ± δ·e_axis in the order +x, −x, +y, −y, +z, −z.
 fn gradient_point(p: vec3<f32>, k: u32) -> vec3<f32> {
-    let h = P.march.x;
+    let h = P.delta;
     let axis = k / 2u;
     let e = vec3<f32>(select(0.0, h, axis == 0u), select(0.0, h, axis == 1u), select(0.0, h, axis == 2u));
     if k % 2u == 0u {

@@ -3,30 +3,76 @@
 use bytemuck::{Pod, Zeroable};
 
 /// One dispatch's parameters: camera, march numbers, and which pass / band / hand-down it is.
-/// Must match `Params` in `shaders/common.wgsl` (every member a 16-byte `vec4`).
+/// Must match `Params` in `shaders/common.wgsl`, field for field: the same names in the same
+/// order, each `[f32; 3]` a `vec3<f32>` that the scalar after it completes to 16 bytes, so the
+/// struct is 10 rows of 16 bytes (checked against naga's layout in this module's tests).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub(crate) struct GpuParams {
-    /// xyz eye, w tan(fov/2).
-    pub(crate) eye: [f32; 4],
-    /// xyz right, w full width.
-    pub(crate) right: [f32; 4],
-    /// xyz up, w full height.
-    pub(crate) up: [f32; 4],
-    /// xyz forward, w normalised isovalue.
-    pub(crate) forward: [f32; 4],
-    /// δ, L, κ, ε.
-    pub(crate) march: [f32; 4],
-    /// pass scale, pass pixel angle, +∞, −∞.
-    pub(crate) lod: [f32; 4],
-    /// max_steps, adaptive, refine, retraction.
-    pub(crate) flags: [u32; 4],
-    /// pass width, height, first record, has a start.
-    pub(crate) pass_info: [u32; 4],
-    /// first row, rows, shade, 0.
-    pub(crate) band: [u32; 4],
-    /// finer pass width, height, 0, 0.
-    pub(crate) fine: [u32; 4],
+    /// The eye, normalised space.
+    pub(crate) eye: [f32; 3],
+    /// tan(fov_y / 2).
+    pub(crate) tan_half_fov: f32,
+    /// The image plane's x axis.
+    pub(crate) right: [f32; 3],
+    /// The full-resolution width in pixels.
+    pub(crate) full_width: f32,
+    /// The image plane's y axis.
+    pub(crate) up: [f32; 3],
+    /// The full-resolution height in pixels.
+    pub(crate) full_height: f32,
+    /// The viewing direction.
+    pub(crate) forward: [f32; 3],
+    /// The normalised isovalue (`MarchParams::iso`).
+    pub(crate) iso: f32,
+    /// Marching step δ (`MarchParams::delta`).
+    pub(crate) delta: f32,
+    /// L × the safety factor (`MarchParams::lipschitz`).
+    pub(crate) lipschitz: f32,
+    /// Sphere-tracing factor κ (`MarchParams::kappa`).
+    pub(crate) kappa: f32,
+    /// Smallest sphere-tracing step ε (`MarchParams::epsilon`).
+    pub(crate) epsilon: f32,
+    /// Full-resolution pixels per pass pixel (`CascadePass::scale`).
+    pub(crate) pass_scale: f32,
+    /// This pass's pixel angle, for the retraction (`CascadePass::pixel_angle`).
+    pub(crate) pixel_angle: f32,
+    /// +∞ (WGSL has no infinity literal).
+    pub(crate) infinity: f32,
+    /// −∞.
+    pub(crate) neg_infinity: f32,
+    /// Steps per ray per pass (`MarchParams::max_steps`).
+    pub(crate) max_steps: u32,
+    /// Lipschitz-adaptive steps (0/1).
+    pub(crate) adaptive: u32,
+    /// Refine hits between their last two samples (0/1).
+    pub(crate) refine: u32,
+    /// The retraction: 0 derived, 1 literal (`Retraction`).
+    pub(crate) literal_retraction: u32,
+    /// This pass's width.
+    pub(crate) pass_width: u32,
+    /// This pass's height.
+    pub(crate) pass_height: u32,
+    /// Index of this pass's first record (`CascadePass::first_pixel`).
+    pub(crate) first_record: u32,
+    /// Whether this pass has start depths handed down (0/1).
+    pub(crate) has_start: u32,
+    /// First row of this dispatch's band.
+    pub(crate) band_start: u32,
+    /// Rows in the band.
+    pub(crate) band_rows: u32,
+    /// Shade hits (0/1; the last pass).
+    pub(crate) shade_hits: u32,
+    /// Padding to 16 bytes.
+    pub(crate) pad0: u32,
+    /// The finer pass the LoD kernel writes for: its width.
+    pub(crate) fine_width: u32,
+    /// Its height.
+    pub(crate) fine_height: u32,
+    /// Padding to 16 bytes.
+    pub(crate) pad1: u32,
+    /// Padding to 16 bytes.
+    pub(crate) pad2: u32,
 }
 
 /// Bytes of one per-pixel record (`vec4<u32>`: depth bits, steps, value queries | hit << 31,
@@ -35,3 +81,64 @@ pub(crate) const RECORD_BYTES: u64 = 16;
 
 /// The hit flag in a record's third word.
 pub(crate) const HIT_BIT: u32 = 1 << 31;
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+
+    /// `(name, offset, size)` of every field of a Rust struct, in declaration order.
+    macro_rules! fields {
+        ($t:ty; $($f:ident),* $(,)?) => {{
+            let x = <$t>::default();
+            vec![$((
+                stringify!($f).to_string(),
+                std::mem::offset_of!($t, $f) as u32,
+                std::mem::size_of_val(&x.$f) as u32,
+            )),*]
+        }};
+    }
+    pub(crate) use fields;
+
+    /// `(name, offset, size)` of every member of WGSL struct `name` in `source`, as naga lays it
+    /// out, and the struct's size.
+    pub(crate) fn wgsl_layout(source: &str, name: &str) -> (Vec<(String, u32, u32)>, u32) {
+        let module = naga::front::wgsl::parse_str(source).unwrap();
+        let (_, ty) = module
+            .types
+            .iter()
+            .find(|(_, t)| t.name.as_deref() == Some(name))
+            .unwrap_or_else(|| panic!("no struct {name}"));
+        let naga::TypeInner::Struct { members, span } = &ty.inner else {
+            panic!("{name} is not a struct");
+        };
+        let members = members
+            .iter()
+            .map(|m| {
+                (
+                    m.name.clone().unwrap_or_default(),
+                    m.offset,
+                    module.types[m.ty].inner.size(module.to_ctx()),
+                )
+            })
+            .collect();
+        (members, *span)
+    }
+
+    #[test]
+    fn gpu_params_match_the_wgsl_uniform_field_for_field() {
+        let rust = fields!(GpuParams;
+            eye, tan_half_fov, right, full_width, up, full_height, forward, iso,
+            delta, lipschitz, kappa, epsilon, pass_scale, pixel_angle, infinity, neg_infinity,
+            max_steps, adaptive, refine, literal_retraction,
+            pass_width, pass_height, first_record, has_start,
+            band_start, band_rows, shade_hits, pad0, fine_width, fine_height, pad1, pad2,
+        );
+        // Every byte of the struct is one of the fields listed.
+        let covered: u32 = rust.iter().map(|f| f.2).sum();
+        assert_eq!(covered as usize, size_of::<GpuParams>());
+        let (wgsl, span) = wgsl_layout(&super::super::codegen::lod_wgsl(), "Params");
+        assert_eq!(wgsl, rust);
+        assert_eq!(span as usize, size_of::<GpuParams>());
+        assert_eq!(size_of::<GpuParams>(), 160);
+    }
+}

@@ -1,9 +1,10 @@
 //! The wgpu backend: the renderer contract as WGSL compute kernels, held to the CPU reference.
 //!
-//! One frame is one submission: for each pass of the cascade, the march kernel (in row bands, so
-//! no single dispatch runs long enough to trip a driver watchdog), then one dispatch that
-//! retracts its depths, upscales them ×2 and min-pools them with the 3×3 cross for the next
-//! pass; the last pass shades its hits. The per-pixel records of every pass (depth, steps, value queries, hit,
+//! One frame is one submission: for each pass of the [`LodCascade`] (the CPU backend's pass
+//! plan), the march kernel (in row bands, so no single dispatch runs long enough to trip a
+//! driver watchdog), then one dispatch that retracts its depths, upscales them ×2 and min-pools
+//! them with the 3×3 cross for the next pass ([`LodCascade::hand_down`]); the last pass shades
+//! its hits. The per-pixel records of every pass (depth, steps, value queries, hit,
 //! colour) are copied back once, so [`FrameStats`] totals are exact and defined as the CPU's.
 //!
 //! [`WgpuRenderer::render_to_texture`] is the same cascade without the copy back: a counting
@@ -55,6 +56,9 @@
 //! - lavapipe vs the CPU backend (2 busy cores): the tangle is about even (×0.75–1.4 frame time
 //!   by mode and size); neural scenes run 2–4× slower on lavapipe, which is why `auto` prefers
 //!   the CPU backend when the only adapter is a software one.
+//!
+//! [`LodCascade`]: crate::cascade::LodCascade
+//! [`LodCascade::hand_down`]: crate::cascade::LodCascade::hand_down
 
 pub mod codegen;
 mod layout;
@@ -67,7 +71,7 @@ use std::time::{Duration, Instant};
 
 use nif_core::{Camera, Scene};
 
-use crate::cascade::LodCascade;
+use crate::cascade::{CascadePass, LodCascade};
 use crate::frame::{Frame, FrameStats, PassStats};
 use crate::march::{self, MarchParams};
 use crate::settings::{RenderSettings, Retraction};
@@ -696,32 +700,35 @@ enum Dispatch {
 
 fn base_params(camera: &Camera, params: &MarchParams, settings: &RenderSettings) -> GpuParams {
     let b = camera.basis();
-    let e = camera.eye;
     GpuParams {
-        eye: [e.x, e.y, e.z, b.tan_half_fov],
-        right: [b.right.x, b.right.y, b.right.z, camera.width as f32],
-        up: [b.up.x, b.up.y, b.up.z, camera.height as f32],
-        forward: [b.forward.x, b.forward.y, b.forward.z, params.iso],
-        march: [params.delta, params.lipschitz, params.kappa, params.epsilon],
-        lod: [0.0, 0.0, f32::INFINITY, f32::NEG_INFINITY],
-        flags: [
-            params.max_steps,
-            u32::from(params.adaptive),
-            u32::from(params.refine),
-            u32::from(settings.retraction == Retraction::Literal),
-        ],
+        eye: camera.eye.to_array(),
+        tan_half_fov: b.tan_half_fov,
+        right: b.right.to_array(),
+        full_width: camera.width as f32,
+        up: b.up.to_array(),
+        full_height: camera.height as f32,
+        forward: b.forward.to_array(),
+        iso: params.iso,
+        delta: params.delta,
+        lipschitz: params.lipschitz,
+        kappa: params.kappa,
+        epsilon: params.epsilon,
+        infinity: f32::INFINITY,
+        neg_infinity: f32::NEG_INFINITY,
+        max_steps: params.max_steps,
+        adaptive: u32::from(params.adaptive),
+        refine: u32::from(params.refine),
+        literal_retraction: u32::from(settings.retraction == Retraction::Literal),
         ..GpuParams::default()
     }
 }
 
-/// The plan of one frame: its passes, their records, the dispatches, the scene's numbers.
+/// The plan of one frame: its cascade (passes and where their records start), the dispatches,
+/// the scene's numbers.
 struct FramePlan {
     shape: ShaderShape,
     weights: Vec<f32>,
-    sizes: Vec<(u32, u32)>,
-    offsets: Vec<u64>,
-    /// Records over every pass.
-    total: u64,
+    cascade: LodCascade,
     /// Pixels of the final image.
     full: u64,
     plan: Vec<Dispatch>,
@@ -923,9 +930,9 @@ fn submission_chunks(plan: &[Dispatch], budget: u64) -> Vec<std::ops::Range<usiz
     for (k, d) in plan.iter().enumerate() {
         let cost = match d {
             Dispatch::March { params, .. } => {
-                u64::from(params.band[1])
-                    * u64::from(params.pass_info[0])
-                    * u64::from(params.flags[0].max(1))
+                u64::from(params.band_rows)
+                    * u64::from(params.pass_width)
+                    * u64::from(params.max_steps.max(1))
             }
             Dispatch::Upscale { .. } => 0,
         };
@@ -957,55 +964,52 @@ impl WgpuRenderer {
         let weights = shape.params(scene)?;
         self.pipeline(&shape)?;
 
-        // The frame's plan: passes, their records, the dispatches.
-        let sizes = LodCascade::pass_sizes(camera.width, camera.height, settings.passes());
-        let mut offsets = Vec::with_capacity(sizes.len());
-        let mut total = 0u64;
-        for &(w, h) in &sizes {
-            offsets.push(total);
-            total += u64::from(w) * u64::from(h);
-        }
+        // The frame's plan: the cascade's passes, their records, the dispatches.
+        let cascade = LodCascade::new(camera, settings);
         let base = base_params(camera, &params, settings);
         let mut plan = Vec::new();
-        for (level, &(w, h)) in sizes.iter().enumerate() {
-            let scale = (1u32 << (sizes.len() - 1 - level)) as f32;
-            let is_last = level + 1 == sizes.len();
-            let offset = u32::try_from(offsets[level])
+        for pass in cascade.passes() {
+            let (w, h) = (pass.width, pass.height);
+            let first_record = u32::try_from(pass.first_pixel)
                 .map_err(|_| Error::InvalidSettings("frame too large".into()))?;
             let mut p = base;
-            p.lod[0] = scale;
-            p.lod[1] = camera.pixel_angle() * scale;
-            p.pass_info = [w, h, offset, u32::from(level > 0)];
+            p.pass_scale = pass.scale;
+            p.pixel_angle = pass.pixel_angle;
+            p.pass_width = w;
+            p.pass_height = h;
+            p.first_record = first_record;
+            p.has_start = u32::from(pass.level > 0);
             let rows = self.band_rows(w, params.max_steps, budget);
             let mut row0 = 0;
             while row0 < h {
                 let band = rows.min(h - row0);
                 let mut pb = p;
-                pb.band = [row0, band, u32::from(is_last), 0];
+                pb.band_start = row0;
+                pb.band_rows = band;
+                pb.shade_hits = u32::from(pass.last);
                 plan.push(Dispatch::March {
                     params: pb,
                     groups: (w.div_ceil(8), band.div_ceil(8)),
                 });
                 row0 += band;
             }
-            if !is_last {
-                let (fw, fh) = sizes[level + 1];
+            if let Some(fine) = cascade.finer(pass) {
                 let mut pl = p;
-                pl.fine = [fw, fh, 0, 0];
+                pl.fine_width = fine.width;
+                pl.fine_height = fine.height;
                 plan.push(Dispatch::Upscale {
                     params: pl,
-                    groups: (fw.div_ceil(8), fh.div_ceil(8)),
+                    groups: (fine.width.div_ceil(8), fine.height.div_ceil(8)),
                 });
             }
         }
         let full = u64::from(camera.width) * u64::from(camera.height);
+        let total = cascade.total_pixels();
         self.ensure_buffers(total, full, plan.len() as u64, weights.len() as u64)?;
         Ok(FramePlan {
             shape,
             weights,
-            sizes,
-            offsets,
-            total,
+            cascade,
             full,
             plan,
         })
@@ -1159,8 +1163,8 @@ impl WgpuRenderer {
         }
         let budget = self.submission_steps.unwrap_or(u64::MAX);
         let fp = self.plan_frame(scene, camera, settings, budget)?;
-        let passes = fp.sizes.len() as u64;
-        self.ensure_present(passes)?;
+        let passes = fp.cascade.passes();
+        self.ensure_present(passes.len() as u64)?;
         let (Some(pipes), Some(pb), Some(bufs)) = (
             self.present.as_ref(),
             self.present_buffers.as_ref(),
@@ -1174,23 +1178,28 @@ impl WgpuRenderer {
             Picture::Shaded => (0, 0),
             Picture::Heatmap { max } => (1, max.map_or(0, |m| m.max(1))),
         };
-        let last = fp.sizes.len() - 1;
         let stride = self.slot_stride as usize;
-        let mut slots = vec![0u8; (fp.sizes.len() + 1) * stride];
-        for (k, &(w, h)) in fp.sizes.iter().enumerate() {
-            let p = present::PresentParams {
-                pass_info: [fp.offsets[k] as u32, w * h, k as u32, u32::from(k == last)],
-                image: [w, h, heat, fixed_max],
-            };
-            slots[k * stride..k * stride + size_of::<present::PresentParams>()]
-                .copy_from_slice(bytemuck::bytes_of(&p));
-        }
-        let (lw, lh) = fp.sizes[last];
-        let paint = present::PresentParams {
-            pass_info: [fp.offsets[last] as u32, lw * lh, last as u32, 1],
-            image: [lw, lh, heat, fixed_max],
+        let mut slots = vec![0u8; (passes.len() + 1) * stride];
+        let params = |pass: &CascadePass| present::PresentParams {
+            first_record: pass.first_pixel as u32,
+            records: pass.width * pass.height,
+            pass_index: pass.level as u32,
+            last_pass: u32::from(pass.last),
+            width: pass.width,
+            height: pass.height,
+            heatmap: heat,
+            heatmap_max: fixed_max,
         };
-        let at = (last + 1) * stride;
+        for pass in passes {
+            let k = pass.level;
+            slots[k * stride..k * stride + size_of::<present::PresentParams>()]
+                .copy_from_slice(bytemuck::bytes_of(&params(pass)));
+        }
+        // The painting slot: the last pass again, after the counting slots.
+        let last = fp.cascade.last();
+        let (lw, lh) = (last.width, last.height);
+        let paint = params(last);
+        let at = (last.level + 1) * stride;
         slots[at..at + size_of::<present::PresentParams>()]
             .copy_from_slice(bytemuck::bytes_of(&paint));
         self.queue.write_buffer(&pb.params, 0, &slots);
@@ -1257,16 +1266,18 @@ impl WgpuRenderer {
                 timestamp_writes: None,
             });
             pass.set_pipeline(&pipes.count);
-            for (k, &(w, h)) in fp.sizes.iter().enumerate() {
-                let groups = (w * h).div_ceil(64).clamp(1, present::MAX_COUNT_GROUPS);
-                pass.set_bind_group(0, &group, &[(k * stride) as u32]);
+            for p in passes {
+                let groups = (p.width * p.height)
+                    .div_ceil(64)
+                    .clamp(1, present::MAX_COUNT_GROUPS);
+                pass.set_bind_group(0, &group, &[(p.level * stride) as u32]);
                 pass.dispatch_workgroups(groups, 1, 1);
             }
             pass.set_pipeline(&pipes.paint);
             pass.set_bind_group(0, &group, &[at as u32]);
             pass.dispatch_workgroups(lw.div_ceil(8), lh.div_ceil(8), 1);
         }
-        let bytes = present::counter_bytes(passes);
+        let bytes = present::counter_bytes(passes.len() as u64);
         encoder.copy_buffer_to_buffer(&pb.counters, 0, &pb.staging, 0, bytes);
         let index = self.submit_checked(scope, encoder, &fp.shape)?;
         let staging = pb.staging.clone();
@@ -1275,13 +1286,14 @@ impl WgpuRenderer {
         let words: Vec<u32> = bytemuck::pod_collect_to_vec(&raw);
 
         let mut stats = self.empty_stats(settings);
-        for (k, &(w, h)) in fp.sizes.iter().enumerate() {
-            let c = &words[(present::HEADER_WORDS + present::PASS_WORDS * k as u64) as usize..];
+        for pass in passes {
+            let k = pass.level as u64;
+            let c = &words[(present::HEADER_WORDS + present::PASS_WORDS * k) as usize..];
             let wide = |lo: u32, hi: u32| u64::from(lo) | (u64::from(hi) << 32);
             let steps = wide(c[1], c[2]);
             let p = PassStats {
-                width: w,
-                height: h,
+                width: pass.width,
+                height: pass.height,
                 hits: u64::from(c[0]),
                 steps,
                 sdf_queries: steps,
@@ -1383,7 +1395,8 @@ impl Renderer for WgpuRenderer {
                 label: Some("nif frame"),
             });
         self.encode_cascade(&fp, &mut encoder, 0..fp.plan.len())?;
-        let bytes = fp.total * RECORD_BYTES;
+        let total = fp.cascade.total_pixels();
+        let bytes = total * RECORD_BYTES;
         encoder.copy_buffer_to_buffer(&bufs.records, 0, &bufs.staging, 0, bytes);
         let index = self.submit_checked(scope, encoder, &fp.shape)?;
         let staging = bufs.staging.clone();
@@ -1393,15 +1406,13 @@ impl Renderer for WgpuRenderer {
         let raw = self.read_buffer(&staging, bytes, index, "the frame")?;
         let records: Vec<[u32; 4]> = bytemuck::pod_collect_to_vec(&raw);
 
-        let sizes = &fp.sizes;
-        let offsets = &fp.offsets;
         let mut stats = self.empty_stats(settings);
-        for (level, &(w, h)) in sizes.iter().enumerate() {
-            let from = offsets[level] as usize;
-            let n = (u64::from(w) * u64::from(h)) as usize;
+        for pass in fp.cascade.passes() {
+            let from = pass.first_pixel as usize;
+            let n = pass.pixels() as usize;
             let mut p = PassStats {
-                width: w,
-                height: h,
+                width: pass.width,
+                height: pass.height,
                 ..Default::default()
             };
             for r in &records[from..from + n] {
@@ -1415,7 +1426,7 @@ impl Renderer for WgpuRenderer {
             stats.value_queries += p.value_queries;
             stats.passes.push(p);
         }
-        let last = &records[offsets[sizes.len() - 1] as usize..fp.total as usize];
+        let last = &records[fp.cascade.last().first_pixel as usize..total as usize];
         let hit: Vec<bool> = last.iter().map(|r| r[2] & HIT_BIT != 0).collect();
         stats.pixels = fp.full;
         stats.hits = hit.iter().filter(|h| **h).count() as u64;

@@ -22,14 +22,27 @@ pub(crate) const PASS_WORDS: u64 = 8;
 /// Workgroups of the counting kernel at most (a 1-D dispatch; each thread strides).
 pub(crate) const MAX_COUNT_GROUPS: u32 = 65_535;
 
-/// One present dispatch's parameters; must match `Present` in [`wgsl`].
+/// One present dispatch's parameters; must match `Present` in [`wgsl`] field for field (checked
+/// against naga's layout in this module's tests).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 pub(crate) struct PresentParams {
-    /// First record, records, pass index, whether it is the last pass.
-    pub(crate) pass_info: [u32; 4],
-    /// Width, height, heat map (0/1), fixed heat-map maximum (0: the frame's own).
-    pub(crate) image: [u32; 4],
+    /// Index of the pass's first record.
+    pub(crate) first_record: u32,
+    /// Records of the pass.
+    pub(crate) records: u32,
+    /// Index of the pass, 0 the coarsest (where its counters go).
+    pub(crate) pass_index: u32,
+    /// Whether it is the last pass (0/1), whose largest step count scales the heat map.
+    pub(crate) last_pass: u32,
+    /// Width of the image painted.
+    pub(crate) width: u32,
+    /// Its height.
+    pub(crate) height: u32,
+    /// Paint the heat map of steps (1) or the shaded colours (0).
+    pub(crate) heatmap: u32,
+    /// The heat map's fixed maximum (0: the frame's own largest count).
+    pub(crate) heatmap_max: u32,
 }
 
 /// The WGSL of the present kernels, with the viridis control points of
@@ -49,9 +62,16 @@ pub(crate) fn wgsl() -> String {
 }
 
 const PRESENT_WGSL: &str = r"
+// `PresentParams` in `crates/nif-render/src/gpu/present.rs`.
 struct Present {
-    pass_info: vec4<u32>,
-    image: vec4<u32>,
+    first_record: u32,
+    records: u32,
+    pass_index: u32,
+    last_pass: u32,
+    width: u32,
+    height: u32,
+    heatmap: u32,
+    heatmap_max: u32,
 }
 
 @group(0) @binding(0) var<uniform> pr: Present;
@@ -84,8 +104,8 @@ fn count(
     @builtin(workgroup_id) wid: vec3<u32>,
     @builtin(num_workgroups) nwg: vec3<u32>,
 ) {
-    let first = pr.pass_info.x;
-    let n = pr.pass_info.y;
+    let first = pr.first_record;
+    let n = pr.records;
     let stride = nwg.x * GROUP;
     var hits = 0u;
     var steps = vec2<u32>(0u, 0u);
@@ -113,11 +133,11 @@ fn count(
         workgroupBarrier();
     }
     if (li == 0u) {
-        let at = 8u + 8u * pr.pass_info.z;
+        let at = 8u + 8u * pr.pass_index;
         atomicAdd(&counters[at], wg_hits[0]);
         atomic_add64(at + 1u, wg_steps[0]);
         atomic_add64(at + 3u, wg_vq[0]);
-        if (pr.pass_info.w != 0u) {
+        if (pr.last_pass != 0u) {
             atomicMax(&counters[0], wg_max[0]);
         }
     }
@@ -138,17 +158,17 @@ fn heat(v: u32, m: u32) -> vec4<f32> {
 
 @compute @workgroup_size(8, 8)
 fn paint(@builtin(global_invocation_id) g: vec3<u32>) {
-    let w = pr.image.x;
-    let h = pr.image.y;
+    let w = pr.width;
+    let h = pr.height;
     if (g.x >= w || g.y >= h) {
         return;
     }
-    let r = records[pr.pass_info.x + g.y * w + g.x];
+    let r = records[pr.first_record + g.y * w + g.x];
     var c: vec4<f32>;
-    if (pr.image.z == 0u) {
+    if (pr.heatmap == 0u) {
         c = unpack4x8unorm(r.w);
     } else {
-        var m = pr.image.w;
+        var m = pr.heatmap_max;
         if (m == 0u) {
             m = atomicLoad(&counters[0]);
         }
@@ -273,5 +293,22 @@ pub(crate) fn buffers(device: &wgpu::Device, passes: u64, slot_stride: u64) -> P
             counter_bytes(passes),
             wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
         ),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gpu::layout::tests::{fields, wgsl_layout};
+
+    #[test]
+    fn present_params_match_the_wgsl_uniform_field_for_field() {
+        let rust = fields!(PresentParams;
+            first_record, records, pass_index, last_pass, width, height, heatmap, heatmap_max,
+        );
+        let (wgsl, span) = wgsl_layout(&wgsl(), "Present");
+        assert_eq!(wgsl, rust);
+        assert_eq!(u64::from(span), PARAMS_BYTES);
+        assert_eq!(size_of::<PresentParams>() as u64, PARAMS_BYTES);
     }
 }

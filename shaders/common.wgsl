@@ -2,7 +2,8 @@
 //
 // The dispatch parameters, the buffers, and the small vector helpers of glam written out in
 // glam's operation order, so that the kernels compute what `crates/nif-render/src/march.rs`,
-// `ray_loop.rs`, `cascade.rs` and `nif_core::Camera::ray_dir` compute on the CPU (DESIGN.md, "The renderer contract").
+// `ray_loop.rs`, `cascade.rs` and `nif_core::Camera::ray_dir` compute on the CPU (DESIGN.md,
+// "The renderer contract").
 //
 // `Params` must match `GpuParams` in `crates/nif-render/src/gpu/layout.rs` field for field (a
 // test there compares naga's layout of it with the Rust struct). Each vec3 is completed to 16

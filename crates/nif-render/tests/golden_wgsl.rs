@@ -1,0 +1,163 @@
+//! Golden generated WGSL, as naga keeps the expected output of its test shaders in `tests/out/`:
+//! the generated scene part of the march module ([`ShaderShape::scene_wgsl`]) for a few shapes is
+//! committed under `tests/out/`, and this test regenerates it and compares byte for byte, so any
+//! change to the generator shows up as a reviewed diff of those files.
+//!
+//! On a difference the test fails naming the first differing line and writes the new text next to
+//! the golden file as `NAME.actual.wgsl`. After a deliberate change, rewrite the golden files with
+//! `NIF_BLESS=1 cargo test -p nif-render --test golden_wgsl` and commit them. A missing golden file
+//! is a failure, never silently written.
+//!
+//! Only `scene_wgsl` is compared: `march_wgsl` adds the static shaders of `shaders/`, which change
+//! by hand and are validated by `shader_shapes.rs`.
+
+use std::path::{Path, PathBuf};
+
+use nif_core::nets::{DomainNetSpec, ValueNetSpec};
+use nif_core::{AnalyticSdf, AnalyticValue, DomainNet, DomainSdf, Scene, ValueField, ValueNet};
+use nif_render::gpu::codegen::{NetLayout, ShaderShape, WeightBinding};
+
+/// A value network L = 2, width 5, one residual block, over a domain network of two ReLU layers of
+/// width 4: every kind of layer, small enough to read.
+fn small_net_scene() -> Scene {
+    let mut scene = Scene::tangle();
+    scene.value = ValueField::Net(ValueNet::zeros(ValueNetSpec {
+        fourier: 2,
+        width: 5,
+        blocks: 1,
+        omega0: 30.0,
+    }));
+    scene.domain = DomainSdf::Net(DomainNet::zeros(DomainNetSpec {
+        hidden_layers: 2,
+        width: 4,
+    }));
+    scene
+}
+
+/// The golden shapes, by file name.
+fn cases() -> Vec<(&'static str, ShaderShape)> {
+    let nets = small_net_scene();
+    let shell = AnalyticSdf::shell([0.0, 0.2, 0.0], 1.0, 0.1).union(AnalyticSdf::Torus {
+        centre: [0.0; 3],
+        major: 0.7,
+        minor: 0.2,
+    });
+    let gaussian = Scene::analytic(
+        AnalyticValue::Gaussian {
+            centre: [0.0; 3],
+            sigma: 0.3,
+            amplitude: 1.0,
+        },
+        shell,
+        0.5,
+        9,
+    )
+    .expect("a valid analytic scene");
+    vec![
+        // The paper's tangle in its box: analytic value and SDF, uniform weights.
+        ("tangle", ShaderShape::of(&Scene::tangle(), NetLayout::Auto)),
+        // A Gaussian in (sphere \ sphere) ∪ torus: the SDF tree's operators.
+        ("gaussian_csg", ShaderShape::of(&gaussian, NetLayout::Auto)),
+        // Both networks unrolled, uniform weights.
+        ("nets_unrolled", ShaderShape::of(&nets, NetLayout::Unrolled)),
+        // Both networks looped over a storage buffer.
+        (
+            "nets_looped_storage",
+            ShaderShape {
+                weights: WeightBinding::Storage,
+                ..ShaderShape::of(&nets, NetLayout::Looped)
+            },
+        ),
+    ]
+}
+
+fn out_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/out")
+}
+
+/// `None` when equal, else a description of the first differing line.
+fn first_difference(want: &str, got: &str) -> Option<String> {
+    if want == got {
+        return None;
+    }
+    let (mut w, mut g) = (want.lines(), got.lines());
+    for line in 1.. {
+        match (w.next(), g.next()) {
+            (Some(a), Some(b)) if a == b => {}
+            (None, None) => {
+                return Some("the lines agree; line endings or the final newline differ".into());
+            }
+            (a, b) => {
+                let show =
+                    |s: Option<&str>| s.map_or("<end of file>".to_string(), |s| format!("{s:?}"));
+                return Some(format!(
+                    "first difference at line {line}:\n  golden: {}\n  actual: {}",
+                    show(a),
+                    show(b)
+                ));
+            }
+        }
+    }
+    unreachable!("an endless iterator")
+}
+
+#[test]
+fn generated_scene_wgsl_matches_the_golden_files() {
+    let bless = std::env::var_os("NIF_BLESS").is_some_and(|v| v == "1");
+    let dir = out_dir();
+    let mut failures = Vec::new();
+    for (name, shape) in cases() {
+        let src = shape.scene_wgsl();
+        let golden = dir.join(format!("{name}.wgsl"));
+        let actual = dir.join(format!("{name}.actual.wgsl"));
+        if bless {
+            std::fs::create_dir_all(&dir).expect("create tests/out");
+            std::fs::write(&golden, &src).expect("write a golden file");
+            let _ = std::fs::remove_file(&actual);
+            continue;
+        }
+        let want = match std::fs::read_to_string(&golden) {
+            Ok(s) => s,
+            Err(e) => {
+                std::fs::write(&actual, &src).expect("write the actual file");
+                failures.push(format!(
+                    "{name} ({shape}): no golden file {} ({e}); the generated text is in {}. \
+                     Review it, then bless with NIF_BLESS=1",
+                    golden.display(),
+                    actual.display()
+                ));
+                continue;
+            }
+        };
+        match first_difference(&want, &src) {
+            None => {
+                let _ = std::fs::remove_file(&actual);
+            }
+            Some(diff) => {
+                std::fs::write(&actual, &src).expect("write the actual file");
+                failures.push(format!(
+                    "{name} ({shape}) differs from {}; {diff}\n  the generated text is in {} \
+                     (bless a deliberate change with NIF_BLESS=1)",
+                    golden.display(),
+                    actual.display()
+                ));
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n\n"));
+}
+
+#[test]
+fn a_difference_names_its_line() {
+    assert_eq!(first_difference("a\nb\n", "a\nb\n"), None);
+    let d = first_difference("a\nb\nc\n", "a\nx\nc\n").unwrap_or_default();
+    assert!(
+        d.contains("line 2") && d.contains("\"b\"") && d.contains("\"x\""),
+        "{d}"
+    );
+    let d = first_difference("a\n", "a\nb\n").unwrap_or_default();
+    assert!(d.contains("line 2") && d.contains("<end of file>"), "{d}");
+    // Only the final newline differs: `lines` cannot see it, the byte comparison does.
+    let d = first_difference("a\n", "a").unwrap_or_default();
+    assert!(d.contains("final newline"), "{d}");
+}

@@ -2,6 +2,17 @@
 //! and the domain network gΦ (a ReLU MLP) — with their shapes, parameter counts, sizing from a
 //! budget, initialisation and CPU inference.
 //!
+//! ## One description of each network's layout
+//!
+//! [`ValueNetSpec::layout`] and [`DomainNetSpec::layout`] are the only places that work out a
+//! network's layers: each [`LayerLayout`] names its layer ([`LayerName`]), gives its inputs,
+//! outputs and [`Activation`], and the offsets of its weights and biases in the flat parameter
+//! vector of [`ValueNet::flat_params`] / [`DomainNet::flat_params`]. Everything else reads them:
+//! the parameter counts and multiply-adds here, construction and initialisation, the weight file's
+//! tensor names and shapes (`weights`), the trainer's offsets into its parameter vector
+//! (`nif-train`) and the shader generator (`nif-render`'s `gpu::codegen`), which adds the base of
+//! the network in its parameter buffer.
+//!
 //! Inference works on *feature-major* activations: a chunk of `n` points is stored as `features × n`
 //! so that the inner loop of every layer is an `axpy` over points, which the compiler vectorises.
 //! Summation order is fixed (bias first, then inputs in ascending order) and does not depend on the
@@ -73,6 +84,207 @@ impl Dense {
     }
 }
 
+/// What a layer applies to its pre-activation `z = W x + b`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Activation {
+    /// `sin(z)`: the value network's first layer and the inner layer `a` of each residual block.
+    Sine,
+    /// `½ (h + sin(z))`, `h` the input of the residual block (the input of the layer before): the
+    /// outer layer `b` of each block.
+    ResidualSine,
+    /// `max(z, 0)`: the domain network's hidden layers.
+    Relu,
+    /// `z`: the output layer of either network.
+    Linear,
+}
+
+/// Which layer of its network a [`LayerLayout`] describes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum LayerName {
+    /// The value network's first sine layer, over the encoded inputs.
+    First,
+    /// The inner layer `a` of residual block `k`.
+    BlockA(usize),
+    /// The outer layer `b` of residual block `k`.
+    BlockB(usize),
+    /// Hidden ReLU layer `i` of the domain network.
+    Hidden(usize),
+    /// The linear output layer.
+    Out,
+}
+
+impl LayerName {
+    /// The layer's path inside its network, as the weight file names its tensors
+    /// (`value.<path>.weight`): `first`, `blocks.k.a`, `blocks.k.b`, `hidden.i`, `out`.
+    pub fn path(self) -> String {
+        match self {
+            Self::First => "first".into(),
+            Self::BlockA(k) => format!("blocks.{k}.a"),
+            Self::BlockB(k) => format!("blocks.{k}.b"),
+            Self::Hidden(i) => format!("hidden.{i}"),
+            Self::Out => "out".into(),
+        }
+    }
+}
+
+impl std::fmt::Display for LayerName {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::First => write!(f, "first"),
+            Self::BlockA(k) => write!(f, "block {k} a"),
+            Self::BlockB(k) => write!(f, "block {k} b"),
+            Self::Hidden(i) => write!(f, "hidden {i}"),
+            Self::Out => write!(f, "out"),
+        }
+    }
+}
+
+/// One dense layer of a network: its shape, its activation and where its parameters lie in the
+/// network's flat parameter vector (weights row-major `outputs × inputs`, then biases, as
+/// [`Dense`] holds them).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct LayerLayout {
+    /// Which layer.
+    pub name: LayerName,
+    /// Input features.
+    pub inputs: usize,
+    /// Output features.
+    pub outputs: usize,
+    /// What follows the affine map.
+    pub activation: Activation,
+    /// Offset of `W[0][0]`; `W[o][i]` is at `weight_offset + o·inputs + i`.
+    pub weight_offset: usize,
+    /// Offset of `b[0]`, right after the weights.
+    pub bias_offset: usize,
+}
+
+impl LayerLayout {
+    /// The weights' place in the flat parameter vector.
+    pub fn weight_range(&self) -> std::ops::Range<usize> {
+        self.weight_offset..self.bias_offset
+    }
+
+    /// The biases' place in the flat parameter vector.
+    pub fn bias_range(&self) -> std::ops::Range<usize> {
+        self.bias_offset..self.end()
+    }
+
+    /// This layer's weights and biases, mutably, out of a flat parameter vector (or a gradient
+    /// laid out like one).
+    pub fn split_mut<'a>(&self, flat: &'a mut [f32]) -> (&'a mut [f32], &'a mut [f32]) {
+        flat[self.weight_offset..self.end()].split_at_mut(self.macs())
+    }
+
+    /// The offset just past the layer's parameters (where the next layer starts).
+    pub fn end(&self) -> usize {
+        self.bias_offset + self.outputs
+    }
+
+    /// Weights plus biases.
+    pub fn parameters(&self) -> usize {
+        self.inputs * self.outputs + self.outputs
+    }
+
+    /// Multiply-adds of one evaluation.
+    pub fn macs(&self) -> usize {
+        self.inputs * self.outputs
+    }
+
+    /// The same layer with its offsets moved by `base`: its place in a buffer where the network's
+    /// parameters start at `base` (the renderer's parameter buffer).
+    pub fn at(self, base: usize) -> Self {
+        Self {
+            weight_offset: base + self.weight_offset,
+            bias_offset: base + self.bias_offset,
+            ..self
+        }
+    }
+}
+
+/// Lays layers out one after another in a flat parameter vector: the one place offsets are
+/// computed.
+struct Stack {
+    next: usize,
+}
+
+impl Stack {
+    fn push(
+        &mut self,
+        name: LayerName,
+        inputs: usize,
+        outputs: usize,
+        activation: Activation,
+    ) -> LayerLayout {
+        let weight_offset = self.next;
+        let bias_offset = weight_offset + inputs * outputs;
+        self.next = bias_offset + outputs;
+        LayerLayout {
+            name,
+            inputs,
+            outputs,
+            activation,
+            weight_offset,
+            bias_offset,
+        }
+    }
+}
+
+/// The layers of one residual block, as [`ResidualBlock`] holds them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct BlockLayout {
+    /// The inner layer (sine).
+    pub a: LayerLayout,
+    /// The outer layer (residual sine).
+    pub b: LayerLayout,
+}
+
+/// The layers of a value network by role, as [`ValueNet`] holds them.
+#[derive(Clone, Debug, PartialEq, Eq, Hash)]
+pub struct ValueLayout {
+    /// The first sine layer.
+    pub first: LayerLayout,
+    /// The residual blocks.
+    pub blocks: Vec<BlockLayout>,
+    /// The linear output layer.
+    pub out: LayerLayout,
+}
+
+impl ValueLayout {
+    /// Every layer in evaluation order, which is also the order of the flat parameter vector.
+    pub fn layers(&self) -> Vec<LayerLayout> {
+        let mut v = Vec::with_capacity(2 + 2 * self.blocks.len());
+        v.push(self.first);
+        for block in &self.blocks {
+            v.extend([block.a, block.b]);
+        }
+        v.push(self.out);
+        v
+    }
+}
+
+/// The layers of a domain network by role, as [`DomainNet`] holds them.
+#[derive(Clone, Debug, PartialEq, Eq, Hash)]
+pub struct DomainLayout {
+    /// The hidden ReLU layers.
+    pub hidden: Vec<LayerLayout>,
+    /// The linear output layer.
+    pub out: LayerLayout,
+}
+
+impl DomainLayout {
+    /// Every layer in evaluation order, which is also the order of the flat parameter vector.
+    pub fn layers(&self) -> Vec<LayerLayout> {
+        let mut v = self.hidden.clone();
+        v.push(self.out);
+        v
+    }
+}
+
+/// Parameters of layers laid out one after another from offset 0.
+fn total_parameters(layers: &[LayerLayout]) -> usize {
+    layers.last().map_or(0, LayerLayout::end)
+}
+
 /// The shape of a value network.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ValueNetSpec {
@@ -94,35 +306,83 @@ pub const DEFAULT_OMEGA0: f32 = 30.0;
 pub const DEFAULT_FOURIER: u32 = 10;
 
 impl ValueNetSpec {
+    /// Features of the Fourier encoding: sin and cos of L frequencies for each of 3 coordinates
+    /// (0 without the encoding).
+    pub fn encoded_features(&self) -> usize {
+        6 * self.fourier as usize
+    }
+
+    /// Where the encoding puts `ω0·sin(2^k π x_c)` and `ω0·cos(2^k π x_c)` among the first
+    /// layer's inputs: `(c·2L + k, c·2L + L + k)`, coordinate `c` by coordinate, the layout of
+    /// [`ValueNet::encode_chunk`] (and of [`encode_coordinate`] within one coordinate).
+    pub fn fourier_inputs(&self, c: usize, k: usize) -> (usize, usize) {
+        let l = self.fourier as usize;
+        (c * 2 * l + k, c * 2 * l + l + k)
+    }
+
     /// Inputs to the first layer: 6L with the Fourier encoding, 3 without.
     pub fn inputs(&self) -> usize {
         if self.fourier > 0 {
-            6 * self.fourier as usize
+            self.encoded_features()
         } else {
             3
         }
     }
 
-    /// Trainable parameters: `m·n_in + m + l·2·(m² + m) + m + 1`.
-    pub fn parameters(&self) -> usize {
-        Self::count(self.inputs(), self.width, self.blocks)
+    /// The layers by role, with their offsets in [`ValueNet::flat_params`]: the first sine layer
+    /// (`n_in → m`), then `a` (sine) and `b` (residual sine) of each block (`m → m`), then the
+    /// linear output (`m → 1`).
+    pub fn layout(&self) -> ValueLayout {
+        let (n_in, m) = (self.inputs(), self.width);
+        let mut stack = Stack { next: 0 };
+        let first = stack.push(LayerName::First, n_in, m, Activation::Sine);
+        let blocks = (0..self.blocks)
+            .map(|k| BlockLayout {
+                a: stack.push(LayerName::BlockA(k), m, m, Activation::Sine),
+                b: stack.push(LayerName::BlockB(k), m, m, Activation::ResidualSine),
+            })
+            .collect();
+        let out = stack.push(LayerName::Out, m, 1, Activation::Linear);
+        ValueLayout { first, blocks, out }
     }
 
-    fn count(inputs: usize, m: usize, blocks: usize) -> usize {
-        inputs * m + m + blocks * 2 * (m * m + m) + m + 1
+    /// Every layer in evaluation order, the order of [`ValueNet::flat_params`] (see
+    /// [`Self::layout`]).
+    pub fn layers(&self) -> Vec<LayerLayout> {
+        self.layout().layers()
+    }
+
+    /// Trainable parameters: `m·n_in + m + l·2·(m² + m) + m + 1`.
+    pub fn parameters(&self) -> usize {
+        total_parameters(&self.layers())
+    }
+
+    /// Multiply-adds of one query: `n_in·m + l·2·m² + m`.
+    pub fn macs(&self) -> usize {
+        self.layers().iter().map(LayerLayout::macs).sum()
     }
 
     /// Floating-point operations of one query: two per multiply-add, one per bias, and one per
     /// sine (the sines of the encoding included). Used for the FLOP floor of a frame.
     pub fn flops_per_query(&self) -> u64 {
-        let sines = self.width * (1 + 2 * self.blocks) + 6 * self.fourier as usize;
-        (2 * self.parameters() + sines) as u64
+        let layer_sines: usize = self
+            .layers()
+            .iter()
+            .filter(|l| matches!(l.activation, Activation::Sine | Activation::ResidualSine))
+            .map(|l| l.outputs)
+            .sum();
+        (2 * self.parameters() + layer_sines + self.encoded_features()) as u64
     }
 
     /// The widest network of `blocks` residual blocks whose parameters fit in `budget`.
     pub fn widest(budget: usize, blocks: usize, fourier: u32, omega0: f32) -> Result<Self> {
-        let inputs = if fourier > 0 { 6 * fourier as usize } else { 3 };
-        let needed = Self::count(inputs, 1, blocks);
+        let of_width = |width| Self {
+            fourier,
+            width,
+            blocks,
+            omega0,
+        };
+        let needed = of_width(1).parameters();
         if needed > budget {
             return Err(Error::BudgetTooSmall {
                 what: "value network",
@@ -131,15 +391,10 @@ impl ValueNetSpec {
             });
         }
         let mut m = 1;
-        while Self::count(inputs, m + 1, blocks) <= budget {
+        while of_width(m + 1).parameters() <= budget {
             m += 1;
         }
-        Ok(Self {
-            fourier,
-            width: m,
-            blocks,
-            omega0,
-        })
+        Ok(of_width(m))
     }
 
     /// The paper's sizing: l = 8 blocks and the widest m that fits.
@@ -243,13 +498,20 @@ impl NetScratch {
     }
 }
 
+/// Frequency `k` of the Fourier encoding, `2^k π`, as every evaluator (CPU, trainer, shaders)
+/// multiplies it with a coordinate.
+#[inline]
+pub fn fourier_frequency(k: usize) -> f32 {
+    (1u32 << k) as f32 * std::f32::consts::PI
+}
+
 /// The Fourier encoding of one coordinate into `out[..2L]`, pre-scaled by ω0: `sin(2^k π x)` for
 /// k = 0..L then `cos(2^k π x)` for k = 0..L (the layout of the peer trainers in `shared/bench`).
 #[inline]
 pub fn encode_coordinate(x: f32, fourier: u32, omega0: f32, out: &mut [f32]) {
     let l = fourier as usize;
     for k in 0..l {
-        let a = (1u32 << k) as f32 * std::f32::consts::PI * x;
+        let a = fourier_frequency(k) * x;
         out[k] = omega0 * a.sin();
         out[l + k] = omega0 * a.cos();
     }
@@ -258,35 +520,78 @@ pub fn encode_coordinate(x: f32, fourier: u32, omega0: f32, out: &mut [f32]) {
 impl ValueNet {
     /// A network of this shape with every parameter zero.
     pub fn zeros(spec: ValueNetSpec) -> Self {
-        let (n_in, m) = (spec.inputs(), spec.width);
+        let l = spec.layout();
+        let zeros = |l: LayerLayout| Dense::zeros(l.inputs, l.outputs);
         Self {
             spec,
-            first: Dense::zeros(n_in, m),
-            blocks: (0..spec.blocks)
-                .map(|_| ResidualBlock {
-                    a: Dense::zeros(m, m),
-                    b: Dense::zeros(m, m),
+            first: zeros(l.first),
+            blocks: l
+                .blocks
+                .iter()
+                .map(|b| ResidualBlock {
+                    a: zeros(b.a),
+                    b: zeros(b.b),
                 })
                 .collect(),
-            out: Dense::zeros(m, 1),
+            out: zeros(l.out),
         }
     }
 
     /// The initialisation of DESIGN.md: first layer U(−1/n_in, 1/n_in), hidden U(−√(6/m), √(6/m))
-    /// (Eq. 1), output Glorot uniform, biases zero. Seeded: same seed, same network.
+    /// (Eq. 1), output Glorot uniform, biases zero. Seeded: same seed, same network (layers are
+    /// drawn in the order of [`ValueNetSpec::layers`]).
     pub fn init(spec: ValueNetSpec, seed: u64) -> Result<Self> {
         spec.validate()?;
         let mut rng = Pcg64Mcg::seed_from_u64(seed);
-        let (n_in, m) = (spec.inputs(), spec.width);
-        let hidden = (6.0 / m as f32).sqrt();
-        let first = Dense::uniform(n_in, m, 1.0 / n_in as f32, &mut rng);
-        let blocks = (0..spec.blocks)
-            .map(|_| ResidualBlock {
-                a: Dense::uniform(m, m, hidden, &mut rng),
-                b: Dense::uniform(m, m, hidden, &mut rng),
+        let l = spec.layout();
+        let mut draw = |l: LayerLayout| {
+            let limit = match l.name {
+                LayerName::First => 1.0 / l.inputs as f32,
+                LayerName::Out => (6.0 / (l.inputs + l.outputs) as f32).sqrt(),
+                LayerName::BlockA(_) | LayerName::BlockB(_) | LayerName::Hidden(_) => {
+                    (6.0 / l.inputs as f32).sqrt()
+                }
+            };
+            Dense::uniform(l.inputs, l.outputs, limit, &mut rng)
+        };
+        let first = draw(l.first);
+        let blocks = l
+            .blocks
+            .iter()
+            .map(|b| ResidualBlock {
+                a: draw(b.a),
+                b: draw(b.b),
             })
             .collect();
-        let out = Dense::uniform(m, 1, (6.0 / (m + 1) as f32).sqrt(), &mut rng);
+        let out = draw(l.out);
+        Ok(Self {
+            spec,
+            first,
+            blocks,
+            out,
+        })
+    }
+
+    /// The network of `spec` from its layers in the order of [`ValueNetSpec::layers`] (as a
+    /// weight file lists them). Fails if their number or shapes disagree with the spec.
+    pub fn from_layers(spec: ValueNetSpec, layers: Vec<Dense>) -> Result<Self> {
+        check_layers(&spec.layers(), &layers, "value")?;
+        let mut layers = layers.into_iter();
+        let mut next = || {
+            layers
+                .next()
+                .ok_or_else(|| Error::InvalidNetwork("too few value layers".into()))
+        };
+        let first = next()?;
+        let blocks = (0..spec.blocks)
+            .map(|_| {
+                Ok(ResidualBlock {
+                    a: next()?,
+                    b: next()?,
+                })
+            })
+            .collect::<Result<_>>()?;
+        let out = next()?;
         Ok(Self {
             spec,
             first,
@@ -300,8 +605,9 @@ impl ValueNet {
         self.layers().map(Dense::parameters).sum()
     }
 
-    /// Every layer in evaluation order: first, then `a`, `b` of each block, then the output. This
-    /// is also the order of [`Self::flat_params`] and of the GPU weight buffer.
+    /// Every layer in evaluation order: first, then `a`, `b` of each block, then the output, as
+    /// [`ValueNetSpec::layers`] describes them. This is also the order of [`Self::flat_params`]
+    /// and of the GPU weight buffer.
     pub fn layers(&self) -> impl Iterator<Item = &Dense> {
         std::iter::once(&self.first)
             .chain(self.blocks.iter().flat_map(|b| [&b.a, &b.b]))
@@ -410,21 +716,51 @@ pub struct DomainNetSpec {
 pub const DEFAULT_DOMAIN_LAYERS: usize = 2;
 
 impl DomainNetSpec {
-    /// Trainable parameters: `3q + q + (p−1)(q² + q) + q + 1`.
-    pub fn parameters(&self) -> usize {
-        Self::count(self.hidden_layers, self.width)
+    /// Inputs of the first layer: the point's 3 coordinates, unencoded.
+    pub fn inputs(&self) -> usize {
+        3
     }
 
-    fn count(p: usize, q: usize) -> usize {
-        if p == 0 {
-            return 4;
-        }
-        4 * q + (p - 1) * (q * q + q) + q + 1
+    /// The layers by role, with their offsets in [`DomainNet::flat_params`]: `p` ReLU layers of
+    /// width `q` (the first over the 3 coordinates), then the linear output (`q → 1`).
+    pub fn layout(&self) -> DomainLayout {
+        let mut stack = Stack { next: 0 };
+        let mut n_in = self.inputs();
+        let hidden = (0..self.hidden_layers)
+            .map(|i| {
+                let l = stack.push(LayerName::Hidden(i), n_in, self.width, Activation::Relu);
+                n_in = self.width;
+                l
+            })
+            .collect();
+        let out = stack.push(LayerName::Out, n_in, 1, Activation::Linear);
+        DomainLayout { hidden, out }
+    }
+
+    /// Every layer in evaluation order, the order of [`DomainNet::flat_params`].
+    pub fn layers(&self) -> Vec<LayerLayout> {
+        self.layout().layers()
+    }
+
+    /// Trainable parameters: `3q + q + (p−1)(q² + q) + q + 1`.
+    pub fn parameters(&self) -> usize {
+        total_parameters(&self.layers())
+    }
+
+    /// Multiply-adds of one query: `3q + (p−1)·q² + q`.
+    pub fn macs(&self) -> usize {
+        self.layers().iter().map(LayerLayout::macs).sum()
     }
 
     /// Floating-point operations of one query (two per multiply-add, one per bias and ReLU).
     pub fn flops_per_query(&self) -> u64 {
-        (2 * self.parameters() + self.hidden_layers * self.width) as u64
+        let relus: usize = self
+            .layers()
+            .iter()
+            .filter(|l| l.activation == Activation::Relu)
+            .map(|l| l.outputs)
+            .sum();
+        (2 * self.parameters() + relus) as u64
     }
 
     /// The widest network of `hidden_layers` layers that fits in `budget` parameters.
@@ -434,7 +770,11 @@ impl DomainNetSpec {
                 "a domain network needs a hidden layer".into(),
             ));
         }
-        let needed = Self::count(hidden_layers, 1);
+        let of_width = |width| Self {
+            hidden_layers,
+            width,
+        };
+        let needed = of_width(1).parameters();
         if needed > budget {
             return Err(Error::BudgetTooSmall {
                 what: "domain network",
@@ -443,13 +783,10 @@ impl DomainNetSpec {
             });
         }
         let mut q = 1;
-        while Self::count(hidden_layers, q + 1) <= budget {
+        while of_width(q + 1).parameters() <= budget {
             q += 1;
         }
-        Ok(Self {
-            hidden_layers,
-            width: q,
-        })
+        Ok(of_width(q))
     }
 
     /// Checks the shape is one the code can build and render.
@@ -482,30 +819,50 @@ pub struct DomainNet {
 impl DomainNet {
     /// A network of this shape with every parameter zero.
     pub fn zeros(spec: DomainNetSpec) -> Self {
-        let q = spec.width;
-        let hidden = (0..spec.hidden_layers)
-            .map(|i| Dense::zeros(if i == 0 { 3 } else { q }, q))
-            .collect();
+        let l = spec.layout();
+        let zeros = |l: &LayerLayout| Dense::zeros(l.inputs, l.outputs);
         Self {
             spec,
-            hidden,
-            out: Dense::zeros(q, 1),
+            hidden: l.hidden.iter().map(zeros).collect(),
+            out: zeros(&l.out),
         }
     }
 
-    /// He-uniform hidden layers (suited to ReLU), Glorot-uniform output, zero biases; seeded.
+    /// He-uniform hidden layers (suited to ReLU), Glorot-uniform output, zero biases; seeded
+    /// (layers are drawn in the order of [`DomainNetSpec::layers`]).
     pub fn init(spec: DomainNetSpec, seed: u64) -> Result<Self> {
         spec.validate()?;
         let mut rng = Pcg64Mcg::seed_from_u64(seed);
-        let q = spec.width;
-        let hidden = (0..spec.hidden_layers)
-            .map(|i| {
-                let n_in = if i == 0 { 3 } else { q };
-                Dense::uniform(n_in, q, (6.0 / n_in as f32).sqrt(), &mut rng)
+        let l = spec.layout();
+        let hidden = l
+            .hidden
+            .iter()
+            .map(|l| {
+                Dense::uniform(
+                    l.inputs,
+                    l.outputs,
+                    (6.0 / l.inputs as f32).sqrt(),
+                    &mut rng,
+                )
             })
             .collect();
-        let out = Dense::uniform(q, 1, (6.0 / (q + 1) as f32).sqrt(), &mut rng);
+        let (i, o) = (l.out.inputs, l.out.outputs);
+        let out = Dense::uniform(i, o, (6.0 / (i + o) as f32).sqrt(), &mut rng);
         Ok(Self { spec, hidden, out })
+    }
+
+    /// The network of `spec` from its layers in the order of [`DomainNetSpec::layers`] (as a
+    /// weight file lists them). Fails if their number or shapes disagree with the spec.
+    pub fn from_layers(spec: DomainNetSpec, mut layers: Vec<Dense>) -> Result<Self> {
+        check_layers(&spec.layers(), &layers, "domain")?;
+        let out = layers
+            .pop()
+            .ok_or_else(|| Error::InvalidNetwork("a domain network needs a layer".into()))?;
+        Ok(Self {
+            spec,
+            hidden: layers,
+            out,
+        })
     }
 
     /// Trainable parameters.
@@ -535,7 +892,7 @@ impl DomainNet {
 
     /// Widest activation vector.
     pub fn max_features(&self) -> usize {
-        self.spec.width.max(3)
+        self.spec.width.max(self.spec.inputs())
     }
 
     /// Evaluates one normalised point. Allocates; the renderer uses [`Self::eval_batch`].
@@ -572,6 +929,37 @@ impl DomainNet {
             o.copy_from_slice(&dst[..n]);
         }
     }
+}
+
+/// Checks that `layers` have the number and shapes `want` describes.
+fn check_layers(want: &[LayerLayout], layers: &[Dense], what: &str) -> Result<()> {
+    if want.len() != layers.len() {
+        return Err(Error::InvalidNetwork(format!(
+            "the {what} network has {} layers but its spec describes {}",
+            layers.len(),
+            want.len()
+        )));
+    }
+    for (w, l) in want.iter().zip(layers) {
+        if l.inputs != w.inputs
+            || l.outputs != w.outputs
+            || l.weight.len() != w.macs()
+            || l.bias.len() != w.outputs
+        {
+            return Err(Error::InvalidNetwork(format!(
+                "{what} layer {} is {}→{} with {} weights and {} biases, but its network's spec \
+                 says {}→{}",
+                w.name,
+                l.inputs,
+                l.outputs,
+                l.weight.len(),
+                l.bias.len(),
+                w.inputs,
+                w.outputs
+            )));
+        }
+    }
+    Ok(())
 }
 
 fn flatten<'a>(layers: impl Iterator<Item = &'a Dense>) -> Vec<f32> {
@@ -656,6 +1044,128 @@ mod tests {
     }
 
     #[test]
+    fn layouts_place_every_layer_where_flat_params_puts_it() {
+        let v = ValueNet::init(spec(2, 5, 3), 1).unwrap();
+        let flat = v.flat_params();
+        let layers = v.spec.layers();
+        assert_eq!(layers.len(), v.layers().count());
+        for (l, dense) in layers.iter().zip(v.layers()) {
+            assert_eq!(
+                (l.inputs, l.outputs),
+                (dense.inputs, dense.outputs),
+                "{}",
+                l.name
+            );
+            assert_eq!(
+                &flat[l.weight_range()],
+                dense.weight.as_slice(),
+                "{}",
+                l.name
+            );
+            assert_eq!(&flat[l.bias_range()], dense.bias.as_slice(), "{}", l.name);
+        }
+        assert_eq!(layers.last().unwrap().end(), flat.len());
+        let names: Vec<String> = layers.iter().map(|l| l.name.path()).collect();
+        assert_eq!(
+            names,
+            [
+                "first",
+                "blocks.0.a",
+                "blocks.0.b",
+                "blocks.1.a",
+                "blocks.1.b",
+                "blocks.2.a",
+                "blocks.2.b",
+                "out"
+            ]
+        );
+        use Activation::{Linear, Relu, ResidualSine, Sine};
+        let acts: Vec<Activation> = layers.iter().map(|l| l.activation).collect();
+        assert_eq!(
+            acts,
+            [
+                Sine,
+                Sine,
+                ResidualSine,
+                Sine,
+                ResidualSine,
+                Sine,
+                ResidualSine,
+                Linear
+            ]
+        );
+        assert_eq!(v.spec.macs(), 12 * 5 + 3 * 2 * 25 + 5);
+
+        let d = DomainNet::init(
+            DomainNetSpec {
+                hidden_layers: 3,
+                width: 4,
+            },
+            2,
+        )
+        .unwrap();
+        let flat = d.flat_params();
+        let layers = d.spec.layers();
+        for (l, dense) in layers.iter().zip(d.layers()) {
+            assert_eq!(
+                (l.inputs, l.outputs),
+                (dense.inputs, dense.outputs),
+                "{}",
+                l.name
+            );
+            assert_eq!(
+                &flat[l.weight_range()],
+                dense.weight.as_slice(),
+                "{}",
+                l.name
+            );
+            assert_eq!(&flat[l.bias_range()], dense.bias.as_slice(), "{}", l.name);
+        }
+        assert_eq!(layers.last().unwrap().end(), flat.len());
+        let names: Vec<String> = layers.iter().map(|l| l.name.to_string()).collect();
+        assert_eq!(names, ["hidden 0", "hidden 1", "hidden 2", "out"]);
+        let acts: Vec<Activation> = layers.iter().map(|l| l.activation).collect();
+        assert_eq!(acts, [Relu, Relu, Relu, Linear]);
+        assert_eq!(d.spec.macs(), 3 * 4 + 2 * 16 + 4);
+        // Moved to a base, every offset moves and nothing else.
+        let out = layers[3].at(100);
+        assert_eq!(
+            out.weight_range(),
+            100 + layers[3].weight_offset..100 + layers[3].bias_offset
+        );
+        assert_eq!((out.name, out.inputs, out.outputs), (LayerName::Out, 4, 1));
+        let mut flat = flat;
+        let (w, b) = layers[1].split_mut(&mut flat);
+        assert_eq!((w.len(), b.len()), (16, 4));
+        assert_eq!(b, d.hidden[1].bias.as_slice());
+    }
+
+    #[test]
+    fn from_layers_rebuilds_the_network_and_refuses_a_wrong_shape() {
+        let v = ValueNet::init(spec(1, 4, 2), 5).unwrap();
+        let layers: Vec<Dense> = v.layers().cloned().collect();
+        assert_eq!(ValueNet::from_layers(v.spec, layers.clone()).unwrap(), v);
+        assert!(ValueNet::from_layers(v.spec, layers[1..].to_vec()).is_err());
+        let mut wrong = layers;
+        wrong[2] = Dense::zeros(4, 3);
+        let e = ValueNet::from_layers(v.spec, wrong)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("block 0 b"), "{e}");
+        let d = DomainNet::init(
+            DomainNetSpec {
+                hidden_layers: 2,
+                width: 3,
+            },
+            6,
+        )
+        .unwrap();
+        let layers: Vec<Dense> = d.layers().cloned().collect();
+        assert_eq!(DomainNet::from_layers(d.spec, layers).unwrap(), d);
+        assert!(DomainNet::from_layers(d.spec, Vec::new()).is_err());
+    }
+
+    #[test]
     fn sizing_takes_the_widest_that_fits() {
         let s = ValueNetSpec::paper(703, 0).unwrap();
         assert_eq!((s.width, s.blocks), (6, 8));
@@ -665,7 +1175,7 @@ mod tests {
         assert_eq!(d.width, 31);
         assert!(matches!(
             ValueNetSpec::paper(10, 10),
-            Err(Error::BudgetTooSmall { needed, .. }) if needed == ValueNetSpec::count(60, 1, 8)
+            Err(Error::BudgetTooSmall { needed, .. }) if needed == 60 + 1 + 8 * 2 * (1 + 1) + 1 + 1
         ));
         let b = budget_for_ratio(64 * 64 * 64, 1, 50.0).unwrap();
         assert_eq!(b, 5242);
@@ -728,6 +1238,12 @@ mod tests {
         for (a, b) in input.iter().zip(want) {
             assert!((a - b).abs() < 1e-6, "{input:?}");
         }
+        // `fourier_inputs` names the same places.
+        let spec = net.spec;
+        let (s, c) = spec.fourier_inputs(1, 1);
+        assert!((input[s] - want[5]).abs() < 1e-6 && (input[c] - want[7]).abs() < 1e-6);
+        let (s, c) = spec.fourier_inputs(2, 0);
+        assert_eq!((s, c), (8, 10));
     }
 
     #[test]

@@ -13,8 +13,11 @@
 //! | `domain.hidden.{i}.weight`, `domain.hidden.{i}.bias` | `[q, 3 or q]`, `[q]` |
 //! | `domain.out.weight`, `domain.out.bias` | `[1, q]`, `[1]` |
 //!
-//! An analytic role has no tensors. The safetensors metadata map holds one key, `"nif"`, whose
-//! value is a JSON document:
+//! The names and shapes come from each network's [`LayerLayout`]s ([`ValueNetSpec::layers`],
+//! [`DomainNetSpec::layers`], in `flat_params` order): the network, then
+//! [`LayerName::path`](crate::nets::LayerName::path). An analytic role has no tensors.
+//!
+//! The safetensors metadata map holds one key, `"nif"`, whose value is a JSON document:
 //!
 //! ```json
 //! { "format_version": 1,
@@ -47,7 +50,7 @@ use safetensors::tensor::{Dtype, SafeTensorError, SafeTensors, TensorView};
 use serde::{Deserialize, Serialize};
 
 use crate::fields::{AnalyticSdf, AnalyticValue};
-use crate::nets::{Dense, DomainNet, DomainNetSpec, ResidualBlock, ValueNet, ValueNetSpec};
+use crate::nets::{Dense, DomainNet, DomainNetSpec, LayerLayout, ValueNet, ValueNetSpec};
 use crate::scene::{DomainSdf, Normalisation, Scene, ValueField};
 use crate::{Error, Result};
 
@@ -251,11 +254,10 @@ fn parse_header(doc: serde_json::Value, bad: &Problem<'_>) -> Result<Header> {
     Ok(header)
 }
 
-/// One layer's place in the file: the tensor-name prefix and its shape.
+/// One layer's place in the file: its tensor-name prefix (`value.blocks.0.a`) and its layout.
 struct LayerSlot {
     prefix: String,
-    inputs: usize,
-    outputs: usize,
+    layer: LayerLayout,
 }
 
 impl LayerSlot {
@@ -266,49 +268,33 @@ impl LayerSlot {
     fn bias_name(&self) -> String {
         format!("{}.bias", self.prefix)
     }
-}
 
-/// The value network's layers in the order of [`ValueNet::layers`].
-fn value_slots(spec: &ValueNetSpec) -> Vec<LayerSlot> {
-    let (n_in, m) = (spec.inputs(), spec.width);
-    let mut slots = vec![LayerSlot {
-        prefix: "value.first".into(),
-        inputs: n_in,
-        outputs: m,
-    }];
-    for k in 0..spec.blocks {
-        for half in ["a", "b"] {
-            slots.push(LayerSlot {
-                prefix: format!("value.blocks.{k}.{half}"),
-                inputs: m,
-                outputs: m,
-            });
-        }
+    /// `[outputs, inputs]`: row-major weights.
+    fn weight_shape(&self) -> Vec<usize> {
+        vec![self.layer.outputs, self.layer.inputs]
     }
-    slots.push(LayerSlot {
-        prefix: "value.out".into(),
-        inputs: m,
-        outputs: 1,
-    });
-    slots
 }
 
-/// The domain network's layers in the order of [`DomainNet::layers`].
-fn domain_slots(spec: &DomainNetSpec) -> Vec<LayerSlot> {
-    let q = spec.width;
-    let mut slots: Vec<LayerSlot> = (0..spec.hidden_layers)
-        .map(|i| LayerSlot {
-            prefix: format!("domain.hidden.{i}"),
-            inputs: if i == 0 { 3 } else { q },
-            outputs: q,
+/// The tensors of a network's layers (`layers` in the order of its `flat_params`), named under
+/// `net` (`value` or `domain`).
+fn slots(net: &str, layers: Vec<LayerLayout>) -> Vec<LayerSlot> {
+    layers
+        .into_iter()
+        .map(|layer| LayerSlot {
+            prefix: format!("{net}.{}", layer.name.path()),
+            layer,
         })
-        .collect();
-    slots.push(LayerSlot {
-        prefix: "domain.out".into(),
-        inputs: q,
-        outputs: 1,
-    });
-    slots
+        .collect()
+}
+
+/// The value network's tensors, in the order of [`ValueNetSpec::layers`].
+fn value_slots(spec: &ValueNetSpec) -> Vec<LayerSlot> {
+    slots("value", spec.layers())
+}
+
+/// The domain network's tensors, in the order of [`DomainNetSpec::layers`].
+fn domain_slots(spec: &DomainNetSpec) -> Vec<LayerSlot> {
+    slots("domain", spec.layers())
 }
 
 /// A tensor ready to be serialised.
@@ -357,10 +343,11 @@ fn encode_layers<'a>(
     out: &mut Vec<OwnedTensor>,
 ) -> Result<()> {
     for (slot, layer) in slots.iter().zip(layers) {
-        if layer.inputs != slot.inputs
-            || layer.outputs != slot.outputs
-            || layer.weight.len() != slot.inputs * slot.outputs
-            || layer.bias.len() != slot.outputs
+        let want = &slot.layer;
+        if layer.inputs != want.inputs
+            || layer.outputs != want.outputs
+            || layer.weight.len() != want.macs()
+            || layer.bias.len() != want.outputs
         {
             return Err(Error::InvalidNetwork(format!(
                 "layer {} is {}→{} with {} weights and {} biases, but its network's spec says \
@@ -370,19 +357,19 @@ fn encode_layers<'a>(
                 layer.outputs,
                 layer.weight.len(),
                 layer.bias.len(),
-                slot.inputs,
-                slot.outputs
+                want.inputs,
+                want.outputs
             )));
         }
         out.push(encode_tensor(
             slot.weight_name(),
-            vec![slot.outputs, slot.inputs],
+            slot.weight_shape(),
             &layer.weight,
             precision,
         )?);
         out.push(encode_tensor(
             slot.bias_name(),
-            vec![slot.outputs],
+            vec![want.outputs],
             &layer.bias,
             precision,
         )?);
@@ -464,11 +451,12 @@ impl TensorReader<'_, '_> {
     }
 
     fn layer(&self, slot: &LayerSlot, what: &str) -> Result<Dense> {
-        let weight = self.read(&slot.weight_name(), &[slot.outputs, slot.inputs], what)?;
-        let bias = self.read(&slot.bias_name(), &[slot.outputs], what)?;
+        let (inputs, outputs) = (slot.layer.inputs, slot.layer.outputs);
+        let weight = self.read(&slot.weight_name(), &slot.weight_shape(), what)?;
+        let bias = self.read(&slot.bias_name(), &[outputs], what)?;
         Ok(Dense {
-            inputs: slot.inputs,
-            outputs: slot.outputs,
+            inputs,
+            outputs,
             weight,
             bias,
         })
@@ -651,21 +639,10 @@ impl NifFile {
                     expected.insert(slot.weight_name());
                     expected.insert(slot.bias_name());
                 }
-                let out = layers.pop();
-                let mut rest = layers.into_iter();
-                let (Some(first), Some(out)) = (rest.next(), out) else {
-                    return Err(bad.err("value network has no layers"));
-                };
-                let mut blocks = Vec::with_capacity(spec.blocks);
-                while let (Some(a), Some(b)) = (rest.next(), rest.next()) {
-                    blocks.push(ResidualBlock { a, b });
-                }
-                ValueField::Net(ValueNet {
-                    spec,
-                    first,
-                    blocks,
-                    out,
-                })
+                ValueField::Net(
+                    ValueNet::from_layers(spec, layers)
+                        .map_err(|e| bad.err(format!("value network: {e}")))?,
+                )
             }
         };
         let domain = match header.domain {
@@ -684,14 +661,10 @@ impl NifFile {
                     expected.insert(slot.weight_name());
                     expected.insert(slot.bias_name());
                 }
-                let Some(out) = layers.pop() else {
-                    return Err(bad.err("domain network has no layers"));
-                };
-                DomainSdf::Net(DomainNet {
-                    spec,
-                    hidden: layers,
-                    out,
-                })
+                DomainSdf::Net(
+                    DomainNet::from_layers(spec, layers)
+                        .map_err(|e| bad.err(format!("domain network: {e}")))?,
+                )
             }
         };
         let mut unexpected: Vec<&str> = tensors
@@ -792,8 +765,9 @@ impl NifFile {
         domain: Option<&DomainNetSpec>,
         precision: Precision,
     ) -> usize {
-        let v = value.map_or((0, 0), |s| (s.parameters(), 2 * (2 + 2 * s.blocks)));
-        let d = domain.map_or((0, 0), |s| (s.parameters(), 2 * (s.hidden_layers + 1)));
+        // Two tensors (weights, biases) per layer.
+        let v = value.map_or((0, 0), |s| (s.parameters(), 2 * s.layers().len()));
+        let d = domain.map_or((0, 0), |s| (s.parameters(), 2 * s.layers().len()));
         (v.0 + d.0) * precision.bytes() + (v.1 + d.1) * TENSOR_HEADER_ESTIMATE + HEADER_ESTIMATE
     }
 }

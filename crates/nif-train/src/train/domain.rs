@@ -6,16 +6,20 @@
 //! g = W_outᵀ dy;  per layer, last first:  dz = g ⊙ [h_i > 0];  g ← W_iᵀ dz
 //! ```
 
+use nif_core::nets::LayerLayout;
 use nif_core::{DomainNet, DomainNetSpec};
 
 use super::gemm::{Mat, MatMut, gemm};
 use super::simd;
 use super::{ChunkModel, fill_rows};
 
-/// The shape of a domain network as the trainer sees it.
+/// The shape of a domain network as the trainer sees it, with the offsets of each layer in the
+/// flat parameter vector ([`DomainNetSpec::layers`]: hidden layer `i` is `layers[i]`, the output
+/// layer `layers[p]`).
 #[derive(Clone, Debug)]
 pub(crate) struct DomainModel {
     spec: DomainNetSpec,
+    layers: Vec<LayerLayout>,
     params: usize,
 }
 
@@ -40,28 +44,19 @@ impl DomainModel {
     pub(crate) fn new(spec: DomainNetSpec) -> Self {
         Self {
             spec,
+            layers: spec.layers(),
             params: spec.parameters(),
         }
-    }
-
-    /// Inputs of hidden layer `i`.
-    fn inputs(&self, i: usize) -> usize {
-        if i == 0 { 3 } else { self.spec.width }
-    }
-
-    /// Offset of hidden layer `i`'s weights (layer `p` is the output layer).
-    fn offset(&self, i: usize) -> usize {
-        let q = self.spec.width;
-        (0..i).map(|j| self.inputs(j) * q + q).sum()
     }
 
     fn forward(&self, theta: &[f32], s: &mut DomainScratch, n: usize) {
         let q = self.spec.width;
         let qn = q * n;
-        for i in 0..self.spec.hidden_layers {
-            let (k, off) = (self.inputs(i), self.offset(i));
-            let w = &theta[off..off + q * k];
-            let b = &theta[off + q * k..off + q * k + q];
+        let p = self.spec.hidden_layers;
+        for (i, layer) in self.layers[..p].iter().enumerate() {
+            let k = layer.inputs;
+            let w = &theta[layer.weight_range()];
+            let b = &theta[layer.bias_range()];
             let (done, rest) = s.h.split_at_mut(i);
             let x: &[f32] = if i == 0 {
                 &s.x[..3 * n]
@@ -79,13 +74,13 @@ impl DomainModel {
             );
             simd::relu_in_place(z);
         }
-        let off = self.offset(self.spec.hidden_layers);
+        let out = &self.layers[p];
         let y = &mut s.y[..n];
-        y.fill(theta[off + q]);
-        let hp = &s.h[self.spec.hidden_layers - 1][..qn];
+        y.fill(theta[out.bias_offset]);
+        let hp = &s.h[p - 1][..qn];
         gemm(
             1.0,
-            Mat::rm(&theta[off..off + q], 1, q),
+            Mat::rm(&theta[out.weight_range()], 1, q),
             Mat::rm(hp, q, n),
             1.0,
             MatMut::rm(y, 1, n),
@@ -153,9 +148,9 @@ impl ChunkModel for DomainModel {
             *y = 2.0 * scale * r;
         }
         let dy = &s.y[..n];
-        let off = self.offset(p);
+        let out = &self.layers[p];
         {
-            let (gw, gb) = grad[off..off + q + 1].split_at_mut(q);
+            let (gw, gb) = out.split_mut(grad);
             gemm(
                 1.0,
                 Mat::rm(dy, 1, n),
@@ -167,13 +162,13 @@ impl ChunkModel for DomainModel {
         }
         gemm(
             1.0,
-            Mat::rm(&theta[off..off + q], 1, q).t(),
+            Mat::rm(&theta[out.weight_range()], 1, q).t(),
             Mat::rm(dy, 1, n),
             0.0,
             MatMut::rm(&mut s.g[..qn], q, n),
         );
-        for i in (0..p).rev() {
-            let (k, off) = (self.inputs(i), self.offset(i));
+        for (i, layer) in self.layers[..p].iter().enumerate().rev() {
+            let k = layer.inputs;
             let dz = &mut s.g[..qn];
             simd::relu_backward(dz, &s.h[i][..qn]);
             let x: &[f32] = if i == 0 {
@@ -181,7 +176,7 @@ impl ChunkModel for DomainModel {
             } else {
                 &s.h[i - 1][..qn]
             };
-            let (gw, gb) = grad[off..off + q * k + q].split_at_mut(q * k);
+            let (gw, gb) = layer.split_mut(grad);
             gemm(
                 1.0,
                 Mat::rm(dz, q, n),
@@ -191,7 +186,7 @@ impl ChunkModel for DomainModel {
             );
             simd::row_sums(dz, n, gb);
             if i > 0 {
-                let w = &theta[off..off + q * k];
+                let w = &theta[layer.weight_range()];
                 gemm(
                     1.0,
                     Mat::rm(w, q, k).t(),

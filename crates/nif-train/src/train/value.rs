@@ -19,6 +19,7 @@
 //! dz₀ = g ⊙ cos(z₀)
 //! ```
 
+use nif_core::nets::{ValueLayout, fourier_frequency};
 use nif_core::{ValueNet, ValueNetSpec};
 
 use super::gemm::{Mat, MatMut, gemm};
@@ -26,10 +27,11 @@ use super::simd;
 use super::{ChunkModel, fill_rows};
 
 /// The shape of a value network as the trainer sees it, with the offsets of each layer in the
-/// flat parameter vector.
+/// flat parameter vector ([`ValueNetSpec::layout`]).
 #[derive(Clone, Debug)]
 pub(crate) struct ValueModel {
     spec: ValueNetSpec,
+    layout: ValueLayout,
     n_in: usize,
     m: usize,
     params: usize,
@@ -70,20 +72,11 @@ impl ValueModel {
     pub(crate) fn new(spec: ValueNetSpec) -> Self {
         Self {
             spec,
+            layout: spec.layout(),
             n_in: spec.inputs(),
             m: spec.width,
             params: spec.parameters(),
         }
-    }
-
-    /// Offset of block `k`'s inner layer `a` (its outer layer `b` follows `m² + m` later).
-    fn block_offset(&self, k: usize) -> usize {
-        let m = self.m;
-        self.n_in * m + m + k * 2 * (m * m + m)
-    }
-
-    fn out_offset(&self) -> usize {
-        self.block_offset(self.spec.blocks)
     }
 
     /// Fills `x0` with the encoded, ω0-scaled inputs of the chunk, the layout of
@@ -100,7 +93,7 @@ impl ValueModel {
         for c in 0..3 {
             let xs = &coords[c * n..(c + 1) * n];
             for k in 0..l {
-                let freq = (1u32 << k) as f32 * std::f32::consts::PI;
+                let freq = fourier_frequency(k);
                 let base = (c * 2 * l) * n;
                 let (sin_part, cos_part) = x0[base..base + 2 * l * n].split_at_mut(l * n);
                 let srow = &mut sin_part[k * n..(k + 1) * n];
@@ -122,8 +115,9 @@ impl ValueModel {
         let (n_in, m) = (self.n_in, self.m);
         let mn = m * n;
         self.encode(&s.coords, &mut s.x0, n);
-        let (w0, rest) = theta.split_at(n_in * m);
-        let b0 = &rest[..m];
+        let first = &self.layout.first;
+        let w0 = &theta[first.weight_range()];
+        let b0 = &theta[first.bias_range()];
         let h0 = &mut s.h[0][..mn];
         fill_rows(h0, b0, n);
         gemm(
@@ -134,13 +128,11 @@ impl ValueModel {
             MatMut::rm(h0, m, n),
         );
         simd::sincos_in_place(h0, &mut s.c0);
-        for k in 0..self.spec.blocks {
-            let off = self.block_offset(k);
-            let wa = &theta[off..off + m * m];
-            let ba = &theta[off + m * m..off + m * m + m];
-            let off_b = off + m * m + m;
-            let wb = &theta[off_b..off_b + m * m];
-            let bb = &theta[off_b + m * m..off_b + m * m + m];
+        for (k, block) in self.layout.blocks.iter().enumerate() {
+            let wa = &theta[block.a.weight_range()];
+            let ba = &theta[block.a.bias_range()];
+            let wb = &theta[block.b.weight_range()];
+            let bb = &theta[block.b.bias_range()];
             let (done, next) = s.h.split_at_mut(k + 1);
             let h = &done[k][..mn];
             let sk = &mut s.s[k][..mn];
@@ -165,9 +157,9 @@ impl ValueModel {
             simd::sincos_in_place(u, &mut s.cb[k]);
             simd::half_sum(&mut next[0][..mn], h, u);
         }
-        let off = self.out_offset();
-        let wo = &theta[off..off + m];
-        let bo = theta[off + m];
+        let out = &self.layout.out;
+        let wo = &theta[out.weight_range()];
+        let bo = theta[out.bias_offset];
         let y = &mut s.y[..n];
         y.fill(bo);
         let hl = &s.h[self.spec.blocks][..mn];
@@ -248,10 +240,10 @@ impl ChunkModel for ValueModel {
             *y = 2.0 * scale * r;
         }
         let dy = &s.y[..n];
-        let off = self.out_offset();
-        let wo = &theta[off..off + m];
+        let out = &self.layout.out;
+        let wo = &theta[out.weight_range()];
         {
-            let (gw, gb) = grad[off..off + m + 1].split_at_mut(m);
+            let (gw, gb) = out.split_mut(grad);
             let hl = &s.h[l][..mn];
             gemm(
                 1.0,
@@ -271,17 +263,16 @@ impl ChunkModel for ValueModel {
             0.0,
             MatMut::rm(g, m, n),
         );
-        for k in (0..l).rev() {
-            let off = self.block_offset(k);
-            let off_b = off + m * m + m;
-            let wa = &theta[off..off + m * m];
-            let wb = &theta[off_b..off_b + m * m];
+        for (k, block) in self.layout.blocks.iter().enumerate().rev() {
+            let (a, b) = (&block.a, &block.b);
+            let wa = &theta[a.weight_range()];
+            let wb = &theta[b.weight_range()];
             let h = &s.h[k][..mn];
             let sk = &s.s[k][..mn];
             let dz = &mut s.dz[..mn];
             simd::mul_into(dz, &s.g[..mn], &s.cb[k][..mn], 0.5);
             {
-                let (gw, gb) = grad[off_b..off_b + m * m + m].split_at_mut(m * m);
+                let (gw, gb) = b.split_mut(grad);
                 gemm(
                     1.0,
                     Mat::rm(dz, m, n),
@@ -301,7 +292,7 @@ impl ChunkModel for ValueModel {
             );
             simd::mul_in_place(ds, &s.ca[k][..mn]);
             {
-                let (gw, gb) = grad[off..off + m * m + m].split_at_mut(m * m);
+                let (gw, gb) = a.split_mut(grad);
                 gemm(
                     1.0,
                     Mat::rm(ds, m, n),
@@ -321,7 +312,8 @@ impl ChunkModel for ValueModel {
         }
         let dz = &mut s.g[..mn];
         simd::mul_in_place(dz, &s.c0[..mn]);
-        let (gw, gb) = grad[..n_in * m + m].split_at_mut(n_in * m);
+        let first = &self.layout.first;
+        let (gw, gb) = first.split_mut(grad);
         gemm(
             1.0,
             Mat::rm(dz, m, n),

@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 
 use nif_core::nets::{DomainNetSpec, ValueNetSpec};
 use nif_core::{AnalyticSdf, AnalyticValue, DomainNet, DomainSdf, Scene, ValueField, ValueNet};
-use nif_render::gpu::codegen::{NetLayout, ShaderShape, WeightBinding};
+use nif_render::gpu::codegen::{self, NetLayout, ShaderShape, WeightBinding};
 
 /// A value network L = 2, width 5, one residual block, over a domain network of two ReLU layers of
 /// width 4: every kind of layer, small enough to read.
@@ -107,6 +107,10 @@ fn generated_scene_wgsl_matches_the_golden_files() {
     let dir = out_dir();
     let mut failures = Vec::new();
     for (name, shape) in cases() {
+        // What is blessed must be a module wgpu accepts.
+        if let Err(e) = codegen::validate_wgsl(&shape.march_wgsl(), &shape.to_string()) {
+            panic!("{e}");
+        }
         let src = shape.scene_wgsl();
         let golden = dir.join(format!("{name}.wgsl"));
         let actual = dir.join(format!("{name}.actual.wgsl"));

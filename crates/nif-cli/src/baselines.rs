@@ -42,7 +42,7 @@ pub(crate) fn run(_: &BaselinesArgs) -> Result<()> {
 #[cfg(feature = "baselines")]
 pub(crate) fn run(a: &BaselinesArgs) -> Result<()> {
     use anyhow::Context;
-    use nif_train::baselines::{self, Method};
+    use nif_eval::baselines::{self, Method};
     use nif_train::readers::{ReadOptions, read};
 
     let methods = a

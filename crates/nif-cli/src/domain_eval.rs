@@ -2,7 +2,7 @@
 //! boundary decimated to the same bytes, and the bounding sphere (issue #6, the paper's Fig. 1
 //! artefacts).
 //!
-//! The field metrics come from [`nif_train::domain_baselines`]. The images: every representation
+//! The field metrics come from [`nif_eval::domain_baselines`]. The images: every representation
 //! is rendered with the same value field (the scene's), the same cameras as `nif eval` and the
 //! contract's march ([`march_reference`]: one pass, the first `--modes` entry's step rule, no
 //! cascade), its SDF standing in for the domain stage. A mesh's SDF is queried exactly (BVH
@@ -18,12 +18,10 @@ use std::time::Instant;
 use anyhow::Result;
 use nif_core::weights::Precision;
 use nif_core::{Camera, Scene};
+use nif_eval::{Baseline, DomainModel, EvalOptions, domain_baselines, march_reference};
 use nif_render::march::MarchParams;
-use nif_render::mesh_tracer::march_reference;
 use nif_render::{Frame, MarchMode, RenderSettings};
 use nif_train::TriMesh;
-use nif_train::domain_baselines::{Baseline, DomainModel, domain_baselines};
-use nif_train::eval::EvalOptions;
 use serde_json::{Value, json};
 
 /// A hit point further outside the true boundary than this (units of r) is an artefact.
@@ -216,7 +214,7 @@ pub(crate) fn run(
 mod tests {
     use super::*;
     use nif_core::{AnalyticSdf, AnalyticValue, DomainSdf, ValueField, Vec3};
-    use nif_train::eval::box_mesh;
+    use nif_eval::box_mesh;
 
     /// A slab of the tangle-cube: a box domain much smaller than its bounding sphere, so the
     /// sphere shows the isosurface where there is no data.

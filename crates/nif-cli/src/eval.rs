@@ -12,15 +12,14 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use nif_core::{AnalyticSdf, Camera, Scene, Vec3};
+use nif_eval::{
+    EvalOptions, ImageMetrics, MeshTracer, TrilinearGrid, color_psnr, compare_frames, evaluate,
+    march_reference, reference_isosurface, scene_domain_metrics, soup_to_mesh, true_boundary,
+};
 use nif_render::cpu::CpuRenderer;
 use nif_render::march::MarchParams;
-use nif_render::mesh_tracer::{
-    ImageMetrics, MeshTracer, color_psnr, compare_frames, march_reference,
-};
 use nif_render::output::write_png;
 use nif_render::{Frame, MarchMode, RenderSettings, Renderer};
-use nif_train::domain_baselines::scene_domain_metrics;
-use nif_train::eval::{EvalOptions, TrilinearGrid, evaluate, reference_isosurface, true_boundary};
 use nif_train::readers::{ReadOptions, read, read_obj};
 use serde_json::{Value, json};
 
@@ -140,16 +139,15 @@ fn reference(scene: &Scene, ds: &nif_train::Dataset) -> Result<Reference> {
             },
         });
     }
-    let soup = reference_isosurface(ds, scene.iso)?;
-    let verts: Vec<[f32; 3]> = soup
+    let soup: Vec<[[f32; 3]; 3]> = reference_isosurface(ds, scene.iso)?
         .iter()
-        .flatten()
-        .map(|v| scene.norm.to_normalised(Vec3::from(*v)).to_array())
+        .map(|t| t.map(|v| scene.norm.to_normalised(Vec3::from(v)).to_array()))
         .collect();
-    let tris: Vec<[u32; 3]> = (0..soup.len() as u32)
-        .map(|t| [3 * t, 3 * t + 1, 3 * t + 2])
-        .collect();
-    Ok(Reference::Mesh(MeshTracer::new(&verts, &tris)?))
+    let mesh = soup_to_mesh(&soup);
+    Ok(Reference::Mesh(MeshTracer::new(
+        &mesh.vertices,
+        &mesh.triangles,
+    )?))
 }
 
 /// Image metrics of one mode over every camera.

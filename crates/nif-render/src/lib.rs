@@ -13,7 +13,6 @@ mod error;
 pub mod frame;
 pub mod gpu;
 pub mod march;
-pub mod mesh_tracer;
 pub mod output;
 pub mod settings;
 pub mod stability;

@@ -5,7 +5,7 @@
 //!   with parry3d's BVH; a pixel shows the nearest triangle.
 //! - [`march_reference`]: the renderer contract's march ([`RayState`]) over any pair of closures
 //!   for the SDF and the value field, e.g. a trilinear interpolant of the source grid at a fine
-//!   step. It is the same loop as [`crate::march::march_ray`], with the same shading.
+//!   step. It is the same loop as [`nif_render::march::march_ray`], with the same shading.
 //! - [`compare_frames`]: hit-mask IoU, mean depth error where both hit, and colour PSNR.
 //!
 //! Every frame here is in normalised space, like the renderers' frames, so depths compare number
@@ -19,11 +19,17 @@ use parry3d::shape::TriMesh as ParryMesh;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::frame::{Frame, FrameStats};
-use crate::march::{
+use nif_render::march::{
     self, MarchParams, RayState, RayStatus, SHADE_QUERIES, gradient_points, shade, sphere_interval,
 };
-use crate::{Error, Result};
+use nif_render::{Frame, FrameStats};
+
+use crate::Result;
+
+/// The tracer's errors read as the renderers' do: "invalid render settings: mesh tracer: …".
+fn invalid(what: String) -> crate::Error {
+    nif_render::Error::InvalidSettings(what).into()
+}
 
 /// A triangle surface ready for ray casts from many threads.
 pub struct MeshTracer {
@@ -44,19 +50,17 @@ impl MeshTracer {
     /// out; orientation does not matter (both sides are hit).
     ///
     /// # Errors
-    /// [`Error::InvalidSettings`] for a surface with no usable triangle, an index out of range or
-    /// a non-finite vertex.
+    /// [`nif_render::Error::InvalidSettings`] (in [`crate::Error::Render`]) for a surface with no
+    /// usable triangle, an index out of range or a non-finite vertex.
     pub fn new(vertices: &[[f32; 3]], triangles: &[[u32; 3]]) -> Result<Self> {
         if let Some(v) = vertices.iter().find(|v| !v.iter().all(|c| c.is_finite())) {
-            return Err(Error::InvalidSettings(format!(
-                "mesh tracer: vertex {v:?} is not finite"
-            )));
+            return Err(invalid(format!("mesh tracer: vertex {v:?} is not finite")));
         }
         let n = vertices.len();
         let mut kept = Vec::with_capacity(triangles.len());
         for t in triangles {
             if t.iter().any(|&i| i as usize >= n) {
-                return Err(Error::InvalidSettings(format!(
+                return Err(invalid(format!(
                     "mesh tracer: triangle {t:?} indexes past the {n} vertices"
                 )));
             }
@@ -66,7 +70,7 @@ impl MeshTracer {
             }
         }
         if kept.is_empty() {
-            return Err(Error::InvalidSettings(
+            return Err(invalid(
                 "mesh tracer: the surface has no triangle with an area".into(),
             ));
         }
@@ -75,9 +79,8 @@ impl MeshTracer {
             .map(|v| Vector::new(v[0], v[1], v[2]))
             .collect();
         let triangles = kept.len();
-        let mesh = ParryMesh::new(verts, kept).map_err(|e| {
-            Error::InvalidSettings(format!("mesh tracer: cannot index the surface: {e}"))
-        })?;
+        let mesh = ParryMesh::new(verts, kept)
+            .map_err(|e| invalid(format!("mesh tracer: cannot index the surface: {e}")))?;
         Ok(Self { mesh, triangles })
     }
 
@@ -258,12 +261,12 @@ pub fn color_psnr(mse: f64) -> f64 {
 /// Compares `frame` with `reference`.
 ///
 /// # Errors
-/// [`Error::InvalidSettings`] when the sizes differ.
+/// [`nif_render::Error::InvalidSettings`] (in [`crate::Error::Render`]) when the sizes differ.
 pub fn compare_frames(frame: &Frame, reference: &Frame) -> Result<ImageMetrics> {
     if (frame.width, frame.height) != (reference.width, reference.height)
         || frame.hit.len() != reference.hit.len()
     {
-        return Err(Error::InvalidSettings(format!(
+        return Err(invalid(format!(
             "cannot compare a {}×{} frame with a {}×{} reference",
             frame.width, frame.height, reference.width, reference.height
         )));
@@ -301,8 +304,8 @@ pub fn compare_frames(frame: &Frame, reference: &Frame) -> Result<ImageMetrics> 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::settings::RenderSettings;
     use nif_core::Scene;
+    use nif_render::{MarchMode, RenderSettings};
 
     /// The cube [−h, h]³ as 12 triangles.
     fn cube(h: f32) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
@@ -390,11 +393,8 @@ mod tests {
             let q = p.abs() - Vec3::splat(0.5);
             q.max(Vec3::ZERO).length() + q.max_element().min(0.0)
         };
-        let mut params = MarchParams::new(
-            &Scene::tangle(),
-            &RenderSettings::mode(crate::MarchMode::Baseline),
-        )
-        .unwrap();
+        let mut params =
+            MarchParams::new(&Scene::tangle(), &RenderSettings::mode(MarchMode::Baseline)).unwrap();
         params.iso = 0.0;
         params.delta = 0.002;
         params.max_steps = 5000;

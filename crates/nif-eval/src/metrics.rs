@@ -3,7 +3,7 @@
 //! Everything is measured in normalised space (the scene's own [`Normalisation`]): values on
 //! [−1, 1], lengths in units of the bounding radius r.
 //! - Value accuracy over every finite source sample: PSNR, max and mean |error|
-//!   (the semantics of [`crate::train::value_metrics`], for any value field).
+//!   (the semantics of [`nif_train::train::value_metrics`], for any value field).
 //! - Domain accuracy against the true boundary (a grid's box, or the boundary extracted from the
 //!   cells; a point cloud has none and gets `None`):
 //!   - `sign_accuracy` over held-out near-surface points ([`held_out_near_surface`]) and uniform
@@ -30,10 +30,12 @@ use rand_pcg::Pcg64Mcg;
 use rayon::prelude::*;
 use serde::Serialize;
 
+use nif_train::sdf_sampling::{MeshSdf, held_out_near_surface};
+use nif_train::train::psnr_db;
+use nif_train::{Dataset, GridInfo, TriMesh};
+
 use crate::isosurface::{marching_tets, marching_tets_grid};
-use crate::sdf_sampling::{MeshSdf, held_out_near_surface};
-use crate::train::psnr_db;
-use crate::{Dataset, Error, GridInfo, Result, TriMesh};
+use crate::{Error, Result};
 
 /// Knobs of [`evaluate`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -134,14 +136,14 @@ fn bounds(points: &[[f32; 3]]) -> Option<([f32; 3], [f32; 3])> {
 /// or `None` for a point cloud.
 ///
 /// # Errors
-/// As [`crate::boundary::extract_boundary`].
+/// As [`nif_train::boundary::extract_boundary`].
 pub fn true_boundary(ds: &Dataset) -> Result<Option<(TriMesh, &'static str)>> {
     if ds.grid.is_some() {
         return Ok(bounds(&ds.points).map(|(lo, hi)| (box_mesh(lo, hi), "box")));
     }
     match &ds.cells {
         Some(c) => Ok(Some((
-            crate::boundary::extract_boundary(&ds.points, c)?,
+            nif_train::boundary::extract_boundary(&ds.points, c)?,
             "cells",
         ))),
         None => Ok(None),

@@ -15,10 +15,12 @@
 //! Marching cubes (the `mcubes`-style table) would give fewer triangles on grids; tetrahedra
 //! are written by hand because one small routine covers every cell kind without ambiguous cases.
 
-use crate::{CellKind, Cells, Error, Result, TriMesh};
+use nif_train::{CellKind, Cells, TriMesh};
+
+use crate::{Error, Result};
 
 /// The 6 tetrahedra of a hexahedron (VTK node order) around its 0–6 diagonal.
-pub const HEX_TETS: [[usize; 4]; 6] = [
+pub(crate) const HEX_TETS: [[usize; 4]; 6] = [
     [0, 1, 2, 6],
     [0, 2, 3, 6],
     [0, 3, 7, 6],
@@ -27,12 +29,12 @@ pub const HEX_TETS: [[usize; 4]; 6] = [
     [0, 5, 1, 6],
 ];
 /// The 3 tetrahedra of a wedge (VTK node order).
-pub const WEDGE_TETS: [[usize; 4]; 3] = [[0, 1, 2, 3], [1, 2, 3, 4], [2, 3, 4, 5]];
+pub(crate) const WEDGE_TETS: [[usize; 4]; 3] = [[0, 1, 2, 3], [1, 2, 3, 4], [2, 3, 4, 5]];
 /// The 2 tetrahedra of a pyramid (VTK node order).
-pub const PYRAMID_TETS: [[usize; 4]; 2] = [[0, 1, 2, 4], [0, 2, 3, 4]];
+pub(crate) const PYRAMID_TETS: [[usize; 4]; 2] = [[0, 1, 2, 4], [0, 2, 3, 4]];
 
 /// The tetrahedra of a cell kind, as local node indices.
-pub fn tets_of(kind: CellKind) -> &'static [[usize; 4]] {
+pub(crate) fn tets_of(kind: CellKind) -> &'static [[usize; 4]] {
     match kind {
         CellKind::Tetra => &[[0, 1, 2, 3]],
         CellKind::Hexahedron => &HEX_TETS,
@@ -44,7 +46,7 @@ pub fn tets_of(kind: CellKind) -> &'static [[usize; 4]] {
 /// Appends the isosurface `v = iso` inside one tetrahedron to `out` (0, 1 or 2 triangles).
 /// A node exactly at the isovalue counts as below it, so a surface through a node is emitted
 /// once, by the tetrahedra on its upper side.
-pub fn march_tet(p: [[f32; 3]; 4], v: [f32; 4], iso: f32, out: &mut Vec<[[f32; 3]; 3]>) {
+pub(crate) fn march_tet(p: [[f32; 3]; 4], v: [f32; 4], iso: f32, out: &mut Vec<[[f32; 3]; 3]>) {
     if !v.iter().all(|x| x.is_finite()) {
         return;
     }
@@ -83,7 +85,7 @@ pub fn march_tet(p: [[f32; 3]; 4], v: [f32; 4], iso: f32, out: &mut Vec<[[f32; 3
 ///
 /// # Errors
 /// [`Error::BadInput`] if `values` and `points` differ in length or a cell indexes past them.
-pub fn marching_tets(
+pub(crate) fn marching_tets(
     points: &[[f32; 3]],
     values: &[f32],
     cells: &Cells,
@@ -130,7 +132,7 @@ pub fn marching_tets(
 ///
 /// # Errors
 /// [`Error::BadInput`] if `values` does not hold `dims[0]·dims[1]·dims[2]` samples.
-pub fn marching_tets_grid(
+pub(crate) fn marching_tets_grid(
     dims: [usize; 3],
     origin: [f32; 3],
     spacing: [f32; 3],
@@ -194,7 +196,7 @@ pub fn soup_to_mesh(soup: &[[[f32; 3]; 3]]) -> TriMesh {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::preprocess::grid_hexahedra;
+    use nif_train::preprocess::grid_hexahedra;
 
     /// A linear field a·p and its plane a·p = iso.
     fn linear(p: [f32; 3]) -> f32 {

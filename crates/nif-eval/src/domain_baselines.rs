@@ -1,5 +1,5 @@
 //! Domain baselines (issue #6): the neural SDF against the other ways of telling a renderer where
-//! the data is, each measured on the same points as [`crate::eval::evaluate`].
+//! the data is, each measured on the same points as [`crate::evaluate`].
 //!
 //! - `exact-mesh`: the true boundary itself (a grid's box, the boundary of the cells, or the OBJ
 //!   surface), signed like the truth ([`MeshSdf`]: pseudo-normals, winding numbers near holes).
@@ -25,24 +25,26 @@ use nif_core::{AnalyticSdf, DomainSdf, Normalisation, QueryScratch, Scene};
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::eval::{DomainProbe, DomainScores, EvalOptions};
-use crate::sdf_sampling::MeshSdf;
-use crate::{Error, Result, TriMesh};
+use nif_train::TriMesh;
+use nif_train::sdf_sampling::MeshSdf;
+
+use crate::metrics::{DomainProbe, DomainScores, EvalOptions};
+use crate::{Error, Result};
 
 /// Raw bytes of a triangle mesh: 3 × f32 per vertex plus 3 × u32 per triangle.
-pub fn mesh_bytes(mesh: &TriMesh) -> usize {
+pub(crate) fn mesh_bytes(mesh: &TriMesh) -> usize {
     12 * mesh.vertices.len() + 12 * mesh.triangles.len()
 }
 
 /// A mesh decimated to a byte budget.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Decimated {
+pub(crate) struct Decimated {
     /// The decimated mesh, compacted (only referenced vertices).
-    pub mesh: TriMesh,
+    pub(crate) mesh: TriMesh,
     /// `simplify` or `simplify_sloppy`.
-    pub method: &'static str,
+    pub(crate) method: &'static str,
     /// The budget it had to fit.
-    pub budget: usize,
+    pub(crate) budget: usize,
 }
 
 /// Merges vertices with identical positions (OBJ files split them at seams), so that the
@@ -73,7 +75,7 @@ fn compact(vertices: &[[f32; 3]], indices: &[u32]) -> TriMesh {
 /// # Errors
 /// [`Error::BadInput`] for an empty or invalid mesh, or a budget too small for one triangle
 /// (48 bytes) that neither simplifier can meet.
-pub fn decimate_to_bytes(mesh: &TriMesh, budget: usize) -> Result<Decimated> {
+pub(crate) fn decimate_to_bytes(mesh: &TriMesh, budget: usize) -> Result<Decimated> {
     let nv = mesh.vertices.len();
     if mesh.triangles.is_empty() || mesh.triangles.iter().flatten().any(|&i| i as usize >= nv) {
         return Err(Error::BadInput(
@@ -251,7 +253,7 @@ pub struct Baseline {
 }
 
 /// The mesh mapped into normalised space.
-pub fn normalised_mesh(mesh: &TriMesh, norm: &Normalisation) -> TriMesh {
+pub(crate) fn normalised_mesh(mesh: &TriMesh, norm: &Normalisation) -> TriMesh {
     TriMesh {
         vertices: mesh
             .vertices
@@ -264,7 +266,7 @@ pub fn normalised_mesh(mesh: &TriMesh, norm: &Normalisation) -> TriMesh {
 
 /// The bytes of the scene's domain: parameters × bytes per parameter for a network, 16 for a
 /// sphere, 24 for a box, 0 for the other analytic shapes (not baselines).
-pub fn domain_bytes(scene: &Scene, precision: Precision) -> usize {
+pub(crate) fn domain_bytes(scene: &Scene, precision: Precision) -> usize {
     match &scene.domain {
         DomainSdf::Net(n) => n.parameters() * precision.bytes(),
         DomainSdf::Analytic(AnalyticSdf::Sphere { .. }) => 16,
@@ -274,7 +276,7 @@ pub fn domain_bytes(scene: &Scene, precision: Precision) -> usize {
 }
 
 /// The domain metrics of the scene's own domain against `boundary` (world coordinates), on the
-/// points of [`crate::eval::evaluate`]: what `evaluate` reports for a dataset whose boundary it
+/// points of [`crate::evaluate`]: what `evaluate` reports for a dataset whose boundary it
 /// cannot find itself (a surface given as an OBJ).
 ///
 /// # Errors
@@ -398,7 +400,7 @@ pub fn domain_baselines(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::eval::box_mesh;
+    use crate::metrics::box_mesh;
     use nif_core::{AnalyticValue, ValueField};
 
     /// A UV sphere of radius `r`: many triangles, closed, outward.

@@ -21,8 +21,10 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use crate::train::psnr_db;
-use crate::{Dataset, Error, Result};
+use nif_train::Dataset;
+use nif_train::train::psnr_db;
+
+use crate::{Error, Result};
 
 /// A baseline compressor.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -572,7 +574,7 @@ mod zfp {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::GridInfo;
+    use nif_train::GridInfo;
 
     /// A smooth 3-D field on a 40×36×32 grid (TTHRESH's fixed overhead needs some size).
     fn grid() -> Dataset {

@@ -1,6 +1,7 @@
 //! `nif baselines`: SZ3, ZFP, SPERR and TTHRESH on a dataset's values at nif's compression
-//! ratios, in one run, with nif's own metrics. Built only with the `baselines` feature; without
-//! it the command says how to get it.
+//! ratios, in one run, with nif's own metrics ([`nif_eval::baselines`]); this module parses the
+//! arguments and prints the rows. Built only with the `baselines` feature; without it the
+//! command says how to get it.
 
 use std::path::PathBuf;
 
@@ -41,37 +42,14 @@ pub(crate) fn run(_: &BaselinesArgs) -> Result<()> {
 
 #[cfg(feature = "baselines")]
 pub(crate) fn run(a: &BaselinesArgs) -> Result<()> {
-    use anyhow::Context;
     use nif_eval::baselines::{self, Method};
-    use nif_train::readers::{ReadOptions, read};
 
     let methods = a
         .methods
         .iter()
         .map(|m| m.parse::<Method>())
         .collect::<Result<Vec<_>, _>>()?;
-    if !a.input.exists() {
-        anyhow::bail!("{}: no such file", a.input.display());
-    }
-    if a.input
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("obj"))
-    {
-        anyhow::bail!(
-            "{}: a surface has no values to compress; the baselines take a dataset (.vti, .vtu, \
-             .vtk, .npy). For its domain, `nif eval FILE.nif --source {} --domain-baselines`",
-            a.input.display(),
-            a.input.display()
-        );
-    }
-    let ds = read(
-        &a.input,
-        &ReadOptions {
-            field: a.field.clone(),
-            raw: None,
-        },
-    )
-    .with_context(|| format!("reading {}", a.input.display()))?;
+    let ds = baselines::read_dataset(&a.input, a.field.clone())?;
     let bar = (!a.json).then(|| {
         let b = indicatif::ProgressBar::new_spinner();
         b.set_message(format!(

@@ -6,7 +6,6 @@ mod baselines;
 mod bench;
 mod chart;
 mod compress;
-mod domain_eval;
 mod eval;
 mod info;
 mod render;

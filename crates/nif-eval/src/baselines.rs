@@ -17,12 +17,13 @@
 //! ZFP is driven through `zfp-sys` (the only maintained binding); its few FFI calls live in
 //! [`zfp`], the crate's one `unsafe` module.
 
+use std::path::Path;
 use std::time::Instant;
 
-use serde::Serialize;
-
 use nif_train::Dataset;
+use nif_train::readers::{ReadOptions, read};
 use nif_train::train::psnr_db;
+use serde::Serialize;
 
 use crate::{Error, Result};
 
@@ -101,6 +102,37 @@ pub struct BaselineRow {
     pub layout: String,
     /// Why there is no result, if there is none (then the numbers are 0).
     pub error: Option<String>,
+}
+
+/// Reads the dataset whose values the baselines compress (`.vti`, `.vtu`, `.vtk`, `.npy`);
+/// `field` names its point array (`None`: the first, as `nif compress`).
+///
+/// # Errors
+/// [`Error::BadInput`] for a file that is not there, or an OBJ surface (it has no values; its
+/// domain is measured by `nif eval --domain-baselines`); [`Error::Read`] for a file that cannot
+/// be read.
+pub fn read_dataset(input: &Path, field: Option<String>) -> Result<Dataset> {
+    if !input.exists() {
+        return Err(Error::BadInput(format!(
+            "{}: no such file",
+            input.display()
+        )));
+    }
+    if input
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("obj"))
+    {
+        return Err(Error::BadInput(format!(
+            "{}: a surface has no values to compress; the baselines take a dataset (.vti, .vtu, \
+             .vtk, .npy). For its domain, `nif eval FILE.nif --source {} --domain-baselines`",
+            input.display(),
+            input.display()
+        )));
+    }
+    read(input, &ReadOptions { field, raw: None }).map_err(|source| Error::Read {
+        path: input.to_path_buf(),
+        source,
+    })
 }
 
 /// The array a baseline compresses.

@@ -144,7 +144,7 @@ pub(crate) fn decimate_to_bytes(mesh: &TriMesh, budget: usize) -> Result<Decimat
 }
 
 /// A domain representation that can be queried: the signed distance in normalised space.
-pub enum DomainModel {
+pub(crate) enum DomainModel {
     /// A mesh signed like the truth (pseudo-normals, winding numbers near holes).
     Mesh(MeshSdf),
     /// A mesh signed by its winding number alone; distance unsigned from the surface.
@@ -168,7 +168,7 @@ impl std::fmt::Debug for DomainModel {
 
 impl DomainModel {
     /// The signed distance at a normalised point, units of r, negative inside.
-    pub fn sdf(&self, p: Vec3) -> f32 {
+    pub(crate) fn sdf(&self, p: Vec3) -> f32 {
         match self {
             Self::Mesh(m) => m.signed_distance(p.to_array()),
             Self::WindingMesh(m) => {
@@ -186,7 +186,7 @@ impl DomainModel {
     }
 
     /// [`Self::sdf`] at many normalised points, in parallel.
-    pub fn sdfs(&self, points: &[[f32; 3]]) -> Vec<f32> {
+    pub(crate) fn sdfs(&self, points: &[[f32; 3]]) -> Vec<f32> {
         let mut out = vec![0.0f32; points.len()];
         match self {
             Self::Scene(scene) => out
@@ -245,11 +245,11 @@ impl BaselineMetrics {
 /// A representation with its metrics, and the model to render it with (`None` when it could
 /// not be built, e.g. a budget too small to decimate to).
 #[derive(Debug)]
-pub struct Baseline {
+pub(crate) struct Baseline {
     /// Size and domain metrics.
-    pub metrics: BaselineMetrics,
+    pub(crate) metrics: BaselineMetrics,
     /// Its signed distance.
-    pub model: Option<DomainModel>,
+    pub(crate) model: Option<DomainModel>,
 }
 
 /// The mesh mapped into normalised space.
@@ -281,7 +281,7 @@ pub(crate) fn domain_bytes(scene: &Scene, precision: Precision) -> usize {
 ///
 /// # Errors
 /// As [`domain_baselines`].
-pub fn scene_domain_metrics(
+pub(crate) fn scene_domain_metrics(
     scene: &Scene,
     boundary: &TriMesh,
     opts: &EvalOptions,
@@ -304,7 +304,7 @@ pub fn scene_domain_metrics(
 /// # Errors
 /// [`Error::BadInput`] for a boundary that cannot be sampled (see [`MeshSdf::new`]) or an
 /// invalid scene.
-pub fn domain_baselines(
+pub(crate) fn domain_baselines(
     scene: &Scene,
     boundary: &TriMesh,
     precision: Precision,

@@ -18,6 +18,14 @@ pub enum Error {
         /// Why.
         source: nif_train::Error,
     },
+    /// A dataset could not be read.
+    #[error("reading {}", path.display())]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: nif_train::Error,
+    },
     /// A folder for the saved renders could not be created.
     #[error("creating {}", path.display())]
     CreateDir {

@@ -184,7 +184,7 @@ pub(crate) fn marching_tets_grid(
 }
 
 /// A triangle soup as a [`TriMesh`] (three fresh vertices per triangle).
-pub fn soup_to_mesh(soup: &[[[f32; 3]; 3]]) -> TriMesh {
+pub(crate) fn soup_to_mesh(soup: &[[[f32; 3]; 3]]) -> TriMesh {
     TriMesh {
         vertices: soup.iter().flatten().copied().collect(),
         triangles: (0..soup.len() as u32)

@@ -1,31 +1,38 @@
 //! `nif-eval`: how good a compressed scene is against the data it came from.
 //!
-//! - Field metrics ([`evaluate`]): value PSNR and errors, domain sign accuracy, IoU and Chamfer.
-//! - Ground-truth renders: a grid's trilinear interpolant marched finely ([`TrilinearGrid`],
-//!   [`march_reference`]), or the isosurface of the cells by marching tetrahedra, ray-traced
-//!   through a BVH ([`MeshTracer`]); [`compare_frames`] scores a render against one.
-//! - Domain baselines ([`domain_baselines`]): the neural SDF against the exact boundary mesh,
-//!   the boundary decimated to the same bytes, and the bounding sphere.
-//! - Baseline compressors (feature `baselines`): SZ3, ZFP, SPERR and TTHRESH at nif's ratios.
+//! - [`evaluate_file`]: everything `nif eval` measures, as one [`EvalReport`] (its JSON is what
+//!   `nif eval --json` prints), with [`ReportOptions`]:
+//!   - field metrics ([`evaluate`], [`FieldMetrics`]): value PSNR and errors, domain sign
+//!     accuracy, IoU and Chamfer distance, in normalised space;
+//!   - image metrics per marching mode ([`ModeMetrics`], from [`compare_frames`]'s
+//!     [`ImageMetrics`]) against a [`GroundTruth`] render: a grid's trilinear interpolant
+//!     marched finely, or the isosurface of the cells by marching tetrahedra, ray-traced
+//!     through a BVH ([`MeshTracer`]);
+//!   - optionally, the domain baselines ([`DomainBaselineRow`]): the scene's domain against the
+//!     exact boundary mesh, the boundary decimated with meshoptimizer to the same bytes, and the
+//!     bounding sphere, on the same points and cameras.
+//! - `baselines` (feature `baselines`): SZ3, ZFP, SPERR and TTHRESH at nif's compression
+//!   ratios, measured as `nif compress` measures nif. The feature builds their C/C++ sources and
+//!   needs `cmake`, `libclang-dev` and `libzstd-dev`; nothing else here does.
 //!
-//! `nif-train` compresses and never depends on this crate; `nif eval` and `nif baselines` are
-//! thin commands over it.
+//! `nif-train` compresses and does not depend on this crate; `nif eval` and `nif baselines`
+//! parse arguments, call it and print.
 
 #[cfg(feature = "baselines")]
 pub mod baselines;
 mod domain_baselines;
+mod domain_images;
 mod error;
+mod ground_truth;
 mod isosurface;
 mod mesh_tracer;
 mod metrics;
+mod report;
 
-pub use domain_baselines::{
-    Baseline, BaselineMetrics, DomainModel, domain_baselines, scene_domain_metrics,
-};
+pub use domain_baselines::BaselineMetrics;
+pub use domain_images::{DomainBaselineRow, OUTSIDE_TOLERANCE};
 pub use error::{Error, Result};
-pub use isosurface::soup_to_mesh;
-pub use mesh_tracer::{ImageMetrics, MeshTracer, color_psnr, compare_frames, march_reference};
-pub use metrics::{
-    EvalOptions, FieldMetrics, TrilinearGrid, box_mesh, evaluate, reference_isosurface,
-    true_boundary,
-};
+pub use ground_truth::GroundTruth;
+pub use mesh_tracer::{ImageMetrics, MeshTracer, color_psnr, compare_frames};
+pub use metrics::{EvalOptions, FieldMetrics, evaluate};
+pub use report::{EvalReport, ModeMetrics, ReportOptions, evaluate_file};

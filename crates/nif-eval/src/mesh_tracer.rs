@@ -161,7 +161,7 @@ impl MeshTracer {
 /// (normalised distance and value), one pass, with `params` as given (set a fine `delta` and
 /// `adaptive = false` for a reference). Shading is the renderers': central differences of
 /// `value` at step `params.delta`.
-pub fn march_reference(
+pub(crate) fn march_reference(
     camera: &Camera,
     params: &MarchParams,
     sdf: impl Fn(Vec3) -> f32 + Sync,

@@ -91,7 +91,7 @@ pub struct FieldMetrics {
 }
 
 /// An axis-aligned box as 12 triangles, counter-clockwise seen from outside.
-pub fn box_mesh(lo: [f32; 3], hi: [f32; 3]) -> TriMesh {
+pub(crate) fn box_mesh(lo: [f32; 3], hi: [f32; 3]) -> TriMesh {
     let vertices = (0..8)
         .map(|i| {
             [
@@ -137,7 +137,7 @@ fn bounds(points: &[[f32; 3]]) -> Option<([f32; 3], [f32; 3])> {
 ///
 /// # Errors
 /// As [`nif_train::boundary::extract_boundary`].
-pub fn true_boundary(ds: &Dataset) -> Result<Option<(TriMesh, &'static str)>> {
+pub(crate) fn true_boundary(ds: &Dataset) -> Result<Option<(TriMesh, &'static str)>> {
     if ds.grid.is_some() {
         return Ok(bounds(&ds.points).map(|(lo, hi)| (box_mesh(lo, hi), "box")));
     }
@@ -152,11 +152,11 @@ pub fn true_boundary(ds: &Dataset) -> Result<Option<(TriMesh, &'static str)>> {
 
 /// A structured grid's values, trilinearly interpolated (clamped to the box outside it).
 #[derive(Clone, Debug, PartialEq)]
-pub struct TrilinearGrid {
+pub(crate) struct TrilinearGrid {
     /// Layout.
-    pub grid: GridInfo,
+    pub(crate) grid: GridInfo,
     /// Values, x fastest.
-    pub values: Vec<f32>,
+    pub(crate) values: Vec<f32>,
 }
 
 impl TrilinearGrid {
@@ -164,7 +164,7 @@ impl TrilinearGrid {
     ///
     /// # Errors
     /// [`Error::BadInput`] if the dataset has no grid, or its values do not fill it.
-    pub fn new(ds: &Dataset) -> Result<Self> {
+    pub(crate) fn new(ds: &Dataset) -> Result<Self> {
         let grid = ds.grid.ok_or_else(|| {
             Error::BadInput("trilinear interpolation needs a structured grid".into())
         })?;
@@ -183,7 +183,7 @@ impl TrilinearGrid {
     }
 
     /// The interpolated value at a world point, data units.
-    pub fn sample(&self, p: Vec3) -> f32 {
+    pub(crate) fn sample(&self, p: Vec3) -> f32 {
         let d = self.grid.dims;
         let mut base = [0usize; 3];
         let mut frac = [0.0f32; 3];
@@ -220,7 +220,7 @@ impl TrilinearGrid {
 ///
 /// # Errors
 /// [`Error::BadInput`] for a point cloud (no cells) or an isovalue no cell crosses.
-pub fn reference_isosurface(ds: &Dataset, iso: f32) -> Result<Vec<[[f32; 3]; 3]>> {
+pub(crate) fn reference_isosurface(ds: &Dataset, iso: f32) -> Result<Vec<[[f32; 3]; 3]>> {
     let soup = match (&ds.grid, &ds.cells) {
         (Some(g), _) => {
             let f = |v: [f64; 3]| v.map(|x| x as f32);

@@ -1,8 +1,8 @@
-//! `nif eval --domain-baselines`: the scene's domain against the exact boundary mesh, the
-//! boundary decimated to the same bytes, and the bounding sphere (issue #6, the paper's Fig. 1
-//! artefacts).
+//! The rows of `nif eval --domain-baselines`: the scene's domain against the exact boundary
+//! mesh, the boundary decimated to the same bytes, and the bounding sphere (issue #6, the paper's
+//! Fig. 1 artefacts), each with its field metrics and what it shows in images.
 //!
-//! The field metrics come from [`nif_eval::domain_baselines`]. The images: every representation
+//! The field metrics come from [`crate::domain_baselines`]. The images: every representation
 //! is rendered with the same value field (the scene's), the same cameras as `nif eval` and the
 //! contract's march ([`march_reference`]: one pass, the first `--modes` entry's step rule, no
 //! cascade), its SDF standing in for the domain stage. A mesh's SDF is queried exactly (BVH
@@ -15,17 +15,20 @@
 
 use std::time::Instant;
 
-use anyhow::Result;
 use nif_core::weights::Precision;
 use nif_core::{Camera, Scene};
-use nif_eval::{Baseline, DomainModel, EvalOptions, domain_baselines, march_reference};
 use nif_render::march::MarchParams;
 use nif_render::{Frame, MarchMode, RenderSettings};
 use nif_train::TriMesh;
-use serde_json::{Value, json};
+use serde::Serialize;
+
+use crate::domain_baselines::{Baseline, BaselineMetrics, DomainModel, domain_baselines};
+use crate::mesh_tracer::march_reference;
+use crate::metrics::EvalOptions;
+use crate::{Error, Result};
 
 /// A hit point further outside the true boundary than this (units of r) is an artefact.
-pub(crate) const OUTSIDE_TOLERANCE: f32 = 1e-3;
+pub const OUTSIDE_TOLERANCE: f32 = 1e-3;
 
 /// What one representation shows over every camera.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -83,12 +86,7 @@ pub(crate) fn render_with(
     camera: &Camera,
     params: &MarchParams,
 ) -> Result<Frame> {
-    Ok(march_reference(
-        camera,
-        params,
-        |p| model.sdf(p),
-        |p| scene.value_at(p),
-    )?)
+    march_reference(camera, params, |p| model.sdf(p), |p| scene.value_at(p))
 }
 
 /// The image counts of every baseline that has a model (`None` for the others), against the
@@ -101,7 +99,9 @@ pub(crate) fn image_counts(
 ) -> Result<Vec<Option<ImageCounts>>> {
     let params = MarchParams::new(scene, &RenderSettings::mode(mode))?;
     let Some(truth) = baselines.first().and_then(|b| b.model.as_ref()) else {
-        anyhow::bail!("the domain baselines start with the exact boundary");
+        return Err(Error::BadInput(
+            "the domain baselines start with the exact boundary".into(),
+        ));
     };
     let exact: Vec<Frame> = cameras
         .iter()
@@ -132,15 +132,42 @@ pub(crate) fn image_counts(
         .collect()
 }
 
-/// The `domain_baselines` JSON array and a readable table, for `boundary` (world coordinates).
-pub(crate) fn run(
+/// One representation of the domain in a report: its size and field metrics, and what it shows
+/// rendered with the scene's value field (`None` everywhere when it was not rendered: no model,
+/// or no cameras).
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct DomainBaselineRow {
+    /// Size and field metrics.
+    #[serde(flatten)]
+    pub metrics: BaselineMetrics,
+    /// Whether it was rendered.
+    pub rendered: bool,
+    /// Pixels over every camera.
+    pub pixels: Option<u64>,
+    /// Pixels that hit the isosurface.
+    pub hit_pixels: Option<u64>,
+    /// Hits further than [`OUTSIDE_TOLERANCE`] outside the true domain.
+    pub outside_pixels: Option<u64>,
+    /// Pixels the exact boundary's render hits and this one does not.
+    pub missing_pixels: Option<u64>,
+    /// Pixels this one hits and the exact boundary's render does not.
+    pub extra_pixels: Option<u64>,
+    /// Hit-mask IoU against the exact boundary's render.
+    pub image_iou_vs_exact: Option<f64>,
+    /// Render seconds over every camera.
+    pub render_seconds: Option<f64>,
+}
+
+/// The domain baseline rows for `boundary` (world coordinates), rendered from `cameras` with
+/// `mode`'s step rule.
+pub(crate) fn domain_baseline_rows(
     scene: &Scene,
     boundary: &TriMesh,
     precision: Precision,
     opts: &EvalOptions,
     cameras: &[Camera],
     mode: MarchMode,
-) -> Result<(Value, String)> {
+) -> Result<Vec<DomainBaselineRow>> {
     let baselines = domain_baselines(scene, boundary, precision, opts)?;
     let counts = if cameras.is_empty() {
         vec![None; baselines.len()]
@@ -151,70 +178,29 @@ pub(crate) fn run(
         .iter()
         .map(|c| u64::from(c.width) * u64::from(c.height))
         .sum();
-    let mut rows = Vec::new();
-    let mut table = format!(
-        "  domain baselines ({} cameras, {} march, artefact = hit > {OUTSIDE_TOLERANCE} r outside):\n  \
-         {:<16} {:>8} {:>7} {:>8} {:>8} {:>8} {:>6} {:>8} {:>7} {:>8} {:>8}\n",
-        cameras.len(),
-        mode.name(),
-        "domain",
-        "bytes",
-        "tris",
-        "sign",
-        "near",
-        "uniform",
-        "IoU",
-        "chamfer",
-        "hits",
-        "outside",
-        "missing",
-    );
-    let f = |v: Option<f64>, d: usize| v.map_or_else(|| "n/a".into(), |x| format!("{x:.d$}"));
-    for (b, c) in baselines.iter().zip(&counts) {
-        let mut j = serde_json::to_value(&b.metrics)?;
-        if let Some(o) = j.as_object_mut() {
-            let c = c.as_ref();
-            o.insert("rendered".into(), c.is_some().into());
-            o.insert("pixels".into(), c.map(|_| pixels).into());
-            o.insert("hit_pixels".into(), c.map(|c| c.hits).into());
-            o.insert("outside_pixels".into(), c.map(|c| c.outside).into());
-            o.insert("missing_pixels".into(), c.map(|c| c.missing).into());
-            o.insert("extra_pixels".into(), c.map(|c| c.extra).into());
-            o.insert(
-                "image_iou_vs_exact".into(),
-                c.map(ImageCounts::image_iou).into(),
-            );
-            o.insert("render_seconds".into(), c.map(|c| c.seconds).into());
-        }
-        rows.push(j);
-        let m = &b.metrics;
-        let n = |v: Option<u64>| v.map_or_else(|| "n/a".into(), |x| x.to_string());
-        table.push_str(&format!(
-            "  {:<16} {:>8} {:>7} {:>8} {:>8} {:>8} {:>6} {:>8} {:>7} {:>8} {:>8}\n",
-            m.name,
-            m.bytes,
-            m.triangles.map_or_else(|| "-".into(), |t| t.to_string()),
-            f(m.sign_accuracy, 4),
-            f(m.sign_accuracy_near, 4),
-            f(m.sign_accuracy_uniform, 4),
-            f(m.iou, 3),
-            f(m.chamfer, 4),
-            n(c.map(|c| c.hits)),
-            n(c.map(|c| c.outside)),
-            n(c.map(|c| c.missing)),
-        ));
-        if let Some(note) = &m.note {
-            table.push_str(&format!("    ({}: {note})\n", m.name));
-        }
-    }
-    Ok((json!(rows), table))
+    Ok(baselines
+        .into_iter()
+        .zip(counts)
+        .map(|(b, c)| DomainBaselineRow {
+            metrics: b.metrics,
+            rendered: c.is_some(),
+            pixels: c.map(|_| pixels),
+            hit_pixels: c.map(|c| c.hits),
+            outside_pixels: c.map(|c| c.outside),
+            missing_pixels: c.map(|c| c.missing),
+            extra_pixels: c.map(|c| c.extra),
+            image_iou_vs_exact: c.map(|c| c.image_iou()),
+            render_seconds: c.map(|c| c.seconds),
+        })
+        .collect())
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::metrics::box_mesh;
     use nif_core::{AnalyticSdf, AnalyticValue, DomainSdf, ValueField, Vec3};
-    use nif_eval::box_mesh;
+    use serde_json::Value;
 
     /// A slab of the tangle-cube: a box domain much smaller than its bounding sphere, so the
     /// sphere shows the isosurface where there is no data.
@@ -238,7 +224,7 @@ mod tests {
             ..Default::default()
         };
         let cams = Camera::fibonacci(2, nif_core::camera::DEFAULT_DISTANCE, 40, 40);
-        let (rows, table) = run(
+        let rows = domain_baseline_rows(
             &scene,
             &boundary,
             Precision::F32,
@@ -247,6 +233,8 @@ mod tests {
             MarchMode::Adaptive,
         )
         .unwrap();
+        // Checked as the JSON `nif eval --json` prints.
+        let rows = serde_json::to_value(&rows).unwrap();
         let rows = rows.as_array().unwrap();
         let row = |name: &str| {
             rows.iter()
@@ -276,6 +264,5 @@ mod tests {
         let d = row("decimated-mesh");
         assert_eq!(d["rendered"], false);
         assert!(d["note"].is_string(), "{d}");
-        assert!(table.contains("bounding-sphere") && table.contains("outside"));
     }
 }

@@ -138,7 +138,8 @@ fn print_text(r: &EvalReport) {
 /// The domain baselines as a readable table.
 fn domain_table(rows: &[DomainBaselineRow], cameras: usize, mode: MarchMode) -> String {
     let mut table = format!(
-        "  domain baselines ({cameras} cameras, {} march, artefact = hit > {OUTSIDE_TOLERANCE} r outside):\n  \
+        "  domain baselines ({cameras} cameras, {} march, artefact = hit > {OUTSIDE_TOLERANCE} r \
+         outside):\n  \
          {:<16} {:>8} {:>7} {:>8} {:>8} {:>8} {:>6} {:>8} {:>7} {:>8} {:>8}\n",
         mode.name(),
         "domain",
@@ -227,7 +228,12 @@ mod tests {
             table.contains("bounding-sphere") && table.contains("outside"),
             "{table}"
         );
-        assert!(table.contains("2 cameras, adaptive march"), "{table}");
+        assert!(
+            table.starts_with(
+                "  domain baselines (2 cameras, adaptive march, artefact = hit > 0.001 r outside):\n"
+            ),
+            "{table}"
+        );
         assert!(table.contains("(decimated-mesh: cannot fit)"), "{table}");
         let sphere = table
             .lines()

@@ -15,7 +15,7 @@
 //! mapped to [−1, 1], max and mean |error| in those units).
 //!
 //! ZFP is driven through `zfp-sys` (the only maintained binding); its few FFI calls live in
-//! [`zfp`], the crate's one `unsafe` module.
+//! `zfp`, the crate's one `unsafe` module.
 
 use std::path::Path;
 use std::time::Instant;

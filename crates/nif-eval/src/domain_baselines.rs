@@ -3,8 +3,8 @@
 //!
 //! - `exact-mesh`: the true boundary itself (a grid's box, the boundary of the cells, or the OBJ
 //!   surface), signed like the truth ([`MeshSdf`]: pseudo-normals, winding numbers near holes).
-//! - `decimated-mesh`: the boundary decimated with meshoptimizer ([`meshopt::simplify`], and
-//!   [`meshopt::simplify_sloppy`] when that stalls above the budget) to at most the neural SDF's
+//! - `decimated-mesh`: the boundary decimated with meshoptimizer ([`meshopt::simplify()`], and
+//!   [`meshopt::simplify_sloppy()`] when that stalls above the budget) to at most the neural SDF's
 //!   bytes. Its sign comes from the generalized winding number alone (`|w| > ½` inside): a
 //!   decimated mesh is not watertight in general (collapsed, folded or self-intersecting
 //!   triangles), and the winding number degrades gracefully where pseudo-normals flip.

@@ -298,6 +298,7 @@ fn snapshot_64() {
 fn zero_copy_path_on_a_shared_device() {
     use eframe::{egui_wgpu, wgpu};
     use nif_render::gpu::{WgpuOptions, WgpuRenderer};
+    use std::io::Write as _;
     let owner = match WgpuRenderer::new() {
         Ok(r) => r,
         Err(e) => {
@@ -305,7 +306,12 @@ fn zero_copy_path_on_a_shared_device() {
                 !std::env::var("NIF_REQUIRE_GPU").is_ok_and(|v| v == "1"),
                 "NIF_REQUIRE_GPU=1 but no GPU: {e}"
             );
-            eprintln!("\n*** SKIP zero_copy_path_on_a_shared_device: no GPU ({e}) ***\n");
+            // Straight to stderr, not `eprintln!`: libtest hides what a passing test prints that way,
+            // and a skip must show.
+            let _ = writeln!(
+                std::io::stderr(),
+                "\n*** SKIP zero_copy_path_on_a_shared_device: no GPU ({e}) ***\n"
+            );
             return;
         }
     };

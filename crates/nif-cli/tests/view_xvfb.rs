@@ -1,11 +1,12 @@
 //! The real `nif view` window under Xvfb: `nif view --scene tangle --frames 30 --screenshot
 //! out.png` must exit 0 and the screenshot must show the surface (blue pixels), not a blank or
 //! background-only window; with `--backend cpu` through the upload path, with `--backend wgpu`
-//! through the zero-copy path (the command prints which; a SKIP without a GPU adapter unless
-//! `NIF_REQUIRE_GPU=1`). Without `xvfb-run` the test prints a loud SKIP, and fails when
-//! `NIF_REQUIRE_DISPLAY=1`. Also: with no display at all, the command fails with a message that
-//! points to `nif render`.
+//! through the zero-copy path (the command prints which). The window itself is drawn with wgpu,
+//! so without a GPU adapter both print a loud SKIP, and fail when `NIF_REQUIRE_GPU=1`. Without
+//! `xvfb-run` the tests print a loud SKIP, and fail when `NIF_REQUIRE_DISPLAY=1`. Also: with no
+//! display at all, the command fails with a message that points to `nif render`.
 
+use std::io::Write as _;
 use std::path::Path;
 use std::process::Command;
 
@@ -20,17 +21,38 @@ fn is_surface_blue(p: &[u8; 4]) -> bool {
     b > 80 && b > r + 25 && b >= g
 }
 
+/// Whether `VAR=1` is set: then a missing display or GPU is a failure, not a skip.
+fn required(var: &str) -> bool {
+    std::env::var_os(var).is_some_and(|v| v == "1")
+}
+
+/// A loud SKIP line, straight to stderr: libtest hides what a passing test prints with
+/// `eprintln!`, and a skip must show.
+fn skip(test: &str, why: &str) {
+    let _ = writeln!(std::io::stderr(), "\n*** SKIP {test}: {why} ***\n");
+}
+
 /// Whether xvfb-run is here; without it, a loud SKIP (a failure under `NIF_REQUIRE_DISPLAY=1`).
 fn xvfb_or_skip(test: &str) -> bool {
     if have("xvfb-run") && have("Xvfb") {
         return true;
     }
     assert!(
-        std::env::var_os("NIF_REQUIRE_DISPLAY").is_none_or(|v| v != "1"),
+        !required("NIF_REQUIRE_DISPLAY"),
         "NIF_REQUIRE_DISPLAY=1 but xvfb-run/Xvfb is not installed"
     );
-    eprintln!("\n*** SKIP {test}: xvfb-run/Xvfb not found ***\n");
+    skip(test, "xvfb-run/Xvfb not found");
     false
+}
+
+/// Whether a failed `nif view` run is eframe finding no GPU adapter to draw the window with
+/// (its `WGPU error`); then a loud SKIP, and `true`, unless `NIF_REQUIRE_GPU=1`.
+fn no_gpu_skip(test: &str, ok: bool, log: &str) -> bool {
+    if ok || !log.contains("WGPU error") || required("NIF_REQUIRE_GPU") {
+        return false;
+    }
+    skip(test, &format!("no GPU adapter for the window:\n{log}"));
+    true
 }
 
 /// Runs `nif view --backend <backend> … --screenshot <out>` under Xvfb; returns whether it
@@ -71,6 +93,9 @@ fn window_screenshot_shows_the_surface() {
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("out.png");
     let (ok, stdout, log) = view_under_xvfb("cpu", &out);
+    if no_gpu_skip("window_screenshot_shows_the_surface", ok, &log) {
+        return;
+    }
     assert!(ok, "nif view failed:\n{log}");
     assert!(
         stdout.contains("viewport: upload"),
@@ -90,11 +115,11 @@ fn wgpu_window_takes_the_zero_copy_path() {
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("out.png");
     let (ok, stdout, log) = view_under_xvfb("wgpu", &out);
-    let require = std::env::var_os("NIF_REQUIRE_GPU").is_some_and(|v| v == "1");
     let zero_copy = ok && stdout.contains("viewport: zero-copy");
-    if !(zero_copy || require) {
-        eprintln!(
-            "\n*** SKIP wgpu_window_takes_the_zero_copy_path: no zero-copy here:\n{log} ***\n"
+    if !(zero_copy || required("NIF_REQUIRE_GPU")) {
+        skip(
+            "wgpu_window_takes_the_zero_copy_path",
+            &format!("no zero-copy here:\n{log}"),
         );
         return;
     }

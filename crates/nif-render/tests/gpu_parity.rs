@@ -9,6 +9,7 @@
 //! Without an adapter every test prints a loud SKIP; with `NIF_REQUIRE_GPU=1` it fails instead.
 //! lavapipe (`mesa-vulkan-drivers`) is enough.
 
+use std::io::Write as _;
 use std::sync::Mutex;
 use std::time::Duration;
 
@@ -33,7 +34,12 @@ fn gpu(options: WgpuOptions) -> Option<WgpuRenderer> {
             if std::env::var("NIF_REQUIRE_GPU").is_ok_and(|v| v == "1") {
                 panic!("NIF_REQUIRE_GPU=1 but there is no GPU adapter: {msg}");
             }
-            eprintln!("\n*** SKIP: no GPU adapter ({msg}); the wgpu parity test did not run ***\n");
+            // Straight to stderr, not `eprintln!`: libtest hides what a passing test prints that way,
+            // and a skip must show.
+            let _ = writeln!(
+                std::io::stderr(),
+                "\n*** SKIP: no GPU adapter ({msg}); the wgpu parity test did not run ***\n"
+            );
             None
         }
         Err(e) => panic!("creating the wgpu renderer failed: {e}"),

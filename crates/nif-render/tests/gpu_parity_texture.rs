@@ -7,6 +7,7 @@
 //!
 //! Without an adapter every test prints a loud SKIP; with `NIF_REQUIRE_GPU=1` it fails instead.
 
+use std::io::Write as _;
 use std::sync::Mutex;
 use std::time::Duration;
 
@@ -24,7 +25,12 @@ fn require_gpu(msg: &str) {
     if std::env::var("NIF_REQUIRE_GPU").is_ok_and(|v| v == "1") {
         panic!("NIF_REQUIRE_GPU=1 but there is no GPU adapter: {msg}");
     }
-    eprintln!("\n*** SKIP: no GPU adapter ({msg}); the texture parity test did not run ***\n");
+    // Straight to stderr, not `eprintln!`: libtest hides what a passing test prints that way,
+    // and a skip must show.
+    let _ = writeln!(
+        std::io::stderr(),
+        "\n*** SKIP: no GPU adapter ({msg}); the texture parity test did not run ***\n"
+    );
 }
 
 fn gpu() -> Option<WgpuRenderer> {

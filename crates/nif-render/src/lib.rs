@@ -18,7 +18,6 @@ mod error;
 pub mod frame;
 pub mod gpu;
 pub mod march;
-pub mod mesh_tracer;
 pub mod output;
 pub mod ray_loop;
 pub mod settings;

@@ -1,10 +1,10 @@
 //! Domain baselines (issue #6): the neural SDF against the other ways of telling a renderer where
-//! the data is, each measured on the same points as [`crate::eval::evaluate`].
+//! the data is, each measured on the same points as [`crate::evaluate`].
 //!
 //! - `exact-mesh`: the true boundary itself (a grid's box, the boundary of the cells, or the OBJ
 //!   surface), signed like the truth ([`MeshSdf`]: pseudo-normals, winding numbers near holes).
-//! - `decimated-mesh`: the boundary decimated with meshoptimizer ([`meshopt::simplify`], and
-//!   [`meshopt::simplify_sloppy`] when that stalls above the budget) to at most the neural SDF's
+//! - `decimated-mesh`: the boundary decimated with meshoptimizer ([`meshopt::simplify()`], and
+//!   [`meshopt::simplify_sloppy()`] when that stalls above the budget) to at most the neural SDF's
 //!   bytes. Its sign comes from the generalized winding number alone (`|w| > ½` inside): a
 //!   decimated mesh is not watertight in general (collapsed, folded or self-intersecting
 //!   triangles), and the winding number degrades gracefully where pseudo-normals flip.
@@ -25,24 +25,26 @@ use nif_core::{AnalyticSdf, DomainSdf, Normalisation, QueryScratch, Scene};
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::eval::{DomainProbe, DomainScores, EvalOptions};
-use crate::sdf_sampling::MeshSdf;
-use crate::{Error, Result, TriMesh};
+use nif_train::TriMesh;
+use nif_train::sdf_sampling::MeshSdf;
+
+use crate::metrics::{DomainProbe, DomainScores, EvalOptions};
+use crate::{Error, Result};
 
 /// Raw bytes of a triangle mesh: 3 × f32 per vertex plus 3 × u32 per triangle.
-pub fn mesh_bytes(mesh: &TriMesh) -> usize {
+pub(crate) fn mesh_bytes(mesh: &TriMesh) -> usize {
     12 * mesh.vertices.len() + 12 * mesh.triangles.len()
 }
 
 /// A mesh decimated to a byte budget.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Decimated {
+pub(crate) struct Decimated {
     /// The decimated mesh, compacted (only referenced vertices).
-    pub mesh: TriMesh,
+    pub(crate) mesh: TriMesh,
     /// `simplify` or `simplify_sloppy`.
-    pub method: &'static str,
+    pub(crate) method: &'static str,
     /// The budget it had to fit.
-    pub budget: usize,
+    pub(crate) budget: usize,
 }
 
 /// Merges vertices with identical positions (OBJ files split them at seams), so that the
@@ -73,7 +75,7 @@ fn compact(vertices: &[[f32; 3]], indices: &[u32]) -> TriMesh {
 /// # Errors
 /// [`Error::BadInput`] for an empty or invalid mesh, or a budget too small for one triangle
 /// (48 bytes) that neither simplifier can meet.
-pub fn decimate_to_bytes(mesh: &TriMesh, budget: usize) -> Result<Decimated> {
+pub(crate) fn decimate_to_bytes(mesh: &TriMesh, budget: usize) -> Result<Decimated> {
     let nv = mesh.vertices.len();
     if mesh.triangles.is_empty() || mesh.triangles.iter().flatten().any(|&i| i as usize >= nv) {
         return Err(Error::BadInput(
@@ -142,7 +144,7 @@ pub fn decimate_to_bytes(mesh: &TriMesh, budget: usize) -> Result<Decimated> {
 }
 
 /// A domain representation that can be queried: the signed distance in normalised space.
-pub enum DomainModel {
+pub(crate) enum DomainModel {
     /// A mesh signed like the truth (pseudo-normals, winding numbers near holes).
     Mesh(MeshSdf),
     /// A mesh signed by its winding number alone; distance unsigned from the surface.
@@ -166,7 +168,7 @@ impl std::fmt::Debug for DomainModel {
 
 impl DomainModel {
     /// The signed distance at a normalised point, units of r, negative inside.
-    pub fn sdf(&self, p: Vec3) -> f32 {
+    pub(crate) fn sdf(&self, p: Vec3) -> f32 {
         match self {
             Self::Mesh(m) => m.signed_distance(p.to_array()),
             Self::WindingMesh(m) => {
@@ -184,7 +186,7 @@ impl DomainModel {
     }
 
     /// [`Self::sdf`] at many normalised points, in parallel.
-    pub fn sdfs(&self, points: &[[f32; 3]]) -> Vec<f32> {
+    pub(crate) fn sdfs(&self, points: &[[f32; 3]]) -> Vec<f32> {
         let mut out = vec![0.0f32; points.len()];
         match self {
             Self::Scene(scene) => out
@@ -243,15 +245,15 @@ impl BaselineMetrics {
 /// A representation with its metrics, and the model to render it with (`None` when it could
 /// not be built, e.g. a budget too small to decimate to).
 #[derive(Debug)]
-pub struct Baseline {
+pub(crate) struct Baseline {
     /// Size and domain metrics.
-    pub metrics: BaselineMetrics,
+    pub(crate) metrics: BaselineMetrics,
     /// Its signed distance.
-    pub model: Option<DomainModel>,
+    pub(crate) model: Option<DomainModel>,
 }
 
 /// The mesh mapped into normalised space.
-pub fn normalised_mesh(mesh: &TriMesh, norm: &Normalisation) -> TriMesh {
+pub(crate) fn normalised_mesh(mesh: &TriMesh, norm: &Normalisation) -> TriMesh {
     TriMesh {
         vertices: mesh
             .vertices
@@ -264,7 +266,7 @@ pub fn normalised_mesh(mesh: &TriMesh, norm: &Normalisation) -> TriMesh {
 
 /// The bytes of the scene's domain: parameters × bytes per parameter for a network, 16 for a
 /// sphere, 24 for a box, 0 for the other analytic shapes (not baselines).
-pub fn domain_bytes(scene: &Scene, precision: Precision) -> usize {
+pub(crate) fn domain_bytes(scene: &Scene, precision: Precision) -> usize {
     match &scene.domain {
         DomainSdf::Net(n) => n.parameters() * precision.bytes(),
         DomainSdf::Analytic(AnalyticSdf::Sphere { .. }) => 16,
@@ -274,12 +276,12 @@ pub fn domain_bytes(scene: &Scene, precision: Precision) -> usize {
 }
 
 /// The domain metrics of the scene's own domain against `boundary` (world coordinates), on the
-/// points of [`crate::eval::evaluate`]: what `evaluate` reports for a dataset whose boundary it
+/// points of [`crate::evaluate`]: what `evaluate` reports for a dataset whose boundary it
 /// cannot find itself (a surface given as an OBJ).
 ///
 /// # Errors
 /// As [`domain_baselines`].
-pub fn scene_domain_metrics(
+pub(crate) fn scene_domain_metrics(
     scene: &Scene,
     boundary: &TriMesh,
     opts: &EvalOptions,
@@ -302,7 +304,7 @@ pub fn scene_domain_metrics(
 /// # Errors
 /// [`Error::BadInput`] for a boundary that cannot be sampled (see [`MeshSdf::new`]) or an
 /// invalid scene.
-pub fn domain_baselines(
+pub(crate) fn domain_baselines(
     scene: &Scene,
     boundary: &TriMesh,
     precision: Precision,
@@ -398,7 +400,7 @@ pub fn domain_baselines(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::eval::box_mesh;
+    use crate::metrics::box_mesh;
     use nif_core::{AnalyticValue, ValueField};
 
     /// A UV sphere of radius `r`: many triangles, closed, outward.

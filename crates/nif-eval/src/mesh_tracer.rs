@@ -3,9 +3,9 @@
 //!
 //! - [`MeshTracer`]: a triangle surface (an isosurface extracted from the source cells) ray-traced
 //!   with parry3d's BVH; a pixel shows the nearest triangle.
-//! - [`march_reference`]: the renderer contract's march ([`RayState`]) over any pair of closures
-//!   for the SDF and the value field, e.g. a trilinear interpolant of the source grid at a fine
-//!   step. It is the same loop as [`nif_render::march::march_ray`], with the same shading.
+//! - `march_reference`: the renderer contract's march over any pair of closures for the SDF and
+//!   the value field, e.g. a trilinear interpolant of the source grid at a fine step: one lane of
+//!   the renderers' own ray loop ([`nif_render::ray_loop::RayLoop`]), with the same shading.
 //! - [`compare_frames`]: hit-mask IoU, mean depth error where both hit, and colour PSNR.
 //!
 //! Every frame here is in normalised space, like the renderers' frames, so depths compare number
@@ -19,10 +19,9 @@ use parry3d::shape::TriMesh as ParryMesh;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use nif_render::march::{
-    self, MarchParams, RayState, RayStatus, SHADE_QUERIES, gradient_points, shade, sphere_interval,
-};
-use nif_render::{Frame, FrameStats};
+use nif_render::march::{self, MarchParams, shade, sphere_interval};
+use nif_render::ray_loop::{Lane, PixelResult, PointFields, RayLoop};
+use nif_render::{Frame, FrameStats, PassStats};
 
 use crate::Result;
 
@@ -170,69 +169,32 @@ pub(crate) fn march_reference(
     march::check_camera(camera)?;
     let started = std::time::Instant::now();
     let basis = camera.basis();
-    let eye = camera.eye;
     let (w, h) = (camera.width, camera.height);
-    let px: Vec<(RayState, [u8; 4])> = (0..w * h)
+    let px: Vec<PixelResult> = (0..w * h)
         .into_par_iter()
-        .map(|i| {
+        .map_init(RayLoop::new, |ray_loop, i| {
             let dir = camera.ray_dir(&basis, (i % w) as f32 + 0.5, (i / w) as f32 + 0.5);
-            let Some((t0, t1)) = sphere_interval(eye, dir) else {
-                return (RayState::missed(), march::BACKGROUND);
+            let mut lane = [Lane::new(i as usize, camera.eye, dir, f32::NEG_INFINITY)];
+            let mut fields = PointFields {
+                sdf: &sdf,
+                value: &value,
             };
-            let mut ray = RayState::new(t0, t1);
-            while let Some(t) = ray.begin_step(params) {
-                let p = eye + t * dir;
-                if ray.on_sdf(sdf(p), params) {
-                    ray.on_value(value(p), params);
-                }
-            }
-            if ray.status == RayStatus::Hit {
-                let g = gradient_points(eye + ray.t_hit * dir, params.delta).map(&value);
-                (ray, shade(g, dir))
-            } else {
-                (ray, march::BACKGROUND)
-            }
+            ray_loop.march(&mut fields, params, &mut lane, true);
+            lane[0].result()
         })
         .collect();
-    let hit: Vec<bool> = px.iter().map(|p| p.0.status == RayStatus::Hit).collect();
-    let steps: Vec<u32> = px.iter().map(|p| p.0.steps).collect();
-    let vq: Vec<u32> = px
-        .iter()
-        .zip(&hit)
-        .map(|(p, &h)| p.0.value_queries + if h { SHADE_QUERIES } else { 0 })
-        .collect();
-    let mut stats = FrameStats {
-        pixels: u64::from(w) * u64::from(h),
-        hits: hit.iter().filter(|h| **h).count() as u64,
+    let pass = PassStats::of(w, h, &px);
+    let stats = FrameStats {
+        total_steps: pass.steps,
+        sdf_queries: pass.sdf_queries,
+        value_queries: pass.value_queries,
+        seconds: started.elapsed().as_secs_f64(),
         backend: "reference-march".into(),
         device: "cpu".into(),
         mode: "reference".into(),
         ..Default::default()
     };
-    stats.total_steps = steps.iter().map(|&s| u64::from(s)).sum();
-    stats.sdf_queries = stats.total_steps;
-    stats.value_queries = vq.iter().map(|&s| u64::from(s)).sum();
-    stats.seconds = started.elapsed().as_secs_f64();
-    Ok(Frame {
-        width: w,
-        height: h,
-        color: px.iter().map(|p| p.1).collect(),
-        depth: px
-            .iter()
-            .map(|p| {
-                if p.0.status == RayStatus::Hit {
-                    p.0.t_hit
-                } else {
-                    f32::INFINITY
-                }
-            })
-            .collect(),
-        hit,
-        sdf_queries: steps.clone(),
-        steps,
-        value_queries: vq,
-        stats,
-    })
+    Ok(Frame::from_results(w, h, &px, stats))
 }
 
 /// How far a frame is from a reference frame of the same size.

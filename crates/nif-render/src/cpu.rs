@@ -15,7 +15,7 @@ use rayon::prelude::*;
 
 use crate::cascade::{CascadePass, LodCascade, MissHandDown};
 use crate::frame::{Frame, FrameStats, PassStats};
-use crate::march::{self, MarchParams, RayStatus};
+use crate::march::{self, MarchParams};
 use crate::ray_loop::{Lane, PixelResult, RayLoop, SceneFields};
 use crate::settings::RenderSettings;
 use crate::{BackendKind, Renderer, Result};
@@ -166,17 +166,16 @@ impl CpuRenderer {
         };
         let last = cascade.run(&params, |pass, start| {
             let results = march_pass(scene, camera, &params, &PassSpec::of(pass, start));
-            stats
-                .passes
-                .push(pass_stats(pass.width, pass.height, &results));
+            stats.push_pass(PassStats::of(pass.width, pass.height, &results));
             results
         });
-        for p in &stats.passes {
-            stats.total_steps += p.steps;
-            stats.sdf_queries += p.sdf_queries;
-            stats.value_queries += p.value_queries;
-        }
-        Ok(assemble(camera.width, camera.height, &last, stats, started))
+        stats.seconds = started.elapsed().as_secs_f64();
+        Ok(Frame::from_results(
+            camera.width,
+            camera.height,
+            &last,
+            stats,
+        ))
     }
 }
 
@@ -196,47 +195,5 @@ impl Renderer for CpuRenderer {
         settings: &RenderSettings,
     ) -> Result<Frame> {
         self.render_with_hand_down(scene, camera, settings, MissHandDown::Contract)
-    }
-}
-
-fn pass_stats(width: u32, height: u32, results: &[PixelResult]) -> PassStats {
-    let mut p = PassStats {
-        width,
-        height,
-        ..Default::default()
-    };
-    for px in results {
-        p.hits += u64::from(px.ray.status == RayStatus::Hit);
-        p.steps += u64::from(px.ray.steps);
-        p.sdf_queries += u64::from(px.ray.steps);
-        p.value_queries += u64::from(px.value_queries());
-    }
-    p
-}
-
-fn assemble(
-    width: u32,
-    height: u32,
-    results: &[PixelResult],
-    mut stats: FrameStats,
-    started: Instant,
-) -> Frame {
-    let hit: Vec<bool> = results
-        .iter()
-        .map(|p| p.ray.status == RayStatus::Hit)
-        .collect();
-    stats.pixels = u64::from(width) * u64::from(height);
-    stats.hits = hit.iter().filter(|h| **h).count() as u64;
-    stats.seconds = started.elapsed().as_secs_f64();
-    Frame {
-        width,
-        height,
-        color: results.iter().map(|p| p.color).collect(),
-        depth: results.iter().map(PixelResult::depth).collect(),
-        hit,
-        steps: results.iter().map(|p| p.ray.steps).collect(),
-        sdf_queries: results.iter().map(|p| p.ray.steps).collect(),
-        value_queries: results.iter().map(PixelResult::value_queries).collect(),
-        stats,
     }
 }

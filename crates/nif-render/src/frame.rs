@@ -3,6 +3,9 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::march::RayStatus;
+use crate::ray_loop::PixelResult;
+
 /// Totals of one pass of the cascade (or the only pass without it).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct PassStats {
@@ -18,6 +21,24 @@ pub struct PassStats {
     pub sdf_queries: u64,
     /// Value queries (marching, plus shading in the last pass).
     pub value_queries: u64,
+}
+
+impl PassStats {
+    /// The totals of one pass from its per-pixel results.
+    pub fn of(width: u32, height: u32, results: &[PixelResult]) -> Self {
+        let mut p = Self {
+            width,
+            height,
+            ..Self::default()
+        };
+        for px in results {
+            p.hits += u64::from(px.ray.status == RayStatus::Hit);
+            p.steps += u64::from(px.ray.steps);
+            p.sdf_queries += u64::from(px.ray.steps);
+            p.value_queries += u64::from(px.value_queries());
+        }
+        p
+    }
 }
 
 /// Totals of a frame.
@@ -46,6 +67,14 @@ pub struct FrameStats {
 }
 
 impl FrameStats {
+    /// Appends the totals of the next pass (coarsest first) and adds them to the frame's.
+    pub fn push_pass(&mut self, pass: PassStats) {
+        self.total_steps += pass.steps;
+        self.sdf_queries += pass.sdf_queries;
+        self.value_queries += pass.value_queries;
+        self.passes.push(pass);
+    }
+
     /// SDF plus value queries per final pixel.
     pub fn queries_per_pixel(&self) -> f64 {
         (self.sdf_queries + self.value_queries) as f64 / self.pixels.max(1) as f64
@@ -82,6 +111,33 @@ pub struct Frame {
 }
 
 impl Frame {
+    /// The frame of the final pass's per-pixel `results` (row-major, `width × height`), with
+    /// `stats`' totals; sets [`FrameStats::pixels`] and [`FrameStats::hits`] from the results.
+    pub fn from_results(
+        width: u32,
+        height: u32,
+        results: &[PixelResult],
+        mut stats: FrameStats,
+    ) -> Self {
+        let hit: Vec<bool> = results
+            .iter()
+            .map(|p| p.ray.status == RayStatus::Hit)
+            .collect();
+        stats.pixels = u64::from(width) * u64::from(height);
+        stats.hits = hit.iter().filter(|h| **h).count() as u64;
+        Self {
+            width,
+            height,
+            color: results.iter().map(|p| p.color).collect(),
+            depth: results.iter().map(PixelResult::depth).collect(),
+            hit,
+            steps: results.iter().map(|p| p.ray.steps).collect(),
+            sdf_queries: results.iter().map(|p| p.ray.steps).collect(),
+            value_queries: results.iter().map(PixelResult::value_queries).collect(),
+            stats,
+        }
+    }
+
     /// The fraction of pixels whose hit flag agrees with `other`'s (1 when sizes differ is never
     /// returned: different sizes agree on nothing).
     pub fn hit_agreement(&self, other: &Frame) -> f64 {

@@ -228,10 +228,7 @@ impl Renderer for WgpuRenderer {
                 p.sdf_queries += u64::from(r[1]);
                 p.value_queries += u64::from(r[2] & !HIT_BIT);
             }
-            stats.total_steps += p.steps;
-            stats.sdf_queries += p.sdf_queries;
-            stats.value_queries += p.value_queries;
-            stats.passes.push(p);
+            stats.push_pass(p);
         }
         let last = &records[fp.cascade.last().first_pixel as usize..total as usize];
         let hit: Vec<bool> = last.iter().map(|r| r[2] & HIT_BIT != 0).collect();

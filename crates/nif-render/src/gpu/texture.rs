@@ -260,10 +260,7 @@ impl WgpuRenderer {
                 sdf_queries: steps,
                 value_queries: wide(c[3], c[4]),
             };
-            stats.total_steps += p.steps;
-            stats.sdf_queries += p.sdf_queries;
-            stats.value_queries += p.value_queries;
-            stats.passes.push(p);
+            stats.push_pass(p);
         }
         stats.pixels = fp.full;
         stats.hits = stats.passes.last().map_or(0, |p| p.hits);

@@ -1,75 +1,13 @@
 //! `nif`: compress volumetric data into two tiny neural networks and render isosurfaces straight
-//! from them. This binary only parses arguments and prints; the work lives in the library crates.
-
-mod args;
-mod baselines;
-mod bench;
-mod chart;
-mod compress;
-mod domain_eval;
-mod eval;
-mod info;
-mod render;
-mod view;
+//! from them. This binary only parses arguments, runs the command in the `nif_cli` library and
+//! prints what went wrong; the work lives in the library crates.
 
 use std::process::ExitCode;
 
-use clap::{Parser, Subcommand};
-
-/// Compress volumetric scientific data into neural networks and ray-march isosurfaces from them.
-#[derive(Parser, Debug)]
-#[command(name = "nif", version, about, long_about = None, propagate_version = true)]
-struct Cli {
-    #[command(subcommand)]
-    command: Command,
-}
-
-#[derive(Subcommand, Debug)]
-enum Command {
-    /// Render an isosurface of a scene (the built-in tangle-cube or a .nif file) to PNG, with
-    /// optional step heat map, OpenEXR depth/steps and a stats JSON.
-    Render(render::RenderArgs),
-    /// Compress a dataset into a .nif file: a value network and, where the domain is not a
-    /// complete grid, a neural SDF of its boundary.
-    Compress(compress::CompressArgs),
-    /// Compress the tangle-cube sampled on a grid into ~700 parameters and render it: the
-    /// whole pipeline in about a minute.
-    Demo(compress::DemoArgs),
-    /// Benchmark every mode on every backend asked for, from N cameras on a Fibonacci sphere:
-    /// queries per pixel, reduction against baseline, queries/s, median frame time, GFLOP/s.
-    Bench(bench::BenchArgs),
-    /// Describe a .nif file: networks, normalisation, isovalue, L, δ, provenance and metrics.
-    Info(info::InfoArgs),
-    /// Measure a .nif file against its source: value PSNR and errors, domain sign accuracy, IoU
-    /// and Chamfer distance, and image IoU, depth error and colour PSNR against ground-truth
-    /// renders from several cameras.
-    Eval(eval::EvalArgs),
-    /// Compress a dataset's values with SZ3, ZFP, SPERR and TTHRESH at nif's ratios and measure
-    /// them as nif measures itself (needs the `baselines` feature).
-    Baselines(baselines::BaselinesArgs),
-    /// Draw charts: `psnr` (PSNR against compression ratio per method), `cost` (queries per
-    /// pixel and frame time against image error per mode), `heatmap` (baseline and combined step
-    /// heat maps side by side, Fig. 9). PNG or SVG by the output's extension.
-    Chart(chart::ChartArgs),
-    /// Open an interactive preview window with progressive level of detail (needs a display;
-    /// `--screenshot` saves what it shows and exits).
-    View(view::ViewArgs),
-}
+use clap::Parser;
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
-    let result = match cli.command {
-        Command::Render(a) => render::run(&a),
-        Command::Info(a) => info::run(&a),
-        Command::Eval(a) => eval::run(&a),
-        Command::Chart(a) => chart::run(&a),
-        Command::Baselines(a) => baselines::run(&a),
-        Command::Bench(a) => bench::run(&a),
-        Command::Compress(a) => compress::run(&a),
-        Command::Demo(a) => compress::demo(&a),
-        Command::View(a) => view::run(&a),
-    };
-    match result {
+    match nif_cli::run(nif_cli::Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");

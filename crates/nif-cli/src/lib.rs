@@ -15,7 +15,8 @@ mod domain_eval;
 mod eval;
 mod info;
 mod render;
-mod view;
+#[doc(hidden)]
+pub mod view;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};

@@ -1,12 +1,24 @@
 //! `nif view`: an interactive preview window (eframe on its wgpu renderer) with progressive
-//! level of detail. The state machine lives in [`app`]; this module parses arguments, checks for
-//! a display and runs the window.
+//! level of detail. This module parses arguments, checks for a display and runs the window; the
+//! viewer itself is split at its seams:
+//! - `worker`: the render thread (or, for tests, the calling thread), its jobs and replies;
+//! - `presenter`: how a finished render becomes an egui texture, zero-copy or uploaded;
+//! - `orbit`: the orbit camera and how drags and the wheel move it;
+//! - `app`: the viewer's state and progressive refinement, independent of any window;
+//! - `ui`: the side panel, read-outs, viewport and screenshot, and the eframe app.
 //!
 //! Renders run on a worker thread. With the wgpu backend they go through eframe's own wgpu device
 //! into a texture the viewport samples (zero-copy); otherwise each finished frame is uploaded
-//! once as an egui texture ([`app`] explains both).
+//! once as an egui texture (`presenter` explains both).
+//!
+//! Public (and `#[doc(hidden)]` from the crate root) only for `tests/view.rs`, which drives the
+//! viewer headless with `egui_kittest`.
 
-pub(crate) mod app;
+mod app;
+mod orbit;
+mod presenter;
+mod ui;
+mod worker;
 
 use std::path::PathBuf;
 
@@ -14,7 +26,11 @@ use anyhow::{Result, bail};
 use clap::Args;
 
 use crate::args::{MarchArgs, SceneArgs, ensure_parent};
-use app::ViewerApp;
+pub use app::{Controls, ViewerApp};
+pub use orbit::Orbit;
+pub use presenter::Presenter;
+use ui::Window;
+pub use worker::{Engine, Worker};
 
 /// Arguments of `nif view`.
 #[derive(Args, Debug)]
@@ -114,22 +130,5 @@ pub(crate) fn run(a: &ViewArgs) -> Result<()> {
             p.display()
         ),
         _ => Ok(()),
-    }
-}
-
-/// The eframe app: the viewer plus where it reports the screenshot's outcome.
-struct Window {
-    app: ViewerApp,
-    outcome: std::sync::Arc<std::sync::Mutex<Option<Result<PathBuf, String>>>>,
-}
-
-impl eframe::App for Window {
-    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
-        self.app.show(ui);
-        if let Some(done) = self.app.finished.take()
-            && let Ok(mut o) = self.outcome.lock()
-        {
-            *o = Some(done);
-        }
     }
 }

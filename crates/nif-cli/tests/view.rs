@@ -5,19 +5,12 @@
 //! Reference images live in `tests/snapshots/`; a missing one fails. Write them deliberately with
 //! `NIF_UPDATE_SNAPSHOTS=1 cargo test -p nif-cli --test view`.
 
-#[allow(
-    dead_code,
-    reason = "the binary uses parts of the module these tests do not"
-)]
-#[path = "../src/view/app.rs"]
-mod app;
-
 use std::path::PathBuf;
 
-use app::{ViewerApp, Worker};
 use egui::{Pos2, Vec2};
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
+use nif_cli::view::{Engine, Orbit, Presenter, ViewerApp, Worker};
 use nif_core::{Camera, Scene};
 use nif_render::cpu::CpuRenderer;
 use nif_render::{RenderSettings, Renderer};
@@ -223,7 +216,7 @@ fn heatmap_toggle_and_reset() {
     );
     h.get_by_label("Reset view").click();
     h.step();
-    assert_eq!(h.state().orbit(), app::Orbit::default());
+    assert_eq!(h.state().orbit(), Orbit::default());
 }
 
 fn snapshot_path(name: &str) -> PathBuf {
@@ -327,11 +320,11 @@ fn zero_copy_path_on_a_shared_device() {
     let mut app = ViewerApp::new(
         Scene::tangle(),
         RenderSettings::default(),
-        Worker::inline_engine(app::Engine::Shared(Box::new(shared))),
+        Worker::inline_engine(Engine::Shared(Box::new(shared))),
         "shared".into(),
         "test".into(),
     );
-    app.set_presenter(app::Presenter::new(
+    app.set_presenter(Presenter::new(
         device,
         queue,
         std::sync::Arc::clone(&egui_renderer),

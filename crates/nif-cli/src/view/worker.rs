@@ -4,6 +4,7 @@
 
 use std::sync::Arc;
 use std::sync::mpsc::{Receiver, Sender, TryRecvError, channel};
+use std::time::Duration;
 
 use eframe::wgpu;
 use nif_core::{Camera, Scene};
@@ -111,8 +112,14 @@ enum Mode {
         jobs: Sender<Job>,
         /// Replies come back here.
         replies: Receiver<Reply>,
+        /// Hung up by the thread once it has dropped its engine.
+        gone: Receiver<()>,
     },
 }
+
+/// How long dropping a threaded [`Worker`] waits for its thread to finish the job in hand and
+/// drop its renderer.
+const THREAD_EXIT_WAIT: Duration = Duration::from_secs(5);
 
 impl Worker {
     /// A worker that renders on the calling thread.
@@ -139,9 +146,13 @@ impl Worker {
         let (jobs, job_rx) = channel::<Job>();
         let (reply_tx, replies) = channel::<Reply>();
         let (hello_tx, hello_rx) = channel::<Result<(String, String), String>>();
+        let (gone_tx, gone) = channel::<()>();
         std::thread::Builder::new()
             .name("nif-view-render".into())
             .spawn(move || {
+                // Declared before the engine, so dropped after it: the hang-up says the
+                // renderer is gone.
+                let _gone = gone_tx;
                 let mut engine = match make() {
                     Ok((r, note)) => {
                         let _ = hello_tx.send(Ok((r.device(), note)));
@@ -171,7 +182,15 @@ impl Worker {
         let (device, note) = hello_rx
             .recv()
             .map_err(|_| "the render thread stopped before it created a renderer".to_string())??;
-        Ok((Self(Mode::Thread { jobs, replies }), device, note))
+        Ok((
+            Self(Mode::Thread {
+                jobs,
+                replies,
+                gone,
+            }),
+            device,
+            note,
+        ))
     }
 
     /// Hands `job` to the worker; an inline worker renders it now.
@@ -201,6 +220,20 @@ impl Worker {
                 Err(TryRecvError::Empty) => Ok(None),
                 Err(TryRecvError::Disconnected) => Err("the render thread has stopped".into()),
             },
+        }
+    }
+}
+
+impl Drop for Worker {
+    /// Hangs up on the render thread and waits (at most [`THREAD_EXIT_WAIT`]) until it has
+    /// dropped its renderer. Left to itself the thread could tear its renderer down while the
+    /// process exits, and the driver's teardown then races the exit handlers (seen on lavapipe
+    /// under Xvfb: EGL's `dlclose` on the render thread, a segfault in `exit` on the main one).
+    fn drop(&mut self) {
+        if let Mode::Thread { jobs, gone, .. } = &mut self.0 {
+            // Dropping the only sender ends the thread's loop once the job in hand is done.
+            drop(std::mem::replace(jobs, channel().0));
+            let _ = gone.recv_timeout(THREAD_EXIT_WAIT);
         }
     }
 }

@@ -2,7 +2,7 @@
 //
 // The dispatch parameters, the buffers, and the small vector helpers of glam written out in
 // glam's operation order, so that the kernels compute what `crates/nif-render/src/march.rs`,
-// `ray_loop.rs`, `cascade.rs` and `nif_core::Camera::ray_dir` compute on the CPU (DESIGN.md,
+// `ray_loop.rs`, `cascade.rs` and `nif_core::Camera::ray_dir` compute on the CPU (`docs/DESIGN.md`,
 // "The renderer contract").
 //
 // `Params` must match `GpuParams` in `crates/nif-render/src/gpu/layout.rs` field for field (a

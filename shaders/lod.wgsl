@@ -1,4 +1,4 @@
-// lod.wgsl — the level-of-detail hand-down between two passes of the cascade (DESIGN.md, Eq. 4),
+// lod.wgsl — the level-of-detail hand-down between two passes of the cascade (`docs/DESIGN.md`, Eq. 4),
 // one dispatch over the finer pass: `LodCascade::hand_down` in `crates/nif-render/src/cascade.rs`.
 // Every coarse ray's reached depth is pulled back (`LodCascade::retract_depth`), never below the
 // depth it was handed (`LodCascade::handed_depth` with `MissHandDown::Contract`, the only policy

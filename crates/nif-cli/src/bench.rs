@@ -64,7 +64,7 @@ pub(crate) fn run(a: &BenchArgs) -> Result<()> {
     for b in &a.backends {
         let choice: BackendChoice = b.parse()?;
         let (mut renderer, note) = match create_renderer(choice) {
-            Ok(r) => r,
+            Ok(c) => (c.renderer, c.reason),
             Err(e) if a.backends.len() > 1 => {
                 eprintln!("skipping backend {b}: {e}");
                 continue;

@@ -381,9 +381,10 @@ pub(crate) fn demo(a: &DemoArgs) -> Result<()> {
     let (w, h) = a.size;
     let camera = Camera::orbit(30.0, 20.0, nif_core::camera::DEFAULT_DISTANCE, w, h);
     let settings = a.march.settings()?;
-    let (mut renderer, note) = create_renderer(a.march.backend)?;
+    let chosen = create_renderer(a.march.backend)?;
+    let mut renderer = chosen.renderer;
     if !quiet {
-        eprintln!("rendering: {note} on {}", renderer.device());
+        eprintln!("rendering: {} on {}", chosen.reason, renderer.device());
     }
     let frame = renderer.render(&file.scene, &camera, &settings)?;
     write_png(&ensure_parent(&a.image)?, w, h, &frame.color)?;

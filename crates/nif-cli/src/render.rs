@@ -46,9 +46,10 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
             scene.iso, scene.norm.vmin, scene.norm.vmax
         );
     }
-    let (mut renderer, note) = create_renderer(a.march.backend)?;
+    let chosen = create_renderer(a.march.backend)?;
+    let mut renderer = chosen.renderer;
     if !a.quiet {
-        eprintln!("{note} on {}", renderer.device());
+        eprintln!("{} on {}", chosen.reason, renderer.device());
     }
     let frame = renderer.render(&scene, &camera, &settings)?;
     write_outputs(a, &frame)?;

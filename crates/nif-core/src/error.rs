@@ -28,7 +28,7 @@ pub enum Error {
     /// A camera that cannot produce rays.
     #[error("invalid camera: {0}")]
     InvalidCamera(String),
-    /// A weight file that is not what DESIGN.md says it must be.
+    /// A weight file that is not what `docs/DESIGN.md` says it must be.
     #[error("{path}: {problem}")]
     BadWeightFile {
         /// The file that was being read (or `<memory>`).

@@ -1,5 +1,5 @@
 //! Lipschitz bounds of a scene's fields, measured on the field or certified from a network's
-//! weights (DESIGN.md, "Where the methods fail"). The renderer's adaptive steps `max(δ, |r|/L)`
+//! weights (`docs/DESIGN.md`, "Where the methods fail"). The renderer's adaptive steps `max(δ, |r|/L)`
 //! and the cascade's retraction are only safe when L bounds the real slope of the value field,
 //! and sphere tracing only when κ ≤ 1/(the SDF's Lipschitz constant); these are the numbers that
 //! make them so.

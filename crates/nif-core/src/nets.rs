@@ -1,4 +1,4 @@
-//! The two networks of DESIGN.md — the value network fΘ (Fourier features, ω0, residual sine blocks)
+//! The two networks of `docs/DESIGN.md` — the value network fΘ (Fourier features, ω0, residual sine blocks)
 //! and the domain network gΦ (a ReLU MLP) — with their shapes, parameter counts, sizing from a
 //! budget, initialisation and CPU inference.
 //!
@@ -537,7 +537,7 @@ impl ValueNet {
         }
     }
 
-    /// The initialisation of DESIGN.md: first layer U(−1/n_in, 1/n_in), hidden U(−√(6/m), √(6/m))
+    /// The initialisation of `docs/DESIGN.md`: first layer U(−1/n_in, 1/n_in), hidden U(−√(6/m), √(6/m))
     /// (Eq. 1), output Glorot uniform, biases zero. Seeded: same seed, same network (layers are
     /// drawn in the order of [`ValueNetSpec::layers`]).
     pub fn init(spec: ValueNetSpec, seed: u64) -> Result<Self> {

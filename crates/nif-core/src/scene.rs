@@ -1,5 +1,5 @@
 //! The scene every backend renders: a value field and a domain SDF (each neural or analytic), the
-//! normalisation of DESIGN.md, the isovalue, the Lipschitz bound L and the marching step δ.
+//! normalisation of `docs/DESIGN.md`, the isovalue, the Lipschitz bound L and the marching step δ.
 //!
 //! Backends work in **normalised** space only: the unit sphere at the origin bounds the domain,
 //! values lie in [−1, 1], distances are divided by r. Neural fields already live there; analytic
@@ -12,7 +12,7 @@ use crate::fields::{AnalyticSdf, AnalyticValue};
 use crate::nets::{DomainNet, NetScratch, ValueNet};
 use crate::{Error, Result};
 
-/// The affine maps between world and normalised space (DESIGN.md, "The two networks").
+/// The affine maps between world and normalised space (`docs/DESIGN.md`, "The two networks").
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Normalisation {
     /// Centre c of the domain's bounding sphere, world units.

@@ -1,4 +1,4 @@
-//! The `.nif` weight file: one file holds a whole compressed [`Scene`] (DESIGN.md, "Weight files").
+//! The `.nif` weight file: one file holds a whole compressed [`Scene`] (`docs/DESIGN.md`, "Weight files").
 //!
 //! The container is a [safetensors](https://huggingface.co/docs/safetensors) file, so any
 //! safetensors tool can list and read the weights. Its tensors are the networks' parameters
@@ -30,7 +30,7 @@
 //!   "training": {}, "metrics": {"psnr_db": 48.6} }
 //! ```
 //!
-//! Choices made here, where DESIGN.md is silent:
+//! Choices made here, where `docs/DESIGN.md` is silent:
 //! - Loading is strict. Every tensor is checked for presence, dtype, shape and finiteness; a tensor
 //!   the architecture does not name, an unknown top-level metadata key (a misspelt key must not be
 //!   silently ignored), or a tensor whose dtype disagrees with `"precision"` is an error. Free-form

@@ -17,6 +17,30 @@
 //!
 //! `nif-train` compresses and does not depend on this crate; `nif eval` and `nif baselines`
 //! parse arguments, call it and print.
+//!
+//! # Example
+//!
+//! Measure a scene against the grid it stands for — here the exact tangle-cube against its own
+//! samples, so the error is only the f32 rounding of the normalisation:
+//!
+//! ```
+//! use nif_core::{Camera, Scene};
+//! use nif_eval::{EvalOptions, GroundTruth, compare_frames, evaluate};
+//! use nif_render::{CpuRenderer, RenderSettings, Renderer};
+//!
+//! let scene = Scene::tangle();
+//! let grid = nif_train::tangle_grid(17);
+//! let field = evaluate(&scene, &grid, &EvalOptions::default())?;
+//! assert!(field.psnr_db > 60.0, "{field:?}");
+//!
+//! // Image metrics: the renderer's frame against the grid's trilinear ground truth.
+//! let camera = Camera::orbit(30.0, 20.0, 3.0, 48, 48);
+//! let truth = GroundTruth::new(&scene, &grid)?.render(&scene, &camera)?;
+//! let frame = CpuRenderer::new().render(&scene, &camera, &RenderSettings::default())?;
+//! let image = compare_frames(&frame, &truth)?;
+//! assert!(image.image_iou > 0.9, "{image:?}");
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 #[cfg(feature = "baselines")]
 pub mod baselines;

@@ -1,4 +1,4 @@
-//! Prints the stability table of STABILITY.md: every failure mode of DESIGN.md provoked, measured
+//! Prints the stability table of STABILITY.md: every failure mode of `docs/DESIGN.md` provoked, measured
 //! against an exhaustive fine-step march, with and without its guard, on the CPU backend.
 //!
 //! `cargo run -p nif-render --profile ci --example stability_table [-- SIZE]` (default 128).

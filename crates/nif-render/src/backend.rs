@@ -55,7 +55,7 @@ impl std::str::FromStr for BackendChoice {
     }
 }
 
-/// Every backend renders exactly the contract of DESIGN.md.
+/// Every backend renders exactly the contract of `docs/DESIGN.md`.
 pub trait Renderer {
     /// Which backend this is.
     fn kind(&self) -> BackendKind;
@@ -70,45 +70,84 @@ pub trait Renderer {
     ) -> Result<Frame>;
 }
 
-/// Creates the backend asked for. With [`BackendChoice::Auto`] the second value says what was
-/// chosen and why.
-pub fn create_renderer(choice: BackendChoice) -> Result<(Box<dyn Renderer>, String)> {
+/// A renderer as [`create_renderer`] chose it: the backend, and why that one.
+pub struct ChosenRenderer {
+    /// The renderer.
+    pub renderer: Box<dyn Renderer>,
+    /// Which backend it is.
+    pub backend: BackendKind,
+    /// Why it was chosen, in words (e.g. "auto: cpu backend; no GPU adapter (…)"), for a log
+    /// line or a status bar.
+    pub reason: String,
+}
+
+impl std::fmt::Debug for ChosenRenderer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ChosenRenderer")
+            .field("backend", &self.backend)
+            .field("device", &self.renderer.device())
+            .field("reason", &self.reason)
+            .finish()
+    }
+}
+
+impl ChosenRenderer {
+    fn new(renderer: Box<dyn Renderer>, reason: String) -> Self {
+        Self {
+            backend: renderer.kind(),
+            renderer,
+            reason,
+        }
+    }
+}
+
+/// Creates the backend asked for, and says which one it is and why
+/// ([`ChosenRenderer::reason`]: with [`BackendChoice::Auto`], what was found and what won).
+///
+/// # Errors
+/// A backend asked for by name that cannot start: [`Error::NoAdapter`] or [`Error::Gpu`] for
+/// wgpu, [`Error::NotCompiled`] for a backend this build lacks. `Auto` always succeeds: it
+/// falls back to the CPU.
+pub fn create_renderer(choice: BackendChoice) -> Result<ChosenRenderer> {
     match choice {
-        BackendChoice::Only(BackendKind::Cpu) => Ok((
+        BackendChoice::Only(BackendKind::Cpu) => Ok(ChosenRenderer::new(
             Box::new(crate::cpu::CpuRenderer::new()),
             "cpu backend, as asked".into(),
         )),
         BackendChoice::Only(BackendKind::Wgpu) => {
             let r = crate::gpu::WgpuRenderer::new()?;
             let note = format!("wgpu backend on {}, as asked", r.device());
-            Ok((Box::new(r), note))
+            Ok(ChosenRenderer::new(Box::new(r), note))
         }
         BackendChoice::Auto => {
             let cpu = || Box::new(crate::cpu::CpuRenderer::new());
             // On a machine without a GPU the only adapter is a software rasteriser (lavapipe):
             // measured slower than the CPU backend on neural scenes (BENCHMARKS.md), so `auto`
             // takes the CPU there; `--backend wgpu` still forces it.
-            Ok(match crate::gpu::WgpuRenderer::new() {
-                Ok(r) if !r.is_software() => {
-                    let note = format!("auto: wgpu backend on {}", r.device());
-                    (Box::new(r), note)
-                }
-                Ok(r) => (
-                    cpu(),
-                    format!(
-                        "auto: cpu backend; the only GPU adapter, {}, is a software rasteriser, \
-                         slower than the CPU backend (use --backend wgpu to force it)",
-                        r.device()
+            let (renderer, note): (Box<dyn Renderer>, String) =
+                match crate::gpu::WgpuRenderer::new() {
+                    Ok(r) if !r.is_software() => {
+                        let note = format!("auto: wgpu backend on {}", r.device());
+                        (Box::new(r), note)
+                    }
+                    Ok(r) => (
+                        cpu(),
+                        format!(
+                            "auto: cpu backend; the only GPU adapter, {}, is a software \
+                             rasteriser, slower than the CPU backend (use --backend wgpu to \
+                             force it)",
+                            r.device()
+                        ),
                     ),
-                ),
-                Err(Error::NoAdapter(why)) => {
-                    (cpu(), format!("auto: cpu backend; no GPU adapter ({why})"))
-                }
-                Err(e) => (
-                    cpu(),
-                    format!("auto: cpu backend; the GPU failed to start ({e})"),
-                ),
-            })
+                    Err(Error::NoAdapter(why)) => {
+                        (cpu(), format!("auto: cpu backend; no GPU adapter ({why})"))
+                    }
+                    Err(e) => (
+                        cpu(),
+                        format!("auto: cpu backend; the GPU failed to start ({e})"),
+                    ),
+                };
+            Ok(ChosenRenderer::new(renderer, note))
         }
         BackendChoice::Only(BackendKind::Cuda) => Err(Error::NotCompiled("cuda")),
     }

@@ -1,4 +1,4 @@
-//! The level-of-detail cascade (DESIGN.md, Eq. 4 and Fig. 5), written once: the pass plan and
+//! The level-of-detail cascade (`docs/DESIGN.md`, Eq. 4 and Fig. 5), written once: the pass plan and
 //! the hand-down between passes. Three drivers use it: the CPU backend runs it
 //! ([`LodCascade::run`]), the wgpu frame planner turns its passes into dispatches (the hand-down
 //! is `shaders/lod.wgsl`, a port of [`LodCascade::handed_depth`] and
@@ -150,7 +150,7 @@ impl LodCascade {
         sizes
     }
 
-    /// Pulls a coarse ray's reached depth `d` back before finer rays reuse it (DESIGN.md, Eq. 4):
+    /// Pulls a coarse ray's reached depth `d` back before finer rays reuse it (`docs/DESIGN.md`, Eq. 4):
     /// `d − δ − L·d·p / (2|slope|)` (derived) or `d − δ − d·p·L·δ / (2|slope|)` (literal), where
     /// `p` is the coarse pixel's angular size. A vanishing slope, or a ray that reached nothing,
     /// returns −∞: "start from your own sphere entry".

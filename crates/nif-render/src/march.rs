@@ -1,4 +1,4 @@
-//! The renderer contract of DESIGN.md as small pure functions, one per stage: bounding-sphere
+//! The renderer contract of `docs/DESIGN.md` as small pure functions, one per stage: bounding-sphere
 //! entry, the per-ray hybrid sphere-tracing / ray-marching state machine ([`RayState`]), and
 //! shading. The ray loop that drives them over many rays is [`crate::ray_loop`], the
 //! level-of-detail cascade between passes [`crate::cascade`]. The WGSL kernels in `shaders/` are

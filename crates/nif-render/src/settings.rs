@@ -1,4 +1,4 @@
-//! What a caller can ask of a render: the marching mode of DESIGN.md and its knobs.
+//! What a caller can ask of a render: the marching mode of `docs/DESIGN.md` and its knobs.
 
 use serde::{Deserialize, Serialize};
 
@@ -62,7 +62,7 @@ impl std::str::FromStr for MarchMode {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Retraction {
-    /// DESIGN.md's dimensionally consistent form `d̂ = d − δ − L·d·p / (2‖∇f‖)`.
+    /// `docs/DESIGN.md`'s dimensionally consistent form `d̂ = d − δ − L·d·p / (2‖∇f‖)`.
     Derived,
     /// Eq. 4 as printed, `d̂ = d − δ − d·p·L·δ / (2‖∇f‖)`, kept so the stability suite can
     /// measure it.

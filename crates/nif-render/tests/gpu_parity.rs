@@ -537,19 +537,22 @@ fn auto_and_wgpu_choices() {
     let _turn = DEVICE
         .lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner);
-    let (auto, note) = create_renderer(BackendChoice::Auto).expect("auto never fails");
+    let auto = create_renderer(BackendChoice::Auto).expect("auto never fails");
+    let note = &auto.reason;
+    assert_eq!(auto.backend, auto.renderer.kind(), "{note}");
     match WgpuRenderer::new() {
         Ok(gpu) if gpu.is_software() => {
-            assert_eq!(auto.kind(), BackendKind::Cpu, "{note}");
+            assert_eq!(auto.backend, BackendKind::Cpu, "{note}");
             assert!(note.contains("software"), "{note}");
         }
-        Ok(_) => assert_eq!(auto.kind(), BackendKind::Wgpu, "{note}"),
-        Err(_) => assert_eq!(auto.kind(), BackendKind::Cpu, "{note}"),
+        Ok(_) => assert_eq!(auto.backend, BackendKind::Wgpu, "{note}"),
+        Err(_) => assert_eq!(auto.backend, BackendKind::Cpu, "{note}"),
     }
     match create_renderer(BackendChoice::Only(BackendKind::Wgpu)) {
-        Ok((r, note)) => {
-            assert_eq!(r.kind(), BackendKind::Wgpu);
-            assert!(note.contains("as asked"), "{note}");
+        Ok(c) => {
+            assert_eq!(c.backend, BackendKind::Wgpu);
+            assert_eq!(c.renderer.kind(), BackendKind::Wgpu);
+            assert!(c.reason.contains("as asked"), "{}", c.reason);
         }
         Err(e) => assert!(matches!(e, Error::NoAdapter(_)), "{e}"),
     }

@@ -1,4 +1,4 @@
-//! The stability suite (DESIGN.md, "Where the methods fail"): every failure mode provoked by a
+//! The stability suite (`docs/DESIGN.md`, "Where the methods fail"): every failure mode provoked by a
 //! scene built for it and measured against the trusted reference (an exhaustive baseline march
 //! at δ/10 of the true scene). Each test asserts (a) that the unguarded setting shows the error
 //! the theory predicts — so the scene really provokes it — and (b) that the guard brings it under

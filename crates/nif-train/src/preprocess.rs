@@ -1,4 +1,4 @@
-//! Preprocessing (DESIGN.md, "The two networks" and "The renderer contract"): from a [`Dataset`]
+//! Preprocessing (`docs/DESIGN.md`, "The two networks" and "The renderer contract"): from a [`Dataset`]
 //! in world units to the normalised samples the networks are trained on, plus the two numbers the
 //! renderer needs.
 //!

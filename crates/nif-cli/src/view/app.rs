@@ -100,7 +100,7 @@ where
     let (worker, device, mut note) = Worker::spawn(
         move || {
             create_renderer(choice)
-                .map(|(r, note)| (Engine::Frames(r), note))
+                .map(|c| (Engine::Frames(c.renderer), c.reason))
                 .map_err(|e| e.to_string())
         },
         wake,

@@ -70,6 +70,7 @@
 //! [`LodCascade`]: crate::cascade::LodCascade
 //! [`LodCascade::hand_down`]: crate::cascade::LodCascade::hand_down
 
+#[doc(hidden)]
 pub mod codegen;
 mod device;
 mod layout;

@@ -1,4 +1,4 @@
-//! The stability suite's library half (DESIGN.md, "Where the methods fail"): scenes that provoke
+//! The stability suite's library half (`docs/DESIGN.md`, "Where the methods fail"): scenes that provoke
 //! each failure mode of the renderer contract (`scenes.rs`), a trusted reference and the
 //! measurements against it (hit-mask disagreement, depth error, hits outside the true domain,
 //! queries per pixel: `measurement.rs`), and the table of every case (`tables.rs`). The guards are
@@ -9,7 +9,7 @@
 //! (κ = 1 on an exact SDF, ε = δ/100, four times the default step budget): the same rule as the
 //! contract tests' `fine_march`, batched through the CPU renderer.
 //!
-//! Failure modes, in the order of DESIGN.md (each builder's doc says what it provokes):
+//! Failure modes, in the order of `docs/DESIGN.md` (each builder's doc says what it provokes):
 //! 1. [`thin_bump_scene`], [`aliased_slab_net_scene`]: the data's finite-difference L is far
 //!    below the field's real slope, so Lipschitz-adaptive steps jump over thin features. Guards:
 //!    [`sampled_lipschitz`] × a margin, or [`value_net_lipschitz_bound`] (a true upper bound).

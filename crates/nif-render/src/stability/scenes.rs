@@ -1,4 +1,4 @@
-//! Scenes and cameras that provoke each failure mode of DESIGN.md's list, each with the truth it
+//! Scenes and cameras that provoke each failure mode of `docs/DESIGN.md`'s list, each with the truth it
 //! is measured against (the builder's doc says what it provokes).
 
 use nif_core::lipschitz::{lattice_lipschitz, value_net_lipschitz_bound};

@@ -15,7 +15,7 @@ use crate::{Error, Frame, MarchMode, RenderSettings, Result, Retraction};
 /// One line of the stability table.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct StabilityRow {
-    /// The failure mode (DESIGN.md's list).
+    /// The failure mode (`docs/DESIGN.md`'s list).
     pub failure: &'static str,
     /// The scene that provokes it.
     pub scene: String,

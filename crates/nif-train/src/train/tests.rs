@@ -23,7 +23,7 @@ fn random_points(n: usize, seed: u64) -> Vec<[f32; 3]> {
         .collect()
 }
 
-/// A reference value network in f64, sample by sample, written from DESIGN.md and independent of
+/// A reference value network in f64, sample by sample, written from `docs/DESIGN.md` and independent of
 /// the chunked code (only the f32 rounding of the Fourier arguments is copied, as inference does).
 fn value_ref(spec: &ValueNetSpec, th: &[f64], p: [f32; 3]) -> f64 {
     let l = spec.fourier as usize;

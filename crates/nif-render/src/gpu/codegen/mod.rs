@@ -16,7 +16,7 @@
 //! ## Two ways to write a network ([`Layout`])
 //!
 //! - [`Layout::Unrolled`]: straight-line code, one `let` per activation, every weight a load at
-//!   a constant index. DESIGN.md measured it ~10× faster than loops over private arrays on
+//!   a constant index. `docs/DESIGN.md` measured it ~10× faster than loops over private arrays on
 //!   lavapipe at widths 16–32, because activations stay in registers.
 //! - [`Layout::Looped`]: loops over the storage buffer with activations in private arrays: code
 //!   size independent of the width.

@@ -6,6 +6,7 @@
 //! cargo bench --profile ci -p nif-render --bench gpu -- net700 [cameras]  # 703-param value net in the cube
 //! cargo bench --profile ci -p nif-render --bench gpu -- layouts           # unrolled vs looped, by width
 //! cargo bench --profile ci -p nif-render --bench gpu -- mlp               # the network alone, 4 ways
+//! cargo bench --profile ci -p nif-render --bench gpu -- peak              # the FMA peak kernel
 //! cargo bench --profile ci -p nif-render --bench gpu -- quick | repeat    # small frames; steadiness
 //! ```
 //!
@@ -333,6 +334,21 @@ fn mlp() {
     }
 }
 
+/// The device's measured FMA peak (`Renderer::peak_gflops`), three renderers in a row.
+fn peak() {
+    for _ in 0..3 {
+        let mut gpu = WgpuRenderer::new().expect("a wgpu adapter");
+        let t = Instant::now();
+        let p = gpu.peak_gflops();
+        println!(
+            "wgpu peak: {} GFLOP/s in {:.2} s [{}]",
+            p.map_or("unmeasured".into(), |p| format!("{p:.1}")),
+            t.elapsed().as_secs_f64(),
+            gpu.device()
+        );
+    }
+}
+
 fn main() {
     let args: Vec<String> = std::env::args()
         .skip(1)
@@ -352,7 +368,10 @@ fn main() {
         "layouts" => layouts(),
         "repeat" => repeat(),
         "mlp" => mlp(),
+        "peak" => peak(),
         "quick" => side_by_side(&Scene::tangle(), &[64, 128], 1, &MarchMode::ALL),
-        other => eprintln!("unknown benchmark {other:?}: tangle, tangle-modes, net700, layouts"),
+        other => eprintln!(
+            "unknown benchmark {other:?}: tangle, tangle-modes, net700, layouts, mlp, peak"
+        ),
     }
 }

@@ -68,6 +68,12 @@ pub trait Renderer {
         camera: &Camera,
         settings: &RenderSettings,
     ) -> Result<Frame>;
+    /// The measured FMA peak of the device this renderer runs on, in GFLOP/s (a fused
+    /// multiply-add counts two), measured on first call and cached; `None` where it is not
+    /// measured.
+    fn peak_gflops(&mut self) -> Option<f64> {
+        None
+    }
 }
 
 /// A renderer as [`create_renderer`] chose it: the backend, and why that one.

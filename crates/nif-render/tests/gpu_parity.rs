@@ -404,6 +404,21 @@ fn looped_networks_match_unrolled_ones() {
     compare(&a, &b).unwrap_or_else(|e| panic!("looped vs unrolled: {e}"));
 }
 
+/// The device's FMA peak is measured once, positive and finite, and cached.
+#[test]
+fn the_peak_is_measured_and_cached() {
+    let _turn = DEVICE
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let Some(mut gpu) = gpu(WgpuOptions::default()) else {
+        return;
+    };
+    let p = gpu.peak_gflops().expect("the peak kernel runs");
+    assert!(p.is_finite() && p > 0.0, "peak {p} GFLOP/s");
+    assert_eq!(gpu.peak_gflops(), Some(p), "the peak is cached");
+    eprintln!("peak {p:.1} GFLOP/s on {}", gpu.device());
+}
+
 /// Banded dispatches (a tiny step budget per dispatch) give the very same frame as one dispatch
 /// per pass, and weights are re-uploaded when they change (same shape, new values).
 #[test]

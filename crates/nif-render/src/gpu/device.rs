@@ -172,6 +172,7 @@ impl WgpuRenderer {
             bindings,
             marchers: HashMap::new(),
             slot_stride,
+            peak: None,
             buffers: None,
             uploaded: Vec::new(),
             present: None,

@@ -36,6 +36,8 @@
 //! - `readback`: waiting for the device and mapping buffers back, with timeouts.
 //! - `texture`: frames rendered into a caller's texture (`render_to_texture`), counted on the
 //!   device; `present`: its kernels. `layout`: the uniform structs the WGSL shares.
+//! - `peak`: the device's measured FMA rate ([`Renderer::peak_gflops`]), from the generated
+//!   kernel of `codegen::peak` and `shaders/peak.wgsl`.
 //!
 //! ## Where it differs from the CPU, and why
 //!
@@ -74,6 +76,7 @@
 pub mod codegen;
 mod device;
 mod layout;
+mod peak;
 mod plan;
 mod present;
 mod readback;
@@ -145,6 +148,8 @@ pub struct WgpuRenderer {
     bindings: [Binding; 2],
     marchers: HashMap<ShaderShape, wgpu::ComputePipeline>,
     slot_stride: u64,
+    /// The measured peak, once measured (`None` inside: the measurement failed).
+    peak: Option<Option<f64>>,
     buffers: Option<Buffers>,
     /// What the parameter buffer holds now.
     uploaded: Vec<f32>,
@@ -183,6 +188,13 @@ impl Renderer for WgpuRenderer {
 
     fn device(&self) -> &str {
         &self.name
+    }
+
+    fn peak_gflops(&mut self) -> Option<f64> {
+        if self.peak.is_none() {
+            self.peak = Some(self.measure_peak().ok());
+        }
+        self.peak.flatten()
     }
 
     fn render(

@@ -82,6 +82,9 @@ pub(crate) trait Dialect {
     /// `max(x, 0)`.
     fn relu(&self, x: &str) -> String;
 
+    /// The fused multiply-add `a·b + c` (WGSL: `fma(a, b, c)`, C: `fmaf(a, b, c)`).
+    fn fma(&self, a: &str, b: &str, c: &str) -> String;
+
     /// An array value of the given elements on one line.
     fn array(&self, items: &[String]) -> String {
         format!(
@@ -195,6 +198,10 @@ mod tests {
 
         fn relu(&self, x: &str) -> String {
             format!("fmaxf({x}, 0.0f)")
+        }
+
+        fn fma(&self, a: &str, b: &str, c: &str) -> String {
+            format!("fmaf({a}, {b}, {c})")
         }
     }
 

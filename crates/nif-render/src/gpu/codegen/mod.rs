@@ -67,13 +67,17 @@ mod analytic;
 mod dialect;
 mod domain;
 mod layer;
+mod peak;
 mod value;
 mod wgsl;
 
 use dialect::Dialect;
 use layer::Gen;
+pub use peak::{PEAK_CHAINS, PEAK_FLOPS_PER_INVOCATION, PEAK_STEPS};
 use value::ValueNetAt;
-pub use wgsl::{COMMON_WGSL, LOD_WGSL, MARCH_WGSL, SHADE_WGSL, lod_wgsl, validate_wgsl};
+pub use wgsl::{
+    COMMON_WGSL, LOD_WGSL, MARCH_WGSL, PEAK_WGSL, SHADE_WGSL, lod_wgsl, peak_wgsl, validate_wgsl,
+};
 
 /// Networks with at most this many multiply-adds are unrolled by [`NetLayout::Auto`] on a
 /// hardware adapter, where compilers keep straight-line activations in registers and build

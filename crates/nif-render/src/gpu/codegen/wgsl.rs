@@ -15,10 +15,17 @@ pub const MARCH_WGSL: &str = include_str!("../../../../../shaders/march.wgsl");
 pub const SHADE_WGSL: &str = include_str!("../../../../../shaders/shade.wgsl");
 /// `shaders/lod.wgsl`: retraction and the ×2 upscale with the 3×3 cross min-pool.
 pub const LOD_WGSL: &str = include_str!("../../../../../shaders/lod.wgsl");
+/// `shaders/peak.wgsl`: the entry point of the peak kernel.
+pub const PEAK_WGSL: &str = include_str!("../../../../../shaders/peak.wgsl");
 
 /// The LoD module: common.wgsl and lod.wgsl (the same for every scene).
 pub fn lod_wgsl() -> String {
     format!("{COMMON_WGSL}\n{LOD_WGSL}\n")
+}
+
+/// The peak module: the generated FMA chains ([`super::peak`]) and `shaders/peak.wgsl`.
+pub fn peak_wgsl() -> String {
+    format!("{}\n{PEAK_WGSL}\n", super::peak::peak_chains(&Wgsl))
 }
 
 /// Parses and validates a WGSL module with naga, as wgpu will; an error names `what` (the
@@ -137,6 +144,10 @@ impl Dialect for Wgsl {
 
     fn relu(&self, x: &str) -> String {
         format!("max({x}, 0.0)")
+    }
+
+    fn fma(&self, a: &str, b: &str, c: &str) -> String {
+        format!("fma({a}, {b}, {c})")
     }
 }
 

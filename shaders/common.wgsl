@@ -44,16 +44,19 @@ struct Params {
     pass_height: u32,
     first_record: u32,
     has_start: u32,
-    // This dispatch's band of rows: the first, how many, whether to shade hits (0/1).
+    // This dispatch's band of rows: the first, how many, whether to shade hits (0/1), and the
+    // slot of `pool` its invocations take pixels from.
     band_start: u32,
     band_rows: u32,
     shade_hits: u32,
-    pad0: u32,
+    pool_slot: u32,
     // The finer pass the LoD kernel writes for.
     fine_width: u32,
     fine_height: u32,
-    pad1: u32,
-    pad2: u32,
+    // Iterations a march invocation may run (lavapipe's loop limit, see march.wgsl), and the
+    // most one ray takes (`max_steps` + shading + the iteration that takes the next pixel).
+    ray_budget: u32,
+    ray_iterations: u32,
 }
 
 @group(0) @binding(0) var<uniform> P: Params;
@@ -65,6 +68,8 @@ struct Params {
 @group(0) @binding(2) var<storage, read_write> records: array<vec4<u32>>;
 // Per pixel of every pass, for the cascade: reached depth, slope, handed-down depth, 0.
 @group(0) @binding(3) var<storage, read_write> lod_state: array<vec4<f32>>;
+// Per march dispatch, how many of its band's pixels have been handed out (zeroed per frame).
+@group(0) @binding(4) var<storage, read_write> pool: array<atomic<u32>>;
 // The start depths handed to the next pass (its resolution).
 @group(0) @binding(5) var<storage, read_write> start: array<f32>;
 

@@ -1,5 +1,5 @@
-// march.wgsl — one pass of the hybrid sphere-tracing / ray-marching loop, one invocation per
-// pixel: `RayLoop::march` of `crates/nif-render/src/ray_loop.rs` for a single lane, and a
+// march.wgsl — one pass of the hybrid sphere-tracing / ray-marching loop (or one band of rows of
+// it): `RayLoop::march` of `crates/nif-render/src/ray_loop.rs` over a pool of rays, each a
 // line-for-line port of `RayState` in `crates/nif-render/src/march.rs`:
 //
 //   t = start; prev_inside = false
@@ -9,7 +9,25 @@
 //     if s > 0:  prev_inside = false; t += max(κ·s, ε)
 //     else:      r = f(o + t·d) − iso; … hit on a sign change; t += δ or max(δ, |r|/L)
 //
-// Needs common.wgsl, shade.wgsl and the generated `scene_sdf` / `scene_value` (gpu/codegen.rs).
+// Needs common.wgsl, shade.wgsl and the generated `scene_sdf` / `scene_value` (gpu/codegen).
+//
+// Persistent lanes. An invocation is not one pixel: it takes the next pixel of its band from
+// the dispatch's counter (`pool[P.pool_slot]`), marches and shades it, writes its record, and
+// takes another, until the band is exhausted. So every SIMD lane has a ray until the very end
+// of the pass, instead of idling (and still paying for the network) from when its one ray ended
+// until the slowest ray of its vector did. Which lane marches which pixel changes no pixel: a
+// ray's result is its own (as `RayLoop`'s is independent of the rays beside it).
+//
+// An invocation takes a new pixel only while the ray can finish within its budget of loop
+// iterations (`P.ray_budget`, `P.ray_iterations`): lavapipe ends every loop of a SIMD vector
+// after 65 535 iterations of all its loops together (`LP_MAX_TGSI_LOOP_ITERATIONS`), which would
+// silently drop the rays in flight. The host dispatches enough invocations that the band is
+// covered all the same (`plan::WgpuRenderer::march_groups`).
+//
+// Shading is folded into the march loop: once a ray has hit, the loop goes on for the six
+// central-difference samples. So `scene_value` and `scene_sdf` each have exactly one call site and
+// the (inlined, possibly large) network code appears once in the kernel, not seven times; lanes
+// that shade share the value evaluation with lanes still marching.
 
 const MARCHING: u32 = 0u;
 const HIT: u32 = 1u;
@@ -114,70 +132,31 @@ fn reached(ray: RayState) -> f32 {
     return min(ray.t, ray.t_exit);
 }
 
-// One pass (or one band of rows of it): `cpu::march_pass` for one pixel, i.e. its `Lane::new`
-// (the ray through the pixel of this `CascadePass`, starting at its sphere entry or the handed-down
-// depth) marched by `RayLoop::step` until it ends, then `RayLoop::shade`.
-//
-// Shading is folded into the march loop: once a ray has hit, the loop goes on for the six
-// central-difference samples. So `scene_value` and `scene_sdf` each have exactly one call site and
-// the (inlined, possibly large) network code appears once in the kernel, not seven times; lanes
-// that shade share the value evaluation with lanes still marching.
-@compute @workgroup_size(8, 8, 1)
-fn march(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let x = gid.x;
-    let y = P.band_start + gid.y;
-    if x >= P.pass_width || y >= P.pass_height || gid.y >= P.band_rows {
-        return;
-    }
-    let i = y * P.pass_width + x;
-    let scale = P.pass_scale;
-    let eye = P.eye;
-    let dir = ray_dir((f32(x) + 0.5) * scale, (f32(y) + 0.5) * scale);
-    // `Lane::new`.
-    var ray: RayState;
-    let interval = sphere_interval(eye, dir);
+// The unit direction of this pass's pixel `i` (`Lane::new`'s ray through its centre).
+fn pixel_dir(i: u32) -> vec3<f32> {
+    let x = i % P.pass_width;
+    let y = i / P.pass_width;
+    return ray_dir((f32(x) + 0.5) * P.pass_scale, (f32(y) + 0.5) * P.pass_scale);
+}
+
+// `Lane::new` for pixel `i`: the ray starts at its sphere entry or the depth handed down to it,
+// whichever is further; a ray that misses the sphere ends before it starts.
+fn ray_start(i: u32, dir: vec3<f32>) -> RayState {
+    let interval = sphere_interval(P.eye, dir);
     if interval.z == 0.0 {
-        ray = ray_missed();
-    } else {
-        var handed = neg_inf();
-        if P.has_start != 0u {
-            handed = start[i];
-        }
-        ray = ray_new(max(interval.x, handed), interval.y);
-        ray.handed = handed;
+        return ray_missed();
     }
-    // `RayLoop::step` until the ray ends, then `RayLoop::shade` (for a hit, when shading).
-    let shading = P.shade_hits != 0u;
-    var samples: array<f32, 6>;
-    var shade_k = 0u;
-    loop {
-        var q: vec3<f32>;
-        let marching = begin_step(&ray);
-        if marching {
-            q = eye + ray.t * dir;
-        } else if shading && ray.status == HIT && shade_k < SHADE_QUERIES {
-            q = gradient_point(eye + ray.t_hit * dir, shade_k);
-        } else {
-            break;
-        }
-        var need_value = true;
-        if marching {
-            need_value = on_sdf(&ray, scene_sdf(q));
-        }
-        if need_value {
-            let v = scene_value(q);
-            if marching {
-                on_value(&ray, v);
-            } else {
-                samples[shade_k] = v;
-                shade_k += 1u;
-            }
-        }
+    var handed = neg_inf();
+    if P.has_start != 0u {
+        handed = start[i];
     }
-    var color = BACKGROUND;
-    if shade_k == SHADE_QUERIES {
-        color = shade(samples, dir);
-    }
+    var ray = ray_new(max(interval.x, handed), interval.y);
+    ray.handed = handed;
+    return ray;
+}
+
+// Pixel `i`'s record and cascade state: what `cpu::march_pass` keeps of its lane.
+fn ray_record(i: u32, ray: RayState, shade_queries: u32, color: u32) {
     let o = P.first_record + i;
     lod_state[o] = vec4<f32>(reached(ray), ray.slope, ray.handed, 0.0);
     var depth = inf();
@@ -186,5 +165,92 @@ fn march(@builtin(global_invocation_id) gid: vec3<u32>) {
         depth = ray.t_hit;
         hit = 1u;
     }
-    records[o] = vec4<u32>(bitcast<u32>(depth), ray.steps, (ray.value_queries + shade_k) | (hit << 31u), color);
+    records[o] = vec4<u32>(bitcast<u32>(depth), ray.steps, (ray.value_queries + shade_queries) | (hit << 31u), color);
+}
+
+// The next pixel of this dispatch's band from its pool, or `P.band_rows · P.pass_width` (or
+// more) when the band is exhausted.
+fn pool_take() -> u32 {
+    return atomicAdd(&pool[P.pool_slot], 1u);
+}
+
+// One pass (or one band of rows of it): `cpu::march_pass` over the band's pixels, each `Lane::new`
+// marched by `RayLoop::step` until it ends, then `RayLoop::shade` (for a hit, when shading), the
+// lanes refilled from the pool as their rays end. 64 invocations a workgroup:
+// `layout::MARCH_GROUP` on the host.
+@compute @workgroup_size(64, 1, 1)
+fn march() {
+    let first = P.band_start * P.pass_width;
+    let count = P.band_rows * P.pass_width;
+    let shading = P.shade_hits != 0u;
+    let eye = P.eye;
+    // The lane's ray: `i` its pixel, `have_ray` whether it holds one yet.
+    var i = 0u;
+    var dir = vec3<f32>(0.0);
+    var ray = ray_missed();
+    var have_ray = false;
+    // The gradient of the six shading samples, built as they come: `g[axis] = f(+) − f(−)`, the
+    // differences `march::shade` takes, in its order.
+    var gradient = vec3<f32>(0.0);
+    var plus = 0.0;
+    var shade_k = 0u;
+    // Iterations of this loop so far.
+    var iterations = 0u;
+    loop {
+        iterations += 1u;
+        var marching = begin_step(&ray);
+        var shading_now = !marching && shading && ray.status == HIT && shade_k < SHADE_QUERIES;
+        // A ray that has ended leaves its record, and the lane takes the next pixel (whose first
+        // step is this iteration's query) if one is left and its budget allows.
+        if !(marching || shading_now) {
+            if have_ray {
+                var color = BACKGROUND;
+                if shade_k == SHADE_QUERIES {
+                    color = shade(gradient, dir);
+                }
+                ray_record(i, ray, shade_k, color);
+                if iterations + P.ray_iterations > P.ray_budget {
+                    break;
+                }
+            }
+            let k = pool_take();
+            if k >= count {
+                break;
+            }
+            i = first + k;
+            dir = pixel_dir(i);
+            ray = ray_start(i, dir);
+            have_ray = true;
+            shade_k = 0u;
+            // A ray that misses the sphere has no step; it is recorded in the next iteration.
+            marching = begin_step(&ray);
+        }
+        if marching || shading_now {
+            var q: vec3<f32>;
+            if marching {
+                q = eye + ray.t * dir;
+            } else {
+                q = gradient_point(eye + ray.t_hit * dir, shade_k);
+            }
+            var need_value = true;
+            if marching {
+                need_value = on_sdf(&ray, scene_sdf(q));
+            }
+            if need_value {
+                let v = scene_value(q);
+                if marching {
+                    on_value(&ray, v);
+                } else {
+                    if shade_k % 2u == 0u {
+                        plus = v;
+                    } else {
+                        let d = plus - v;
+                        let axis = shade_k / 2u;
+                        gradient = vec3<f32>(select(gradient.x, d, axis == 0u), select(gradient.y, d, axis == 1u), select(gradient.z, d, axis == 2u));
+                    }
+                    shade_k += 1u;
+                }
+            }
+        }
+    }
 }

@@ -3,7 +3,8 @@
 // light at the eye; a vanishing gradient faces the camera). Colours are RGBA8 packed little-end
 // first (r in the low byte), as `[u8; 4]` reads them.
 //
-// Needs common.wgsl; the march kernel takes the six samples in its loop (march.wgsl).
+// Needs common.wgsl; the march kernel takes the six samples in its loop and keeps their three
+// differences (march.wgsl).
 
 // `march::SHADE_QUERIES`.
 const SHADE_QUERIES: u32 = 6u;
@@ -29,9 +30,9 @@ fn gradient_point(p: vec3<f32>, k: u32) -> vec3<f32> {
     return p - e;
 }
 
-// `march::shade(samples, dir)`, the samples being `f` at the six gradient points.
-fn shade(s: array<f32, 6>, dir: vec3<f32>) -> u32 {
-    let g = vec3<f32>(s[0] - s[1], s[2] - s[3], s[4] - s[5]);
+// `march::shade(samples, dir)`, given the differences of the samples `f` at the six gradient
+// points: `g = (s0 − s1, s2 − s3, s4 − s5)`.
+fn shade(g: vec3<f32>, dir: vec3<f32>) -> u32 {
     let len = length3(g);
     var n = -dir;
     // `len > 0 && len.is_finite()`: a NaN fails both comparisons.

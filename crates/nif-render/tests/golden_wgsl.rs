@@ -9,7 +9,8 @@
 //! is a failure, never silently written.
 //!
 //! Only `scene_wgsl` is compared: `march_wgsl` adds the static shaders of `shaders/`, which change
-//! by hand and are validated by `shader_shapes.rs`.
+//! by hand and are validated by `shader_shapes.rs`. One case has its weights baked in
+//! (`scene_wgsl_with`), from seeded networks.
 
 use std::path::{Path, PathBuf};
 
@@ -34,8 +35,20 @@ fn small_net_scene() -> Scene {
     scene
 }
 
-/// The golden shapes, by file name.
-fn cases() -> Vec<(&'static str, ShaderShape)> {
+/// [`small_net_scene`]'s shapes with seeded weights, for the baked case.
+fn small_seeded_scene() -> Scene {
+    let mut scene = small_net_scene();
+    let (ValueField::Net(v), DomainSdf::Net(d)) = (&scene.value, &scene.domain) else {
+        unreachable!("small_net_scene has two networks")
+    };
+    let (vs, ds) = (v.spec, d.spec);
+    scene.value = ValueField::Net(ValueNet::init(vs, 7).expect("a value net"));
+    scene.domain = DomainSdf::Net(DomainNet::init(ds, 8).expect("a domain net"));
+    scene
+}
+
+/// The golden shapes, by file name, and the numbers baked into them (if any).
+fn cases() -> Vec<(&'static str, ShaderShape, Option<Vec<f32>>)> {
     let nets = small_net_scene();
     let shell = AnalyticSdf::shell([0.0, 0.2, 0.0], 1.0, 0.1).union(AnalyticSdf::Torus {
         centre: [0.0; 3],
@@ -53,13 +66,28 @@ fn cases() -> Vec<(&'static str, ShaderShape)> {
         9,
     )
     .expect("a valid analytic scene");
+    let seeded = small_seeded_scene();
+    let baked = ShaderShape::of(&seeded, NetLayout::Unrolled);
+    let numbers = baked.params(&seeded).expect("the scene has the shape");
     vec![
         // The paper's tangle in its box: analytic value and SDF, uniform weights.
-        ("tangle", ShaderShape::of(&Scene::tangle(), NetLayout::Auto)),
+        (
+            "tangle",
+            ShaderShape::of(&Scene::tangle(), NetLayout::Auto),
+            None,
+        ),
         // A Gaussian in (sphere \ sphere) ∪ torus: the SDF tree's operators.
-        ("gaussian_csg", ShaderShape::of(&gaussian, NetLayout::Auto)),
+        (
+            "gaussian_csg",
+            ShaderShape::of(&gaussian, NetLayout::Auto),
+            None,
+        ),
         // Both networks unrolled, uniform weights.
-        ("nets_unrolled", ShaderShape::of(&nets, NetLayout::Unrolled)),
+        (
+            "nets_unrolled",
+            ShaderShape::of(&nets, NetLayout::Unrolled),
+            None,
+        ),
         // Both networks looped over a storage buffer.
         (
             "nets_looped_storage",
@@ -67,7 +95,11 @@ fn cases() -> Vec<(&'static str, ShaderShape)> {
                 weights: WeightBinding::Storage,
                 ..ShaderShape::of(&nets, NetLayout::Looped)
             },
+            None,
         ),
+        // Both networks unrolled with their (seeded) weights baked in: literals where the other
+        // cases load, ω0 and the normalisation still loads.
+        ("nets_unrolled_baked", baked, Some(numbers)),
     ]
 }
 
@@ -106,12 +138,13 @@ fn generated_scene_wgsl_matches_the_golden_files() {
     let bless = std::env::var_os("NIF_BLESS").is_some_and(|v| v == "1");
     let dir = out_dir();
     let mut failures = Vec::new();
-    for (name, shape) in cases() {
+    for (name, shape, baked) in cases() {
+        let baked = baked.as_deref();
         // What is blessed must be a module wgpu accepts.
-        if let Err(e) = codegen::validate_wgsl(&shape.march_wgsl(), &shape.to_string()) {
+        if let Err(e) = codegen::validate_wgsl(&shape.march_wgsl_with(baked), &shape.to_string()) {
             panic!("{e}");
         }
-        let src = shape.scene_wgsl();
+        let src = shape.scene_wgsl_with(baked);
         let golden = dir.join(format!("{name}.wgsl"));
         let actual = dir.join(format!("{name}.actual.wgsl"));
         if bless {

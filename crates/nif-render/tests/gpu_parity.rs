@@ -374,34 +374,48 @@ fn analytic_stand_ins_match_the_cpu() {
     check_parity("radial_spheres", &b, 96, 0.02);
 }
 
-/// The looped layout with its weights in a storage buffer computes what the unrolled one with
-/// uniform weights does.
+/// Every way of writing the networks computes what the unrolled one with uniform weights does:
+/// looped over a storage or a uniform buffer, and either layout with its weights baked into the
+/// code ([`WgpuOptions::bake_weights`]); each is also held to the CPU.
 #[test]
-fn looped_networks_match_unrolled_ones() {
+fn looped_and_baked_networks_match_unrolled_ones() {
     let _turn = DEVICE
         .lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner);
     let scene = net_scene(value_net(2, 8, 2, 21), DomainSdf::Net(octahedron_net(22)));
     let Some(mut unrolled) = gpu(WgpuOptions {
         net_layout: NetLayout::Unrolled,
+        bake_weights: Some(false),
         ..Default::default()
     }) else {
-        return;
-    };
-    let looped_storage = WgpuOptions {
-        net_layout: NetLayout::Looped,
-        force_storage_weights: true,
-        ..Default::default()
-    };
-    let Some(mut looped) = gpu(looped_storage) else {
         return;
     };
     let cam = Camera::orbit(40.0, 30.0, 3.0, 64, 64);
     let s = RenderSettings::mode(MarchMode::Combined);
     let a = unrolled.render(&scene, &cam, &s).expect("unrolled");
-    let b = looped.render(&scene, &cam, &s).expect("looped");
     assert!(a.stats.hits > 100, "{} hits", a.stats.hits);
-    compare(&a, &b).unwrap_or_else(|e| panic!("looped vs unrolled: {e}"));
+    let want = CpuRenderer::new().render(&scene, &cam, &s).expect("cpu");
+    compare(&want, &a).unwrap_or_else(|e| panic!("unrolled vs cpu: {e}"));
+    for (net_layout, force_storage_weights, bake) in [
+        (NetLayout::Looped, true, false),
+        (NetLayout::Looped, false, false),
+        (NetLayout::Looped, true, true),
+        (NetLayout::Unrolled, false, true),
+    ] {
+        let options = WgpuOptions {
+            net_layout,
+            force_storage_weights,
+            bake_weights: Some(bake),
+            ..Default::default()
+        };
+        let what = format!("{net_layout:?}, storage {force_storage_weights}, baked {bake}");
+        let Some(mut other) = gpu(options) else {
+            return;
+        };
+        let b = other.render(&scene, &cam, &s).expect("render");
+        compare(&a, &b).unwrap_or_else(|e| panic!("{what} vs unrolled: {e}"));
+        compare(&want, &b).unwrap_or_else(|e| panic!("{what} vs cpu: {e}"));
+    }
 }
 
 /// The device's FMA peak is measured once, positive and finite, and cached.

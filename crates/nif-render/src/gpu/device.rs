@@ -115,12 +115,12 @@ impl WgpuRenderer {
         options: WgpuOptions,
     ) -> Result<Self> {
         let limits = device.limits();
-        if limits.max_storage_buffers_per_shader_stage < 4
+        if limits.max_storage_buffers_per_shader_stage < 5
             || limits.max_compute_invocations_per_workgroup < 64
         {
             return Err(Error::Gpu(format!(
                 "the device on {} offers {} storage buffers per stage and {} invocations per \
-                 workgroup; the wgpu backend needs 4 and 64",
+                 workgroup; the wgpu backend needs 5 and 64",
                 info.name,
                 limits.max_storage_buffers_per_shader_stage,
                 limits.max_compute_invocations_per_workgroup
@@ -161,6 +161,12 @@ impl WgpuRenderer {
         let align = u64::from(device.limits().min_uniform_buffer_offset_alignment).max(1);
         let slot_stride = (size_of::<GpuParams>() as u64).div_ceil(align) * align;
         let name = format!("{} ({:?}, {:?})", info.name, info.backend, info.device_type);
+        let max_march_groups = if info.device_type == wgpu::DeviceType::Cpu {
+            let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+            super::SOFTWARE_MARCH_GROUPS_PER_THREAD * threads as u32
+        } else {
+            super::HARDWARE_MARCH_GROUPS
+        };
         Ok(Self {
             device,
             queue,
@@ -172,6 +178,7 @@ impl WgpuRenderer {
             bindings,
             marchers: HashMap::new(),
             slot_stride,
+            max_march_groups,
             peak: None,
             buffers: None,
             uploaded: Vec::new(),

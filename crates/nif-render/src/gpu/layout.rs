@@ -63,16 +63,18 @@ pub(crate) struct GpuParams {
     pub(crate) band_rows: u32,
     /// Shade hits (0/1; the last pass).
     pub(crate) shade_hits: u32,
-    /// Padding to 16 bytes.
-    pub(crate) pad0: u32,
+    /// The word of the pool buffer this march dispatch's invocations take pixels from (its
+    /// index in the frame's plan).
+    pub(crate) pool_slot: u32,
     /// The finer pass the LoD kernel writes for: its width.
     pub(crate) fine_width: u32,
     /// Its height.
     pub(crate) fine_height: u32,
-    /// Padding to 16 bytes.
-    pub(crate) pad1: u32,
-    /// Padding to 16 bytes.
-    pub(crate) pad2: u32,
+    /// Loop iterations one march invocation may run before it takes no new pixel
+    /// (`WgpuRenderer::march_budget`).
+    pub(crate) ray_budget: u32,
+    /// The most loop iterations one ray takes.
+    pub(crate) ray_iterations: u32,
 }
 
 /// Bytes of one per-pixel record (`vec4<u32>`: depth bits, steps, value queries | hit << 31,
@@ -81,6 +83,9 @@ pub(crate) const RECORD_BYTES: u64 = 16;
 
 /// The hit flag in a record's third word.
 pub(crate) const HIT_BIT: u32 = 1 << 31;
+
+/// Invocations per workgroup of the march kernel (`@workgroup_size` in `shaders/march.wgsl`).
+pub(crate) const MARCH_GROUP: u32 = 64;
 
 #[cfg(test)]
 pub(crate) mod tests {
@@ -131,7 +136,7 @@ pub(crate) mod tests {
             delta, lipschitz, kappa, epsilon, pass_scale, pixel_angle, infinity, neg_infinity,
             max_steps, adaptive, refine, literal_retraction,
             pass_width, pass_height, first_record, has_start,
-            band_start, band_rows, shade_hits, pad0, fine_width, fine_height, pad1, pad2,
+            band_start, band_rows, shade_hits, pool_slot, fine_width, fine_height, ray_budget, ray_iterations,
         );
         // Every byte of the struct is one of the fields listed.
         let covered: u32 = rust.iter().map(|f| f.2).sum();

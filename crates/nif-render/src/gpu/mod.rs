@@ -93,13 +93,22 @@ use crate::frame::{Frame, FrameStats, PassStats};
 use crate::settings::RenderSettings;
 use crate::{BackendKind, Error, Renderer, Result};
 
-use codegen::{NetLayout, ShaderShape};
+use codegen::NetLayout;
 use device::DeviceHealth;
 use layout::{HIT_BIT, RECORD_BYTES};
-use resources::{Binding, Buffers};
+use resources::{Binding, Buffers, MarchKey};
 
 pub use readback::read_texture;
 pub use texture::{Picture, TEXTURE_FORMAT, TEXTURE_USAGES, TextureFrame, create_texture};
+
+/// March workgroups per CPU thread on a software adapter: lavapipe runs a workgroup's
+/// invocations on one thread, 8 lanes at a time, so a few workgroups a thread keep every thread
+/// busy to the end of the pool while workgroups beyond them find it empty.
+pub const SOFTWARE_MARCH_GROUPS_PER_THREAD: u32 = 4;
+
+/// March workgroups at most on a hardware adapter: 262 k invocations, more than any GPU holds
+/// at once, so none idles for want of pixels.
+pub const HARDWARE_MARCH_GROUPS: u32 = 4096;
 
 /// Knobs of the wgpu backend.
 #[derive(Clone, Debug, PartialEq)]
@@ -114,6 +123,11 @@ pub struct WgpuOptions {
     /// Read the scene's numbers from a storage buffer even when they fit in a uniform one
     /// (tests of the storage path; slower on lavapipe).
     pub force_storage_weights: bool,
+    /// Bake the scene's numbers into the march kernel as constants (one pipeline per set of
+    /// weights, [`codegen::ShaderShape::march_wgsl_with`]) instead of reading them from a
+    /// buffer. `None`: on a software adapter, where it measured faster to build and to run
+    /// (module docs); a hardware adapter's choice is not measured yet and stays the buffer.
+    pub bake_weights: Option<bool>,
     /// Upper bound on ray steps one march dispatch may take (rows × width × max steps): long
     /// frames are split into row bands under it, so no dispatch trips a driver watchdog.
     pub max_steps_per_dispatch: u64,
@@ -128,6 +142,7 @@ impl Default for WgpuOptions {
             adapter_name: None,
             net_layout: NetLayout::Auto,
             force_storage_weights: false,
+            bake_weights: None,
             max_steps_per_dispatch: 1 << 26,
             timeout: Duration::from_secs(120),
         }
@@ -146,8 +161,10 @@ pub struct WgpuRenderer {
     poisoned: Option<String>,
     /// Per [`codegen::WeightBinding`], in `resources::binding_index` order.
     bindings: [Binding; 2],
-    marchers: HashMap<ShaderShape, wgpu::ComputePipeline>,
+    marchers: HashMap<MarchKey, wgpu::ComputePipeline>,
     slot_stride: u64,
+    /// Workgroups of one march dispatch at most (see `plan::WgpuRenderer::march_groups`).
+    max_march_groups: u32,
     /// The measured peak, once measured (`None` inside: the measurement failed).
     peak: Option<Option<f64>>,
     buffers: Option<Buffers>,
@@ -218,7 +235,7 @@ impl Renderer for WgpuRenderer {
         let total = fp.cascade.total_pixels();
         let bytes = total * RECORD_BYTES;
         encoder.copy_buffer_to_buffer(&bufs.records, 0, &bufs.staging, 0, bytes);
-        let index = self.submit_checked(scope, encoder, &fp.shape)?;
+        let index = self.submit_checked(scope, encoder, &fp.key.shape)?;
         let staging = bufs.staging.clone();
         self.uploaded = fp.weights.clone();
 

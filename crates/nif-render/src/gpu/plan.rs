@@ -6,12 +6,17 @@ use nif_core::{Camera, Scene};
 
 use super::WgpuRenderer;
 use super::codegen::ShaderShape;
-use super::layout::GpuParams;
-use super::resources::binding_index;
+use super::layout::{GpuParams, MARCH_GROUP};
+use super::resources::{MarchKey, binding_index};
 use crate::cascade::LodCascade;
 use crate::march::{self, MarchParams};
 use crate::settings::{RenderSettings, Retraction};
 use crate::{Error, Result};
+
+/// Loop iterations lavapipe lets one SIMD vector of a shader run, all its loops together
+/// (Mesa's `LP_MAX_TGSI_LOOP_ITERATIONS`, 65 535), less a margin: past it every loop exits and
+/// the march kernel's rays in flight would be lost.
+const LAVAPIPE_LOOP_LIMIT: u64 = 65_000;
 
 /// What the encoder runs, in order.
 pub(super) enum Dispatch {
@@ -54,7 +59,8 @@ fn base_params(camera: &Camera, params: &MarchParams, settings: &RenderSettings)
 /// The plan of one frame: its cascade (passes and where their records start), the dispatches,
 /// the scene's numbers.
 pub(super) struct FramePlan {
-    pub(super) shape: ShaderShape,
+    /// The march pipeline's key: the scene's shape (and numbers, when baked).
+    pub(super) key: MarchKey,
     pub(super) weights: Vec<f32>,
     pub(super) cascade: LodCascade,
     /// Pixels of the final image.
@@ -102,11 +108,15 @@ impl WgpuRenderer {
         let params = MarchParams::new(scene, settings)?;
         let shape = self.shape(scene);
         let weights = shape.params(scene)?;
-        self.pipeline(&shape)?;
+        let key = self.march_key(&shape, &weights);
+        self.pipeline(&key, &weights)?;
 
         // The frame's plan: the cascade's passes, their records, the dispatches.
         let cascade = LodCascade::new(camera, settings);
-        let base = base_params(camera, &params, settings);
+        let mut base = base_params(camera, &params, settings);
+        // The iterations of one ray: its steps, its shading, and the iteration that ends it.
+        base.ray_iterations = params.max_steps.saturating_add(march::SHADE_QUERIES + 1);
+        base.ray_budget = self.march_budget(&shape);
         let mut plan = Vec::new();
         for pass in cascade.passes() {
             let (w, h) = (pass.width, pass.height);
@@ -127,9 +137,13 @@ impl WgpuRenderer {
                 pb.band_start = row0;
                 pb.band_rows = band;
                 pb.shade_hits = u32::from(pass.last);
+                pb.pool_slot = plan.len() as u32;
                 plan.push(Dispatch::March {
                     params: pb,
-                    groups: (w.div_ceil(8), band.div_ceil(8)),
+                    groups: (
+                        self.march_groups(w * band, pb.ray_budget, pb.ray_iterations),
+                        1,
+                    ),
                 });
                 row0 += band;
             }
@@ -147,7 +161,7 @@ impl WgpuRenderer {
         let total = cascade.total_pixels();
         self.ensure_buffers(total, full, plan.len() as u64, weights.len() as u64)?;
         Ok(FramePlan {
-            shape,
+            key,
             weights,
             cascade,
             full,
@@ -168,12 +182,14 @@ impl WgpuRenderer {
         };
         let pipeline = self
             .marchers
-            .get(&fp.shape)
-            .ok_or_else(|| Error::Gpu(format!("no pipeline for {}", fp.shape)))?;
-        let binding = &self.bindings[binding_index(fp.shape.weights)];
-        let bind_group = &bufs.bind_groups[binding_index(fp.shape.weights)];
+            .get(&fp.key)
+            .ok_or_else(|| Error::Gpu(format!("no pipeline for {}", fp.key.shape)))?;
+        let binding = &self.bindings[binding_index(fp.key.shape.weights)];
+        let bind_group = &bufs.bind_groups[binding_index(fp.key.shape.weights)];
         let stride = self.slot_stride as usize;
         if range.start == 0 {
+            // Every march dispatch's pool starts at its band's first pixel.
+            encoder.clear_buffer(&bufs.pool, 0, Some(4 * fp.plan.len() as u64));
             if self.uploaded != fp.weights {
                 self.queue
                     .write_buffer(&bufs.weights, 0, bytemuck::cast_slice(&fp.weights));
@@ -217,6 +233,32 @@ impl WgpuRenderer {
             )));
         }
         Ok(index)
+    }
+
+    /// Workgroups of a march dispatch over `pixels` pixels. Its invocations take pixels from the
+    /// dispatch's pool until it is empty (`shaders/march.wgsl`), so it needs only enough of
+    /// them to fill the device: groups beyond those find the pool empty and return at once.
+    /// A software adapter runs workgroups one per CPU thread, a handful each
+    /// ([`super::SOFTWARE_MARCH_GROUPS_PER_THREAD`]); a GPU holds thousands of invocations.
+    /// Under a loop budget ([`Self::march_budget`]) every invocation is sure of
+    /// `budget / ray_iterations` rays (at least one), and there are enough to cover the band.
+    fn march_groups(&self, pixels: u32, budget: u32, ray_iterations: u32) -> u32 {
+        let sure = (budget / ray_iterations.max(1)).max(1);
+        let cover = pixels.div_ceil(MARCH_GROUP.saturating_mul(sure));
+        let fill = pixels.div_ceil(MARCH_GROUP).min(self.max_march_groups);
+        cover.max(fill).max(1)
+    }
+
+    /// Iterations of the march loop an invocation may run before it takes no new pixel. On a
+    /// software adapter, lavapipe's limit on the loop iterations of one SIMD vector (all loops
+    /// together, [`LAVAPIPE_LOOP_LIMIT`]) over what one iteration can take
+    /// ([`ShaderShape::loop_iterations_per_step`]); elsewhere none.
+    fn march_budget(&self, shape: &ShaderShape) -> u32 {
+        if !self.is_software() {
+            return u32::MAX;
+        }
+        let per_step = shape.loop_iterations_per_step().max(1);
+        u32::try_from(LAVAPIPE_LOOP_LIMIT / per_step).unwrap_or(u32::MAX)
     }
 
     /// Rows per march dispatch for a pass `width` wide: under the step budget, a multiple of the

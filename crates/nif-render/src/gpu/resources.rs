@@ -1,7 +1,8 @@
 //! The device resources a frame uses: the bind group layouts and the LoD pipeline per way of
-//! binding the weights, the march pipelines cached per [`ShaderShape`], and the frame buffers
-//! (parameters, weights, per-pixel records, LoD state, start depths, staging) with their bind
-//! groups, grown when a frame needs more.
+//! binding the weights, the march pipelines cached per [`ShaderShape`] (and per set of weights
+//! when they are baked into the code, [`MarchKey`]), and the frame buffers (parameters, weights,
+//! per-pixel records, LoD state, the march dispatches' pixel pools, start depths, staging) with
+//! their bind groups, grown when a frame needs more.
 
 use std::num::NonZeroU64;
 
@@ -30,6 +31,8 @@ pub(super) struct Buffers {
         reason = "only the bind group reads it; kept to show what it binds"
     )]
     pub(super) lod_state: wgpu::Buffer,
+    /// One counter per dispatch slot: the pixels of its band handed out so far.
+    pub(super) pool: wgpu::Buffer,
     #[expect(
         dead_code,
         reason = "only the bind group reads it; kept to show what it binds"
@@ -57,6 +60,26 @@ pub(super) fn binding_index(w: WeightBinding) -> usize {
 
 /// Pipelines kept at most; the cache is emptied beyond this.
 const MAX_PIPELINES: usize = 16;
+
+/// What a march pipeline is built for: a shape, and with weights baked into the code
+/// ([`WgpuOptions::bake_weights`](super::WgpuOptions::bake_weights)) the parameter buffer's
+/// bits too, so a retrained network of the same shape gets its own pipeline.
+#[derive(Clone, Debug, PartialEq, Eq, Hash)]
+pub(super) struct MarchKey {
+    pub(super) shape: ShaderShape,
+    pub(super) baked: Option<Vec<u32>>,
+}
+
+impl MarchKey {
+    /// The key of `shape` with its parameter buffer `params`, baked or not (an analytic scene
+    /// has no weights to bake).
+    pub(super) fn new(shape: &ShaderShape, params: &[f32], bake: bool) -> Self {
+        Self {
+            shape: shape.clone(),
+            baked: (bake && shape.has_net()).then(|| params.iter().map(|x| x.to_bits()).collect()),
+        }
+    }
+}
 
 fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
     wgpu::BindGroupLayoutEntry {
@@ -106,6 +129,7 @@ pub(super) fn make_binding(
             weights_entry,
             storage_entry(2, false),
             storage_entry(3, false),
+            storage_entry(4, false),
             storage_entry(5, false),
         ],
     });
@@ -133,13 +157,29 @@ pub(super) fn make_binding(
 }
 
 impl WgpuRenderer {
-    /// Builds (or finds in the cache) the march pipeline for `scene`'s shape; returns its shape.
-    /// [`Renderer::render`](crate::Renderer::render) does this on demand; calling it first keeps
-    /// compile time out of a timed frame.
+    /// Builds (or finds in the cache) the march pipeline for `scene`'s shape (and weights, when
+    /// they are baked in); returns its shape. [`Renderer::render`](crate::Renderer::render) does
+    /// this on demand; calling it first keeps compile time out of a timed frame.
     pub fn prepare(&mut self, scene: &Scene) -> Result<ShaderShape> {
         let shape = self.shape(scene);
-        self.pipeline(&shape)?;
+        let params = shape.params(scene)?;
+        let key = self.march_key(&shape, &params);
+        self.pipeline(&key, &params)?;
         Ok(shape)
+    }
+
+    /// Whether this renderer bakes a scene's numbers into its march kernels
+    /// ([`WgpuOptions::bake_weights`](super::WgpuOptions::bake_weights), resolved for the
+    /// adapter).
+    pub fn bakes_weights(&self) -> bool {
+        self.options
+            .bake_weights
+            .unwrap_or_else(|| self.is_software())
+    }
+
+    /// The pipeline key of `shape` with parameters `params` under this renderer's options.
+    pub(super) fn march_key(&self, shape: &ShaderShape, params: &[f32]) -> MarchKey {
+        MarchKey::new(shape, params, self.bakes_weights())
     }
 
     /// The shader shape of `scene` under this renderer's options.
@@ -151,9 +191,13 @@ impl WgpuRenderer {
         shape
     }
 
-    /// The layout asked for, with `Auto` resolved for this adapter.
+    /// The layout asked for, with `Auto` resolved for this adapter (and for whether its weights
+    /// are baked in).
     fn net_layout(&self) -> NetLayout {
         match self.options.net_layout {
+            NetLayout::Auto if self.is_software() && self.bakes_weights() => {
+                NetLayout::UnrollUpTo(codegen::SOFTWARE_BAKED_UNROLL_MAX_MACS)
+            }
             NetLayout::Auto if self.is_software() => {
                 NetLayout::UnrollUpTo(codegen::SOFTWARE_UNROLL_MAX_MACS)
             }
@@ -161,9 +205,16 @@ impl WgpuRenderer {
         }
     }
 
-    pub(super) fn pipeline(&mut self, shape: &ShaderShape) -> Result<&wgpu::ComputePipeline> {
-        if !self.marchers.contains_key(shape) {
-            let src = shape.march_wgsl();
+    /// The march pipeline for `key`, built on first use; `params` is the shape's parameter buffer
+    /// (baked into the code when the key says so).
+    pub(super) fn pipeline(
+        &mut self,
+        key: &MarchKey,
+        params: &[f32],
+    ) -> Result<&wgpu::ComputePipeline> {
+        let shape = &key.shape;
+        if !self.marchers.contains_key(key) {
+            let src = shape.march_wgsl_with(key.baked.as_ref().map(|_| params));
             codegen::validate_wgsl(&src, &shape.to_string())?;
             let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
             let module = self
@@ -191,10 +242,10 @@ impl WgpuRenderer {
             if self.marchers.len() >= MAX_PIPELINES {
                 self.marchers.clear();
             }
-            self.marchers.insert(shape.clone(), pipeline);
+            self.marchers.insert(key.clone(), pipeline);
         }
         self.marchers
-            .get(shape)
+            .get(key)
             .ok_or_else(|| Error::Gpu(format!("no pipeline for {shape}")))
     }
 
@@ -260,6 +311,11 @@ impl WgpuRenderer {
             storage | wgpu::BufferUsages::COPY_SRC,
         );
         let lod_state = make("nif lod state", records * RECORD_BYTES, storage);
+        let pool = make(
+            "nif pixel pools",
+            slots * 4,
+            storage | wgpu::BufferUsages::COPY_DST,
+        );
         let start = make("nif start", pass_cap * 4, storage);
         let staging = make(
             "nif staging",
@@ -301,6 +357,10 @@ impl WgpuRenderer {
                         resource: lod_state.as_entire_binding(),
                     },
                     wgpu::BindGroupEntry {
+                        binding: 4,
+                        resource: pool.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
                         binding: 5,
                         resource: start.as_entire_binding(),
                     },
@@ -322,6 +382,7 @@ impl WgpuRenderer {
             weights: weights_buf,
             records: records_buf,
             lod_state,
+            pool,
             start,
             staging,
             bind_groups,

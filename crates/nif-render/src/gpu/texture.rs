@@ -240,7 +240,7 @@ impl WgpuRenderer {
         }
         let bytes = present::counter_bytes(passes.len() as u64);
         encoder.copy_buffer_to_buffer(&pb.counters, 0, &pb.staging, 0, bytes);
-        let index = self.submit_checked(scope, encoder, &fp.shape)?;
+        let index = self.submit_checked(scope, encoder, &fp.key.shape)?;
         let staging = pb.staging.clone();
         self.uploaded = fp.weights.clone();
         let raw = self.read_buffer(&staging, bytes, index, "the frame's counters")?;

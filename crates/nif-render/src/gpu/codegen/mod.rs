@@ -93,6 +93,14 @@ pub const UNROLL_MAX_MACS: usize = 20_000;
 /// function size) while looped ones take ~2 s.
 pub const SOFTWARE_UNROLL_MAX_MACS: usize = 1_000;
 
+/// The threshold on a software adapter when the weights are baked into the code
+/// ([`ShaderShape::march_wgsl_with`]): constant operands build ~25× faster and evaluate faster
+/// than uniform loads, and a looped layer (a load at a computed index per multiply-add) runs at
+/// a tenth of the speed, so every network of the sizes nif makes is unrolled. Measured on
+/// lavapipe (2 busy cores): a hydrogen γ 50 net (4.8 k multiply-adds) builds in ~5 s, the
+/// 41.5 k-parameter blobs net in ~80 s, against 2.6 GFLOP/s looped (`gpu` module docs).
+pub const SOFTWARE_BAKED_UNROLL_MAX_MACS: usize = 64_000;
+
 /// How the caller wants networks written.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub enum NetLayout {
@@ -359,6 +367,62 @@ impl ShaderShape {
         }
     }
 
+    /// Where the networks' weights and biases lie in the parameter buffer (not ω0, the
+    /// normalisation or an analytic field's numbers): what [`dialect::Baked`] writes into the
+    /// code. Empty for an analytic scene.
+    fn net_params(&self, at: ParamsAt) -> Vec<std::ops::Range<usize>> {
+        let mut nets = Vec::new();
+        if matches!(self.value, ValueShape::Net { .. }) {
+            nets.push(at.value + 1..at.domain);
+        }
+        if matches!(self.domain, DomainShape::Net { .. }) {
+            nets.push(at.domain..at.len);
+        }
+        nets
+    }
+
+    /// Whether the scene has a network, whose weights [`Self::scene_wgsl_with`] can bake in.
+    pub fn has_net(&self) -> bool {
+        !self.net_params(self.params_at()).is_empty()
+    }
+
+    /// Loop iterations of the march kernel's loop body at most, per iteration of the march
+    /// loop: one, plus one SDF and one value evaluation's inner loops for networks written
+    /// [`Layout::Looped`] (`Gen::loop_layer`: per output, one iteration and one per input; the
+    /// residual blocks and hidden layers one more each; the output layer one per input). What
+    /// lavapipe's loop limit counts (`shaders/march.wgsl`).
+    pub fn loop_iterations_per_step(&self) -> u64 {
+        let layer = |l: &nif_core::nets::LayerLayout| (l.outputs * (l.inputs + 1)) as u64;
+        let mut n = 1;
+        if let ValueShape::Net {
+            fourier,
+            width,
+            blocks,
+            layout: Layout::Looped,
+        } = &self.value
+        {
+            let spec = value_spec(*fourier, *width, *blocks);
+            let layout = spec.layout();
+            n += layer(&layout.first) + layout.out.inputs as u64;
+            n += layout
+                .blocks
+                .iter()
+                .map(|b| 1 + layer(&b.a) + layer(&b.b))
+                .sum::<u64>();
+        }
+        if let DomainShape::Net {
+            hidden_layers,
+            width,
+            layout: Layout::Looped,
+        } = &self.domain
+        {
+            let layout = domain_spec(*hidden_layers, *width).layout();
+            n += layout.out.inputs as u64;
+            n += layout.hidden.iter().map(|h| 1 + layer(h)).sum::<u64>();
+        }
+        n
+    }
+
     /// Floats in the parameter buffer.
     pub fn param_count(&self) -> usize {
         self.params_at().len
@@ -415,15 +479,41 @@ impl ShaderShape {
     /// The generated part of the march module: the `W` binding and `scene_value` /
     /// `scene_sdf` with everything they call.
     pub fn scene_wgsl(&self) -> String {
-        self.scene_source(&wgsl::Wgsl)
+        self.scene_wgsl_with(None)
+    }
+
+    /// [`Self::scene_wgsl`], with the networks' weights and biases from the parameter buffer
+    /// `baked` into the code where it reads them at constant indices (see [`dialect::Baked`]);
+    /// `baked` must be [`Self::params`] of the scene.
+    pub fn scene_wgsl_with(&self, baked: Option<&[f32]>) -> String {
+        self.scene_source(&wgsl::Wgsl, baked)
     }
 
     /// The generated scene code in dialect `d`: the parameter buffer and its loads, the
-    /// normalisation, `scene_value` and `scene_sdf` with everything they call.
-    pub(crate) fn scene_source(&self, d: &dyn Dialect) -> String {
+    /// normalisation, `scene_value` and `scene_sdf` with everything they call; with `baked`,
+    /// the buffer's numbers are written in where they are read at constant indices.
+    pub(crate) fn scene_source(&self, d: &dyn Dialect, baked: Option<&[f32]>) -> String {
         let at = self.params_at();
+        let nets = self.net_params(at);
+        let with_numbers;
+        let d: &dyn Dialect = match baked {
+            Some(params) if !nets.is_empty() => {
+                with_numbers = dialect::Baked {
+                    inner: d,
+                    params,
+                    nets: &nets,
+                };
+                &with_numbers
+            }
+            _ => d,
+        };
         let mut g = Gen::new(d);
-        g.line(&format!("// Generated for: {self}."));
+        match baked {
+            Some(_) if !nets.is_empty() => {
+                g.line(&format!("// Generated for: {self}, its weights baked in."))
+            }
+            _ => g.line(&format!("// Generated for: {self}.")),
+        }
         g.src.push_str(&d.weight_buffer(self.weights, at.len));
         g.normalisation();
         match &self.value {
@@ -454,7 +544,12 @@ impl ShaderShape {
 
     /// The whole march module: common.wgsl, the generated scene, shade.wgsl, march.wgsl.
     pub fn march_wgsl(&self) -> String {
-        let scene = self.scene_wgsl();
+        self.march_wgsl_with(None)
+    }
+
+    /// [`Self::march_wgsl`] with the scene's numbers `baked` in ([`Self::scene_wgsl_with`]).
+    pub fn march_wgsl_with(&self, baked: Option<&[f32]>) -> String {
+        let scene = self.scene_wgsl_with(baked);
         let mut s = String::with_capacity(scene.len() + 16 * 1024);
         for part in [COMMON_WGSL, &scene, SHADE_WGSL, MARCH_WGSL] {
             s.push_str(part);
@@ -468,6 +563,17 @@ impl ShaderShape {
 /// always has a `.` or an exponent, suffixed with `f`.
 fn lit(x: f32) -> String {
     format!("{x:?}f")
+}
+
+/// [`lit`], with a negative number in parentheses so that it can follow any operator
+/// (`v - (-0.5f)`).
+fn lit_operand(x: f32) -> String {
+    let s = lit(x);
+    if x.is_sign_negative() {
+        format!("({s})")
+    } else {
+        s
+    }
 }
 
 #[cfg(test)]

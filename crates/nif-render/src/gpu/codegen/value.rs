@@ -39,9 +39,13 @@ impl Gen<'_> {
     }
 
     /// The encoded, ω0-scaled input names, emitting their `let`s (`ValueNet::encode_chunk`).
-    fn value_inputs(&mut self, spec: &ValueNetSpec) -> Vec<String> {
+    fn value_inputs(&mut self, spec: &ValueNetSpec, at: ValueNetAt) -> Vec<String> {
         let d = self.d;
-        let _ = writeln!(self.src, "    {}", d.let_("omega0", &d.weight("OMEGA0")));
+        let _ = writeln!(
+            self.src,
+            "    {}",
+            d.let_("omega0", &d.weight_named("OMEGA0", at.omega0))
+        );
         if spec.fourier == 0 {
             for (c, axis) in XYZ.iter().enumerate() {
                 let _ = writeln!(
@@ -86,7 +90,7 @@ impl Gen<'_> {
             spec.blocks,
             d.fn_open("value_net_inputs", &[("p", Ty::Vec3)], Ty::Array(n_in))
         );
-        let inputs = self.value_inputs(spec);
+        let inputs = self.value_inputs(spec, at);
         let _ = writeln!(self.src, "    return {};\n}}\n", d.array(&inputs));
         let layers: Vec<_> = spec.layers().into_iter().map(|l| l.at(at.base)).collect();
         let mut glue = format!("    {}\n", d.let_("x", "value_net_inputs(p)"));
@@ -127,7 +131,7 @@ impl Gen<'_> {
             spec.blocks,
             d.fn_open("value_net", &[("p", Ty::Vec3)], Ty::F32)
         );
-        let inputs = self.value_inputs(spec);
+        let inputs = self.value_inputs(spec, at);
         let _ = writeln!(self.src, "    {}", d.var("x", Ty::Array(n_in), None));
         for (i, name) in inputs.iter().enumerate() {
             let _ = writeln!(self.src, "    x[{i}] = {name};");

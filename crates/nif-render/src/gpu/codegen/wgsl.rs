@@ -149,6 +149,15 @@ impl Dialect for Wgsl {
     fn fma(&self, a: &str, b: &str, c: &str) -> String {
         format!("fma({a}, {b}, {c})")
     }
+
+    fn exact_float(&self, x: f32) -> String {
+        // A subnormal literal is not portable WGSL (an implementation may flush it): spell its
+        // bits.
+        if x != 0.0 && !x.is_normal() {
+            return format!("bitcast<f32>({:#010x}u)", x.to_bits());
+        }
+        super::lit_operand(x)
+    }
 }
 
 #[cfg(test)]

@@ -127,24 +127,16 @@ pub fn create_renderer(choice: BackendChoice) -> Result<ChosenRenderer> {
         }
         BackendChoice::Auto => {
             let cpu = || Box::new(crate::cpu::CpuRenderer::new());
-            // On a machine without a GPU the only adapter is a software rasteriser (lavapipe):
-            // measured slower than the CPU backend on neural scenes (BENCHMARKS.md), so `auto`
-            // takes the CPU there; `--backend wgpu` still forces it.
+            // A hardware adapter wins. A software rasteriser (lavapipe) runs on the same cores
+            // as the CPU backend, so which is faster is measured: both render the same probe
+            // frame (`gpu::probe`) and the faster is kept.
             let (renderer, note): (Box<dyn Renderer>, String) =
                 match crate::gpu::WgpuRenderer::new() {
                     Ok(r) if !r.is_software() => {
                         let note = format!("auto: wgpu backend on {}", r.device());
                         (Box::new(r), note)
                     }
-                    Ok(r) => (
-                        cpu(),
-                        format!(
-                            "auto: cpu backend; the only GPU adapter, {}, is a software \
-                             rasteriser, slower than the CPU backend (use --backend wgpu to \
-                             force it)",
-                            r.device()
-                        ),
-                    ),
+                    Ok(r) => crate::gpu::probe::software_or_cpu(r, crate::cpu::CpuRenderer::new()),
                     Err(Error::NoAdapter(why)) => {
                         (cpu(), format!("auto: cpu backend; no GPU adapter ({why})"))
                     }

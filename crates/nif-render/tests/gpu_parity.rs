@@ -558,8 +558,9 @@ fn bad_inputs_are_refused_before_the_device() {
     );
 }
 
-/// `auto` takes a hardware adapter, and the CPU when there is none or only a software one
-/// (measured slower than the CPU backend); `wgpu` takes whatever adapter there is.
+/// `auto` takes a hardware adapter, the CPU when there is none, and with only a software one
+/// whichever renders the probe frame faster (the reason gives both times); `wgpu` takes
+/// whatever adapter there is.
 #[test]
 fn auto_and_wgpu_choices() {
     use nif_render::{BackendChoice, BackendKind, create_renderer};
@@ -568,11 +569,20 @@ fn auto_and_wgpu_choices() {
         .unwrap_or_else(std::sync::PoisonError::into_inner);
     let auto = create_renderer(BackendChoice::Auto).expect("auto never fails");
     let note = &auto.reason;
+    eprintln!("{note}");
     assert_eq!(auto.backend, auto.renderer.kind(), "{note}");
     match WgpuRenderer::new() {
         Ok(gpu) if gpu.is_software() => {
-            assert_eq!(auto.backend, BackendKind::Cpu, "{note}");
-            assert!(note.contains("software"), "{note}");
+            assert!(
+                note.contains("software") && note.contains("probe frame"),
+                "{note}"
+            );
+            assert!(note.contains(" ms against "), "{note}");
+            let winner = match auto.backend {
+                BackendKind::Cpu => "auto: cpu backend, measured faster",
+                _ => "auto: wgpu backend on",
+            };
+            assert!(note.starts_with(winner), "{note}");
         }
         Ok(_) => assert_eq!(auto.backend, BackendKind::Wgpu, "{note}"),
         Err(_) => assert_eq!(auto.backend, BackendKind::Cpu, "{note}"),

@@ -65,9 +65,10 @@
 //! - Wide nets: naga's own WGSL front end is quadratic in a function's size (35 s for one
 //!   1.3 MB function); the generator splits unrolled layers into functions of ≤ 1024
 //!   multiply-adds, and 7 MB of WGSL (width 128, 8 blocks) then validates in ~5 s.
-//! - lavapipe vs the CPU backend (2 busy cores): the tangle is about even (×0.75–1.4 frame time
-//!   by mode and size); neural scenes run 2–4× slower on lavapipe, which is why `auto` prefers
-//!   the CPU backend when the only adapter is a software one.
+//! - lavapipe vs the CPU backend (2 busy cores, before step 7): the tangle was about even
+//!   (×0.75–1.4 frame time by mode and size), neural scenes 2–4× slower on lavapipe. Both
+//!   backends change, so `auto` does not guess: with only a software adapter it renders a small
+//!   probe frame on each and keeps the faster (`probe`).
 //!
 //! [`LodCascade`]: crate::cascade::LodCascade
 //! [`LodCascade::hand_down`]: crate::cascade::LodCascade::hand_down
@@ -79,6 +80,7 @@ mod layout;
 mod peak;
 mod plan;
 mod present;
+pub(crate) mod probe;
 mod readback;
 mod resources;
 mod texture;

@@ -18,7 +18,7 @@
 use std::time::Instant;
 
 use nif_core::nets::ValueNetSpec;
-use nif_core::{AnalyticSdf, Camera, DomainSdf, Normalisation, Scene, ValueField, ValueNet};
+use nif_core::{Camera, Scene};
 use nif_render::bench::{BenchReport, bench};
 use nif_render::cpu::CpuRenderer;
 use nif_render::gpu::codegen::NetLayout;
@@ -44,20 +44,7 @@ fn print(report: &BenchReport) {
 }
 
 fn cube_net_scene(spec: ValueNetSpec, seed: u64) -> Scene {
-    let value = ValueNet::init(spec, seed).expect("value net");
-    Scene {
-        value: ValueField::Net(value),
-        domain: DomainSdf::Analytic(AnalyticSdf::unit_cube()),
-        norm: Normalisation {
-            centre: [0.0; 3],
-            radius: 3f32.sqrt(),
-            vmin: -1.0,
-            vmax: 1.0,
-        },
-        iso: 0.0,
-        lipschitz: 8.0,
-        step_delta: 2.0 / 255.0 / 3f32.sqrt(),
-    }
+    nif_render::gpu::cube_net_scene(spec, seed).expect("value net")
 }
 
 fn side_by_side(scene: &Scene, sizes: &[u32], n_cams: usize, modes: &[MarchMode]) {

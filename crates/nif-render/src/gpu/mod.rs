@@ -17,9 +17,17 @@
 //!
 //! The march kernel is generated per scene shape ([`codegen`]): networks become unrolled
 //! straight-line WGSL (or loops, for wide nets), weights live in a uniform buffer (a storage
-//! buffer when they do not fit). Pipelines
-//! are cached by [`codegen::ShaderShape`]; buffers are reused across frames and grown when a frame
-//! needs more; weights are re-uploaded only when they change.
+//! buffer when they do not fit), or, on a software adapter, are written into the code as
+//! literals ([`WgpuOptions::bake_weights`]). Pipelines are cached by [`codegen::ShaderShape`]
+//! (and by the weights' bits when they are baked in); buffers are reused across frames and grown
+//! when a frame needs more; weights are re-uploaded only when they change.
+//!
+//! Its lanes stay full: an invocation is not one pixel but takes pixels from its dispatch's pool
+//! (an atomic counter) until the band is done, so a SIMD vector's lanes are refilled as their
+//! rays end instead of idling, masked but still paying for the network, until the slowest ray of
+//! the vector ends (`shaders/march.wgsl`). Each dispatch has only enough workgroups to fill the
+//! device ([`SOFTWARE_MARCH_GROUPS_PER_THREAD`], [`HARDWARE_MARCH_GROUPS`]), and on lavapipe
+//! enough that no invocation runs past its limit on loop iterations.
 //!
 //! The adapter comes from the environment: `WGPU_BACKEND` (e.g. `vulkan`), `WGPU_ADAPTER_NAME`
 //! (a substring of the adapter's name, e.g. `llvmpipe`), `WGPU_POWER_PREF`; [`WgpuOptions`]
@@ -65,6 +73,13 @@
 //! - Wide nets: naga's own WGSL front end is quadratic in a function's size (35 s for one
 //!   1.3 MB function); the generator splits unrolled layers into functions of ≤ 1024
 //!   multiply-adds, and 7 MB of WGSL (width 128, 8 blocks) then validates in ~5 s.
+//! - Step 7, persistent lanes and baked weights: on lavapipe (2 busy cores) the hydrogen γ 50
+//!   network (4,985 parameters) went from 0.5 to ~4 GFLOP/s in `combined` frames, and its
+//!   first frame (the LLVM build of the baked, unrolled kernel) takes ~6 s; BENCHMARKS.md,
+//!   "Step 7 — WGSL", has the table (`bench/wgpu_lanes.sh`). The old kernel, hydrogen's network
+//!   looped, counted fewer queries than the CPU (21.9 against 24.4 per pixel at 256²), as
+//!   lavapipe's loop limit cutting its rays short would; now the counts are the CPU's, and the
+//!   budget of `plan::WgpuRenderer::march_budget` keeps every ray within the limit.
 //! - lavapipe vs the CPU backend (2 busy cores, before step 7): the tangle was about even
 //!   (×0.75–1.4 frame time by mode and size), neural scenes 2–4× slower on lavapipe. Both
 //!   backends change, so `auto` does not guess: with only a software adapter it renders a small
@@ -100,6 +115,8 @@ use device::DeviceHealth;
 use layout::{HIT_BIT, RECORD_BYTES};
 use resources::{Binding, Buffers, MarchKey};
 
+#[doc(hidden)]
+pub use probe::cube_net_scene;
 pub use readback::read_texture;
 pub use texture::{Picture, TEXTURE_FORMAT, TEXTURE_USAGES, TextureFrame, create_texture};
 

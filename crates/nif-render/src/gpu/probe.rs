@@ -32,9 +32,10 @@ pub(crate) const PROBE_SIZE: u32 = 64;
 /// Timed probe frames per renderer.
 pub(crate) const PROBE_ROUNDS: usize = 2;
 
-/// The probe scene: [`PROBE_SPEC`] with seeded weights in the unit cube.
-pub(crate) fn probe_scene() -> Result<Scene> {
-    let value = ValueNet::init(PROBE_SPEC, 0x5eed)?;
+/// A seeded value network of shape `spec` in the unit cube (iso 0, L = 8, δ of a 256³ lattice):
+/// the probe scene, and the benchmarks' synthetic networks.
+pub fn cube_net_scene(spec: ValueNetSpec, seed: u64) -> Result<Scene> {
+    let value = ValueNet::init(spec, seed)?;
     Ok(Scene {
         value: ValueField::Net(value),
         domain: DomainSdf::Analytic(AnalyticSdf::unit_cube()),
@@ -52,7 +53,7 @@ pub(crate) fn probe_scene() -> Result<Scene> {
 
 /// The fastest of `rounds` frames of each renderer, taken in turn, after one untimed frame each.
 fn probe(gpu: &mut WgpuRenderer, cpu: &mut CpuRenderer) -> Result<(f64, f64)> {
-    let scene = probe_scene()?;
+    let scene = cube_net_scene(PROBE_SPEC, 0x5eed)?;
     let camera = Camera::orbit(30.0, 20.0, 3.0, PROBE_SIZE, PROBE_SIZE);
     let settings = RenderSettings::mode(MarchMode::Combined);
     let time = |r: &mut dyn Renderer| -> Result<f64> {

@@ -23,7 +23,7 @@ pub fn lod_wgsl() -> String {
     format!("{COMMON_WGSL}\n{LOD_WGSL}\n")
 }
 
-/// The peak module: the generated FMA chains ([`super::peak`]) and `shaders/peak.wgsl`.
+/// The peak module: the generated FMA chains (`codegen::peak`) and `shaders/peak.wgsl`.
 pub fn peak_wgsl() -> String {
     format!("{}\n{PEAK_WGSL}\n", super::peak::peak_chains(&Wgsl))
 }

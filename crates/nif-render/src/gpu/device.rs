@@ -179,6 +179,7 @@ impl WgpuRenderer {
             marchers: HashMap::new(),
             slot_stride,
             max_march_groups,
+            building: false,
             peak: None,
             buffers: None,
             uploaded: Vec::new(),

@@ -184,6 +184,8 @@ pub struct WgpuRenderer {
     slot_stride: u64,
     /// Workgroups of one march dispatch at most (see `plan::WgpuRenderer::march_groups`).
     max_march_groups: u32,
+    /// A march pipeline was built and no frame has finished since (`WgpuRenderer::wait_limit`).
+    building: bool,
     /// The measured peak, once measured (`None` inside: the measurement failed).
     peak: Option<Option<f64>>,
     buffers: Option<Buffers>,

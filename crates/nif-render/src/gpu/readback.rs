@@ -8,6 +8,10 @@ use super::WgpuRenderer;
 use super::texture::TEXTURE_FORMAT;
 use crate::{Error, Result};
 
+/// Extra time a submission may take while it runs a newly built march pipeline
+/// ([`WgpuRenderer::wait_limit`]).
+pub(super) const PIPELINE_BUILD_GRACE: Duration = Duration::from_secs(600);
+
 /// Reads an RGBA8 texture (with `COPY_SRC`) back to the CPU, row-major from the top-left pixel.
 /// Waits for the device; meant for saving a picture or for tests, not for every frame.
 pub fn read_texture(
@@ -136,6 +140,18 @@ fn map_read(
 }
 
 impl WgpuRenderer {
+    /// How long to wait for a submission: [`WgpuOptions::timeout`](super::WgpuOptions::timeout),
+    /// and [`PIPELINE_BUILD_GRACE`] more while a pipeline built since the last frame has not run:
+    /// llvmpipe compiles a kernel at its first dispatch, and a large unrolled network takes
+    /// minutes there, which is no hang.
+    pub(super) fn wait_limit(&self) -> Duration {
+        if self.building {
+            self.options.timeout + PIPELINE_BUILD_GRACE
+        } else {
+            self.options.timeout
+        }
+    }
+
     /// [`map_read`] of one of this renderer's buffers: a timeout poisons the renderer.
     pub(super) fn read_buffer(
         &mut self,
@@ -144,15 +160,9 @@ impl WgpuRenderer {
         index: wgpu::SubmissionIndex,
         what: &str,
     ) -> Result<Vec<u8>> {
-        match map_read(
-            &self.device,
-            buffer,
-            bytes,
-            index,
-            self.options.timeout,
-            what,
-        ) {
+        match map_read(&self.device, buffer, bytes, index, self.wait_limit(), what) {
             Ok(b) => {
+                self.building = false;
                 self.check_health()?;
                 Ok(b)
             }

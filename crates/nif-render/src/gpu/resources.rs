@@ -243,6 +243,7 @@ impl WgpuRenderer {
                 self.marchers.clear();
             }
             self.marchers.insert(key.clone(), pipeline);
+            self.building = true;
         }
         self.marchers
             .get(key)

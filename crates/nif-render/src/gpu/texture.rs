@@ -210,7 +210,7 @@ impl WgpuRenderer {
                 if let Err((e, timed_out)) = wait_for(
                     &self.device,
                     index,
-                    self.options.timeout,
+                    self.wait_limit(),
                     "a part of the frame",
                 ) {
                     let msg = format!("{}: {e}", self.name);

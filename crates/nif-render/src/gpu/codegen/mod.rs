@@ -95,13 +95,14 @@ pub const SOFTWARE_UNROLL_MAX_MACS: usize = 1_000;
 
 /// The threshold on a software adapter when the weights are baked into the code
 /// ([`ShaderShape::march_wgsl_with`]): constant operands build faster and evaluate faster than
-/// uniform loads, and a looped layer (a load at a computed index per multiply-add) runs at a
-/// tenth of the speed. Measured on lavapipe (2 busy cores, `bench/wgpu_lanes.sh`): the first
-/// frame of the hydrogen γ 50 net (4.8 k multiply-adds), build included, takes ~6.5 s. The
-/// 41.5 k-parameter blobs net unrolled did not build within the frame timeout (120 s; llvmpipe
-/// compiles at the first dispatch) on a loaded machine, so nets past this many multiply-adds stay
-/// looped, as before step 7.
-pub const SOFTWARE_BAKED_UNROLL_MAX_MACS: usize = 16_000;
+/// uniform loads, and a looped layer is not only slow there but wrong for wide nets: lavapipe
+/// ends every loop of a SIMD vector after 65,535 iterations of all its loops together, which a
+/// looped 41.5 k-parameter net reaches within two steps of a ray. So every net of the sizes nif
+/// makes is unrolled. Measured on lavapipe (2 busy cores, `bench/wgpu_lanes.sh`): the first
+/// frame of the hydrogen γ 50 net (4.8 k multiply-adds), build included, takes ~6.5 s; the
+/// blobs net (41.5 k) ~4.5 min on a loaded machine, past the frame timeout, hence the
+/// allowance for a new pipeline's first frame (`readback::PIPELINE_BUILD_GRACE`).
+pub const SOFTWARE_BAKED_UNROLL_MAX_MACS: usize = 64_000;
 
 /// How the caller wants networks written.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]

@@ -54,6 +54,11 @@ fn refine(h: &mut Harness<'_, ViewerApp>) -> Vec<u32> {
     );
 }
 
+/// How many pixels differ in colour between two frames.
+fn changed_pixels(a: &nif_render::Frame, b: &nif_render::Frame) -> usize {
+    a.color.iter().zip(&b.color).filter(|(a, b)| a != b).count()
+}
+
 fn blue_hits(app: &ViewerApp) -> usize {
     app.shown_frame()
         .map_or(0, |f| f.hit.iter().filter(|&&h| h).count())
@@ -135,12 +140,7 @@ fn isovalue_slider_changes_the_image() {
     );
     refine(&mut h);
     let after = h.state().shown_frame().expect("frame");
-    let changed = before
-        .color
-        .iter()
-        .zip(&after.color)
-        .filter(|(a, b)| a != b)
-        .count();
+    let changed = changed_pixels(&before, after);
     assert!(
         changed > 100,
         "only {changed} of 4096 pixels changed with the isovalue"
@@ -182,12 +182,7 @@ fn camera_drag_resets_lod_and_later_frames_refine() {
     let seen = refine(&mut h);
     assert_eq!(seen.last(), Some(&0));
     let after = h.state().shown_frame().expect("frame");
-    let changed = before
-        .color
-        .iter()
-        .zip(&after.color)
-        .filter(|(a, b)| a != b)
-        .count();
+    let changed = changed_pixels(&before, after);
     assert!(
         changed > 100,
         "the view did not change after orbiting ({changed} pixels)"

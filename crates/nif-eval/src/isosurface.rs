@@ -196,6 +196,16 @@ pub(crate) fn soup_to_mesh(soup: &[[[f32; 3]; 3]]) -> TriMesh {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The total area of a triangle soup.
+    fn soup_area(soup: &[[[f32; 3]; 3]]) -> f32 {
+        soup.iter()
+            .map(|t| {
+                let [a, b, c] = t.map(glam::Vec3::from);
+                0.5 * (b - a).cross(c - a).length()
+            })
+            .sum()
+    }
     use nif_train::preprocess::grid_hexahedra;
 
     /// A linear field a·p and its plane a·p = iso.
@@ -261,18 +271,7 @@ mod tests {
         .unwrap();
         assert!(!soup.is_empty());
         assert!(soup.iter().flatten().all(|v| on_plane(*v, iso)));
-        let area = |soup: &[[[f32; 3]; 3]]| -> f32 {
-            soup.iter()
-                .map(|t| {
-                    let (a, b, c) = (
-                        glam::Vec3::from(t[0]),
-                        glam::Vec3::from(t[1]),
-                        glam::Vec3::from(t[2]),
-                    );
-                    0.5 * (b - a).cross(c - a).length()
-                })
-                .sum()
-        };
+        let area = soup_area;
         let z: Vec<f32> = pts.iter().map(|p| p[2]).collect();
         let flat = marching_tets(&pts, &z, &cells, 0.5).unwrap();
         assert!((area(&flat) - 1.0).abs() < 1e-5, "area {}", area(&flat));
@@ -327,17 +326,7 @@ mod tests {
             }
         }
         let soup = marching_tets_grid([n; 3], [-1.2; 3], [h; 3], &vals, 0.0).unwrap();
-        let area: f32 = soup
-            .iter()
-            .map(|t| {
-                let (a, b, c) = (
-                    glam::Vec3::from(t[0]),
-                    glam::Vec3::from(t[1]),
-                    glam::Vec3::from(t[2]),
-                );
-                0.5 * (b - a).cross(c - a).length()
-            })
-            .sum();
+        let area = soup_area(&soup);
         let want = 4.0 * std::f32::consts::PI;
         assert!((area - want).abs() / want < 0.02, "area {area} vs {want}");
         assert!(

@@ -271,28 +271,8 @@ mod tests {
 
     /// The cube [−h, h]³ as 12 triangles.
     fn cube(h: f32) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
-        let v: Vec<[f32; 3]> = (0..8)
-            .map(|i| {
-                [
-                    if i & 1 == 0 { -h } else { h },
-                    if i & 2 == 0 { -h } else { h },
-                    if i & 4 == 0 { -h } else { h },
-                ]
-            })
-            .collect();
-        let quads = [
-            [0, 2, 3, 1],
-            [4, 5, 7, 6],
-            [0, 1, 5, 4],
-            [2, 6, 7, 3],
-            [0, 4, 6, 2],
-            [1, 3, 7, 5],
-        ];
-        let t = quads
-            .iter()
-            .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
-            .collect();
-        (v, t)
+        let m = nif_train::TriMesh::cuboid([-h; 3], [h; 3]);
+        (m.vertices, m.triangles)
     }
 
     #[test]

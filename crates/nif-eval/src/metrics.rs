@@ -92,31 +92,7 @@ pub struct FieldMetrics {
 
 /// An axis-aligned box as 12 triangles, counter-clockwise seen from outside.
 pub(crate) fn box_mesh(lo: [f32; 3], hi: [f32; 3]) -> TriMesh {
-    let vertices = (0..8)
-        .map(|i| {
-            [
-                if i & 1 == 0 { lo[0] } else { hi[0] },
-                if i & 2 == 0 { lo[1] } else { hi[1] },
-                if i & 4 == 0 { lo[2] } else { hi[2] },
-            ]
-        })
-        .collect();
-    let quads = [
-        [0, 2, 3, 1],
-        [4, 5, 7, 6],
-        [0, 1, 5, 4],
-        [2, 6, 7, 3],
-        [0, 4, 6, 2],
-        [1, 3, 7, 5],
-    ];
-    let triangles = quads
-        .iter()
-        .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
-        .collect();
-    TriMesh {
-        vertices,
-        triangles,
-    }
+    TriMesh::cuboid(lo, hi)
 }
 
 /// The box around the finite points.

@@ -8,7 +8,7 @@
 //! Without an adapter every test prints a loud SKIP; with `NIF_REQUIRE_GPU=1` it fails instead.
 
 use std::io::Write as _;
-use std::sync::Mutex;
+use std::sync::{Mutex, MutexGuard, PoisonError};
 use std::time::Duration;
 
 use nif_core::{Camera, Scene};
@@ -33,9 +33,16 @@ fn require_gpu(msg: &str) {
     );
 }
 
-fn gpu() -> Option<WgpuRenderer> {
+/// This test's turn on the device.
+fn turn() -> MutexGuard<'static, ()> {
+    DEVICE.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+/// The turn and a renderer, or `None` (after a loud SKIP) without an adapter.
+fn gpu() -> Option<(MutexGuard<'static, ()>, WgpuRenderer)> {
+    let turn = turn();
     match WgpuRenderer::new() {
-        Ok(r) => Some(r),
+        Ok(r) => Some((turn, r)),
         Err(Error::NoAdapter(msg)) => {
             require_gpu(&msg);
             None
@@ -90,10 +97,7 @@ fn first_difference(a: &[[u8; 4]], b: &[[u8; 4]], width: u32) -> String {
 
 #[test]
 fn texture_pixels_and_totals_equal_the_frame_path() {
-    let _turn = DEVICE
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
-    let Some(mut r) = gpu() else {
+    let Some((_turn, mut r)) = gpu() else {
         return;
     };
     let scene = Scene::tangle();
@@ -126,10 +130,7 @@ fn texture_pixels_and_totals_equal_the_frame_path() {
 
 #[test]
 fn the_heat_map_is_painted_on_the_device() {
-    let _turn = DEVICE
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
-    let Some(mut r) = gpu() else {
+    let Some((_turn, mut r)) = gpu() else {
         return;
     };
     let scene = Scene::tangle();
@@ -171,9 +172,7 @@ fn the_heat_map_is_painted_on_the_device() {
 
 #[test]
 fn a_renderer_on_a_device_opened_elsewhere() {
-    let _turn = DEVICE
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let _turn = turn();
     // Open a device the way eframe does: default limits, no features.
     let instance =
         wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
@@ -228,10 +227,7 @@ fn a_renderer_on_a_device_opened_elsewhere() {
 /// queue gets in between) is the very same picture with the very same totals.
 #[test]
 fn split_submissions_change_nothing() {
-    let _turn = DEVICE
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
-    let Some(mut r) = gpu() else {
+    let Some((_turn, mut r)) = gpu() else {
         return;
     };
     let scene = Scene::tangle();

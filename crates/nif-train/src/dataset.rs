@@ -77,6 +77,33 @@ pub struct TriMesh {
     pub triangles: Vec<[u32; 3]>,
 }
 
+impl TriMesh {
+    /// The axis-aligned box from `lo` to `hi` as 12 triangles, counter-clockwise seen from
+    /// outside: the boundary of a grid's domain, and the test meshes' cube.
+    pub fn cuboid(lo: [f32; 3], hi: [f32; 3]) -> TriMesh {
+        // Vertex k has coordinate a at `hi` when bit a of k is set.
+        let vertices = (0..8)
+            .map(|k| [0, 1, 2].map(|a| if k >> a & 1 == 1 { hi[a] } else { lo[a] }))
+            .collect();
+        let quads = [
+            [0, 2, 3, 1], // z-
+            [4, 5, 7, 6], // z+
+            [0, 1, 5, 4], // y-
+            [2, 6, 7, 3], // y+
+            [0, 4, 6, 2], // x-
+            [1, 3, 7, 5], // x+
+        ];
+        let triangles = quads
+            .iter()
+            .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
+            .collect();
+        TriMesh {
+            vertices,
+            triangles,
+        }
+    }
+}
+
 /// A scalar dataset.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Dataset {

@@ -837,27 +837,7 @@ mod tests {
 
     /// The axis-aligned box `[-h, h]³` as 12 outward triangles.
     fn cube(h: f32) -> TriMesh {
-        let mut vertices = Vec::new();
-        for k in 0..8 {
-            vertices.push([0, 1, 2].map(|a| if k >> a & 1 == 1 { h } else { -h }));
-        }
-        // Quads counter-clockwise seen from outside (vertex k has bit a set when coordinate a > 0).
-        let quads = [
-            [0, 2, 3, 1], // z-
-            [4, 5, 7, 6], // z+
-            [0, 1, 5, 4], // y-
-            [2, 6, 7, 3], // y+
-            [0, 4, 6, 2], // x-
-            [1, 3, 7, 5], // x+
-        ];
-        let triangles = quads
-            .iter()
-            .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
-            .collect();
-        TriMesh {
-            vertices,
-            triangles,
-        }
+        TriMesh::cuboid([-h; 3], [h; 3])
     }
 
     fn box_sdf(p: [f32; 3], h: f32) -> f32 {

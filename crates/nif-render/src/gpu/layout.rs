@@ -1,6 +1,15 @@
-//! The host side of the buffers the WGSL kernels share (`shaders/common.wgsl`).
+//! The host side of the buffers the GPU kernels share (`shaders/common.wgsl`, and its CUDA port
+//! `shaders/cuda/common.cu`): the dispatch parameters and the per-pixel records, which the wgpu and
+//! the CUDA backends fill and read alike.
 
 use bytemuck::{Pod, Zeroable};
+use nif_core::Camera;
+
+use crate::cascade::{CascadePass, LodCascade};
+use crate::frame::{Frame, FrameStats, PassStats};
+use crate::march::MarchParams;
+use crate::settings::{RenderSettings, Retraction};
+use crate::{Error, Result};
 
 /// One dispatch's parameters: camera, march numbers, and which pass / band / hand-down it is.
 /// Must match `Params` in `shaders/common.wgsl`, field for field: the same names in the same
@@ -73,6 +82,91 @@ pub(crate) struct GpuParams {
     pub(crate) pad1: u32,
     /// Padding to 16 bytes.
     pub(crate) pad2: u32,
+}
+
+impl GpuParams {
+    /// The parameters every dispatch of a frame shares: the camera and the march numbers.
+    pub(crate) fn frame(camera: &Camera, params: &MarchParams, settings: &RenderSettings) -> Self {
+        let b = camera.basis();
+        Self {
+            eye: camera.eye.to_array(),
+            tan_half_fov: b.tan_half_fov,
+            right: b.right.to_array(),
+            full_width: camera.width as f32,
+            up: b.up.to_array(),
+            full_height: camera.height as f32,
+            forward: b.forward.to_array(),
+            iso: params.iso,
+            delta: params.delta,
+            lipschitz: params.lipschitz,
+            kappa: params.kappa,
+            epsilon: params.epsilon,
+            infinity: f32::INFINITY,
+            neg_infinity: f32::NEG_INFINITY,
+            max_steps: params.max_steps,
+            adaptive: u32::from(params.adaptive),
+            refine: u32::from(params.refine),
+            literal_retraction: u32::from(settings.retraction == Retraction::Literal),
+            ..Self::default()
+        }
+    }
+
+    /// These frame parameters for cascade pass `pass` (the whole pass as one band, unshaded;
+    /// the hand-down's finer pass unset).
+    pub(crate) fn pass(self, pass: &CascadePass) -> Result<Self> {
+        let first_record = u32::try_from(pass.first_pixel)
+            .map_err(|_| Error::InvalidSettings("frame too large".into()))?;
+        Ok(Self {
+            pass_scale: pass.scale,
+            pixel_angle: pass.pixel_angle,
+            pass_width: pass.width,
+            pass_height: pass.height,
+            first_record,
+            has_start: u32::from(pass.level > 0),
+            ..self
+        })
+    }
+}
+
+/// The frame of a cascade's per-pixel `records` (every pass, coarsest first, at
+/// `CascadePass::first_pixel`): per-pass totals into `stats`, the last pass's pixels as the image.
+pub(crate) fn frame_from_records(
+    records: &[[u32; 4]],
+    cascade: &LodCascade,
+    camera: &Camera,
+    mut stats: FrameStats,
+) -> Frame {
+    for pass in cascade.passes() {
+        let from = pass.first_pixel as usize;
+        let n = pass.pixels() as usize;
+        let mut p = PassStats {
+            width: pass.width,
+            height: pass.height,
+            ..Default::default()
+        };
+        for r in &records[from..from + n] {
+            p.hits += u64::from(r[2] & HIT_BIT != 0);
+            p.steps += u64::from(r[1]);
+            p.sdf_queries += u64::from(r[1]);
+            p.value_queries += u64::from(r[2] & !HIT_BIT);
+        }
+        stats.push_pass(p);
+    }
+    let last = &records[cascade.last().first_pixel as usize..cascade.total_pixels() as usize];
+    let hit: Vec<bool> = last.iter().map(|r| r[2] & HIT_BIT != 0).collect();
+    stats.pixels = u64::from(camera.width) * u64::from(camera.height);
+    stats.hits = hit.iter().filter(|h| **h).count() as u64;
+    Frame {
+        width: camera.width,
+        height: camera.height,
+        color: last.iter().map(|r| r[3].to_le_bytes()).collect(),
+        depth: last.iter().map(|r| f32::from_bits(r[0])).collect(),
+        hit,
+        steps: last.iter().map(|r| r[1]).collect(),
+        sdf_queries: last.iter().map(|r| r[1]).collect(),
+        value_queries: last.iter().map(|r| r[2] & !HIT_BIT).collect(),
+        stats,
+    }
 }
 
 /// Bytes of one per-pixel record (`vec4<u32>`: depth bits, steps, value queries | hit << 31,

@@ -73,7 +73,7 @@
 #[doc(hidden)]
 pub mod codegen;
 mod device;
-mod layout;
+pub(crate) mod layout;
 mod plan;
 mod present;
 mod readback;
@@ -86,13 +86,13 @@ use std::time::{Duration, Instant};
 
 use nif_core::{Camera, Scene};
 
-use crate::frame::{Frame, FrameStats, PassStats};
+use crate::frame::{Frame, FrameStats};
 use crate::settings::RenderSettings;
 use crate::{BackendKind, Error, Renderer, Result};
 
 use codegen::{NetLayout, ShaderShape};
 use device::DeviceHealth;
-use layout::{HIT_BIT, RECORD_BYTES};
+use layout::RECORD_BYTES;
 use resources::{Binding, Buffers};
 
 pub use readback::read_texture;
@@ -214,38 +214,9 @@ impl Renderer for WgpuRenderer {
         let raw = self.read_buffer(&staging, bytes, index, "the frame")?;
         let records: Vec<[u32; 4]> = bytemuck::pod_collect_to_vec(&raw);
 
-        let mut stats = self.empty_stats(settings);
-        for pass in fp.cascade.passes() {
-            let from = pass.first_pixel as usize;
-            let n = pass.pixels() as usize;
-            let mut p = PassStats {
-                width: pass.width,
-                height: pass.height,
-                ..Default::default()
-            };
-            for r in &records[from..from + n] {
-                p.hits += u64::from(r[2] & HIT_BIT != 0);
-                p.steps += u64::from(r[1]);
-                p.sdf_queries += u64::from(r[1]);
-                p.value_queries += u64::from(r[2] & !HIT_BIT);
-            }
-            stats.push_pass(p);
-        }
-        let last = &records[fp.cascade.last().first_pixel as usize..total as usize];
-        let hit: Vec<bool> = last.iter().map(|r| r[2] & HIT_BIT != 0).collect();
-        stats.pixels = fp.full;
-        stats.hits = hit.iter().filter(|h| **h).count() as u64;
-        stats.seconds = started.elapsed().as_secs_f64();
-        Ok(Frame {
-            width: camera.width,
-            height: camera.height,
-            color: last.iter().map(|r| r[3].to_le_bytes()).collect(),
-            depth: last.iter().map(|r| f32::from_bits(r[0])).collect(),
-            hit,
-            steps: last.iter().map(|r| r[1]).collect(),
-            sdf_queries: last.iter().map(|r| r[1]).collect(),
-            value_queries: last.iter().map(|r| r[2] & !HIT_BIT).collect(),
-            stats,
-        })
+        let mut frame =
+            layout::frame_from_records(&records, &fp.cascade, camera, self.empty_stats(settings));
+        frame.stats.seconds = started.elapsed().as_secs_f64();
+        Ok(frame)
     }
 }

@@ -10,7 +10,7 @@ use super::layout::GpuParams;
 use super::resources::binding_index;
 use crate::cascade::LodCascade;
 use crate::march::{self, MarchParams};
-use crate::settings::{RenderSettings, Retraction};
+use crate::settings::RenderSettings;
 use crate::{Error, Result};
 
 /// What the encoder runs, in order.
@@ -23,32 +23,6 @@ pub(super) enum Dispatch {
         params: GpuParams,
         groups: (u32, u32),
     },
-}
-
-/// The dispatch parameters every dispatch of a frame shares: the camera and the march numbers.
-fn base_params(camera: &Camera, params: &MarchParams, settings: &RenderSettings) -> GpuParams {
-    let b = camera.basis();
-    GpuParams {
-        eye: camera.eye.to_array(),
-        tan_half_fov: b.tan_half_fov,
-        right: b.right.to_array(),
-        full_width: camera.width as f32,
-        up: b.up.to_array(),
-        full_height: camera.height as f32,
-        forward: b.forward.to_array(),
-        iso: params.iso,
-        delta: params.delta,
-        lipschitz: params.lipschitz,
-        kappa: params.kappa,
-        epsilon: params.epsilon,
-        infinity: f32::INFINITY,
-        neg_infinity: f32::NEG_INFINITY,
-        max_steps: params.max_steps,
-        adaptive: u32::from(params.adaptive),
-        refine: u32::from(params.refine),
-        literal_retraction: u32::from(settings.retraction == Retraction::Literal),
-        ..GpuParams::default()
-    }
 }
 
 /// The plan of one frame: its cascade (passes and where their records start), the dispatches,
@@ -106,19 +80,11 @@ impl WgpuRenderer {
 
         // The frame's plan: the cascade's passes, their records, the dispatches.
         let cascade = LodCascade::new(camera, settings);
-        let base = base_params(camera, &params, settings);
+        let base = GpuParams::frame(camera, &params, settings);
         let mut plan = Vec::new();
         for pass in cascade.passes() {
             let (w, h) = (pass.width, pass.height);
-            let first_record = u32::try_from(pass.first_pixel)
-                .map_err(|_| Error::InvalidSettings("frame too large".into()))?;
-            let mut p = base;
-            p.pass_scale = pass.scale;
-            p.pixel_angle = pass.pixel_angle;
-            p.pass_width = w;
-            p.pass_height = h;
-            p.first_record = first_record;
-            p.has_start = u32::from(pass.level > 0);
+            let p = base.pass(pass)?;
             let rows = self.band_rows(w, params.max_steps, budget);
             let mut row0 = 0;
             while row0 < h {

@@ -1,0 +1,208 @@
+//! The corpus of kernel shapes the generator must handle, shared by the WGSL validation
+//! (`shader_shapes.rs`, naga) and the CUDA compilation (`cuda_shapes.rs`, NVRTC): value networks
+//! of widths 4–128, 0–8 residual blocks, Fourier L = 0 and 10, domain networks of depth 1–4, both
+//! network layouts and both weight bindings, every analytic field and SDF tree, and the shapes of
+//! real scenes.
+
+#![allow(dead_code, unreachable_pub, reason = "each test crate uses a part")]
+
+use nif_core::nets::{DomainNetSpec, ValueNetSpec};
+use nif_core::{AnalyticSdf, AnalyticValue, DomainNet, DomainSdf, Scene, ValueField, ValueNet};
+use nif_render::gpu::codegen::{
+    self, DomainShape, Layout, NetLayout, SdfShape, ShaderShape, ValueShape, WeightBinding,
+};
+
+/// Both weight bindings of a shape (the uniform one only where the numbers fit).
+pub fn both_bindings(value: ValueShape, domain: DomainShape) -> Vec<ShaderShape> {
+    let storage = ShaderShape {
+        value,
+        domain,
+        weights: WeightBinding::Storage,
+    };
+    let mut v = vec![storage.clone()];
+    if storage.param_count() <= codegen::UNIFORM_MAX_FLOATS {
+        v.push(ShaderShape {
+            weights: WeightBinding::Uniform,
+            ..storage
+        });
+    }
+    v
+}
+
+/// A value network's shape.
+pub fn value_net(fourier: u32, width: usize, blocks: usize, layout: Layout) -> ValueShape {
+    ValueShape::Net {
+        fourier,
+        width,
+        blocks,
+        layout,
+    }
+}
+
+/// Value networks of every width, depth and encoding in the unit cube, looped, and unrolled
+/// wherever `NetLayout::Auto` would unroll (the largest unrolled shapes are
+/// [`largest_unrolled`]).
+pub fn value_networks() -> Vec<ShaderShape> {
+    let cube = DomainShape::Analytic(SdfShape::Box);
+    let mut shapes = Vec::new();
+    for fourier in [0, 10] {
+        for width in [4, 8, 16, 32, 64, 128] {
+            for blocks in 0..=8 {
+                let mut layouts = vec![Layout::Looped];
+                // Blocks dominate the multiply-adds.
+                if 2 * width * width * blocks <= codegen::UNROLL_MAX_MACS {
+                    layouts.push(Layout::Unrolled);
+                }
+                for layout in layouts {
+                    shapes.extend(both_bindings(
+                        value_net(fourier, width, blocks, layout),
+                        cube.clone(),
+                    ));
+                }
+            }
+        }
+    }
+    shapes
+}
+
+/// `NetLayout::Unrolled` forces these even though `Auto` loops above `UNROLL_MAX_MACS`: 260 k
+/// multiply-adds of straight-line code.
+pub fn largest_unrolled() -> Vec<ShaderShape> {
+    [(0, 128, 8), (10, 128, 2)]
+        .into_iter()
+        .map(|(fourier, width, blocks)| ShaderShape {
+            value: value_net(fourier, width, blocks, Layout::Unrolled),
+            domain: DomainShape::Net {
+                hidden_layers: 4,
+                width: 128,
+                layout: Layout::Unrolled,
+            },
+            weights: WeightBinding::Storage,
+        })
+        .collect()
+}
+
+/// Domain networks of every depth and width, in both layouts.
+pub fn domain_networks() -> Vec<ShaderShape> {
+    let mut shapes = Vec::new();
+    for hidden_layers in 1..=4 {
+        for width in [4, 16, 32, 64, 128] {
+            for layout in [Layout::Unrolled, Layout::Looped] {
+                let domain = DomainShape::Net {
+                    hidden_layers,
+                    width,
+                    layout,
+                };
+                for value in [ValueShape::Tangle, value_net(10, 8, 1, Layout::Unrolled)] {
+                    shapes.extend(both_bindings(value, domain.clone()));
+                }
+            }
+        }
+    }
+    shapes
+}
+
+/// Every analytic field over every SDF tree of two leaves, and a deeper tree.
+pub fn analytic_fields_and_trees() -> Vec<ShaderShape> {
+    let leaves = [SdfShape::Sphere, SdfShape::Box, SdfShape::Torus];
+    let mut trees: Vec<SdfShape> = leaves.to_vec();
+    for a in &leaves {
+        for b in &leaves {
+            let (a, b) = (Box::new(a.clone()), Box::new(b.clone()));
+            trees.push(SdfShape::Union(a.clone(), b.clone()));
+            trees.push(SdfShape::Intersection(a.clone(), b.clone()));
+            trees.push(SdfShape::Difference(a, b));
+        }
+    }
+    // A deeper tree: (sphere \ (box ∪ torus)) ∩ box.
+    trees.push(SdfShape::Intersection(
+        Box::new(SdfShape::Difference(
+            Box::new(SdfShape::Sphere),
+            Box::new(SdfShape::Union(
+                Box::new(SdfShape::Box),
+                Box::new(SdfShape::Torus),
+            )),
+        )),
+        Box::new(SdfShape::Box),
+    ));
+    let mut shapes = Vec::new();
+    for value in [
+        ValueShape::Tangle,
+        ValueShape::Constant,
+        ValueShape::Radial,
+        ValueShape::Gaussian,
+    ] {
+        for tree in &trees {
+            shapes.extend(both_bindings(
+                value.clone(),
+                DomainShape::Analytic(tree.clone()),
+            ));
+        }
+    }
+    shapes
+}
+
+/// Real scenes: the tangle, a constant in the cube, radial and Gaussian fields in a shell and a
+/// torus, and a scene of two networks.
+pub fn real_scenes() -> Vec<Scene> {
+    let shell = AnalyticSdf::shell([0.0, 0.2, 0.0], 1.0, 0.1).union(AnalyticSdf::Torus {
+        centre: [0.0; 3],
+        major: 0.7,
+        minor: 0.2,
+    });
+    let mut all = vec![
+        Scene::tangle(),
+        Scene::analytic(
+            AnalyticValue::Constant { value: 2.0 },
+            AnalyticSdf::unit_cube(),
+            2.0,
+            5,
+        )
+        .expect("a valid scene"),
+        Scene::analytic(
+            AnalyticValue::Radial {
+                centre: [0.1, 0.0, 0.0],
+            },
+            shell.clone(),
+            0.5,
+            9,
+        )
+        .expect("a valid scene"),
+        Scene::analytic(
+            AnalyticValue::Gaussian {
+                centre: [0.0; 3],
+                sigma: 0.3,
+                amplitude: 1.0,
+            },
+            shell,
+            0.5,
+            9,
+        )
+        .expect("a valid scene"),
+    ];
+    let spec = ValueNetSpec {
+        fourier: 10,
+        width: 24,
+        blocks: 3,
+        omega0: 30.0,
+    };
+    let mut s = Scene::tangle();
+    s.value = ValueField::Net(ValueNet::zeros(spec));
+    s.domain = DomainSdf::Net(DomainNet::zeros(DomainNetSpec {
+        hidden_layers: 3,
+        width: 20,
+    }));
+    all.push(s);
+    all
+}
+
+/// The shapes of [`real_scenes`] under every layout.
+pub fn real_scene_shapes() -> Vec<ShaderShape> {
+    let mut shapes = Vec::new();
+    for scene in &real_scenes() {
+        for layout in [NetLayout::Auto, NetLayout::Unrolled, NetLayout::Looped] {
+            shapes.push(ShaderShape::of(scene, layout));
+        }
+    }
+    shapes
+}

@@ -9,7 +9,8 @@
 //! is a failure, never silently written.
 //!
 //! Only `scene_wgsl` is compared: `march_wgsl` adds the static shaders of `shaders/`, which change
-//! by hand and are validated by `shader_shapes.rs`.
+//! by hand and are validated by `shader_shapes.rs`. Two shapes also have golden CUDA (`NAME.cu`,
+//! [`ShaderShape::scene_cuda`]), the same emitters in the other dialect.
 
 use std::path::{Path, PathBuf};
 
@@ -101,51 +102,69 @@ fn first_difference(want: &str, got: &str) -> Option<String> {
     unreachable!("an endless iterator")
 }
 
-#[test]
-fn generated_scene_wgsl_matches_the_golden_files() {
+/// Compares `src` with golden file `name.ext` (or blesses it), pushing a failure that says what
+/// differs.
+fn check_golden(name: &str, shape: &ShaderShape, ext: &str, src: &str, failures: &mut Vec<String>) {
     let bless = std::env::var_os("NIF_BLESS").is_some_and(|v| v == "1");
     let dir = out_dir();
+    let golden = dir.join(format!("{name}.{ext}"));
+    let actual = dir.join(format!("{name}.actual.{ext}"));
+    if bless {
+        std::fs::create_dir_all(&dir).expect("create tests/out");
+        std::fs::write(&golden, src).expect("write a golden file");
+        let _ = std::fs::remove_file(&actual);
+        return;
+    }
+    let want = match std::fs::read_to_string(&golden) {
+        Ok(s) => s,
+        Err(e) => {
+            std::fs::write(&actual, src).expect("write the actual file");
+            failures.push(format!(
+                "{name} ({shape}): no golden file {} ({e}); the generated text is in {}. \
+                 Review it, then bless with NIF_BLESS=1",
+                golden.display(),
+                actual.display()
+            ));
+            return;
+        }
+    };
+    match first_difference(&want, src) {
+        None => {
+            let _ = std::fs::remove_file(&actual);
+        }
+        Some(diff) => {
+            std::fs::write(&actual, src).expect("write the actual file");
+            failures.push(format!(
+                "{name} ({shape}) differs from {}; {diff}\n  the generated text is in {} \
+                 (bless a deliberate change with NIF_BLESS=1)",
+                golden.display(),
+                actual.display()
+            ));
+        }
+    }
+}
+
+#[test]
+fn generated_scene_wgsl_matches_the_golden_files() {
     let mut failures = Vec::new();
     for (name, shape) in cases() {
         // What is blessed must be a module wgpu accepts.
         if let Err(e) = codegen::validate_wgsl(&shape.march_wgsl(), &shape.to_string()) {
             panic!("{e}");
         }
-        let src = shape.scene_wgsl();
-        let golden = dir.join(format!("{name}.wgsl"));
-        let actual = dir.join(format!("{name}.actual.wgsl"));
-        if bless {
-            std::fs::create_dir_all(&dir).expect("create tests/out");
-            std::fs::write(&golden, &src).expect("write a golden file");
-            let _ = std::fs::remove_file(&actual);
-            continue;
-        }
-        let want = match std::fs::read_to_string(&golden) {
-            Ok(s) => s,
-            Err(e) => {
-                std::fs::write(&actual, &src).expect("write the actual file");
-                failures.push(format!(
-                    "{name} ({shape}): no golden file {} ({e}); the generated text is in {}. \
-                     Review it, then bless with NIF_BLESS=1",
-                    golden.display(),
-                    actual.display()
-                ));
-                continue;
-            }
-        };
-        match first_difference(&want, &src) {
-            None => {
-                let _ = std::fs::remove_file(&actual);
-            }
-            Some(diff) => {
-                std::fs::write(&actual, &src).expect("write the actual file");
-                failures.push(format!(
-                    "{name} ({shape}) differs from {}; {diff}\n  the generated text is in {} \
-                     (bless a deliberate change with NIF_BLESS=1)",
-                    golden.display(),
-                    actual.display()
-                ));
-            }
+        check_golden(name, &shape, "wgsl", &shape.scene_wgsl(), &mut failures);
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n\n"));
+}
+
+/// The same for the CUDA dialect ([`ShaderShape::scene_cuda`], `NAME.cu`) of two shapes: the
+/// tangle and both networks unrolled (NVRTC compiles them in `cuda_shapes.rs`).
+#[test]
+fn generated_scene_cuda_matches_the_golden_files() {
+    let mut failures = Vec::new();
+    for (name, shape) in cases() {
+        if matches!(name, "tangle" | "nets_unrolled") {
+            check_golden(name, &shape, "cu", &shape.scene_cuda(), &mut failures);
         }
     }
     assert!(failures.is_empty(), "{}", failures.join("\n\n"));

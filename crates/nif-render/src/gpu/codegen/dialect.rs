@@ -105,98 +105,9 @@ pub(crate) trait Dialect {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::gpu::codegen::{DomainShape, Layout, SdfShape, ShaderShape, ValueShape};
-
-    /// A sketch of the CUDA C dialect of step 9, to show the emitters need nothing else: every
-    /// construct WGSL spells its own way comes out in C++ (`Arr<N>` a by-value array struct,
-    /// `vec3` and the vector helpers from a prelude).
-    pub(crate) struct CudaSketch;
-
-    impl Dialect for CudaSketch {
-        fn ty(&self, ty: Ty) -> String {
-            match ty {
-                Ty::F32 => "float".into(),
-                Ty::Vec3 => "float3".into(),
-                Ty::Array(n) => format!("Arr<{n}>"),
-            }
-        }
-
-        fn weight_buffer(&self, _binding: WeightBinding, floats: usize) -> String {
-            format!(
-                "__constant__ float W[{floats}];\n\n__device__ inline float w(unsigned i) {{\n    \
-                 return W[i];\n}}\n\n"
-            )
-        }
-
-        fn weight(&self, index: &str) -> String {
-            format!("w({index})")
-        }
-
-        fn index_const(&self, name: &str, value: usize) -> String {
-            format!("constexpr unsigned {name} = {value}u;")
-        }
-
-        fn fn_open(&self, name: &str, params: &[(&str, Ty)], ret: Ty) -> String {
-            let params: Vec<String> = params
-                .iter()
-                .map(|(p, ty)| format!("{} {p}", self.ty(*ty)))
-                .collect();
-            format!(
-                "__device__ inline {} {name}({}) {{",
-                self.ty(ret),
-                params.join(", ")
-            )
-        }
-
-        fn let_(&self, name: &str, value: &str) -> String {
-            format!("const auto {name} = {value};")
-        }
-
-        fn var(&self, name: &str, ty: Ty, value: Option<&str>) -> String {
-            match value {
-                Some(v) => format!("{} {name} = {v};", self.ty(ty)),
-                None => format!("{} {name};", self.ty(ty)),
-            }
-        }
-
-        fn for_open(&self, var: &str, count: usize) -> String {
-            format!("for (unsigned {var} = 0u; {var} < {count}u; {var}++) {{")
-        }
-
-        fn if_open(&self, cond: &str) -> String {
-            format!("if ({cond}) {{")
-        }
-
-        fn array_open(&self, n: usize) -> String {
-            format!("Arr<{n}>{{{{")
-        }
-
-        fn array_close(&self) -> &'static str {
-            "}}"
-        }
-
-        fn vec3(&self, parts: &[&str]) -> String {
-            format!("vec3({})", parts.join(", "))
-        }
-
-        fn float(&self, decimal: &str) -> String {
-            format!("{decimal}f")
-        }
-
-        fn sin(&self, x: &str) -> String {
-            format!("__sinf({x})")
-        }
-
-        fn cos(&self, x: &str) -> String {
-            format!("__cosf({x})")
-        }
-
-        fn relu(&self, x: &str) -> String {
-            format!("fmaxf({x}, 0.0f)")
-        }
-    }
 
     /// Shapes that exercise every emitter: both networks in both layouts (a chunked unrolled
     /// layer among them), every analytic field and an SDF tree with every operator.
@@ -248,7 +159,7 @@ mod tests {
     #[test]
     fn another_dialect_changes_every_construct_the_emitters_write() {
         for shape in every_emitter() {
-            let src = shape.scene_source(&CudaSketch);
+            let src = shape.scene_source(&crate::gpu::codegen::cuda::Cuda);
             for wgsl_only in [
                 "let ",
                 "var ",
@@ -263,8 +174,8 @@ mod tests {
                     "{shape}: WGSL's {wgsl_only:?} in another dialect:\n{src}"
                 );
             }
-            for token in ["__device__", "const auto", "__sinf"] {
-                if token != "__sinf" || src.contains("value_net") {
+            for token in ["__device__", "const auto", "nif_sin"] {
+                if token != "nif_sin" || src.contains("value_net") {
                     assert!(src.contains(token), "{shape}: no {token:?}:\n{src}");
                 }
             }

@@ -45,15 +45,15 @@
 //!   syntax the C family shares and call the dialect for the rest.
 //! - `wgsl.rs`: the WGSL dialect, the static shaders of `shaders/`, naga validation.
 //!
-//! A CUDA C dialect is then one file, `cuda.rs`: `impl Dialect for Cuda` (`float`, `float3`, a
-//! by-value array struct for `Ty::Array`, `__device__` signatures, `const auto` lets,
-//! `__constant__ float W[N]` behind `w(i)`, `__sinf` with range reduction, `0.5f`), a static
-//! prelude with the vector helpers the emitters call by name (`dot3`, `length3`,
-//! `max_element3`, `abs` / `max` on `float3`), and a `ShaderShape::scene_cuda` that calls
-//! `ShaderShape::scene_source` with it, as [`ShaderShape::scene_wgsl`] does with WGSL. The
-//! parameter buffer, the shapes and the emitters stay as they are. The tests of `dialect.rs`
-//! hold a sketch of that dialect (`CudaSketch`) and check that its output for every emitter has
-//! no WGSL left in it.
+//! - `cuda.rs`: the CUDA C++ dialect (`impl Dialect for Cuda`: `float`, `float3`, a by-value
+//!   array struct for `Ty::Array`, `__device__` signatures, `const auto` lets, `__constant__
+//!   float W[N]` behind `w(i)`, `nif_sin` — `__sinf` after range reduction —, `0.5f`), the
+//!   static kernels of `shaders/cuda/` (ports of the WGSL, with the vector helpers the emitters
+//!   call by name: `dot3`, `length3`, `max_element3`, `abs` / `max` on `float3`), and
+//!   [`ShaderShape::scene_cuda`] / [`ShaderShape::march_cuda`], which call
+//!   `ShaderShape::scene_source` with it as [`ShaderShape::scene_wgsl`] does with WGSL. The
+//!   parameter buffer, the shapes and the emitters are the same for both languages; the tests of
+//!   `dialect.rs` check that the CUDA output of every emitter has no WGSL left in it.
 
 use std::fmt;
 
@@ -64,6 +64,7 @@ use nif_core::{DomainSdf, Scene, ValueField};
 use crate::{Error, Result};
 
 mod analytic;
+pub mod cuda;
 mod dialect;
 mod domain;
 mod layer;

@@ -1,0 +1,212 @@
+// march.cu — the CUDA C++ port of shaders/march.wgsl: one pass of the hybrid sphere-tracing /
+// ray-marching loop, one thread per pixel. `RayLoop::march` of
+// `crates/nif-render/src/ray_loop.rs` for a single lane, and a line-for-line port of `RayState`
+// in `crates/nif-render/src/march.rs`:
+//
+//   t = start; prev_inside = false
+//   loop:
+//     if t > t_exit or steps == max_steps: miss
+//     s = sdf(o + t·d); steps += 1
+//     if s > 0:  prev_inside = false; t += max(κ·s, ε)
+//     else:      r = f(o + t·d) − iso; … hit on a sign change; t += δ or max(δ, |r|/L)
+//
+// Needs common.cu, shade.cu and the generated `scene_sdf` / `scene_value` (gpu/codegen, the CUDA
+// dialect).
+
+#define MARCHING 0u
+#define HIT 1u
+#define MISS 2u
+
+// Threads per block of the march kernel, 8×8 as the WGSL workgroup: a warp is an 8×4 tile of
+// neighbouring rays, which take similar paths through the loop.
+#define MARCH_BLOCK_X 8
+#define MARCH_BLOCK_Y 8
+
+// `march::RayState`.
+struct RayState {
+    float t;
+    float t_exit;
+    unsigned status;
+    unsigned steps;
+    unsigned value_queries;
+    bool prev_inside;
+    float prev_r;
+    float prev_t;
+    float slope;
+    float t_hit;
+    float handed;
+};
+
+// `RayState::new`.
+__device__ __forceinline__ RayState ray_new(float t_start, float t_exit) {
+    RayState ray;
+    ray.t = t_start;
+    ray.t_exit = t_exit;
+    ray.status = MARCHING;
+    ray.steps = 0u;
+    ray.value_queries = 0u;
+    ray.prev_inside = false;
+    ray.prev_r = 0.0f;
+    ray.prev_t = t_start;
+    ray.slope = 0.0f;
+    ray.t_hit = inf();
+    ray.handed = neg_inf();
+    return ray;
+}
+
+// `RayState::missed`.
+__device__ __forceinline__ RayState ray_missed() {
+    RayState ray = ray_new(inf(), neg_inf());
+    ray.status = MISS;
+    return ray;
+}
+
+// `MarchParams::inside_step`.
+__device__ __forceinline__ float inside_step(const Params& P, float r) {
+    const float delta = P.delta;
+    const float lipschitz = P.lipschitz;
+    if (P.adaptive == 0u) {
+        return delta;
+    } else if (lipschitz > 0.0f) {
+        return fmaxf(delta, fabsf(r) / lipschitz);
+    } else if (r != 0.0f) {
+        return inf();
+    } else {
+        return delta;
+    }
+}
+
+// `RayState::begin_step`: whether the ray takes another step (the caller queries at `ray.t`).
+__device__ __forceinline__ bool begin_step(const Params& P, RayState& ray) {
+    if (ray.status != MARCHING) {
+        return false;
+    }
+    if (ray.t > ray.t_exit || ray.steps >= P.max_steps) {
+        ray.status = MISS;
+        return false;
+    }
+    ray.steps += 1u;
+    return true;
+}
+
+// `RayState::on_sdf`: whether the value is needed (inside the domain).
+__device__ __forceinline__ bool on_sdf(const Params& P, RayState& ray, float s) {
+    if (s > 0.0f) {
+        ray.prev_inside = false;
+        ray.t += fmaxf(P.kappa * s, P.epsilon);
+        return false;
+    } else {
+        ray.value_queries += 1u;
+        return true;
+    }
+}
+
+// `RayState::on_value`.
+__device__ __forceinline__ void on_value(const Params& P, RayState& ray, float v) {
+    const float r = v - P.iso;
+    if (ray.prev_inside) {
+        const float dt = ray.t - ray.prev_t;
+        if (dt > 0.0f) {
+            ray.slope = (r - ray.prev_r) / dt;
+        }
+        if ((ray.prev_r <= 0.0f) != (r <= 0.0f)) {
+            ray.status = HIT;
+            if (P.refine != 0u) {
+                ray.t_hit = ray.prev_t + dt * (ray.prev_r / (ray.prev_r - r));
+            } else {
+                ray.t_hit = ray.t;
+            }
+            return;
+        }
+    }
+    ray.prev_inside = true;
+    ray.prev_r = r;
+    ray.prev_t = ray.t;
+    ray.t += inside_step(P, r);
+}
+
+// `RayState::reached`.
+__device__ __forceinline__ float reached(const RayState& ray) {
+    if (ray.status == HIT) {
+        return ray.t;
+    }
+    return fminf(ray.t, ray.t_exit);
+}
+
+// One pass (or one band of rows of it): `cpu::march_pass` for one pixel, i.e. its `Lane::new`
+// (the ray through the pixel of this `CascadePass`, starting at its sphere entry or the
+// handed-down depth) marched by `RayLoop::step` until it ends, then `RayLoop::shade`.
+//
+// Shading is folded into the march loop, as in the WGSL: once a ray has hit, the loop goes on
+// for the six central-difference samples, so `scene_value` and `scene_sdf` each have one call
+// site and the (inlined, possibly large) network code appears once in the kernel; threads that
+// shade share the value evaluation with threads of their warp still marching.
+extern "C" __global__ void __launch_bounds__(MARCH_BLOCK_X * MARCH_BLOCK_Y)
+march(const __grid_constant__ Params P, uint4* __restrict__ records,
+      float4* __restrict__ lod_state, const float* __restrict__ start) {
+    const unsigned x = blockIdx.x * blockDim.x + threadIdx.x;
+    const unsigned gy = blockIdx.y * blockDim.y + threadIdx.y;
+    const unsigned y = P.band_start + gy;
+    if (x >= P.pass_width || y >= P.pass_height || gy >= P.band_rows) {
+        return;
+    }
+    const unsigned i = y * P.pass_width + x;
+    const float scale = P.pass_scale;
+    const float3 eye = vec3(P.eye);
+    const float3 dir = ray_dir(P, ((float)x + 0.5f) * scale, ((float)y + 0.5f) * scale);
+    // `Lane::new`.
+    RayState ray;
+    const float3 interval = sphere_interval(eye, dir);
+    if (interval.z == 0.0f) {
+        ray = ray_missed();
+    } else {
+        float handed = neg_inf();
+        if (P.has_start != 0u) {
+            handed = start[i];
+        }
+        ray = ray_new(fmaxf(interval.x, handed), interval.y);
+        ray.handed = handed;
+    }
+    // `RayLoop::step` until the ray ends, then `RayLoop::shade` (for a hit, when shading).
+    const bool shading = P.shade_hits != 0u;
+    float samples[6];
+    unsigned shade_k = 0u;
+    for (;;) {
+        float3 q;
+        const bool marching = begin_step(P, ray);
+        if (marching) {
+            q = eye + ray.t * dir;
+        } else if (shading && ray.status == HIT && shade_k < SHADE_QUERIES) {
+            q = gradient_point(P, eye + ray.t_hit * dir, shade_k);
+        } else {
+            break;
+        }
+        bool need_value = true;
+        if (marching) {
+            need_value = on_sdf(P, ray, scene_sdf(q));
+        }
+        if (need_value) {
+            const float v = scene_value(q);
+            if (marching) {
+                on_value(P, ray, v);
+            } else {
+                samples[shade_k] = v;
+                shade_k += 1u;
+            }
+        }
+    }
+    unsigned color = BACKGROUND;
+    if (shade_k == SHADE_QUERIES) {
+        color = shade(samples, dir);
+    }
+    const unsigned o = P.first_record + i;
+    lod_state[o] = make_float4(reached(ray), ray.slope, ray.handed, 0.0f);
+    float depth = inf();
+    unsigned hit = 0u;
+    if (ray.status == HIT) {
+        depth = ray.t_hit;
+        hit = 1u;
+    }
+    records[o] = make_uint4(__float_as_uint(depth), ray.steps,
+                            (ray.value_queries + shade_k) | (hit << 31u), color);
+}

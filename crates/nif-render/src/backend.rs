@@ -31,7 +31,8 @@ impl BackendKind {
 /// What the user asked for: a backend, or `auto`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
 pub enum BackendChoice {
-    /// A GPU through wgpu when there is one, else the CPU.
+    /// CUDA when compiled in and a device starts, else a GPU through wgpu when there is a
+    /// hardware one, else the CPU.
     #[default]
     Auto,
     /// This backend and no other.
@@ -106,7 +107,8 @@ impl ChosenRenderer {
 ///
 /// # Errors
 /// A backend asked for by name that cannot start: [`Error::NoAdapter`] or [`Error::Gpu`] for
-/// wgpu, [`Error::NotCompiled`] for a backend this build lacks. `Auto` always succeeds: it
+/// wgpu, [`Error::Gpu`] for cuda (naming the missing driver, device or NVRTC),
+/// [`Error::NotCompiled`] for a backend this build lacks. `Auto` always succeeds: it
 /// falls back to the CPU.
 pub fn create_renderer(choice: BackendChoice) -> Result<ChosenRenderer> {
     match choice {
@@ -120,6 +122,15 @@ pub fn create_renderer(choice: BackendChoice) -> Result<ChosenRenderer> {
             Ok(ChosenRenderer::new(Box::new(r), note))
         }
         BackendChoice::Auto => {
+            // CUDA first, when compiled in and a device starts; otherwise say why not, below.
+            let cuda_skipped = match crate::cuda::CudaRenderer::new() {
+                Ok(r) => {
+                    let note = format!("auto: cuda backend on {}", r.device());
+                    return Ok(ChosenRenderer::new(Box::new(r), note));
+                }
+                Err(Error::NotCompiled(_)) => None,
+                Err(e) => Some(format!("; not cuda: {e}")),
+            };
             let cpu = || Box::new(crate::cpu::CpuRenderer::new());
             // On a machine without a GPU the only adapter is a software rasteriser (lavapipe):
             // measured slower than the CPU backend on neural scenes (BENCHMARKS.md), so `auto`
@@ -147,8 +158,13 @@ pub fn create_renderer(choice: BackendChoice) -> Result<ChosenRenderer> {
                         format!("auto: cpu backend; the GPU failed to start ({e})"),
                     ),
                 };
+            let note = note + cuda_skipped.as_deref().unwrap_or_default();
             Ok(ChosenRenderer::new(renderer, note))
         }
-        BackendChoice::Only(BackendKind::Cuda) => Err(Error::NotCompiled("cuda")),
+        BackendChoice::Only(BackendKind::Cuda) => {
+            let r = crate::cuda::CudaRenderer::new()?;
+            let note = format!("cuda backend on {}, as asked", r.device());
+            Ok(ChosenRenderer::new(Box::new(r), note))
+        }
     }
 }

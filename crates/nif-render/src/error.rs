@@ -19,7 +19,10 @@ pub enum Error {
     #[error("GPU: {0}")]
     Gpu(String),
     /// A backend that this build does not include.
-    #[error("the {0} backend is not compiled into this build (rebuild with `--features {0}`)")]
+    #[error(
+        "the {0} backend is not compiled into this build (rebuild with \
+         `cargo build --release -p nif-cli --features {0}`)"
+    )]
     NotCompiled(&'static str),
     /// Writing an output file failed.
     #[error(transparent)]

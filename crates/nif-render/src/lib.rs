@@ -37,6 +37,8 @@
 //!   hand-down between passes.
 //! - [`cpu`]: the CPU reference backend, parallel over tiles with rayon.
 //! - [`gpu`]: the wgpu backend ([`WgpuRenderer`]).
+//! - [`cuda`]: the CUDA backend ([`CudaRenderer`], feature `cuda`; without it, an error that says
+//!   how to rebuild).
 //! - [`settings`], [`frame`]: what a caller asks for and what every backend returns.
 //! - [`output`]: PNG, step heat map with colour bar, OpenEXR.
 
@@ -45,6 +47,7 @@ mod backend;
 pub mod bench;
 pub mod cascade;
 pub mod cpu;
+pub mod cuda;
 mod error;
 pub mod frame;
 pub mod gpu;
@@ -57,6 +60,7 @@ pub mod stability;
 
 pub use backend::{BackendChoice, BackendKind, ChosenRenderer, Renderer, create_renderer};
 pub use cpu::CpuRenderer;
+pub use cuda::CudaRenderer;
 pub use error::{Error, Result};
 pub use frame::{Frame, FrameStats, PassStats};
 pub use gpu::WgpuRenderer;

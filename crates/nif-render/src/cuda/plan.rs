@@ -1,0 +1,132 @@
+//! One frame of the CUDA backend as a list of launches, built from the [`LodCascade`]'s pass plan
+//! with the dispatch parameters the WGSL kernels read too ([`GpuParams`]), and the frame made of
+//! the records they leave. Nothing here touches a device: the host-compiled kernels of
+//! `tests/cuda_host.rs` run the same plan.
+
+use nif_core::{Camera, Scene};
+
+use super::CudaOptions;
+use crate::Result;
+use crate::cascade::LodCascade;
+use crate::frame::{Frame, FrameStats};
+use crate::gpu::codegen::ShaderShape;
+use crate::gpu::codegen::cuda::BLOCK;
+use crate::gpu::layout::{GpuParams, frame_from_records};
+use crate::march::{self, MarchParams};
+use crate::settings::RenderSettings;
+
+/// Which kernel of the translation unit a launch runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kernel {
+    /// `march(P, records, lod_state, start)`: one pass.
+    March,
+    /// `upscale_min_pool(P, lod_state, start)`: the hand-down to the next pass.
+    Upscale,
+}
+
+/// One kernel launch: which kernel, its grid of [`BLOCK`]-sized blocks, its parameters.
+#[derive(Clone, Copy, Debug)]
+pub struct Launch {
+    /// The kernel.
+    pub kernel: Kernel,
+    /// Blocks along x and y.
+    pub grid: (u32, u32),
+    pub(crate) params: GpuParams,
+}
+
+impl Launch {
+    /// The kernel's `Params` argument as bytes (`struct Params` of `shaders/cuda/common.cu`).
+    pub fn params_bytes(&self) -> &[u8] {
+        bytemuck::bytes_of(&self.params)
+    }
+}
+
+/// Everything one frame runs: the kernel's shape, the scene's numbers, the cascade and the
+/// launches in stream order.
+#[derive(Clone, Debug)]
+pub struct CudaFramePlan {
+    pub(crate) shape: ShaderShape,
+    pub(crate) weights: Vec<f32>,
+    pub(crate) cascade: LodCascade,
+    pub(crate) launches: Vec<Launch>,
+}
+
+impl CudaFramePlan {
+    /// Checks the inputs and plans the frame: per pass of the cascade, the march kernel over the
+    /// whole pass (the last one shading its hits), then the hand-down to the next pass.
+    pub fn new(
+        scene: &Scene,
+        camera: &Camera,
+        settings: &RenderSettings,
+        options: &CudaOptions,
+    ) -> Result<Self> {
+        march::check_camera(camera)?;
+        let params = MarchParams::new(scene, settings)?;
+        let shape = options.shape(scene);
+        let weights = shape.params(scene)?;
+        let cascade = LodCascade::new(camera, settings);
+        let base = GpuParams::frame(camera, &params, settings);
+        let blocks = |w: u32, h: u32| (w.div_ceil(BLOCK.0), h.div_ceil(BLOCK.1));
+        let mut launches = Vec::new();
+        for pass in cascade.passes() {
+            let p = base.pass(pass)?;
+            launches.push(Launch {
+                kernel: Kernel::March,
+                grid: blocks(pass.width, pass.height),
+                params: GpuParams {
+                    band_rows: pass.height,
+                    shade_hits: u32::from(pass.last),
+                    ..p
+                },
+            });
+            if let Some(fine) = cascade.finer(pass) {
+                launches.push(Launch {
+                    kernel: Kernel::Upscale,
+                    grid: blocks(fine.width, fine.height),
+                    params: GpuParams {
+                        fine_width: fine.width,
+                        fine_height: fine.height,
+                        ..p
+                    },
+                });
+            }
+        }
+        Ok(Self {
+            shape,
+            weights,
+            cascade,
+            launches,
+        })
+    }
+
+    /// The kernel's shape (the key of the module cache).
+    pub fn shape(&self) -> &ShaderShape {
+        &self.shape
+    }
+
+    /// The scene's numbers, for symbol `W`.
+    pub fn weights(&self) -> &[f32] {
+        &self.weights
+    }
+
+    /// The launches, in stream order.
+    pub fn launches(&self) -> &[Launch] {
+        &self.launches
+    }
+
+    /// Records (and `lod_state` entries) the frame writes: the pixels of every pass.
+    pub fn records(&self) -> usize {
+        self.cascade.total_pixels() as usize
+    }
+
+    /// Start depths the frame hands down at most: the pixels of its largest pass.
+    pub fn start_len(&self) -> usize {
+        self.cascade.last().pixels() as usize
+    }
+
+    /// The frame of the `records` the launches left (`[depth bits, steps, value queries |
+    /// hit << 31, RGBA8]` per pixel of every pass), with `stats`' names.
+    pub fn frame(&self, records: &[[u32; 4]], camera: &Camera, stats: FrameStats) -> Frame {
+        frame_from_records(records, &self.cascade, camera, stats)
+    }
+}

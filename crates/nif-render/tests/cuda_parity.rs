@@ -1,0 +1,189 @@
+//! The CUDA backend held to the CPU reference, number for number: the generic body of
+//! `parity/mod.rs` (shared with the wgpu backend, same tolerances) per scene, every mode, a few
+//! cameras, 128²; plus the fast sine against `sinf` on the ranges the networks see, the constant
+//! and global weight paths against each other, and the errors without a driver.
+//!
+//! Needs the NVIDIA driver and a device: without them every test prints a loud SKIP; with
+//! `NIF_REQUIRE_CUDA=1` it fails instead (`bench/device.sh run` sets it).
+
+mod parity;
+
+use std::io::Write as _;
+use std::sync::Mutex;
+
+use nif_core::{AnalyticSdf, Camera, DomainSdf, Scene};
+use nif_render::cuda::{CudaOptions, CudaRenderer};
+use nif_render::gpu::codegen::NetLayout;
+use nif_render::{BackendChoice, BackendKind, Error, MarchMode, RenderSettings, create_renderer};
+use parity::{compare, net_scene, octahedron_net, value_net};
+
+/// Tests that share the device take turns (their timings are printed).
+static DEVICE: Mutex<()> = Mutex::new(());
+
+/// A CUDA renderer, or `None` after a loud SKIP (a failure under `NIF_REQUIRE_CUDA=1`).
+fn cuda(options: CudaOptions) -> Option<CudaRenderer> {
+    match CudaRenderer::with_options(options) {
+        Ok(r) => Some(r),
+        Err(e) => {
+            if std::env::var("NIF_REQUIRE_CUDA").is_ok_and(|v| v == "1") {
+                panic!("NIF_REQUIRE_CUDA=1 but the CUDA backend does not start: {e}");
+            }
+            // Straight to stderr, not `eprintln!`: libtest hides what a passing test prints that
+            // way, and a skip must show.
+            let _ = writeln!(
+                std::io::stderr(),
+                "\n*** SKIP: no CUDA ({e}); the cuda parity test did not run ***\n"
+            );
+            None
+        }
+    }
+}
+
+/// `parity::check_parity` on the CUDA backend.
+fn check_parity(name: &str, scene: &Scene, size: u32, min_hit_fraction: f64) {
+    let _turn = DEVICE
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let Some(mut r) = cuda(CudaOptions::default()) else {
+        return;
+    };
+    parity::check_parity(&mut r, name, scene, size, min_hit_fraction);
+}
+
+macro_rules! parity_case {
+    ($name:ident, $scene:expr, $min_hits:expr) => {
+        #[test]
+        fn $name() {
+            check_parity(stringify!($name), &$scene, 128, $min_hits);
+        }
+    };
+}
+
+parity_case!(tangle, Scene::tangle(), 0.05);
+parity_case!(
+    value_net_in_the_cube,
+    net_scene(
+        value_net(0, 10, 2, 11),
+        DomainSdf::Analytic(AnalyticSdf::unit_cube())
+    ),
+    0.05
+);
+parity_case!(
+    fourier_value_net_in_a_neural_octahedron,
+    net_scene(value_net(4, 8, 1, 12), DomainSdf::Net(octahedron_net(13))),
+    0.05
+);
+
+#[test]
+fn analytic_stand_ins_match_the_cpu() {
+    for (name, scene) in parity::analytic_scenes() {
+        check_parity(name, &scene, 96, 0.02);
+    }
+}
+
+/// Looped networks reading global memory compute what unrolled ones reading constant memory do,
+/// and new weights of the same shape are uploaded (same module).
+#[test]
+fn looped_global_weights_match_unrolled_constant_ones() {
+    let _turn = DEVICE
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let scene = net_scene(value_net(2, 8, 2, 21), DomainSdf::Net(octahedron_net(22)));
+    let Some(mut unrolled) = cuda(CudaOptions {
+        net_layout: NetLayout::Unrolled,
+        ..Default::default()
+    }) else {
+        return;
+    };
+    let Some(mut looped) = cuda(CudaOptions {
+        net_layout: NetLayout::Looped,
+        force_global_weights: true,
+        ..Default::default()
+    }) else {
+        return;
+    };
+    let cam = Camera::orbit(40.0, 30.0, 3.0, 64, 64);
+    let s = RenderSettings::mode(MarchMode::Combined);
+    let a = unrolled.render(&scene, &cam, &s).expect("unrolled");
+    let b = looped.render(&scene, &cam, &s).expect("looped");
+    assert!(a.stats.hits > 100, "{} hits", a.stats.hits);
+    compare(&a, &b).unwrap_or_else(|e| panic!("looped vs unrolled: {e}"));
+    let other = net_scene(value_net(2, 8, 2, 23), DomainSdf::Net(octahedron_net(22)));
+    for r in [&mut unrolled, &mut looped] {
+        let f2 = r.render(&other, &cam, &s).expect("second net");
+        let again = r.render(&scene, &cam, &s).expect("first again");
+        assert_ne!(
+            f2.steps, again.steps,
+            "the second net's weights were not uploaded"
+        );
+        compare(&a, &again).unwrap_or_else(|e| panic!("first net again: {e}"));
+    }
+}
+
+/// `nif_sin` / `nif_cos` (range reduction, then `__sinf` / `__cosf`) against `sinf` / `cosf`
+/// on the ranges the networks see: SIREN arguments (ω0 = 30: tens) and Fourier features (2^9·π
+/// at the sphere's edge: over a thousand).
+#[test]
+fn the_fast_sine_is_accurate_where_the_networks_evaluate_it() {
+    let _turn = DEVICE
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let Some(mut r) = cuda(CudaOptions::default()) else {
+        return;
+    };
+    for (range, bound) in [(4.0f32, 2e-6f32), (100.0, 4e-6), (2000.0, 2e-5)] {
+        let e = r.sine_error(range, 1 << 20).expect("the sine kernel");
+        eprintln!(
+            "fast sine on [-{range}, {range}]: max |error| sin {:.2e}, cos {:.2e} (bare __sinf {:.2e})",
+            e.sin, e.cos, e.bare_sin
+        );
+        assert!(e.sin <= bound && e.cos <= bound, "{range}: {e:?} > {bound}");
+    }
+}
+
+#[test]
+fn cuda_is_a_choice_and_auto_says_why() {
+    let _turn = DEVICE
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let auto = create_renderer(BackendChoice::Auto).expect("auto never fails");
+    match create_renderer(BackendChoice::Only(BackendKind::Cuda)) {
+        Ok(c) => {
+            assert_eq!(c.backend, BackendKind::Cuda);
+            assert!(c.reason.contains("as asked"), "{}", c.reason);
+            assert_eq!(auto.backend, BackendKind::Cuda, "{}", auto.reason);
+        }
+        Err(e) => {
+            let _ = cuda(CudaOptions::default());
+            assert!(matches!(e, Error::Gpu(_)), "{e}");
+            assert_ne!(auto.backend, BackendKind::Cuda);
+            assert!(auto.reason.contains("not cuda"), "{}", auto.reason);
+        }
+    }
+}
+
+/// Without a driver, or with a device that does not exist, the error says what is missing.
+#[test]
+fn a_missing_driver_or_device_is_a_clear_error() {
+    let _turn = DEVICE
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    match CudaRenderer::new() {
+        Ok(_) => {
+            let err = CudaRenderer::with_options(CudaOptions {
+                ordinal: Some(999),
+                ..Default::default()
+            })
+            .expect_err("no device 999");
+            assert!(err.to_string().contains("no device 999"), "{err}");
+        }
+        Err(e) => {
+            let msg = e.to_string();
+            assert!(
+                msg.contains("libcuda") || msg.contains("NVRTC") || msg.contains("device"),
+                "{msg}"
+            );
+            assert!(msg.contains("--backend"), "{msg}");
+        }
+    }
+}

@@ -1,0 +1,180 @@
+//! Every CUDA translation unit the generator can produce compiles with NVRTC to PTX for sm_80
+//! (A100) and sm_90 (H100), as naga validates every WGSL module (`shader_shapes.rs`, the same
+//! corpus: `shapes/mod.rs`), so a CUDA error is a test failure and never a run-time surprise.
+//!
+//! The corpus is compiled as the CUDA backend writes it: an unrolled network above
+//! [`CUDA_UNROLL_MAX_MACS`] is looped, because NVRTC takes minutes over such straight-line code
+//! (see the constant) and the backend never asks it to; every emitter still appears unrolled in
+//! the smaller shapes. PTX only (`compute_80`, `compute_90`, as the backend compiles at run time),
+//! so ptxas does not run.
+//! Needs NVRTC and no GPU (`pip install nvidia-cuda-nvrtc-cu12`; `.ci/run` installs it): without
+//! it every test prints a loud SKIP, and with `NIF_REQUIRE_NVRTC=1` it fails instead.
+
+mod shapes;
+
+use std::io::Write as _;
+use std::sync::Mutex;
+use std::time::Instant;
+
+use nif_core::nets::{DomainNetSpec, ValueNetSpec};
+use nif_render::cuda::{CUDA_UNROLL_MAX_MACS, Nvrtc};
+use nif_render::gpu::codegen::{DomainShape, Layout, ShaderShape, ValueShape};
+
+/// The architectures every shape is compiled for: PTX for sm_80 and sm_90.
+const ARCHS: [&str; 2] = ["compute_80", "compute_90"];
+
+/// `shape` as the CUDA backend writes it: networks above [`CUDA_UNROLL_MAX_MACS`] looped.
+fn as_cuda_writes_it(mut shape: ShaderShape) -> ShaderShape {
+    if let ValueShape::Net {
+        fourier,
+        width,
+        blocks,
+        layout,
+    } = &mut shape.value
+    {
+        let spec = ValueNetSpec {
+            fourier: *fourier,
+            width: *width,
+            blocks: *blocks,
+            omega0: 30.0,
+        };
+        if spec.macs() > CUDA_UNROLL_MAX_MACS {
+            *layout = Layout::Looped;
+        }
+    }
+    if let DomainShape::Net {
+        hidden_layers,
+        width,
+        layout,
+    } = &mut shape.domain
+    {
+        let spec = DomainNetSpec {
+            hidden_layers: *hidden_layers,
+            width: *width,
+        };
+        if spec.macs() > CUDA_UNROLL_MAX_MACS {
+            *layout = Layout::Looped;
+        }
+    }
+    shape
+}
+
+/// NVRTC, or `None` after a loud SKIP (a failure under `NIF_REQUIRE_NVRTC=1`).
+fn nvrtc() -> Option<&'static Nvrtc> {
+    match Nvrtc::load() {
+        Ok(n) => Some(n),
+        Err(e) => {
+            if std::env::var("NIF_REQUIRE_NVRTC").is_ok_and(|v| v == "1") {
+                panic!("NIF_REQUIRE_NVRTC=1 but NVRTC does not load: {e}");
+            }
+            // Straight to stderr, not `eprintln!`: libtest hides what a passing test prints that
+            // way, and a skip must show.
+            let _ = writeln!(
+                std::io::stderr(),
+                "\n*** SKIP: {e}; the CUDA shapes were not compiled ***\n"
+            );
+            None
+        }
+    }
+}
+
+/// Compiles every shape for every architecture on all cores; fails naming each shape that does
+/// not compile, with NVRTC's log. Returns the largest PTX.
+fn compile_all(what: &str, shapes: Vec<ShaderShape>) -> usize {
+    let Some(nvrtc) = nvrtc() else {
+        return 0;
+    };
+    let mut shapes: Vec<ShaderShape> = shapes.into_iter().map(as_cuda_writes_it).collect();
+    shapes.dedup();
+    let t = Instant::now();
+    let jobs: Vec<(&ShaderShape, &str)> = shapes
+        .iter()
+        .flat_map(|s| ARCHS.iter().map(move |a| (s, *a)))
+        .collect();
+    let next = Mutex::new(0usize);
+    let failures = Mutex::new(Vec::new());
+    let biggest = Mutex::new(0usize);
+    let threads = std::thread::available_parallelism().map_or(2, |n| n.get());
+    std::thread::scope(|scope| {
+        for _ in 0..threads {
+            scope.spawn(|| {
+                loop {
+                    let k = {
+                        let mut n = next.lock().unwrap_or_else(|e| e.into_inner());
+                        *n += 1;
+                        *n - 1
+                    };
+                    let Some((shape, arch)) = jobs.get(k) else {
+                        break;
+                    };
+                    match nvrtc.compile_ptx(&shape.march_cuda(), arch, &shape.to_string()) {
+                        Ok(ptx) => {
+                            assert!(ptx.contains(".entry march"), "{shape}: no march kernel");
+                            assert!(ptx.contains(".entry upscale_min_pool"), "{shape}");
+                            let mut b = biggest.lock().unwrap_or_else(|e| e.into_inner());
+                            *b = (*b).max(ptx.len());
+                        }
+                        Err(e) => failures
+                            .lock()
+                            .unwrap_or_else(|e| e.into_inner())
+                            .push(format!("{arch}: {e}")),
+                    }
+                }
+            });
+        }
+    });
+    let failures = failures.into_inner().unwrap_or_default();
+    assert!(failures.is_empty(), "{}", failures.join("\n\n"));
+    let biggest = biggest.into_inner().unwrap_or_default();
+    eprintln!(
+        "{what}: {} shapes × {} archs compiled with NVRTC {:?} ({}) in {:.1} s, largest PTX {biggest} bytes",
+        shapes.len(),
+        ARCHS.len(),
+        nvrtc.version(),
+        nvrtc.path(),
+        t.elapsed().as_secs_f64()
+    );
+    biggest
+}
+
+#[test]
+fn value_networks_of_every_width_depth_and_encoding() {
+    compile_all("value networks", shapes::value_networks());
+}
+
+#[test]
+fn the_largest_unrolled_networks() {
+    compile_all("largest unrolled", shapes::largest_unrolled());
+}
+
+#[test]
+fn domain_networks_of_every_depth() {
+    compile_all("domain networks", shapes::domain_networks());
+}
+
+#[test]
+fn analytic_fields_and_sdf_trees() {
+    compile_all("analytic", shapes::analytic_fields_and_trees());
+}
+
+#[test]
+fn shapes_of_real_scenes() {
+    compile_all("real scenes", shapes::real_scene_shapes());
+}
+
+/// A source that does not compile is an error naming the shape, with NVRTC's log, never a panic.
+#[test]
+fn a_broken_kernel_names_its_shape() {
+    let Some(nvrtc) = nvrtc() else {
+        return;
+    };
+    let err = nvrtc
+        .compile_ptx("__device__ float f( {", "compute_90", "value net (width 7)")
+        .expect_err("does not compile")
+        .to_string();
+    assert!(
+        err.contains("value net (width 7)") && err.contains("error"),
+        "{err}"
+    );
+    assert!(nvrtc.archs().contains(&80) && nvrtc.archs().contains(&90));
+}

@@ -148,7 +148,7 @@ fn parse_mode(s: &str) -> Result<MarchMode, String> {
     s.parse().map_err(|e: nif_render::Error| e.to_string())
 }
 
-fn parse_backend(s: &str) -> Result<BackendChoice, String> {
+pub(crate) fn parse_backend(s: &str) -> Result<BackendChoice, String> {
     s.parse().map_err(|e: nif_render::Error| e.to_string())
 }
 

@@ -7,9 +7,9 @@ use std::path::PathBuf;
 use anyhow::{Result, bail};
 use clap::Args;
 use nif_eval::{DomainBaselineRow, EvalOptions, EvalReport, OUTSIDE_TOLERANCE, ReportOptions};
-use nif_render::MarchMode;
+use nif_render::{BackendChoice, MarchMode};
 
-use crate::args::{load_file, parse_size};
+use crate::args::{load_file, parse_backend, parse_size};
 
 /// Arguments of `nif eval`.
 #[derive(Args, Debug)]
@@ -51,6 +51,9 @@ pub(crate) struct EvalArgs {
     /// the JSON).
     #[arg(long)]
     domain_baselines: bool,
+    /// Backend that renders the images (cpu, the reference, by default; wgpu, cuda or auto).
+    #[arg(long, default_value = "cpu", value_parser = parse_backend)]
+    backend: BackendChoice,
 }
 
 fn parse_mode(s: &str) -> Result<MarchMode, String> {
@@ -75,6 +78,7 @@ pub(crate) fn run(a: &EvalArgs) -> Result<()> {
         modes: a.modes.clone(),
         domain_baselines: a.domain_baselines,
         save_renders: a.save_renders.clone(),
+        backend: a.backend,
     };
     let report = nif_eval::evaluate_file(&file, &a.input, &a.source, &opts)?;
     if a.json {

@@ -11,9 +11,10 @@ use std::time::Instant;
 
 use nif_core::weights::NifFile;
 use nif_core::{Camera, Scene, Vec3};
-use nif_render::cpu::CpuRenderer;
 use nif_render::output::write_png;
-use nif_render::{Frame, MarchMode, RenderSettings, Renderer};
+use nif_render::{
+    BackendChoice, BackendKind, Frame, MarchMode, RenderSettings, Renderer, create_renderer,
+};
 use nif_train::readers::{ReadOptions, read, read_obj};
 use nif_train::{Dataset, TriMesh};
 use serde::Serialize;
@@ -46,6 +47,8 @@ pub struct ReportOptions {
     pub domain_baselines: bool,
     /// Also write each camera's render and ground truth as PNGs into this folder.
     pub save_renders: Option<PathBuf>,
+    /// The backend that renders the scene's images (the CPU reference by default).
+    pub backend: BackendChoice,
 }
 
 impl Default for ReportOptions {
@@ -59,6 +62,7 @@ impl Default for ReportOptions {
             modes: vec![MarchMode::Combined],
             domain_baselines: false,
             save_renders: None,
+            backend: BackendChoice::Only(BackendKind::Cpu),
         }
     }
 }
@@ -234,12 +238,12 @@ fn image_metrics(
         .iter()
         .map(|c| truth.render(scene, c))
         .collect::<Result<_>>()?;
-    let mut cpu = CpuRenderer::new();
+    let mut renderer = create_renderer(opts.backend)?.renderer;
     let mut out = Vec::new();
     for (k, &mode) in opts.modes.iter().enumerate() {
         let mut t = ModeTotals::default();
         for (i, (c, rf)) in cameras.iter().zip(&refs).enumerate() {
-            let f = cpu.render(scene, c, &RenderSettings::mode(mode))?;
+            let f = renderer.render(scene, c, &RenderSettings::mode(mode))?;
             t.add(&compare_frames(&f, rf)?, &f);
             if let Some(dir) = &opts.save_renders {
                 save(dir, &format!("camera{i}-{}.png", mode.name()), &f)?;

@@ -19,12 +19,12 @@ use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use nif_core::{AnalyticSdf, Camera, DomainSdf, Scene};
+use nif_core::{Camera, Scene};
 use nif_render::cpu::CpuRenderer;
 use nif_render::cuda::{CudaFramePlan, CudaOptions, Kernel};
 use nif_render::gpu::codegen::{NetLayout, ShaderShape};
 use nif_render::{Frame, FrameStats, MarchMode, RenderSettings, Renderer};
-use parity::{compare, net_scene, octahedron_net, value_net};
+use parity::compare;
 
 /// What CUDA provides and host C++ lacks, and the grid of a launch as globals.
 const SHIM: &str = r#"
@@ -231,22 +231,16 @@ impl HostKernels {
 
 /// The scenes of the GPU parity tests.
 fn scenes() -> Vec<(&'static str, Scene)> {
-    let mut v = vec![
-        ("tangle", Scene::tangle()),
-        (
-            "value_net_in_the_cube",
-            net_scene(
-                value_net(0, 10, 2, 11),
-                DomainSdf::Analytic(AnalyticSdf::unit_cube()),
-            ),
-        ),
-        (
-            "fourier_value_net_in_a_neural_octahedron",
-            net_scene(value_net(4, 8, 1, 12), DomainSdf::Net(octahedron_net(13))),
-        ),
-    ];
-    v.extend(parity::analytic_scenes());
-    v
+    [
+        "tangle",
+        "value_net_in_the_cube",
+        "fourier_value_net_in_a_neural_octahedron",
+        "analytic",
+    ]
+    .into_iter()
+    .flat_map(parity::cases)
+    .map(|c| (c.name, c.scene))
+    .collect()
 }
 
 /// Every scene, every mode, two cameras: `check(cpu, host, what)` on each pair of frames.

@@ -6,6 +6,7 @@
 //! Needs the NVIDIA driver and a device: without them every test prints a loud SKIP; with
 //! `NIF_REQUIRE_CUDA=1` it fails instead (`bench/device.sh run` sets it).
 
+#[macro_use]
 mod parity;
 
 use std::io::Write as _;
@@ -14,7 +15,9 @@ use std::sync::Mutex;
 use nif_core::{AnalyticSdf, Camera, DomainSdf, Scene};
 use nif_render::cuda::{CudaOptions, CudaRenderer};
 use nif_render::gpu::codegen::NetLayout;
-use nif_render::{BackendChoice, BackendKind, Error, MarchMode, RenderSettings, create_renderer};
+use nif_render::{
+    BackendChoice, BackendKind, Error, MarchMode, RenderSettings, Renderer, create_renderer,
+};
 use parity::{compare, net_scene, octahedron_net, value_net};
 
 /// Tests that share the device take turns (their timings are printed).
@@ -50,36 +53,7 @@ fn check_parity(name: &str, scene: &Scene, size: u32, min_hit_fraction: f64) {
     parity::check_parity(&mut r, name, scene, size, min_hit_fraction);
 }
 
-macro_rules! parity_case {
-    ($name:ident, $scene:expr, $min_hits:expr) => {
-        #[test]
-        fn $name() {
-            check_parity(stringify!($name), &$scene, 128, $min_hits);
-        }
-    };
-}
-
-parity_case!(tangle, Scene::tangle(), 0.05);
-parity_case!(
-    value_net_in_the_cube,
-    net_scene(
-        value_net(0, 10, 2, 11),
-        DomainSdf::Analytic(AnalyticSdf::unit_cube())
-    ),
-    0.05
-);
-parity_case!(
-    fourier_value_net_in_a_neural_octahedron,
-    net_scene(value_net(4, 8, 1, 12), DomainSdf::Net(octahedron_net(13))),
-    0.05
-);
-
-#[test]
-fn analytic_stand_ins_match_the_cpu() {
-    for (name, scene) in parity::analytic_scenes() {
-        check_parity(name, &scene, 96, 0.02);
-    }
-}
+parity_tests!(check_parity);
 
 /// Looped networks reading global memory compute what unrolled ones reading constant memory do,
 /// and new weights of the same shape are uploaded (same module).

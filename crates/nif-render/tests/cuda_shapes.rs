@@ -78,22 +78,69 @@ fn nvrtc() -> Option<&'static Nvrtc> {
     }
 }
 
+/// Shapes per NVRTC program: each program costs NVRTC a second or so before any code of its own
+/// (its built-in headers), so shapes are compiled together, each translation unit in a namespace
+/// of its own with its kernels renamed (`march_K`, `upscale_min_pool_K`).
+const BATCH: usize = 24;
+
+/// One program of `shapes`, the `k`-th in `namespace shape_k` (which sees the built-in scalar
+/// `min` and `max` beside its own `float3` overloads, as the global namespace does).
+fn batch_source(shapes: &[ShaderShape]) -> String {
+    let mut src = String::new();
+    for (k, shape) in shapes.iter().enumerate() {
+        src.push_str(&format!(
+            "#define march march_{k}\n#define upscale_min_pool upscale_min_pool_{k}\n\
+             namespace shape_{k} {{\nusing ::max;\nusing ::min;\n{}\n}}\n#undef march\n#undef upscale_min_pool\n",
+            shape.march_cuda()
+        ));
+    }
+    src
+}
+
+/// Compiles `shapes` for `arch` as one program; on an error, each shape alone, so the failure
+/// names the shape that does not compile, with NVRTC's log. Returns the PTX's length.
+fn compile_batch(nvrtc: &Nvrtc, shapes: &[ShaderShape], arch: &str) -> Result<usize, String> {
+    match nvrtc.compile_ptx(&batch_source(shapes), arch, "a batch of shapes") {
+        Ok(ptx) => {
+            for k in 0..shapes.len() {
+                for kernel in ["march", "upscale_min_pool"] {
+                    if !ptx.contains(&format!(".entry {kernel}_{k}(")) {
+                        return Err(format!("{}: no {kernel} kernel", shapes[k]));
+                    }
+                }
+            }
+            Ok(ptx.len())
+        }
+        Err(batch) => Err(shapes
+            .iter()
+            .filter_map(|s| {
+                nvrtc
+                    .compile_ptx(&s.march_cuda(), arch, &s.to_string())
+                    .err()
+            })
+            .map(|e| format!("{arch}: {e}"))
+            .collect::<Vec<_>>()
+            .join("\n\n"))
+        .map_err(|e| if e.is_empty() { batch.to_string() } else { e }),
+    }
+}
+
 /// Compiles every shape for every architecture on all cores; fails naming each shape that does
-/// not compile, with NVRTC's log. Returns the largest PTX.
-fn compile_all(what: &str, shapes: Vec<ShaderShape>) -> usize {
+/// not compile, with NVRTC's log.
+fn compile_all(what: &str, shapes: Vec<ShaderShape>) {
     let Some(nvrtc) = nvrtc() else {
-        return 0;
+        return;
     };
     let mut shapes: Vec<ShaderShape> = shapes.into_iter().map(as_cuda_writes_it).collect();
     shapes.dedup();
     let t = Instant::now();
-    let jobs: Vec<(&ShaderShape, &str)> = shapes
-        .iter()
-        .flat_map(|s| ARCHS.iter().map(move |a| (s, *a)))
+    let jobs: Vec<(&[ShaderShape], &str)> = shapes
+        .chunks(BATCH)
+        .flat_map(|c| ARCHS.iter().map(move |a| (c, *a)))
         .collect();
     let next = Mutex::new(0usize);
     let failures = Mutex::new(Vec::new());
-    let biggest = Mutex::new(0usize);
+    let bytes = Mutex::new(0usize);
     let threads = std::thread::available_parallelism().map_or(2, |n| n.get());
     std::thread::scope(|scope| {
         for _ in 0..threads {
@@ -104,20 +151,12 @@ fn compile_all(what: &str, shapes: Vec<ShaderShape>) -> usize {
                         *n += 1;
                         *n - 1
                     };
-                    let Some((shape, arch)) = jobs.get(k) else {
+                    let Some((batch, arch)) = jobs.get(k) else {
                         break;
                     };
-                    match nvrtc.compile_ptx(&shape.march_cuda(), arch, &shape.to_string()) {
-                        Ok(ptx) => {
-                            assert!(ptx.contains(".entry march"), "{shape}: no march kernel");
-                            assert!(ptx.contains(".entry upscale_min_pool"), "{shape}");
-                            let mut b = biggest.lock().unwrap_or_else(|e| e.into_inner());
-                            *b = (*b).max(ptx.len());
-                        }
-                        Err(e) => failures
-                            .lock()
-                            .unwrap_or_else(|e| e.into_inner())
-                            .push(format!("{arch}: {e}")),
+                    match compile_batch(nvrtc, batch, arch) {
+                        Ok(n) => *bytes.lock().unwrap_or_else(|e| e.into_inner()) += n,
+                        Err(e) => failures.lock().unwrap_or_else(|e| e.into_inner()).push(e),
                     }
                 }
             });
@@ -125,16 +164,15 @@ fn compile_all(what: &str, shapes: Vec<ShaderShape>) -> usize {
     });
     let failures = failures.into_inner().unwrap_or_default();
     assert!(failures.is_empty(), "{}", failures.join("\n\n"));
-    let biggest = biggest.into_inner().unwrap_or_default();
     eprintln!(
-        "{what}: {} shapes × {} archs compiled with NVRTC {:?} ({}) in {:.1} s, largest PTX {biggest} bytes",
+        "{what}: {} shapes × {} archs compiled with NVRTC {:?} ({}) in {:.1} s, {} MB of PTX",
         shapes.len(),
         ARCHS.len(),
         nvrtc.version(),
         nvrtc.path(),
-        t.elapsed().as_secs_f64()
+        t.elapsed().as_secs_f64(),
+        bytes.into_inner().unwrap_or_default() / 1_000_000
     );
-    biggest
 }
 
 #[test]

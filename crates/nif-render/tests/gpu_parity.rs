@@ -5,6 +5,7 @@
 //! Without an adapter every test prints a loud SKIP; with `NIF_REQUIRE_GPU=1` it fails instead.
 //! lavapipe (`mesa-vulkan-drivers`) is enough.
 
+#[macro_use]
 mod parity;
 
 use std::io::Write as _;
@@ -52,29 +53,7 @@ fn check_parity(name: &str, scene: &Scene, size: u32, min_hit_fraction: f64) {
     parity::check_parity(&mut gpu, name, scene, size, min_hit_fraction);
 }
 
-macro_rules! parity_case {
-    ($name:ident, $scene:expr, $min_hits:expr) => {
-        #[test]
-        fn $name() {
-            check_parity(stringify!($name), &$scene, 128, $min_hits);
-        }
-    };
-}
-
-parity_case!(tangle, Scene::tangle(), 0.05);
-parity_case!(
-    value_net_in_the_cube,
-    net_scene(
-        value_net(0, 10, 2, 11),
-        DomainSdf::Analytic(AnalyticSdf::unit_cube())
-    ),
-    0.05
-);
-parity_case!(
-    fourier_value_net_in_a_neural_octahedron,
-    net_scene(value_net(4, 8, 1, 12), DomainSdf::Net(octahedron_net(13))),
-    0.05
-);
+parity_tests!(check_parity);
 
 #[test]
 fn the_octahedron_net_is_the_octahedron() {
@@ -91,13 +70,6 @@ fn the_octahedron_net_is_the_octahedron() {
             "{p:?}: {} vs {want}",
             net.eval(p)
         );
-    }
-}
-
-#[test]
-fn analytic_stand_ins_match_the_cpu() {
-    for (name, scene) in parity::analytic_scenes() {
-        check_parity(name, &scene, 96, 0.02);
     }
 }
 
@@ -256,8 +228,9 @@ fn bad_inputs_are_refused_before_the_device() {
     );
 }
 
-/// `auto` takes a hardware adapter, and the CPU when there is none or only a software one
-/// (measured slower than the CPU backend); `wgpu` takes whatever adapter there is.
+/// `auto` takes CUDA when it starts, else a hardware adapter, and the CPU when there is none or
+/// only a software one (measured slower than the CPU backend); `wgpu` takes whatever adapter there
+/// is.
 #[test]
 fn auto_and_wgpu_choices() {
     use nif_render::{BackendChoice, BackendKind, create_renderer};
@@ -267,6 +240,11 @@ fn auto_and_wgpu_choices() {
     let auto = create_renderer(BackendChoice::Auto).expect("auto never fails");
     let note = &auto.reason;
     assert_eq!(auto.backend, auto.renderer.kind(), "{note}");
+    // CUDA comes first where it is compiled in and starts (`cuda_parity.rs` tests that choice).
+    if nif_render::CudaRenderer::new().is_ok() {
+        assert_eq!(auto.backend, BackendKind::Cuda, "{note}");
+        return;
+    }
     match WgpuRenderer::new() {
         Ok(gpu) if gpu.is_software() => {
             assert_eq!(auto.backend, BackendKind::Cpu, "{note}");

@@ -262,6 +262,68 @@ pub fn octahedron_net(seed: u64) -> DomainNet {
     net
 }
 
+/// One scene of the parity tests: its name, the scene, the image side, the smallest fraction of
+/// pixels that must hit (so a broken scene cannot pass by showing nothing).
+pub struct Case {
+    pub name: &'static str,
+    pub scene: Scene,
+    pub size: u32,
+    pub min_hits: f64,
+}
+
+/// The parity scene `name`: the tangle, a value network in the cube, a Fourier value network in
+/// a neural octahedron (128²), or `analytic` (the stand-ins of [`analytic_scenes`], 96²).
+pub fn cases(name: &str) -> Vec<Case> {
+    let case = |name, scene| Case {
+        name,
+        scene,
+        size: 128,
+        min_hits: 0.05,
+    };
+    match name {
+        "tangle" => vec![case("tangle", Scene::tangle())],
+        "value_net_in_the_cube" => vec![case(
+            "value_net_in_the_cube",
+            net_scene(
+                value_net(0, 10, 2, 11),
+                DomainSdf::Analytic(AnalyticSdf::unit_cube()),
+            ),
+        )],
+        "fourier_value_net_in_a_neural_octahedron" => vec![case(
+            "fourier_value_net_in_a_neural_octahedron",
+            net_scene(value_net(4, 8, 1, 12), DomainSdf::Net(octahedron_net(13))),
+        )],
+        _ => analytic_scenes()
+            .into_iter()
+            .map(|(name, scene)| Case {
+                name,
+                scene,
+                size: 96,
+                min_hits: 0.02,
+            })
+            .collect(),
+    }
+}
+
+/// One `#[test]` per parity scene, each calling `$check(name, scene, size, min_hits)`.
+#[allow(unused_macros, reason = "cuda_host.rs runs the scenes its own way")]
+macro_rules! parity_tests {
+    ($check:ident) => {
+        parity_tests!($check; tangle, value_net_in_the_cube,
+            fourier_value_net_in_a_neural_octahedron, analytic_stand_ins_match_the_cpu);
+    };
+    ($check:ident; $($name:ident),*) => {
+        $(
+            #[test]
+            fn $name() {
+                for c in parity::cases(stringify!($name)) {
+                    $check(c.name, &c.scene, c.size, c.min_hits);
+                }
+            }
+        )*
+    };
+}
+
 /// The analytic stand-ins: a Gaussian bump in a torus minus a box, and a radial field in a union
 /// of spheres cut by a slab.
 pub fn analytic_scenes() -> [(&'static str, Scene); 2] {

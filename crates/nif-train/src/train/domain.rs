@@ -10,8 +10,8 @@ use nif_core::nets::LayerLayout;
 use nif_core::{DomainNet, DomainNetSpec};
 
 use super::gemm::{Mat, MatMut, gemm};
-use super::simd;
 use super::{ChunkModel, fill_rows};
+use super::{backprop, simd};
 
 /// The shape of a domain network as the trainer sees it, with the offsets of each layer in the
 /// flat parameter vector ([`DomainNetSpec::layers`]: hidden layer `i` is `layers[i]`, the output
@@ -114,14 +114,7 @@ impl ChunkModel for DomainModel {
     }
 
     fn load(&self, s: &mut DomainScratch, points: &[[f32; 3]], targets: &[f32], idx: &[u32]) {
-        let n = idx.len();
-        for (j, &i) in idx.iter().enumerate() {
-            let p = points[i as usize];
-            for (c, &v) in p.iter().enumerate() {
-                s.x[c * n + j] = v;
-            }
-            s.targets[j] = targets[i as usize];
-        }
+        backprop::gather(points, targets, idx, &mut s.x, &mut s.targets);
     }
 
     #[cfg(test)]
@@ -141,34 +134,12 @@ impl ChunkModel for DomainModel {
         let (q, p) = (self.spec.width, self.spec.hidden_layers);
         let qn = q * n;
         self.forward(theta, s, n);
-        let mut sq = 0.0f64;
-        for (y, &t) in s.y[..n].iter_mut().zip(&s.targets[..n]) {
-            let r = *y - t;
-            sq += f64::from(r) * f64::from(r);
-            *y = 2.0 * scale * r;
-        }
+        let sq = backprop::residuals(&mut s.y[..n], &s.targets[..n], scale);
         let dy = &s.y[..n];
         let out = &self.layers[p];
-        {
-            let (gw, gb) = out.split_mut(grad);
-            gemm(
-                1.0,
-                Mat::rm(dy, 1, n),
-                Mat::rm(&s.h[p - 1][..qn], q, n).t(),
-                0.0,
-                MatMut::rm(gw, 1, q),
-            );
-            simd::row_sums(dy, n, gb);
-        }
-        gemm(
-            1.0,
-            Mat::rm(&theta[out.weight_range()], 1, q).t(),
-            Mat::rm(dy, 1, n),
-            0.0,
-            MatMut::rm(&mut s.g[..qn], q, n),
-        );
+        backprop::weight_gradient(out, grad, dy, &s.h[p - 1][..qn], n);
+        backprop::input_gradient(out, theta, dy, 0.0, &mut s.g[..qn], n);
         for (i, layer) in self.layers[..p].iter().enumerate().rev() {
-            let k = layer.inputs;
             let dz = &mut s.g[..qn];
             simd::relu_backward(dz, &s.h[i][..qn]);
             let x: &[f32] = if i == 0 {
@@ -176,24 +147,9 @@ impl ChunkModel for DomainModel {
             } else {
                 &s.h[i - 1][..qn]
             };
-            let (gw, gb) = layer.split_mut(grad);
-            gemm(
-                1.0,
-                Mat::rm(dz, q, n),
-                Mat::rm(x, k, n).t(),
-                0.0,
-                MatMut::rm(gw, q, k),
-            );
-            simd::row_sums(dz, n, gb);
+            backprop::weight_gradient(layer, grad, dz, x, n);
             if i > 0 {
-                let w = &theta[layer.weight_range()];
-                gemm(
-                    1.0,
-                    Mat::rm(w, q, k).t(),
-                    Mat::rm(dz, q, n),
-                    0.0,
-                    MatMut::rm(&mut s.g2[..qn], k, n),
-                );
+                backprop::input_gradient(layer, theta, dz, 0.0, &mut s.g2[..qn], n);
                 std::mem::swap(&mut s.g, &mut s.g2);
             }
         }

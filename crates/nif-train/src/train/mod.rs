@@ -20,6 +20,7 @@
 //! sphere's radius; every loss, error and PSNR here is in those normalised units. PSNR is
 //! `20·log10(2) − 10·log10(mse)` (the peak-to-peak range of [−1, 1] is 2).
 
+mod backprop;
 mod checkpoint;
 mod domain;
 mod gemm;

@@ -23,8 +23,8 @@ use nif_core::nets::{ValueLayout, fourier_frequency};
 use nif_core::{ValueNet, ValueNetSpec};
 
 use super::gemm::{Mat, MatMut, gemm};
-use super::simd;
 use super::{ChunkModel, fill_rows};
+use super::{backprop, simd};
 
 /// The shape of a value network as the trainer sees it, with the offsets of each layer in the
 /// flat parameter vector ([`ValueNetSpec::layout`]).
@@ -205,14 +205,7 @@ impl ChunkModel for ValueModel {
     }
 
     fn load(&self, s: &mut ValueScratch, points: &[[f32; 3]], targets: &[f32], idx: &[u32]) {
-        let n = idx.len();
-        for (j, &i) in idx.iter().enumerate() {
-            let p = points[i as usize];
-            for (c, &v) in p.iter().enumerate() {
-                s.coords[c * n + j] = v;
-            }
-            s.targets[j] = targets[i as usize];
-        }
+        backprop::gather(points, targets, idx, &mut s.coords, &mut s.targets);
     }
 
     #[cfg(test)]
@@ -229,99 +222,30 @@ impl ChunkModel for ValueModel {
         scale: f32,
         grad: &mut [f32],
     ) -> f64 {
-        let (n_in, m, l) = (self.n_in, self.m, self.spec.blocks);
+        let (m, l) = (self.m, self.spec.blocks);
         let mn = m * n;
         self.forward(theta, s, n);
         // dy = 2·scale·(y − t); the squared residuals are summed in f64, in point order.
-        let mut sq = 0.0f64;
-        for (y, &t) in s.y[..n].iter_mut().zip(&s.targets[..n]) {
-            let r = *y - t;
-            sq += f64::from(r) * f64::from(r);
-            *y = 2.0 * scale * r;
-        }
+        let sq = backprop::residuals(&mut s.y[..n], &s.targets[..n], scale);
         let dy = &s.y[..n];
         let out = &self.layout.out;
-        let wo = &theta[out.weight_range()];
-        {
-            let (gw, gb) = out.split_mut(grad);
-            let hl = &s.h[l][..mn];
-            gemm(
-                1.0,
-                Mat::rm(dy, 1, n),
-                Mat::rm(hl, m, n).t(),
-                0.0,
-                MatMut::rm(gw, 1, m),
-            );
-            simd::row_sums(dy, n, &mut gb[..1]);
-        }
+        backprop::weight_gradient(out, grad, dy, &s.h[l][..mn], n);
         // g = W_outᵀ dy: an outer product.
-        let g = &mut s.g[..mn];
-        gemm(
-            1.0,
-            Mat::rm(wo, 1, m).t(),
-            Mat::rm(dy, 1, n),
-            0.0,
-            MatMut::rm(g, m, n),
-        );
+        backprop::input_gradient(out, theta, dy, 0.0, &mut s.g[..mn], n);
         for (k, block) in self.layout.blocks.iter().enumerate().rev() {
             let (a, b) = (&block.a, &block.b);
-            let wa = &theta[a.weight_range()];
-            let wb = &theta[b.weight_range()];
-            let h = &s.h[k][..mn];
-            let sk = &s.s[k][..mn];
             let dz = &mut s.dz[..mn];
             simd::mul_into(dz, &s.g[..mn], &s.cb[k][..mn], 0.5);
-            {
-                let (gw, gb) = b.split_mut(grad);
-                gemm(
-                    1.0,
-                    Mat::rm(dz, m, n),
-                    Mat::rm(sk, m, n).t(),
-                    0.0,
-                    MatMut::rm(gw, m, m),
-                );
-                simd::row_sums(dz, n, gb);
-            }
+            backprop::weight_gradient(b, grad, dz, &s.s[k][..mn], n);
             let ds = &mut s.ds[..mn];
-            gemm(
-                1.0,
-                Mat::rm(wb, m, m).t(),
-                Mat::rm(dz, m, n),
-                0.0,
-                MatMut::rm(ds, m, n),
-            );
+            backprop::input_gradient(b, theta, dz, 0.0, ds, n);
             simd::mul_in_place(ds, &s.ca[k][..mn]);
-            {
-                let (gw, gb) = a.split_mut(grad);
-                gemm(
-                    1.0,
-                    Mat::rm(ds, m, n),
-                    Mat::rm(h, m, n).t(),
-                    0.0,
-                    MatMut::rm(gw, m, m),
-                );
-                simd::row_sums(ds, n, gb);
-            }
-            gemm(
-                1.0,
-                Mat::rm(wa, m, m).t(),
-                Mat::rm(ds, m, n),
-                0.5,
-                MatMut::rm(&mut s.g[..mn], m, n),
-            );
+            backprop::weight_gradient(a, grad, ds, &s.h[k][..mn], n);
+            backprop::input_gradient(a, theta, ds, 0.5, &mut s.g[..mn], n);
         }
         let dz = &mut s.g[..mn];
         simd::mul_in_place(dz, &s.c0[..mn]);
-        let first = &self.layout.first;
-        let (gw, gb) = first.split_mut(grad);
-        gemm(
-            1.0,
-            Mat::rm(dz, m, n),
-            Mat::rm(&s.x0, n_in, n).t(),
-            0.0,
-            MatMut::rm(gw, m, n_in),
-        );
-        simd::row_sums(dz, n, gb);
+        backprop::weight_gradient(&self.layout.first, grad, dz, &s.x0, n);
         sq
     }
 }

@@ -74,6 +74,13 @@ pub(crate) fn run(a: &InfoArgs) -> Result<()> {
         s.iso, s.lipschitz, s.step_delta
     );
     println!("precision: {:?}", file.meta.precision);
+    if let Some(q) = &file.meta.quantisation {
+        println!(
+            "quantised: {}-bit codebooks for {}",
+            q.bits,
+            q.layers.join(", ")
+        );
+    }
     for (k, v) in [
         ("provenance", &file.meta.provenance),
         ("training", &file.meta.training),

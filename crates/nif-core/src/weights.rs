@@ -17,28 +17,67 @@
 //! [`DomainNetSpec::layers`], in `flat_params` order): the network, then
 //! [`LayerName::path`](crate::nets::LayerName::path). An analytic role has no tensors.
 //!
+//! **Quantised weights** (format version 2). A layer named in the metadata's
+//! `quantisation.layers` stores its weight matrix as a codebook and one index per weight, as
+//! NeurComp does (k-means per matrix, at most 2^b entries at b bits). A network with a quantised
+//! layer is stored packed, since every tensor costs about 90 bytes of header and its biases are
+//! a few dozen bytes each:
+//!
+//! | tensor | dtype | shape |
+//! |---|---|---|
+//! | `{net}.{layer}.weight` of each layer not quantised | `precision` | `[outputs, inputs]` |
+//! | `{net}.biases`: every layer's bias, in layer order | `precision` | `[Σ outputs]` |
+//! | `{net}.codebooks`: each quantised layer's codebook, in layer order | `precision` | `[Σ k]` |
+//! | `{net}.indices`: each quantised layer's indices, in layer order | `U8` | `[Σ ⌈outputs·inputs·b / 8⌉]` |
+//!
+//! (`{net}` is `value` or `domain`.) A codebook holds `k` entries, 1 ≤ k ≤ 2^b, strictly
+//! increasing; the `k` of each quantised layer is in `quantisation.codebook_sizes`, in the order
+//! of `quantisation.layers`, which lists the layers in the networks' order (value, then domain).
+//! Each layer's indices start on a byte boundary; index `i` (row-major, as the weight tensor)
+//! occupies bits `i·b … i·b + b − 1` of the layer's bytes read as one little-endian bit stream
+//! (bit `j` is bit `j mod 8` of byte `⌊j/8⌋`); the bits after its last index are zero, and every
+//! index is below its `k`. A network without a quantised layer keeps the per-layer weight and
+//! bias tensors above. Loading looks each index up in its codebook, so every backend sees an
+//! ordinary f32 network (dequantised at load). Writing takes the codebook from the weights
+//! themselves: a quantised layer must hold at most 2^b distinct values, each exact at
+//! `precision` (the trainer's quantisation-aware fine-tune, `nif_train::train::quantise`, leaves
+//! them so), so a file read and written again is the same bytes.
+//!
 //! The safetensors metadata map holds one key, `"nif"`, whose value is a JSON document:
 //!
 //! ```json
-//! { "format_version": 1,
+//! { "format_version": 2,
 //!   "value":  {"kind": "neural", "fourier": 10, "width": 17, "blocks": 2, "omega0": 30.0},
 //!   "domain": {"kind": "analytic", "sdf": {"kind": "box", "centre": [0,0,0], "half_extents": [1,1,1]}},
 //!   "normalisation": {"centre": [0,0,0], "radius": 1.7, "vmin": -0.75, "vmax": 0.0},
 //!   "iso": -0.4, "lipschitz": 16.0, "step_delta": 0.0045,
-//!   "precision": "f32",
+//!   "precision": "f16",
+//!   "quantisation": {"bits": 8,
+//!                    "layers": ["value.blocks.0.a", "value.blocks.0.b", "value.blocks.1.a",
+//!                               "value.blocks.1.b"],
+//!                    "codebook_sizes": [256, 256, 255, 256]},
 //!   "provenance": {"source": "tangle.vti", "samples": 16777216, "created_by": "nif 0.1.0"},
 //!   "training": {}, "metrics": {"psnr_db": 48.6} }
 //! ```
 //!
+//! **Versions.** This build writes version 2 and reads versions 1 and 2. Version 1 is version 2
+//! without optional sections. Version 2's optional sections are top-level keys that may be
+//! absent (absent = none): today only `quantisation`; a later section (per-brick Lipschitz
+//! bounds, say) is one more entry of [`OPTIONAL_SECTIONS`], one more `Option` field of `Header`
+//! parsed in `parse_header`, so files without it stay valid version 2 files. Tensors a section
+//! adds must be claimed by that section (added to `expected` in [`NifFile::from_bytes`]), or
+//! loading reports them as unexpected.
+//!
 //! Choices made here, where `docs/DESIGN.md` is silent:
 //! - Loading is strict. Every tensor is checked for presence, dtype, shape and finiteness; a tensor
 //!   the architecture does not name, an unknown top-level metadata key (a misspelt key must not be
-//!   silently ignored), or a tensor whose dtype disagrees with `"precision"` is an error. Free-form
-//!   data belongs in `provenance`, `training` and `metrics`, which must be JSON objects.
+//!   silently ignored), or a float tensor whose dtype disagrees with `"precision"` is an error.
+//!   Free-form data belongs in `provenance`, `training` and `metrics`, which must be JSON objects.
 //! - Extra keys in the safetensors metadata map besides `"nif"` are ignored, so other tools may
 //!   annotate the file.
 //! - Writing validates the scene first and refuses to write a file it could not read back (a NaN
-//!   weight, or an f32 weight that overflows f16).
+//!   weight, an f32 weight that overflows f16, a quantised layer with more distinct values than
+//!   its codebook holds).
 //! - [`NifFile::write`] is atomic: a temporary file in the target's directory, fsync, rename.
 
 use std::collections::{HashMap, HashSet};
@@ -54,8 +93,14 @@ use crate::nets::{Dense, DomainNet, DomainNetSpec, LayerLayout, ValueNet, ValueN
 use crate::scene::{DomainSdf, Normalisation, Scene, ValueField};
 use crate::{Error, Result};
 
-/// The version of the metadata document this build writes, and the only one it reads.
-pub const FORMAT_VERSION: u32 = 1;
+/// The version of the metadata document this build writes.
+pub const FORMAT_VERSION: u32 = 2;
+
+/// The versions of the metadata document this build reads.
+pub const READABLE_VERSIONS: [u32; 2] = [1, 2];
+
+/// The optional top-level sections of a version-2 document (absent = none).
+pub const OPTIONAL_SECTIONS: [&str; 1] = ["quantisation"];
 
 /// The key of the safetensors metadata map that holds the nif JSON document.
 pub const METADATA_KEY: &str = "nif";
@@ -91,6 +136,15 @@ impl Precision {
         }
     }
 
+    /// `v` as this precision stores it: itself for f32, rounded to the nearest f16 for f16 (±∞
+    /// beyond f16's range, which writing refuses).
+    pub fn round(self, v: f32) -> f32 {
+        match self {
+            Self::F32 => v,
+            Self::F16 => f16::from_f32(v).to_f32(),
+        }
+    }
+
     fn dtype(self) -> Dtype {
         match self {
             Self::F32 => Dtype::F32,
@@ -106,6 +160,92 @@ impl Precision {
     }
 }
 
+/// Which weight matrices are stored as b-bit indices into a per-matrix codebook (module docs,
+/// "Quantised weights").
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Quantisation {
+    /// Bits per index, 1..=[`Self::MAX_BITS`]; a codebook holds at most 2^bits entries.
+    pub bits: u32,
+    /// The quantised layers by tensor prefix (`value.blocks.0.a`, `domain.hidden.1`).
+    pub layers: Vec<String>,
+}
+
+impl Quantisation {
+    /// The widest index this build writes and reads.
+    pub const MAX_BITS: u32 = 12;
+
+    /// NeurComp's choice at `bits`: every layer but the first and the last of each network
+    /// (those, and every bias, stay at the file's float precision).
+    pub fn hidden(bits: u32, value: Option<&ValueNetSpec>, domain: Option<&DomainNetSpec>) -> Self {
+        let mut layers = Vec::new();
+        let mut inner = |slots: Vec<LayerSlot>| {
+            let n = slots.len();
+            layers.extend(
+                slots
+                    .into_iter()
+                    .enumerate()
+                    .filter(|(i, _)| *i > 0 && *i + 1 < n)
+                    .map(|(_, s)| s.prefix),
+            );
+        };
+        if let Some(v) = value {
+            inner(value_slots(v));
+        }
+        if let Some(d) = domain {
+            inner(domain_slots(d));
+        }
+        Self { bits, layers }
+    }
+
+    /// The entries a codebook may hold: 2^bits.
+    pub fn capacity(&self) -> usize {
+        1usize << self.bits.min(Self::MAX_BITS)
+    }
+
+    /// Whether the layer with tensor prefix `prefix` is quantised.
+    pub fn quantises(&self, prefix: &str) -> bool {
+        self.layers.iter().any(|l| l == prefix)
+    }
+
+    /// Bytes of the bit-packed indices of `weights` weights.
+    pub fn index_bytes(&self, weights: usize) -> usize {
+        (weights * self.bits as usize).div_ceil(8)
+    }
+
+    fn validate(&self) -> std::result::Result<(), String> {
+        if !(1..=Self::MAX_BITS).contains(&self.bits) {
+            return Err(format!(
+                "quantisation bits {} outside 1..={}",
+                self.bits,
+                Self::MAX_BITS
+            ));
+        }
+        let mut seen = HashSet::new();
+        if let Some(dup) = self.layers.iter().find(|l| !seen.insert(l.as_str())) {
+            return Err(format!("quantisation names layer {dup} twice"));
+        }
+        Ok(())
+    }
+}
+
+/// The tensor-name prefix (`value.first`, `value.blocks.0.a`, …) and layout of every layer of a
+/// value network, in `flat_params` order: how [`Quantisation::layers`] names them.
+pub fn value_layer_names(spec: &ValueNetSpec) -> Vec<(String, LayerLayout)> {
+    value_slots(spec)
+        .into_iter()
+        .map(|s| (s.prefix, s.layer))
+        .collect()
+}
+
+/// As [`value_layer_names`], for a domain network (`domain.hidden.0`, …, `domain.out`).
+pub fn domain_layer_names(spec: &DomainNetSpec) -> Vec<(String, LayerLayout)> {
+    domain_slots(spec)
+        .into_iter()
+        .map(|s| (s.prefix, s.layer))
+        .collect()
+}
+
 /// Everything in a weight file that is not the scene itself.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Metadata {
@@ -116,19 +256,22 @@ pub struct Metadata {
     pub training: serde_json::Value,
     /// Measured quality, e.g. `psnr_db` (a JSON object, free-form).
     pub metrics: serde_json::Value,
-    /// How the weights are stored.
+    /// How the float tensors (and codebooks) are stored.
     pub precision: Precision,
+    /// Which weight matrices are stored as codebook indices (`None`: all as floats).
+    pub quantisation: Option<Quantisation>,
 }
 
 impl Metadata {
-    /// Metadata with the given precision, `provenance = {"created_by": "nif <version>"}` and
-    /// empty `training` and `metrics`.
+    /// Metadata with the given precision, no quantisation, `provenance = {"created_by": "nif
+    /// <version>"}` and empty `training` and `metrics`.
     pub fn new(precision: Precision) -> Self {
         Self {
             provenance: serde_json::json!({ "created_by": created_by() }),
             training: empty_object(),
             metrics: empty_object(),
             precision,
+            quantisation: None,
         }
     }
 }
@@ -173,6 +316,45 @@ enum DomainHeader {
     Analytic { sdf: AnalyticSdf },
 }
 
+/// [`Quantisation`] as the metadata document holds it: with the codebook size of each layer, in
+/// the order of `layers`.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct QuantisationDoc {
+    bits: u32,
+    layers: Vec<String>,
+    codebook_sizes: Vec<usize>,
+}
+
+impl QuantisationDoc {
+    fn validate(&self) -> std::result::Result<Quantisation, String> {
+        let q = Quantisation {
+            bits: self.bits,
+            layers: self.layers.clone(),
+        };
+        q.validate()?;
+        if self.codebook_sizes.len() != self.layers.len() {
+            return Err(format!(
+                "{} codebook sizes for {} layers",
+                self.codebook_sizes.len(),
+                self.layers.len()
+            ));
+        }
+        if let Some(k) = self
+            .codebook_sizes
+            .iter()
+            .find(|k| !(1..=q.capacity()).contains(*k))
+        {
+            return Err(format!(
+                "a codebook of {k} entries; {} bits allow 1 to {}",
+                q.bits,
+                q.capacity()
+            ));
+        }
+        Ok(q)
+    }
+}
+
 /// The JSON document under the `"nif"` metadata key. Written with serde; read field by field by
 /// [`parse_header`], so that every error names the field it is about.
 #[derive(Serialize)]
@@ -185,6 +367,8 @@ struct Header {
     lipschitz: f32,
     step_delta: f32,
     precision: Precision,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    quantisation: Option<QuantisationDoc>,
     provenance: serde_json::Value,
     training: serde_json::Value,
     metrics: serde_json::Value,
@@ -202,15 +386,15 @@ fn parse_header(doc: serde_json::Value, bad: &Problem<'_>) -> Result<Header> {
     let version = map
         .remove("format_version")
         .ok_or_else(|| bad.err("the metadata has no format_version"))?;
-    match version.as_u64() {
-        Some(v) if v == u64::from(FORMAT_VERSION) => {}
+    let version = match version.as_u64().and_then(|v| u32::try_from(v).ok()) {
+        Some(v) if READABLE_VERSIONS.contains(&v) => v,
         _ => {
             return Err(bad.err(format!(
-                "format_version {version} is not supported; this build of nif reads version \
-                 {FORMAT_VERSION} only (a newer nif may read it)"
+                "format_version {version} is not supported; this build of nif reads versions \
+                 {READABLE_VERSIONS:?} (a newer nif may read it)"
             )));
         }
-    }
+    };
     fn take<T: serde::de::DeserializeOwned>(
         map: &mut serde_json::Map<String, serde_json::Value>,
         key: &str,
@@ -233,7 +417,7 @@ fn parse_header(doc: serde_json::Value, bad: &Problem<'_>) -> Result<Header> {
         }
     }
     let header = Header {
-        format_version: FORMAT_VERSION,
+        format_version: version,
         value: take(&mut map, "value", bad)?,
         domain: take(&mut map, "domain", bad)?,
         normalisation: take(&mut map, "normalisation", bad)?,
@@ -241,6 +425,23 @@ fn parse_header(doc: serde_json::Value, bad: &Problem<'_>) -> Result<Header> {
         lipschitz: take(&mut map, "lipschitz", bad)?,
         step_delta: take(&mut map, "step_delta", bad)?,
         precision: take(&mut map, "precision", bad)?,
+        // Optional sections (OPTIONAL_SECTIONS) exist from version 2 on; in a version-1 document
+        // they are unknown keys.
+        quantisation: match map.remove("quantisation") {
+            Some(v) if version >= 2 => {
+                let q: QuantisationDoc = serde_json::from_value(v)
+                    .map_err(|e| bad.err(format!("metadata quantisation: {e}")))?;
+                q.validate()
+                    .map_err(|e| bad.err(format!("metadata quantisation: {e}")))?;
+                Some(q)
+            }
+            Some(_) => {
+                return Err(bad.err(
+                    "metadata key \"quantisation\" is not part of format_version 1".to_string(),
+                ));
+            }
+            None => None,
+        },
         provenance: free_form(&mut map, "provenance", bad)?,
         training: free_form(&mut map, "training", bad)?,
         metrics: free_form(&mut map, "metrics", bad)?,
@@ -300,6 +501,7 @@ fn domain_slots(spec: &DomainNetSpec) -> Vec<LayerSlot> {
 /// A tensor ready to be serialised.
 struct OwnedTensor {
     name: String,
+    dtype: Dtype,
     shape: Vec<usize>,
     data: Vec<u8>,
 }
@@ -333,46 +535,164 @@ fn encode_tensor(
             data
         }
     };
-    Ok(OwnedTensor { name, shape, data })
+    Ok(OwnedTensor {
+        name,
+        dtype: precision.dtype(),
+        shape,
+        data,
+    })
 }
 
-fn encode_layers<'a>(
+/// The codebook (distinct values, ascending) of a quantised weight matrix, and its indices
+/// appended to `packed` (bit-packed from a byte boundary). Fails when the weights hold more
+/// distinct values than `q` allows, or a value `precision` cannot store exactly: the file would
+/// not read back as the network written.
+fn encode_quantised(
+    slot: &LayerSlot,
+    weight: &[f32],
+    q: &Quantisation,
+    precision: Precision,
+    packed: &mut Vec<u8>,
+) -> Result<Vec<f32>> {
+    if let Some((i, v)) = weight.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        return Err(Error::InvalidNetwork(format!(
+            "tensor {} holds a non-finite parameter {v} at index {i}; refusing to write it",
+            slot.weight_name()
+        )));
+    }
+    let mut codebook: Vec<f32> = weight.to_vec();
+    codebook.sort_unstable_by(f32::total_cmp);
+    codebook.dedup_by(|a, b| a.to_bits() == b.to_bits());
+    if codebook.len() > q.capacity() {
+        return Err(Error::InvalidNetwork(format!(
+            "layer {} holds {} distinct weights, more than a {}-bit codebook's {}: quantise the \
+             network before writing it (nif_train::train::quantise)",
+            slot.prefix,
+            codebook.len(),
+            q.bits,
+            q.capacity()
+        )));
+    }
+    if let Some(v) = codebook
+        .iter()
+        .find(|v| precision.round(**v).to_bits() != v.to_bits())
+    {
+        return Err(Error::InvalidNetwork(format!(
+            "layer {}: codebook value {v} is not exact at {}; round the codebook to the file's \
+             precision before writing",
+            slot.prefix,
+            precision.name()
+        )));
+    }
+    let bits = q.bits as usize;
+    let start = packed.len();
+    packed.resize(start + q.index_bytes(weight.len()), 0);
+    for (i, w) in weight.iter().enumerate() {
+        // Present by construction; total_cmp orders exactly as the sort above.
+        let index = codebook
+            .binary_search_by(|c| c.total_cmp(w))
+            .unwrap_or_default();
+        for b in 0..bits {
+            if index >> b & 1 == 1 {
+                let j = i * bits + b;
+                packed[start + j / 8] |= 1 << (j % 8);
+            }
+        }
+    }
+    Ok(codebook)
+}
+
+/// Checks a layer's weights and biases against its slot.
+fn check_layer(slot: &LayerSlot, layer: &Dense) -> Result<()> {
+    let want = &slot.layer;
+    if layer.inputs != want.inputs
+        || layer.outputs != want.outputs
+        || layer.weight.len() != want.macs()
+        || layer.bias.len() != want.outputs
+    {
+        return Err(Error::InvalidNetwork(format!(
+            "layer {} is {}→{} with {} weights and {} biases, but its network's spec says \
+             {}→{}",
+            slot.prefix,
+            layer.inputs,
+            layer.outputs,
+            layer.weight.len(),
+            layer.bias.len(),
+            want.inputs,
+            want.outputs
+        )));
+    }
+    Ok(())
+}
+
+/// The tensor names of a network `net` (`value`, `domain`) stored with quantised layers: every
+/// bias, every codebook and every index stream in one tensor each.
+fn packed_names(net: &str) -> [String; 3] {
+    [
+        format!("{net}.biases"),
+        format!("{net}.codebooks"),
+        format!("{net}.indices"),
+    ]
+}
+
+/// Encodes the tensors of network `net` (`slots` and `layers` in `flat_params` order). Without a
+/// quantised layer, a weight and a bias tensor per layer; with one, a weight tensor per float
+/// layer and the three packed tensors ([`packed_names`]), appending each quantised layer's
+/// codebook size to `codebook_sizes`.
+fn encode_network<'a>(
+    net: &str,
     slots: &[LayerSlot],
     layers: impl Iterator<Item = &'a Dense>,
     precision: Precision,
+    quantisation: Option<&Quantisation>,
+    codebook_sizes: &mut Vec<usize>,
     out: &mut Vec<OwnedTensor>,
 ) -> Result<()> {
+    let layers: Vec<&Dense> = layers.collect();
+    let quantised = |slot: &LayerSlot| quantisation.filter(|q| q.quantises(&slot.prefix));
+    let packed = slots.iter().any(|s| quantised(s).is_some());
+    let (mut biases, mut codebooks, mut indices) = (Vec::new(), Vec::new(), Vec::new());
     for (slot, layer) in slots.iter().zip(layers) {
-        let want = &slot.layer;
-        if layer.inputs != want.inputs
-            || layer.outputs != want.outputs
-            || layer.weight.len() != want.macs()
-            || layer.bias.len() != want.outputs
-        {
-            return Err(Error::InvalidNetwork(format!(
-                "layer {} is {}→{} with {} weights and {} biases, but its network's spec says \
-                 {}→{}",
-                slot.prefix,
-                layer.inputs,
-                layer.outputs,
-                layer.weight.len(),
-                layer.bias.len(),
-                want.inputs,
-                want.outputs
-            )));
+        check_layer(slot, layer)?;
+        match quantised(slot) {
+            Some(q) => {
+                let cb = encode_quantised(slot, &layer.weight, q, precision, &mut indices)?;
+                codebook_sizes.push(cb.len());
+                codebooks.extend(cb);
+            }
+            None => out.push(encode_tensor(
+                slot.weight_name(),
+                slot.weight_shape(),
+                &layer.weight,
+                precision,
+            )?),
         }
+        if packed {
+            biases.extend_from_slice(&layer.bias);
+        } else {
+            out.push(encode_tensor(
+                slot.bias_name(),
+                vec![slot.layer.outputs],
+                &layer.bias,
+                precision,
+            )?);
+        }
+    }
+    if packed {
+        let [b, c, i] = packed_names(net);
+        out.push(encode_tensor(b, vec![biases.len()], &biases, precision)?);
         out.push(encode_tensor(
-            slot.weight_name(),
-            slot.weight_shape(),
-            &layer.weight,
+            c,
+            vec![codebooks.len()],
+            &codebooks,
             precision,
         )?);
-        out.push(encode_tensor(
-            slot.bias_name(),
-            vec![want.outputs],
-            &layer.bias,
-            precision,
-        )?);
+        out.push(OwnedTensor {
+            name: i,
+            dtype: Dtype::U8,
+            shape: vec![indices.len()],
+            data: indices,
+        });
     }
     Ok(())
 }
@@ -395,16 +715,27 @@ impl Problem<'_> {
 struct TensorReader<'a, 'data> {
     tensors: &'a SafeTensors<'data>,
     precision: Precision,
+    quantisation: Option<&'a Quantisation>,
     bad: &'a Problem<'a>,
 }
 
 impl TensorReader<'_, '_> {
-    fn read(&self, name: &str, shape: &[usize], what: &str) -> Result<Vec<f32>> {
-        let view = self.tensors.tensor(name).map_err(|_| {
+    fn view(&self, name: &str, what: &str) -> Result<TensorView<'_>> {
+        self.tensors.tensor(name).map_err(|_| {
             self.bad.err(format!(
                 "missing tensor {name} (the metadata describes {what})"
             ))
-        })?;
+        })
+    }
+
+    /// The values of a float tensor at the file's precision, checked finite; checked against
+    /// `shape` too, where given, after the dtype (a wrong dtype explains a wrong size best).
+    fn floats(
+        &self,
+        name: &str,
+        view: &TensorView<'_>,
+        shape: Option<(&[usize], &str)>,
+    ) -> Result<Vec<f32>> {
         let dtype = view.dtype();
         if dtype != Dtype::F32 && dtype != Dtype::F16 {
             return Err(self.bad.err(format!(
@@ -417,7 +748,9 @@ impl TensorReader<'_, '_> {
                 self.precision.name()
             )));
         }
-        if view.shape() != shape {
+        if let Some((shape, what)) = shape
+            && view.shape() != shape
+        {
             return Err(self.bad.err(format!(
                 "tensor {name} has shape {:?}, expected {shape:?} for {what}",
                 view.shape()
@@ -434,7 +767,7 @@ impl TensorReader<'_, '_> {
                 .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
                 .collect(),
         };
-        let expected: usize = shape.iter().product();
+        let expected: usize = view.shape().iter().product();
         if values.len() != expected {
             // safetensors checks sizes against shapes; this guards the decoding above.
             return Err(self.bad.err(format!(
@@ -450,16 +783,133 @@ impl TensorReader<'_, '_> {
         Ok(values)
     }
 
-    fn layer(&self, slot: &LayerSlot, what: &str) -> Result<Dense> {
-        let (inputs, outputs) = (slot.layer.inputs, slot.layer.outputs);
-        let weight = self.read(&slot.weight_name(), &slot.weight_shape(), what)?;
-        let bias = self.read(&slot.bias_name(), &[outputs], what)?;
-        Ok(Dense {
-            inputs,
-            outputs,
-            weight,
-            bias,
-        })
+    fn read(&self, name: &str, shape: &[usize], what: &str) -> Result<Vec<f32>> {
+        let view = self.view(name, what)?;
+        self.floats(name, &view, Some((shape, what)))
+    }
+
+    /// A quantised weight matrix of `slot`: its `k`-entry codebook `codebook` looked up at each
+    /// index of the stream that starts at `indices[0]`.
+    fn quantised(
+        &self,
+        slot: &LayerSlot,
+        q: &Quantisation,
+        codebook: &[f32],
+        indices: &[u8],
+        name: &str,
+    ) -> Result<Vec<f32>> {
+        let k = codebook.len();
+        if let Some(i) = (1..k).find(|&i| codebook[i - 1].total_cmp(&codebook[i]).is_ge()) {
+            return Err(self.bad.err(format!(
+                "the codebook of layer {} is not strictly increasing at entry {i} ({} then {})",
+                slot.prefix,
+                codebook[i - 1],
+                codebook[i]
+            )));
+        }
+        let n = slot.layer.macs();
+        let bits = q.bits as usize;
+        let bit = |j: usize| usize::from(indices[j / 8] >> (j % 8) & 1);
+        let mut weight = Vec::with_capacity(n);
+        for i in 0..n {
+            let index = (0..bits).fold(0, |acc, b| acc | bit(i * bits + b) << b);
+            let Some(&w) = codebook.get(index) else {
+                return Err(self.bad.err(format!(
+                    "tensor {name}: index {index} of weight {i} of layer {} is past its \
+                     {k}-entry codebook",
+                    slot.prefix
+                )));
+            };
+            weight.push(w);
+        }
+        if (n * bits..8 * q.index_bytes(n)).any(|j| bit(j) == 1) {
+            return Err(self.bad.err(format!(
+                "tensor {name}: the bits after the last index of layer {} must be zero",
+                slot.prefix
+            )));
+        }
+        Ok(weight)
+    }
+
+    /// The layers of network `net` and the names of the tensors that held them. `sizes` are the
+    /// codebook sizes of its quantised layers, in order (from the metadata).
+    fn network(
+        &self,
+        net: &str,
+        slots: &[LayerSlot],
+        sizes: &[usize],
+        what: &str,
+    ) -> Result<(Vec<Dense>, Vec<String>)> {
+        let q = self
+            .quantisation
+            .filter(|q| slots.iter().any(|s| q.quantises(&s.prefix)));
+        let mut names = Vec::new();
+        let mut layers = Vec::with_capacity(slots.len());
+        let Some(q) = q else {
+            for slot in slots {
+                let weight = self.read(&slot.weight_name(), &slot.weight_shape(), what)?;
+                let bias = self.read(&slot.bias_name(), &[slot.layer.outputs], what)?;
+                names.extend([slot.weight_name(), slot.bias_name()]);
+                layers.push(Dense {
+                    inputs: slot.layer.inputs,
+                    outputs: slot.layer.outputs,
+                    weight,
+                    bias,
+                });
+            }
+            return Ok((layers, names));
+        };
+        let [bn, cn, iname] = packed_names(net);
+        let quantised: Vec<&LayerSlot> = slots.iter().filter(|s| q.quantises(&s.prefix)).collect();
+        let total_bias: usize = slots.iter().map(|s| s.layer.outputs).sum();
+        let biases = self.read(&bn, &[total_bias], what)?;
+        let total_cb: usize = sizes.iter().sum();
+        let codebooks = self.read(&cn, &[total_cb], what)?;
+        let view = self.view(&iname, what)?;
+        let total_idx: usize = quantised
+            .iter()
+            .map(|s| q.index_bytes(s.layer.macs()))
+            .sum();
+        if view.dtype() != Dtype::U8 || view.shape() != [total_idx] {
+            return Err(self.bad.err(format!(
+                "tensor {iname} is {} {:?}; the indices of {} quantised layers of {} bits are U8 \
+                 [{total_idx}] for {what}",
+                view.dtype(),
+                view.shape(),
+                quantised.len(),
+                q.bits
+            )));
+        }
+        let indices = view.data();
+        names.extend([bn, cn, iname.clone()]);
+        let (mut b0, mut c0, mut i0, mut sizes) = (0, 0, 0, sizes.iter());
+        for slot in slots {
+            let weight = if q.quantises(&slot.prefix) {
+                let k = sizes.next().copied().unwrap_or(0);
+                let n = q.index_bytes(slot.layer.macs());
+                let w = self.quantised(
+                    slot,
+                    q,
+                    &codebooks[c0..c0 + k],
+                    &indices[i0..i0 + n],
+                    &iname,
+                )?;
+                (c0, i0) = (c0 + k, i0 + n);
+                w
+            } else {
+                names.push(slot.weight_name());
+                self.read(&slot.weight_name(), &slot.weight_shape(), what)?
+            };
+            let out = slot.layer.outputs;
+            layers.push(Dense {
+                inputs: slot.layer.inputs,
+                outputs: out,
+                weight,
+                bias: biases[b0..b0 + out].to_vec(),
+            });
+            b0 += out;
+        }
+        Ok((layers, names))
     }
 }
 
@@ -507,9 +957,11 @@ impl NifFile {
         }
     }
 
-    /// Serialises the scene and metadata, storing weights at `self.meta.precision`. Fails (rather
-    /// than writing a file that would not load) on an invalid scene, a non-finite weight, a weight
-    /// that overflows f16, or free-form metadata that is not a JSON object.
+    /// Serialises the scene and metadata, storing weights at `self.meta.precision` and the layers
+    /// of `self.meta.quantisation` as codebooks and indices. Fails (rather than writing a file
+    /// that would not load) on an invalid scene, a non-finite weight, a weight that overflows f16,
+    /// a quantised layer with more distinct weights than its codebook holds (or one that names no
+    /// layer), or free-form metadata that is not a JSON object.
     pub fn to_bytes(&self) -> Result<Vec<u8>> {
         let scene = &self.scene;
         // Shapes first; the rest of `Scene::validate` runs once the tensors are encoded, so a
@@ -521,6 +973,12 @@ impl NifFile {
             n.spec.validate()?;
         }
         let precision = self.meta.precision;
+        let quantisation = self.meta.quantisation.as_ref();
+        if let Some(q) = quantisation {
+            q.validate().map_err(Error::InvalidNetwork)?;
+            let (v, d) = specs(scene);
+            check_quantised_layers(q, v, d).map_err(Error::InvalidNetwork)?;
+        }
         for (key, v) in [
             ("provenance", &self.meta.provenance),
             ("training", &self.meta.training),
@@ -533,6 +991,7 @@ impl NifFile {
             }
         }
         let mut tensors = Vec::new();
+        let mut sizes = Vec::new();
         let value = match &scene.value {
             ValueField::Analytic(field) => ValueHeader::Analytic {
                 field: field.clone(),
@@ -540,7 +999,15 @@ impl NifFile {
             ValueField::Net(net) => {
                 let slots = value_slots(&net.spec);
                 check_layer_count(&slots, net.layers().count(), "value")?;
-                encode_layers(&slots, net.layers(), precision, &mut tensors)?;
+                encode_network(
+                    "value",
+                    &slots,
+                    net.layers(),
+                    precision,
+                    quantisation,
+                    &mut sizes,
+                    &mut tensors,
+                )?;
                 ValueHeader::Neural(net.spec)
             }
         };
@@ -549,7 +1016,15 @@ impl NifFile {
             DomainSdf::Net(net) => {
                 let slots = domain_slots(&net.spec);
                 check_layer_count(&slots, net.layers().count(), "domain")?;
-                encode_layers(&slots, net.layers(), precision, &mut tensors)?;
+                encode_network(
+                    "domain",
+                    &slots,
+                    net.layers(),
+                    precision,
+                    quantisation,
+                    &mut sizes,
+                    &mut tensors,
+                )?;
                 DomainHeader::Neural(net.spec)
             }
         };
@@ -563,6 +1038,11 @@ impl NifFile {
             lipschitz: scene.lipschitz,
             step_delta: scene.step_delta,
             precision,
+            quantisation: quantisation.map(|q| QuantisationDoc {
+                bits: q.bits,
+                layers: q.layers.clone(),
+                codebook_sizes: sizes,
+            }),
             provenance: self.meta.provenance.clone(),
             training: self.meta.training.clone(),
             metrics: self.meta.metrics.clone(),
@@ -572,8 +1052,7 @@ impl NifFile {
         let views = tensors
             .iter()
             .map(|t| {
-                TensorView::new(precision.dtype(), t.shape.clone(), &t.data)
-                    .map(|v| (t.name.as_str(), v))
+                TensorView::new(t.dtype, t.shape.clone(), &t.data).map(|v| (t.name.as_str(), v))
             })
             .collect::<std::result::Result<Vec<_>, _>>()
             .map_err(|e| Error::InvalidNetwork(format!("cannot lay out tensors: {e}")))?;
@@ -615,12 +1094,44 @@ impl NifFile {
 
         // Check the architectures before reading tensors, so a silly spec is reported as such
         // and nothing is allocated from it.
+        let quantisation = header
+            .quantisation
+            .as_ref()
+            .map(QuantisationDoc::validate)
+            .transpose()
+            .map_err(|e| bad.err(format!("metadata quantisation: {e}")))?;
+        if let Some(q) = &quantisation {
+            let v = match &header.value {
+                ValueHeader::Neural(s) => Some(s),
+                ValueHeader::Analytic { .. } => None,
+            };
+            let d = match &header.domain {
+                DomainHeader::Neural(s) => Some(s),
+                DomainHeader::Analytic { .. } => None,
+            };
+            check_quantised_layers(q, v, d)
+                .map_err(|e| bad.err(format!("metadata quantisation: {e}")))?;
+        }
         let mut expected: HashSet<String> = HashSet::new();
         let reader = TensorReader {
             tensors: &tensors,
             precision: header.precision,
+            quantisation: quantisation.as_ref(),
             bad: &bad,
         };
+        // Codebook sizes follow `layers`, which lists the value network's layers first.
+        let sizes = header
+            .quantisation
+            .as_ref()
+            .map_or(&[][..], |q| &q.codebook_sizes[..]);
+        let value_quantised = match (&header.value, &quantisation) {
+            (ValueHeader::Neural(spec), Some(q)) => value_slots(spec)
+                .iter()
+                .filter(|s| q.quantises(&s.prefix))
+                .count(),
+            _ => 0,
+        };
+        let (value_sizes, domain_sizes) = sizes.split_at(value_quantised.min(sizes.len()));
         let value = match header.value {
             ValueHeader::Analytic { field } => ValueField::Analytic(field),
             ValueHeader::Neural(spec) => {
@@ -633,12 +1144,8 @@ impl NifFile {
                     spec.inputs()
                 );
                 let slots = value_slots(&spec);
-                let mut layers = Vec::with_capacity(slots.len());
-                for slot in &slots {
-                    layers.push(reader.layer(slot, &what)?);
-                    expected.insert(slot.weight_name());
-                    expected.insert(slot.bias_name());
-                }
+                let (layers, names) = reader.network("value", &slots, value_sizes, &what)?;
+                expected.extend(names);
                 ValueField::Net(
                     ValueNet::from_layers(spec, layers)
                         .map_err(|e| bad.err(format!("value network: {e}")))?,
@@ -655,12 +1162,8 @@ impl NifFile {
                     spec.hidden_layers, spec.width
                 );
                 let slots = domain_slots(&spec);
-                let mut layers = Vec::with_capacity(slots.len());
-                for slot in &slots {
-                    layers.push(reader.layer(slot, &what)?);
-                    expected.insert(slot.weight_name());
-                    expected.insert(slot.bias_name());
-                }
+                let (layers, names) = reader.network("domain", &slots, domain_sizes, &what)?;
+                expected.extend(names);
                 DomainSdf::Net(
                     DomainNet::from_layers(spec, layers)
                         .map_err(|e| bad.err(format!("domain network: {e}")))?,
@@ -699,6 +1202,7 @@ impl NifFile {
                 training: header.training,
                 metrics: header.metrics,
                 precision: header.precision,
+                quantisation,
             },
         })
     }
@@ -756,7 +1260,7 @@ impl NifFile {
     }
 
     /// An estimate of the file's size in bytes before it is written, for sizing networks to a
-    /// byte budget: the parameters at `precision`, [`TENSOR_HEADER_ESTIMATE`] per tensor and
+    /// byte budget: [`tensor_bytes`] of each network, [`TENSOR_HEADER_ESTIMATE`] per tensor and
     /// [`HEADER_ESTIMATE`] for the metadata document (`None` = an analytic role). It errs high by
     /// up to a few hundred bytes unless the free-form metadata is large; the exact size is
     /// `to_bytes()?.len()`.
@@ -764,12 +1268,121 @@ impl NifFile {
         value: Option<&ValueNetSpec>,
         domain: Option<&DomainNetSpec>,
         precision: Precision,
+        quantisation: Option<&Quantisation>,
     ) -> usize {
-        // Two tensors (weights, biases) per layer.
-        let v = value.map_or((0, 0), |s| (s.parameters(), 2 * s.layers().len()));
-        let d = domain.map_or((0, 0), |s| (s.parameters(), 2 * s.layers().len()));
-        (v.0 + d.0) * precision.bytes() + (v.1 + d.1) * TENSOR_HEADER_ESTIMATE + HEADER_ESTIMATE
+        let layers: Vec<(String, LayerLayout)> = value
+            .map(value_layer_names)
+            .into_iter()
+            .chain(domain.map(domain_layer_names))
+            .flatten()
+            .collect();
+        let (bytes, tensors) = tensor_bytes(&layers, precision, quantisation);
+        bytes + tensors * TENSOR_HEADER_ESTIMATE + HEADER_ESTIMATE
     }
+
+    /// The bytes of the tensor data (no headers) of the value and the domain network as this
+    /// file stores them; 0 for an analytic role.
+    pub fn tensor_bytes(&self) -> Result<(usize, usize)> {
+        let mut tensors = Vec::new();
+        let (q, p) = (self.meta.quantisation.as_ref(), self.meta.precision);
+        let mut bytes = |net: &str, slots: Vec<LayerSlot>, layers: Vec<&Dense>| -> Result<usize> {
+            tensors.clear();
+            encode_network(
+                net,
+                &slots,
+                layers.into_iter(),
+                p,
+                q,
+                &mut Vec::new(),
+                &mut tensors,
+            )?;
+            Ok(tensors.iter().map(|t| t.data.len()).sum())
+        };
+        let v = match &self.scene.value {
+            ValueField::Net(n) => bytes("value", value_slots(&n.spec), n.layers().collect())?,
+            ValueField::Analytic(_) => 0,
+        };
+        let d = match &self.scene.domain {
+            DomainSdf::Net(n) => bytes("domain", domain_slots(&n.spec), n.layers().collect())?,
+            DomainSdf::Analytic(_) => 0,
+        };
+        Ok((v, d))
+    }
+}
+
+/// The bytes of the tensor data of `layers` (names and layouts, as [`value_layer_names`] gives
+/// them, one network or both) at `precision` with `quantisation`, and how many tensors hold them.
+/// Exact for float tensors and indices; a codebook is counted full (2^b entries, or one per weight
+/// where that is fewer), so the count errs high where k-means leaves entries unused.
+pub fn tensor_bytes(
+    layers: &[(String, LayerLayout)],
+    precision: Precision,
+    quantisation: Option<&Quantisation>,
+) -> (usize, usize) {
+    let quantised = |name: &str| quantisation.filter(|q| q.quantises(name));
+    let (mut bytes, mut tensors) = (0, 0);
+    for net in ["value", "domain"] {
+        let mine: Vec<_> = layers
+            .iter()
+            .filter(|(name, _)| name.split('.').next() == Some(net))
+            .collect();
+        let packed = mine.iter().any(|(name, _)| quantised(name).is_some());
+        for (name, l) in &mine {
+            let w = l.macs();
+            bytes += l.outputs * precision.bytes();
+            match quantised(name) {
+                Some(q) => bytes += q.index_bytes(w) + q.capacity().min(w) * precision.bytes(),
+                None => {
+                    bytes += w * precision.bytes();
+                    tensors += 1;
+                }
+            }
+            tensors += usize::from(!packed);
+        }
+        tensors += if packed { 3 } else { 0 };
+    }
+    (bytes, tensors)
+}
+
+/// Every layer `q` names must be a layer of one of the networks.
+fn check_quantised_layers(
+    q: &Quantisation,
+    value: Option<&ValueNetSpec>,
+    domain: Option<&DomainNetSpec>,
+) -> std::result::Result<(), String> {
+    let known: Vec<String> = value
+        .map(value_slots)
+        .into_iter()
+        .chain(domain.map(domain_slots))
+        .flatten()
+        .map(|s| s.prefix)
+        .collect();
+    if let Some(l) = q.layers.iter().find(|l| !known.contains(l)) {
+        return Err(format!(
+            "layer {l} is quantised but the networks have no such layer (they have {known:?})"
+        ));
+    }
+    // In file order, which the codebook sizes and the packed tensors follow.
+    let order: Vec<&String> = known.iter().filter(|k| q.layers.contains(k)).collect();
+    if order.iter().zip(&q.layers).any(|(a, b)| *a != b) {
+        return Err(format!(
+            "the quantised layers must be listed in the networks' order: {order:?}"
+        ));
+    }
+    Ok(())
+}
+
+/// The specs of a scene's networks (`None` = analytic).
+fn specs(scene: &Scene) -> (Option<&ValueNetSpec>, Option<&DomainNetSpec>) {
+    let v = match &scene.value {
+        ValueField::Net(n) => Some(&n.spec),
+        ValueField::Analytic(_) => None,
+    };
+    let d = match &scene.domain {
+        DomainSdf::Net(n) => Some(&n.spec),
+        DomainSdf::Analytic(_) => None,
+    };
+    (v, d)
 }
 
 fn check_layer_count(slots: &[LayerSlot], layers: usize, what: &str) -> Result<()> {
@@ -1002,7 +1615,8 @@ mod tests {
         let (tensors, meta) = explode(&bytes);
         assert_eq!(meta.len(), 1);
         let doc: serde_json::Value = serde_json::from_str(&meta["nif"]).unwrap();
-        assert_eq!(doc["format_version"], 1);
+        assert_eq!(doc["format_version"], 2);
+        assert!(doc.get("quantisation").is_none());
         assert_eq!(doc["value"]["kind"], "neural");
         assert_eq!(doc["value"]["width"], 9);
         assert_eq!(doc["value"]["fourier"], 3);
@@ -1061,7 +1675,12 @@ mod tests {
                 DomainSdf::Analytic(_) => None,
             };
             let real = f.to_bytes().unwrap().len();
-            let est = NifFile::bytes_estimate(v.as_ref(), d.as_ref(), f.meta.precision);
+            let est = NifFile::bytes_estimate(
+                v.as_ref(),
+                d.as_ref(),
+                f.meta.precision,
+                f.meta.quantisation.as_ref(),
+            );
             assert!(
                 est >= real && est - real < 1024,
                 "estimate {est} vs real {real}"
@@ -1166,10 +1785,10 @@ mod tests {
 
     #[test]
     fn unknown_format_version_is_rejected() {
-        let bytes = edited(|_| {}, |d| d["format_version"] = 2.into());
+        let bytes = edited(|_| {}, |d| d["format_version"] = 3.into());
         let p = problem(NifFile::from_bytes(&bytes, mem()));
         assert!(
-            p.contains("format_version 2") && p.contains("version 1"),
+            p.contains("format_version 3") && p.contains("[1, 2]"),
             "{p}"
         );
         let bytes = edited(|_| {}, |d| d["format_version"] = "one".into());
@@ -1411,6 +2030,384 @@ mod tests {
             Err(Error::Io { path: p, .. }) => assert_eq!(p, path),
             other => panic!("expected an I/O error, got {other:?}"),
         }
+    }
+
+    /// The neural file with every hidden layer's weights snapped to `levels` f16 values, and
+    /// quantisation at `bits` recorded.
+    fn quantised_file(bits: u32, levels: usize) -> NifFile {
+        let mut f = neural_file(Precision::F16);
+        let (v, d) = match (&f.scene.value, &f.scene.domain) {
+            (ValueField::Net(v), DomainSdf::Net(d)) => (v.spec, d.spec),
+            _ => panic!("networks"),
+        };
+        let q = Quantisation::hidden(bits, Some(&v), Some(&d));
+        let snap = |w: &mut [f32]| {
+            let (lo, hi) = w
+                .iter()
+                .fold((f32::MAX, f32::MIN), |a, &x| (a.0.min(x), a.1.max(x)));
+            let step = (hi - lo) / (levels - 1) as f32;
+            for x in w.iter_mut() {
+                *x = Precision::F16.round(lo + ((*x - lo) / step).round() * step);
+            }
+        };
+        if let ValueField::Net(n) = &mut f.scene.value {
+            for b in &mut n.blocks {
+                snap(&mut b.a.weight);
+                snap(&mut b.b.weight);
+            }
+        }
+        if let DomainSdf::Net(n) = &mut f.scene.domain {
+            for h in &mut n.hidden[1..] {
+                snap(&mut h.weight);
+            }
+        }
+        // What f16 storage does to everything else, so the round trip is exact.
+        for l in f.scene_layers_mut() {
+            l.bias
+                .iter_mut()
+                .for_each(|b| *b = Precision::F16.round(*b));
+            l.weight
+                .iter_mut()
+                .for_each(|w| *w = Precision::F16.round(*w));
+        }
+        f.meta.quantisation = Some(q);
+        f
+    }
+
+    impl NifFile {
+        fn scene_layers_mut(&mut self) -> Vec<&mut Dense> {
+            let mut out: Vec<&mut Dense> = Vec::new();
+            if let ValueField::Net(n) = &mut self.scene.value {
+                out.extend(n.layers_mut());
+            }
+            if let DomainSdf::Net(n) = &mut self.scene.domain {
+                out.extend(n.layers_mut());
+            }
+            out
+        }
+    }
+
+    #[test]
+    fn quantised_round_trip_is_exact_and_smaller() {
+        let f = quantised_file(3, 8);
+        let q = f.meta.quantisation.clone().unwrap();
+        assert_eq!(
+            q.layers,
+            [
+                "value.blocks.0.a",
+                "value.blocks.0.b",
+                "value.blocks.1.a",
+                "value.blocks.1.b",
+                "domain.hidden.1",
+                "domain.hidden.2"
+            ]
+        );
+        let bytes = f.to_bytes().unwrap();
+        let g = NifFile::from_bytes(&bytes, mem()).unwrap();
+        assert_eq!(g, f);
+        assert_eq!(
+            g.to_bytes().unwrap(),
+            bytes,
+            "a re-written file is the same bytes"
+        );
+        let (tensors, meta) = explode(&bytes);
+        let doc: serde_json::Value = serde_json::from_str(&meta["nif"]).unwrap();
+        assert_eq!(doc["quantisation"]["bits"], 3);
+        let sizes: Vec<usize> =
+            serde_json::from_value(doc["quantisation"]["codebook_sizes"].clone()).unwrap();
+        assert_eq!(sizes.len(), 6);
+        assert!(sizes.iter().all(|&k| (1..=8).contains(&k)), "{sizes:?}");
+        let t = |n: &str| tensors.iter().find(|t| t.0 == n).cloned();
+        // The packed layout: float weights of the first and last layers, then one tensor each
+        // for the biases, the codebooks and the indices.
+        let mut names: Vec<&str> = tensors.iter().map(|t| t.0.as_str()).collect();
+        names.sort_unstable();
+        assert_eq!(
+            names,
+            [
+                "domain.biases",
+                "domain.codebooks",
+                "domain.hidden.0.weight",
+                "domain.indices",
+                "domain.out.weight",
+                "value.biases",
+                "value.codebooks",
+                "value.first.weight",
+                "value.indices",
+                "value.out.weight"
+            ]
+        );
+        // 4 matrices of 81 weights at 3 bits: 243 bits in 31 bytes each.
+        let idx = t("value.indices").unwrap();
+        assert_eq!((idx.1, idx.2.clone()), (Dtype::U8, vec![4 * 31]));
+        let cb = t("value.codebooks").unwrap();
+        assert_eq!(
+            (cb.1, cb.2.clone()),
+            (Dtype::F16, vec![sizes[..4].iter().sum()])
+        );
+        assert_eq!(t("value.biases").unwrap().2, vec![9 * 5 + 1]);
+        assert_eq!(t("domain.indices").unwrap().2, vec![2 * 19]);
+        // Every index decodes to its weight: a few decoded by hand, of the second layer.
+        let ValueField::Net(n) = &f.scene.value else {
+            panic!()
+        };
+        let codebook: Vec<f32> =
+            cb.3.chunks(2)
+                .map(|b| f16::from_le_bytes([b[0], b[1]]).to_f32())
+                .collect();
+        let (c0, i0) = (sizes[0], 31);
+        for i in [0, 1, 2, 40, 80] {
+            let bit = |j: usize| usize::from(idx.3[i0 + j / 8] >> (j % 8) & 1);
+            let index = (0..3).fold(0, |a, b| a | bit(3 * i + b) << b);
+            assert_eq!(codebook[c0 + index], n.blocks[0].b.weight[i], "weight {i}");
+        }
+        // Less tensor data than f16 storage of the same weights: 31 bytes of indices and at most
+        // 16 of codebook for a 9×9 matrix's 162; and fewer tensors, so a smaller file.
+        let mut plain = f.clone();
+        plain.meta.quantisation = None;
+        let (pv, pd) = plain.tensor_bytes().unwrap();
+        let (qv, qd) = f.tensor_bytes().unwrap();
+        assert!(
+            qv + 4 * (162 - 31 - 16) <= pv && qd < pd,
+            "{qv} {qd} against {pv} {pd}"
+        );
+        assert!(bytes.len() + 400 < plain.to_bytes().unwrap().len());
+        // The estimate is an upper bound of the real size, and close.
+        let (vs, ds) = match (&f.scene.value, &f.scene.domain) {
+            (ValueField::Net(v), DomainSdf::Net(d)) => (v.spec, d.spec),
+            _ => panic!(),
+        };
+        let est = NifFile::bytes_estimate(Some(&vs), Some(&ds), Precision::F16, Some(&q));
+        assert!(
+            est >= bytes.len() && est - bytes.len() < 1024,
+            "{est} vs {}",
+            bytes.len()
+        );
+        // A network with no quantised layer keeps the per-layer tensors.
+        let mut only_value = f.clone();
+        only_value
+            .meta
+            .quantisation
+            .as_mut()
+            .unwrap()
+            .layers
+            .truncate(4);
+        if let DomainSdf::Net(n) = &mut only_value.scene.domain {
+            n.hidden[1].weight[0] = Precision::F16.round(0.3);
+        }
+        let (tensors, _) = explode(&only_value.to_bytes().unwrap());
+        assert!(tensors.iter().any(|t| t.0 == "domain.hidden.1.bias"));
+        assert!(tensors.iter().all(|t| t.0 != "domain.indices"));
+    }
+
+    #[test]
+    fn unquantised_weights_are_refused_with_the_layer_named() {
+        let mut f = quantised_file(3, 8);
+        if let ValueField::Net(n) = &mut f.scene.value {
+            n.blocks[1].b.weight[5] = 0.123;
+        }
+        let e = f.to_bytes().unwrap_err().to_string();
+        assert!(
+            e.contains("value.blocks.1.b") && e.contains("distinct"),
+            "{e}"
+        );
+        // More levels than 2^bits.
+        let e = quantised_file(2, 8).to_bytes().unwrap_err().to_string();
+        assert!(e.contains("2-bit codebook"), "{e}");
+        // A codebook value f16 cannot hold, in an f16 file.
+        let mut f = quantised_file(3, 8);
+        if let ValueField::Net(n) = &mut f.scene.value {
+            let w = n.blocks[0].a.weight[0];
+            n.blocks[0]
+                .a
+                .weight
+                .iter_mut()
+                .filter(|x| **x == w)
+                .for_each(|x| *x = 0.1);
+        }
+        let e = f.to_bytes().unwrap_err().to_string();
+        assert!(e.contains("not exact at f16"), "{e}");
+        // A layer that does not exist, layers out of order, and bad bit widths.
+        let mut f = quantised_file(3, 8);
+        f.meta
+            .quantisation
+            .as_mut()
+            .unwrap()
+            .layers
+            .push("value.blocks.7.a".into());
+        let e = f.to_bytes().unwrap_err().to_string();
+        assert!(e.contains("value.blocks.7.a"), "{e}");
+        let mut f = quantised_file(3, 8);
+        f.meta.quantisation.as_mut().unwrap().layers.swap(0, 5);
+        let e = f.to_bytes().unwrap_err().to_string();
+        assert!(e.contains("networks' order"), "{e}");
+        for bits in [0, 13] {
+            let mut f = quantised_file(3, 8);
+            f.meta.quantisation.as_mut().unwrap().bits = bits;
+            let e = f.to_bytes().unwrap_err().to_string();
+            assert!(e.contains("bits"), "{e}");
+        }
+    }
+
+    /// A good quantised file with its tensors and metadata document edited.
+    fn edited_quantised(
+        edit_tensors: impl FnOnce(&mut Vec<RawTensor>),
+        edit_doc: impl FnOnce(&mut serde_json::Value),
+    ) -> Vec<u8> {
+        let bytes = quantised_file(3, 8).to_bytes().unwrap();
+        let (mut tensors, mut meta) = explode(&bytes);
+        edit_tensors(&mut tensors);
+        let mut doc: serde_json::Value = serde_json::from_str(&meta[METADATA_KEY]).unwrap();
+        edit_doc(&mut doc);
+        meta.insert(METADATA_KEY.into(), doc.to_string());
+        assemble(&tensors, meta)
+    }
+
+    #[test]
+    fn bad_quantised_tensors_are_named() {
+        let (idx, cb) = ("value.indices", "value.codebooks");
+        // An index past its codebook: the first codebook cut to its first entry.
+        let good = quantised_file(3, 8).to_bytes().unwrap();
+        let (_, meta) = explode(&good);
+        let doc: serde_json::Value = serde_json::from_str(&meta["nif"]).unwrap();
+        let k0 = doc["quantisation"]["codebook_sizes"][0].as_u64().unwrap() as usize;
+        let bytes = edited_quantised(
+            |t| {
+                let c = tensor_mut(t, cb);
+                c.3.drain(2..2 * k0);
+                c.2 = vec![c.3.len() / 2];
+            },
+            |d| d["quantisation"]["codebook_sizes"][0] = 1.into(),
+        );
+        let p = problem(NifFile::from_bytes(&bytes, mem()));
+        assert!(
+            p.contains(idx) && p.contains("value.blocks.0.a") && p.contains("1-entry"),
+            "{p}"
+        );
+        // A codebook out of order.
+        let bytes = edited_quantised(
+            |t| {
+                let c = tensor_mut(t, cb);
+                c.3.swap(0, 2);
+                c.3.swap(1, 3);
+            },
+            |_| {},
+        );
+        let p = problem(NifFile::from_bytes(&bytes, mem()));
+        assert!(
+            p.contains("value.blocks.0.a") && p.contains("strictly increasing"),
+            "{p}"
+        );
+        // Indices of the wrong size, and set padding bits.
+        let bytes = edited_quantised(
+            |t| {
+                let i = tensor_mut(t, idx);
+                i.2 = vec![4 * 31 + 1];
+                i.3.push(0);
+            },
+            |_| {},
+        );
+        let p = problem(NifFile::from_bytes(&bytes, mem()));
+        assert!(p.contains(idx) && p.contains("U8 [124]"), "{p}");
+        let bytes = edited_quantised(|t| tensor_mut(t, idx).3[30] |= 0x80, |_| {});
+        let p = problem(NifFile::from_bytes(&bytes, mem()));
+        assert!(
+            p.contains("after the last index of layer value.blocks.0.a"),
+            "{p}"
+        );
+        // A plain weight tensor left beside the packed ones is unexpected; a missing one named.
+        let bytes = edited_quantised(
+            |t| {
+                t.push((
+                    "value.blocks.0.b.weight".into(),
+                    Dtype::F16,
+                    vec![9, 9],
+                    vec![0; 162],
+                ))
+            },
+            |_| {},
+        );
+        let p = problem(NifFile::from_bytes(&bytes, mem()));
+        assert!(
+            p.contains("unexpected tensor value.blocks.0.b.weight"),
+            "{p}"
+        );
+        let bytes = edited_quantised(|t| t.retain(|t| t.0 != cb), |_| {});
+        let p = problem(NifFile::from_bytes(&bytes, mem()));
+        assert!(p.contains(&format!("missing tensor {cb}")), "{p}");
+        // The metadata: an unknown layer, sizes that do not fit, a misspelt key, quantisation in
+        // a version-1 document.
+        let bytes = edited_quantised(
+            |_| {},
+            |d| d["quantisation"]["layers"][0] = "value.blocks.9.a".into(),
+        );
+        let p = problem(NifFile::from_bytes(&bytes, mem()));
+        assert!(p.contains("value.blocks.9.a"), "{p}");
+        let bytes = edited_quantised(
+            |_| {},
+            |d| d["quantisation"]["codebook_sizes"][0] = 9.into(),
+        );
+        let p = problem(NifFile::from_bytes(&bytes, mem()));
+        assert!(p.contains("codebook of 9 entries"), "{p}");
+        let bytes = edited_quantised(
+            |_| {},
+            |d| {
+                d["quantisation"]["codebook_sizes"]
+                    .as_array_mut()
+                    .unwrap()
+                    .pop();
+            },
+        );
+        let p = problem(NifFile::from_bytes(&bytes, mem()));
+        assert!(p.contains("5 codebook sizes for 6 layers"), "{p}");
+        let bytes = edited_quantised(|_| {}, |d| d["quantisation"]["bitz"] = 3.into());
+        let p = problem(NifFile::from_bytes(&bytes, mem()));
+        assert!(
+            p.contains("metadata quantisation") && p.contains("bitz"),
+            "{p}"
+        );
+        let bytes = edited_quantised(|_| {}, |d| d["format_version"] = 1.into());
+        let p = problem(NifFile::from_bytes(&bytes, mem()));
+        assert!(p.contains("not part of format_version 1"), "{p}");
+    }
+
+    #[test]
+    fn quantised_files_never_panic_when_corrupted() {
+        use rand::{Rng, SeedableRng};
+        let good = quantised_file(3, 8).to_bytes().unwrap();
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(5);
+        for _ in 0..2000 {
+            let mut bytes = good.clone();
+            let i = rng.random_range(0..bytes.len());
+            bytes[i] = rng.random();
+            let _ = NifFile::from_bytes(&bytes, mem());
+        }
+        for cut in (0..good.len()).step_by(7) {
+            assert!(
+                NifFile::from_bytes(&good[..cut], mem()).is_err(),
+                "cut {cut}"
+            );
+        }
+    }
+
+    /// A version-1 file written by the build before format version 2 (`nif demo`, main at
+    /// 6fc51e0) still loads, and writes again as version 2 with the same network.
+    #[test]
+    fn version_1_files_still_load() {
+        let v1 = include_bytes!("../tests/data/v1-demo.nif");
+        let f = NifFile::from_bytes(v1, mem()).unwrap();
+        let ValueField::Net(n) = &f.scene.value else {
+            panic!("a value network");
+        };
+        assert_eq!((n.spec.width, n.spec.blocks, n.spec.fourier), (6, 3, 10));
+        assert_eq!(f.meta.precision, Precision::F32);
+        assert_eq!(f.meta.quantisation, None);
+        assert_eq!(f.parameters(), (625, 0));
+        assert!(f.scene.value_at([0.1, 0.2, -0.3].into()).is_finite());
+        let again = f.to_bytes().unwrap();
+        let (_, meta) = explode(&again);
+        assert!(meta["nif"].contains("\"format_version\":2"));
+        assert_eq!(NifFile::from_bytes(&again, mem()).unwrap(), f);
     }
 
     #[test]

@@ -13,14 +13,13 @@
 //! - `scene`: the scene's own domain (`neural-sdf`, or the analytic box of a grid).
 //!
 //! Bytes: a mesh is counted raw, 12 bytes per vertex (3 × f32) plus 12 per triangle (3 × u32),
-//! no header; the neural SDF is its parameters × the bytes per parameter stored in the `.nif`
-//! (4 for f32, 2 for f16), no safetensors header; the sphere is 16 bytes (centre and radius as
+//! no header; the neural SDF is the bytes of its tensors as the `.nif` stores them (4 per
+//! parameter at f32, 2 at f16, indices and codebooks when quantised), no safetensors header; the sphere is 16 bytes (centre and radius as
 //! f32), a box 24.
 //!
 //! Every signed distance here is in normalised space (units of the bounding radius r).
 
 use glam::Vec3;
-use nif_core::weights::Precision;
 use nif_core::{AnalyticSdf, DomainSdf, Normalisation, QueryScratch, Scene};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -264,13 +263,22 @@ pub(crate) fn normalised_mesh(mesh: &TriMesh, norm: &Normalisation) -> TriMesh {
     }
 }
 
-/// The bytes of the scene's domain: parameters × bytes per parameter for a network, 16 for a
+/// The bytes of the scene's domain: `net_bytes` (its tensors as stored) for a network, 16 for a
 /// sphere, 24 for a box, 0 for the other analytic shapes (not baselines).
-pub(crate) fn domain_bytes(scene: &Scene, precision: Precision) -> usize {
+pub(crate) fn domain_bytes(scene: &Scene, net_bytes: usize) -> usize {
     match &scene.domain {
-        DomainSdf::Net(n) => n.parameters() * precision.bytes(),
+        DomainSdf::Net(_) => net_bytes,
         DomainSdf::Analytic(AnalyticSdf::Sphere { .. }) => 16,
         DomainSdf::Analytic(AnalyticSdf::Box { .. }) => 24,
+        DomainSdf::Analytic(_) => 0,
+    }
+}
+
+/// Parameters of the scene's domain network (0 if analytic): `4 ×` this is its f32 bytes.
+#[cfg(test)]
+pub(crate) fn domain_parameters(scene: &Scene) -> usize {
+    match &scene.domain {
+        DomainSdf::Net(n) => n.parameters(),
         DomainSdf::Analytic(_) => 0,
     }
 }
@@ -298,8 +306,9 @@ pub(crate) fn scene_domain_metrics(
 }
 
 /// Builds and scores every representation of the domain bounded by `boundary` (world
-/// coordinates) for `scene`, stored at `precision`: exact mesh, decimated mesh at the scene
-/// domain's bytes, bounding sphere, the scene's domain — in that order.
+/// coordinates) for `scene`, whose domain network takes `net_bytes` as stored: exact mesh,
+/// decimated mesh at the scene domain's bytes, bounding sphere, the scene's domain — in that
+/// order.
 ///
 /// # Errors
 /// [`Error::BadInput`] for a boundary that cannot be sampled (see [`MeshSdf::new`]) or an
@@ -307,7 +316,7 @@ pub(crate) fn scene_domain_metrics(
 pub(crate) fn domain_baselines(
     scene: &Scene,
     boundary: &TriMesh,
-    precision: Precision,
+    net_bytes: usize,
     opts: &EvalOptions,
 ) -> Result<Vec<Baseline>> {
     scene.validate()?;
@@ -331,7 +340,7 @@ pub(crate) fn domain_baselines(
         model: Some(m),
     });
 
-    let budget = domain_bytes(scene, precision);
+    let budget = domain_bytes(scene, net_bytes);
     let dec = BaselineMetrics {
         name: "decimated-mesh".into(),
         sign: "generalized winding number |w| > 1/2".into(),
@@ -496,7 +505,8 @@ mod tests {
             centre: [0.0; 3],
             half_extents: [0.6, 0.3, 0.2],
         });
-        let b = domain_baselines(&scene, &boundary, Precision::F32, &opts()).unwrap();
+        let b =
+            domain_baselines(&scene, &boundary, 4 * domain_parameters(&scene), &opts()).unwrap();
         let names: Vec<&str> = b.iter().map(|b| b.metrics.name.as_str()).collect();
         assert_eq!(
             names,
@@ -544,7 +554,8 @@ mod tests {
         assert!(mesh_bytes(&d.mesh) <= 2000);
         let m = DomainModel::WindingMesh(MeshSdf::new(&d.mesh).unwrap());
         assert!(m.sdf(Vec3::ZERO) < -0.3 && m.sdf(Vec3::splat(0.9)) > 0.5);
-        let b = domain_baselines(&scene, &boundary, Precision::F32, &opts()).unwrap();
+        let b =
+            domain_baselines(&scene, &boundary, 4 * domain_parameters(&scene), &opts()).unwrap();
         // 16 bytes: nothing to decimate to.
         assert!(b[1].model.is_none());
         // The true sphere and its 24-segment mesh differ only in a thin shell (the chords).

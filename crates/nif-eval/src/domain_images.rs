@@ -15,7 +15,6 @@
 
 use std::time::Instant;
 
-use nif_core::weights::Precision;
 use nif_core::{Camera, Scene};
 use nif_render::march::MarchParams;
 use nif_render::{Frame, MarchMode, RenderSettings};
@@ -163,12 +162,12 @@ pub struct DomainBaselineRow {
 pub(crate) fn domain_baseline_rows(
     scene: &Scene,
     boundary: &TriMesh,
-    precision: Precision,
+    net_bytes: usize,
     opts: &EvalOptions,
     cameras: &[Camera],
     mode: MarchMode,
 ) -> Result<Vec<DomainBaselineRow>> {
-    let baselines = domain_baselines(scene, boundary, precision, opts)?;
+    let baselines = domain_baselines(scene, boundary, net_bytes, opts)?;
     let counts = if cameras.is_empty() {
         vec![None; baselines.len()]
     } else {
@@ -227,7 +226,7 @@ mod tests {
         let rows = domain_baseline_rows(
             &scene,
             &boundary,
-            Precision::F32,
+            4 * crate::domain_baselines::domain_parameters(&scene),
             &opts,
             &cams,
             MarchMode::Adaptive,

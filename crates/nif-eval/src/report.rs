@@ -324,7 +324,7 @@ pub fn evaluate_file(
             Some(b) => domain_baseline_rows(
                 scene,
                 &b,
-                file.meta.precision,
+                file.tensor_bytes()?.1,
                 &opts.sampling,
                 &cameras,
                 first_mode,

@@ -6,7 +6,6 @@ use std::time::Duration;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use nif_core::weights::Precision;
 use nif_core::{Camera, Scene};
 use nif_render::output::{write_heatmap_png, write_png};
 use nif_render::{MarchMode, RenderSettings, create_renderer};
@@ -54,9 +53,17 @@ pub(crate) struct TrainArgs {
     /// Worker threads (0 = all cores).
     #[arg(long, default_value_t = 0)]
     threads: usize,
-    /// Store weights as f16 (half the bytes, about 3 decimal digits).
-    #[arg(long)]
+    /// Store weights as f16 (half the bytes, about 3 decimal digits): `--bits 16`.
+    #[arg(long, conflicts_with = "bits")]
     f16: bool,
+    /// Bits per weight: 32 (f32, the default), 16 (f16), or 1–12: each hidden weight matrix as a
+    /// k-means codebook of 2^b entries and b-bit indices, biases and the first and last layers
+    /// in f16, after a short quantisation-aware fine-tune (NeurComp's scheme).
+    #[arg(long, value_name = "B")]
+    bits: Option<u32>,
+    /// Steps of the quantisation-aware fine-tune (default: a tenth of the training, 500–10,000).
+    #[arg(long, value_name = "N")]
+    fine_tune_steps: Option<usize>,
     /// Print nothing but errors (and the JSON with --json).
     #[arg(short, long)]
     quiet: bool,
@@ -154,11 +161,8 @@ impl TrainArgs {
         o.fourier = self.fourier.0;
         o.seed = self.seed;
         o.threads = self.threads;
-        o.precision = if self.f16 {
-            Precision::F16
-        } else {
-            Precision::F32
-        };
+        o.bits = if self.f16 { Some(16) } else { self.bits };
+        o.fine_tune_steps = self.fine_tune_steps;
     }
 
     fn quiet(&self) -> bool {
@@ -235,8 +239,14 @@ fn report(s: &Summary, out: &Path, json: bool, quiet: bool) -> Result<()> {
         return Ok(());
     }
     println!("wrote {} ({} bytes)", out.display(), s.file_bytes);
+    let bits = match s.bits {
+        32 => "f32".to_string(),
+        16 => "f16".to_string(),
+        b => format!("{b}-bit codebooks"),
+    };
     println!(
-        "  parameters: {} value + {} domain · ratio γ = {:.1} samples/parameter · byte ratio {:.1}×",
+        "  parameters: {} value + {} domain ({bits}) · ratio γ = {:.1} samples/parameter · byte \
+         ratio {:.1}×",
         s.value_parameters, s.domain_parameters, s.ratio, s.byte_ratio
     );
     if s.value_parameters > 0 {

@@ -8,13 +8,14 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use nif_core::weights::{NifFile, Precision};
+use nif_core::weights::NifFile;
 use nif_core::{AnalyticSdf, AnalyticValue, DomainNet, DomainSdf, Scene, ValueField, ValueNet};
 use serde::Serialize;
 
 use crate::preprocess::{PrepareOptions, Prepared, grid_hexahedra, prepare};
 use crate::readers::{ReadOptions, read_obj, read_with_report};
 use crate::sdf_sampling::{SdfSampleOptions, SdfSamples, held_out_near_surface, sample_sdf};
+use crate::train::quantise::{self, Storage};
 use crate::train::{
     Checkpoint, Control, Observer, Progress, Role, TrainConfig, TrainPreset, domain_spec_for,
     sdf_metrics, train_domain, train_value, value_metrics, value_spec_for,
@@ -91,8 +92,11 @@ pub struct CompressOptions {
     pub threads: usize,
     /// SDF training samples.
     pub sdf_samples: usize,
-    /// Weight precision in the file.
-    pub precision: Precision,
+    /// How weights are stored: 32 (f32), 16 (f16), or 1..=12 bits per weight of the hidden
+    /// layers (k-means codebooks, the rest f16; [`crate::train::quantise`]). `None`: f32.
+    pub bits: Option<u32>,
+    /// Steps of the quantisation-aware fine-tune (default: [`fine_tune_steps`]).
+    pub fine_tune_steps: Option<usize>,
     /// Write a checkpoint next to the output every this many steps.
     pub checkpoint_every: Option<usize>,
     /// Resume from the checkpoints next to the output, if present.
@@ -119,7 +123,8 @@ impl Default for CompressOptions {
             seed: 0,
             threads: 0,
             sdf_samples: 1_000_000,
-            precision: Precision::F32,
+            bits: None,
+            fine_tune_steps: None,
             checkpoint_every: None,
             resume: false,
             output: PathBuf::from("out.nif"),
@@ -145,6 +150,14 @@ pub struct Summary {
     pub byte_ratio: f64,
     /// Bytes of the weight file.
     pub file_bytes: usize,
+    /// Bytes of the value network's tensor data (no header).
+    pub value_bytes: usize,
+    /// Bytes of the domain network's tensor data (no header).
+    pub domain_bytes: usize,
+    /// How the weights are stored: 32, 16 or the codebook index bits.
+    pub bits: u32,
+    /// Steps of the value network's quantisation-aware fine-tune.
+    pub fine_tune_steps: usize,
     /// Value PSNR on the normalised [−1, 1] range, over every source sample.
     pub psnr_db: f64,
     /// Largest |error| over the source samples, normalised units.
@@ -218,6 +231,7 @@ pub fn compress_dataset(
             opts.ratio
         )));
     }
+    let storage = Storage::from_bits(opts.bits.unwrap_or(32))?;
     obs.stage("preparing");
     let prep = prepare(ds, &opts.prepare)?;
     let mut notes = prep.notes.clone();
@@ -269,13 +283,15 @@ pub fn compress_dataset(
         resume.as_ref(),
         &mut bridge,
     )?;
+    // The metrics measure what the file stores.
+    let fine_tune = store_value(&mut value, storage, &prep, &cfg, opts, &mut bridge)?;
     let value_train_seconds = t.elapsed().as_secs_f64();
     let vm = value_metrics(&value, &prep.points, &prep.values)?;
 
     // The domain.
     let t = Instant::now();
     let (domain, domain_name, sdf_metrics_out) =
-        build_domain(ds, &prep, opts, bridge.obs, &mut notes)?;
+        build_domain(ds, &prep, opts, storage, bridge.obs, &mut notes)?;
     let domain_seconds = t.elapsed().as_secs_f64();
 
     let scene = Scene {
@@ -290,14 +306,19 @@ pub fn compress_dataset(
         return Err(Error::BadInput("the dataset has no points".into()));
     }
     scene.validate()?;
-    let mut file = NifFile::new(scene, opts.precision);
+    let mut file = stored_file(scene, storage);
     let (vp, dp) = file.parameters();
+    let (value_bytes, domain_bytes) = file.tensor_bytes()?;
     let mut summary = Summary {
         samples,
         value_parameters: vp,
         domain_parameters: dp,
         parameters: vp + dp,
         ratio: samples as f64 / vp.max(1) as f64,
+        value_bytes,
+        domain_bytes,
+        bits: storage.bits(),
+        fine_tune_steps: fine_tune,
         psnr_db: vm.psnr_db,
         max_abs_error: vm.max_abs_error,
         mean_abs_error: vm.mean_abs_error,
@@ -317,21 +338,151 @@ pub fn compress_dataset(
         "structured": ds.grid.is_some(),
         "created_by": nif_core::weights::created_by(),
     });
+    // The settings that reproduce the run, briefly: every header byte counts against the byte
+    // ratio (the architecture is in the header already).
     file.meta.training = serde_json::json!({
         "preset": format!("{:?}", opts.preset).to_lowercase(),
-        "value": { "config": cfg, "spec": spec },
         "seed": opts.seed,
+        "value": {
+            "steps": cfg.total_steps(samples),
+            "batch": cfg.batch,
+            "lr": format!("{:e}", cfg.lr),
+            "fine_tune_steps": fine_tune,
+        },
     });
-    // Two passes: the metrics include the file's own size.
+    let coords = if ds.grid.is_some() { 0 } else { 12 * samples };
+    finish_sizes(&mut file, &mut summary, 4 * samples + coords, started)?;
+    Ok((file, summary))
+}
+
+/// Fills in the file's bytes and byte ratio and stores the summary's numbers in the file. Two
+/// passes: the metrics include the file's own size.
+fn finish_sizes(
+    file: &mut NifFile,
+    summary: &mut Summary,
+    source_bytes: usize,
+    started: Instant,
+) -> Result<()> {
     for _ in 0..2 {
         summary.file_bytes = file.to_bytes()?.len();
-        let coords = if ds.grid.is_some() { 0 } else { 12 * samples };
-        summary.byte_ratio = (4 * samples + coords) as f64 / summary.file_bytes as f64;
+        summary.byte_ratio = source_bytes as f64 / summary.file_bytes as f64;
         summary.seconds = started.elapsed().as_secs_f64();
-        file.meta.metrics =
-            serde_json::to_value(&summary).map_err(|e| Error::Training(e.to_string()))?;
+        file.meta.metrics = stored_metrics(summary);
     }
-    Ok((file, summary))
+    Ok(())
+}
+
+/// The numbers of a summary the file keeps (its notes stay in the summary), to five significant
+/// digits: every byte of the header counts against the byte ratio.
+fn stored_metrics(s: &Summary) -> serde_json::Value {
+    let round = |v: f64| {
+        if v == 0.0 || !v.is_finite() {
+            return v;
+        }
+        let scale = 10f64.powi(4 - v.abs().log10().floor() as i32);
+        (v * scale).round() / scale
+    };
+    // What the header already says (shapes, bits, the domain) is not repeated.
+    let mut m = serde_json::json!({
+        "parameters": s.parameters,
+        "ratio": round(s.ratio),
+        "byte_ratio": round(s.byte_ratio),
+        "file_bytes": s.file_bytes,
+        "seconds": round(s.seconds),
+    });
+    if s.value_parameters > 0 {
+        m["psnr_db"] = round(s.psnr_db).into();
+        m["max_abs_error"] = round(s.max_abs_error).into();
+        m["mean_abs_error"] = round(s.mean_abs_error).into();
+    }
+    if let (Some(a), Some(e)) = (s.sdf_sign_accuracy, s.sdf_mean_abs_error) {
+        m["sdf_sign_accuracy"] = round(a).into();
+        m["sdf_mean_abs_error"] = round(e).into();
+    }
+    m
+}
+
+/// A file for `scene` stored as `storage` says.
+fn stored_file(scene: Scene, storage: Storage) -> NifFile {
+    let v = match &scene.value {
+        ValueField::Net(n) => Some(n.spec),
+        ValueField::Analytic(_) => None,
+    };
+    let d = match &scene.domain {
+        DomainSdf::Net(n) => Some(n.spec),
+        DomainSdf::Analytic(_) => None,
+    };
+    let mut file = NifFile::new(scene, storage.precision);
+    file.meta.quantisation = storage.quantisation(v.as_ref(), d.as_ref());
+    file
+}
+
+/// Quantises (and fine-tunes) or rounds the trained value network to how the file stores it,
+/// so the metrics measure the file; returns the fine-tune's steps.
+fn store_value(
+    net: &mut ValueNet,
+    storage: Storage,
+    prep: &Prepared,
+    cfg: &TrainConfig,
+    opts: &CompressOptions,
+    obs: &mut dyn Observer,
+) -> Result<usize> {
+    match storage.quantisation(Some(&net.spec), None) {
+        None => {
+            let mut theta = net.flat_params();
+            quantise::round_all(&mut theta, storage.precision);
+            net.set_flat_params(&theta)?;
+            Ok(0)
+        }
+        Some(q) => {
+            let steps = opts
+                .fine_tune_steps
+                .unwrap_or_else(|| fine_tune_steps(cfg.total_steps(prep.values.len())));
+            let ft = (steps > 0).then(|| quantise::fine_tune_config(cfg, prep.values.len(), steps));
+            quantise::quantise_value(
+                net,
+                &q,
+                storage.precision,
+                &prep.points,
+                &prep.values,
+                ft.as_ref().map(|c| (c, quantise::FineTune::default())),
+                obs,
+            )?;
+            Ok(steps)
+        }
+    }
+}
+
+/// Quantises (and fine-tunes) or rounds a trained domain network to how the file stores it.
+fn store_domain(
+    net: &mut DomainNet,
+    storage: Storage,
+    points: &[[f32; 3]],
+    sdf: &[f32],
+    cfg: &TrainConfig,
+    fine_tune: usize,
+    obs: &mut dyn Observer,
+) -> Result<()> {
+    match storage.quantisation(None, Some(&net.spec)) {
+        None => {
+            let mut theta = net.flat_params();
+            quantise::round_all(&mut theta, storage.precision);
+            net.set_flat_params(&theta)?;
+        }
+        Some(q) => {
+            let ft =
+                (fine_tune > 0).then(|| quantise::fine_tune_config(cfg, points.len(), fine_tune));
+            let ft = ft.as_ref().map(|c| (c, quantise::FineTune::default()));
+            quantise::quantise_domain(net, &q, storage.precision, points, sdf, ft, obs)?;
+        }
+    }
+    Ok(())
+}
+
+/// The quantisation-aware fine-tune's default length: a tenth of the main run, 500 to 10,000
+/// steps.
+pub fn fine_tune_steps(main_steps: usize) -> usize {
+    (main_steps / 10).clamp(500, 10_000)
 }
 
 /// The Fourier frequencies `fourier: None` chooses from, first the default.
@@ -520,6 +671,7 @@ fn build_domain(
     ds: &Dataset,
     prep: &Prepared,
     opts: &CompressOptions,
+    storage: Storage,
     obs: &mut dyn CompressObserver,
     notes: &mut Vec<String>,
 ) -> Result<(DomainSdf, String, SdfScore)> {
@@ -572,7 +724,7 @@ fn build_domain(
                     boundary_of(ds, prep)?
                 }
             };
-            let (net, score) = train_sdf(&mesh, ds.points.len(), prep, opts, obs, notes)?;
+            let (net, score) = train_sdf(&mesh, ds.points.len(), prep, opts, storage, obs, notes)?;
             let name = match choice {
                 DomainChoice::Obj(p) => format!("neural ({})", p.display()),
                 _ => "neural".into(),
@@ -635,6 +787,7 @@ fn train_sdf(
     points: usize,
     prep: &Prepared,
     opts: &CompressOptions,
+    storage: Storage,
     obs: &mut dyn CompressObserver,
     notes: &mut Vec<String>,
 ) -> Result<(DomainNet, (f64, f64))> {
@@ -663,7 +816,11 @@ fn train_sdf(
         role: Role::Domain,
         path: checkpoint_path(&opts.output, "domain"),
     };
-    train_domain(&mut net, &pts, &sdf, &cfg, resume.as_ref(), &mut bridge)?;
+    let report = train_domain(&mut net, &pts, &sdf, &cfg, resume.as_ref(), &mut bridge)?;
+    let ft = opts
+        .fine_tune_steps
+        .unwrap_or_else(|| fine_tune_steps(report.steps));
+    store_domain(&mut net, storage, &pts, &sdf, &cfg, ft, &mut bridge)?;
     let held = held_out_near_surface(mesh, 20_000, opts.seed.wrapping_add(7))?;
     let (hp, hd) = normalised(&held, prep);
     let m = sdf_metrics(&net, &hp, &hd)?;
@@ -679,6 +836,7 @@ pub fn compress_surface(
     obs: &mut dyn CompressObserver,
 ) -> Result<(NifFile, Summary)> {
     let started = Instant::now();
+    let storage = Storage::from_bits(opts.bits.unwrap_or(32))?;
     obs.stage("reading");
     let mesh = read_obj(input)?;
     let ds = Dataset {
@@ -692,7 +850,15 @@ pub fn compress_surface(
     prep.norm.vmin = 0.0;
     prep.norm.vmax = prep.norm.radius;
     let mut notes = Vec::new();
-    let (net, (acc, err)) = train_sdf(&mesh, mesh.vertices.len(), &prep, opts, obs, &mut notes)?;
+    let (net, (acc, err)) = train_sdf(
+        &mesh,
+        mesh.vertices.len(),
+        &prep,
+        opts,
+        storage,
+        obs,
+        &mut notes,
+    )?;
     let scene = Scene {
         value: ValueField::Analytic(AnalyticValue::Radial {
             centre: prep.norm.centre,
@@ -703,12 +869,15 @@ pub fn compress_surface(
         lipschitz: prep.norm.slope_scale(),
         step_delta: (prep.step_delta).clamp(1e-4, 0.01),
     };
-    let mut file = NifFile::new(scene, opts.precision);
+    let mut file = stored_file(scene, storage);
     let (_, dp) = file.parameters();
+    let (_, domain_bytes) = file.tensor_bytes()?;
     let mut summary = Summary {
         samples: mesh.vertices.len(),
         domain_parameters: dp,
         parameters: dp,
+        domain_bytes,
+        bits: storage.bits(),
         sdf_sign_accuracy: Some(acc),
         sdf_mean_abs_error: Some(err),
         domain: "neural".into(),
@@ -717,14 +886,10 @@ pub fn compress_surface(
         ..Default::default()
     };
     summary.ratio = (3 * mesh.vertices.len()) as f64 / dp.max(1) as f64;
-    summary.file_bytes = file.to_bytes()?.len();
-    summary.byte_ratio =
-        (12 * mesh.vertices.len() + 12 * mesh.triangles.len()) as f64 / summary.file_bytes as f64;
-    summary.seconds = started.elapsed().as_secs_f64();
     file.meta.provenance =
         serde_json::json!({ "source": input.display().to_string(), "field": "surface" });
-    file.meta.metrics =
-        serde_json::to_value(&summary).map_err(|e| Error::Training(e.to_string()))?;
+    let source_bytes = 12 * mesh.vertices.len() + 12 * mesh.triangles.len();
+    finish_sizes(&mut file, &mut summary, source_bytes, started)?;
     Ok((file, summary))
 }
 

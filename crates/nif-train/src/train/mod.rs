@@ -24,6 +24,7 @@ mod checkpoint;
 mod domain;
 mod gemm;
 mod metrics;
+pub mod quantise;
 mod simd;
 mod value;
 
@@ -568,6 +569,60 @@ fn run<M: ChunkModel>(
     resume: Option<&Checkpoint>,
     observer: &mut dyn Observer,
 ) -> Result<TrainReport> {
+    run_steps(
+        model, shape, theta, points, targets, cfg, resume, None, observer,
+    )
+}
+
+/// The step loop with every forward and backward pass on `projection` of the latent weights
+/// `theta`, which the gradient there updates (quantisation-aware training; see [`quantise`]).
+/// `theta` ends as the latent weights; the caller projects them.
+#[expect(
+    clippy::too_many_arguments,
+    reason = "internal; the public entry points are narrow"
+)]
+pub(crate) fn run_projected<M: ChunkModel>(
+    model: &M,
+    shape: NetShape,
+    theta: &mut [f32],
+    points: &[[f32; 3]],
+    targets: &[f32],
+    cfg: &TrainConfig,
+    projection: &quantise::Projection,
+    observer: &mut dyn Observer,
+) -> Result<TrainReport> {
+    let cfg = TrainConfig {
+        checkpoint_every: None,
+        ..cfg.clone()
+    };
+    run_steps(
+        model,
+        shape,
+        theta,
+        points,
+        targets,
+        &cfg,
+        None,
+        Some(projection),
+        observer,
+    )
+}
+
+#[expect(
+    clippy::too_many_arguments,
+    reason = "internal; the public entry points are narrow"
+)]
+fn run_steps<M: ChunkModel>(
+    model: &M,
+    shape: NetShape,
+    theta: &mut [f32],
+    points: &[[f32; 3]],
+    targets: &[f32],
+    cfg: &TrainConfig,
+    resume: Option<&Checkpoint>,
+    projection: Option<&quantise::Projection>,
+    observer: &mut dyn Observer,
+) -> Result<TrainReport> {
     cfg.validate()?;
     check_data(points, targets)?;
     let n = points.len();
@@ -600,6 +655,7 @@ fn run<M: ChunkModel>(
     let mut chunk_grads = vec![0.0f32; per_worker * workers * params];
     let mut chunk_loss = vec![0.0f64; per_worker * workers];
     let mut grad = vec![0.0f32; params];
+    let mut projected = vec![0.0f32; if projection.is_some() { params } else { 0 }];
 
     let report_every = if cfg.progress_every == 0 {
         total.div_ceil(100).max(1)
@@ -623,7 +679,13 @@ fn run<M: ChunkModel>(
 
         let nchunks = idx.len().div_ceil(chunk);
         let scale = 1.0 / idx.len() as f32;
-        let theta_ro: &[f32] = theta;
+        let theta_ro: &[f32] = match projection {
+            Some(p) => {
+                p.apply(theta, &mut projected);
+                &projected
+            }
+            None => theta,
+        };
         pool.install(|| {
             scratch
                 .par_iter_mut()

@@ -2,6 +2,7 @@
 //! `nif_core`'s inference, fits that must reach a stated loss, determinism, checkpoint resumption,
 //! divergence.
 
+use nif_core::weights::Quantisation;
 use nif_core::{DomainNet, DomainNetSpec, ValueNet, ValueNetSpec};
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
@@ -690,4 +691,166 @@ fn metrics_of_constant_networks() {
     let s = sdf_metrics(&d, &pts, &sdf).expect("metrics");
     assert!((s.sign_accuracy - 0.75).abs() < 1e-12 && (s.max_abs_error - 0.3).abs() < 1e-6);
     assert!(value_metrics(&net, &pts, &[0.0; 3]).is_err());
+}
+
+/// The value network of [`value_network_fits_a_sine_field`] trained on the sine field, in two
+/// blocks so that four of its six layers are quantised.
+fn trained_sine_net(steps: usize) -> (ValueNet, Vec<[f32; 3]>, Vec<f32>) {
+    let (pts, t) = sine_field(4096);
+    let spec = ValueNetSpec {
+        fourier: 0,
+        width: 24,
+        blocks: 2,
+        omega0: 3.0,
+    };
+    let mut net = ValueNet::init(spec, 1).expect("valid spec");
+    train_value(
+        &mut net,
+        &pts,
+        &t,
+        &quick_config(steps, 256),
+        None,
+        &mut Silent,
+    )
+    .expect("trains");
+    (net, pts, t)
+}
+
+/// Distinct values of a weight matrix.
+fn distinct(w: &[f32]) -> usize {
+    let mut v: Vec<u32> = w.iter().map(|x| x.to_bits()).collect();
+    v.sort_unstable();
+    v.dedup();
+    v.len()
+}
+
+#[test]
+fn quantised_weights_dequantise_within_their_codebook_step_and_round_trip_the_file() {
+    use nif_core::weights::{NifFile, Precision};
+    use nif_core::{Scene, ValueField};
+    let (trained, _, _) = trained_sine_net(300);
+    let spec = trained.spec;
+    for bits in [3u32, 6, 8] {
+        let q = Quantisation::hidden(bits, Some(&spec), None);
+        let mut net = trained.clone();
+        let report =
+            quantise::quantise_value(&mut net, &q, Precision::F16, &[], &[], None, &mut Silent)
+                .expect("quantises");
+        assert_eq!(report.codebook_sizes.len(), 4);
+        // Each quantised matrix: at most 2^b values; each weight replaced by the entry nearest
+        // it; an RMS error below the uniform quantiser's over the same range (k-means puts its
+        // entries where the weights are), and no weight far out in a sparse tail more than a few
+        // uniform steps from its entry.
+        for (before, after) in trained
+            .blocks
+            .iter()
+            .flat_map(|b| [&b.a, &b.b])
+            .zip(net.blocks.iter().flat_map(|b| [&b.a, &b.b]))
+        {
+            assert!(distinct(&after.weight) <= 1 << bits);
+            let mut codebook = after.weight.clone();
+            codebook.sort_unstable_by(f32::total_cmp);
+            codebook.dedup();
+            for (w, e) in before.weight.iter().zip(&after.weight) {
+                let best = codebook.iter().map(|c| (c - w).abs()).fold(f32::MAX, f32::min);
+                assert!((e - w).abs() <= best, "{w} → {e}, nearest is {best} away");
+            }
+            let (lo, hi) = before
+                .weight
+                .iter()
+                .fold((f32::MAX, f32::MIN), |a, &w| (a.0.min(w), a.1.max(w)));
+            let step = (hi - lo) / (1u32 << bits) as f32;
+            let worst = before
+                .weight
+                .iter()
+                .zip(&after.weight)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0f32, f32::max);
+            let rms = (before
+                .weight
+                .iter()
+                .zip(&after.weight)
+                .map(|(a, b)| f64::from(a - b).powi(2))
+                .sum::<f64>()
+                / before.weight.len() as f64)
+                .sqrt();
+            let uniform = f64::from(step) / 12f64.sqrt();
+            assert!(
+                rms <= uniform && worst <= 4.0 * step,
+                "{bits} bits: RMS error {rms:e} (uniform {uniform:e}), largest {worst}, step {step}"
+            );
+        }
+        // The float layers and every bias: f16 rounding alone.
+        for (a, b) in [(&trained.first, &net.first), (&trained.out, &net.out)] {
+            for (x, y) in a
+                .weight
+                .iter()
+                .chain(&a.bias)
+                .zip(b.weight.iter().chain(&b.bias))
+            {
+                assert!((x - y).abs() <= x.abs() * 1e-3 + 1e-7, "{x} → {y}");
+            }
+        }
+        // The file stores exactly this network, in fewer bytes than f16.
+        let mut file = NifFile::new(
+            Scene {
+                value: ValueField::Net(net.clone()),
+                ..Scene::tangle()
+            },
+            Precision::F16,
+        );
+        file.meta.quantisation = Some(q);
+        let bytes = file.to_bytes().expect("writes");
+        let back = NifFile::from_bytes(&bytes, std::path::Path::new("q.nif")).expect("reads");
+        assert_eq!(back.scene.value, ValueField::Net(net));
+        let mut plain = file.clone();
+        plain.meta.quantisation = None;
+        assert!(
+            bytes.len() < plain.to_bytes().expect("writes").len(),
+            "{bits} bits"
+        );
+    }
+}
+
+#[test]
+fn fine_tune_with_fixed_codebooks_recovers_what_quantising_lost() {
+    use nif_core::weights::Precision;
+    let (trained, pts, t) = trained_sine_net(1500);
+    let q = Quantisation::hidden(3, Some(&trained.spec), None);
+    let float = value_metrics(&trained, &pts, &t).expect("metrics").psnr_db;
+    let mut plain = trained.clone();
+    quantise::quantise_value(&mut plain, &q, Precision::F16, &pts, &t, None, &mut Silent)
+        .expect("quantises");
+    let projected = value_metrics(&plain, &pts, &t).expect("metrics").psnr_db;
+    let mut tuned = trained.clone();
+    let cfg = quantise::fine_tune_config(&quick_config(1500, 256), pts.len(), 500);
+    let before: Vec<Vec<f32>> = {
+        // The codebooks the fine-tune must keep: k-means of the trained weights.
+        tuned
+            .blocks
+            .iter()
+            .flat_map(|b| [&b.a, &b.b])
+            .map(|l| quantise::kmeans_codebook(&l.weight, 8, Precision::F16))
+            .collect()
+    };
+    let r = quantise::quantise_value(
+        &mut tuned,
+        &q,
+        Precision::F16,
+        &pts,
+        &t,
+        Some((&cfg, quantise::FineTune::default())),
+        &mut Silent,
+    )
+    .expect("fine-tunes");
+    assert_eq!(r.fine_tune.map(|f| f.steps), Some(500));
+    let after = value_metrics(&tuned, &pts, &t).expect("metrics").psnr_db;
+    assert!(
+        after > projected + 1.0 && projected < float,
+        "float {float:.2} dB, 3-bit k-means {projected:.2} dB, fine-tuned {after:.2} dB"
+    );
+    // Every quantised weight is still an entry of its layer's original codebook.
+    for (l, cb) in tuned.blocks.iter().flat_map(|b| [&b.a, &b.b]).zip(&before) {
+        assert!(l.weight.iter().all(|w| cb.contains(w)));
+    }
 }

@@ -1,0 +1,73 @@
+//! `nif compress`'s storage flags through the real binary (step 10): `--bits`, on hydrogen at
+//! test size.
+
+mod common;
+use common::{data, nif, text};
+
+use serde_json::Value;
+
+fn compress(dir: &std::path::Path, extra: &[&str]) -> Value {
+    let src = data("hydrogen.vti");
+    let mut args = vec!["compress", &src, "--fourier", "4", "-o", "h.nif", "--json"];
+    args.extend_from_slice(extra);
+    let o = nif(dir, &args);
+    assert!(o.status.success(), "{extra:?}: {}", text(&o));
+    serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", text(&o)))
+}
+
+#[test]
+fn bits_store_quantised_weights_that_load_and_render() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let f32s = compress(d, &["--ratio", "100", "--steps", "300"]);
+    assert_eq!(f32s["bits"], 32, "{f32s}");
+    // Quantised at 6 bits: smaller, fine-tuned, and the file says so.
+    let s = compress(d, &["--ratio", "100", "--steps", "300", "--bits", "6"]);
+    assert_eq!(s["bits"], 6, "{s}");
+    assert_eq!(s["value_parameters"], f32s["value_parameters"], "{s}");
+    assert!(s["fine_tune_steps"].as_u64().unwrap() > 0, "{s}");
+    // The tensors at 6 of 32 bits for the hidden matrices (plus their codebooks) and 16 for the
+    // rest; the file's header is the same few hundred bytes either way.
+    let bytes = |s: &Value, k: &str| s[k].as_u64().unwrap();
+    let (v6, v32) = (bytes(&s, "value_bytes"), bytes(&f32s, "value_bytes"));
+    assert!(
+        3 * v6 < v32,
+        "value tensors at 6 bits: {v6} bytes, at f32: {v32}"
+    );
+    let (b6, b32) = (bytes(&s, "file_bytes"), bytes(&f32s, "file_bytes"));
+    assert!(2 * b6 < b32, "file at 6 bits: {b6} bytes, at f32: {b32}");
+    let o = nif(d, &["info", "h.nif"]);
+    assert!(
+        o.status.success() && text(&o).contains("6-bit codebooks"),
+        "{}",
+        text(&o)
+    );
+    // The renderer reads it like any other file.
+    let o = nif(
+        d,
+        &[
+            "render",
+            "--scene",
+            "h.nif",
+            "--backend",
+            "cpu",
+            "--size",
+            "32x32",
+            "-o",
+            "h.png",
+        ],
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    // Bad values are clear errors.
+    for (args, want) in [
+        (&["--bits", "13"][..], "--bits 13"),
+        (&["--bits", "8", "--f16"][..], "cannot be used with"),
+    ] {
+        let src = data("hydrogen.vti");
+        let mut a = vec!["compress", &src, "--steps", "100", "-o", "x.nif"];
+        a.extend_from_slice(args);
+        let o = nif(d, &a);
+        assert!(!o.status.success(), "{args:?} should fail");
+        assert!(text(&o).contains(want), "{args:?}: {}", text(&o));
+    }
+}

@@ -25,9 +25,8 @@ fn a_compressed_grid_renders_like_the_scene_it_came_from() {
     let opts = CompressOptions {
         ratio: 40.0,
         steps: Some(8000),
-        // L = 4: with the grid default L = 10 a network this small fits the 32³ nodes and ripples
-        // between them (hit IoU 0.86 here against ≥ 0.9 for L = 0…6).
-        fourier: Some(4),
+        // L is chosen between the grid nodes: with L = 10 a network this small fits the 32³
+        // nodes and ripples between them (hit IoU 0.86 here against ≥ 0.9 for L = 0…6).
         output: path.clone(),
         ..CompressOptions::default()
     };

@@ -82,9 +82,9 @@ pub struct CompressOptions {
     pub width: Option<usize>,
     /// Override: residual blocks.
     pub blocks: Option<usize>,
-    /// Fourier frequencies L of the value network's encoding; `None` chooses: L = 10 on a grid,
-    /// and on scattered or unstructured samples the candidate of [`FOURIER_CANDIDATES`] whose
-    /// short training predicts 1 in 10 held-out samples best.
+    /// Fourier frequencies L of the value network's encoding; `None` chooses the candidate of
+    /// [`FOURIER_CANDIDATES`] whose short training predicts the data best between its samples
+    /// (cell centres of a mesh or a grid; 1 in 10 held-out samples of a point cloud).
     pub fourier: Option<u32>,
     /// Seed of initialisation, shuffling and SDF sampling.
     pub seed: u64,
@@ -245,8 +245,7 @@ pub fn compress_dataset(
     let fourier = match opts.fourier {
         Some(l) => l,
         // Deterministic for a seed and thread count, so `--resume` finds the same L again.
-        None if ds.grid.is_some() => nif_core::nets::DEFAULT_FOURIER,
-        None => choose_fourier(&prep, budget, opts, obs, &mut notes)?,
+        None => choose_fourier(ds, &prep, budget, opts, obs, &mut notes)?,
     };
     let mut spec = value_spec_for(opts.preset, budget, fourier)?;
     if let Some(b) = opts.blocks {
@@ -488,16 +487,21 @@ pub fn fine_tune_steps(main_steps: usize) -> usize {
 /// The Fourier frequencies `fourier: None` chooses from, first the default.
 pub const FOURIER_CANDIDATES: [u32; 5] = [nif_core::nets::DEFAULT_FOURIER, 6, 4, 2, 0];
 
+/// Points between the samples each candidate is scored on, at most.
+const FOURIER_BETWEEN_POINTS: usize = 20_000;
+
 /// Optimiser steps of each candidate's trial run.
 const FOURIER_TRIAL_STEPS: usize = 4_000;
 
-/// Chooses L for unstructured or scattered samples. A tiny network with L = 10 can fit every
-/// sample and still be noise between them (BENCHMARKS.md: disk_out_ref at γ 50 has a sample
-/// PSNR of 32.9 dB and an image IoU of 0.17). Each candidate that fits the budget trains for
-/// [`FOURIER_TRIAL_STEPS`] and is scored between the samples: at cell centres drawn by cell
-/// size (their value the mean of the cell's nodes) when there are cells, else at 1 in 10
-/// samples held out of its training. The best PSNR there wins (ties to the larger L).
+/// Chooses L. A small network with L = 10 can fit every sample and still ripple or be noise
+/// between them (BENCHMARKS.md: disk_out_ref at γ 50 had a sample PSNR of 32.9 dB and an image
+/// IoU of 0.17; `nif demo`'s 625-parameter tangle showed a grid pattern). Each candidate that
+/// fits the budget trains for [`FOURIER_TRIAL_STEPS`] and is scored between the samples: at cell
+/// centres drawn by cell size (their value the mean of the cell's nodes) when there are cells,
+/// at the centres of a complete grid's lattice cells, else at 1 in 10 samples held out of its
+/// training. The best PSNR there wins (ties to the larger L).
 fn choose_fourier(
+    ds: &Dataset,
     prep: &Prepared,
     budget: usize,
     opts: &CompressOptions,
@@ -508,11 +512,17 @@ fn choose_fourier(
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(opts.seed ^ 0x4c5f_6368_6f6f_7365);
     let (mut tp, mut tv, mut hp, mut hv) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let checked_on;
-    match prep.cells.as_ref().filter(|c| !c.is_empty()) {
+    // A complete grid has no cells of its own (its domain is its box); its lattice is one.
+    let lattice = ds
+        .grid
+        .map(|g| g.dims)
+        .filter(|d| prep.complete_grid && d.iter().product::<usize>() == prep.points.len())
+        .filter(|d| d.iter().all(|&n| n >= 2));
+    match (prep.cells.as_ref().filter(|c| !c.is_empty()), lattice) {
         // With cells, the space between samples is known: the centre of each cell, where the
         // linear (or trilinear) interpolant is the mean of its nodes. Centres are drawn in
         // proportion to the cell's size, as a ray meets them; training keeps every sample.
-        Some(cells) => {
+        (Some(cells), _) => {
             let mut centres = Vec::with_capacity(cells.len());
             let mut cumulative = Vec::with_capacity(cells.len());
             let mut total = 0f64;
@@ -535,7 +545,7 @@ fn choose_fourier(
                 cumulative.push(total);
             }
             if total > 0.0 {
-                for _ in 0..cells.len().min(20_000) {
+                for _ in 0..cells.len().min(FOURIER_BETWEEN_POINTS) {
                     let x = rng.random_range(0.0..total);
                     let i = cumulative
                         .partition_point(|&c| c <= x)
@@ -548,7 +558,30 @@ fn choose_fourier(
             tv.clone_from(&prep.values);
             checked_on = "cell centres";
         }
-        None => {
+        // A grid's cells are all alike: centres drawn uniformly from the lattice, each the mean
+        // of its 8 corners (the trilinear interpolant there), without building the cells.
+        (None, Some(dims)) => {
+            let cells: usize = dims.iter().map(|d| d - 1).product();
+            let at = |i: usize, j: usize, k: usize| i + dims[0] * (j + dims[1] * k);
+            for _ in 0..cells.min(FOURIER_BETWEEN_POINTS) {
+                let [i, j, k] = [0, 1, 2].map(|a| rng.random_range(0..dims[a] - 1));
+                let (mut c, mut v) = ([0f32; 3], 0f32);
+                for corner in 0..8 {
+                    let n = at(i + (corner & 1), j + (corner >> 1 & 1), k + (corner >> 2));
+                    let p = prep.points[n];
+                    for a in 0..3 {
+                        c[a] += p[a] / 8.0;
+                    }
+                    v += prep.values[n] / 8.0;
+                }
+                hp.push(c);
+                hv.push(v);
+            }
+            tp.clone_from(&prep.points);
+            tv.clone_from(&prep.values);
+            checked_on = "grid cell centres";
+        }
+        (None, None) => {
             for (p, v) in prep.points.iter().zip(&prep.values) {
                 if rng.random_range(0..10) == 0 {
                     hp.push(*p);
@@ -1037,5 +1070,62 @@ mod tests {
             note.contains(&format!("Fourier L = {},", net.spec.fourier)),
             "{note}"
         );
+    }
+
+    /// `truth` sampled on an `n³` lattice over [−1, 1]³, as a complete grid.
+    fn truth_grid(n: usize) -> Dataset {
+        let h = 2.0 / (n - 1) as f32;
+        let mut ds = Dataset {
+            grid: Some(crate::GridInfo {
+                dims: [n; 3],
+                origin: [-1.0; 3],
+                spacing: [f64::from(h); 3],
+            }),
+            ..Default::default()
+        };
+        for k in 0..n {
+            for j in 0..n {
+                for i in 0..n {
+                    let p = [i, j, k].map(|a| a as f32 * h - 1.0);
+                    ds.values.push(truth(p));
+                    ds.points.push(p);
+                }
+            }
+        }
+        ds
+    }
+
+    /// On a complete grid, L is judged at the lattice's cell centres too (it was fixed at 10),
+    /// and the choice predicts the field between the nodes at least as well as L = 10.
+    #[test]
+    fn auto_fourier_on_a_grid_is_judged_between_the_nodes() {
+        let ds = truth_grid(14);
+        let run = |fourier| {
+            let opts = CompressOptions {
+                ratio: 12.0,
+                fourier,
+                steps: Some(3000),
+                threads: 1,
+                output: std::env::temp_dir().join("nif-auto-fourier-grid.nif"),
+                ..CompressOptions::default()
+            };
+            compress_dataset(&ds, &opts, &mut Quiet).unwrap()
+        };
+        let (l10, _) = run(Some(10));
+        let (auto, summary) = run(None);
+        let note = summary
+            .notes
+            .iter()
+            .find(|n| n.contains("chosen on"))
+            .expect("a note on the choice");
+        assert!(
+            note.contains("grid cell centres") && note.contains("L=10"),
+            "{note}"
+        );
+        assert_eq!(summary.domain, "box", "a complete grid keeps its box");
+        let fresh = cloud(3000, 3);
+        let (e10, ea) = (between_rmse(&l10, &fresh), between_rmse(&auto, &fresh));
+        eprintln!("grid: auto {ea} against L = 10 {e10}: {note}");
+        assert!(ea <= e10 * 1.05, "auto {ea} against L = 10 {e10}: {note}");
     }
 }

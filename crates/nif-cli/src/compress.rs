@@ -10,7 +10,7 @@ use nif_core::{Camera, Scene};
 use nif_render::output::{write_heatmap_png, write_png};
 use nif_render::{MarchMode, RenderSettings, create_renderer};
 use nif_train::compress::{
-    CompressObserver, CompressOptions, DomainChoice, Summary, compress, compress_dataset,
+    CompressObserver, CompressOptions, DomainChoice, Summary, Target, compress, compress_dataset,
     compress_surface, tangle_grid,
 };
 use nif_train::preprocess::PrepareOptions;
@@ -58,12 +58,17 @@ pub(crate) struct TrainArgs {
     f16: bool,
     /// Bits per weight: 32 (f32, the default), 16 (f16), or 1–12: each hidden weight matrix as a
     /// k-means codebook of 2^b entries and b-bit indices, biases and the first and last layers
-    /// in f16, after a short quantisation-aware fine-tune (NeurComp's scheme).
+    /// in f16, after a short quantisation-aware fine-tune (NeurComp's scheme; 8 is a good
+    /// choice). With a target (--psnr, …) and no --bits, the search picks the width.
     #[arg(long, value_name = "B")]
     bits: Option<u32>,
     /// Steps of the quantisation-aware fine-tune (default: a tenth of the training, 500–10,000).
     #[arg(long, value_name = "N")]
     fine_tune_steps: Option<usize>,
+    /// A budget for training, seconds: the step counts shrink to fit (measured on this machine;
+    /// the note printed says which --steps reproduces the run).
+    #[arg(long, value_name = "SECONDS")]
+    time: Option<f64>,
     /// Print nothing but errors (and the JSON with --json).
     #[arg(short, long)]
     quiet: bool,
@@ -85,6 +90,24 @@ pub(crate) struct CompressArgs {
     /// Target compression ratio γ: samples per value-network parameter.
     #[arg(long, default_value_t = 50.0)]
     ratio: f64,
+    /// Size the networks by the file instead: source bytes (f32 values, plus 12 bytes per point of
+    /// unstructured data) over the file's bytes, header included.
+    #[arg(long, value_name = "R", conflicts_with = "ratio")]
+    byte_ratio: Option<f64>,
+    /// Find the smallest network and bit width whose value PSNR (dB, on the range mapped to
+    /// [−1, 1]) is at least this: short trials, then one full training.
+    #[arg(long, value_name = "DB", group = "target")]
+    psnr: Option<f64>,
+    /// As --psnr, for a largest |error| over the samples of at most E, in data units.
+    #[arg(long, value_name = "E", group = "target")]
+    max_error: Option<f64>,
+    /// As --max-error, with E a fraction of the value range (SZ3's relative error bound).
+    #[arg(long, value_name = "E", group = "target")]
+    rel_error: Option<f64>,
+    /// Find the smallest domain network whose SDF sign accuracy within 0.01 r of the boundary
+    /// is at least this fraction (e.g. 0.97).
+    #[arg(long, value_name = "FRACTION")]
+    sdf_accuracy: Option<f64>,
     /// Target ratio of the domain network (coordinates per parameter; default: --ratio).
     #[arg(long)]
     domain_ratio: Option<f64>,
@@ -163,6 +186,7 @@ impl TrainArgs {
         o.threads = self.threads;
         o.bits = if self.f16 { Some(16) } else { self.bits };
         o.fine_tune_steps = self.fine_tune_steps;
+        o.time = self.time;
     }
 
     fn quiet(&self) -> bool {
@@ -199,6 +223,14 @@ pub(crate) fn run(a: &CompressArgs) -> Result<()> {
             drop_nonfinite: a.drop_nonfinite,
         },
         ratio: a.ratio,
+        byte_ratio: a.byte_ratio,
+        target: match (a.psnr, a.max_error, a.rel_error) {
+            (Some(p), _, _) => Some(Target::Psnr(p)),
+            (_, Some(e), _) => Some(Target::MaxError(e)),
+            (_, _, Some(e)) => Some(Target::RelError(e)),
+            _ => None,
+        },
+        sdf_accuracy: a.sdf_accuracy,
         domain_ratio: a.domain_ratio,
         domain: a.domain.parse::<DomainChoice>()?,
         sdf_samples: a.sdf_samples,
@@ -264,9 +296,16 @@ fn report(s: &Summary, out: &Path, json: bool, quiet: bool) -> Result<()> {
         ),
         _ => println!("  domain: {} (analytic, no network)", s.domain),
     }
+    if let Some(met) = s.target_met {
+        println!(
+            "  target {}: {} trial(s) searched",
+            if met { "met" } else { "NOT met" },
+            s.search.len()
+        );
+    }
     println!(
-        "  time: {:.1} s (value training {:.1} s, domain {:.1} s)",
-        s.seconds, s.value_train_seconds, s.domain_seconds
+        "  time: {:.1} s (value training {:.1} s over {} steps + {} fine-tune, domain {:.1} s)",
+        s.seconds, s.value_train_seconds, s.value_steps, s.fine_tune_steps, s.domain_seconds
     );
     Ok(())
 }

@@ -1,5 +1,5 @@
-//! `nif compress`'s storage flags through the real binary (step 10): `--bits`, on hydrogen at
-//! test size.
+//! `nif compress`'s storage and sizing flags through the real binary (step 10): `--bits`,
+//! `--byte-ratio`, `--psnr`, `--time`, on hydrogen at test size.
 
 mod common;
 use common::{data, nif, text};
@@ -62,6 +62,11 @@ fn bits_store_quantised_weights_that_load_and_render() {
     for (args, want) in [
         (&["--bits", "13"][..], "--bits 13"),
         (&["--bits", "8", "--f16"][..], "cannot be used with"),
+        (
+            &["--psnr", "40", "--rel-error", "0.1"][..],
+            "cannot be used with",
+        ),
+        (&["--time", "0"][..], "--time"),
     ] {
         let src = data("hydrogen.vti");
         let mut a = vec!["compress", &src, "--steps", "100", "-o", "x.nif"];
@@ -70,4 +75,23 @@ fn bits_store_quantised_weights_that_load_and_render() {
         assert!(!o.status.success(), "{args:?} should fail");
         assert!(text(&o).contains(want), "{args:?}: {}", text(&o));
     }
+}
+
+#[test]
+fn byte_ratio_and_targets_size_the_network() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // --byte-ratio sizes the whole file.
+    let s = compress(d, &["--byte-ratio", "150", "--steps", "200", "--bits", "8"]);
+    let r = s["byte_ratio"].as_f64().unwrap();
+    assert!((150.0..200.0).contains(&r), "{s}");
+    // A PSNR target is met, and says so.
+    let s = compress(d, &["--psnr", "20", "--steps", "100"]);
+    assert_eq!(s["target_met"], true, "{s}");
+    assert!(!s["search"].as_array().unwrap().is_empty(), "{s}");
+    // A time budget caps the steps and says how to reproduce the run.
+    let s = compress(d, &["--ratio", "100", "--steps", "10000000", "--time", "3"]);
+    assert!(s["value_steps"].as_u64().unwrap() < 10_000_000, "{s}");
+    let notes = s["notes"].to_string();
+    assert!(notes.contains("--steps"), "{notes}");
 }

@@ -8,17 +8,21 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use nif_core::weights::NifFile;
-use nif_core::{AnalyticSdf, AnalyticValue, DomainNet, DomainSdf, Scene, ValueField, ValueNet};
+use nif_core::weights::{HEADER_ESTIMATE, NifFile};
+use nif_core::{
+    AnalyticSdf, AnalyticValue, DomainNet, DomainNetSpec, DomainSdf, Scene, ValueField, ValueNet,
+    ValueNetSpec,
+};
 use serde::Serialize;
 
 use crate::preprocess::{PrepareOptions, Prepared, grid_hexahedra, prepare};
 use crate::readers::{ReadOptions, read_obj, read_with_report};
 use crate::sdf_sampling::{SdfSampleOptions, SdfSamples, held_out_near_surface, sample_sdf};
 use crate::train::quantise::{self, Storage};
+use crate::train::search::{TrialScore, search_bytes};
 use crate::train::{
-    Checkpoint, Control, Observer, Progress, Role, TrainConfig, TrainPreset, domain_spec_for,
-    sdf_metrics, train_domain, train_value, value_metrics, value_spec_for,
+    Checkpoint, Control, Observer, Progress, Role, Silent, TrainConfig, TrainPreset, ValueMetrics,
+    domain_spec_for, sdf_metrics, train_domain, train_value, value_metrics, value_spec_for,
 };
 use crate::{Dataset, Error, Result, TriMesh};
 
@@ -93,8 +97,21 @@ pub struct CompressOptions {
     /// SDF training samples.
     pub sdf_samples: usize,
     /// How weights are stored: 32 (f32), 16 (f16), or 1..=12 bits per weight of the hidden
-    /// layers (k-means codebooks, the rest f16; [`crate::train::quantise`]). `None`: f32.
+    /// layers (k-means codebooks, the rest f16; [`crate::train::quantise`]). `None`: f32, or
+    /// with a `target` the bit width the search finds.
     pub bits: Option<u32>,
+    /// Size the networks by the file's bytes instead of `ratio`: source bytes over stored bytes
+    /// (f32 values, plus 12 bytes per point of unstructured data, over the whole file).
+    pub byte_ratio: Option<f64>,
+    /// Find the smallest value network and bit width that meet this (short trials, then one full
+    /// training); `ratio` and `byte_ratio` are then only the search's starting point.
+    pub target: Option<Target>,
+    /// Find the smallest domain network whose sign accuracy within 0.01 r of the boundary is at
+    /// least this (a fraction).
+    pub sdf_accuracy: Option<f64>,
+    /// Seconds the training may take; the step counts shrink to fit (measured on this machine,
+    /// so a run with `time` is reproducible with the `--steps` it reports, not with `time`).
+    pub time: Option<f64>,
     /// Steps of the quantisation-aware fine-tune (default: [`fine_tune_steps`]).
     pub fine_tune_steps: Option<usize>,
     /// Write a checkpoint next to the output every this many steps.
@@ -124,12 +141,63 @@ impl Default for CompressOptions {
             threads: 0,
             sdf_samples: 1_000_000,
             bits: None,
+            byte_ratio: None,
+            target: None,
+            sdf_accuracy: None,
+            time: None,
             fine_tune_steps: None,
             checkpoint_every: None,
             resume: false,
             output: PathBuf::from("out.nif"),
         }
     }
+}
+
+/// A quality the value network must reach (`nif compress --psnr`, `--max-error`, `--rel-error`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Target {
+    /// PSNR over the source samples, dB, on the value range mapped to [−1, 1].
+    Psnr(f64),
+    /// Largest |error| over the source samples, data units.
+    MaxError(f64),
+    /// Largest |error| over the source samples as a fraction of the value range (SZ3's relative
+    /// bound).
+    RelError(f64),
+}
+
+impl Target {
+    /// The target as a score in dB that grows with quality: the PSNR, or for a bound on the
+    /// largest error e (normalised units, range 2) its peak ratio `20·log10(2 / e)`. `range` is
+    /// `vmax − vmin` in data units.
+    fn goal_db(self, range: f64) -> Result<f64> {
+        let bad = |what: &str, v: f64| {
+            Err(Error::BadInput(format!(
+                "{what} {v} must be a positive number"
+            )))
+        };
+        Ok(match self {
+            Self::Psnr(p) if p.is_finite() => p,
+            Self::Psnr(p) => return bad("--psnr", p),
+            Self::MaxError(e) if e.is_finite() && e > 0.0 => peak_db(2.0 * e / range.max(1e-30)),
+            Self::MaxError(e) => return bad("--max-error", e),
+            Self::RelError(e) if e.is_finite() && e > 0.0 => peak_db(2.0 * e),
+            Self::RelError(e) => return bad("--rel-error", e),
+        })
+    }
+
+    /// The score of `m` on this target's scale (see [`Self::goal_db`]).
+    fn score(self, m: &ValueMetrics) -> f64 {
+        match self {
+            Self::Psnr(_) => m.psnr_db,
+            Self::MaxError(_) | Self::RelError(_) => peak_db(m.max_abs_error),
+        }
+    }
+}
+
+/// `20·log10(2 / e)`: a largest error `e` (normalised units) as a peak signal-to-error ratio.
+fn peak_db(e: f64) -> f64 {
+    20.0 * (2.0 / e.max(1e-30)).log10()
 }
 
 /// What a compression achieved; also stored in the file's metadata.
@@ -156,6 +224,10 @@ pub struct Summary {
     pub domain_bytes: usize,
     /// How the weights are stored: 32, 16 or the codebook index bits.
     pub bits: u32,
+    /// Fourier frequencies L of the value network (0 if analytic).
+    pub fourier: u32,
+    /// Optimiser steps of the value network's training (the fine-tune not counted).
+    pub value_steps: usize,
     /// Steps of the value network's quantisation-aware fine-tune.
     pub fine_tune_steps: usize,
     /// Value PSNR on the normalised [−1, 1] range, over every source sample.
@@ -178,8 +250,27 @@ pub struct Summary {
     pub value_train_seconds: f64,
     /// Seconds spent sampling and training the domain network.
     pub domain_seconds: f64,
+    /// The trials of a search by target (`--psnr`, `--sdf-accuracy`, …), in the order run.
+    pub search: Vec<Trial>,
+    /// Whether the target asked for was reached (`None` without one).
+    pub target_met: Option<bool>,
     /// Things the user should know.
     pub notes: Vec<String>,
+}
+
+/// One short training of a search by target.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct Trial {
+    /// `value` or `domain`.
+    pub role: String,
+    /// Bytes of the network's tensors.
+    pub bytes: usize,
+    /// Parameters.
+    pub parameters: usize,
+    /// Optimiser steps.
+    pub steps: usize,
+    /// The score it reached (dB on the target's scale; for the domain `−10·log10(1 − accuracy)`).
+    pub score: f64,
 }
 
 /// Hears what the pipeline is doing.
@@ -231,6 +322,11 @@ pub fn compress_dataset(
             opts.ratio
         )));
     }
+    if let Some(r) = opts.byte_ratio.filter(|r| !(r.is_finite() && *r > 0.0)) {
+        return Err(Error::BadInput(format!(
+            "--byte-ratio {r} must be a positive number"
+        )));
+    }
     let storage = Storage::from_bits(opts.bits.unwrap_or(32))?;
     obs.stage("preparing");
     let prep = prepare(ds, &opts.prepare)?;
@@ -239,58 +335,157 @@ pub fn compress_dataset(
         obs.note(n);
     }
     let samples = prep.values.len();
+    let unstructured = ds.grid.is_none();
+    let source_bytes = 4 * samples + if unstructured { 12 * samples } else { 0 };
+    // Whether the file will hold a domain network too (its share of bytes and time).
+    let neural_domain = match opts.domain {
+        DomainChoice::Auto => !prep.complete_grid && prep.cells.is_some(),
+        DomainChoice::Neural | DomainChoice::Obj(_) => true,
+        DomainChoice::Box | DomainChoice::Sphere => false,
+    };
+    let range = f64::from(prep.norm.vmax - prep.norm.vmin);
+    let goal = opts.target.map(|t| t.goal_db(range)).transpose()?;
 
-    // The value network.
-    let budget = nif_core::nets::budget_for_ratio(samples, 1, opts.ratio)?;
+    // The value network's size: parameters for `ratio`, or bytes for `byte_ratio`. Of a file
+    // that also holds a domain network, the value network gets the share of the bytes that the
+    // values have of the source (4 of 16 per point).
+    let budget = match opts.byte_ratio {
+        None => Budget::Params(nif_core::nets::budget_for_ratio(samples, 1, opts.ratio)?),
+        Some(r) => {
+            let total = (source_bytes as f64 / r) as usize;
+            let share = if neural_domain { 0.25 } else { 1.0 };
+            Budget::Bytes(((total.saturating_sub(HEADER_ESTIMATE)) as f64 * share) as usize)
+        }
+    };
+    let between = between_samples(ds, &prep, opts.seed);
     let fourier = match opts.fourier {
         Some(l) => l,
         // Deterministic for a seed and thread count, so `--resume` finds the same L again.
-        None => choose_fourier(ds, &prep, budget, opts, obs, &mut notes)?,
+        None => choose_fourier(&prep, &between, budget, storage, opts, obs, &mut notes)?,
     };
-    let mut spec = value_spec_for(opts.preset, budget, fourier)?;
-    if let Some(b) = opts.blocks {
-        spec = nif_core::ValueNetSpec::widest(budget, b, fourier, spec.omega0)?;
-    }
-    if let Some(w) = opts.width {
-        spec.width = w;
-    }
-    spec.validate()?;
-    if spec.parameters() > budget {
+    let mut search = Vec::new();
+    let (spec, storage, larger) = match goal {
+        None => (value_spec(opts, budget, fourier, storage)?, storage, None),
+        Some(goal) => {
+            let target = opts.target.unwrap_or(Target::Psnr(goal));
+            search_value_size(
+                &prep,
+                target,
+                goal,
+                budget,
+                fourier,
+                storage,
+                opts,
+                obs,
+                &mut search,
+            )?
+        }
+    };
+    if let Budget::Params(b) = budget
+        && spec.parameters() > b
+        && goal.is_none()
+    {
         let n = format!(
-            "the value network has {} parameters, over the budget of {budget} for ratio {}",
+            "the value network has {} parameters, over the budget of {b} for ratio {}",
             spec.parameters(),
             opts.ratio
         );
         obs.note(&n);
         notes.push(n);
     }
-    let mut value = ValueNet::init(spec, opts.seed)?;
-    let cfg = train_config(opts, Role::Value, samples);
-    obs.stage("training value network");
+    let time_share = if neural_domain { 0.7 } else { 1.0 };
     let t = Instant::now();
-    let resume = load_checkpoint(opts, "value")?;
-    let mut bridge = Bridge {
-        obs,
-        role: Role::Value,
-        path: checkpoint_path(&opts.output, "value"),
+    let mut spec = spec;
+    let mut storage = storage;
+    let mut attempt = 0;
+    let (value, vm, report, fine_tune, cfg, obs) = loop {
+        let mut value = ValueNet::init(spec, opts.seed)?;
+        let mut cfg = train_config(opts, Role::Value, samples);
+        if let Some(t) = opts.time {
+            let probe = |c: &TrainConfig| {
+                let mut probe = value.clone();
+                train_value(
+                    &mut probe,
+                    &prep.points,
+                    &prep.values,
+                    c,
+                    None,
+                    &mut Stopper::new(),
+                )
+            };
+            cap_to_time(&mut cfg, t * time_share, samples, probe, &mut notes, obs)?;
+        }
+        obs.stage("training value network");
+        let resume = load_checkpoint(opts, "value")?;
+        let mut bridge = Bridge {
+            obs,
+            role: Role::Value,
+            path: checkpoint_path(&opts.output, "value"),
+        };
+        let report = train_value(
+            &mut value,
+            &prep.points,
+            &prep.values,
+            &cfg,
+            resume.as_ref(),
+            &mut bridge,
+        )?;
+        let trained = goal.map(|_| value.clone());
+        let mut fine_tune = store_value(&mut value, storage, &prep, &cfg, opts, &mut bridge)?;
+        let mut vm = value_metrics(&value, &prep.points, &prep.values)?;
+        let (Some(goal), Some(target), Some(trained)) = (goal, opts.target, &trained) else {
+            break (value, vm, report, fine_tune, cfg, bridge.obs);
+        };
+        // The smallest bit width that still meets the target, from the network just trained.
+        bridge.obs.stage("choosing the bit width");
+        if let Some((net, s, m, ft)) = fewer_bits(
+            trained,
+            (storage, &vm),
+            target,
+            goal,
+            &prep,
+            &cfg,
+            opts,
+            &mut bridge,
+        )? {
+            (value, storage, vm, fine_tune) = (net, s, m, ft);
+        }
+        let missed = target.score(&vm) < goal;
+        // A miss (the trials' prediction was off): once more at the smallest size a trial
+        // predicted to meet the target.
+        match larger.filter(|l| missed && attempt == 0 && l.parameters() > spec.parameters()) {
+            Some(l) => {
+                let n = format!(
+                    "the full training reached {:.2} dB of {goal:.2}: training again at the next \
+                     size the trials predict to meet it ({} parameters)",
+                    target.score(&vm),
+                    l.parameters()
+                );
+                bridge.obs.note(&n);
+                notes.push(n);
+                spec = l;
+                attempt += 1;
+            }
+            None => break (value, vm, report, fine_tune, cfg, bridge.obs),
+        }
     };
-    train_value(
-        &mut value,
-        &prep.points,
-        &prep.values,
-        &cfg,
-        resume.as_ref(),
-        &mut bridge,
-    )?;
-    // The metrics measure what the file stores.
-    let fine_tune = store_value(&mut value, storage, &prep, &cfg, opts, &mut bridge)?;
     let value_train_seconds = t.elapsed().as_secs_f64();
-    let vm = value_metrics(&value, &prep.points, &prep.values)?;
 
     // The domain.
     let t = Instant::now();
+    let domain_bytes = match budget {
+        Budget::Bytes(b) => Some(b * 3),
+        Budget::Params(_) => None,
+    };
+    let plan = DomainPlan::new(
+        ds.points.len(),
+        domain_bytes,
+        storage,
+        1.0 - time_share,
+        opts,
+    )?;
     let (domain, domain_name, sdf_metrics_out) =
-        build_domain(ds, &prep, opts, storage, bridge.obs, &mut notes)?;
+        build_domain(ds, &prep, opts, plan, obs, &mut notes, &mut search)?;
     let domain_seconds = t.elapsed().as_secs_f64();
 
     let scene = Scene {
@@ -308,6 +503,7 @@ pub fn compress_dataset(
     let mut file = stored_file(scene, storage);
     let (vp, dp) = file.parameters();
     let (value_bytes, domain_bytes) = file.tensor_bytes()?;
+    let target_met = goal.zip(opts.target).map(|(g, t)| t.score(&vm) >= g - 1e-9);
     let mut summary = Summary {
         samples,
         value_parameters: vp,
@@ -317,19 +513,33 @@ pub fn compress_dataset(
         value_bytes,
         domain_bytes,
         bits: storage.bits(),
+        fourier,
+        value_steps: report.steps,
         fine_tune_steps: fine_tune,
         psnr_db: vm.psnr_db,
         max_abs_error: vm.max_abs_error,
         mean_abs_error: vm.mean_abs_error,
-        max_abs_error_data: vm.max_abs_error * f64::from(prep.norm.vmax - prep.norm.vmin) * 0.5,
+        max_abs_error_data: vm.max_abs_error * range * 0.5,
         sdf_sign_accuracy: sdf_metrics_out.map(|m| m.0),
         sdf_mean_abs_error: sdf_metrics_out.map(|m| m.1),
         domain: domain_name,
         value_train_seconds,
         domain_seconds,
+        search,
+        target_met,
         notes,
         ..Default::default()
     };
+    if target_met == Some(false) {
+        let n = format!(
+            "the target was not met: reached {:.2} dB where {:.2} dB was asked (on the target's \
+             scale); the search's trials are in the summary",
+            opts.target.map_or(0.0, |t| t.score(&vm)),
+            goal.unwrap_or_default()
+        );
+        obs.note(&n);
+        summary.notes.push(n);
+    }
     file.meta.provenance = serde_json::json!({
         "source": ds.source.display().to_string(),
         "field": ds.field,
@@ -337,20 +547,17 @@ pub fn compress_dataset(
         "structured": ds.grid.is_some(),
         "created_by": nif_core::weights::created_by(),
     });
-    // The settings that reproduce the run, briefly: every header byte counts against the byte
-    // ratio (the architecture is in the header already).
     file.meta.training = serde_json::json!({
         "preset": format!("{:?}", opts.preset).to_lowercase(),
         "seed": opts.seed,
         "value": {
-            "steps": cfg.total_steps(samples),
+            "steps": report.steps,
             "batch": cfg.batch,
             "lr": format!("{:e}", cfg.lr),
             "fine_tune_steps": fine_tune,
         },
     });
-    let coords = if ds.grid.is_some() { 0 } else { 12 * samples };
-    finish_sizes(&mut file, &mut summary, 4 * samples + coords, started)?;
+    finish_sizes(&mut file, &mut summary, source_bytes, started)?;
     Ok((file, summary))
 }
 
@@ -371,8 +578,8 @@ fn finish_sizes(
     Ok(())
 }
 
-/// The numbers of a summary the file keeps (its notes stay in the summary), to five significant
-/// digits: every byte of the header counts against the byte ratio.
+/// The numbers of a summary the file keeps (its notes and search stay in the summary): five
+/// significant digits, as every byte of the header counts against the byte ratio.
 fn stored_metrics(s: &Summary) -> serde_json::Value {
     let round = |v: f64| {
         if v == 0.0 || !v.is_finite() {
@@ -403,17 +610,91 @@ fn stored_metrics(s: &Summary) -> serde_json::Value {
 
 /// A file for `scene` stored as `storage` says.
 fn stored_file(scene: Scene, storage: Storage) -> NifFile {
-    let v = match &scene.value {
-        ValueField::Net(n) => Some(n.spec),
-        ValueField::Analytic(_) => None,
-    };
-    let d = match &scene.domain {
-        DomainSdf::Net(n) => Some(n.spec),
-        DomainSdf::Analytic(_) => None,
-    };
+    let (v, d) = (
+        match &scene.value {
+            ValueField::Net(n) => Some(n.spec),
+            ValueField::Analytic(_) => None,
+        },
+        match &scene.domain {
+            DomainSdf::Net(n) => Some(n.spec),
+            DomainSdf::Analytic(_) => None,
+        },
+    );
     let mut file = NifFile::new(scene, storage.precision);
     file.meta.quantisation = storage.quantisation(v.as_ref(), d.as_ref());
     file
+}
+
+/// How big a network may be: parameters (`--ratio`) or bytes of its tensors (`--byte-ratio`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Budget {
+    /// Parameters.
+    Params(usize),
+    /// Bytes of the network's tensors as stored, header entries included.
+    Bytes(usize),
+}
+
+/// The value network for `budget` at L = `fourier`, sized as `opts.preset` (and `--blocks`,
+/// `--width`) say.
+fn value_spec(
+    opts: &CompressOptions,
+    budget: Budget,
+    fourier: u32,
+    storage: Storage,
+) -> Result<ValueNetSpec> {
+    let of_params = |p: usize| -> Result<ValueNetSpec> {
+        let mut spec = value_spec_for(opts.preset, p, fourier)?;
+        if let Some(b) = opts.blocks {
+            spec = nif_core::ValueNetSpec::widest(p, b, fourier, spec.omega0)?;
+        }
+        Ok(spec)
+    };
+    let mut spec = match budget {
+        Budget::Params(p) => of_params(p)?,
+        Budget::Bytes(bytes) => {
+            largest_fitting(bytes, |p| of_params(p).ok(), |s| storage.value_bytes(s)).ok_or_else(
+                || {
+                    Error::BadInput(format!(
+                        "no value network with L = {fourier} fits in {bytes} bytes at {} bits; \
+                         ask for a lower --byte-ratio",
+                        storage.bits()
+                    ))
+                },
+            )?
+        }
+    };
+    if let Some(w) = opts.width {
+        spec.width = w;
+    }
+    spec.validate()?;
+    Ok(spec)
+}
+
+/// The network of the largest parameter budget whose bytes fit `bytes`: `of(p)` sizes one for a
+/// budget of `p` parameters (`None` if none fits), `bytes_of` counts its bytes. Bisection over
+/// the budget, which the bytes grow with.
+pub(crate) fn largest_fitting<S>(
+    bytes: usize,
+    of: impl Fn(usize) -> Option<S>,
+    bytes_of: impl Fn(&S) -> usize,
+) -> Option<S> {
+    let fits = |p: usize| of(p).filter(|s| bytes_of(s) <= bytes);
+    // A parameter never takes less than a bit, so 8 per byte bounds the search.
+    let (mut lo, mut hi) = (1usize, 8 * bytes.max(1) + 64);
+    let mut best = None;
+    // The smallest networks of a family need tens of parameters: find one that fits first.
+    while lo <= hi {
+        let mid = lo + (hi - lo) / 2;
+        match fits(mid) {
+            Some(s) => {
+                best = Some(s);
+                lo = mid + 1;
+            }
+            None if of(mid).is_none() => lo = mid + 1,
+            None => hi = mid - 1,
+        }
+    }
+    best
 }
 
 /// Quantises (and fine-tunes) or rounds the trained value network to how the file stores it,
@@ -452,34 +733,236 @@ fn store_value(
     }
 }
 
-/// Quantises (and fine-tunes) or rounds a trained domain network to how the file stores it.
-fn store_domain(
-    net: &mut DomainNet,
+/// The bit width a search by target starts from when `--bits` is not given (BENCHMARKS.md,
+/// "Quantised weights": 8 bits gave the best PSNR per byte).
+pub const SEARCH_BITS: u32 = 8;
+
+/// Samples a search's trials are scored on at most (a random subset beyond): scoring every
+/// sample of a large grid would cost more than a trial's training.
+const TRIAL_SCORE_SAMPLES: usize = 1 << 20;
+
+/// Trials of a search never run fewer steps than this.
+const MIN_TRIAL_STEPS: usize = 1_000;
+
+/// Up to `max` of the prepared samples, a seeded random subset when there are more.
+fn subsample(prep: &Prepared, max: usize, seed: u64) -> (Vec<[f32; 3]>, Vec<f32>) {
+    use rand::SeedableRng;
+    use rand::seq::index::sample;
+    let n = prep.values.len();
+    if n <= max {
+        return (prep.points.clone(), prep.values.clone());
+    }
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed ^ 0x5355_4253);
+    let mut idx = sample(&mut rng, n, max).into_vec();
+    idx.sort_unstable();
+    (
+        idx.iter().map(|&i| prep.points[i]).collect(),
+        idx.iter().map(|&i| prep.values[i]).collect(),
+    )
+}
+
+/// Finds the value network for `target` (short trials, [`crate::train::search`]) and the storage
+/// the search ran at: `--bits` if given, else [`SEARCH_BITS`].
+#[expect(
+    clippy::too_many_arguments,
+    reason = "the pipeline's state, passed down once"
+)]
+fn search_value_size(
+    prep: &Prepared,
+    target: Target,
+    goal: f64,
+    budget: Budget,
+    fourier: u32,
     storage: Storage,
-    points: &[[f32; 3]],
-    sdf: &[f32],
+    opts: &CompressOptions,
+    obs: &mut dyn CompressObserver,
+    search: &mut Vec<Trial>,
+) -> Result<(ValueNetSpec, Storage, Option<ValueNetSpec>)> {
+    let storage = match opts.bits {
+        Some(_) => storage,
+        None => Storage::from_bits(SEARCH_BITS)?,
+    };
+    let n = prep.values.len();
+    let full = train_config(opts, Role::Value, n).total_steps(n);
+    let (sp, sv) = subsample(prep, TRIAL_SCORE_SAMPLES, opts.seed);
+    let start = match budget {
+        Budget::Bytes(b) => b,
+        Budget::Params(p) => value_spec(opts, Budget::Params(p), fourier, Storage::F32)
+            .map_or(4 * p, |s| Storage::F32.value_bytes(&s)),
+    };
+    let mut trial = |bytes: usize, steps: usize| -> Result<Option<TrialScore>> {
+        let Ok(spec) = value_spec(opts, Budget::Bytes(bytes), fourier, storage) else {
+            return Ok(None);
+        };
+        obs.stage(&format!(
+            "trial: value network of {} parameters ({} bytes at {} bits), {steps} steps",
+            spec.parameters(),
+            storage.value_bytes(&spec),
+            storage.bits()
+        ));
+        let mut net = ValueNet::init(spec, opts.seed)?;
+        let mut cfg = train_config(opts, Role::Value, n);
+        cfg.max_steps = Some(steps);
+        cfg.epochs = cfg.epochs.max(steps.div_ceil(cfg.steps_per_epoch(n)));
+        cfg.checkpoint_every = None;
+        let trained = train_value(
+            &mut net,
+            &prep.points,
+            &prep.values,
+            &cfg,
+            None,
+            &mut Silent,
+        )
+        .and_then(|_| {
+            let trial_opts = CompressOptions {
+                fine_tune_steps: Some(fine_tune_steps(steps)),
+                ..opts.clone()
+            };
+            store_value(&mut net, storage, prep, &cfg, &trial_opts, &mut Silent)
+        });
+        // A trial that diverges scores nothing.
+        let score = match trained {
+            Ok(_) => target.score(&value_metrics(&net, &sp, &sv)?),
+            Err(_) => 0.0,
+        };
+        let bytes = storage.value_bytes(&spec);
+        search.push(Trial {
+            role: "value".into(),
+            bytes,
+            parameters: spec.parameters(),
+            steps,
+            score,
+        });
+        Ok(Some(TrialScore { bytes, score }))
+    };
+    let choice = search_bytes(goal, start, 4 * n, full, MIN_TRIAL_STEPS, &mut trial)?;
+    let spec = value_spec(opts, Budget::Bytes(choice.bytes), fourier, storage)?;
+    let larger = choice
+        .larger
+        .and_then(|b| value_spec(opts, Budget::Bytes(b), fourier, storage).ok());
+    obs.note(&format!(
+        "sized for the target ({goal:.2} dB on its scale): {} parameters, {} bytes at {} bits, \
+         predicted {:.2} dB ({:+.2} dB over a trial)",
+        spec.parameters(),
+        storage.value_bytes(&spec),
+        storage.bits(),
+        choice.predicted,
+        choice.gap
+    ));
+    Ok((spec, storage, larger))
+}
+
+/// After the full training at the search's bit width: the smallest bit width that still meets the
+/// target, from the same float network (`trained`), each quantised and fine-tuned anew; more bits
+/// (up to f16) where the search's width misses. `None` when `--bits` was given or nothing is
+/// better than the network already stored.
+#[expect(
+    clippy::too_many_arguments,
+    reason = "the pipeline's state, passed down once"
+)]
+fn fewer_bits(
+    trained: &ValueNet,
+    stored: (Storage, &ValueMetrics),
+    target: Target,
+    goal: f64,
+    prep: &Prepared,
     cfg: &TrainConfig,
-    fine_tune: usize,
+    opts: &CompressOptions,
     obs: &mut dyn Observer,
+) -> Result<Option<(ValueNet, Storage, ValueMetrics, usize)>> {
+    let (storage, metrics) = stored;
+    let Some(bits) = storage.bits.filter(|_| opts.bits.is_none()) else {
+        return Ok(None);
+    };
+    let met = |m: &ValueMetrics| target.score(m) >= goal;
+    let mut try_bits = |b: u32| -> Result<(ValueNet, Storage, ValueMetrics, usize)> {
+        let s = Storage::from_bits(b)?;
+        let mut net = trained.clone();
+        let ft = store_value(&mut net, s, prep, cfg, opts, obs)?;
+        let m = value_metrics(&net, &prep.points, &prep.values)?;
+        Ok((net, s, m, ft))
+    };
+    let mut best = None;
+    if met(metrics) {
+        for b in (MIN_SEARCH_BITS..bits).rev() {
+            let r = try_bits(b)?;
+            if !met(&r.2) {
+                break;
+            }
+            best = Some(r);
+        }
+    } else {
+        for b in [bits + 1, bits + 2, 16] {
+            let r = try_bits(b)?;
+            if met(&r.2) {
+                best = Some(r);
+                break;
+            }
+        }
+    }
+    Ok(best)
+}
+
+/// The fewest index bits a search by target tries.
+const MIN_SEARCH_BITS: u32 = 4;
+
+/// Shortens `cfg` so that training fits in `seconds`: a probe of up to a second and a half (its
+/// own short run on a copy of the network, `probe(cfg)`) measures the steps per second here.
+fn cap_to_time(
+    cfg: &mut TrainConfig,
+    seconds: f64,
+    samples: usize,
+    probe: impl FnOnce(&TrainConfig) -> Result<crate::train::TrainReport>,
+    notes: &mut Vec<String>,
+    obs: &mut dyn CompressObserver,
 ) -> Result<()> {
-    match storage.quantisation(None, Some(&net.spec)) {
-        None => {
-            let mut theta = net.flat_params();
-            quantise::round_all(&mut theta, storage.precision);
-            net.set_flat_params(&theta)?;
-        }
-        Some(q) => {
-            let ft =
-                (fine_tune > 0).then(|| quantise::fine_tune_config(cfg, points.len(), fine_tune));
-            let ft = ft.as_ref().map(|c| (c, quantise::FineTune::default()));
-            quantise::quantise_domain(net, &q, storage.precision, points, sdf, ft, obs)?;
-        }
+    if !(seconds.is_finite() && seconds > 0.0) {
+        return Err(Error::BadInput(format!(
+            "--time {seconds} must be a positive number of seconds"
+        )));
+    }
+    let total = cfg.total_steps(samples);
+    let mut probe_cfg = cfg.clone();
+    probe_cfg.max_steps = Some(total.min(2_000));
+    probe_cfg.checkpoint_every = None;
+    probe_cfg.progress_every = 20;
+    let r = probe(&probe_cfg)?;
+    let rate = r.steps as f64 / r.seconds.max(1e-6);
+    let fit = ((seconds - r.seconds).max(0.0) * rate * 0.95) as usize;
+    if fit < total {
+        let steps = fit.max(100);
+        cfg.max_steps = Some(steps);
+        let n = format!(
+            "--time {seconds} s: {steps} of {total} steps fit at {rate:.0} steps/s; rerun with \
+             --steps {steps} to reproduce this network"
+        );
+        obs.note(&n);
+        notes.push(n);
     }
     Ok(())
 }
 
+/// An observer that stops a run after a second and a half (the probe of [`cap_to_time`]).
+struct Stopper(Instant);
+
+impl Stopper {
+    fn new() -> Self {
+        Self(Instant::now())
+    }
+}
+
+impl Observer for Stopper {
+    fn progress(&mut self, _p: &Progress) -> Control {
+        if self.0.elapsed().as_secs_f64() > 1.5 {
+            Control::Stop
+        } else {
+            Control::Continue
+        }
+    }
+}
+
 /// The quantisation-aware fine-tune's default length: a tenth of the main run, 500 to 10,000
-/// steps.
+/// steps (BENCHMARKS.md, "Quantised weights").
 pub fn fine_tune_steps(main_steps: usize) -> usize {
     (main_steps / 10).clamp(500, 10_000)
 }
@@ -487,101 +970,116 @@ pub fn fine_tune_steps(main_steps: usize) -> usize {
 /// The Fourier frequencies `fourier: None` chooses from, first the default.
 pub const FOURIER_CANDIDATES: [u32; 5] = [nif_core::nets::DEFAULT_FOURIER, 6, 4, 2, 0];
 
-/// Points between the samples each candidate is scored on, at most.
-const FOURIER_BETWEEN_POINTS: usize = 20_000;
-
 /// Optimiser steps of each candidate's trial run.
 const FOURIER_TRIAL_STEPS: usize = 4_000;
 
+/// Points between the samples where the data's own interpolant is known, to judge a network
+/// there: the centre of each cell, where the linear (or trilinear) interpolant is the mean of its
+/// nodes. Up to 20,000, drawn in proportion to the cell's size (as a ray meets them); a complete
+/// grid's cells are all alike, so its centres are drawn uniformly from the lattice, without
+/// building its cells. `None` for a point cloud.
+struct Between {
+    points: Vec<[f32; 3]>,
+    values: Vec<f32>,
+    what: &'static str,
+}
+
+/// Centres a Fourier choice is judged on.
+const BETWEEN_POINTS: usize = 20_000;
+
+fn between_samples(ds: &Dataset, prep: &Prepared, seed: u64) -> Option<Between> {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed ^ 0x4c5f_6368_6f6f_7365);
+    let (mut points, mut values) = (Vec::new(), Vec::new());
+    if let Some(cells) = prep.cells.as_ref().filter(|c| !c.is_empty()) {
+        let mut centres = Vec::with_capacity(cells.len());
+        let mut cumulative = Vec::with_capacity(cells.len());
+        let mut total = 0f64;
+        for i in 0..cells.len() {
+            let nodes = cells.cell(i);
+            let (mut c, mut v) = ([0f32; 3], 0f32);
+            let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
+            for &n in nodes {
+                let p = prep.points[n as usize];
+                for k in 0..3 {
+                    c[k] += p[k];
+                    lo[k] = lo[k].min(p[k]);
+                    hi[k] = hi[k].max(p[k]);
+                }
+                v += prep.values[n as usize];
+            }
+            let k = nodes.len().max(1) as f32;
+            centres.push((c.map(|x| x / k), v / k));
+            total += (0..3).map(|a| f64::from(hi[a] - lo[a])).product::<f64>();
+            cumulative.push(total);
+        }
+        if total > 0.0 {
+            for _ in 0..cells.len().min(BETWEEN_POINTS) {
+                let x = rng.random_range(0.0..total);
+                let i = cumulative
+                    .partition_point(|&c| c <= x)
+                    .min(centres.len() - 1);
+                points.push(centres[i].0);
+                values.push(centres[i].1);
+            }
+        }
+        return Some(Between {
+            points,
+            values,
+            what: "cell centres",
+        });
+    }
+    let dims = ds.grid.map(|g| g.dims)?;
+    if !prep.complete_grid || dims.iter().product::<usize>() != prep.points.len() {
+        return None;
+    }
+    let cells: usize = dims.iter().map(|d| d.saturating_sub(1)).product();
+    if cells == 0 {
+        return None;
+    }
+    let at = |i: usize, j: usize, k: usize| i + dims[0] * (j + dims[1] * k);
+    for _ in 0..cells.min(BETWEEN_POINTS) {
+        let [i, j, k] = [0, 1, 2].map(|a| rng.random_range(0..dims[a] - 1));
+        let (mut c, mut v) = ([0f32; 3], 0f32);
+        for corner in 0..8 {
+            let n = at(i + (corner & 1), j + (corner >> 1 & 1), k + (corner >> 2));
+            let p = prep.points[n];
+            for a in 0..3 {
+                c[a] += p[a] / 8.0;
+            }
+            v += prep.values[n] / 8.0;
+        }
+        points.push(c);
+        values.push(v);
+    }
+    Some(Between {
+        points,
+        values,
+        what: "grid cell centres",
+    })
+}
+
 /// Chooses L. A small network with L = 10 can fit every sample and still ripple or be noise
 /// between them (BENCHMARKS.md: disk_out_ref at γ 50 had a sample PSNR of 32.9 dB and an image
-/// IoU of 0.17; `nif demo`'s 625-parameter tangle showed a grid pattern). Each candidate that
-/// fits the budget trains for [`FOURIER_TRIAL_STEPS`] and is scored between the samples: at cell
-/// centres drawn by cell size (their value the mean of the cell's nodes) when there are cells,
-/// at the centres of a complete grid's lattice cells, else at 1 in 10 samples held out of its
-/// training. The best PSNR there wins (ties to the larger L).
+/// IoU of 0.17; `nif demo`'s 625-parameter tangle showed a grid pattern). Each candidate that fits
+/// the budget trains for [`FOURIER_TRIAL_STEPS`] and is scored between the samples: at the
+/// centres of [`between_samples`] when there are cells (a grid's included), else at 1 in 10
+/// samples held out of its training. The best PSNR there wins (ties to the larger L).
 fn choose_fourier(
-    ds: &Dataset,
     prep: &Prepared,
-    budget: usize,
+    between: &Option<Between>,
+    budget: Budget,
+    storage: Storage,
     opts: &CompressOptions,
     obs: &mut dyn CompressObserver,
     notes: &mut Vec<String>,
 ) -> Result<u32> {
     use rand::{Rng, SeedableRng};
-    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(opts.seed ^ 0x4c5f_6368_6f6f_7365);
     let (mut tp, mut tv, mut hp, mut hv) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    let checked_on;
-    // A complete grid has no cells of its own (its domain is its box); its lattice is one.
-    let lattice = ds
-        .grid
-        .map(|g| g.dims)
-        .filter(|d| prep.complete_grid && d.iter().product::<usize>() == prep.points.len())
-        .filter(|d| d.iter().all(|&n| n >= 2));
-    match (prep.cells.as_ref().filter(|c| !c.is_empty()), lattice) {
-        // With cells, the space between samples is known: the centre of each cell, where the
-        // linear (or trilinear) interpolant is the mean of its nodes. Centres are drawn in
-        // proportion to the cell's size, as a ray meets them; training keeps every sample.
-        (Some(cells), _) => {
-            let mut centres = Vec::with_capacity(cells.len());
-            let mut cumulative = Vec::with_capacity(cells.len());
-            let mut total = 0f64;
-            for i in 0..cells.len() {
-                let nodes = cells.cell(i);
-                let (mut c, mut v) = ([0f32; 3], 0f32);
-                let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
-                for &n in nodes {
-                    let p = prep.points[n as usize];
-                    for k in 0..3 {
-                        c[k] += p[k];
-                        lo[k] = lo[k].min(p[k]);
-                        hi[k] = hi[k].max(p[k]);
-                    }
-                    v += prep.values[n as usize];
-                }
-                let k = nodes.len().max(1) as f32;
-                centres.push((c.map(|x| x / k), v / k));
-                total += (0..3).map(|a| f64::from(hi[a] - lo[a])).product::<f64>();
-                cumulative.push(total);
-            }
-            if total > 0.0 {
-                for _ in 0..cells.len().min(FOURIER_BETWEEN_POINTS) {
-                    let x = rng.random_range(0.0..total);
-                    let i = cumulative
-                        .partition_point(|&c| c <= x)
-                        .min(centres.len() - 1);
-                    hp.push(centres[i].0);
-                    hv.push(centres[i].1);
-                }
-            }
-            tp.clone_from(&prep.points);
-            tv.clone_from(&prep.values);
-            checked_on = "cell centres";
-        }
-        // A grid's cells are all alike: centres drawn uniformly from the lattice, each the mean
-        // of its 8 corners (the trilinear interpolant there), without building the cells.
-        (None, Some(dims)) => {
-            let cells: usize = dims.iter().map(|d| d - 1).product();
-            let at = |i: usize, j: usize, k: usize| i + dims[0] * (j + dims[1] * k);
-            for _ in 0..cells.min(FOURIER_BETWEEN_POINTS) {
-                let [i, j, k] = [0, 1, 2].map(|a| rng.random_range(0..dims[a] - 1));
-                let (mut c, mut v) = ([0f32; 3], 0f32);
-                for corner in 0..8 {
-                    let n = at(i + (corner & 1), j + (corner >> 1 & 1), k + (corner >> 2));
-                    let p = prep.points[n];
-                    for a in 0..3 {
-                        c[a] += p[a] / 8.0;
-                    }
-                    v += prep.values[n] / 8.0;
-                }
-                hp.push(c);
-                hv.push(v);
-            }
-            tp.clone_from(&prep.points);
-            tv.clone_from(&prep.values);
-            checked_on = "grid cell centres";
-        }
-        (None, None) => {
+    let (train_points, train_values, held_points, held_values, checked_on) = match between {
+        Some(b) => (&prep.points, &prep.values, &b.points, &b.values, b.what),
+        None => {
+            let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(opts.seed ^ 0x4c5f_6368_6f6f_7365);
             for (p, v) in prep.points.iter().zip(&prep.values) {
                 if rng.random_range(0..10) == 0 {
                     hp.push(*p);
@@ -591,30 +1089,26 @@ fn choose_fourier(
                     tv.push(*v);
                 }
             }
-            checked_on = "held-out samples";
+            (&tp, &tv, &hp, &hv, "held-out samples")
         }
-    }
-    if hp.len() < 20 {
+    };
+    if held_points.len() < 20 {
         return Ok(nif_core::nets::DEFAULT_FOURIER);
     }
     obs.stage("choosing Fourier L between the samples");
     let mut best: Option<(u32, f64)> = None;
     let mut tried = Vec::new();
     for l in FOURIER_CANDIDATES {
-        let Ok(mut spec) = value_spec_for(opts.preset, budget, l) else {
+        let Ok(spec) = value_spec(opts, budget, l, storage) else {
             continue;
         };
-        if let Some(b) = opts.blocks {
-            match nif_core::ValueNetSpec::widest(budget, b, l, spec.omega0) {
-                Ok(s) => spec = s,
-                Err(_) => continue,
-            }
-        }
-        if spec.parameters() > budget {
+        if let Budget::Params(b) = budget
+            && spec.parameters() > b
+        {
             continue;
         }
         let mut net = ValueNet::init(spec, opts.seed)?;
-        let mut cfg = train_config(opts, Role::Value, tp.len());
+        let mut cfg = train_config(opts, Role::Value, train_points.len());
         cfg.max_steps = Some(
             cfg.max_steps
                 .unwrap_or(FOURIER_TRIAL_STEPS)
@@ -622,11 +1116,20 @@ fn choose_fourier(
         );
         cfg.checkpoint_every = None;
         // A candidate that diverges is simply not chosen.
-        if train_value(&mut net, &tp, &tv, &cfg, None, &mut crate::train::Silent).is_err() {
+        if train_value(
+            &mut net,
+            train_points,
+            train_values,
+            &cfg,
+            None,
+            &mut crate::train::Silent,
+        )
+        .is_err()
+        {
             tried.push(format!("L={l}: diverged"));
             continue;
         }
-        let held = value_metrics(&net, &hp, &hv)?.psnr_db;
+        let held = value_metrics(&net, held_points, held_values)?.psnr_db;
         tried.push(format!("L={l}: {held:.1} dB"));
         if best.is_none_or(|(_, b)| held > b) {
             best = Some((l, held));
@@ -637,7 +1140,7 @@ fn choose_fourier(
     };
     let n = format!(
         "Fourier L = {l}, chosen on {} {checked_on} ({}); pass --fourier N to set it",
-        hp.len(),
+        held_points.len(),
         tried.join(", ")
     );
     obs.note(&n);
@@ -704,9 +1207,10 @@ fn build_domain(
     ds: &Dataset,
     prep: &Prepared,
     opts: &CompressOptions,
-    storage: Storage,
+    plan: DomainPlan,
     obs: &mut dyn CompressObserver,
     notes: &mut Vec<String>,
+    search: &mut Vec<Trial>,
 ) -> Result<(DomainSdf, String, SdfScore)> {
     let mut note = |obs: &mut dyn CompressObserver, s: String| {
         obs.note(&s);
@@ -757,7 +1261,7 @@ fn build_domain(
                     boundary_of(ds, prep)?
                 }
             };
-            let (net, score) = train_sdf(&mesh, ds.points.len(), prep, opts, storage, obs, notes)?;
+            let (net, score) = train_sdf(&mesh, plan, prep, opts, obs, notes, search)?;
             let name = match choice {
                 DomainChoice::Obj(p) => format!("neural ({})", p.display()),
                 _ => "neural".into(),
@@ -815,14 +1319,97 @@ fn normalised(samples: &SdfSamples, prep: &Prepared) -> (Vec<[f32; 3]>, Vec<f32>
     (pts, samples.distances.iter().map(|d| d / r).collect())
 }
 
+/// How the domain network is sized and stored, and its share of `--time`.
+#[derive(Clone, Copy, Debug)]
+struct DomainPlan {
+    budget: Budget,
+    storage: Storage,
+    time_share: f64,
+}
+
+impl DomainPlan {
+    /// The plan for a boundary of `points` points: `--domain-ratio` (or `--ratio`) coordinates
+    /// per parameter, or `bytes` of a `--byte-ratio` budget.
+    fn new(
+        points: usize,
+        bytes: Option<usize>,
+        storage: Storage,
+        time_share: f64,
+        opts: &CompressOptions,
+    ) -> Result<Self> {
+        let budget = match bytes {
+            Some(b) => Budget::Bytes(b),
+            None => Budget::Params(nif_core::nets::budget_for_ratio(
+                points,
+                3,
+                opts.domain_ratio.unwrap_or(opts.ratio),
+            )?),
+        };
+        Ok(Self {
+            budget,
+            storage,
+            time_share,
+        })
+    }
+
+    fn spec(&self, budget: Budget) -> Result<DomainNetSpec> {
+        match budget {
+            Budget::Params(p) => domain_spec_for(p),
+            Budget::Bytes(bytes) => largest_fitting(
+                bytes,
+                |p| domain_spec_for(p).ok(),
+                |s| self.storage.domain_bytes(s),
+            )
+            .ok_or_else(|| {
+                Error::BadInput(format!(
+                    "no domain network fits in {bytes} bytes at {} bits; ask for a lower \
+                     --byte-ratio",
+                    self.storage.bits()
+                ))
+            }),
+        }
+    }
+}
+
+/// `−10·log10(1 − accuracy)`: a sign accuracy on a dB-like scale for the size search.
+fn accuracy_db(accuracy: f64) -> f64 {
+    -10.0 * (1.0 - accuracy).max(1e-9).log10()
+}
+
+/// Quantises (and fine-tunes) or rounds a trained domain network to how the file stores it.
+fn store_domain(
+    net: &mut DomainNet,
+    storage: Storage,
+    points: &[[f32; 3]],
+    sdf: &[f32],
+    cfg: &TrainConfig,
+    fine_tune: usize,
+    obs: &mut dyn Observer,
+) -> Result<()> {
+    match storage.quantisation(None, Some(&net.spec)) {
+        None => {
+            let mut theta = net.flat_params();
+            quantise::round_all(&mut theta, storage.precision);
+            net.set_flat_params(&theta)?;
+        }
+        Some(q) => {
+            let ft =
+                (fine_tune > 0).then(|| quantise::fine_tune_config(cfg, points.len(), fine_tune));
+            let ft = ft.as_ref().map(|c| (c, quantise::FineTune::default()));
+            quantise::quantise_domain(net, &q, storage.precision, points, sdf, ft, obs)?;
+        }
+    }
+    Ok(())
+}
+
 fn train_sdf(
     mesh: &TriMesh,
-    points: usize,
+    plan: DomainPlan,
     prep: &Prepared,
     opts: &CompressOptions,
-    storage: Storage,
     obs: &mut dyn CompressObserver,
     notes: &mut Vec<String>,
+    search: &mut Vec<Trial>,
 ) -> Result<(DomainNet, (f64, f64))> {
     obs.stage("sampling SDF");
     let sample_opts = SdfSampleOptions {
@@ -837,11 +1424,84 @@ fn train_sdf(
         notes.push(w.clone());
     }
     let (pts, sdf) = normalised(&samples, prep);
-    let budget =
-        nif_core::nets::budget_for_ratio(points, 3, opts.domain_ratio.unwrap_or(opts.ratio))?;
-    let spec = domain_spec_for(budget)?;
+    let held = held_out_near_surface(mesh, 20_000, opts.seed.wrapping_add(7))?;
+    let (hp, hd) = normalised(&held, prep);
+    let n = pts.len();
+    let spec = match opts.sdf_accuracy {
+        None => plan.spec(plan.budget)?,
+        Some(acc) => {
+            if !(acc > 0.0 && acc < 1.0) {
+                return Err(Error::BadInput(format!(
+                    "--sdf-accuracy {acc} must lie between 0 and 1"
+                )));
+            }
+            let full = train_config(opts, Role::Domain, n).total_steps(n);
+            let start = match plan.budget {
+                Budget::Bytes(b) => b,
+                Budget::Params(p) => Storage::F32.domain_bytes(&domain_spec_for(p)?),
+            };
+            let mut trial = |bytes: usize, steps: usize| -> Result<Option<TrialScore>> {
+                let Ok(spec) = plan.spec(Budget::Bytes(bytes)) else {
+                    return Ok(None);
+                };
+                obs.stage(&format!(
+                    "trial: domain network of {} parameters, {steps} steps",
+                    spec.parameters()
+                ));
+                let mut net = DomainNet::init(spec, opts.seed.wrapping_add(1))?;
+                let mut cfg = train_config(opts, Role::Domain, n);
+                cfg.max_steps = Some(steps);
+                cfg.epochs = cfg.epochs.max(steps.div_ceil(cfg.steps_per_epoch(n)));
+                cfg.checkpoint_every = None;
+                let trained =
+                    train_domain(&mut net, &pts, &sdf, &cfg, None, &mut Silent).and_then(|_| {
+                        store_domain(
+                            &mut net,
+                            plan.storage,
+                            &pts,
+                            &sdf,
+                            &cfg,
+                            fine_tune_steps(steps),
+                            &mut Silent,
+                        )
+                    });
+                let score = match trained {
+                    Ok(()) => accuracy_db(sdf_metrics(&net, &hp, &hd)?.sign_accuracy),
+                    Err(_) => 0.0,
+                };
+                let bytes = plan.storage.domain_bytes(&spec);
+                search.push(Trial {
+                    role: "domain".into(),
+                    bytes,
+                    parameters: spec.parameters(),
+                    steps,
+                    score,
+                });
+                Ok(Some(TrialScore { bytes, score }))
+            };
+            // A network bigger than the boundary mesh it replaces is pointless.
+            let max = 12 * (mesh.vertices.len() + mesh.triangles.len());
+            let goal = accuracy_db(acc);
+            let c = search_bytes(goal, start, max, full, MIN_TRIAL_STEPS, &mut trial)?;
+            let spec = plan.spec(Budget::Bytes(c.bytes))?;
+            obs.note(&format!(
+                "domain sized for sign accuracy {acc}: {} parameters, {} bytes at {} bits",
+                spec.parameters(),
+                plan.storage.domain_bytes(&spec),
+                plan.storage.bits()
+            ));
+            spec
+        }
+    };
     let mut net = DomainNet::init(spec, opts.seed.wrapping_add(1))?;
-    let cfg = train_config(opts, Role::Domain, pts.len());
+    let mut cfg = train_config(opts, Role::Domain, n);
+    if let Some(t) = opts.time {
+        let probe = |c: &TrainConfig| {
+            let mut probe = net.clone();
+            train_domain(&mut probe, &pts, &sdf, c, None, &mut Stopper::new())
+        };
+        cap_to_time(&mut cfg, t * plan.time_share, n, probe, notes, obs)?;
+    }
     obs.stage("training domain network");
     let resume = load_checkpoint(opts, "domain")?;
     let mut bridge = Bridge {
@@ -853,9 +1513,7 @@ fn train_sdf(
     let ft = opts
         .fine_tune_steps
         .unwrap_or_else(|| fine_tune_steps(report.steps));
-    store_domain(&mut net, storage, &pts, &sdf, &cfg, ft, &mut bridge)?;
-    let held = held_out_near_surface(mesh, 20_000, opts.seed.wrapping_add(7))?;
-    let (hp, hd) = normalised(&held, prep);
+    store_domain(&mut net, plan.storage, &pts, &sdf, &cfg, ft, &mut bridge)?;
     let m = sdf_metrics(&net, &hp, &hd)?;
     Ok((net, (m.sign_accuracy, m.mean_abs_error)))
 }
@@ -883,15 +1541,13 @@ pub fn compress_surface(
     prep.norm.vmin = 0.0;
     prep.norm.vmax = prep.norm.radius;
     let mut notes = Vec::new();
-    let (net, (acc, err)) = train_sdf(
-        &mesh,
-        mesh.vertices.len(),
-        &prep,
-        opts,
-        storage,
-        obs,
-        &mut notes,
-    )?;
+    let mut search = Vec::new();
+    let source_bytes = 12 * mesh.vertices.len() + 12 * mesh.triangles.len();
+    let bytes = opts
+        .byte_ratio
+        .map(|r| ((source_bytes as f64 / r) as usize).saturating_sub(HEADER_ESTIMATE));
+    let plan = DomainPlan::new(mesh.vertices.len(), bytes, storage, 1.0, opts)?;
+    let (net, (acc, err)) = train_sdf(&mesh, plan, &prep, opts, obs, &mut notes, &mut search)?;
     let scene = Scene {
         value: ValueField::Analytic(AnalyticValue::Radial {
             centre: prep.norm.centre,
@@ -915,13 +1571,14 @@ pub fn compress_surface(
         sdf_mean_abs_error: Some(err),
         domain: "neural".into(),
         domain_seconds: started.elapsed().as_secs_f64(),
+        search,
+        target_met: opts.sdf_accuracy.map(|a| acc >= a),
         notes,
         ..Default::default()
     };
     summary.ratio = (3 * mesh.vertices.len()) as f64 / dp.max(1) as f64;
     file.meta.provenance =
         serde_json::json!({ "source": input.display().to_string(), "field": "surface" });
-    let source_bytes = 12 * mesh.vertices.len() + 12 * mesh.triangles.len();
     finish_sizes(&mut file, &mut summary, source_bytes, started)?;
     Ok((file, summary))
 }
@@ -1024,6 +1681,142 @@ mod tests {
         let (e10, ea) = (between_rmse(&l10, &fresh), between_rmse(&auto, &fresh));
         eprintln!("auto {ea} against L = 10 {e10}: {note}");
         assert!(ea <= e10 * 1.05, "auto {ea} against L = 10 {e10}: {note}");
+    }
+
+    fn grid_opts(name: &str) -> CompressOptions {
+        CompressOptions {
+            threads: 1,
+            fourier: Some(2),
+            output: std::env::temp_dir().join(format!("nif-{name}.nif")),
+            ..CompressOptions::default()
+        }
+    }
+
+    /// Quantised storage: the file holds codebooks, reads back as the network measured, and is
+    /// smaller than f32 storage of the same network.
+    #[test]
+    fn quantised_files_hold_the_network_measured() {
+        let ds = tangle_grid(16);
+        let run = |bits| {
+            let opts = CompressOptions {
+                ratio: 8.0,
+                steps: Some(600),
+                bits,
+                ..grid_opts("quantised")
+            };
+            compress_dataset(&ds, &opts, &mut Quiet).unwrap()
+        };
+        let (f32_file, f32_sum) = run(None);
+        let (file, summary) = run(Some(5));
+        assert_eq!(summary.bits, 5);
+        assert!(summary.fine_tune_steps > 0);
+        let q = file.meta.quantisation.as_ref().expect("quantised");
+        assert_eq!(q.bits, 5);
+        let back = NifFile::from_bytes(&file.to_bytes().unwrap(), Path::new("<memory>")).unwrap();
+        assert_eq!(
+            back.scene, file.scene,
+            "the file holds exactly what was measured"
+        );
+        let ValueField::Net(net) = &back.scene.value else {
+            panic!("a value network");
+        };
+        let distinct = |w: &[f32]| {
+            let mut v: Vec<u32> = w.iter().map(|x| x.to_bits()).collect();
+            v.sort_unstable();
+            v.dedup();
+            v.len()
+        };
+        assert!(distinct(&net.blocks[0].a.weight) <= 32);
+        assert!(summary.file_bytes < f32_sum.file_bytes, "{summary:?}");
+        // Codebooks of up to 32 entries are a large part of layers of 8 × 8 weights.
+        assert!(summary.value_bytes * 2 < f32_sum.value_bytes, "{summary:?}");
+        // A 5-bit network of the same shape loses little.
+        assert!(
+            summary.psnr_db > f32_sum.psnr_db - 3.0,
+            "{} against {}",
+            summary.psnr_db,
+            f32_sum.psnr_db
+        );
+        assert_eq!(f32_file.meta.quantisation, None);
+    }
+
+    /// `--byte-ratio` sizes the network by the file's bytes, at any bit width.
+    #[test]
+    fn byte_ratio_sizes_the_whole_file() {
+        let ds = tangle_grid(24);
+        for bits in [None, Some(16), Some(6)] {
+            let opts = CompressOptions {
+                byte_ratio: Some(12.0),
+                steps: Some(100),
+                bits,
+                ..grid_opts("byte-ratio")
+            };
+            let (_, s) = compress_dataset(&ds, &opts, &mut Quiet).unwrap();
+            assert!(
+                s.byte_ratio >= 12.0 && s.byte_ratio < 12.0 * 1.3,
+                "bits {bits:?}: byte ratio {} ({} bytes)",
+                s.byte_ratio,
+                s.file_bytes
+            );
+        }
+        let opts = CompressOptions {
+            byte_ratio: Some(1e5),
+            ..grid_opts("byte-ratio-too-high")
+        };
+        let e = compress_dataset(&ds, &opts, &mut Quiet)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("--byte-ratio"), "{e}");
+    }
+
+    /// `--psnr` finds a network that meets it, with the trials in the summary.
+    #[test]
+    fn a_psnr_target_is_met() {
+        let ds = tangle_grid(16);
+        let opts = CompressOptions {
+            target: Some(Target::Psnr(25.0)),
+            steps: Some(1000),
+            ..grid_opts("psnr-target")
+        };
+        let (file, s) = compress_dataset(&ds, &opts, &mut Quiet).unwrap();
+        assert!(!s.search.is_empty());
+        assert!(s.psnr_db >= 25.0 - 0.5, "{s:?}");
+        assert_eq!(s.target_met, Some(s.psnr_db >= 25.0));
+        assert!(
+            s.bits <= 16,
+            "the search stores fewer bits than f32: {}",
+            s.bits
+        );
+        assert!(file.to_bytes().is_ok());
+        // A largest-error bound on the same scale.
+        let opts = CompressOptions {
+            target: Some(Target::RelError(0.25)),
+            steps: Some(1000),
+            ..grid_opts("rel-error-target")
+        };
+        let (_, s) = compress_dataset(&ds, &opts, &mut Quiet).unwrap();
+        // 0.25 of the range is 0.5 in normalised units (the range is 2).
+        assert!(s.max_abs_error <= 0.5 * 1.06, "{s:?}");
+    }
+
+    /// `--time` shortens the run to fit and says which `--steps` reproduces it.
+    #[test]
+    fn a_time_budget_caps_the_steps() {
+        let opts = CompressOptions {
+            ratio: 4.0,
+            steps: Some(10_000_000),
+            time: Some(2.0),
+            ..grid_opts("time")
+        };
+        let started = Instant::now();
+        let (_, s) = compress_dataset(&tangle_grid(16), &opts, &mut Quiet).unwrap();
+        assert!(s.value_steps < 10_000_000);
+        assert!(started.elapsed().as_secs_f64() < 30.0);
+        assert!(
+            s.notes.iter().any(|n| n.contains("--steps")),
+            "{:?}",
+            s.notes
+        );
     }
 
     /// With cells, L is judged at the cell centres, and training keeps every sample.

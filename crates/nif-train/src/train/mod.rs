@@ -25,6 +25,7 @@ mod domain;
 mod gemm;
 mod metrics;
 pub mod quantise;
+pub mod search;
 mod simd;
 mod value;
 

@@ -5,7 +5,9 @@
 //!   series per method. Each file is a `nif compress --json` summary or a `nif eval --json`
 //!   report (method `nif`, or `--label`), or baseline rows: one object or an array of objects
 //!   `{"method": "SZ3", "ratio": 200, "psnr_db": 61.2}` (`nif baselines --json` writes such an
-//!   array; rows with an `error` are skipped with a note).
+//!   array; rows with an `error` are skipped with a note). `--x byte-ratio` plots against the
+//!   rows' `byte_ratio` (source bytes over stored bytes) instead of γ, the axis on which methods
+//!   that store their numbers differently (f16, quantised) compare at equal bytes.
 //! - `nif chart cost FILES… -o cost.png`: queries per pixel (left) and median frame time (right)
 //!   against image error, one series per marching mode, one point per file (per ratio). Each file
 //!   is a `nif eval --json --modes baseline,adaptive,lod,combined` report, whose `modes` entries
@@ -69,6 +71,10 @@ struct PsnrArgs {
     /// Chart size in pixels.
     #[arg(long, default_value = "800x600", value_parser = crate::args::parse_size, value_name = "WxH")]
     size: (u32, u32),
+    /// The x axis: `gamma` (γ, samples per f32 parameter; the rows' `ratio`) or `byte-ratio`
+    /// (source bytes over stored bytes; the rows' `byte_ratio`).
+    #[arg(long, default_value = "gamma", value_parser = ["gamma", "byte-ratio"])]
+    x: String,
 }
 
 /// Arguments of `nif chart cost`.
@@ -238,8 +244,9 @@ fn plot<DB: DrawingBackend>(
     Ok(())
 }
 
-/// Baseline rows and nif reports as (method, ratio, psnr).
-fn psnr_rows(v: &Value, label: &str, file: &Path) -> Result<Vec<(String, f64, f64)>> {
+/// Baseline rows and nif reports as (method, x, psnr), x read from `key` (`ratio` or
+/// `byte_ratio`).
+fn psnr_rows(v: &Value, label: &str, key: &str, file: &Path) -> Result<Vec<(String, f64, f64)>> {
     let rows: Vec<&Value> = match v {
         Value::Array(a) => a.iter().collect(),
         Value::Object(o) => match o.get("rows") {
@@ -260,9 +267,9 @@ fn psnr_rows(v: &Value, label: &str, file: &Path) -> Result<Vec<(String, f64, f6
             );
             continue;
         }
-        let (Some(ratio), Some(p)) = (num(r, "ratio"), num(r, "psnr_db")) else {
+        let (Some(ratio), Some(p)) = (num(r, key), num(r, "psnr_db")) else {
             bail!(
-                "{}: a row lacks a numeric \"ratio\" or \"psnr_db\": {r}",
+                "{}: a row lacks a numeric \"{key}\" or \"psnr_db\": {r}",
                 file.display()
             );
         };
@@ -276,19 +283,23 @@ fn psnr_rows(v: &Value, label: &str, file: &Path) -> Result<Vec<(String, f64, f6
 }
 
 fn psnr(a: &PsnrArgs) -> Result<()> {
+    let (key, x_desc) = match a.x.as_str() {
+        "byte-ratio" => ("byte_ratio", "byte ratio (source bytes per stored byte)"),
+        _ => ("ratio", "compression ratio (samples per parameter)"),
+    };
     let mut series = Series::new();
     for f in &a.files {
-        for (m, r, p) in psnr_rows(&read_json(f)?, &a.label, f)? {
+        for (m, r, p) in psnr_rows(&read_json(f)?, &a.label, key, f)? {
             series.entry(m).or_default().push((r, p));
         }
     }
     for pts in series.values_mut() {
         pts.sort_by(|a, b| a.0.total_cmp(&b.0));
     }
-    write_psnr(&a.output, a.size, &series)
+    write_psnr(&a.output, a.size, &series, x_desc)
 }
 
-fn write_psnr(outputs: &[PathBuf], size: (u32, u32), series: &Series) -> Result<()> {
+fn write_psnr(outputs: &[PathBuf], size: (u32, u32), series: &Series, x_desc: &str) -> Result<()> {
     for out in outputs {
         let out = ensure_parent(out)?;
         if is_svg(&out) {
@@ -298,7 +309,7 @@ fn write_psnr(outputs: &[PathBuf], size: (u32, u32), series: &Series) -> Result<
                 &root,
                 series,
                 "PSNR against compression ratio",
-                "compression ratio (samples per parameter)",
+                x_desc,
                 "PSNR (dB)",
                 true,
             )?;
@@ -310,7 +321,7 @@ fn write_psnr(outputs: &[PathBuf], size: (u32, u32), series: &Series) -> Result<
                 &root,
                 series,
                 "PSNR against compression ratio",
-                "compression ratio (samples per parameter)",
+                x_desc,
                 "PSNR (dB)",
                 true,
             )?;

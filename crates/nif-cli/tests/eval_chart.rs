@@ -140,6 +140,42 @@ fn hydrogen_eval_and_charts() {
     );
     let svg = std::fs::read_to_string(d.join("p.svg")).unwrap();
     assert!(svg.contains("<svg"));
+    // Against the byte ratio: the rows' `byte_ratio`, named on the axis; a row without one is an
+    // error that names the key.
+    std::fs::write(
+        d.join("sz3b.json"),
+        r#"[{"method":"SZ3","byte_ratio":50,"psnr_db":74},{"method":"SZ3","byte_ratio":200,"psnr_db":60}]"#,
+    )
+    .unwrap();
+    let args = [
+        "chart",
+        "psnr",
+        "--x",
+        "byte-ratio",
+        "compress.json",
+        "sz3b.json",
+    ];
+    let o = nif(d, &[&args[..], &["-o", "b.svg"]].concat());
+    assert!(o.status.success(), "{}", text(&o));
+    let svg = std::fs::read_to_string(d.join("b.svg")).unwrap();
+    assert!(svg.contains("byte ratio"), "the axis says what it is");
+    let o = nif(
+        d,
+        &[
+            "chart",
+            "psnr",
+            "--x",
+            "byte-ratio",
+            "sz3.json",
+            "-o",
+            "x.svg",
+        ],
+    );
+    assert!(
+        !o.status.success() && text(&o).contains("byte_ratio"),
+        "{}",
+        text(&o)
+    );
 
     // Bad input says what is wrong.
     std::fs::write(d.join("bad.json"), r#"{"method":"x"}"#).unwrap();

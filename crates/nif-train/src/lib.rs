@@ -47,8 +47,8 @@ pub mod sdf_sampling;
 pub mod train;
 
 pub use compress::{
-    CompressObserver, CompressOptions, DomainChoice, Quiet, Summary, compress, compress_dataset,
-    tangle_grid,
+    CompressObserver, CompressOptions, DomainChoice, Quiet, Summary, Target, compress,
+    compress_dataset, tangle_grid,
 };
 pub use dataset::{CellKind, Cells, Dataset, GridInfo, TriMesh};
 pub use error::{Error, Result};

@@ -752,7 +752,10 @@ fn quantised_weights_dequantise_within_their_codebook_step_and_round_trip_the_fi
             codebook.sort_unstable_by(f32::total_cmp);
             codebook.dedup();
             for (w, e) in before.weight.iter().zip(&after.weight) {
-                let best = codebook.iter().map(|c| (c - w).abs()).fold(f32::MAX, f32::min);
+                let best = codebook
+                    .iter()
+                    .map(|c| (c - w).abs())
+                    .fold(f32::MAX, f32::min);
                 assert!((e - w).abs() <= best, "{w} → {e}, nearest is {best} away");
             }
             let (lo, hi) = before

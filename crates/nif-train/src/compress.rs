@@ -450,16 +450,27 @@ pub fn compress_dataset(
         )? {
             (value, storage, vm, fine_tune) = (net, s, m, ft);
         }
-        let missed = target.score(&vm) < goal;
-        // A miss (the trials' prediction was off): once more at the smallest size a trial
-        // predicted to meet the target.
-        match larger.filter(|l| missed && attempt == 0 && l.parameters() > spec.parameters()) {
+        // A miss (short trials underrate what capacity gives a full run): train again, larger
+        // by the miss at RETRY_DB_PER_DOUBLING and a margin, and at least at the smallest size a
+        // trial predicted to meet the target.
+        let reached = target.score(&vm);
+        let retry = (reached < goal && attempt < MAX_RETRIES)
+            .then(|| {
+                let now = storage.value_bytes(&spec) as f64;
+                let doublings = (goal - reached) / RETRY_DB_PER_DOUBLING + RETRY_MARGIN;
+                let jump = (now * doublings.exp2()).ceil() as usize;
+                let floor = larger.as_ref().map_or(0, |l| storage.value_bytes(l));
+                value_spec(opts, Budget::Bytes(jump.max(floor)), fourier, storage).ok()
+            })
+            .flatten()
+            .filter(|l| l.parameters() > spec.parameters());
+        match retry {
             Some(l) => {
                 let n = format!(
-                    "the full training reached {:.2} dB of {goal:.2}: training again at the next \
-                     size the trials predict to meet it ({} parameters)",
-                    target.score(&vm),
-                    l.parameters()
+                    "the full training reached {reached:.2} dB of {goal:.2}: training again at {} \
+                     parameters ({} bytes)",
+                    l.parameters(),
+                    storage.value_bytes(&l)
                 );
                 bridge.obs.note(&n);
                 notes.push(n);
@@ -902,6 +913,17 @@ fn fewer_bits(
     }
     Ok(best)
 }
+
+/// Full trainings a search by target adds after a miss, at most.
+const MAX_RETRIES: usize = 2;
+
+/// What a doubling of the value network's bytes adds to a full run, dB, for the retry after a
+/// miss: 7.5 on hydrogen between byte ratios 224 and 110 at f32 (BENCHMARKS.md, "Step 10"),
+/// rounded down so that the retry errs large.
+const RETRY_DB_PER_DOUBLING: f64 = 6.0;
+
+/// Doublings a retry adds beyond the miss, so that it does not miss again by a hair.
+const RETRY_MARGIN: f64 = 0.25;
 
 /// The fewest index bits a search by target tries.
 const MIN_SEARCH_BITS: u32 = 4;

@@ -5,7 +5,8 @@ PSNR against bits per weight at equal stored bytes.
 Usage: python3 bench/quantise.py [--nif target/ci/nif] [--data ../shared/data] [--out bench-out/q]
                                  [--files hydrogen.vti] [--byte-ratios 100,200,400]
                                  [--bits 32,16,9,8,7,6,5] [--fine-tune 0,500,2000,5000]
-Every number comes from `nif compress --json`; the JSON is kept under --out.
+Every number comes from `nif compress --json`; the JSON is kept under --out (and read back
+instead of rerunning only with --reuse).
 """
 import argparse, json, os, subprocess, sys
 
@@ -20,13 +21,16 @@ ap.add_argument("--fine-tune", default="0,500,2000,5000")
 ap.add_argument("--ratio", default="50", help="γ of the fine-tune table")
 ap.add_argument("--ft-bits", default="6", help="bits of the fine-tune table")
 ap.add_argument("--extra", default="", help="more flags for every nif compress")
+ap.add_argument("--reuse", action="store_true",
+                help="reuse the JSON an earlier run left under --out (off: a stale file from "
+                     "another build would be reported as this one's)")
 a = ap.parse_args()
 os.makedirs(a.out, exist_ok=True)
 
 
 def compress(src, tag, flags):
     cache = os.path.join(a.out, f"{tag}.json")
-    if os.path.exists(cache):
+    if a.reuse and os.path.exists(cache):
         return json.load(open(cache))
     out = os.path.join(a.out, f"{tag}.nif")
     cmd = [a.nif, "compress", src, "-o", out, "--json"] + flags + a.extra.split()

@@ -17,11 +17,11 @@ target/ci/examples/quantise_bench "$data/hydrogen.vti" --ratio 50 --steps 20000 
   --bits 8,6,4 --fine-tune 2000 --first | tee "$out/quantise-bench-first.jsonl"
 
 echo "## nif compress at equal stored bytes, by bits"
-python3 bench/quantise.py --nif "$nif" --data "$data" --out "$out/q" --bits 32,16,8,6,4 \
-  --fine-tune 0,2000 --byte-ratios 100,200,400
+python3 bench/quantise.py --nif "$nif" --data "$data" --out "$out/q" --bits 32,8,6,16 \
+  --fine-tune 2000 --byte-ratios 400,200,100
 
 echo "## sizing by target"
-for p in 50 55; do
+for p in 50; do
   "$nif" compress "$data/hydrogen.vti" --psnr "$p" -o "$out/psnr$p.nif" --json > "$out/psnr$p.json"
   python3 -c "import json,sys; s=json.load(open(sys.argv[1])); print(sys.argv[2], {k: s[k] for k in ['psnr_db','file_bytes','byte_ratio','bits','value_parameters','target_met','seconds']}, len(s['search']), 'trials')" "$out/psnr$p.json" "--psnr $p"
 done

@@ -12,9 +12,7 @@ use std::time::Instant;
 use nif_core::weights::NifFile;
 use nif_core::{Camera, Scene, Vec3};
 use nif_render::output::write_png;
-use nif_render::{
-    BackendChoice, BackendKind, Frame, MarchMode, RenderSettings, Renderer, create_renderer,
-};
+use nif_render::{BackendChoice, BackendKind, Frame, MarchMode, RenderSettings, create_renderer};
 use nif_train::readers::{ReadOptions, read, read_obj};
 use nif_train::{Dataset, TriMesh};
 use serde::Serialize;

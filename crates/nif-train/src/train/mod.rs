@@ -22,10 +22,11 @@
 
 mod checkpoint;
 mod domain;
-mod gemm;
 mod metrics;
-mod simd;
 mod value;
+
+// The kernels live in `nif-kernels`, shared with inference; the submodules name them as before.
+use nif_kernels::{gemm, simd};
 
 #[cfg(test)]
 mod tests;

@@ -18,17 +18,17 @@ use multiversion::multiversion;
 
 /// A read-only strided matrix view.
 #[derive(Clone, Copy)]
-pub(crate) struct Mat<'a> {
-    data: &'a [f32],
-    rows: usize,
-    cols: usize,
-    rs: usize,
-    cs: usize,
+pub struct Mat<'a> {
+    pub(crate) data: &'a [f32],
+    pub(crate) rows: usize,
+    pub(crate) cols: usize,
+    pub(crate) rs: usize,
+    pub(crate) cs: usize,
 }
 
 impl<'a> Mat<'a> {
     /// Row-major `rows × cols` starting at `data[0]`.
-    pub(crate) fn rm(data: &'a [f32], rows: usize, cols: usize) -> Self {
+    pub fn rm(data: &'a [f32], rows: usize, cols: usize) -> Self {
         Self {
             data,
             rows,
@@ -39,7 +39,7 @@ impl<'a> Mat<'a> {
     }
 
     /// The transpose, as a view.
-    pub(crate) fn t(self) -> Self {
+    pub fn t(self) -> Self {
         Self {
             data: self.data,
             rows: self.cols,
@@ -51,15 +51,15 @@ impl<'a> Mat<'a> {
 }
 
 /// A writable row-major matrix view.
-pub(crate) struct MatMut<'a> {
-    data: &'a mut [f32],
-    rows: usize,
-    cols: usize,
+pub struct MatMut<'a> {
+    pub(crate) data: &'a mut [f32],
+    pub(crate) rows: usize,
+    pub(crate) cols: usize,
 }
 
 impl<'a> MatMut<'a> {
     /// Row-major `rows × cols` starting at `data[0]`.
-    pub(crate) fn rm(data: &'a mut [f32], rows: usize, cols: usize) -> Self {
+    pub fn rm(data: &'a mut [f32], rows: usize, cols: usize) -> Self {
         Self { data, rows, cols }
     }
 }
@@ -67,6 +67,20 @@ impl<'a> MatMut<'a> {
 /// Whether every element of a `rows × cols` view with these strides lies inside `len`.
 fn fits(len: usize, rows: usize, cols: usize, rs: usize, cs: usize) -> bool {
     rows == 0 || cols == 0 || (rows - 1) * rs + (cols - 1) * cs < len
+}
+
+impl Mat<'_> {
+    /// Whether every element of the view lies inside its slice.
+    pub(crate) fn fits(&self) -> bool {
+        fits(self.data.len(), self.rows, self.cols, self.rs, self.cs)
+    }
+}
+
+impl MatMut<'_> {
+    /// Whether every element of the view lies inside its slice.
+    pub(crate) fn fits(&self) -> bool {
+        fits(self.data.len(), self.rows, self.cols, self.cols, 1)
+    }
 }
 
 /// `c ← alpha · a · b + beta · c`.
@@ -79,7 +93,7 @@ fn fits(len: usize, rows: usize, cols: usize, rs: usize, cs: usize) -> bool {
 /// # Panics
 /// If the shapes do not agree or a view reaches past its slice: both are bugs of the caller (the
 /// trainer sizes every buffer from the network's shape), never a consequence of user input.
-pub(crate) fn gemm(alpha: f32, a: Mat<'_>, b: Mat<'_>, beta: f32, c: MatMut<'_>) {
+pub fn gemm(alpha: f32, a: Mat<'_>, b: Mat<'_>, beta: f32, c: MatMut<'_>) {
     assert!(
         a.cols == b.rows && a.rows == c.rows && b.cols == c.cols,
         "gemm shapes {}×{} · {}×{} → {}×{}",
@@ -90,18 +104,9 @@ pub(crate) fn gemm(alpha: f32, a: Mat<'_>, b: Mat<'_>, beta: f32, c: MatMut<'_>)
         c.rows,
         c.cols
     );
-    assert!(
-        fits(a.data.len(), a.rows, a.cols, a.rs, a.cs),
-        "gemm: A out of bounds"
-    );
-    assert!(
-        fits(b.data.len(), b.rows, b.cols, b.rs, b.cs),
-        "gemm: B out of bounds"
-    );
-    assert!(
-        fits(c.data.len(), c.rows, c.cols, c.cols, 1),
-        "gemm: C out of bounds"
-    );
+    assert!(a.fits(), "gemm: A out of bounds");
+    assert!(b.fits(), "gemm: B out of bounds");
+    assert!(c.fits(), "gemm: C out of bounds");
     if c.rows == 0 || c.cols == 0 {
         return;
     }
@@ -120,32 +125,7 @@ pub(crate) fn gemm(alpha: f32, a: Mat<'_>, b: Mat<'_>, beta: f32, c: MatMut<'_>)
             return panel_nt(a, b, beta, c);
         }
     }
-    let stride = |s: usize| isize::try_from(s).expect("stride fits isize");
-    #[expect(
-        unsafe_code,
-        reason = "sgemm takes raw pointers; every view was checked to lie inside its slice above, \
-                  and `c` is a unique borrow, so it aliases neither `a` nor `b`"
-    )]
-    // SAFETY: the asserts above keep every element index of A, B and C inside their slices, and
-    // `c.data` is borrowed mutably, so no other view overlaps it.
-    unsafe {
-        matrixmultiply::sgemm(
-            a.rows,
-            a.cols,
-            b.cols,
-            alpha,
-            a.data.as_ptr(),
-            stride(a.rs),
-            stride(a.cs),
-            b.data.as_ptr(),
-            stride(b.rs),
-            stride(b.cs),
-            beta,
-            c.data.as_mut_ptr(),
-            stride(c.cols),
-            1,
-        );
-    }
+    crate::sgemm::sgemm(alpha, a, b, beta, c);
 }
 
 /// Points per register tile of the panel kernel (one AVX-512 vector, two AVX2 ones).
@@ -157,7 +137,7 @@ const ROWS: usize = 4;
 /// 128, 15 % faster at 256 on the paper's 8 × 15 network).
 const PANEL_NT_MIN_K: usize = 192;
 /// Largest inner dimension the panel kernel takes (its packed block of `W` lives on the stack).
-pub(crate) const PANEL_MAX_K: usize = 256;
+pub const PANEL_MAX_K: usize = 256;
 
 /// Whether the CPU fuses multiply-adds in hardware (the panel kernel's `mul_add` would otherwise
 /// call a slow software routine).

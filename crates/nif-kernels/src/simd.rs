@@ -21,7 +21,7 @@ const REDUCTION_LIMIT: f32 = 8192.0;
 /// Cephes minimax polynomials on [−π/4, π/4]. Error ≤ 2 ulp of the result (absolute ≤ 1e-7),
 /// tested against f64 below. Branch-free, so loops over it vectorise.
 #[inline(always)]
-pub(crate) fn sincos(x: f32) -> (f32, f32) {
+pub fn sincos(x: f32) -> (f32, f32) {
     const MAGIC: f32 = 12_582_912.0;
     // π/2 = P1 + P2 + P3, P1 and P2 with few enough mantissa bits that k·P1 and k·P2 are exact.
     const P1: f32 = 1.570_312_5;
@@ -48,7 +48,7 @@ pub(crate) fn sincos(x: f32) -> (f32, f32) {
     "x86_64+sse4.1",
     "aarch64+neon"
 ))]
-pub(crate) fn sincos_in_place(z: &mut [f32], cos_out: &mut [f32]) {
+pub fn sincos_in_place(z: &mut [f32], cos_out: &mut [f32]) {
     let cos_out = &mut cos_out[..z.len()];
     // NaN is "large" too: it takes the exact path and stays NaN.
     let large = z.iter().fold(false, |acc, v| {
@@ -85,7 +85,7 @@ fn sincos_exact(z: &mut [f32], cos_out: &mut [f32]) {
     "x86_64+sse4.1",
     "aarch64+neon"
 ))]
-pub(crate) fn mul_into(out: &mut [f32], a: &[f32], b: &[f32], scale: f32) {
+pub fn mul_into(out: &mut [f32], a: &[f32], b: &[f32], scale: f32) {
     for ((o, &x), &y) in out.iter_mut().zip(a).zip(b) {
         *o = scale * x * y;
     }
@@ -98,7 +98,7 @@ pub(crate) fn mul_into(out: &mut [f32], a: &[f32], b: &[f32], scale: f32) {
     "x86_64+sse4.1",
     "aarch64+neon"
 ))]
-pub(crate) fn mul_in_place(a: &mut [f32], b: &[f32]) {
+pub fn mul_in_place(a: &mut [f32], b: &[f32]) {
     for (x, &y) in a.iter_mut().zip(b) {
         *x *= y;
     }
@@ -111,7 +111,7 @@ pub(crate) fn mul_in_place(a: &mut [f32], b: &[f32]) {
     "x86_64+sse4.1",
     "aarch64+neon"
 ))]
-pub(crate) fn half_sum(out: &mut [f32], h: &[f32], u: &[f32]) {
+pub fn half_sum(out: &mut [f32], h: &[f32], u: &[f32]) {
     for ((o, &x), &y) in out.iter_mut().zip(h).zip(u) {
         *o = 0.5 * (x + y);
     }
@@ -124,7 +124,7 @@ pub(crate) fn half_sum(out: &mut [f32], h: &[f32], u: &[f32]) {
     "x86_64+sse4.1",
     "aarch64+neon"
 ))]
-pub(crate) fn relu_in_place(z: &mut [f32]) {
+pub fn relu_in_place(z: &mut [f32]) {
     for v in z {
         *v = v.max(0.0);
     }
@@ -138,7 +138,7 @@ pub(crate) fn relu_in_place(z: &mut [f32]) {
     "x86_64+sse4.1",
     "aarch64+neon"
 ))]
-pub(crate) fn relu_backward(g: &mut [f32], h: &[f32]) {
+pub fn relu_backward(g: &mut [f32], h: &[f32]) {
     for (x, &y) in g.iter_mut().zip(h) {
         *x = if y > 0.0 { *x } else { 0.0 };
     }
@@ -152,7 +152,7 @@ pub(crate) fn relu_backward(g: &mut [f32], h: &[f32]) {
     "x86_64+sse4.1",
     "aarch64+neon"
 ))]
-pub(crate) fn row_sums(m: &[f32], n: usize, out: &mut [f32]) {
+pub fn row_sums(m: &[f32], n: usize, out: &mut [f32]) {
     for (r, o) in out.iter_mut().enumerate() {
         let row = &m[r * n..(r + 1) * n];
         let mut acc = [0.0f32; 8];
@@ -178,7 +178,7 @@ pub(crate) fn row_sums(m: &[f32], n: usize, out: &mut [f32]) {
     "x86_64+sse4.1",
     "aarch64+neon"
 ))]
-pub(crate) fn add_assign(acc: &mut [f32], x: &[f32]) {
+pub fn add_assign(acc: &mut [f32], x: &[f32]) {
     for (a, &v) in acc.iter_mut().zip(x) {
         *a += v;
     }
@@ -196,7 +196,7 @@ pub(crate) fn add_assign(acc: &mut [f32], x: &[f32]) {
     clippy::too_many_arguments,
     reason = "a flat kernel over four parallel slices"
 )]
-pub(crate) fn adam(
+pub fn adam(
     theta: &mut [f32],
     m: &mut [f32],
     v: &mut [f32],

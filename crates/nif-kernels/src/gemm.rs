@@ -1,23 +1,28 @@
-//! Matrix products of the trainer: a bounds-checked, safe front to `matrixmultiply::sgemm` (the one
-//! `unsafe` call of the trainer), and a register-blocked kernel for the products that dominate a
-//! step, `Z = W · X` with a small `W` and a wide, row-contiguous `X` (the forward pass and the
-//! input gradients, `features × points`).
+//! Matrix products: a register-tiled fused multiply-add kernel for the products that dominate
+//! both inference and training, `Z = start + W · X` with a small `W` and a wide, row-contiguous
+//! `X` (the layers, `features × points`, and the trainer's input gradients), a reduction kernel
+//! for the weight gradients `dZ · Xᵀ`, and a bounds-checked front to `matrixmultiply::sgemm` for
+//! the rest.
 //!
-//! Why a kernel of our own for those: with 15–40 rows, `sgemm` spends most of its time packing
-//! both operands and in its masked edge kernel (profiled: 40 % of a step against 22 % in its inner
-//! kernel). The panel kernel packs only the tiny `W`, streams `X` straight from memory and keeps
-//! a 4 × 16 tile of `Z` in registers, and a second kernel does the weight gradients `dZ · Xᵀ`
-//! (dot products of contiguous rows, 4 × 2 of them at a time); it uses fused multiply-adds (`f32::mul_add`), so it runs
-//! only where the CPU has FMA (everywhere else `sgemm` does the work), and returns the same bits
-//! in every SIMD variant.
+//! Why a kernel of our own: with 3–100 rows, `sgemm` spends most of its time packing both
+//! operands and in its masked edge kernel (profiled in the trainer: 40 % of a step against 22 % in
+//! its inner kernel). The panel kernel streams `X` straight from memory, reads `W` where it lies
+//! (or packs it, when it is a strided view, as a transpose is), and keeps a tile of `Z` in
+//! registers: 8 rows × 32 points (16 zmm accumulators) with AVX-512, 4 × 16 (8 ymm) with AVX2 and
+//! elsewhere, enough independent multiply-add chains to keep both FMA units busy. Every element
+//! is summed in one order, its start (`beta·z`, or the layer's bias) then the inner index
+//! ascending, with `f32::mul_add`, so the tile shape and the SIMD variant never change a bit.
 //!
 //! Matrices are strided views: element (i, j) of a view lies at `data[i·rs + j·cs]`, so a
 //! transpose is a view with its strides swapped and costs nothing.
 
 use multiversion::multiversion;
+use multiversion::target::match_target;
+
+use crate::arch::{Portable, Scalar, Simd};
 
 /// A read-only strided matrix view.
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, Debug)]
 pub struct Mat<'a> {
     pub(crate) data: &'a [f32],
     pub(crate) rows: usize,
@@ -51,6 +56,7 @@ impl<'a> Mat<'a> {
 }
 
 /// A writable row-major matrix view.
+#[derive(Debug)]
 pub struct MatMut<'a> {
     pub(crate) data: &'a mut [f32],
     pub(crate) rows: usize,
@@ -85,10 +91,10 @@ impl MatMut<'_> {
 
 /// `c ← alpha · a · b + beta · c`.
 ///
-/// Where the CPU has FMA and `alpha = 1`: products with a row-contiguous `b` at least one tile
-/// wide and at most [`PANEL_MAX_K`] inner terms go to [`panel`]; reductions `A · Bᵀ` over a long,
-/// contiguous inner dimension (the weight gradients `dZ · Xᵀ`) to [`panel_nt`]; the rest to
-/// `sgemm`.
+/// Where the CPU has FMA and `alpha = 1`: products with a row-contiguous `b` at least [`LANES`]
+/// wide and at most [`PANEL_MAX_K`] inner terms go to the panel kernel; reductions `A · Bᵀ` over a
+/// long, contiguous inner dimension (the weight gradients `dZ · Xᵀ`) to the reduction kernel; the
+/// rest to `sgemm` (so a CPU without FMA never runs the software `fmaf` here).
 ///
 /// # Panics
 /// If the shapes do not agree or a view reaches past its slice: both are bugs of the caller (the
@@ -119,25 +125,66 @@ pub fn gemm(alpha: f32, a: Mat<'_>, b: Mat<'_>, beta: f32, c: MatMut<'_>) {
     }
     if alpha == 1.0 && has_fma() {
         if b.cs == 1 && b.cols >= LANES && a.cols <= PANEL_MAX_K {
-            return panel(a, b, beta, c);
+            return panel(a, b, Start::Scaled(beta), c);
         }
         if a.cs == 1 && b.rs == 1 && a.cols >= PANEL_NT_MIN_K {
             return panel_nt(a, b, beta, c);
         }
     }
-    crate::sgemm::sgemm(alpha, a, b, beta, c);
+    crate::arch::sgemm(alpha, a, b, beta, c);
 }
 
-/// Points per register tile of the panel kernel (one AVX-512 vector, two AVX2 ones).
+/// `y ← bias + w · x`: a dense layer over the columns of `x` (points, feature-major), `bias`
+/// one per row of `w`. Always the panel kernel, summing each output from its bias over the
+/// inputs in ascending order with fused multiply-adds (on a CPU without FMA, `f32::mul_add` is
+/// libm's correctly rounded `fmaf`: slower, the same bits).
+///
+/// # Panics
+/// If the shapes do not agree, `x` is not row-contiguous, or a view reaches past its slice: bugs
+/// of the caller, which sizes every buffer from the network's shape.
+pub fn dense(w: Mat<'_>, bias: &[f32], x: Mat<'_>, y: MatMut<'_>) {
+    assert!(
+        w.cols == x.rows && w.rows == y.rows && x.cols == y.cols && bias.len() == w.rows,
+        "dense shapes {}×{} (+{} biases) · {}×{} → {}×{}",
+        w.rows,
+        w.cols,
+        bias.len(),
+        x.rows,
+        x.cols,
+        y.rows,
+        y.cols
+    );
+    assert!(x.cs == 1, "dense: x must be row-contiguous");
+    assert!(w.fits(), "dense: W out of bounds");
+    assert!(x.fits(), "dense: X out of bounds");
+    assert!(y.fits(), "dense: Y out of bounds");
+    if y.rows == 0 || y.cols == 0 {
+        return;
+    }
+    if w.cols == 0 {
+        for (row, &b) in y.data.chunks_mut(y.cols).zip(bias) {
+            row.fill(b);
+        }
+        return;
+    }
+    panel(w, x, Start::RowBias(bias), y);
+}
+
+/// Narrowest product the trainer sends to the panel kernel: one AVX-512 vector of points.
 const LANES: usize = 16;
-/// Rows of `Z` per register tile.
-const ROWS: usize = 4;
 /// Shortest reduction [`panel_nt`] takes: each of its dot products ends in a horizontal sum over
 /// [`LANES`], which below ~12 tiles costs more than `sgemm`'s packing (measured: 8 % slower at
 /// 128, 15 % faster at 256 on the paper's 8 × 15 network).
 const PANEL_NT_MIN_K: usize = 192;
-/// Largest inner dimension the panel kernel takes (its packed block of `W` lives on the stack).
+/// Largest inner dimension of a strided `W` the trainer sends to the panel kernel: longer
+/// products are `sgemm`'s (the kernel takes any; the limit keeps the trainer's choice, and so its
+/// bits, as they were).
 pub const PANEL_MAX_K: usize = 256;
+/// Inner terms per piece of the panel kernel: it copies this much of a block of `W`'s rows to
+/// the stack at a time (zeroing a longer buffer cost more than the small layers' products).
+const PIECE: usize = 64;
+/// Most rows of a register tile in any variant.
+const MAX_ROWS: usize = 8;
 
 /// Whether the CPU fuses multiply-adds in hardware (the panel kernel's `mul_add` would otherwise
 /// call a slow software routine).
@@ -156,80 +203,209 @@ fn has_fma() -> bool {
     }
 }
 
-/// `c ← a · b + beta · c` by row blocks of [`ROWS`]: pack the block's rows of `a` (zero-padded),
-/// then sweep the columns of `b` and `c` in tiles of [`LANES`]. (Broadcasting the elements of `a`
-/// in place instead measured no faster: the strided loads cost what the packing saves.)
-fn panel(a: Mat<'_>, b: Mat<'_>, beta: f32, c: MatMut<'_>) {
-    let (m, k, n) = (a.rows, a.cols, b.cols);
-    let mut packed = [[0.0f32; ROWS]; PANEL_MAX_K];
-    let x = &b.data[..(k - 1) * b.rs + n];
-    for (block, z) in c.data[..m * n].chunks_mut(ROWS * n).enumerate() {
-        let o = block * ROWS;
-        let rows = (m - o).min(ROWS);
-        for (i, w) in packed[..k].iter_mut().enumerate() {
-            for (r, v) in w.iter_mut().enumerate() {
-                *v = if r < rows {
-                    a.data[(o + r) * a.rs + i * a.cs]
-                } else {
-                    0.0
-                };
-            }
-        }
-        panel_block(&packed[..k], x, b.rs, n, z, rows, beta);
-    }
+/// Where each sum of the panel kernel starts.
+#[derive(Clone, Copy, Debug)]
+enum Start<'a> {
+    /// `beta · z` (nothing is read when `beta = 0`, so `z` may hold anything).
+    Scaled(f32),
+    /// `bias[row]`.
+    RowBias(&'a [f32]),
+    /// `z` itself: the sums of the inner terms before this piece (see [`row_block`]).
+    Partial,
 }
 
-/// One row block of [`panel`]: `z[r][j] ← beta · z[r][j] + Σ_i w[i][r] · x[i·rs + j]` for the
-/// block's `rows ≤ ROWS` rows, summed over `i` in ascending order with fused multiply-adds.
+/// `c ← start + a · b` with a row-contiguous `b` and `1 ≤ a.cols`: blocks of up to `R` rows of `c`, each swept in register tiles of
+/// `R` rows × `V` vectors across the columns. The variant picks the vectors and the tile:
+/// AVX-512 8 × 2 × 16 lanes (16 of its 32 registers hold sums), AVX2 4 × 2 × 8 (8 of 16),
+/// elsewhere 4 × 4 × 4 portable lanes.
 #[multiversion(targets(
     "x86_64+avx512f+avx512bw+avx512cd+avx512dq+avx512vl+avx2+fma",
     "x86_64+avx2+fma",
     "aarch64+neon"
 ))]
-fn panel_block(
-    w: &[[f32; ROWS]],
-    x: &[f32],
-    rs: usize,
-    n: usize,
-    z: &mut [f32],
-    rows: usize,
-    beta: f32,
+fn panel<'a>(a: Mat<'a>, b: Mat<'a>, start: Start<'a>, c: MatMut<'a>) {
+    match_target! {
+        "x86_64+avx512f" => {
+            if let Some(s) = crate::arch::Avx512::detect() {
+                return row_blocks::<_, 8, 2>(s, a, b, start, c);
+            }
+        }
+        "x86_64+avx2" => {
+            if let Some(s) = crate::arch::Avx2::detect() {
+                return row_blocks::<_, 4, 2>(s, a, b, start, c);
+            }
+        }
+        _ => {}
+    }
+    row_blocks::<_, 4, 4>(Portable, a, b, start, c);
+}
+
+/// The panel kernel in `S`'s vectors, blocks of up to `R ≤ 8` rows, tiles of `V` vectors.
+#[inline(always)]
+fn row_blocks<S: Simd, const R: usize, const V: usize>(
+    s: S,
+    a: Mat<'_>,
+    b: Mat<'_>,
+    start: Start<'_>,
+    c: MatMut<'_>,
 ) {
-    let full = n / LANES * LANES;
-    for jb in (0..full).step_by(LANES) {
-        let mut acc = [[0.0f32; LANES]; ROWS];
-        if beta != 0.0 {
-            for (r, a) in acc.iter_mut().enumerate().take(rows) {
-                for (v, &zv) in a.iter_mut().zip(&z[r * n + jb..r * n + jb + LANES]) {
-                    *v = beta * zv;
-                }
-            }
-        }
-        for (i, wi) in w.iter().enumerate() {
-            let Ok(xv) = <&[f32; LANES]>::try_from(&x[i * rs + jb..i * rs + jb + LANES]) else {
-                unreachable!("a slice of LANES elements")
-            };
-            for (a, &wr) in acc.iter_mut().zip(wi) {
-                for (v, &xl) in a.iter_mut().zip(xv) {
-                    *v = wr.mul_add(xl, *v);
-                }
-            }
-        }
-        for (r, a) in acc.iter().enumerate().take(rows) {
-            z[r * n + jb..r * n + jb + LANES].copy_from_slice(a);
+    let (m, k, n) = (a.rows, a.cols, b.cols);
+    let cols = Cols {
+        x: &b.data[..(k - 1) * b.rs + n],
+        rs: b.rs,
+        n,
+    };
+    let mut packed = [[0.0f32; PIECE]; MAX_ROWS];
+    for (block, z) in c.data[..m * n].chunks_mut(R * n).enumerate() {
+        let o = block * R;
+        let p = &mut packed;
+        match (m - o).min(R) {
+            1 => row_block::<S, 1, V>(s, a, o, cols, start, z, p),
+            2 => row_block::<S, 2, V>(s, a, o, cols, start, z, p),
+            3 => row_block::<S, 3, V>(s, a, o, cols, start, z, p),
+            4 => row_block::<S, 4, V>(s, a, o, cols, start, z, p),
+            5 => row_block::<S, 5, V>(s, a, o, cols, start, z, p),
+            6 => row_block::<S, 6, V>(s, a, o, cols, start, z, p),
+            7 => row_block::<S, 7, V>(s, a, o, cols, start, z, p),
+            _ => row_block::<S, MAX_ROWS, V>(s, a, o, cols, start, z, p),
         }
     }
-    for j in full..n {
-        for r in 0..rows {
-            let mut v = if beta != 0.0 {
-                beta * z[r * n + j]
+}
+
+/// The right-hand side of the panel kernel: `k` rows of `n` columns, row `i` at `x[i·rs..]`.
+#[derive(Clone, Copy)]
+struct Cols<'a> {
+    x: &'a [f32],
+    rs: usize,
+    n: usize,
+}
+
+/// Rows `o..o + R` of `z = start + a · x` (`z` holds exactly those rows, stride `n`), in
+/// pieces of at most [`PIECE`] inner terms: each piece's weights are first copied to `packed`
+/// on the stack, row-major (a row copy for a row-major `a`, a gather for a strided one), so the
+/// tiles read them at known places; a piece after the first starts from the sums the previous one
+/// stored, which changes no bit.
+#[inline(always)]
+fn row_block<S: Simd, const R: usize, const V: usize>(
+    s: S,
+    a: Mat<'_>,
+    o: usize,
+    cols: Cols<'_>,
+    start: Start<'_>,
+    z: &mut [f32],
+    packed: &mut [[f32; PIECE]; MAX_ROWS],
+) {
+    let k = a.cols;
+    let Ok(packed) = <&mut [[f32; PIECE]; R]>::try_from(&mut packed[..R]) else {
+        unreachable!("R ≤ MAX_ROWS rows")
+    };
+    for kb in (0..k).step_by(PIECE) {
+        let kc = (k - kb).min(PIECE);
+        for (r, row) in packed.iter_mut().enumerate() {
+            let first = (o + r) * a.rs + kb * a.cs;
+            if a.cs == 1 && kc == PIECE {
+                row.copy_from_slice(&a.data[first..first + PIECE]);
+            } else if a.cs == 1 {
+                row[..kc].copy_from_slice(&a.data[first..first + kc]);
             } else {
-                0.0
-            };
-            for (i, wi) in w.iter().enumerate() {
-                v = wi[r].mul_add(x[i * rs + j], v);
+                for (i, v) in row[..kc].iter_mut().enumerate() {
+                    *v = a.data[first + i * a.cs];
+                }
             }
-            z[r * n + j] = v;
+        }
+        let piece = Cols {
+            x: &cols.x[kb * cols.rs..],
+            ..cols
+        };
+        let start = match start {
+            _ if kb > 0 => Start::Partial,
+            Start::RowBias(bias) => Start::RowBias(&bias[o..o + R]),
+            other => other,
+        };
+        sweep::<S, R, V>(s, packed, kc, piece, start, z);
+    }
+}
+
+/// Every column of a row block: tiles of `V` vectors, then of one, then one column at a time.
+#[inline(always)]
+fn sweep<S: Simd, const R: usize, const V: usize>(
+    s: S,
+    w: &[[f32; PIECE]; R],
+    k: usize,
+    cols: Cols<'_>,
+    start: Start<'_>,
+    z: &mut [f32],
+) {
+    let mut j = 0;
+    while j + V * S::LANES <= cols.n {
+        tile::<S, R, V>(s, w, k, cols, j, start, z);
+        j += V * S::LANES;
+    }
+    while V > 1 && j + S::LANES <= cols.n {
+        tile::<S, R, 1>(s, w, k, cols, j, start, z);
+        j += S::LANES;
+    }
+    while j < cols.n {
+        tile::<Scalar, R, 1>(Scalar, w, k, cols, j, start, z);
+        j += 1;
+    }
+}
+
+/// Columns `j..j + V·LANES` of a row block (`w[r][..k]`: row `r`'s weights): `R × V` vectors of
+/// sums in registers, each from its start over the inner index in ascending order, one fused
+/// multiply-add per weight and vector ([`Simd::fma_rows`]). (The weights in a stack array: read
+/// in place through slices, LLVM kept a bounds check per row and weight in the loop.)
+#[inline(always)]
+#[expect(
+    clippy::needless_range_loop,
+    reason = "indexed loops compile tighter here; see above"
+)]
+fn tile<S: Simd, const R: usize, const V: usize>(
+    s: S,
+    w: &[[f32; PIECE]; R],
+    k: usize,
+    cols: Cols<'_>,
+    j: usize,
+    start: Start<'_>,
+    z: &mut [f32],
+) {
+    let Cols { x, rs, n } = cols;
+    let lanes = S::LANES;
+    let zero = s.splat(0.0);
+    let mut acc = [[zero; V]; R];
+    match start {
+        Start::RowBias(bias) => {
+            for r in 0..R {
+                acc[r] = [s.splat(bias[r]); V];
+            }
+        }
+        Start::Scaled(beta) if beta != 0.0 => {
+            for r in 0..R {
+                for v in 0..V {
+                    let at = r * n + j + v * lanes;
+                    let mut t = [0.0f32; 16];
+                    for l in 0..lanes {
+                        t[l] = beta * z[at + l];
+                    }
+                    acc[r][v] = s.load(&t[..lanes]);
+                }
+            }
+        }
+        Start::Partial => {
+            for r in 0..R {
+                for v in 0..V {
+                    let at = r * n + j + v * lanes;
+                    acc[r][v] = s.load(&z[at..at + lanes]);
+                }
+            }
+        }
+        Start::Scaled(_) => {}
+    }
+    s.fma_rows(&mut acc, w, k, &x[j..], rs);
+    for r in 0..R {
+        for v in 0..V {
+            let at = r * n + j + v * lanes;
+            s.store(acc[r][v], &mut z[at..at + lanes]);
         }
     }
 }
@@ -351,7 +527,7 @@ mod tests {
             panel(
                 Mat::rm(&a, k, m).t(),
                 Mat::rm(&b, k, n),
-                beta,
+                Start::Scaled(beta),
                 MatMut::rm(&mut c, m, n),
             );
             for i in 0..m {
@@ -365,6 +541,73 @@ mod tests {
                         "{m}×{k}×{n} ({i}, {j})"
                     );
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn dense_matches_f64_and_every_tile_shape_gives_the_same_bits() {
+        // Row blocks of 1–8 (and a partial one), column tiles of 32, 16 and single columns.
+        for (m, k, n) in [
+            (1, 28, 16),
+            (6, 60, 64),
+            (28, 60, 50),
+            (94, 94, 80),
+            (9, 3, 33),
+        ] {
+            let w: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.37).sin() * 0.3).collect();
+            let bias: Vec<f32> = (0..m).map(|i| (i as f32 * 0.7).cos()).collect();
+            let x: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.11).cos()).collect();
+            let mut y = vec![f32::NAN; m * n];
+            dense(
+                Mat::rm(&w, m, k),
+                &bias,
+                Mat::rm(&x, k, n),
+                MatMut::rm(&mut y, m, n),
+            );
+            for i in 0..m {
+                for j in 0..n {
+                    let dot: f64 = (0..k)
+                        .map(|l| f64::from(w[i * k + l]) * f64::from(x[l * n + j]))
+                        .sum::<f64>()
+                        + f64::from(bias[i]);
+                    assert!(
+                        (f64::from(y[i * n + j]) - dot).abs() < 1e-5,
+                        "{m}×{k}×{n} ({i}, {j})"
+                    );
+                }
+            }
+            // The dispatched variant, against the other variants' tiles and a scalar one.
+            let same = |other: &[f32]| y.iter().zip(other).all(|(p, q)| p.to_bits() == q.to_bits());
+            let mut other = vec![0.0; m * n];
+            let (a, b) = (Mat::rm(&w, m, k), Mat::rm(&x, k, n));
+            let start = Start::RowBias(&bias);
+            row_blocks::<_, 4, 4>(Portable, a, b, start, MatMut::rm(&mut other, m, n));
+            assert!(same(&other), "portable {m}×{k}×{n}");
+            row_blocks::<_, 3, 1>(Scalar, a, b, start, MatMut::rm(&mut other, m, n));
+            assert!(same(&other), "scalar {m}×{k}×{n}");
+            #[cfg(target_arch = "x86_64")]
+            {
+                if let Some(s) = crate::arch::Avx2::detect() {
+                    row_blocks::<_, 4, 2>(s, a, b, start, MatMut::rm(&mut other, m, n));
+                    assert!(same(&other), "avx2 {m}×{k}×{n}");
+                }
+                if let Some(s) = crate::arch::Avx512::detect() {
+                    row_blocks::<_, 8, 2>(s, a, b, start, MatMut::rm(&mut other, m, n));
+                    assert!(same(&other), "avx512 {m}×{k}×{n}");
+                }
+            }
+            // The same product strided (packed) and as the trainer starts it (bias rows, β = 1).
+            let wt: Vec<f32> = (0..k * m).map(|i| w[(i % m) * k + i / m]).collect();
+            let mut z: Vec<f32> = (0..m * n).map(|i| bias[i / n]).collect();
+            if k <= PANEL_MAX_K {
+                panel(
+                    Mat::rm(&wt, k, m).t(),
+                    Mat::rm(&x, k, n),
+                    Start::Scaled(1.0),
+                    MatMut::rm(&mut z, m, n),
+                );
+                assert!(y.iter().zip(&z).all(|(p, q)| p.to_bits() == q.to_bits()));
             }
         }
     }

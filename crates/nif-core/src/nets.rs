@@ -14,20 +14,34 @@
 //! the network in its parameter buffer.
 //!
 //! Inference works on *feature-major* activations: a chunk of `n` points is stored as `features × n`
-//! so that the inner loop of every layer is an `axpy` over points, which the compiler vectorises.
-//! Summation order is fixed (bias first, then inputs in ascending order) and does not depend on the
-//! batch size, so the single-point and batch paths return the same bits; the WGSL kernels sum in the
-//! same order.
+//! (rows padded to a multiple of [`PAD`] points), so every layer is one product `W · X` with the
+//! points as columns, run by `nif-kernels`' register-tiled kernel, and every activation a loop over
+//! a row; both are picked at run time for the CPU's SIMD extensions (AVX-512, AVX2, NEON), not by
+//! `-C target-cpu`. Summation order is fixed (bias first, then inputs in ascending order, each a
+//! fused multiply-add) and does not depend on the batch size, the SIMD variant or a point's place in
+//! its chunk, so the single-point and batch paths return the same bits; the WGSL kernels sum in
+//! the same order. Sines are `nif-kernels`' vectorised polynomial (`nif_kernels::simd::sin`, within
+//! about an ulp of the exact sine), and the Fourier features come from one sine and cosine per
+//! coordinate (the trainer's `sincos`) by the double-angle recurrence ([`encode_coordinate`]).
 
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 
+use nif_kernels::gemm::{Mat, MatMut, dense};
+use nif_kernels::simd;
+
 use crate::{Error, Result};
 
 /// Points evaluated per inner chunk of the batch path: small enough that a chunk's activations
-/// stay in L1/L2, large enough that the per-layer loops vectorise.
-pub const CHUNK: usize = 64;
+/// stay in L2, large enough that the per-layer calls' fixed costs (dispatch, the weights' copy to
+/// the stack) vanish against the products (measured on the 6-wide demo network's layers: 24
+/// GFLOP/s at 64 points a chunk, 63 at 256).
+pub const CHUNK: usize = 256;
+
+/// A chunk's rows are padded to a multiple of this many points (the panel kernel's narrowest
+/// vector tile), so a short chunk still runs in full vectors; the padding's results are dropped.
+pub const PAD: usize = 16;
 
 /// A fully connected layer `y = W x + b`, `W` stored row-major as `outputs × inputs`.
 #[derive(Clone, Debug, PartialEq)]
@@ -67,20 +81,18 @@ impl Dense {
         self.weight.len() + self.bias.len()
     }
 
-    /// `y[o·n + j] = b[o] + Σ_i W[o][i] · x[i·n + j]` for the `n` points of a feature-major chunk.
+    /// `y[o·n + j] = b[o] + Σ_i W[o][i] · x[i·n + j]` for the `n` points of a feature-major chunk,
+    /// summed from the bias over `i` in ascending order with fused multiply-adds.
+    ///
+    /// # Panics
+    /// If `x` holds fewer than `inputs × n` values or `y` fewer than `outputs × n`.
     pub fn forward(&self, x: &[f32], y: &mut [f32], n: usize) {
-        debug_assert!(x.len() >= self.inputs * n && y.len() >= self.outputs * n);
-        for o in 0..self.outputs {
-            let row = &self.weight[o * self.inputs..(o + 1) * self.inputs];
-            let yo = &mut y[o * n..(o + 1) * n];
-            yo.fill(self.bias[o]);
-            for (i, &w) in row.iter().enumerate() {
-                let xi = &x[i * n..(i + 1) * n];
-                for (yj, &xj) in yo.iter_mut().zip(xi) {
-                    *yj += w * xj;
-                }
-            }
-        }
+        dense(
+            Mat::rm(&self.weight, self.outputs, self.inputs),
+            &self.bias,
+            Mat::rm(&x[..self.inputs * n], self.inputs, n),
+            MatMut::rm(&mut y[..self.outputs * n], self.outputs, n),
+        );
     }
 }
 
@@ -476,6 +488,21 @@ pub struct NetScratch {
     c: Vec<f32>,
 }
 
+/// The row stride of a chunk of `n` points: `n` padded to a multiple of [`PAD`].
+fn padded(n: usize) -> usize {
+    n.next_multiple_of(PAD)
+}
+
+/// The chunk's coordinates feature-major into `coords` (`3 × ld`), the padding columns zero.
+fn coordinate_rows(points: &[[f32; 3]], coords: &mut [f32], ld: usize) {
+    for (c, row) in coords[..3 * ld].chunks_exact_mut(ld).enumerate() {
+        for (v, p) in row.iter_mut().zip(points) {
+            *v = p[c];
+        }
+        row[points.len()..].fill(0.0);
+    }
+}
+
 impl NetScratch {
     /// Scratch for networks of up to `features` inputs or width.
     pub fn new(features: usize) -> Self {
@@ -489,7 +516,7 @@ impl NetScratch {
     }
 
     fn ensure(&mut self, features: usize) {
-        let len = features * CHUNK;
+        let len = features.max(3) * CHUNK;
         for v in [&mut self.input, &mut self.a, &mut self.b, &mut self.c] {
             if v.len() < len {
                 v.resize(len, 0.0);
@@ -506,15 +533,13 @@ pub fn fourier_frequency(k: usize) -> f32 {
 }
 
 /// The Fourier encoding of one coordinate into `out[..2L]`, pre-scaled by ω0: `sin(2^k π x)` for
-/// k = 0..L then `cos(2^k π x)` for k = 0..L (the layout of the peer trainers in `shared/bench`).
-#[inline]
+/// k = 0..L then `cos(2^k π x)` for k = 0..L (the layout of the peer trainers in `shared/bench`),
+/// as the batch path computes it: the sine and cosine of `π x`, then the double-angle recurrence
+/// (`nif_kernels::simd::fourier_features`; within the `f32` noise of the direct form, whose
+/// argument `2^k π x` is itself rounded: see the test `fourier_recurrence_error_against_f64`).
 pub fn encode_coordinate(x: f32, fourier: u32, omega0: f32, out: &mut [f32]) {
     let l = fourier as usize;
-    for k in 0..l {
-        let a = fourier_frequency(k) * x;
-        out[k] = omega0 * a.sin();
-        out[l + k] = omega0 * a.cos();
-    }
+    simd::fourier_features(&[x], fourier_frequency(0), l, omega0, &mut out[..2 * l], 1);
 }
 
 impl ValueNet {
@@ -643,26 +668,28 @@ impl ValueNet {
         self.spec.inputs().max(self.spec.width)
     }
 
-    /// Writes the encoded, ω0-scaled inputs of `points` feature-major into `input`.
+    /// Writes the encoded, ω0-scaled inputs of `points` feature-major into `input` (`inputs × n`,
+    /// `n = points.len()`).
     pub fn encode_chunk(&self, points: &[[f32; 3]], input: &mut [f32]) {
         let n = points.len();
+        let mut coords = vec![0.0; 3 * n];
+        coordinate_rows(points, &mut coords, n);
+        self.encode_rows(&coords, input, n);
+    }
+
+    /// The encoded, ω0-scaled inputs of the points whose coordinates are the rows of `coords`
+    /// (`3 × ld`), into `input` (`inputs × ld`).
+    fn encode_rows(&self, coords: &[f32], input: &mut [f32], ld: usize) {
         let spec = &self.spec;
-        if spec.fourier == 0 {
-            for (j, p) in points.iter().enumerate() {
-                for c in 0..3 {
-                    input[c * n + j] = spec.omega0 * p[c];
+        let l = spec.fourier as usize;
+        for (c, x) in coords[..3 * ld].chunks_exact(ld).enumerate() {
+            if l == 0 {
+                for (v, &xc) in input[c * ld..(c + 1) * ld].iter_mut().zip(x) {
+                    *v = spec.omega0 * xc;
                 }
-            }
-            return;
-        }
-        let l2 = 2 * spec.fourier as usize;
-        let mut enc = [0.0f32; 48];
-        for (j, p) in points.iter().enumerate() {
-            for c in 0..3 {
-                encode_coordinate(p[c], spec.fourier, spec.omega0, &mut enc[..l2]);
-                for (f, &e) in enc[..l2].iter().enumerate() {
-                    input[(c * l2 + f) * n + j] = e;
-                }
+            } else {
+                let rows = &mut input[c * 2 * l * ld..(c + 1) * 2 * l * ld];
+                simd::fourier_features(x, fourier_frequency(0), l, spec.omega0, rows, ld);
             }
         }
     }
@@ -672,35 +699,31 @@ impl ValueNet {
     pub fn eval_batch(&self, points: &[[f32; 3]], out: &mut [f32], scratch: &mut NetScratch) {
         assert_eq!(points.len(), out.len(), "one output per point");
         scratch.ensure(self.max_features());
+        let m = self.spec.width;
         for (pts, o) in points.chunks(CHUNK).zip(out.chunks_mut(CHUNK)) {
-            let n = pts.len();
+            let ld = padded(pts.len());
             let NetScratch { input, a, b, c } = scratch;
-            self.encode_chunk(pts, input);
-            self.first.forward(input, a, n);
-            sin_in_place(&mut a[..self.spec.width * n]);
+            // `a` holds the coordinates until the first layer overwrites it.
+            coordinate_rows(pts, a, ld);
+            self.encode_rows(a, input, ld);
+            self.first.forward(input, a, ld);
+            simd::sin_in_place(&mut a[..m * ld]);
             for block in &self.blocks {
-                block.a.forward(a, b, n);
-                sin_in_place(&mut b[..self.spec.width * n]);
-                block.b.forward(b, c, n);
-                for (h, t) in a[..self.spec.width * n]
-                    .iter_mut()
-                    .zip(&c[..self.spec.width * n])
-                {
-                    *h = 0.5 * (*h + t.sin());
-                }
+                block.a.forward(a, b, ld);
+                simd::sin_in_place(&mut b[..m * ld]);
+                block.b.forward(b, c, ld);
+                simd::sin_half_sum(&mut a[..m * ld], &c[..m * ld]);
             }
-            self.out.forward(a, b, n);
-            o.copy_from_slice(&b[..n]);
+            self.out.forward(a, b, ld);
+            o.copy_from_slice(&b[..pts.len()]);
         }
     }
 }
 
-/// `sin` of every element, in place.
+/// `sin` of every element, in place: `nif-kernels`' vectorised sine, as the sine layers use it.
 #[inline]
 pub fn sin_in_place(v: &mut [f32]) {
-    for x in v {
-        *x = x.sin();
-    }
+    simd::sin_in_place(v);
 }
 
 /// The shape of a domain network: `hidden_layers` ReLU layers of `width`, then a linear output.
@@ -909,24 +932,18 @@ impl DomainNet {
         scratch.ensure(self.max_features());
         let q = self.spec.width;
         for (pts, o) in points.chunks(CHUNK).zip(out.chunks_mut(CHUNK)) {
-            let n = pts.len();
+            let ld = padded(pts.len());
             let NetScratch { input, a, b, .. } = scratch;
-            for (j, p) in pts.iter().enumerate() {
-                for c in 0..3 {
-                    input[c * n + j] = p[c];
-                }
-            }
+            coordinate_rows(pts, input, ld);
             let (mut src, mut dst): (&mut Vec<f32>, &mut Vec<f32>) = (a, b);
             for (i, layer) in self.hidden.iter().enumerate() {
                 let x: &[f32] = if i == 0 { input } else { src };
-                layer.forward(x, dst, n);
-                for v in &mut dst[..q * n] {
-                    *v = v.max(0.0);
-                }
+                layer.forward(x, dst, ld);
+                simd::relu_in_place(&mut dst[..q * ld]);
                 std::mem::swap(&mut src, &mut dst);
             }
-            self.out.forward(src, dst, n);
-            o.copy_from_slice(&dst[..n]);
+            self.out.forward(src, dst, ld);
+            o.copy_from_slice(&dst[..pts.len()]);
         }
     }
 }
@@ -1246,6 +1263,55 @@ mod tests {
         assert_eq!((s, c), (8, 10));
     }
 
+    /// The measurement behind the recurrence (`encode_coordinate`): its error against the exact
+    /// `sin(2^k π x)`, `cos(2^k π x)` (f64) over the encoding's range [−1, 1] for L = 10, beside
+    /// the direct form's (`sincos(2^k π x)` in f32, the trainer's and the shaders'), whose rounded
+    /// argument sets the f32 noise floor. Printed with `--nocapture`; held to at most 1.5× the
+    /// direct form's worst error and 1.25× its RMS at every level.
+    #[test]
+    fn fourier_recurrence_error_against_f64() {
+        const L: usize = 10;
+        let n = 200_001;
+        let (mut rec, mut direct) = ([[0.0f64; 2]; L], [[0.0f64; 2]; L]);
+        let mut out = [0.0f32; 2 * L];
+        for t in 0..n {
+            let x = -1.0 + 2.0 * t as f32 / (n - 1) as f32;
+            encode_coordinate(x, L as u32, 1.0, &mut out);
+            for k in 0..L {
+                let exact = (f64::from(1u32 << k) * std::f64::consts::PI * f64::from(x)).sin_cos();
+                let (ds, dc) = nif_kernels::simd::sincos(fourier_frequency(k) * x);
+                for (acc, (s, c)) in [
+                    (&mut rec[k], (out[k], out[L + k])),
+                    (&mut direct[k], (ds, dc)),
+                ] {
+                    for (got, want) in [(s, exact.0), (c, exact.1)] {
+                        let e = (f64::from(got) - want).abs();
+                        acc[0] = acc[0].max(e);
+                        acc[1] += e * e / (2 * n) as f64;
+                    }
+                }
+            }
+        }
+        println!("k  recurrence max / RMS    direct max / RMS");
+        for k in 0..L {
+            let (r, d) = (rec[k], direct[k]);
+            println!(
+                "{k}  {:.2e} / {:.2e}    {:.2e} / {:.2e}",
+                r[0],
+                r[1].sqrt(),
+                d[0],
+                d[1].sqrt()
+            );
+            assert!(r[0] <= 1.5 * d[0], "level {k}: max {} vs {}", r[0], d[0]);
+            assert!(
+                r[1].sqrt() <= 1.25 * d[1].sqrt(),
+                "level {k}: RMS {} vs {}",
+                r[1],
+                d[1]
+            );
+        }
+    }
+
     #[test]
     fn tiny_domain_net_matches_a_hand_computation() {
         let mut net = DomainNet::zeros(DomainNetSpec {
@@ -1288,7 +1354,8 @@ mod tests {
             8,
         )
         .unwrap();
-        let pts: Vec<[f32; 3]> = (0..150)
+        // Two full chunks and a short one, so chunking and padding are crossed.
+        let pts: Vec<[f32; 3]> = (0..2 * CHUNK + 37)
             .map(|i| {
                 let t = i as f32 * 0.013;
                 [t.sin(), (2.0 * t).cos(), t - 1.0]

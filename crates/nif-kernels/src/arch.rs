@@ -48,42 +48,49 @@ pub(crate) trait Simd: Copy {
     unsafe fn load_ptr(self, p: *const f32) -> Self::V;
 
     /// The inner loop of the panel kernel (`crate::gemm`): for `i` in `0..k`, ascending,
-    /// `acc[r][v] ← w[r][i] · x[i·rs + v·LANES ..] + acc[r][v]`, one fused multiply-add each.
+    /// `acc[r][v] ← w[r·w_rs + i] · x[i·x_rs + v·LANES ..] + acc[r][v]`, one fused multiply-add
+    /// each: `R` rows of weights (row stride `w_rs`) against `k` rows of `x` (stride `x_rs`).
     ///
     /// Here rather than beside its caller so that the loop has no exit but its end: the reads of
-    /// `x` are checked once, before it (a bounds check per row of `x` in the loop left LLVM
-    /// storing every accumulator to the stack at every step: measured a third of peak).
+    /// `w` and `x` are checked once, before it. (A bounds check per row in the loop left LLVM
+    /// storing every accumulator to the stack at every step, a third of peak; reading the
+    /// weights through slices kept a check per row and weight.)
     ///
     /// # Panics
-    /// If `k > w[r].len()` or `x` is shorter than `(k − 1)·rs + V·LANES`.
+    /// If `w` is shorter than `(R − 1)·w_rs + k` or `x` than `(k − 1)·x_rs + V·LANES`.
     #[inline(always)]
-    fn fma_rows<const R: usize, const V: usize, const K: usize>(
+    fn fma_rows<const R: usize, const V: usize>(
         self,
         acc: &mut [[Self::V; V]; R],
-        w: &[[f32; K]; R],
+        w: &[f32],
+        w_rs: usize,
         k: usize,
         x: &[f32],
-        rs: usize,
+        x_rs: usize,
     ) {
-        if k == 0 {
+        if k == 0 || R == 0 {
             return;
         }
-        assert!(k <= K, "{k} inner terms, {K} weights");
-        let span = (k - 1)
-            .checked_mul(rs)
-            .and_then(|e| e.checked_add(V * Self::LANES));
-        assert!(span.is_some_and(|e| e <= x.len()), "x too short");
-        let p = x.as_ptr();
+        let fits = |rows: usize, rs: usize, last: usize, len: usize| {
+            (rows - 1)
+                .checked_mul(rs)
+                .and_then(|e| e.checked_add(last))
+                .is_some_and(|e| e <= len)
+        };
+        assert!(fits(R, w_rs, k, w.len()), "w too short");
+        assert!(fits(k, x_rs, V * Self::LANES, x.len()), "x too short");
+        let (wp, xp) = (w.as_ptr(), x.as_ptr());
         let mut a = *acc;
         for i in 0..k {
-            let row = i * rs;
+            let row = i * x_rs;
             let xv: [Self::V; V] = std::array::from_fn(|v| {
-                // SAFETY: `row + v·LANES + LANES ≤ (k − 1)·rs + V·LANES ≤ x.len()` (checked
+                // SAFETY: `row + v·LANES + LANES ≤ (k − 1)·x_rs + V·LANES ≤ x.len()` (checked
                 // above), so the lanes read lie in `x`.
-                unsafe { self.load_ptr(p.add(row + v * Self::LANES)) }
+                unsafe { self.load_ptr(xp.add(row + v * Self::LANES)) }
             });
-            for (ar, wr) in a.iter_mut().zip(w) {
-                let wv = self.splat(wr[i]);
+            for (r, ar) in a.iter_mut().enumerate() {
+                // SAFETY: `r·w_rs + i < (R − 1)·w_rs + k ≤ w.len()` (checked above).
+                let wv = self.splat(unsafe { wp.add(r * w_rs + i).read() });
                 for (av, &xl) in ar.iter_mut().zip(&xv) {
                     *av = self.mul_add(wv, xl, *av);
                 }

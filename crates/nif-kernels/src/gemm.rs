@@ -180,8 +180,7 @@ const PANEL_NT_MIN_K: usize = 192;
 /// products are `sgemm`'s (the kernel takes any; the limit keeps the trainer's choice, and so its
 /// bits, as they were).
 pub const PANEL_MAX_K: usize = 256;
-/// Inner terms per piece of the panel kernel: it copies this much of a block of `W`'s rows to
-/// the stack at a time (zeroing a longer buffer cost more than the small layers' products).
+/// Inner terms per piece of a strided `W`, which the panel kernel copies to the stack row-major.
 const PIECE: usize = 64;
 /// Most rows of a register tile in any variant.
 const MAX_ROWS: usize = 8;
@@ -280,11 +279,10 @@ struct Cols<'a> {
     n: usize,
 }
 
-/// Rows `o..o + R` of `z = start + a · x` (`z` holds exactly those rows, stride `n`), in
-/// pieces of at most [`PIECE`] inner terms: each piece's weights are first copied to `packed`
-/// on the stack, row-major (a row copy for a row-major `a`, a gather for a strided one), so the
-/// tiles read them at known places; a piece after the first starts from the sums the previous one
-/// stored, which changes no bit.
+/// Rows `o..o + R` of `z = start + a · x` (`z` holds exactly those rows, stride `n`). A
+/// row-major `a` (a layer's weights) is read where it lies; a strided one (a transpose) is first
+/// copied row-major to `packed` on the stack in pieces of at most [`PIECE`] inner terms, a piece
+/// after the first starting from the sums the previous one stored, which changes no bit.
 #[inline(always)]
 fn row_block<S: Simd, const R: usize, const V: usize>(
     s: S,
@@ -296,74 +294,84 @@ fn row_block<S: Simd, const R: usize, const V: usize>(
     packed: &mut [[f32; PIECE]; MAX_ROWS],
 ) {
     let k = a.cols;
-    let Ok(packed) = <&mut [[f32; PIECE]; R]>::try_from(&mut packed[..R]) else {
-        unreachable!("R ≤ MAX_ROWS rows")
+    let start = match start {
+        Start::RowBias(bias) => Start::RowBias(&bias[o..o + R]),
+        other => other,
     };
+    if a.cs == 1 {
+        let w = Weights {
+            w: &a.data[o * a.rs..],
+            rs: a.rs,
+            k,
+        };
+        return sweep::<S, R, V>(s, w, cols, start, z);
+    }
+    let packed = packed.as_flattened_mut();
     for kb in (0..k).step_by(PIECE) {
         let kc = (k - kb).min(PIECE);
-        for (r, row) in packed.iter_mut().enumerate() {
+        for (r, row) in packed.chunks_exact_mut(PIECE).take(R).enumerate() {
             let first = (o + r) * a.rs + kb * a.cs;
-            if a.cs == 1 && kc == PIECE {
-                row.copy_from_slice(&a.data[first..first + PIECE]);
-            } else if a.cs == 1 {
-                row[..kc].copy_from_slice(&a.data[first..first + kc]);
-            } else {
-                for (i, v) in row[..kc].iter_mut().enumerate() {
-                    *v = a.data[first + i * a.cs];
-                }
+            for (i, v) in row[..kc].iter_mut().enumerate() {
+                *v = a.data[first + i * a.cs];
             }
         }
+        let w = Weights {
+            w: packed,
+            rs: PIECE,
+            k: kc,
+        };
         let piece = Cols {
             x: &cols.x[kb * cols.rs..],
             ..cols
         };
-        let start = match start {
-            _ if kb > 0 => Start::Partial,
-            Start::RowBias(bias) => Start::RowBias(&bias[o..o + R]),
-            other => other,
-        };
-        sweep::<S, R, V>(s, packed, kc, piece, start, z);
+        let start = if kb > 0 { Start::Partial } else { start };
+        sweep::<S, R, V>(s, w, piece, start, z);
     }
+}
+
+/// A block's weights: row `r`'s `k` weights at `w[r·rs..]`.
+#[derive(Clone, Copy)]
+struct Weights<'a> {
+    w: &'a [f32],
+    rs: usize,
+    k: usize,
 }
 
 /// Every column of a row block: tiles of `V` vectors, then of one, then one column at a time.
 #[inline(always)]
 fn sweep<S: Simd, const R: usize, const V: usize>(
     s: S,
-    w: &[[f32; PIECE]; R],
-    k: usize,
+    w: Weights<'_>,
     cols: Cols<'_>,
     start: Start<'_>,
     z: &mut [f32],
 ) {
     let mut j = 0;
     while j + V * S::LANES <= cols.n {
-        tile::<S, R, V>(s, w, k, cols, j, start, z);
+        tile::<S, R, V>(s, w, cols, j, start, z);
         j += V * S::LANES;
     }
     while V > 1 && j + S::LANES <= cols.n {
-        tile::<S, R, 1>(s, w, k, cols, j, start, z);
+        tile::<S, R, 1>(s, w, cols, j, start, z);
         j += S::LANES;
     }
     while j < cols.n {
-        tile::<Scalar, R, 1>(Scalar, w, k, cols, j, start, z);
+        tile::<Scalar, R, 1>(Scalar, w, cols, j, start, z);
         j += 1;
     }
 }
 
-/// Columns `j..j + V·LANES` of a row block (`w[r][..k]`: row `r`'s weights): `R × V` vectors of
-/// sums in registers, each from its start over the inner index in ascending order, one fused
-/// multiply-add per weight and vector ([`Simd::fma_rows`]). (The weights in a stack array: read
-/// in place through slices, LLVM kept a bounds check per row and weight in the loop.)
+/// Columns `j..j + V·LANES` of a row block: `R × V` vectors of sums in registers, each from its
+/// start over the inner index in ascending order, one fused multiply-add per weight and vector
+/// ([`Simd::fma_rows`]).
 #[inline(always)]
 #[expect(
     clippy::needless_range_loop,
-    reason = "indexed loops compile tighter here; see above"
+    reason = "indexed loops over the tile's registers"
 )]
 fn tile<S: Simd, const R: usize, const V: usize>(
     s: S,
-    w: &[[f32; PIECE]; R],
-    k: usize,
+    w: Weights<'_>,
     cols: Cols<'_>,
     j: usize,
     start: Start<'_>,
@@ -401,7 +409,7 @@ fn tile<S: Simd, const R: usize, const V: usize>(
         }
         Start::Scaled(_) => {}
     }
-    s.fma_rows(&mut acc, w, k, &x[j..], rs);
+    s.fma_rows(&mut acc, w.w, w.rs, w.k, &x[j..], rs);
     for r in 0..R {
         for v in 0..V {
             let at = r * n + j + v * lanes;

@@ -1,14 +1,17 @@
-//! Element-wise kernels of the trainer: a fast vectorisable sine/cosine and the small loops between
-//! the matrix products, each compiled for the CPU's SIMD extensions (AVX-512, AVX2, SSE4.1, NEON) and picked
-//! at run time (`multiversion`; its `"simd"` preset stops at AVX2, and 16 lanes halve the
-//! sine's cost).
+//! Element-wise kernels of inference and training: a fast vectorisable sine/cosine, the Fourier
+//! features, the activations and the small loops between the matrix products, each compiled for
+//! the CPU's SIMD extensions (AVX-512, AVX2, SSE4.1, NEON) and picked at run time
+//! (`multiversion`; its `"simd"` preset stops at AVX2, and 16 lanes halve the sine's cost).
 //!
-//! Why a hand-written sine: a training step evaluates sin and cos of every pre-activation, which
-//! for the small networks nif trains is as many transcendental calls as there are multiply-adds
-//! per weight row. `f32::sin` calls libm one element at a time (~7–10 ns per sin + cos pair here);
-//! the polynomial below runs in SIMD lanes at under 1 ns per pair. The element-wise kernels contain
-//! no fused multiply-adds the compiler could form on its own (Rust never contracts `a * b + c`), so
-//! every dispatched variant returns the same bits.
+//! Why a hand-written sine: a training step evaluates sin and cos of every pre-activation, and a
+//! query of the value network a sine of every hidden feature, which for the small networks nif
+//! trains is as many transcendental calls as there are multiply-adds per weight row. `f32::sin`
+//! calls libm one element at a time (~7–10 ns per sin + cos pair here); the polynomial below runs
+//! in SIMD lanes at under 1 ns per pair. The element-wise kernels contain no fused multiply-adds
+//! the compiler could form on its own (Rust never contracts `a * b + c`), so every dispatched
+//! variant returns the same bits, and an element's result never depends on its neighbours in
+//! the slice (a slice holding a huge argument takes the exact path, which gives the others the
+//! same bits).
 
 use multiversion::multiversion;
 
@@ -41,6 +44,37 @@ pub fn sincos(x: f32) -> (f32, f32) {
     (s, c)
 }
 
+/// `sin x` for |x| ≤ [`REDUCTION_LIMIT`], the inference layers' sine: reduction by multiples of
+/// π (the 1.5·2²³ trick again, the parity of the multiple in the low mantissa bit), then one odd
+/// polynomial of degree 9 on [−π/2, π/2] (SLEEF's `sinf_u35` coefficients) and the sign from the
+/// parity. Error ≤ 1.01 ulp of the result (absolute ≤ 1.2e-7), tested against f64 below.
+///
+/// Why not `sincos(x).0`: the quadrant reduction needs both polynomials and three selects for
+/// a sine alone; this is 13 operations where that is about 30, and a sine per hidden feature
+/// is, for the narrow networks nif trains, as much work as the feature's multiply-adds. Every
+/// step is an explicit `mul_add` (one rounding each, in every SIMD variant).
+#[inline(always)]
+pub fn sin(x: f32) -> f32 {
+    const MAGIC: f32 = 12_582_912.0;
+    // π = P1 + P2 + P3, P1 and P2 with few enough mantissa bits that k·P1 and k·P2 are exact.
+    const P1: f32 = 3.140_625;
+    const P2: f32 = 9.675_026e-4;
+    const P3: f32 = 1.509_958e-7;
+    let y = x.mul_add(std::f32::consts::FRAC_1_PI, MAGIC);
+    let k = y - MAGIC;
+    let r = (-k).mul_add(P1, x);
+    let r = (-k).mul_add(P2, r);
+    let r = (-k).mul_add(P3, r);
+    let s = r * r;
+    let u = 2.608_316e-6f32
+        .mul_add(s, -1.981_069e-4)
+        .mul_add(s, 8.333_079e-3)
+        .mul_add(s, -1.666_666e-1);
+    let v = (r * s).mul_add(u, r);
+    // sin(x) = (−1)^k sin(x − kπ): the parity of k is the low bit of y's mantissa.
+    f32::from_bits(v.to_bits() ^ (y.to_bits() << 31))
+}
+
 /// `z ← sin z`, `cos_out ← cos z`, element by element.
 #[multiversion(targets(
     "x86_64+avx512f+avx512bw+avx512cd+avx512dq+avx512vl+avx2+fma",
@@ -50,17 +84,135 @@ pub fn sincos(x: f32) -> (f32, f32) {
 ))]
 pub fn sincos_in_place(z: &mut [f32], cos_out: &mut [f32]) {
     let cos_out = &mut cos_out[..z.len()];
-    // NaN is "large" too: it takes the exact path and stays NaN.
-    let large = z.iter().fold(false, |acc, v| {
-        acc | (v.abs() > REDUCTION_LIMIT) | v.is_nan()
-    });
-    if large {
+    if any_large(z) {
         return sincos_exact(z, cos_out);
     }
     for (v, c) in z.iter_mut().zip(cos_out.iter_mut()) {
         let (s, co) = sincos(*v);
         *v = s;
         *c = co;
+    }
+}
+
+/// Whether any element is beyond [`REDUCTION_LIMIT`] or NaN (NaN is "large" too: it takes the
+/// exact path and stays NaN).
+#[inline(always)]
+fn any_large(z: &[f32]) -> bool {
+    z.iter().fold(false, |acc, v| {
+        acc | (v.abs() > REDUCTION_LIMIT) | v.is_nan()
+    })
+}
+
+/// `sin x` through [`sin`], or libm's beyond [`REDUCTION_LIMIT`].
+#[inline(always)]
+fn sin_exact(x: f32) -> f32 {
+    if x.abs() <= REDUCTION_LIMIT {
+        sin(x)
+    } else {
+        x.sin()
+    }
+}
+
+/// `z ← sin z`, element by element: the value network's sine layers.
+#[multiversion(targets(
+    "x86_64+avx512f+avx512bw+avx512cd+avx512dq+avx512vl+avx2+fma",
+    "x86_64+avx2+fma",
+    "x86_64+sse4.1",
+    "aarch64+neon"
+))]
+pub fn sin_in_place(z: &mut [f32]) {
+    if any_large(z) {
+        return sin_slow(z);
+    }
+    for v in z {
+        *v = sin(*v);
+    }
+}
+
+/// The slow path of [`sin_in_place`].
+#[cold]
+fn sin_slow(z: &mut [f32]) {
+    for v in z {
+        *v = sin_exact(*v);
+    }
+}
+
+/// `h ← ½ (h + sin z)`, element by element: the merge of a residual block, its sine folded in.
+#[multiversion(targets(
+    "x86_64+avx512f+avx512bw+avx512cd+avx512dq+avx512vl+avx2+fma",
+    "x86_64+avx2+fma",
+    "x86_64+sse4.1",
+    "aarch64+neon"
+))]
+pub fn sin_half_sum(h: &mut [f32], z: &[f32]) {
+    let z = &z[..h.len()];
+    if any_large(z) {
+        return sin_half_sum_slow(h, z);
+    }
+    for (v, &x) in h.iter_mut().zip(z) {
+        *v = 0.5 * (*v + sin(x));
+    }
+}
+
+/// The slow path of [`sin_half_sum`].
+#[cold]
+fn sin_half_sum_slow(h: &mut [f32], z: &[f32]) {
+    for (v, &x) in h.iter_mut().zip(z) {
+        *v = 0.5 * (*v + sin_exact(x));
+    }
+}
+
+/// The Fourier features of one coordinate at `x.len()` points: for level `k < levels`,
+/// `out[k·ld + j] = scale · sin(2^k · a_j)` and `out[(levels + k)·ld + j] = scale · cos(2^k · a_j)`,
+/// with `a_j = base · x_j`.
+///
+/// One sine and cosine per point, then the double-angle recurrence `s ← 2sc`,
+/// `c ← (c − s)(c + s)`: 5 operations a level instead of a sine and a cosine of `2^k·base·x`.
+/// Its error against the exact `sin(2^k π x)` is the same order as that of the direct form in
+/// `f32`, whose argument `2^k π x` is itself rounded (measured over [−1, 1] for L = 10: at
+/// k = 9 max 1.3e-4 against 1.1e-4, RMS 2.7e-5 against 2.5e-5; `nif-core`'s encoding test pins
+/// it); `c ← 1 − 2s²` would be 7× worse.
+///
+/// # Panics
+/// If `ld < x.len()` or `out` holds fewer than `2·levels` rows of `ld`.
+#[multiversion(targets(
+    "x86_64+avx512f+avx512bw+avx512cd+avx512dq+avx512vl+avx2+fma",
+    "x86_64+avx2+fma",
+    "x86_64+sse4.1",
+    "aarch64+neon"
+))]
+pub fn fourier_features(
+    x: &[f32],
+    base: f32,
+    levels: usize,
+    scale: f32,
+    out: &mut [f32],
+    ld: usize,
+) {
+    let n = x.len();
+    assert!(ld >= n, "row stride {ld} below {n} points");
+    assert!(out.len() >= 2 * levels * ld, "{levels} levels of {ld}");
+    // Blocks of points small enough that a block's levels stay in L1 (a pass per level over a
+    // whole 256-point chunk spilled to L2: a third of the demo network's time).
+    const BLOCK: usize = 64;
+    for (jb, xs) in x.chunks(BLOCK).enumerate() {
+        let (j0, nb) = (jb * BLOCK, xs.len());
+        let (mut s, mut c) = ([0.0f32; BLOCK], [0.0f32; BLOCK]);
+        for (sv, &v) in s.iter_mut().zip(xs) {
+            *sv = base * v;
+        }
+        sincos_in_place(&mut s[..nb], &mut c[..nb]);
+        for k in 0..levels {
+            for (o, &v) in out[k * ld + j0..][..nb].iter_mut().zip(&s[..nb]) {
+                *o = scale * v;
+            }
+            for (o, &v) in out[(levels + k) * ld + j0..][..nb].iter_mut().zip(&c[..nb]) {
+                *o = scale * v;
+            }
+            for (sv, cv) in s[..nb].iter_mut().zip(&mut c[..nb]) {
+                (*sv, *cv) = (2.0 * *sv * *cv, (*cv - *sv) * (*cv + *sv));
+            }
+        }
     }
 }
 
@@ -254,6 +406,73 @@ mod tests {
         }
         assert!(worst_abs < 1.2e-7, "absolute error {worst_abs:e}");
         assert!(worst_ulp <= 2, "{worst_ulp} ulp");
+    }
+
+    #[test]
+    fn sin_matches_f64_within_an_ulp_and_the_slice_kernels_agree() {
+        let mut xs = Vec::new();
+        let mut x = -REDUCTION_LIMIT;
+        while x <= REDUCTION_LIMIT {
+            xs.push(x);
+            x += 0.000_731 * (1.0 + x.abs());
+        }
+        for k in -40..=40 {
+            let edge = k as f32 * std::f32::consts::FRAC_PI_2;
+            xs.extend([
+                edge,
+                f32::from_bits(edge.to_bits() + 1),
+                -edge,
+                1e-30,
+                0.0,
+                -0.0,
+            ]);
+        }
+        let (mut worst_abs, mut worst_ulp) = (0.0f64, 0.0f64);
+        for &x in &xs {
+            let want = f64::from(x).sin();
+            let err = (f64::from(sin(x)) - want).abs();
+            worst_abs = worst_abs.max(err);
+            if want.abs() > 1e-3 {
+                worst_ulp = worst_ulp.max(err / (f64::from(f32::EPSILON) * want.abs()));
+            }
+        }
+        assert!(worst_abs < 1.2e-7, "absolute error {worst_abs:e}");
+        assert!(worst_ulp <= 1.01, "{worst_ulp} ulp");
+        // The slice kernels: the scalar's bits, and libm's sine beyond the reduction's range.
+        let mut z: Vec<f32> = (0..203).map(|i| (i as f32 - 100.0) * 0.37).collect();
+        let h: Vec<f32> = z.iter().map(|v| v * 0.1).collect();
+        let mut merged = h.clone();
+        sin_half_sum(&mut merged, &z);
+        let want: Vec<f32> = z.iter().map(|&v| sin(v)).collect();
+        sin_in_place(&mut z);
+        for i in 0..z.len() {
+            assert_eq!(z[i].to_bits(), want[i].to_bits(), "{i}");
+            assert_eq!(
+                merged[i].to_bits(),
+                (0.5 * (h[i] + want[i])).to_bits(),
+                "{i}"
+            );
+        }
+        let mut z = vec![1.0, 1e6, f32::NAN, 0.5];
+        sin_in_place(&mut z);
+        assert_eq!((z[0], z[1], z[3]), (sin(1.0), 1e6f32.sin(), sin(0.5)));
+        assert!(z[2].is_nan());
+    }
+
+    #[test]
+    fn fourier_features_follow_the_recurrence_in_every_lane() {
+        let x: Vec<f32> = (0..37).map(|i| i as f32 * 0.05 - 0.9).collect();
+        let (levels, ld) = (10, 40);
+        let mut out = vec![0.0; 2 * levels * ld];
+        fourier_features(&x, std::f32::consts::PI, levels, 30.0, &mut out, ld);
+        for (j, &xj) in x.iter().enumerate() {
+            let (mut s, mut c) = sincos(std::f32::consts::PI * xj);
+            for k in 0..levels {
+                assert_eq!(out[k * ld + j].to_bits(), (30.0 * s).to_bits(), "{j} {k}");
+                assert_eq!(out[(levels + k) * ld + j].to_bits(), (30.0 * c).to_bits());
+                (s, c) = (2.0 * s * c, (c - s) * (c + s));
+            }
+        }
     }
 
     #[test]

@@ -227,6 +227,14 @@ fn lines() -> Vec<String> {
 /// hand-down policy, so its frames carry the per-pass totals too (the `passes` hash of its lines,
 /// the same as the CPU renderer's lines for [`MissHandDown::Contract`]). Every per-pixel hash and
 /// every frame total is as it was.
+///
+/// Step 7 changed the networks' arithmetic on purpose (issue 11): the layers sum with fused
+/// multiply-adds (`nif-kernels`' panel kernel), the sines are `nif-kernels`' polynomial instead
+/// of libm's, and the Fourier features come from the double-angle recurrence. Re-recorded from
+/// `--nocapture`: only the `random-nets` lines changed, and in them only depths, one colour hash
+/// (`combined K=3 unrefined`, whose hits are not refined) and the `march_ray` hash; every hit
+/// mask, step count, query count and frame total is as it was. The analytic scenes' lines are
+/// untouched.
 const EXPECTED: &str = "\
 tangle baseline: hits 458 sdf 37764 value 32152 | color c0801d1dfeaa2ee0 depth 05a88cb12bdb6402 hit b56868f622f220b5 steps e6272e4b9ad9e6d2 sdf e6272e4b9ad9e6d2 value 0a2fcecbad7975d5 totals f2375aae9c76c476 passes daacedeba71b8a2b
 tangle adaptive: hits 457 sdf 18861 value 13437 | color 15bb683ea96b766b depth 2182a09e16c41d8b hit 8d96353656147cc4 steps 5440171bf587ca1a sdf 5440171bf587ca1a value f462faea65d24c0a totals 2769a5089d0aead3 passes 633b0eab6cbd6902
@@ -248,16 +256,16 @@ tangle-inside combined kappa 0.5: hits 1815 sdf 32276 value 40776 | color b8b09d
 tangle-inside cascade Contract: hits 1815 sdf 31394 value 40779 | color 35ed041d2cad692b depth 73fa6dd1a19601d9 hit 9fd1396fb08e7c44 steps 9e6b8251c45c5a9d sdf 9e6b8251c45c5a9d value 59bf6dec99c4c539 totals 0dd18840a19997c8 passes 748d163e795e40cd
 tangle-inside cascade Handed: hits 1822 sdf 41248 value 49168 | color f503831a1b274777 depth 065dbfb3650c9a72 hit 0add1718d0180225 steps a4ae6780e6a5cc65 sdf a4ae6780e6a5cc65 value 56437eed05fc76fe totals 0af88899df853c37 passes 6fefb585d9cde3ed
 tangle-inside march_ray: 7822fe4d07acc945
-random-nets baseline: hits 1037 sdf 18576 value 21745 | color 6659483bc3136a46 depth 0c80a642acd7ccd1 hit 0b26ad2c8ea12854 steps b1bb76db94fe6c2b sdf b1bb76db94fe6c2b value 822fc652bde6ced8 totals d53859fd64d36864 passes 8949b7bbf98f99d1
-random-nets adaptive: hits 1036 sdf 10087 value 13250 | color f224ee8d00ed8034 depth 1bc37a16038b4c14 hit c22ee3022093eef5 steps ff63d9cbdd8fb9a4 sdf ff63d9cbdd8fb9a4 value 79d3e4a6a951c211 totals 5e5f9658107a3fbb passes 53f17f9383082346
-random-nets lod: hits 1052 sdf 20516 value 24518 | color 3d7db24df42f3e83 depth 97814dc15ee01f5b hit 267821dda9e95505 steps 2eff5e9b990ed932 sdf 2eff5e9b990ed932 value 7e1cb8bb40b9a8b7 totals e43e3723fedfa9b7 passes b6e81b28b61e0e04
-random-nets combined: hits 1046 sdf 11003 value 14945 | color 7c94a7d85c3c8424 depth 754a608e77d5c284 hit 730462bd1faeef95 steps 6bfdea5ad803d7a5 sdf 6bfdea5ad803d7a5 value 98fb14ed0a8fba1e totals 988420af246184c5 passes b1ec4143c7f85f34
-random-nets lod literal: hits 1025 sdf 17871 value 22584 | color fbcce1a7d79b7ce9 depth 88166792fead7805 hit 88de5967dc91e634 steps 9614c22e325f3210 sdf 9614c22e325f3210 value 2b9573bbdbf60043 totals d9360c4917b51bed passes b25c275c029c2dae
-random-nets combined K=3 unrefined: hits 1046 sdf 10877 value 14864 | color 3b353962f399de06 depth 7ab76ba2ccab4efb hit 730462bd1faeef95 steps 7f75f35bcbdf22ac sdf 7f75f35bcbdf22ac value 2b20889e76cab2c2 totals 5e5f6fa12bcdba78 passes 1848a5e8dc5716aa
-random-nets combined kappa 0.5: hits 1051 sdf 12801 value 15224 | color b00424c4e593ec45 depth fcdb372a892b5909 hit f38f510049ed86b4 steps 20c915ff0d25d014 sdf 20c915ff0d25d014 value 3f0de7b92360ce74 totals dc47be439796f90e passes c6f80c3521454573
-random-nets cascade Contract: hits 1046 sdf 11003 value 14945 | color 7c94a7d85c3c8424 depth 754a608e77d5c284 hit 730462bd1faeef95 steps 6bfdea5ad803d7a5 sdf 6bfdea5ad803d7a5 value 98fb14ed0a8fba1e totals 988420af246184c5 passes b1ec4143c7f85f34
-random-nets cascade Handed: hits 1043 sdf 11311 value 15069 | color 583b8c1ddb8ffefb depth ff56af6b73191a5f hit 51edb59fbe6e91c4 steps 616e1e18e0b3edf1 sdf 616e1e18e0b3edf1 value 5d36fb1fb5722a73 totals 354df331706764bc passes 7b036ee55ee36be7
-random-nets march_ray: 70ca554560f18560
+random-nets baseline: hits 1037 sdf 18576 value 21745 | color 6659483bc3136a46 depth 841b5e54b4aeb149 hit 0b26ad2c8ea12854 steps b1bb76db94fe6c2b sdf b1bb76db94fe6c2b value 822fc652bde6ced8 totals d53859fd64d36864 passes 8949b7bbf98f99d1
+random-nets adaptive: hits 1036 sdf 10087 value 13250 | color f224ee8d00ed8034 depth 99b18e9452b15a29 hit c22ee3022093eef5 steps ff63d9cbdd8fb9a4 sdf ff63d9cbdd8fb9a4 value 79d3e4a6a951c211 totals 5e5f9658107a3fbb passes 53f17f9383082346
+random-nets lod: hits 1052 sdf 20516 value 24518 | color 3d7db24df42f3e83 depth 3a84bf58590f4da6 hit 267821dda9e95505 steps 2eff5e9b990ed932 sdf 2eff5e9b990ed932 value 7e1cb8bb40b9a8b7 totals e43e3723fedfa9b7 passes b6e81b28b61e0e04
+random-nets combined: hits 1046 sdf 11003 value 14945 | color 7c94a7d85c3c8424 depth f269b554ac4e399a hit 730462bd1faeef95 steps 6bfdea5ad803d7a5 sdf 6bfdea5ad803d7a5 value 98fb14ed0a8fba1e totals 988420af246184c5 passes b1ec4143c7f85f34
+random-nets lod literal: hits 1025 sdf 17871 value 22584 | color fbcce1a7d79b7ce9 depth 8f56ec5fea3e15f9 hit 88de5967dc91e634 steps 9614c22e325f3210 sdf 9614c22e325f3210 value 2b9573bbdbf60043 totals d9360c4917b51bed passes b25c275c029c2dae
+random-nets combined K=3 unrefined: hits 1046 sdf 10877 value 14864 | color 9388781466eeab18 depth 250ca1a4d75d1bd0 hit 730462bd1faeef95 steps 7f75f35bcbdf22ac sdf 7f75f35bcbdf22ac value 2b20889e76cab2c2 totals 5e5f6fa12bcdba78 passes 1848a5e8dc5716aa
+random-nets combined kappa 0.5: hits 1051 sdf 12801 value 15224 | color b00424c4e593ec45 depth 402269c2f69fda92 hit f38f510049ed86b4 steps 20c915ff0d25d014 sdf 20c915ff0d25d014 value 3f0de7b92360ce74 totals dc47be439796f90e passes c6f80c3521454573
+random-nets cascade Contract: hits 1046 sdf 11003 value 14945 | color 7c94a7d85c3c8424 depth f269b554ac4e399a hit 730462bd1faeef95 steps 6bfdea5ad803d7a5 sdf 6bfdea5ad803d7a5 value 98fb14ed0a8fba1e totals 988420af246184c5 passes b1ec4143c7f85f34
+random-nets cascade Handed: hits 1043 sdf 11311 value 15069 | color 583b8c1ddb8ffefb depth cd553fe96b90e197 hit 51edb59fbe6e91c4 steps 616e1e18e0b3edf1 sdf 616e1e18e0b3edf1 value 5d36fb1fb5722a73 totals 354df331706764bc passes 7b036ee55ee36be7
+random-nets march_ray: 15c4c755f939ddf0
 bars baseline: hits 180 sdf 22756 value 14292 | color 721d6ac5627fdb1d depth cceef846c0405998 hit ce3f827a8ab71085 steps 6d0ac7fc38420485 sdf 6d0ac7fc38420485 value 735dc871a4844b05 totals 103527c663f0dee5 passes ae6b7ad636c50680
 bars adaptive: hits 180 sdf 10628 value 2692 | color 721d6ac5627fdb1d depth 4840e9ce48f540e4 hit ce3f827a8ab71085 steps 910a2262ab3d8ac5 sdf 910a2262ab3d8ac5 value 5cb4b325682f0385 totals 5149b6873e830e46 passes 22c8321c5c772587
 bars lod: hits 164 sdf 20318 value 15850 | color ccb10f7e7b9f9e9d depth 9db0b6dcb0af6dd0 hit e72739f1ee20d505 steps d93bdc6a14c80d65 sdf d93bdc6a14c80d65 value 66d12847cb8f0c25 totals 179806bd587b08a9 passes e5e016d832c42955

@@ -1,21 +1,26 @@
 //! The CPU backend: the reference every other backend is held to.
 //!
-//! A frame is the [`LodCascade`] run pass by pass ([`LodCascade::run`]). Each pass splits the
-//! image into 8×8 tiles, processed in parallel with rayon; the 64 rays of a tile are the lanes of
-//! one [`RayLoop`], advanced in lock-step as a GPU wavefront would: one SDF batch per step over
-//! every ray still marching, one value batch over those that landed inside, one shading batch at
-//! the end. Per ray the logic is exactly [`crate::march::RayState`]'s, so the result does not
-//! depend on tiling, batching or thread count.
+//! A frame is the [`LodCascade`] run pass by pass ([`LodCascade::run`]). Each pass hands out its
+//! 8×8 tiles of rays to one pool of lanes per rayon thread ([`PoolWorker`]); a pool's lanes are
+//! advanced in lock-step by one [`RayLoop`], as a GPU wavefront would: one SDF batch per step
+//! over every ray still marching, one value batch over those that landed inside. A ray that
+//! finishes leaves the pool at once and a new pixel's ray takes its place, so the batches stay
+//! full (a [`POOL`]-point chunk of the networks) until the pass runs out of pixels; finished hits
+//! are shaded in batches of their own. Per ray the logic is exactly
+//! [`crate::march::RayState`]'s, so the result does not depend on tiling, batching, which thread
+//! took which tile, or thread count.
 
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use nif_core::camera::CameraBasis;
+use nif_core::nets::CHUNK;
 use nif_core::{Camera, Scene};
 use rayon::prelude::*;
 
 use crate::cascade::{CascadePass, LodCascade, MissHandDown};
 use crate::frame::{Frame, FrameStats, PassStats};
-use crate::march::{self, MarchParams};
+use crate::march::{self, MarchParams, RayStatus, SHADE_QUERIES};
 use crate::ray_loop::{Lane, PixelResult, RayLoop, SceneFields};
 use crate::settings::RenderSettings;
 use crate::{BackendKind, Renderer, Result};
@@ -82,66 +87,163 @@ impl<'a> PassSpec<'a> {
     }
 }
 
-/// Per-thread working memory: the scene's query scratch, the loop's batches, a tile's lanes.
-struct TileScratch<'a> {
-    fields: SceneFields<'a>,
-    ray_loop: RayLoop,
-    lanes: Vec<Lane>,
+/// Lanes in each thread's pool: one chunk of the networks' batch path ([`CHUNK`]), so an SDF
+/// batch over a full pool is one full chunk.
+pub const POOL: usize = CHUNK;
+
+/// Finished hits held back for one shading batch: enough that their [`SHADE_QUERIES`]
+/// central-difference samples fill about a chunk.
+const SHADE_BATCH: usize = POOL / SHADE_QUERIES as usize;
+
+/// Where a pass's rays come from: its 8×8 tiles, handed out in order, one at a time, to whichever
+/// thread's pool has room. Which thread marches a pixel, and beside which others, changes nothing
+/// in its result.
+struct PixelSource<'a> {
+    camera: &'a Camera,
+    basis: CameraBasis,
+    pass: &'a PassSpec<'a>,
+    tiles_x: u32,
+    tiles: usize,
+    next_tile: AtomicUsize,
 }
 
-/// Marches every ray of one pass. Deterministic: each pixel depends only on its own inputs.
+impl PixelSource<'_> {
+    /// Appends the rays of the next tile not yet taken to `lanes`; false when none is left.
+    fn take_tile(&self, lanes: &mut Vec<Lane>) -> bool {
+        let tile = self.next_tile.fetch_add(1, Ordering::Relaxed);
+        if tile >= self.tiles {
+            return false;
+        }
+        let (tx, ty) = (tile as u32 % self.tiles_x, tile as u32 / self.tiles_x);
+        let pass = self.pass;
+        for y in (ty * TILE..((ty + 1) * TILE).min(pass.height)).rev() {
+            for x in (tx * TILE..((tx + 1) * TILE).min(pass.width)).rev() {
+                let i = (y * pass.width + x) as usize;
+                let dir = self.camera.ray_dir(
+                    &self.basis,
+                    (x as f32 + 0.5) * pass.scale,
+                    (y as f32 + 0.5) * pass.scale,
+                );
+                let handed = pass.start.map_or(f32::NEG_INFINITY, |s| s[i]);
+                lanes.push(Lane::new(i, self.camera.eye, dir, handed));
+            }
+        }
+        true
+    }
+}
+
+/// One thread's share of a pass: a pool of up to [`POOL`] lanes advanced together by one
+/// [`RayLoop`], each ray that finishes replaced at once by a new pixel's, so every step's
+/// batches stay full until the pass runs out of pixels (a tile's rays marched alone shrink
+/// their batches as they finish: the slowest ray of a tile marched by itself).
+struct PoolWorker<'s> {
+    fields: SceneFields<'s>,
+    ray_loop: RayLoop,
+    /// The lanes marching.
+    pool: Vec<Lane>,
+    /// Rays of the last tile taken, not yet in the pool (last pixel first).
+    fresh: Vec<Lane>,
+    /// Finished hits waiting for their shading batch.
+    to_shade: Vec<Lane>,
+    /// Every finished pixel, with its result.
+    done: Vec<(usize, PixelResult)>,
+}
+
+impl<'s> PoolWorker<'s> {
+    fn new(scene: &'s Scene) -> Self {
+        Self {
+            fields: SceneFields::new(scene),
+            ray_loop: RayLoop::new(),
+            pool: Vec::with_capacity(POOL),
+            fresh: Vec::with_capacity((TILE * TILE) as usize),
+            to_shade: Vec::with_capacity(SHADE_BATCH),
+            done: Vec::new(),
+        }
+    }
+
+    /// Marches rays from `source` until it has none left and every lane is finished.
+    fn run(mut self, params: &MarchParams, source: &PixelSource<'_>) -> Vec<(usize, PixelResult)> {
+        let shade = source.pass.shade;
+        loop {
+            while self.pool.len() < POOL {
+                if self.fresh.is_empty() && !source.take_tile(&mut self.fresh) {
+                    break;
+                }
+                if let Some(lane) = self.fresh.pop() {
+                    if lane.ray.status == RayStatus::Marching {
+                        self.pool.push(lane);
+                    } else {
+                        // Missed the sphere: finished before it starts.
+                        self.finish(lane, params, shade);
+                    }
+                }
+            }
+            if self.pool.is_empty() {
+                break;
+            }
+            self.ray_loop.step(&mut self.fields, params, &mut self.pool);
+            let mut k = 0;
+            while k < self.pool.len() {
+                if self.pool[k].ray.status == RayStatus::Marching {
+                    k += 1;
+                } else {
+                    let lane = self.pool.swap_remove(k);
+                    self.finish(lane, params, shade);
+                }
+            }
+        }
+        self.shade_held(params);
+        self.done
+    }
+
+    /// A finished lane: its result, or (a hit, when the pass shades) a place in the next
+    /// shading batch.
+    fn finish(&mut self, lane: Lane, params: &MarchParams, shade: bool) {
+        if shade && lane.ray.status == RayStatus::Hit {
+            self.to_shade.push(lane);
+            if self.to_shade.len() >= SHADE_BATCH {
+                self.shade_held(params);
+            }
+        } else {
+            self.done.push((lane.pixel, lane.result()));
+        }
+    }
+
+    /// Shades the hits held back, in one batch, and records them.
+    fn shade_held(&mut self, params: &MarchParams) {
+        self.ray_loop
+            .shade(&mut self.fields, params, &mut self.to_shade);
+        self.done
+            .extend(self.to_shade.drain(..).map(|l| (l.pixel, l.result())));
+    }
+}
+
+/// Marches every ray of one pass on every thread of rayon's pool ([`PoolWorker`]).
+/// Deterministic: each pixel depends only on its own inputs.
 pub fn march_pass(
     scene: &Scene,
     camera: &Camera,
     params: &MarchParams,
     pass: &PassSpec<'_>,
 ) -> Vec<PixelResult> {
-    let basis = camera.basis();
-    let (tx, ty) = (pass.width.div_ceil(TILE), pass.height.div_ceil(TILE));
-    let tiles: Vec<Vec<(usize, PixelResult)>> = (0..tx * ty)
+    let tiles_x = pass.width.div_ceil(TILE);
+    let source = PixelSource {
+        camera,
+        basis: camera.basis(),
+        pass,
+        tiles_x,
+        tiles: (tiles_x * pass.height.div_ceil(TILE)) as usize,
+        next_tile: AtomicUsize::new(0),
+    };
+    let marched: Vec<Vec<(usize, PixelResult)>> = (0..rayon::current_num_threads())
         .into_par_iter()
-        .map_init(
-            || TileScratch {
-                fields: SceneFields::new(scene),
-                ray_loop: RayLoop::new(),
-                lanes: Vec::with_capacity((TILE * TILE) as usize),
-            },
-            |scratch, tile| march_tile(camera, &basis, params, pass, tile % tx, tile / tx, scratch),
-        )
+        .map(|_| PoolWorker::new(scene).run(params, &source))
         .collect();
     let mut out = vec![PixelResult::missed(); (pass.width * pass.height) as usize];
-    for (i, px) in tiles.into_iter().flatten() {
+    for (i, px) in marched.into_iter().flatten() {
         out[i] = px;
     }
     out
-}
-
-/// The 8×8 tile `(tile_x, tile_y)` of a pass: its rays as the lanes of one [`RayLoop`].
-fn march_tile(
-    camera: &Camera,
-    basis: &CameraBasis,
-    params: &MarchParams,
-    pass: &PassSpec<'_>,
-    tile_x: u32,
-    tile_y: u32,
-    s: &mut TileScratch<'_>,
-) -> Vec<(usize, PixelResult)> {
-    s.lanes.clear();
-    for y in tile_y * TILE..((tile_y + 1) * TILE).min(pass.height) {
-        for x in tile_x * TILE..((tile_x + 1) * TILE).min(pass.width) {
-            let i = (y * pass.width + x) as usize;
-            let dir = camera.ray_dir(
-                basis,
-                (x as f32 + 0.5) * pass.scale,
-                (y as f32 + 0.5) * pass.scale,
-            );
-            let handed = pass.start.map_or(f32::NEG_INFINITY, |s| s[i]);
-            s.lanes.push(Lane::new(i, camera.eye, dir, handed));
-        }
-    }
-    s.ray_loop
-        .march(&mut s.fields, params, &mut s.lanes, pass.shade);
-    s.lanes.iter().map(|l| (l.pixel, l.result())).collect()
 }
 
 impl CpuRenderer {

@@ -5,12 +5,12 @@
 //! central-difference value samples, again as one batch. Per lane the logic is exactly
 //! [`RayState`]'s, so a ray's result does not depend on which other rays share its batches.
 //!
-//! Three callers: the CPU backend marches the 64 rays of an 8×8 tile as one set of lanes
-//! ([`crate::cpu::march_pass`]), [`crate::march::march_ray`] marches one lane with single-point
+//! Three callers: the CPU backend keeps a pool of lanes per thread, refilled with new pixels as
+//! rays finish, and calls [`RayLoop::step`] and [`RayLoop::shade`] itself
+//! ([`crate::cpu::march_pass`]); [`crate::march::march_ray`] marches one lane with single-point
 //! queries ([`PointFields`]), and a reference render over arbitrary closures (the mesh tracer's
-//! `march_reference`) does the same per pixel. The lanes belong to the caller, not to the loop:
-//! a scheduler that refills a pool of lanes as rays finish calls [`RayLoop::step`] and
-//! [`RayLoop::shade`] itself.
+//! `march_reference`) does the same per pixel, both through [`RayLoop::march`]. The lanes belong
+//! to the caller, not to the loop, so a lane may join or leave between steps.
 //!
 //! `shaders/march.wgsl` is the same loop for one lane per invocation, with shading folded in.
 

@@ -1,6 +1,6 @@
 //! `nif bench`: every mode, every backend asked for, N cameras on a Fibonacci sphere; a table
 //! and JSON with queries per pixel, reduction against baseline, queries per second, median frame
-//! time, device and achieved GFLOP/s.
+//! time, device, achieved GFLOP/s and its fraction of the device's measured peak.
 
 use std::path::PathBuf;
 
@@ -97,20 +97,27 @@ fn print_table(r: &BenchReport) {
         "\n{} — {} ({}×{}, {} cameras)",
         r.backend, r.device, r.width, r.height, r.cameras
     );
+    if let Some(p) = r.peak_gflops {
+        println!("measured peak: {p:.1} GFLOP/s");
+    }
     println!(
-        "{:<9} {:>12} {:>10} {:>14} {:>12} {:>9} {:>9}",
-        "mode", "queries/px", "reduction", "queries/s", "median ms", "FPS", "GFLOP/s"
+        "{:<9} {:>12} {:>10} {:>14} {:>12} {:>9} {:>9} {:>8}",
+        "mode", "queries/px", "reduction", "queries/s", "median ms", "FPS", "GFLOP/s", "of peak"
     );
     for m in &r.modes {
+        let of_peak = m
+            .fraction_of_peak
+            .map_or_else(|| "—".to_string(), |f| format!("{:.1}%", 100.0 * f));
         println!(
-            "{:<9} {:>12.2} {:>9.1}% {:>14.3e} {:>12.2} {:>9.2} {:>9.2}",
+            "{:<9} {:>12.2} {:>9.1}% {:>14.3e} {:>12.2} {:>9.2} {:>9.2} {:>8}",
             m.mode.name(),
             m.queries_per_pixel,
             100.0 * m.reduction_vs_baseline,
             m.queries_per_second,
             1e3 * m.median_frame_seconds,
             1.0 / m.median_frame_seconds.max(1e-12),
-            m.gflops
+            m.gflops,
+            of_peak
         );
     }
 }

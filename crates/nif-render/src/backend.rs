@@ -68,6 +68,12 @@ pub trait Renderer {
         camera: &Camera,
         settings: &RenderSettings,
     ) -> Result<Frame>;
+    /// The device's measured peak in GFLOP/s (a short fused multiply-add loop on the threads or
+    /// the adapter the renderer uses), the reference of `nif bench`'s fraction of peak; `None`
+    /// where the backend does not measure it.
+    fn peak_gflops(&mut self) -> Option<f64> {
+        None
+    }
 }
 
 /// A renderer as [`create_renderer`] chose it: the backend, and why that one.

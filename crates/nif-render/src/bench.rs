@@ -3,7 +3,9 @@
 //! Query counts are exact and machine-independent; times are wall-clock around
 //! [`Renderer::render`], which for a GPU backend includes waiting for the device and reading the
 //! frame back, so the clock never stops before the work is done. One untimed frame per mode
-//! first builds the pipelines. Medians, not means, summarise frame times.
+//! first builds the pipelines. Medians, not means, summarise frame times. Beside the achieved
+//! GFLOP/s the report gives the fraction of the device's measured peak
+//! ([`Renderer::peak_gflops`]), where the backend measures one.
 
 use serde::{Deserialize, Serialize};
 
@@ -41,6 +43,10 @@ pub struct ModeReport {
     pub queries_per_second: f64,
     /// Achieved GFLOP/s from [`Scene::flops_per_query`] (0 for analytic scenes).
     pub gflops: f64,
+    /// [`Self::gflops`] over the device's measured peak ([`BenchReport::peak_gflops`]); `None`
+    /// where the backend does not measure its peak.
+    #[serde(default)]
+    pub fraction_of_peak: Option<f64>,
 }
 
 /// A benchmark of one renderer on one scene.
@@ -60,6 +66,10 @@ pub struct BenchReport {
     pub flops_per_query: (u64, u64),
     /// Baseline queries per pixel, the reference of every reduction.
     pub baseline_queries_per_pixel: f64,
+    /// The device's measured peak GFLOP/s ([`Renderer::peak_gflops`], measured after the
+    /// warm-up frames); `None` where the backend does not measure it.
+    #[serde(default)]
+    pub peak_gflops: Option<f64>,
     /// One entry per mode asked for, in that order.
     pub modes: Vec<ModeReport>,
 }
@@ -107,6 +117,7 @@ pub fn bench(
     for &mode in modes {
         renderer.render(scene, first, &RenderSettings { mode, ..*settings })?;
     }
+    let peak_gflops = renderer.peak_gflops().filter(|p| *p > 0.0);
     let mut reports = Vec::with_capacity(modes.len());
     for &mode in modes {
         let s = RenderSettings { mode, ..*settings };
@@ -124,6 +135,7 @@ pub fn bench(
             frame_seconds: Vec::with_capacity(cameras.len()),
             queries_per_second: 0.0,
             gflops: 0.0,
+            fraction_of_peak: None,
         };
         for camera in cameras {
             let t = std::time::Instant::now();
@@ -153,6 +165,7 @@ pub fn bench(
         } else {
             0.0
         };
+        r.fraction_of_peak = peak_gflops.map(|p| r.gflops / p);
         reports.push(r);
     }
     let baseline = match reports.iter().find(|r| r.mode == MarchMode::Baseline) {
@@ -186,6 +199,7 @@ pub fn bench(
         cameras: cameras.len(),
         flops_per_query: (value_flops, sdf_flops),
         baseline_queries_per_pixel: baseline,
+        peak_gflops,
         modes: reports,
     })
 }
@@ -230,6 +244,9 @@ mod tests {
             (rep.modes[0].reduction_vs_baseline - (1.0 - q[0] as f64 / q[1] as f64)).abs() < 1e-9
         );
         assert_eq!(rep.modes[1].reduction_vs_baseline, 0.0);
+        // The CPU measures its peak; an analytic scene does no network FLOPs.
+        assert!(rep.peak_gflops.is_some_and(|p| p > 0.0));
+        assert!(rep.modes.iter().all(|m| m.fraction_of_peak == Some(0.0)));
         assert!(
             rep.modes
                 .iter()

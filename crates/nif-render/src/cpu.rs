@@ -32,6 +32,8 @@ pub const TILE: u32 = 8;
 #[derive(Debug, Clone)]
 pub struct CpuRenderer {
     device: String,
+    /// [`Renderer::peak_gflops`], measured once.
+    peak: Option<f64>,
 }
 
 impl Default for CpuRenderer {
@@ -54,8 +56,38 @@ impl CpuRenderer {
             .unwrap_or_else(|| std::env::consts::ARCH.to_string());
         Self {
             device: format!("{model} ({} threads)", rayon::current_num_threads()),
+            peak: None,
         }
     }
+}
+
+/// How long each timed round of [`measure_peak`] runs the multiply-add loop.
+const PEAK_ROUND_SECONDS: f64 = 0.05;
+
+/// The CPU's peak GFLOP/s on the threads that render: `nif-kernels`' multiply-add loop
+/// ([`nif_kernels::peak::fma_burst`]) on every thread of rayon's pool at once, sized to run about
+/// [`PEAK_ROUND_SECONDS`], best of three rounds (a shared machine only ever slows it down).
+pub fn measure_peak() -> f64 {
+    let round = |iters: u64| {
+        let t = Instant::now();
+        let flops: u64 = rayon::broadcast(|_| {
+            let (flops, sink) = nif_kernels::peak::fma_burst(iters);
+            std::hint::black_box(sink);
+            flops
+        })
+        .into_iter()
+        .sum();
+        (flops as f64, t.elapsed().as_secs_f64().max(1e-9))
+    };
+    // A short round to size the timed ones.
+    let (_, secs) = round(100_000);
+    let iters = ((PEAK_ROUND_SECONDS * 100_000.0 / secs) as u64).clamp(100_000, 1 << 32);
+    (0..3)
+        .map(|_| {
+            let (flops, secs) = round(iters);
+            flops / secs / 1e9
+        })
+        .fold(0.0, f64::max)
 }
 
 /// One pass's inputs: its resolution, its scale in full-resolution pixels, where its rays start.
@@ -297,5 +329,9 @@ impl Renderer for CpuRenderer {
         settings: &RenderSettings,
     ) -> Result<Frame> {
         self.render_with_hand_down(scene, camera, settings, MissHandDown::Contract)
+    }
+
+    fn peak_gflops(&mut self) -> Option<f64> {
+        Some(*self.peak.get_or_insert_with(measure_peak))
     }
 }

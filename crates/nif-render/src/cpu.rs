@@ -61,32 +61,37 @@ impl CpuRenderer {
     }
 }
 
-/// How long each timed round of [`measure_peak`] runs the multiply-add loop.
-const PEAK_ROUND_SECONDS: f64 = 0.05;
+/// How long each timed round of [`measure_peak`] runs the multiply-add loop on each thread.
+const PEAK_ROUND_SECONDS: f64 = 0.03;
+
+/// Timed rounds of [`measure_peak`].
+const PEAK_ROUNDS: usize = 7;
 
 /// The CPU's peak GFLOP/s on the threads that render: `nif-kernels`' multiply-add loop
-/// ([`nif_kernels::peak::fma_burst`]) on every thread of rayon's pool at once, sized to run about
-/// [`PEAK_ROUND_SECONDS`], best of three rounds (a shared machine only ever slows it down).
+/// ([`nif_kernels::peak::fma_burst`]) on every thread of rayon's pool at once, each thread timing
+/// its own burst (so a late start of one is not counted against the others), sized to run about
+/// [`PEAK_ROUND_SECONDS`]; the best of [`PEAK_ROUNDS`] rounds, since on a shared machine other work
+/// only ever slows a round down.
 pub fn measure_peak() -> f64 {
-    let round = |iters: u64| {
-        let t = Instant::now();
-        let flops: u64 = rayon::broadcast(|_| {
+    let round = |iters: u64| -> f64 {
+        rayon::broadcast(|_| {
+            let t = Instant::now();
             let (flops, sink) = nif_kernels::peak::fma_burst(iters);
             std::hint::black_box(sink);
-            flops
+            flops as f64 / t.elapsed().as_secs_f64().max(1e-9)
         })
         .into_iter()
-        .sum();
-        (flops as f64, t.elapsed().as_secs_f64().max(1e-9))
+        .sum()
     };
-    // A short round to size the timed ones.
-    let (_, secs) = round(100_000);
-    let iters = ((PEAK_ROUND_SECONDS * 100_000.0 / secs) as u64).clamp(100_000, 1 << 32);
-    (0..3)
-        .map(|_| {
-            let (flops, secs) = round(iters);
-            flops / secs / 1e9
-        })
+    // A short round to size the timed ones: flops per second per thread, over flops per round.
+    const PROBE: u64 = 100_000;
+    let threads = rayon::current_num_threads().max(1) as f64;
+    let per_thread = round(PROBE) / threads;
+    let flops_per_iter = nif_kernels::peak::fma_burst(1).0 as f64;
+    let iters = (PEAK_ROUND_SECONDS * per_thread / flops_per_iter) as u64;
+    let iters = iters.clamp(PROBE, 1 << 32);
+    (0..PEAK_ROUNDS)
+        .map(|_| round(iters) / 1e9)
         .fold(0.0, f64::max)
 }
 

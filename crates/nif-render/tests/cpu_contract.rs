@@ -5,10 +5,7 @@
 
 #![allow(clippy::unwrap_used, reason = "tests")]
 
-use nif_core::nets::{DomainNet, DomainNetSpec, ValueNet, ValueNetSpec};
-use nif_core::{
-    AnalyticSdf, AnalyticValue, Camera, DomainSdf, Normalisation, Scene, ValueField, Vec3,
-};
+use nif_core::{AnalyticSdf, AnalyticValue, Camera, Scene, Vec3};
 use nif_render::cpu::CpuRenderer;
 use nif_render::march::{MarchParams, RayStatus, march_ray, sphere_interval};
 use nif_render::{Frame, MarchMode, RenderSettings, Renderer};
@@ -248,67 +245,6 @@ fn rendering_is_deterministic_across_thread_counts() {
     assert_eq!(a.color, b.color);
     assert_eq!(a.steps, b.steps);
     assert_eq!(a.stats.total_steps, b.stats.total_steps);
-}
-
-/// Neural fields through the batched kernels (Fourier features, FMA panel kernels, vectorised
-/// sines) and the per-thread ray pools: every per-pixel array the same on 1, 2 and 3 threads.
-#[test]
-fn neural_rendering_is_bit_identical_across_thread_counts() {
-    let value = ValueNet::init(
-        ValueNetSpec {
-            fourier: 4,
-            width: 16,
-            blocks: 2,
-            omega0: 30.0,
-        },
-        3,
-    )
-    .unwrap();
-    let mut domain = DomainNet::init(
-        DomainNetSpec {
-            hidden_layers: 2,
-            width: 16,
-        },
-        5,
-    )
-    .unwrap();
-    domain.out.bias[0] -= 0.3;
-    let scene = Scene {
-        value: ValueField::Net(value),
-        domain: DomainSdf::Net(domain),
-        norm: Normalisation {
-            centre: [0.0; 3],
-            radius: 1.0,
-            vmin: -1.0,
-            vmax: 1.0,
-        },
-        iso: 0.0,
-        lipschitz: 8.0,
-        step_delta: 1.0 / 64.0,
-    };
-    scene.validate().unwrap();
-    let cam = Camera::orbit(-110.0, -35.0, 2.6, 72, 56);
-    let on = |threads: usize, mode: MarchMode| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| render(&scene, &cam, mode))
-    };
-    for mode in [MarchMode::Baseline, MarchMode::Combined] {
-        let one = on(1, mode);
-        assert!(one.stats.hits > 100, "{mode:?}: the blob should show");
-        for threads in [2, 3] {
-            let f = on(threads, mode);
-            assert_eq!(f.color, one.color, "{mode:?} colour on {threads} threads");
-            let bits = |v: &[f32]| v.iter().map(|d| d.to_bits()).collect::<Vec<_>>();
-            assert_eq!(bits(&f.depth), bits(&one.depth), "{mode:?} depth");
-            assert_eq!(f.hit, one.hit, "{mode:?} hits");
-            assert_eq!(f.steps, one.steps, "{mode:?} steps");
-            assert_eq!(f.sdf_queries, one.sdf_queries, "{mode:?} SDF queries");
-            assert_eq!(f.value_queries, one.value_queries, "{mode:?} value queries");
-        }
-    }
 }
 
 #[test]

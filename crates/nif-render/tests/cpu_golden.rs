@@ -304,3 +304,37 @@ fn cpu_frames_are_bit_identical_to_the_golden_hashes() {
         assert_eq!(g, w, "golden hash changed");
     }
 }
+
+/// The random-net scene (Fourier features, FMA panel kernels, vectorised sines) through the
+/// per-thread ray pools: every per-pixel array the same on 1, 2 and 3 threads, at a size whose
+/// passes leave ragged tiles and part-filled pools.
+#[test]
+fn neural_frames_are_bit_identical_across_thread_counts() {
+    let scene = random_net_scene();
+    let cam = Camera::orbit(-110.0, -35.0, 2.6, 72, 56);
+    let on = |threads: usize, mode: MarchMode| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| {
+                CpuRenderer::new()
+                    .render(&scene, &cam, &RenderSettings::mode(mode))
+                    .unwrap()
+            })
+    };
+    for mode in [MarchMode::Baseline, MarchMode::Combined] {
+        let one = on(1, mode);
+        assert!(one.stats.hits > 100, "{mode:?}: the blob should show");
+        for threads in [2, 3] {
+            let f = on(threads, mode);
+            assert_eq!(
+                frame_line(&f),
+                frame_line(&one),
+                "{mode:?} on {threads} threads"
+            );
+            assert_eq!(f.color, one.color, "{mode:?} colour on {threads} threads");
+            assert_eq!(f.steps, one.steps, "{mode:?} steps on {threads} threads");
+        }
+    }
+}

@@ -369,19 +369,17 @@ pub fn adam(
 mod tests {
     use super::*;
 
-    #[test]
-    fn sincos_matches_f64_within_two_ulp() {
-        // Dense sweep of the range pre-activations live in, plus the reduction's edges.
-        let mut worst_abs = 0.0f64;
-        let mut worst_ulp = 0i64;
-        let mut x = -REDUCTION_LIMIT;
+    /// A dense sweep of the range pre-activations live in, plus the reduction's edges (the
+    /// multiples of `edge_step`), either side.
+    fn sweep(edge_step: f32) -> Vec<f32> {
         let mut xs = Vec::new();
+        let mut x = -REDUCTION_LIMIT;
         while x <= REDUCTION_LIMIT {
             xs.push(x);
             x += 0.000_731 * (1.0 + x.abs());
         }
         for k in -40..=40 {
-            let edge = k as f32 * std::f32::consts::FRAC_PI_4;
+            let edge = k as f32 * edge_step;
             xs.extend([
                 edge,
                 f32::from_bits(edge.to_bits() + 1),
@@ -391,6 +389,14 @@ mod tests {
                 -0.0,
             ]);
         }
+        xs
+    }
+
+    #[test]
+    fn sincos_matches_f64_within_two_ulp() {
+        let mut worst_abs = 0.0f64;
+        let mut worst_ulp = 0i64;
+        let xs = sweep(std::f32::consts::FRAC_PI_4);
         for &x in &xs {
             let (s, c) = sincos(x);
             let (es, ec) = (f64::from(x).sin(), f64::from(x).cos());
@@ -410,23 +416,7 @@ mod tests {
 
     #[test]
     fn sin_matches_f64_within_an_ulp_and_the_slice_kernels_agree() {
-        let mut xs = Vec::new();
-        let mut x = -REDUCTION_LIMIT;
-        while x <= REDUCTION_LIMIT {
-            xs.push(x);
-            x += 0.000_731 * (1.0 + x.abs());
-        }
-        for k in -40..=40 {
-            let edge = k as f32 * std::f32::consts::FRAC_PI_2;
-            xs.extend([
-                edge,
-                f32::from_bits(edge.to_bits() + 1),
-                -edge,
-                1e-30,
-                0.0,
-                -0.0,
-            ]);
-        }
+        let xs = sweep(std::f32::consts::FRAC_PI_2);
         let (mut worst_abs, mut worst_ulp) = (0.0f64, 0.0f64);
         for &x in &xs {
             let want = f64::from(x).sin();

@@ -1,0 +1,666 @@
+//! Matrix products: a register-tiled fused multiply-add kernel for the products that dominate
+//! both inference and training, `Z = start + W · X` with a small `W` and a wide, row-contiguous
+//! `X` (the layers, `features × points`, and the trainer's input gradients), a reduction kernel
+//! for the weight gradients `dZ · Xᵀ`, and a bounds-checked front to `matrixmultiply::sgemm` for
+//! the rest.
+//!
+//! Why a kernel of our own: with 3–100 rows, `sgemm` spends most of its time packing both
+//! operands and in its masked edge kernel (profiled in the trainer: 40 % of a step against 22 % in
+//! its inner kernel). The panel kernel streams `X` straight from memory, reads `W` where it lies
+//! (or packs it, when it is a strided view, as a transpose is), and keeps a tile of `Z` in
+//! registers: 8 rows × 32 points (16 zmm accumulators) with AVX-512, 4 × 16 (8 ymm) with AVX2 and
+//! elsewhere, enough independent multiply-add chains to keep both FMA units busy. Every element
+//! is summed in one order, its start (`beta·z`, or the layer's bias) then the inner index
+//! ascending, with `f32::mul_add`, so the tile shape and the SIMD variant never change a bit.
+//!
+//! Matrices are strided views: element (i, j) of a view lies at `data[i·rs + j·cs]`, so a
+//! transpose is a view with its strides swapped and costs nothing.
+
+use multiversion::multiversion;
+use multiversion::target::match_target;
+
+use crate::arch::{Portable, Scalar, Simd};
+
+/// A read-only strided matrix view.
+#[derive(Clone, Copy, Debug)]
+pub struct Mat<'a> {
+    pub(crate) data: &'a [f32],
+    pub(crate) rows: usize,
+    pub(crate) cols: usize,
+    pub(crate) rs: usize,
+    pub(crate) cs: usize,
+}
+
+impl<'a> Mat<'a> {
+    /// Row-major `rows × cols` starting at `data[0]`.
+    pub fn rm(data: &'a [f32], rows: usize, cols: usize) -> Self {
+        Self {
+            data,
+            rows,
+            cols,
+            rs: cols,
+            cs: 1,
+        }
+    }
+
+    /// The transpose, as a view.
+    pub fn t(self) -> Self {
+        Self {
+            data: self.data,
+            rows: self.cols,
+            cols: self.rows,
+            rs: self.cs,
+            cs: self.rs,
+        }
+    }
+}
+
+/// A writable row-major matrix view.
+#[derive(Debug)]
+pub struct MatMut<'a> {
+    pub(crate) data: &'a mut [f32],
+    pub(crate) rows: usize,
+    pub(crate) cols: usize,
+}
+
+impl<'a> MatMut<'a> {
+    /// Row-major `rows × cols` starting at `data[0]`.
+    pub fn rm(data: &'a mut [f32], rows: usize, cols: usize) -> Self {
+        Self { data, rows, cols }
+    }
+}
+
+/// Whether every element of a `rows × cols` view with these strides lies inside `len`.
+fn fits(len: usize, rows: usize, cols: usize, rs: usize, cs: usize) -> bool {
+    rows == 0 || cols == 0 || (rows - 1) * rs + (cols - 1) * cs < len
+}
+
+impl Mat<'_> {
+    /// Whether every element of the view lies inside its slice.
+    pub(crate) fn fits(&self) -> bool {
+        fits(self.data.len(), self.rows, self.cols, self.rs, self.cs)
+    }
+}
+
+impl MatMut<'_> {
+    /// Whether every element of the view lies inside its slice.
+    pub(crate) fn fits(&self) -> bool {
+        fits(self.data.len(), self.rows, self.cols, self.cols, 1)
+    }
+}
+
+/// `c ← alpha · a · b + beta · c`.
+///
+/// Where the CPU has FMA and `alpha = 1`: products with a row-contiguous `b` at least [`LANES`]
+/// wide and at most [`PANEL_MAX_K`] inner terms go to the panel kernel; reductions `A · Bᵀ` over a
+/// long, contiguous inner dimension (the weight gradients `dZ · Xᵀ`) to the reduction kernel; the
+/// rest to `sgemm` (so a CPU without FMA never runs the software `fmaf` here).
+///
+/// # Panics
+/// If the shapes do not agree or a view reaches past its slice: both are bugs of the caller (the
+/// trainer sizes every buffer from the network's shape), never a consequence of user input.
+pub fn gemm(alpha: f32, a: Mat<'_>, b: Mat<'_>, beta: f32, c: MatMut<'_>) {
+    assert!(
+        a.cols == b.rows && a.rows == c.rows && b.cols == c.cols,
+        "gemm shapes {}×{} · {}×{} → {}×{}",
+        a.rows,
+        a.cols,
+        b.rows,
+        b.cols,
+        c.rows,
+        c.cols
+    );
+    assert!(a.fits(), "gemm: A out of bounds");
+    assert!(b.fits(), "gemm: B out of bounds");
+    assert!(c.fits(), "gemm: C out of bounds");
+    if c.rows == 0 || c.cols == 0 {
+        return;
+    }
+    if a.cols == 0 {
+        // An empty sum: C ← beta·C (sgemm would read nothing, but say it plainly).
+        for v in &mut c.data[..c.rows * c.cols] {
+            *v *= beta;
+        }
+        return;
+    }
+    if alpha == 1.0 && has_fma() {
+        if b.cs == 1 && b.cols >= LANES && a.cols <= PANEL_MAX_K {
+            return panel(a, b, Start::Scaled(beta), c);
+        }
+        if a.cs == 1 && b.rs == 1 && a.cols >= PANEL_NT_MIN_K {
+            return panel_nt(a, b, beta, c);
+        }
+    }
+    crate::arch::sgemm(alpha, a, b, beta, c);
+}
+
+/// `y ← bias + w · x`: a dense layer over the columns of `x` (points, feature-major), `bias`
+/// one per row of `w`. Always the panel kernel, summing each output from its bias over the
+/// inputs in ascending order with fused multiply-adds (on a CPU without FMA, `f32::mul_add` is
+/// libm's correctly rounded `fmaf`: slower, the same bits).
+///
+/// # Panics
+/// If the shapes do not agree, `x` is not row-contiguous, or a view reaches past its slice: bugs
+/// of the caller, which sizes every buffer from the network's shape.
+pub fn dense(w: Mat<'_>, bias: &[f32], x: Mat<'_>, y: MatMut<'_>) {
+    assert!(
+        w.cols == x.rows && w.rows == y.rows && x.cols == y.cols && bias.len() == w.rows,
+        "dense shapes {}×{} (+{} biases) · {}×{} → {}×{}",
+        w.rows,
+        w.cols,
+        bias.len(),
+        x.rows,
+        x.cols,
+        y.rows,
+        y.cols
+    );
+    assert!(x.cs == 1, "dense: x must be row-contiguous");
+    assert!(w.fits(), "dense: W out of bounds");
+    assert!(x.fits(), "dense: X out of bounds");
+    assert!(y.fits(), "dense: Y out of bounds");
+    if y.rows == 0 || y.cols == 0 {
+        return;
+    }
+    if w.cols == 0 {
+        for (row, &b) in y.data.chunks_mut(y.cols).zip(bias) {
+            row.fill(b);
+        }
+        return;
+    }
+    panel(w, x, Start::RowBias(bias), y);
+}
+
+/// Narrowest product the trainer sends to the panel kernel: one AVX-512 vector of points.
+const LANES: usize = 16;
+/// Shortest reduction [`panel_nt`] takes: each of its dot products ends in a horizontal sum over
+/// [`LANES`], which below ~12 tiles costs more than `sgemm`'s packing (measured: 8 % slower at
+/// 128, 15 % faster at 256 on the paper's 8 × 15 network).
+const PANEL_NT_MIN_K: usize = 192;
+/// Largest inner dimension of a strided `W` the trainer sends to the panel kernel: longer
+/// products are `sgemm`'s (the kernel takes any; the limit keeps the trainer's choice, and so its
+/// bits, as they were).
+pub const PANEL_MAX_K: usize = 256;
+/// Inner terms per piece of a strided `W`, which the panel kernel copies to the stack row-major.
+const PIECE: usize = 64;
+/// Most rows of a register tile in any variant.
+const MAX_ROWS: usize = 8;
+
+/// Whether the CPU fuses multiply-adds in hardware (the panel kernel's `mul_add` would otherwise
+/// call a slow software routine).
+fn has_fma() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("fma")
+    }
+    #[cfg(target_arch = "aarch64")]
+    {
+        true
+    }
+    #[cfg(not(any(target_arch = "x86_64", target_arch = "aarch64")))]
+    {
+        false
+    }
+}
+
+/// Where each sum of the panel kernel starts.
+#[derive(Clone, Copy, Debug)]
+enum Start<'a> {
+    /// `beta · z` (nothing is read when `beta = 0`, so `z` may hold anything).
+    Scaled(f32),
+    /// `bias[row]`.
+    RowBias(&'a [f32]),
+    /// `z` itself: the sums of the inner terms before this piece (see [`row_block`]).
+    Partial,
+}
+
+/// `c ← start + a · b` with a row-contiguous `b` and `1 ≤ a.cols`: blocks of up to `R` rows of `c`, each swept in register tiles of
+/// `R` rows × `V` vectors across the columns. The variant picks the vectors and the tile:
+/// AVX-512 8 × 2 × 16 lanes (16 of its 32 registers hold sums), AVX2 4 × 2 × 8 (8 of 16),
+/// elsewhere 4 × 4 × 4 portable lanes.
+#[multiversion(targets(
+    "x86_64+avx512f+avx512bw+avx512cd+avx512dq+avx512vl+avx2+fma",
+    "x86_64+avx2+fma",
+    "aarch64+neon"
+))]
+fn panel<'a>(a: Mat<'a>, b: Mat<'a>, start: Start<'a>, c: MatMut<'a>) {
+    match_target! {
+        "x86_64+avx512f" => {
+            if let Some(s) = crate::arch::Avx512::detect() {
+                return row_blocks::<_, 8, 2>(s, a, b, start, c);
+            }
+        }
+        "x86_64+avx2" => {
+            if let Some(s) = crate::arch::Avx2::detect() {
+                return row_blocks::<_, 4, 2>(s, a, b, start, c);
+            }
+        }
+        _ => {}
+    }
+    row_blocks::<_, 4, 4>(Portable, a, b, start, c);
+}
+
+/// The panel kernel in `S`'s vectors, blocks of up to `R ≤ 8` rows, tiles of `V` vectors.
+#[inline(always)]
+fn row_blocks<S: Simd, const R: usize, const V: usize>(
+    s: S,
+    a: Mat<'_>,
+    b: Mat<'_>,
+    start: Start<'_>,
+    c: MatMut<'_>,
+) {
+    let (m, k, n) = (a.rows, a.cols, b.cols);
+    let cols = Cols {
+        x: &b.data[..(k - 1) * b.rs + n],
+        rs: b.rs,
+        n,
+    };
+    let mut packed = [[0.0f32; PIECE]; MAX_ROWS];
+    for (block, z) in c.data[..m * n].chunks_mut(R * n).enumerate() {
+        let o = block * R;
+        let p = &mut packed;
+        match (m - o).min(R) {
+            1 => row_block::<S, 1, V>(s, a, o, cols, start, z, p),
+            2 => row_block::<S, 2, V>(s, a, o, cols, start, z, p),
+            3 => row_block::<S, 3, V>(s, a, o, cols, start, z, p),
+            4 => row_block::<S, 4, V>(s, a, o, cols, start, z, p),
+            5 => row_block::<S, 5, V>(s, a, o, cols, start, z, p),
+            6 => row_block::<S, 6, V>(s, a, o, cols, start, z, p),
+            7 => row_block::<S, 7, V>(s, a, o, cols, start, z, p),
+            _ => row_block::<S, MAX_ROWS, V>(s, a, o, cols, start, z, p),
+        }
+    }
+}
+
+/// The right-hand side of the panel kernel: `k` rows of `n` columns, row `i` at `x[i·rs..]`.
+#[derive(Clone, Copy)]
+struct Cols<'a> {
+    x: &'a [f32],
+    rs: usize,
+    n: usize,
+}
+
+/// Rows `o..o + R` of `z = start + a · x` (`z` holds exactly those rows, stride `n`). A
+/// row-major `a` (a layer's weights) is read where it lies; a strided one (a transpose) is first
+/// copied row-major to `packed` on the stack in pieces of at most [`PIECE`] inner terms, a piece
+/// after the first starting from the sums the previous one stored, which changes no bit.
+#[inline(always)]
+fn row_block<S: Simd, const R: usize, const V: usize>(
+    s: S,
+    a: Mat<'_>,
+    o: usize,
+    cols: Cols<'_>,
+    start: Start<'_>,
+    z: &mut [f32],
+    packed: &mut [[f32; PIECE]; MAX_ROWS],
+) {
+    let k = a.cols;
+    let start = match start {
+        Start::RowBias(bias) => Start::RowBias(&bias[o..o + R]),
+        other => other,
+    };
+    if a.cs == 1 {
+        let w = Weights {
+            w: &a.data[o * a.rs..],
+            rs: a.rs,
+            k,
+        };
+        return sweep::<S, R, V>(s, w, cols, start, z);
+    }
+    let packed = packed.as_flattened_mut();
+    for kb in (0..k).step_by(PIECE) {
+        let kc = (k - kb).min(PIECE);
+        for (r, row) in packed.chunks_exact_mut(PIECE).take(R).enumerate() {
+            let first = (o + r) * a.rs + kb * a.cs;
+            for (i, v) in row[..kc].iter_mut().enumerate() {
+                *v = a.data[first + i * a.cs];
+            }
+        }
+        let w = Weights {
+            w: packed,
+            rs: PIECE,
+            k: kc,
+        };
+        let piece = Cols {
+            x: &cols.x[kb * cols.rs..],
+            ..cols
+        };
+        let start = if kb > 0 { Start::Partial } else { start };
+        sweep::<S, R, V>(s, w, piece, start, z);
+    }
+}
+
+/// A block's weights: row `r`'s `k` weights at `w[r·rs..]`.
+#[derive(Clone, Copy)]
+struct Weights<'a> {
+    w: &'a [f32],
+    rs: usize,
+    k: usize,
+}
+
+/// Every column of a row block: tiles of `V` vectors, then of one, then one column at a time.
+#[inline(always)]
+fn sweep<S: Simd, const R: usize, const V: usize>(
+    s: S,
+    w: Weights<'_>,
+    cols: Cols<'_>,
+    start: Start<'_>,
+    z: &mut [f32],
+) {
+    let mut j = 0;
+    while j + V * S::LANES <= cols.n {
+        tile::<S, R, V>(s, w, cols, j, start, z);
+        j += V * S::LANES;
+    }
+    while V > 1 && j + S::LANES <= cols.n {
+        tile::<S, R, 1>(s, w, cols, j, start, z);
+        j += S::LANES;
+    }
+    while j < cols.n {
+        tile::<Scalar, R, 1>(Scalar, w, cols, j, start, z);
+        j += 1;
+    }
+}
+
+/// Columns `j..j + V·LANES` of a row block: `R × V` vectors of sums in registers, each from its
+/// start over the inner index in ascending order, one fused multiply-add per weight and vector
+/// ([`Simd::fma_rows`]).
+#[inline(always)]
+#[expect(
+    clippy::needless_range_loop,
+    reason = "indexed loops over the tile's registers"
+)]
+fn tile<S: Simd, const R: usize, const V: usize>(
+    s: S,
+    w: Weights<'_>,
+    cols: Cols<'_>,
+    j: usize,
+    start: Start<'_>,
+    z: &mut [f32],
+) {
+    let Cols { x, rs, n } = cols;
+    let lanes = S::LANES;
+    let zero = s.splat(0.0);
+    let mut acc = [[zero; V]; R];
+    match start {
+        Start::RowBias(bias) => {
+            for r in 0..R {
+                acc[r] = [s.splat(bias[r]); V];
+            }
+        }
+        Start::Scaled(beta) if beta != 0.0 => {
+            for r in 0..R {
+                for v in 0..V {
+                    let at = r * n + j + v * lanes;
+                    let mut t = [0.0f32; 16];
+                    for l in 0..lanes {
+                        t[l] = beta * z[at + l];
+                    }
+                    acc[r][v] = s.load(&t[..lanes]);
+                }
+            }
+        }
+        Start::Partial => {
+            for r in 0..R {
+                for v in 0..V {
+                    let at = r * n + j + v * lanes;
+                    acc[r][v] = s.load(&z[at..at + lanes]);
+                }
+            }
+        }
+        Start::Scaled(_) => {}
+    }
+    s.fma_rows(&mut acc, w.w, w.rs, w.k, &x[j..], rs);
+    for r in 0..R {
+        for v in 0..V {
+            let at = r * n + j + v * lanes;
+            s.store(acc[r][v], &mut z[at..at + lanes]);
+        }
+    }
+}
+
+/// `c ← a · b + beta · c` where the rows of `a` and the columns of `b` are contiguous (a reduction
+/// over the long inner dimension, as in `dW = dZ · Xᵀ`), by blocks of 4 rows × 2 columns of `c`.
+fn panel_nt(a: Mat<'_>, b: Mat<'_>, beta: f32, c: MatMut<'_>) {
+    let (m, k, p) = (a.rows, a.cols, b.cols);
+    for ob in (0..m).step_by(4) {
+        // Rows past the end repeat the last one; their results are dropped.
+        let arow = |r: usize| {
+            let o = (ob + r).min(m - 1);
+            &a.data[o * a.rs..o * a.rs + k]
+        };
+        let rows = [arow(0), arow(1), arow(2), arow(3)];
+        for qb in (0..p).step_by(2) {
+            let bcol = |q: usize| {
+                let q = (qb + q).min(p - 1);
+                &b.data[q * b.cs..q * b.cs + k]
+            };
+            let dots = dots_4x2(rows, [bcol(0), bcol(1)]);
+            for (r, d) in dots.iter().enumerate().take((m - ob).min(4)) {
+                for (q, &v) in d.iter().enumerate().take((p - qb).min(2)) {
+                    let cv = &mut c.data[(ob + r) * c.cols + qb + q];
+                    *cv = if beta != 0.0 { beta * *cv + v } else { v };
+                }
+            }
+        }
+    }
+}
+
+/// The eight dot products of four rows with two columns, all of one length: lanes of [`LANES`]
+/// accumulated with fused multiply-adds, reduced by a fixed pairwise tree, plus the tail.
+#[multiversion(targets(
+    "x86_64+avx512f+avx512bw+avx512cd+avx512dq+avx512vl+avx2+fma",
+    "x86_64+avx2+fma",
+    "aarch64+neon"
+))]
+fn dots_4x2(a: [&[f32]; 4], b: [&[f32]; 2]) -> [[f32; 2]; 4] {
+    let k = a[0].len();
+    let full = k / LANES * LANES;
+    let mut acc = [[[0.0f32; LANES]; 2]; 4];
+    let tile = |s: &[f32], j: usize| -> [f32; LANES] {
+        let mut t = [0.0; LANES];
+        t.copy_from_slice(&s[j..j + LANES]);
+        t
+    };
+    for j in (0..full).step_by(LANES) {
+        let bv = [tile(b[0], j), tile(b[1], j)];
+        for (accr, ar) in acc.iter_mut().zip(&a) {
+            let av = tile(ar, j);
+            for (accq, bq) in accr.iter_mut().zip(&bv) {
+                for ((v, &x), &y) in accq.iter_mut().zip(&av).zip(bq) {
+                    *v = x.mul_add(y, *v);
+                }
+            }
+        }
+    }
+    let mut out = [[0.0f32; 2]; 4];
+    for r in 0..4 {
+        for q in 0..2 {
+            let mut t = acc[r][q];
+            let mut width = LANES;
+            while width > 1 {
+                width /= 2;
+                for l in 0..width {
+                    t[l] += t[l + width];
+                }
+            }
+            let mut v = t[0];
+            for j in full..k {
+                v = a[r][j].mul_add(b[q][j], v);
+            }
+            out[r][q] = v;
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn matches_a_naive_product_with_transposes_and_beta() {
+        let (m, k, n) = (5, 7, 3);
+        let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.37).sin()).collect();
+        let b: Vec<f32> = (0..n * k).map(|i| (i as f32 * 0.11).cos()).collect();
+        let mut c: Vec<f32> = (0..m * n).map(|i| i as f32).collect();
+        let c0 = c.clone();
+        // b is stored n × k; use its transpose.
+        gemm(
+            2.0,
+            Mat::rm(&a, m, k),
+            Mat::rm(&b, n, k).t(),
+            0.5,
+            MatMut::rm(&mut c, m, n),
+        );
+        for i in 0..m {
+            for j in 0..n {
+                let dot: f64 = (0..k)
+                    .map(|l| f64::from(a[i * k + l]) * f64::from(b[j * k + l]))
+                    .sum();
+                let want = 2.0 * dot + 0.5 * f64::from(c0[i * n + j]);
+                assert!((f64::from(c[i * n + j]) - want).abs() < 1e-5, "({i}, {j})");
+            }
+        }
+    }
+
+    #[test]
+    fn panel_kernel_matches_f64_for_odd_shapes() {
+        // 15 rows (a partial row block), 37 columns (two tiles and a tail), A transposed.
+        for (m, k, n, beta) in [(15, 9, 37, 0.0f32), (1, 28, 16, 1.0), (6, 1, 50, 0.5)] {
+            let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.37).sin()).collect();
+            let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.11).cos()).collect();
+            let c0: Vec<f32> = (0..m * n).map(|i| (i as f32 * 0.05).sin()).collect();
+            let mut c = c0.clone();
+            // a is stored k × m; use its transpose, as the input-gradient products do
+            panel(
+                Mat::rm(&a, k, m).t(),
+                Mat::rm(&b, k, n),
+                Start::Scaled(beta),
+                MatMut::rm(&mut c, m, n),
+            );
+            for i in 0..m {
+                for j in 0..n {
+                    let dot: f64 = (0..k)
+                        .map(|l| f64::from(a[l * m + i]) * f64::from(b[l * n + j]))
+                        .sum();
+                    let want = dot + f64::from(beta) * f64::from(c0[i * n + j]);
+                    assert!(
+                        (f64::from(c[i * n + j]) - want).abs() < 1e-5,
+                        "{m}×{k}×{n} ({i}, {j})"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn dense_matches_f64_and_every_tile_shape_gives_the_same_bits() {
+        // Row blocks of 1–8 (and a partial one), column tiles of 32, 16 and single columns.
+        for (m, k, n) in [
+            (1, 28, 16),
+            (6, 60, 64),
+            (28, 60, 50),
+            (94, 94, 80),
+            (9, 3, 33),
+        ] {
+            let w: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.37).sin() * 0.3).collect();
+            let bias: Vec<f32> = (0..m).map(|i| (i as f32 * 0.7).cos()).collect();
+            let x: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.11).cos()).collect();
+            let mut y = vec![f32::NAN; m * n];
+            dense(
+                Mat::rm(&w, m, k),
+                &bias,
+                Mat::rm(&x, k, n),
+                MatMut::rm(&mut y, m, n),
+            );
+            for i in 0..m {
+                for j in 0..n {
+                    let dot: f64 = (0..k)
+                        .map(|l| f64::from(w[i * k + l]) * f64::from(x[l * n + j]))
+                        .sum::<f64>()
+                        + f64::from(bias[i]);
+                    assert!(
+                        (f64::from(y[i * n + j]) - dot).abs() < 1e-5,
+                        "{m}×{k}×{n} ({i}, {j})"
+                    );
+                }
+            }
+            // The dispatched variant, against the other variants' tiles and a scalar one.
+            let same = |other: &[f32]| y.iter().zip(other).all(|(p, q)| p.to_bits() == q.to_bits());
+            let mut other = vec![0.0; m * n];
+            let (a, b) = (Mat::rm(&w, m, k), Mat::rm(&x, k, n));
+            let start = Start::RowBias(&bias);
+            row_blocks::<_, 4, 4>(Portable, a, b, start, MatMut::rm(&mut other, m, n));
+            assert!(same(&other), "portable {m}×{k}×{n}");
+            row_blocks::<_, 3, 1>(Scalar, a, b, start, MatMut::rm(&mut other, m, n));
+            assert!(same(&other), "scalar {m}×{k}×{n}");
+            #[cfg(target_arch = "x86_64")]
+            {
+                if let Some(s) = crate::arch::Avx2::detect() {
+                    row_blocks::<_, 4, 2>(s, a, b, start, MatMut::rm(&mut other, m, n));
+                    assert!(same(&other), "avx2 {m}×{k}×{n}");
+                }
+                if let Some(s) = crate::arch::Avx512::detect() {
+                    row_blocks::<_, 8, 2>(s, a, b, start, MatMut::rm(&mut other, m, n));
+                    assert!(same(&other), "avx512 {m}×{k}×{n}");
+                }
+            }
+            // The same product strided (packed) and as the trainer starts it (bias rows, β = 1).
+            let wt: Vec<f32> = (0..k * m).map(|i| w[(i % m) * k + i / m]).collect();
+            let mut z: Vec<f32> = (0..m * n).map(|i| bias[i / n]).collect();
+            if k <= PANEL_MAX_K {
+                panel(
+                    Mat::rm(&wt, k, m).t(),
+                    Mat::rm(&x, k, n),
+                    Start::Scaled(1.0),
+                    MatMut::rm(&mut z, m, n),
+                );
+                assert!(y.iter().zip(&z).all(|(p, q)| p.to_bits() == q.to_bits()));
+            }
+        }
+    }
+
+    #[test]
+    fn reduction_kernel_matches_f64_for_odd_shapes() {
+        // C = A · Bᵀ with A (m × n) and B (p × n) row-major: partial row and column blocks, a tail.
+        for (m, p, n, beta) in [(15, 7, 37, 0.0f32), (1, 1, 16, 1.0), (6, 3, 300, 0.5)] {
+            let a: Vec<f32> = (0..m * n).map(|i| (i as f32 * 0.37).sin()).collect();
+            let b: Vec<f32> = (0..p * n).map(|i| (i as f32 * 0.11).cos()).collect();
+            let c0: Vec<f32> = (0..m * p).map(|i| i as f32 * 0.1).collect();
+            let mut c = c0.clone();
+            panel_nt(
+                Mat::rm(&a, m, n),
+                Mat::rm(&b, p, n).t(),
+                beta,
+                MatMut::rm(&mut c, m, p),
+            );
+            for i in 0..m {
+                for j in 0..p {
+                    let dot: f64 = (0..n)
+                        .map(|l| f64::from(a[i * n + l]) * f64::from(b[j * n + l]))
+                        .sum();
+                    let want = dot + f64::from(beta) * f64::from(c0[i * p + j]);
+                    assert!(
+                        (f64::from(c[i * p + j]) - want).abs() < 1e-4,
+                        "{m}×{p}×{n} ({i}, {j})"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    #[should_panic(expected = "out of bounds")]
+    fn refuses_a_view_past_its_slice() {
+        let a = [0.0f32; 5];
+        let b = [0.0f32; 6];
+        let mut c = [0.0f32; 6];
+        gemm(
+            1.0,
+            Mat::rm(&a, 2, 3),
+            Mat::rm(&b, 3, 2),
+            0.0,
+            MatMut::rm(&mut c, 2, 2),
+        );
+    }
+}

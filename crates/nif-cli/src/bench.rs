@@ -82,8 +82,11 @@ pub(crate) fn run(a: &BenchArgs) -> Result<()> {
         reports.push(report);
     }
     if let Some(p) = &a.json {
-        std::fs::write(ensure_parent(p)?, serde_json::to_string_pretty(&reports)?)
-            .with_context(|| format!("writing {}", p.display()))?;
+        nif_core::files::write_atomically(
+            &ensure_parent(p)?,
+            serde_json::to_string_pretty(&reports)?.as_bytes(),
+        )
+        .with_context(|| format!("writing {}", p.display()))?;
     }
     if reports.is_empty() {
         bail!("no backend could be benchmarked");

@@ -97,7 +97,7 @@ fn write_outputs(a: &RenderArgs, frame: &Frame) -> Result<()> {
     }
     if let Some(p) = &a.stats_json {
         let json = stats_json(frame)?;
-        std::fs::write(ensure_parent(p)?, json)
+        nif_core::files::write_atomically(&ensure_parent(p)?, json.as_bytes())
             .with_context(|| format!("writing {}", p.display()))?;
     }
     Ok(())

@@ -30,10 +30,12 @@
 //! - [`scene`]: value field + domain SDF + normalisation + isovalue + L + δ, in normalised space.
 //! - [`camera`]: a pinhole camera, orbits and Fibonacci-sphere views.
 //! - [`weights`]: the `.nif` weight file (safetensors + JSON metadata).
+//! - [`files`]: atomic writes of every output, with the permissions a user expects.
 
 pub mod camera;
 mod error;
 pub mod fields;
+pub mod files;
 pub mod lipschitz;
 pub mod nets;
 pub mod scene;

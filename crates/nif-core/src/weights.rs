@@ -42,8 +42,7 @@
 //! - [`NifFile::write`] is atomic: a temporary file in the target's directory, fsync, rename.
 
 use std::collections::{HashMap, HashSet};
-use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use half::f16;
 use safetensors::tensor::{Dtype, SafeTensorError, SafeTensors, TensorView};
@@ -703,34 +702,17 @@ impl NifFile {
         })
     }
 
-    /// Writes the file atomically: the bytes go to a temporary file in `path`'s directory, which
-    /// is flushed to disk and then renamed over `path`. A failure at any point leaves `path` as it
-    /// was (absent or the old file) and no temporary file behind.
+    /// Writes the file atomically ([`crate::files::write_atomically`]): the bytes go to a
+    /// temporary file in `path`'s directory, which is flushed to disk and then renamed over
+    /// `path`. A failure at any point leaves `path` as it was (absent or the old file) and no
+    /// temporary file behind. A new file gets mode `0666` less the umask, a replaced one keeps
+    /// its mode.
     pub fn write(&self, path: &Path) -> Result<()> {
         let bytes = self.to_bytes()?;
-        let io = |source| Error::Io {
+        crate::files::write_atomically(path, &bytes).map_err(|source| Error::Io {
             path: path.to_path_buf(),
             source,
-        };
-        let dir = match path.parent() {
-            Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-            _ => PathBuf::from("."),
-        };
-        // NamedTempFile deletes itself when dropped, so an error below leaves nothing behind.
-        let mut tmp = tempfile::Builder::new()
-            .prefix(".nif-")
-            .suffix(".tmp")
-            .tempfile_in(&dir)
-            .map_err(io)?;
-        tmp.write_all(&bytes).map_err(io)?;
-        tmp.as_file().sync_all().map_err(io)?;
-        tmp.persist(path).map_err(|e| io(e.error))?;
-        // Make the rename itself durable. Not every platform can open a directory; the file is
-        // already complete either way, so this is best effort.
-        if let Ok(d) = std::fs::File::open(&dir) {
-            let _ = d.sync_all();
-        }
-        Ok(())
+        })
     }
 
     /// Reads and validates a weight file (see [`Self::from_bytes`]).

@@ -11,6 +11,8 @@
 //! - The EXR holds single-precision float channels `Z` (depth along the ray in normalised units;
 //!   a miss is +∞), `steps`, `sdf_queries` and `value_queries`, ZIP-compressed (lossless). Counts
 //!   are exact up to 2²⁴ per pixel, far beyond any `max_steps` a renderer uses.
+//! - Every file is encoded in memory and then written atomically, like a `.nif`
+//!   ([`nif_core::files`]): an existing image survives a crash or `kill -9` mid-write.
 
 use std::path::{Path, PathBuf};
 
@@ -81,27 +83,35 @@ fn check_nonempty(path: &Path, width: u32, height: u32) -> Result<()> {
     Ok(())
 }
 
-/// Writes an 8-bit sRGB RGBA PNG of `width × height` pixels (row-major, top row first).
+/// Writes an 8-bit sRGB RGBA PNG of `width × height` pixels (row-major, top row first),
+/// atomically ([`write_encoded`]).
 pub fn write_png(path: &Path, width: u32, height: u32, rgba: &[[u8; 4]]) -> Result<()> {
     check_len(rgba.len(), width, height, "the RGBA pixel slice")?;
     check_nonempty(path, width, height)?;
-    image::save_buffer_with_format(
-        path,
+    let mut png = Vec::new();
+    image::write_buffer_with_format(
+        &mut std::io::Cursor::new(&mut png),
         rgba.as_flattened(),
         width,
         height,
         image::ExtendedColorType::Rgba8,
         image::ImageFormat::Png,
     )
-    .map_err(|e| match e {
-        image::ImageError::IoError(source) => OutputError::Io {
-            path: path.to_path_buf(),
-            source,
-        },
-        other => OutputError::Encode {
-            path: path.to_path_buf(),
-            problem: other.to_string(),
-        },
+    .map_err(|e| OutputError::Encode {
+        path: path.to_path_buf(),
+        problem: e.to_string(),
+    })?;
+    write_encoded(path, &png)
+}
+
+/// Writes an encoded image as every output of nif is written
+/// ([`nif_core::files::write_atomically`]): to a temporary file renamed over `path`, so a crash
+/// or `kill -9` leaves the old image or the new one, never a torn file; a new file gets mode
+/// `0666` less the umask.
+fn write_encoded(path: &Path, bytes: &[u8]) -> Result<()> {
+    nif_core::files::write_atomically(path, bytes).map_err(|source| OutputError::Io {
+        path: path.to_path_buf(),
+        source,
     })
 }
 
@@ -349,7 +359,8 @@ pub fn write_heatmap_png(
 }
 
 /// Writes an OpenEXR file with the float channels `Z` (depth, +∞ for a miss), `steps`,
-/// `sdf_queries` and `value_queries`, each `width × height` row-major.
+/// `sdf_queries` and `value_queries`, each `width × height` row-major, atomically (see
+/// [`write_png`]).
 pub fn write_exr(
     path: &Path,
     width: u32,
@@ -392,19 +403,15 @@ pub fn write_exr(
         Encoding::SMALL_LOSSLESS,
         AnyChannels::sort(channels.into()),
     );
+    let mut exr = Vec::new();
     Image::from_layer(layer)
         .write()
-        .to_file(path)
-        .map_err(|e| match e {
-            exr::error::Error::Io(source) => OutputError::Io {
-                path: path.to_path_buf(),
-                source,
-            },
-            other => OutputError::Encode {
-                path: path.to_path_buf(),
-                problem: other.to_string(),
-            },
-        })
+        .to_buffered(std::io::Cursor::new(&mut exr))
+        .map_err(|e| OutputError::Encode {
+            path: path.to_path_buf(),
+            problem: e.to_string(),
+        })?;
+    write_encoded(path, &exr)
 }
 
 #[cfg(test)]
@@ -596,6 +603,24 @@ mod tests {
         assert_eq!(back.dimensions(), (ow, oh));
         assert!(ow >= w + text_width(5, 1));
         assert_eq!(back.as_raw().as_slice(), rgba.as_flattened());
+    }
+
+    #[test]
+    fn images_replace_old_files_whole_and_leave_no_temporary_files() {
+        let dir = tempfile::tempdir().unwrap();
+        let (png, exr) = (dir.path().join("a.png"), dir.path().join("a.exr"));
+        std::fs::write(&png, b"an old image").unwrap();
+        std::fs::write(&exr, b"an old exr").unwrap();
+        write_png(&png, 2, 1, &[[1, 2, 3, 4], [5, 6, 7, 8]]).unwrap();
+        write_exr(&exr, 2, 1, &[0.5, f32::INFINITY], &[1, 2], &[3, 4], &[5, 6]).unwrap();
+        assert_eq!(image::open(&png).unwrap().to_rgba8().dimensions(), (2, 1));
+        assert!(exr::prelude::read_first_flat_layer_from_file(&exr).is_ok());
+        let mut names: Vec<_> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        names.sort();
+        assert_eq!(names, ["a.exr", "a.png"].map(std::ffi::OsString::from));
     }
 
     #[test]

@@ -159,3 +159,52 @@ pub(crate) fn ensure_parent(path: &Path) -> Result<PathBuf> {
     }
     Ok(path.to_path_buf())
 }
+
+/// Refuses a run that would write over one of its own inputs, or write two outputs to one file:
+/// `outputs` are (flag, path) pairs, `inputs` likewise. Inputs and existing outputs are compared
+/// as files (through links and other spellings of a path); outputs that do not exist yet by their
+/// absolute, normalised paths.
+pub(crate) fn check_outputs(inputs: &[(&str, &Path)], outputs: &[(&str, &Path)]) -> Result<()> {
+    for (i, &(out_flag, out)) in outputs.iter().enumerate() {
+        for &(in_flag, input) in inputs {
+            if nif_core::files::same_file(out, input) || same_spelling(out, input) {
+                bail!(
+                    "{out_flag} {} is the input {in_flag} {}: choose another output, or the \
+                     input would be overwritten",
+                    out.display(),
+                    input.display()
+                );
+            }
+        }
+        for &(other_flag, other) in &outputs[..i] {
+            if nif_core::files::same_file(out, other) || same_spelling(out, other) {
+                bail!(
+                    "{out_flag} {} and {other_flag} {} are the same file: give each output its \
+                     own path",
+                    out.display(),
+                    other.display()
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Whether two paths spell the same location once made absolute and rid of `.` and `..`.
+fn same_spelling(a: &Path, b: &Path) -> bool {
+    fn normal(p: &Path) -> Option<PathBuf> {
+        let abs = std::path::absolute(p).ok()?;
+        let mut out = PathBuf::new();
+        for c in abs.components() {
+            match c {
+                std::path::Component::ParentDir => {
+                    out.pop();
+                }
+                std::path::Component::CurDir => {}
+                other => out.push(other),
+            }
+        }
+        Some(out)
+    }
+    matches!((normal(a), normal(b)), (Some(x), Some(y)) if x == y)
+}

@@ -18,7 +18,7 @@ use nif_train::preprocess::PrepareOptions;
 use nif_train::readers::{RawType, ReadOptions};
 use nif_train::train::{Control, Progress, Role, TrainPreset};
 
-use crate::args::{MarchArgs, ensure_parent};
+use crate::args::{MarchArgs, check_outputs, ensure_parent};
 
 /// Training knobs shared by `compress` and `demo`.
 #[derive(Args, Debug, Clone)]
@@ -207,6 +207,20 @@ pub(crate) fn run(a: &CompressArgs) -> Result<()> {
     if !a.input.exists() {
         bail!("{}: no such file", a.input.display());
     }
+    let mut inputs = vec![("the dataset", a.input.as_path())];
+    if let DomainChoice::Obj(surface) = &opts.domain {
+        inputs.push(("--domain", surface.as_path()));
+    }
+    let value_ckpt = nif_train::compress::checkpoint_path(&a.output, "value");
+    let domain_ckpt = nif_train::compress::checkpoint_path(&a.output, "domain");
+    check_outputs(
+        &inputs,
+        &[
+            ("--output", a.output.as_path()),
+            ("its checkpoint", value_ckpt.as_path()),
+            ("its checkpoint", domain_ckpt.as_path()),
+        ],
+    )?;
     let mut obs = Bar::new(a.train.quiet());
     let is_obj = a
         .input
@@ -357,6 +371,13 @@ pub(crate) fn demo(a: &DemoArgs) -> Result<()> {
         bail!("--grid {} must lie in 4..=512", a.grid);
     }
     let quiet = a.train.quiet();
+    check_outputs(
+        &[],
+        &[
+            ("--output", a.output.as_path()),
+            ("--image", a.image.as_path()),
+        ],
+    )?;
     let ds = tangle_grid(a.grid);
     let samples = ds.values.len();
     let mut opts = CompressOptions {

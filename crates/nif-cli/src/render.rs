@@ -1,13 +1,13 @@
 //! `nif render`: one frame of a scene to PNG, heat map, EXR and stats JSON.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use clap::Args;
 use nif_render::output::{write_exr, write_heatmap_png, write_png};
 use nif_render::{Frame, create_renderer};
 
-use crate::args::{CameraArgs, MarchArgs, SceneArgs, ensure_parent};
+use crate::args::{CameraArgs, MarchArgs, SceneArgs, check_outputs, ensure_parent};
 
 /// Arguments of `nif render`.
 #[derive(Args, Debug)]
@@ -36,6 +36,23 @@ pub(crate) struct RenderArgs {
 }
 
 pub(crate) fn run(a: &RenderArgs) -> Result<()> {
+    let scene_file = Path::new(&a.scene.scene);
+    let inputs: &[(&str, &Path)] = if a.scene.scene == "tangle" {
+        &[]
+    } else {
+        &[("--scene", scene_file)]
+    };
+    let mut outputs = vec![("--output", a.output.as_path())];
+    for (flag, p) in [
+        ("--heatmap", &a.heatmap),
+        ("--exr", &a.exr),
+        ("--stats-json", &a.stats_json),
+    ] {
+        if let Some(p) = p {
+            outputs.push((flag, p.as_path()));
+        }
+    }
+    check_outputs(inputs, &outputs)?;
     let scene = a.scene.load()?;
     let camera = a.camera.camera()?;
     let settings = a.march.settings()?;

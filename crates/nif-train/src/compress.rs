@@ -311,7 +311,7 @@ pub fn compress_dataset(
         ..Default::default()
     };
     file.meta.provenance = serde_json::json!({
-        "source": ds.source.display().to_string(),
+        "source": source_name(&ds.source),
         "field": ds.field,
         "samples": samples,
         "structured": ds.grid.is_some(),
@@ -332,6 +332,16 @@ pub fn compress_dataset(
             serde_json::to_value(&summary).map_err(|e| Error::Training(e.to_string()))?;
     }
     Ok((file, summary))
+}
+
+/// What the provenance calls the source: its file name, never the path as typed (which may be
+/// absolute and name the machine's folders and the user).
+fn source_name(source: &Path) -> String {
+    source
+        .file_name()
+        .unwrap_or(source.as_os_str())
+        .to_string_lossy()
+        .into_owned()
 }
 
 /// The Fourier frequencies `fourier: None` chooses from, first the default.
@@ -721,8 +731,7 @@ pub fn compress_surface(
     summary.byte_ratio =
         (12 * mesh.vertices.len() + 12 * mesh.triangles.len()) as f64 / summary.file_bytes as f64;
     summary.seconds = started.elapsed().as_secs_f64();
-    file.meta.provenance =
-        serde_json::json!({ "source": input.display().to_string(), "field": "surface" });
+    file.meta.provenance = serde_json::json!({ "source": source_name(input), "field": "surface" });
     file.meta.metrics =
         serde_json::to_value(&summary).map_err(|e| Error::Training(e.to_string()))?;
     Ok((file, summary))

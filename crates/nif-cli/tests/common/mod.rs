@@ -54,3 +54,23 @@ pub(crate) fn compress_disk(dir: &Path) -> serde_json::Value {
     assert!(o.status.success(), "{}", text(&o));
     serde_json::from_slice(&o.stdout).expect("compress JSON")
 }
+
+/// A 16³ float32 grid (a smooth, non-constant field) as an `.npy` file at `path`.
+pub(crate) fn write_grid(path: &Path) {
+    let n = 16usize;
+    let mut header =
+        format!("{{'descr': '<f4', 'fortran_order': False, 'shape': ({n}, {n}, {n}), }}");
+    while (10 + header.len() + 1) % 64 != 0 {
+        header.push(' ');
+    }
+    header.push('\n');
+    let mut out = b"\x93NUMPY\x01\x00".to_vec();
+    out.extend_from_slice(&(header.len() as u16).to_le_bytes());
+    out.extend_from_slice(header.as_bytes());
+    for i in 0..n * n * n {
+        let (x, y, z) = (i % n, (i / n) % n, i / (n * n));
+        let v = ((x as f32 * 0.4).sin() + (y as f32 * 0.3).cos() + z as f32 * 0.05).to_le_bytes();
+        out.extend_from_slice(&v);
+    }
+    std::fs::write(path, out).expect("write the grid");
+}

@@ -1,0 +1,141 @@
+//! What `nif` does to the files around it: outputs get the permissions a user expects, an output
+//! may not be an input, and the provenance names the source by its file name only.
+
+mod common;
+
+use std::path::Path;
+
+use common::{nif, text, write_grid};
+use nif_core::weights::NifFile;
+
+/// `nif compress SRC -o OUT` at test size (a few training steps).
+fn compress(dir: &Path, src: &str, out: &str) -> std::process::Output {
+    nif(
+        dir,
+        &[
+            "compress",
+            src,
+            "-o",
+            out,
+            "--ratio",
+            "20",
+            "--steps",
+            "30",
+            "--threads",
+            "1",
+            "-q",
+        ],
+    )
+}
+
+/// The process's umask, from `/proc/self/status` (Linux ≥ 4.7); `nif` inherits it.
+#[cfg(target_os = "linux")]
+fn umask() -> u32 {
+    let status = std::fs::read_to_string("/proc/self/status").expect("/proc/self/status");
+    let line = status
+        .lines()
+        .find(|l| l.starts_with("Umask:"))
+        .expect("a Umask line");
+    u32::from_str_radix(line.trim_start_matches("Umask:").trim(), 8).expect("an octal umask")
+}
+
+#[test]
+fn a_compressed_file_follows_the_umask_and_names_its_source_by_file_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let grid = dir.path().join("grid.npy");
+    write_grid(&grid);
+    // The source given by its absolute path: the provenance must not record the folders.
+    let o = compress(dir.path(), grid.to_str().unwrap(), "out.nif");
+    assert!(o.status.success(), "{}", text(&o));
+    let out = dir.path().join("out.nif");
+    let file = NifFile::read(&out).unwrap();
+    assert_eq!(file.meta.provenance["source"], "grid.npy");
+    #[cfg(target_os = "linux")]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let mode = std::fs::metadata(&out).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode, 0o666 & !umask(), "mode {mode:o}");
+    }
+    // Rendering it gives images with the same permissions.
+    let o = nif(
+        dir.path(),
+        &[
+            "render",
+            "--scene",
+            "out.nif",
+            "--backend",
+            "cpu",
+            "--size",
+            "16x16",
+            "-o",
+            "a.png",
+            "--exr",
+            "a.exr",
+            "-q",
+        ],
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    #[cfg(target_os = "linux")]
+    for name in ["a.png", "a.exr"] {
+        use std::os::unix::fs::PermissionsExt;
+        let mode = std::fs::metadata(dir.path().join(name))
+            .unwrap()
+            .permissions()
+            .mode()
+            & 0o777;
+        assert_eq!(mode, 0o666 & !umask(), "{name}: mode {mode:o}");
+    }
+}
+
+#[test]
+fn an_output_may_not_be_an_input_or_another_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let grid = dir.path().join("grid.npy");
+    write_grid(&grid);
+    std::fs::create_dir(dir.path().join("sub")).unwrap();
+    let before = std::fs::read(&grid).unwrap();
+    for out in ["grid.npy", "./grid.npy", "sub/../grid.npy"] {
+        let o = compress(dir.path(), "grid.npy", out);
+        assert!(!o.status.success(), "-o {out} should be refused");
+        let t = text(&o);
+        assert!(t.contains("is the input"), "-o {out}: {t}");
+    }
+    assert_eq!(
+        std::fs::read(&grid).unwrap(),
+        before,
+        "the input was touched"
+    );
+
+    let o = compress(dir.path(), "grid.npy", "g.nif");
+    assert!(o.status.success(), "{}", text(&o));
+    let cases: [(&[&str], &str); 3] = [
+        (
+            &["render", "--scene", "g.nif", "-o", "g.nif"],
+            "is the input",
+        ),
+        (
+            &[
+                "render",
+                "--scene",
+                "g.nif",
+                "-o",
+                "x.png",
+                "--heatmap",
+                "x.png",
+            ],
+            "are the same file",
+        ),
+        (
+            &["render", "-o", "x.exr", "--exr", "./x.exr"],
+            "are the same file",
+        ),
+    ];
+    let nif_before = std::fs::read(dir.path().join("g.nif")).unwrap();
+    for (args, want) in cases {
+        let o = nif(dir.path(), args);
+        assert!(!o.status.success(), "{args:?} should fail");
+        let t = text(&o);
+        assert!(t.contains(want), "{args:?}: {t}");
+    }
+    assert_eq!(std::fs::read(dir.path().join("g.nif")).unwrap(), nif_before);
+}

@@ -30,12 +30,14 @@ mod raw;
 mod vtk;
 mod vtk_fixups;
 
+use std::borrow::Cow;
+use std::io::{BufRead, BufReader, Cursor};
 use std::path::Path;
 
-pub use obj::read_obj;
+pub use obj::{read_obj, read_obj_bytes};
 pub use raw::{RawType, read_raw};
 
-use crate::dataset::Dataset;
+use crate::dataset::{Dataset, GridInfo};
 use crate::{Error, Result};
 
 /// What [`read`] accepts, for error messages and `--help`.
@@ -96,6 +98,79 @@ pub fn read(path: &Path, opts: &ReadOptions) -> Result<Dataset> {
 
 /// [`read`], also returning what the reader noticed (default field, skipped cells, warnings).
 pub fn read_with_report(path: &Path, opts: &ReadOptions) -> Result<(Dataset, ReadReport)> {
+    read_source(Source::File(path), opts)
+}
+
+/// Reads a dataset held in memory, as [`read_with_report`] reads a file: `name` chooses the
+/// reader by its extension and names the data in messages and in [`Dataset::source`]; nothing is
+/// read from the file system (a multi-piece file's separate piece files excepted). The fuzz
+/// targets and the bad-input tests enter here.
+pub fn read_bytes(name: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<(Dataset, ReadReport)> {
+    read_source(Source::Memory { name, bytes }, opts)
+}
+
+/// Where a reader's bytes come from: a file, or bytes already in memory.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum Source<'a> {
+    /// A file, read when a reader asks.
+    File(&'a Path),
+    /// Bytes in memory; `name` stands for their path in messages.
+    Memory {
+        /// What to call the bytes.
+        name: &'a Path,
+        /// The content.
+        bytes: &'a [u8],
+    },
+}
+
+impl<'a> Source<'a> {
+    /// The path (or name) messages use.
+    pub(crate) fn path(&self) -> &'a Path {
+        match *self {
+            Self::File(p) => p,
+            Self::Memory { name, .. } => name,
+        }
+    }
+
+    fn io(&self, source: std::io::Error) -> Error {
+        Error::Io {
+            path: self.path().to_path_buf(),
+            source,
+        }
+    }
+
+    /// The whole content.
+    pub(crate) fn bytes(&self) -> Result<Cow<'a, [u8]>> {
+        match *self {
+            Self::File(p) => std::fs::read(p).map(Cow::Owned).map_err(|e| self.io(e)),
+            Self::Memory { bytes, .. } => Ok(Cow::Borrowed(bytes)),
+        }
+    }
+
+    /// The content's length in bytes, without reading it.
+    pub(crate) fn len(&self) -> Result<u64> {
+        match *self {
+            Self::File(p) => std::fs::metadata(p)
+                .map(|m| m.len())
+                .map_err(|e| self.io(e)),
+            Self::Memory { bytes, .. } => Ok(bytes.len() as u64),
+        }
+    }
+
+    /// A buffered reader over the content.
+    pub(crate) fn reader(&self) -> Result<Box<dyn BufRead + 'a>> {
+        match *self {
+            Self::File(p) => {
+                let f = std::fs::File::open(p).map_err(|e| self.io(e))?;
+                Ok(Box::new(BufReader::new(f)))
+            }
+            Self::Memory { bytes, .. } => Ok(Box::new(Cursor::new(bytes))),
+        }
+    }
+}
+
+fn read_source(src: Source<'_>, opts: &ReadOptions) -> Result<(Dataset, ReadReport)> {
+    let path = src.path();
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
@@ -103,8 +178,8 @@ pub fn read_with_report(path: &Path, opts: &ReadOptions) -> Result<(Dataset, Rea
         .unwrap_or_default();
     let mut report = ReadReport::default();
     let ds = match ext.as_str() {
-        "vti" | "vtu" | "vtk" => vtk::read_vtk(path, opts.field.as_deref(), &mut report)?,
-        "npy" => npy::read_npy(path, opts.field.as_deref(), &mut report)?,
+        "vti" | "vtu" | "vtk" => vtk::read_vtk(src, opts.field.as_deref(), &mut report)?,
+        "npy" => npy::read_npy(src, opts.field.as_deref(), &mut report)?,
         "raw" | "bin" => {
             let Some((dims, dtype)) = opts.raw else {
                 return Err(Error::BadInput(format!(
@@ -116,7 +191,7 @@ pub fn read_with_report(path: &Path, opts: &ReadOptions) -> Result<(Dataset, Rea
             let field = opts.field.clone().unwrap_or_else(|| default_name(path));
             report.field_was_default = opts.field.is_none();
             report.point_arrays = vec![field.clone()];
-            read_raw(path, dims, dtype, &field)?
+            raw::read_raw_source(src, dims, dtype, &field)?
         }
         _ => {
             return Err(Error::UnknownFormat {
@@ -131,6 +206,24 @@ pub fn read_with_report(path: &Path, opts: &ReadOptions) -> Result<(Dataset, Rea
     };
     report.field.clone_from(&ds.field);
     Ok((ds, report))
+}
+
+/// The positions of a grid's points, x fastest, each `origin + index · spacing` rounded to `f32`
+/// (the one place every grid reader computes them).
+pub(crate) fn grid_points(g: &GridInfo) -> Vec<[f32; 3]> {
+    let [nx, ny, nz] = g.dims;
+    let mut points = Vec::with_capacity(nx * ny * nz);
+    for k in 0..nz {
+        for j in 0..ny {
+            for i in 0..nx {
+                let ijk = [i, j, k];
+                points.push(std::array::from_fn(|a| {
+                    (g.origin[a] + ijk[a] as f64 * g.spacing[a]) as f32
+                }));
+            }
+        }
+    }
+    points
 }
 
 /// The name given to the one unnamed array of an `.npy` or raw file: the file's stem.

@@ -9,33 +9,43 @@
 //! - An **N×4 array** is a point cloud, one row per point: x, y, z, value.
 //!
 //! Sample types: f32, f64, u8, u16, u32, i8, i16, i32, i64, u64, either byte order.
+//!
+//! The header's shape is checked against the bytes that follow it before anything is read, so a
+//! damaged header cannot make the reader allocate (or loop) for data the file does not hold; the
+//! values are decoded straight into `f32`, one element at a time, into a vector sized once.
 
-use std::io::BufReader;
-use std::path::Path;
+use std::io::Read;
 
 use npyz::{DType, NpyFile, Order, TypeChar};
 
-use super::ReadReport;
+use super::{ReadReport, Source};
 use crate::dataset::{Dataset, GridInfo};
 use crate::{Error, Result};
 
 /// Reads an `.npy` file (see the module docs for the layouts).
 pub(super) fn read_npy(
-    path: &Path,
+    src: Source<'_>,
     field: Option<&str>,
     report: &mut ReadReport,
 ) -> Result<Dataset> {
-    let io = |source| Error::Io {
-        path: path.to_path_buf(),
-        source,
-    };
+    let path = src.path();
     let parse = |problem: String| Error::Parse {
         path: path.to_path_buf(),
         problem,
     };
-    let file = std::fs::File::open(path).map_err(io)?;
-    let npy = NpyFile::new(BufReader::new(file))
-        .map_err(|e| parse(format!("not a readable .npy file: {e}")))?;
+    let total = src.len()?;
+    let mut reader = src.reader()?;
+    let mut preamble = [0u8; 12];
+    let got = read_up_to(&mut reader, &mut preamble).map_err(|e| parse(e.to_string()))?;
+    let data_start = data_offset(&preamble[..got])
+        .ok_or_else(|| parse("not a readable .npy file: no NumPy header (\\x93NUMPY)".into()))?;
+    // npyz multiplies the header's dimensions unchecked: with overflow checks on, a damaged
+    // shape panics there. That panic is turned into the parse error it is.
+    let npy = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        NpyFile::new((&preamble[..got]).chain(reader))
+    }))
+    .map_err(|_| parse("the header's shape is too large to address".into()))?
+    .map_err(|e| parse(format!("not a readable .npy file: {e}")))?;
     let shape: Vec<usize> = npy
         .shape()
         .iter()
@@ -50,17 +60,36 @@ pub(super) fn read_npy(
             dtype.descr()
         )));
     };
+    let count = shape
+        .iter()
+        .try_fold(1usize, |a, &d| a.checked_mul(d))
+        .ok_or_else(|| parse(format!("the shape {shape:?} is too large to address")))?;
+    let item = ts.size_field();
+    let available = total.saturating_sub(data_start);
+    let declared = (count as u64).checked_mul(item);
+    if declared.is_none_or(|d| d > available) {
+        return Err(parse(format!(
+            "the header declares shape {shape:?} of {} ({} bytes) but only {available} bytes \
+             follow it: truncated, or a damaged header",
+            dtype.descr(),
+            declared.map_or_else(|| "too many".to_owned(), |d| d.to_string())
+        )));
+    }
+    let io = |source| Error::Io {
+        path: path.to_path_buf(),
+        source,
+    };
     let data: Vec<f32> = match (ts.type_char(), ts.size_field()) {
-        (TypeChar::Float, 4) => npy.into_vec::<f32>().map_err(io)?,
-        (TypeChar::Float, 8) => conv(npy.into_vec::<f64>().map_err(io)?, |v| v as f32),
-        (TypeChar::Uint, 1) => conv(npy.into_vec::<u8>().map_err(io)?, f32::from),
-        (TypeChar::Uint, 2) => conv(npy.into_vec::<u16>().map_err(io)?, f32::from),
-        (TypeChar::Uint, 4) => conv(npy.into_vec::<u32>().map_err(io)?, |v| v as f32),
-        (TypeChar::Uint, 8) => conv(npy.into_vec::<u64>().map_err(io)?, |v| v as f32),
-        (TypeChar::Int, 1) => conv(npy.into_vec::<i8>().map_err(io)?, f32::from),
-        (TypeChar::Int, 2) => conv(npy.into_vec::<i16>().map_err(io)?, f32::from),
-        (TypeChar::Int, 4) => conv(npy.into_vec::<i32>().map_err(io)?, |v| v as f32),
-        (TypeChar::Int, 8) => conv(npy.into_vec::<i64>().map_err(io)?, |v| v as f32),
+        (TypeChar::Float, 4) => decode(npy, count, |v: f32| v).map_err(io)?,
+        (TypeChar::Float, 8) => decode(npy, count, |v: f64| v as f32).map_err(io)?,
+        (TypeChar::Uint, 1) => decode(npy, count, <f32 as From<u8>>::from).map_err(io)?,
+        (TypeChar::Uint, 2) => decode(npy, count, <f32 as From<u16>>::from).map_err(io)?,
+        (TypeChar::Uint, 4) => decode(npy, count, |v: u32| v as f32).map_err(io)?,
+        (TypeChar::Uint, 8) => decode(npy, count, |v: u64| v as f32).map_err(io)?,
+        (TypeChar::Int, 1) => decode(npy, count, <f32 as From<i8>>::from).map_err(io)?,
+        (TypeChar::Int, 2) => decode(npy, count, <f32 as From<i16>>::from).map_err(io)?,
+        (TypeChar::Int, 4) => decode(npy, count, |v: i32| v as f32).map_err(io)?,
+        (TypeChar::Int, 8) => decode(npy, count, |v: i64| v as f32).map_err(io)?,
         _ => {
             return Err(parse(format!(
                 "dtype {} is not supported (use f32, f64, u8, u16, u32, u64, i8, i16, i32, i64)",
@@ -83,22 +112,15 @@ pub(super) fn read_npy(
                     path.display()
                 )));
             }
-            let mut points = Vec::with_capacity(data.len());
-            for k in 0..dims[2] {
-                for j in 0..dims[1] {
-                    for i in 0..dims[0] {
-                        points.push([i as f32, j as f32, k as f32]);
-                    }
-                }
-            }
+            let grid = GridInfo {
+                dims,
+                origin: [0.0; 3],
+                spacing: [1.0; 3],
+            };
             Ok(Dataset {
-                points,
+                points: super::grid_points(&grid),
                 values: data,
-                grid: Some(GridInfo {
-                    dims,
-                    origin: [0.0; 3],
-                    spacing: [1.0; 3],
-                }),
+                grid: Some(grid),
                 cells: None,
                 source: path.to_path_buf(),
                 field: name,
@@ -135,6 +157,45 @@ pub(super) fn read_npy(
     }
 }
 
-fn conv<T: Copy>(v: Vec<T>, f: impl Fn(T) -> f32) -> Vec<f32> {
-    v.into_iter().map(f).collect()
+/// Fills `buf` as far as the reader allows; returns how many bytes it got.
+fn read_up_to(r: &mut dyn Read, buf: &mut [u8]) -> std::io::Result<usize> {
+    let mut got = 0;
+    while got < buf.len() {
+        match r.read(&mut buf[got..])? {
+            0 => break,
+            n => got += n,
+        }
+    }
+    Ok(got)
+}
+
+/// Where the data starts, from the preamble: magic, version, then a 2-byte (version 1) or 4-byte
+/// (versions 2 and 3) little-endian header length. `None` if this is not an `.npy` preamble.
+fn data_offset(pre: &[u8]) -> Option<u64> {
+    if pre.len() < 10 || &pre[..6] != b"\x93NUMPY" {
+        return None;
+    }
+    match pre[6] {
+        1 => Some(10 + u64::from(u16::from_le_bytes([pre[8], pre[9]]))),
+        _ if pre.len() >= 12 => {
+            Some(12 + u64::from(u32::from_le_bytes([pre[8], pre[9], pre[10], pre[11]])))
+        }
+        _ => None,
+    }
+}
+
+/// The `count` elements of the file as `f32`, decoded one at a time into a vector sized once.
+fn decode<T: npyz::Deserialize, R: Read>(
+    npy: NpyFile<R>,
+    count: usize,
+    f: impl Fn(T) -> f32,
+) -> std::io::Result<Vec<f32>> {
+    let reader = npy
+        .data::<T>()
+        .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidData, e.to_string()))?;
+    let mut out = Vec::with_capacity(count);
+    for v in reader {
+        out.push(f(v?));
+    }
+    Ok(out)
 }

@@ -2,18 +2,25 @@
 //! triangle mesh (polygons triangulated as fans), materials ignored, points and lines skipped.
 //! Faces keep the winding of the file (counter-clockwise seen from outside, by convention).
 
-use std::io::BufReader;
 use std::path::Path;
 
+use super::Source;
 use crate::dataset::TriMesh;
 use crate::{Error, Result};
 
 /// Reads an OBJ file into one triangle mesh. A file with no faces is an error.
 pub fn read_obj(path: &Path) -> Result<TriMesh> {
-    let file = std::fs::File::open(path).map_err(|source| Error::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    obj_from(Source::File(path))
+}
+
+/// [`read_obj`] from bytes in memory; `name` stands for the path in messages.
+pub fn read_obj_bytes(name: &Path, bytes: &[u8]) -> Result<TriMesh> {
+    obj_from(Source::Memory { name, bytes })
+}
+
+fn obj_from(src: Source<'_>) -> Result<TriMesh> {
+    let path = src.path();
+    let mut reader = src.reader()?;
     let opts = tobj::LoadOptions {
         triangulate: true,
         ignore_points: true,
@@ -21,13 +28,13 @@ pub fn read_obj(path: &Path) -> Result<TriMesh> {
         ..Default::default()
     };
     // Materials are irrelevant to a boundary: never open .mtl files.
-    let (models, _) = tobj::load_obj_buf(&mut BufReader::new(file), &opts, |_| {
-        Err(tobj::LoadError::OpenFileFailed)
-    })
-    .map_err(|e| Error::Parse {
-        path: path.to_path_buf(),
-        problem: format!("not a readable OBJ file: {e}"),
-    })?;
+    let (models, _) =
+        tobj::load_obj_buf(&mut reader, &opts, |_| Err(tobj::LoadError::OpenFileFailed)).map_err(
+            |e| Error::Parse {
+                path: path.to_path_buf(),
+                problem: format!("not a readable OBJ file: {e}"),
+            },
+        )?;
     let mut mesh = TriMesh::default();
     for model in &models {
         let m = &model.mesh;

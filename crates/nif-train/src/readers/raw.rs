@@ -6,6 +6,7 @@ use std::fmt;
 use std::path::Path;
 use std::str::FromStr;
 
+use super::Source;
 use crate::dataset::{Dataset, GridInfo};
 use crate::{Error, Result};
 
@@ -115,6 +116,17 @@ impl FromStr for RawType {
 
 /// Reads a raw volume of `dims` samples of `dtype`; `field` names the values.
 pub fn read_raw(path: &Path, dims: [usize; 3], dtype: RawType, field: &str) -> Result<Dataset> {
+    read_raw_source(Source::File(path), dims, dtype, field)
+}
+
+/// [`read_raw`] from a file or from memory. The size is checked before anything is read.
+pub(super) fn read_raw_source(
+    src: Source<'_>,
+    dims: [usize; 3],
+    dtype: RawType,
+    field: &str,
+) -> Result<Dataset> {
+    let path = src.path();
     let n = dims
         .iter()
         .try_fold(1usize, |a, &d| a.checked_mul(d))
@@ -131,12 +143,7 @@ pub fn read_raw(path: &Path, dims: [usize; 3], dtype: RawType, field: &str) -> R
             path.display()
         ))
     })?;
-    let found = std::fs::metadata(path)
-        .map_err(|source| Error::Io {
-            path: path.to_path_buf(),
-            source,
-        })?
-        .len();
+    let found = src.len()?;
     if found != expected as u64 {
         return Err(Error::BadInput(format!(
             "{}: expected {expected} bytes ({} × {} × {} samples of {dtype}, {} byte(s) each), \
@@ -148,27 +155,16 @@ pub fn read_raw(path: &Path, dims: [usize; 3], dtype: RawType, field: &str) -> R
             dtype.size()
         )));
     }
-    let bytes = std::fs::read(path).map_err(|source| Error::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    let values = dtype.decode(&bytes);
-    let mut points = Vec::with_capacity(n);
-    for k in 0..dims[2] {
-        for j in 0..dims[1] {
-            for i in 0..dims[0] {
-                points.push([i as f32, j as f32, k as f32]);
-            }
-        }
-    }
+    let values = dtype.decode(&src.bytes()?);
+    let grid = GridInfo {
+        dims,
+        origin: [0.0; 3],
+        spacing: [1.0; 3],
+    };
     Ok(Dataset {
-        points,
+        points: super::grid_points(&grid),
         values,
-        grid: Some(GridInfo {
-            dims,
-            origin: [0.0; 3],
-            spacing: [1.0; 3],
-        }),
+        grid: Some(grid),
         cells: None,
         source: path.to_path_buf(),
         field: field.to_owned(),

@@ -11,6 +11,8 @@ use base64::engine::general_purpose::STANDARD as B64;
 use super::*;
 use crate::dataset::CellKind;
 
+mod bad_inputs;
+
 const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data/");
 
 fn data(name: &str) -> PathBuf {

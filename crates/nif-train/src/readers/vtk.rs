@@ -7,6 +7,7 @@
 //! Multi-piece files are assembled: ImageData pieces into the whole extent, UnstructuredGrid
 //! pieces concatenated (shared points are duplicated, as VTK stores them).
 
+use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::Path;
@@ -17,8 +18,8 @@ use vtkio::model::{
     VertexNumbers,
 };
 
-use super::ReadReport;
 use super::fields::{self, Array, Choice};
+use super::{ReadReport, Source};
 use crate::dataset::{CellKind, Cells, Dataset, GridInfo};
 use crate::{Error, Result};
 
@@ -27,11 +28,12 @@ const IDENTITY: [f64; 9] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
 
 /// Reads a `.vti`, `.vtu` or legacy `.vtk` file.
 pub(super) fn read_vtk(
-    path: &Path,
+    src: Source<'_>,
     field: Option<&str>,
     report: &mut ReadReport,
 ) -> Result<Dataset> {
-    let (vtk, declared) = import(path)?;
+    let path = src.path();
+    let (vtk, declared) = import(src)?;
     let legacy = path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("vtk"));
@@ -146,17 +148,15 @@ fn check_decoded(
 
 /// Parses the file; also returns the point arrays an XML file declares. vtkio indexes its input unchecked in places and can panic on a malformed
 /// file; that panic is turned into a [`Error::Parse`] so that bad input never aborts a caller.
-fn import(path: &Path) -> Result<(Vtk, super::vtk_fixups::Declared)> {
+fn import(src: Source<'_>) -> Result<(Vtk, super::vtk_fixups::Declared)> {
+    let path = src.path();
     let legacy = path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("vtk"));
     let bytes = if legacy {
-        Vec::new()
+        Cow::Borrowed(&[][..])
     } else {
-        std::fs::read(path).map_err(|source| Error::Io {
-            path: path.to_path_buf(),
-            source,
-        })?
+        src.bytes()?
     };
     if !legacy && !looks_like_vtk_xml(&bytes) {
         return Err(Error::Parse {
@@ -164,22 +164,18 @@ fn import(path: &Path) -> Result<(Vtk, super::vtk_fixups::Declared)> {
             problem: "not a VTK XML file (no <VTKFile> element near the start)".into(),
         });
     }
+    let reader = if legacy { Some(src.reader()?) } else { None };
     let parsed = catch_unwind(AssertUnwindSafe(|| -> Result<Vtk> {
-        let mut vtk = if legacy {
-            if !path.exists() {
-                return Err(Error::Io {
+        let mut vtk = match reader {
+            Some(r) => Vtk::parse_legacy_be(r).map_err(|e| parse_error(path, &e))?,
+            None => {
+                let inlined = super::vtk_fixups::fix(&bytes).map_err(|problem| Error::Parse {
                     path: path.to_path_buf(),
-                    source: std::io::Error::from(std::io::ErrorKind::NotFound),
-                });
+                    problem,
+                })?;
+                let xml: &[u8] = inlined.as_deref().unwrap_or(&bytes);
+                Vtk::parse_xml(xml).map_err(|e| parse_error(path, &e))?
             }
-            Vtk::import(path).map_err(|e| parse_error(path, &e))?
-        } else {
-            let inlined = super::vtk_fixups::fix(&bytes).map_err(|problem| Error::Parse {
-                path: path.to_path_buf(),
-                problem,
-            })?;
-            let xml: &[u8] = inlined.as_deref().unwrap_or(&bytes);
-            Vtk::parse_xml(xml).map_err(|e| parse_error(path, &e))?
         };
         vtk.file_path = Some(path.to_path_buf());
         Ok(vtk)
@@ -364,12 +360,50 @@ fn image_data(
         problem: "no pieces".into(),
     })?;
     let choice = choose(path, &first.data, field, report)?;
-    let mut values = vec![f32::NAN; n];
-    let mut covered = vec![false; n];
+    // Every piece's values first, each checked against its extent: the whole extent is then
+    // allocated only once the file is known to hold that many values (a damaged header cannot
+    // make the reader allocate for points the file does not hold).
+    let mut decoded = Vec::with_capacity(pieces.len());
+    let mut held = 0usize;
     for piece in pieces {
         let (ps, pd) = extent_dims(path, &piece.extent)?;
-        let pn = pd.iter().product();
+        let pn = pd
+            .iter()
+            .try_fold(1usize, |acc, &d| acc.checked_mul(d))
+            .ok_or_else(|| Error::Parse {
+                path: path.to_path_buf(),
+                problem: format!("bad piece dimensions {pd:?}"),
+            })?;
         let v = self::values(path, &piece.data, &choice, pn)?;
+        held = held.saturating_add(v.len());
+        decoded.push((piece, ps, pd, v));
+    }
+    if held < n {
+        return Err(Error::Parse {
+            path: path.to_path_buf(),
+            problem: format!(
+                "the whole extent has {n} points but the pieces hold only {held} values"
+            ),
+        });
+    }
+    // One piece that is the whole extent (the usual file): its values are the grid's, as stored.
+    if let [(_, ps, pd, _)] = decoded.as_slice()
+        && *ps == start
+        && *pd == dims
+    {
+        let (_, _, _, values) = decoded.pop().expect("one piece");
+        return Ok(grid_dataset(
+            path,
+            dims,
+            grid_origin,
+            spacing,
+            values,
+            choice.label,
+        ));
+    }
+    let mut values = vec![f32::NAN; n];
+    let mut covered = vec![false; n];
+    for (piece, ps, pd, v) in decoded {
         let mut src = 0;
         for k in 0..pd[2] {
             for j in 0..pd[1] {
@@ -402,29 +436,38 @@ fn image_data(
             ),
         });
     }
-    let mut points = Vec::with_capacity(n);
-    for k in 0..dims[2] {
-        for j in 0..dims[1] {
-            for i in 0..dims[0] {
-                let ijk = [i, j, k];
-                points.push(std::array::from_fn(|a| {
-                    (grid_origin[a] + ijk[a] as f64 * spacing[a]) as f32
-                }));
-            }
-        }
-    }
-    Ok(Dataset {
-        points,
+    Ok(grid_dataset(
+        path,
+        dims,
+        grid_origin,
+        spacing,
         values,
-        grid: Some(GridInfo {
-            dims,
-            origin: grid_origin,
-            spacing,
-        }),
+        choice.label,
+    ))
+}
+
+/// The dataset of a grid of `dims` points from `origin` by `spacing`, `values` x fastest.
+fn grid_dataset(
+    path: &Path,
+    dims: [usize; 3],
+    origin: [f64; 3],
+    spacing: [f64; 3],
+    values: Vec<f32>,
+    field: String,
+) -> Dataset {
+    let grid = GridInfo {
+        dims,
+        origin,
+        spacing,
+    };
+    Dataset {
+        points: super::grid_points(&grid),
+        values,
+        grid: Some(grid),
         cells: None,
         source: path.to_path_buf(),
-        field: choice.label,
-    })
+        field,
+    }
 }
 
 /// What nif does with a VTK cell type.

@@ -1,5 +1,5 @@
 //! Helpers shared by the workspace-level tests in `tests/tests/`: where the real datasets are,
-//! and the exact scene a compressed one is compared with.
+//! the exact scene a compressed one is compared with, and the bodies of the fuzz targets ([`fuzz`]).
 
 use std::path::PathBuf;
 
@@ -28,3 +28,5 @@ pub fn demo_camera(width: u32, height: u32) -> Camera {
 pub fn exact_tangle() -> Scene {
     Scene::tangle()
 }
+
+pub mod fuzz;

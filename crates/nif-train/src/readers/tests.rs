@@ -1120,3 +1120,240 @@ fn vtkio_alone_misreads_what_the_fixups_repair() {
     let raw = vtkio_alone(&image_fixture(Enc::AppendedRaw, false, Comp::None));
     assert_ne!(raw, ok, "vtkio now reads raw appended data");
 }
+
+// ------------------------------------------------------------------------------ fuzz seeds
+
+/// Writes the seed corpora of the fuzz targets (`fuzz/seeds/<target>/`): the fixtures above in
+/// every encoding, and small slices of the real datasets. Run by hand when the fixtures change:
+/// `cargo test -p nif-train --lib write_fuzz_seeds -- --ignored`.
+#[test]
+#[ignore = "writes fuzz/seeds; run by hand"]
+fn write_fuzz_seeds() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../fuzz/seeds");
+    let put = |target: &str, name: &str, bytes: &[u8]| {
+        let dir = root.join(target);
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join(name), bytes).unwrap();
+    };
+    let encodings = [
+        Enc::Ascii,
+        Enc::Binary,
+        Enc::AppendedBase64,
+        Enc::AppendedRaw,
+    ];
+    for enc in encodings {
+        for h64 in [false, true] {
+            for comp in [Comp::None, Comp::Partial, Comp::Full] {
+                if enc == Enc::Ascii && comp != Comp::None {
+                    continue;
+                }
+                let tag = format!("{enc:?}-{}-{comp:?}", if h64 { "u64" } else { "u32" });
+                put(
+                    "vti",
+                    &format!("fixture-{tag}.vti"),
+                    &image_fixture(enc, h64, comp),
+                );
+            }
+        }
+        for comp in [Comp::None, Comp::Partial] {
+            if enc == Enc::Ascii && comp != Comp::None {
+                continue;
+            }
+            let f = mesh_fixture(enc, comp, &[(12, 8)]);
+            put("vtu", &format!("fixture-{enc:?}-{comp:?}.vtu"), &f);
+        }
+    }
+
+    // Slices of the real data: an 8³ block of each grid, the first 40 cells of the mesh.
+    let block = |ds: &Dataset, n: usize, at: usize| -> Vec<f32> {
+        let d = ds.grid.unwrap().dims;
+        let mut v = Vec::new();
+        for k in at..at + 8 {
+            for j in at..at + 8 {
+                for i in at..at + 8 {
+                    v.push(ds.values[i + d[0] * (j + d[1] * k)]);
+                }
+            }
+        }
+        assert_eq!(v.len(), n * n * n);
+        v
+    };
+    let image = |enc: Enc, comp: Comp, arr: &Arr| {
+        let mut w = Writer::new(enc, false, comp);
+        let a = w.array(arr);
+        let inner = format!(
+            r#"<ImageData WholeExtent="0 7 0 7 0 7" Origin="28 28 28" Spacing="1 1 1">
+<Piece Extent="0 7 0 7 0 7">
+<PointData Scalars="{}">
+{a}</PointData>
+</Piece>
+</ImageData>
+"#,
+            arr.name
+        );
+        w.file("ImageData", &inner)
+    };
+    let hydrogen = read(&data("hydrogen.vti"), &ReadOptions::default()).unwrap();
+    let h = block(&hydrogen, 8, 28);
+    put(
+        "vti",
+        "hydrogen-8cubed-raw-zlib.vti",
+        &image(
+            Enc::AppendedRaw,
+            Comp::Partial,
+            &f32_arr("probability_density", &h, 1),
+        ),
+    );
+    let neghip = read(&data("neghip.vti"), &ReadOptions::default()).unwrap();
+    let g: Vec<u8> = block(&neghip, 8, 29).iter().map(|&v| v as u8).collect();
+    put(
+        "vti",
+        "neghip-8cubed-binary-zlib.vti",
+        &image(Enc::Binary, Comp::Full, &u8_arr("SLCImage", &g)),
+    );
+
+    let disk = read(&data("disk_out_ref.vtu"), &ReadOptions::default()).unwrap();
+    let cells = disk.cells.as_ref().unwrap();
+    let mut used: Vec<u32> = (0..40).flat_map(|c| cells.cell(c).to_vec()).collect();
+    used.sort_unstable();
+    used.dedup();
+    let new_id = |v: u32| used.binary_search(&v).unwrap() as i64;
+    let pts: Vec<f32> = used.iter().flat_map(|&v| disk.points[v as usize]).collect();
+    let temp: Vec<f32> = used.iter().map(|&v| disk.values[v as usize]).collect();
+    let conn: Vec<i64> = (0..40)
+        .flat_map(|c| cells.cell(c).iter().map(|&v| new_id(v)).collect::<Vec<_>>())
+        .collect();
+    let offsets: Vec<i64> = (1..=40).map(|c| 8 * c).collect();
+    let mut w = Writer::new(Enc::AppendedRaw, false, Comp::Partial);
+    let (t, p) = (
+        w.array(&f32_arr("Temp", &temp, 1)),
+        w.array(&f32_arr("Points", &pts, 3)),
+    );
+    let (c, o, ty) = (
+        w.array(&i64_arr("connectivity", &conn)),
+        w.array(&i64_arr("offsets", &offsets)),
+        w.array(&u8_arr("types", &[12; 40])),
+    );
+    let inner = format!(
+        r#"<UnstructuredGrid>
+<Piece NumberOfPoints="{}" NumberOfCells="40">
+<PointData>
+{t}</PointData>
+<Points>
+{p}</Points>
+<Cells>
+{c}{o}{ty}</Cells>
+</Piece>
+</UnstructuredGrid>
+"#,
+        used.len()
+    );
+    put(
+        "vtu",
+        "disk_out_ref-40-hexahedra-raw-zlib.vtu",
+        &w.file("UnstructuredGrid", &inner),
+    );
+
+    // Legacy VTK: ASCII grid and mesh, and a big-endian binary grid of the hydrogen block.
+    let legacy_grid = format!(
+        "# vtk DataFile Version 3.0\nhydrogen block\nASCII\nDATASET STRUCTURED_POINTS\n\
+         DIMENSIONS 8 8 8\nORIGIN 28 28 28\nSPACING 1 1 1\nPOINT_DATA 512\n\
+         SCALARS probability_density float 1\nLOOKUP_TABLE default\n{}\n",
+        h.iter()
+            .map(|v| v.to_string())
+            .collect::<Vec<_>>()
+            .join(" ")
+    );
+    put(
+        "vtk_legacy",
+        "hydrogen-8cubed-ascii.vtk",
+        legacy_grid.as_bytes(),
+    );
+    let mut bin =
+        b"# vtk DataFile Version 3.0\nhydrogen block\nBINARY\nDATASET STRUCTURED_POINTS\n\
+        DIMENSIONS 8 8 8\nORIGIN 28 28 28\nSPACING 1 1 1\nPOINT_DATA 512\n\
+        SCALARS probability_density float 1\nLOOKUP_TABLE default\n"
+            .to_vec();
+    bin.extend(h.iter().flat_map(|v| v.to_be_bytes()));
+    bin.push(b'\n');
+    put("vtk_legacy", "hydrogen-8cubed-binary.vtk", &bin);
+    let mesh = "# vtk DataFile Version 3.0\nhex\nASCII\nDATASET UNSTRUCTURED_GRID\nPOINTS 8 float\n\
+                0 0 0 1 0 0 1 1 0 0 1 0 0 0 1 1 0 1 1 1 1 0 1 1\nCELLS 2 14\n8 0 1 2 3 4 5 6 7\n\
+                4 0 1 3 4\nCELL_TYPES 2\n12\n10\nPOINT_DATA 8\nSCALARS t double 1\n\
+                LOOKUP_TABLE default\n0 1 2 3 4 5 6 7\nVECTORS v float\n\
+                0 0 0 1 0 0 0 1 0 0 0 1 1 1 0 1 0 1 0 1 1 1 1 1\n";
+    put("vtk_legacy", "hex-tet-ascii.vtk", mesh.as_bytes());
+
+    // NumPy: the hydrogen block in both orders and two types, and a small point table.
+    let le = |v: &[f32]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
+    put(
+        "npy",
+        "hydrogen-8cubed-f4.npy",
+        &npy("<f4", false, &[8, 8, 8], &le(&h)),
+    );
+    let h64: Vec<u8> = h.iter().flat_map(|&x| f64::from(x).to_le_bytes()).collect();
+    put(
+        "npy",
+        "hydrogen-8cubed-f8-fortran.npy",
+        &npy("<f8", true, &[8, 8, 8], &h64),
+    );
+    put(
+        "npy",
+        "neghip-8cubed-u1.npy",
+        &npy("|u1", false, &[8, 8, 8], &g),
+    );
+    let table: Vec<f32> = (0..64)
+        .flat_map(|i| {
+            let p = disk.points[i];
+            [p[0], p[1], p[2], disk.values[i]]
+        })
+        .collect();
+    put(
+        "npy",
+        "disk_out_ref-64-points.npy",
+        &npy("<f4", false, &[64, 4], &le(&table)),
+    );
+    let be: Vec<u8> = (0..24i16).flat_map(|x| x.to_be_bytes()).collect();
+    put(
+        "npy",
+        "small-i2-big-endian.npy",
+        &npy(">i2", false, &[2, 3, 4], &be),
+    );
+
+    // OBJ: the first 60 triangles of each real surface, and a hand-made file of polygons.
+    for name in ["bunny", "cow"] {
+        let m = read_obj(&data(&format!("{name}.obj"))).unwrap();
+        let tris = &m.triangles[..60];
+        let mut used: Vec<u32> = tris.iter().flatten().copied().collect();
+        used.sort_unstable();
+        used.dedup();
+        let mut s = format!("# first 60 triangles of {name}.obj\n");
+        for &v in &used {
+            let p = m.vertices[v as usize];
+            s.push_str(&format!("v {} {} {}\n", p[0], p[1], p[2]));
+        }
+        for t in tris {
+            let id = |v: u32| used.binary_search(&v).unwrap() + 1;
+            s.push_str(&format!("f {} {} {}\n", id(t[0]), id(t[1]), id(t[2])));
+        }
+        put("obj", &format!("{name}-60-triangles.obj"), s.as_bytes());
+    }
+    put(
+        "obj",
+        "polygons-groups-normals.obj",
+        b"mtllib x.mtl\no cube\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\n\
+          v 0 1 1\nvt 0 0\nvn 0 0 1\ng bottom\nusemtl m\nf 1/1/1 4/1/1 3/1/1 2/1/1\ng top\n\
+          f 5//1 6//1 7//1 8//1\nf -8 -7 -3 -4\nl 1 2\np 3\n",
+    );
+
+    // Raw: four bytes of type and dims (see nif_tests::fuzz::raw), then the samples.
+    let mut raw = vec![0u8, 7, 7, 7];
+    raw.extend(le(&h));
+    put("raw", "hydrogen-8cubed-f32.raw", &raw);
+    let mut raw = vec![2u8, 7, 7, 7];
+    raw.extend(&g);
+    put("raw", "neghip-8cubed-u8.raw", &raw);
+    let mut raw = vec![3u8, 2, 1, 0];
+    raw.extend((0..6u16).flat_map(|x| (x * 1000).to_le_bytes()));
+    put("raw", "small-u16.raw", &raw);
+}

@@ -1,0 +1,4 @@
+//! Fuzz target `obj`: the body is `nif_tests::fuzz::obj(data)` (see `tests/src/fuzz.rs`).
+#![no_main]
+
+libfuzzer_sys::fuzz_target!(|data: &[u8]| nif_tests::fuzz::obj(data));

@@ -1,0 +1,4 @@
+//! Fuzz target `vtk_legacy`: the body is `nif_tests::fuzz::dataset("vtk", data)` (see `tests/src/fuzz.rs`).
+#![no_main]
+
+libfuzzer_sys::fuzz_target!(|data: &[u8]| nif_tests::fuzz::dataset("vtk", data));

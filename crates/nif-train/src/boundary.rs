@@ -16,7 +16,6 @@
 //! volume it encloses (positive when it faces outwards).
 
 use std::collections::HashMap;
-use std::collections::hash_map::Entry;
 
 use crate::dataset::{CellKind, Cells, TriMesh};
 use crate::{Error, Result};
@@ -77,11 +76,100 @@ fn face_key(nodes: &[u32; 4], n: usize) -> FaceKey {
     key
 }
 
-/// Who uses a face: how many cells, and the first of them (cell index, face slot).
-struct FaceUse {
-    count: u32,
-    cell: usize,
-    slot: usize,
+/// Face uses sorted per pass of [`boundary_faces`]: 24 bytes each, so 24 MiB per pass whatever
+/// the size of the mesh (a hash map of every face, as this once was, costs ~1.4 kB per point of
+/// a tetrahedral mesh).
+const FACES_PER_PASS: usize = 1 << 20;
+
+/// A face use: the cell and the face's slot in it, as `cell · 8 + slot` (a cell has at most 6
+/// faces), which orders uses as the cells list them.
+type FaceUse = u64;
+
+fn face_use(cell: usize, slot: usize) -> FaceUse {
+    ((cell as u64) << 3) | slot as u64
+}
+
+fn use_cell(u: FaceUse) -> usize {
+    (u >> 3) as usize
+}
+
+fn use_slot(u: FaceUse) -> usize {
+    (u & 7) as usize
+}
+
+/// Calls `f(key, use)` for every face of every cell that keeps three distinct nodes.
+fn for_each_face(cells: &Cells, f: &mut dyn FnMut(&FaceKey, FaceUse)) {
+    for (ci, &kind) in cells.kinds.iter().enumerate() {
+        let cell = cells.cell(ci);
+        for (slot, local) in cell_faces(kind).iter().enumerate() {
+            if let Some((nodes, n)) = face_nodes(cell, local) {
+                f(&face_key(&nodes, n), face_use(ci, slot));
+            }
+        }
+    }
+}
+
+/// The uses of the faces that exactly one cell uses, in cell order. Bounded memory: faces are
+/// bucketed by their smallest node into ranges of nodes holding at most `per_pass` face uses
+/// (from a count per point), and each range is one pass over the cells whose uses are sorted
+/// and grouped by face.
+///
+/// # Errors
+/// A face used by more than two cells: the message names the first such face met in cell order,
+/// its first user and the cell that made it three, as a single pass in cell order would.
+fn boundary_faces(cells: &Cells, points: usize, per_pass: usize) -> Result<Vec<FaceUse>> {
+    let mut uses_from = vec![0u32; points];
+    for_each_face(cells, &mut |key, _| uses_from[key[0] as usize] += 1);
+    let mut owners = Vec::new();
+    // The over-used face whose third use comes first: (first use, third use).
+    let mut overused: Option<(FaceUse, FaceUse)> = None;
+    let total: usize = uses_from.iter().map(|&c| c as usize).sum();
+    let mut pass: Vec<(FaceKey, FaceUse)> = Vec::with_capacity(total.min(per_pass));
+    let mut start = 0usize;
+    while start < points {
+        let mut end = start;
+        let mut count = 0usize;
+        while end < points && (end == start || count + uses_from[end] as usize <= per_pass) {
+            count += uses_from[end] as usize;
+            end += 1;
+        }
+        if count > 0 {
+            pass.clear();
+            let (s, e) = (start as u64, end as u64);
+            for_each_face(cells, &mut |key, u| {
+                if (s..e).contains(&u64::from(key[0])) {
+                    pass.push((*key, u));
+                }
+            });
+            pass.sort_unstable();
+            for group in pass.chunk_by(|a, b| a.0 == b.0) {
+                match group {
+                    [(_, only)] => owners.push(*only),
+                    [_, _] => {}
+                    [(_, first), _, (_, third), ..] => {
+                        if overused.is_none_or(|(_, t)| *third < t) {
+                            overused = Some((*first, *third));
+                        }
+                    }
+                    [] => {}
+                }
+            }
+        }
+        start = end;
+    }
+    if let Some((first, third)) = overused {
+        let ci = use_cell(third);
+        let local = cell_faces(cells.kinds[ci])[use_slot(third)];
+        let (nodes, n) = face_nodes(cells.cell(ci), local).unwrap_or(([u32::MAX; 4], 0));
+        return Err(Error::BadInput(format!(
+            "boundary extraction: the face with nodes {:?} is shared by more than two cells \
+             (cells {} and {ci}, among others): the mesh is non-manifold or has duplicate cells",
+            &nodes[..n],
+            use_cell(first)
+        )));
+    }
+    owners.sort_unstable();
+    Ok(owners)
 }
 
 fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
@@ -171,40 +259,14 @@ fn validate(points: &[[f32; 3]], cells: &Cells) -> Result<()> {
 pub fn extract_boundary(points: &[[f32; 3]], cells: &Cells) -> Result<TriMesh> {
     validate(points, cells)?;
 
-    // Pass 1: count the cells using each face.
-    let mut uses: HashMap<FaceKey, FaceUse> = HashMap::with_capacity(cells.len() * 4);
-    for (ci, &kind) in cells.kinds.iter().enumerate() {
-        let cell = cells.cell(ci);
-        for (slot, local) in cell_faces(kind).iter().enumerate() {
-            let Some((nodes, n)) = face_nodes(cell, local) else {
-                continue;
-            };
-            match uses.entry(face_key(&nodes, n)) {
-                Entry::Vacant(e) => {
-                    e.insert(FaceUse {
-                        count: 1,
-                        cell: ci,
-                        slot,
-                    });
-                }
-                Entry::Occupied(mut e) => {
-                    let u = e.get_mut();
-                    u.count += 1;
-                    if u.count > 2 {
-                        return Err(Error::BadInput(format!(
-                            "boundary extraction: the face with nodes {:?} is shared by more than \
-                             two cells (cells {} and {ci}, among others): the mesh is \
-                             non-manifold or has duplicate cells",
-                            &nodes[..n],
-                            u.cell
-                        )));
-                    }
-                }
-            }
-        }
-    }
+    boundary_from(points, cells, FACES_PER_PASS)
+}
 
-    // Pass 2: emit the faces used once, in cell order, oriented away from the owning centroid.
+/// [`extract_boundary`] with at most `per_pass` face uses per pass (tests use tiny ones).
+fn boundary_from(points: &[[f32; 3]], cells: &Cells, per_pass: usize) -> Result<TriMesh> {
+    let owners = boundary_faces(cells, points.len(), per_pass)?;
+
+    // Emit the faces used once, in cell order, oriented away from the owning centroid.
     let mut remap = vec![u32::MAX; points.len()];
     let mut vertices = Vec::new();
     let mut triangles = Vec::new();
@@ -216,37 +278,30 @@ pub fn extract_boundary(points: &[[f32; 3]], cells: &Cells) -> Result<TriMesh> {
         }
         *slot
     };
-    for (ci, &kind) in cells.kinds.iter().enumerate() {
+    for u in owners {
+        let ci = use_cell(u);
         let cell = cells.cell(ci);
-        for (slot, local) in cell_faces(kind).iter().enumerate() {
-            let Some((mut nodes, n)) = face_nodes(cell, local) else {
-                continue;
-            };
-            let key = face_key(&nodes, n);
-            let owned_here = uses
-                .get(&key)
-                .is_some_and(|u| u.count == 1 && u.cell == ci && u.slot == slot);
-            if !owned_here {
-                continue;
-            }
-            let poly = &mut nodes[..n];
-            if face_points_inwards(points, cell, poly) {
-                poly.reverse();
-            }
-            let tris: &[[usize; 3]] = if n == 3 {
-                &[[0, 1, 2]]
-            } else if shorter_diagonal_is_02(points, poly) {
-                &[[0, 1, 2], [0, 2, 3]]
-            } else {
-                &[[0, 1, 3], [1, 2, 3]]
-            };
-            for t in tris {
-                triangles.push([
-                    index_of(poly[t[0]], &mut vertices),
-                    index_of(poly[t[1]], &mut vertices),
-                    index_of(poly[t[2]], &mut vertices),
-                ]);
-            }
+        let local = cell_faces(cells.kinds[ci])[use_slot(u)];
+        let Some((mut nodes, n)) = face_nodes(cell, local) else {
+            continue;
+        };
+        let poly = &mut nodes[..n];
+        if face_points_inwards(points, cell, poly) {
+            poly.reverse();
+        }
+        let tris: &[[usize; 3]] = if n == 3 {
+            &[[0, 1, 2]]
+        } else if shorter_diagonal_is_02(points, poly) {
+            &[[0, 1, 2], [0, 2, 3]]
+        } else {
+            &[[0, 1, 3], [1, 2, 3]]
+        };
+        for t in tris {
+            triangles.push([
+                index_of(poly[t[0]], &mut vertices),
+                index_of(poly[t[1]], &mut vertices),
+                index_of(poly[t[2]], &mut vertices),
+            ]);
         }
     }
     if triangles.is_empty() {
@@ -501,6 +556,32 @@ mod tests {
             .map(|c| (CellKind::Hexahedron, c.as_slice()))
             .collect();
         (points, cells_of(&refs))
+    }
+
+    /// The bounded-memory passes agree with one pass over everything, boundary and errors alike.
+    #[test]
+    fn many_small_passes_find_the_same_boundary() {
+        let g = crate::preprocess::grid_hexahedra([6, 5, 4]);
+        let pts: Vec<[f32; 3]> = (0..120)
+            .map(|i| [(i % 6) as f32, ((i / 6) % 5) as f32, (i / 30) as f32])
+            .collect();
+        let mut dup = g.clone();
+        for c in [3usize, 7, 3, 7] {
+            let nodes = dup.cell(c).to_vec();
+            dup.kinds.push(dup.kinds[c]);
+            dup.connectivity.extend_from_slice(&nodes);
+            dup.offsets.push(dup.connectivity.len());
+        }
+        for cells in [&g, &dup] {
+            let one = boundary_from(&pts, cells, usize::MAX).map_err(|e| e.to_string());
+            for per_pass in [1, 5, 1000] {
+                let many = boundary_from(&pts, cells, per_pass).map_err(|e| e.to_string());
+                assert_eq!(one, many, "{per_pass} per pass");
+            }
+        }
+        let e = boundary_from(&pts, &dup, 1).unwrap_err().to_string();
+        assert!(e.contains("(cells 2 and 60"), "{e}");
+        assert_closed_outward(&boundary_from(&pts, &g, 3).unwrap(), 5.0 * 4.0 * 3.0, 188);
     }
 
     #[test]

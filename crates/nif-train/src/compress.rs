@@ -12,7 +12,7 @@ use nif_core::weights::{NifFile, Precision};
 use nif_core::{AnalyticSdf, AnalyticValue, DomainNet, DomainSdf, Scene, ValueField, ValueNet};
 use serde::Serialize;
 
-use crate::preprocess::{PrepareOptions, Prepared, grid_hexahedra, prepare};
+use crate::preprocess::{PrepareOptions, Prepared, grid_hexahedra, prepare, prepare_in_place};
 use crate::readers::{ReadOptions, read_obj, read_with_report};
 use crate::sdf_sampling::{SdfSampleOptions, SdfSamples, held_out_near_surface, sample_sdf};
 use crate::train::{
@@ -194,12 +194,17 @@ pub fn compress(
     obs: &mut dyn CompressObserver,
 ) -> Result<(NifFile, Summary)> {
     obs.stage("reading");
-    let (ds, report) = read_with_report(input, &opts.read)?;
+    let (mut ds, report) = read_with_report(input, &opts.read)?;
     let mut notes = report.messages();
     for n in &notes {
         obs.note(n);
     }
-    let (file, mut summary) = compress_dataset(&ds, opts, obs)?;
+    // The dataset is ours: prepare it in place, so that its samples exist once, not twice.
+    let started = Instant::now();
+    check_ratio(opts)?;
+    obs.stage("preparing");
+    let prep = prepare_in_place(&mut ds, &opts.prepare)?;
+    let (file, mut summary) = compress_prepared(&ds, prep, started, opts, obs)?;
     notes.append(&mut summary.notes);
     summary.notes = notes;
     Ok((file, summary))
@@ -212,14 +217,31 @@ pub fn compress_dataset(
     obs: &mut dyn CompressObserver,
 ) -> Result<(NifFile, Summary)> {
     let started = Instant::now();
+    check_ratio(opts)?;
+    obs.stage("preparing");
+    let prep = prepare(ds, &opts.prepare)?;
+    compress_prepared(ds, prep, started, opts, obs)
+}
+
+fn check_ratio(opts: &CompressOptions) -> Result<()> {
     if !(opts.ratio.is_finite() && opts.ratio > 0.0) {
         return Err(Error::BadInput(format!(
             "--ratio {} must be a positive number",
             opts.ratio
         )));
     }
-    obs.stage("preparing");
-    let prep = prepare(ds, &opts.prepare)?;
+    Ok(())
+}
+
+/// The pipeline after [`prepare`]. `ds` may have had its samples moved into `prep`
+/// ([`prepare_in_place`]): only its grid, cells, source and field are read here.
+fn compress_prepared(
+    ds: &Dataset,
+    prep: Prepared,
+    started: Instant,
+    opts: &CompressOptions,
+    obs: &mut dyn CompressObserver,
+) -> Result<(NifFile, Summary)> {
     let mut notes = prep.notes.clone();
     for n in &notes {
         obs.note(n);
@@ -286,7 +308,7 @@ pub fn compress_dataset(
         lipschitz: prep.lipschitz,
         step_delta: prep.step_delta,
     };
-    if ds.points.is_empty() {
+    if prep.points.is_empty() {
         return Err(Error::BadInput("the dataset has no points".into()));
     }
     scene.validate()?;
@@ -365,58 +387,34 @@ fn choose_fourier(
 ) -> Result<u32> {
     use rand::{Rng, SeedableRng};
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(opts.seed ^ 0x4c5f_6368_6f6f_7365);
-    let (mut tp, mut tv, mut hp, mut hv) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut hp, mut hv) = (Vec::new(), Vec::new());
+    let (tp, tv): (
+        std::borrow::Cow<'_, [[f32; 3]]>,
+        std::borrow::Cow<'_, [f32]>,
+    );
     let checked_on;
     match prep.cells.as_ref().filter(|c| !c.is_empty()) {
         // With cells, the space between samples is known: the centre of each cell, where the
         // linear (or trilinear) interpolant is the mean of its nodes. Centres are drawn in
         // proportion to the cell's size, as a ray meets them; training keeps every sample.
         Some(cells) => {
-            let mut centres = Vec::with_capacity(cells.len());
-            let mut cumulative = Vec::with_capacity(cells.len());
-            let mut total = 0f64;
-            for i in 0..cells.len() {
-                let nodes = cells.cell(i);
-                let (mut c, mut v) = ([0f32; 3], 0f32);
-                let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
-                for &n in nodes {
-                    let p = prep.points[n as usize];
-                    for k in 0..3 {
-                        c[k] += p[k];
-                        lo[k] = lo[k].min(p[k]);
-                        hi[k] = hi[k].max(p[k]);
-                    }
-                    v += prep.values[n as usize];
-                }
-                let k = nodes.len().max(1) as f32;
-                centres.push((c.map(|x| x / k), v / k));
-                total += (0..3).map(|a| f64::from(hi[a] - lo[a])).product::<f64>();
-                cumulative.push(total);
-            }
-            if total > 0.0 {
-                for _ in 0..cells.len().min(20_000) {
-                    let x = rng.random_range(0.0..total);
-                    let i = cumulative
-                        .partition_point(|&c| c <= x)
-                        .min(centres.len() - 1);
-                    hp.push(centres[i].0);
-                    hv.push(centres[i].1);
-                }
-            }
-            tp.clone_from(&prep.points);
-            tv.clone_from(&prep.values);
+            (hp, hv) = cell_centre_draws(prep, cells, &mut rng);
+            tp = std::borrow::Cow::Borrowed(&prep.points);
+            tv = std::borrow::Cow::Borrowed(&prep.values);
             checked_on = "cell centres";
         }
         None => {
-            for (p, v) in prep.points.iter().zip(&prep.values) {
+            let (mut p, mut v) = (Vec::new(), Vec::new());
+            for (q, w) in prep.points.iter().zip(&prep.values) {
                 if rng.random_range(0..10) == 0 {
-                    hp.push(*p);
-                    hv.push(*v);
+                    hp.push(*q);
+                    hv.push(*w);
                 } else {
-                    tp.push(*p);
-                    tv.push(*v);
+                    p.push(*q);
+                    v.push(*w);
                 }
             }
+            (tp, tv) = (std::borrow::Cow::Owned(p), std::borrow::Cow::Owned(v));
             checked_on = "held-out samples";
         }
     }
@@ -469,6 +467,67 @@ fn choose_fourier(
     obs.note(&n);
     notes.push(n);
     Ok(l)
+}
+
+/// Up to 20 000 held-out points at cell centres, drawn in proportion to each cell's size (its
+/// box's volume), with the mean of the cell's node values. Two passes over the cells (the total
+/// size, then the drawn cells), so that no per-cell table is built: a tetrahedral mesh has ~6
+/// cells per point, and two tables of them cost ~140 bytes per point.
+fn cell_centre_draws(
+    prep: &Prepared,
+    cells: &crate::Cells,
+    rng: &mut rand_pcg::Pcg64Mcg,
+) -> (Vec<[f32; 3]>, Vec<f32>) {
+    use rand::Rng;
+    let (mut hp, mut hv) = (Vec::new(), Vec::new());
+    let centre = |i: usize| {
+        let nodes = cells.cell(i);
+        let (mut c, mut v) = ([0f32; 3], 0f32);
+        for &n in nodes {
+            let p = prep.points[n as usize];
+            for k in 0..3 {
+                c[k] += p[k];
+            }
+            v += prep.values[n as usize];
+        }
+        let k = nodes.len().max(1) as f32;
+        (c.map(|x| x / k), v / k)
+    };
+    let size = |i: usize| {
+        let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
+        for &n in cells.cell(i) {
+            let p = prep.points[n as usize];
+            for k in 0..3 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        }
+        (0..3).map(|a| f64::from(hi[a] - lo[a])).product::<f64>()
+    };
+    let total = (0..cells.len()).fold(0f64, |t, i| t + size(i));
+    if total > 0.0 {
+        let draws: Vec<f64> = (0..cells.len().min(20_000))
+            .map(|_| rng.random_range(0.0..total))
+            .collect();
+        // The cell of each draw: the first whose running total passes it.
+        let mut by_size: Vec<usize> = (0..draws.len()).collect();
+        by_size.sort_unstable_by(|&a, &b| draws[a].total_cmp(&draws[b]));
+        let mut picked = vec![cells.len() - 1; draws.len()];
+        let (mut running, mut next) = (0f64, 0usize);
+        for i in 0..cells.len() {
+            running += size(i);
+            while next < by_size.len() && draws[by_size[next]] < running {
+                picked[by_size[next]] = i;
+                next += 1;
+            }
+        }
+        for i in picked {
+            let (c, v) = centre(i);
+            hp.push(c);
+            hv.push(v);
+        }
+    }
+    (hp, hv)
 }
 
 fn train_config(opts: &CompressOptions, role: Role, samples: usize) -> TrainConfig {
@@ -551,7 +610,7 @@ fn build_domain(
     };
     match choice {
         DomainChoice::Box => {
-            let (lo, hi) = bounds(&ds.points);
+            let (lo, hi) = prep.bounds;
             let centre = std::array::from_fn(|i| 0.5 * (lo[i] + hi[i]));
             let half = std::array::from_fn(|i| (0.5 * (hi[i] - lo[i])).max(1e-6 * r));
             if !prep.complete_grid && ds.grid.is_none() {
@@ -582,7 +641,9 @@ fn build_domain(
                     boundary_of(ds, prep)?
                 }
             };
-            let (net, score) = train_sdf(&mesh, ds.points.len(), prep, opts, obs, notes)?;
+            // Every input point, dropped ones included.
+            let points = prep.values.len() + prep.dropped;
+            let (net, score) = train_sdf(&mesh, points, prep, opts, obs, notes)?;
             let name = match choice {
                 DomainChoice::Obj(p) => format!("neural ({})", p.display()),
                 _ => "neural".into(),
@@ -599,30 +660,26 @@ fn unreachable_auto() -> Result<(DomainSdf, String, SdfScore)> {
     ))
 }
 
-fn bounds(points: &[[f32; 3]]) -> ([f32; 3], [f32; 3]) {
-    let mut lo = [f32::INFINITY; 3];
-    let mut hi = [f32::NEG_INFINITY; 3];
-    for p in points.iter().filter(|p| p.iter().all(|v| v.is_finite())) {
-        for i in 0..3 {
-            lo[i] = lo[i].min(p[i]);
-            hi[i] = hi[i].max(p[i]);
-        }
-    }
-    (lo, hi)
-}
-
 /// The boundary surface of the data's cells (a grid's cells are its hexahedra).
 fn boundary_of(ds: &Dataset, prep: &Prepared) -> Result<TriMesh> {
-    let world: Vec<[f32; 3]> = prep
-        .points
-        .iter()
-        .map(|p| prep.norm.to_world((*p).into()).to_array())
-        .collect();
     if let Some(cells) = &prep.cells {
+        let world: Vec<[f32; 3]> = prep
+            .points
+            .iter()
+            .map(|p| prep.norm.to_world((*p).into()).to_array())
+            .collect();
         return crate::boundary::extract_boundary(&world, cells);
     }
     match (&ds.grid, &ds.cells) {
-        (Some(g), _) => crate::boundary::extract_boundary(&ds.points, &grid_hexahedra(g.dims)),
+        (Some(g), _) => {
+            // A dataset prepared in place has handed its points over: a grid's are its layout.
+            let points = if ds.points.is_empty() {
+                std::borrow::Cow::Owned(crate::readers::grid_points(g))
+            } else {
+                std::borrow::Cow::Borrowed(&ds.points)
+            };
+            crate::boundary::extract_boundary(&points, &grid_hexahedra(g.dims))
+        }
         (None, Some(cells)) => crate::boundary::extract_boundary(&ds.points, cells),
         (None, None) => Err(Error::BadInput(
             "--domain neural needs cells to extract a boundary from; this is a point cloud (pass --domain FILE.obj)".into(),

@@ -25,7 +25,8 @@
 //! Hand-written rather than a crate: the only minimal-enclosing-ball crate found (`miniball`)
 //! pulls in nalgebra and a stack-growing recursion for what is ~100 lines here.
 
-use std::collections::HashMap;
+use std::borrow::Cow;
+use std::path::Path;
 
 use nif_core::Normalisation;
 use rand::SeedableRng;
@@ -72,12 +73,49 @@ pub struct Prepared {
     /// touched a dropped sample, or for an incomplete grid its remaining cells as hexahedra.
     /// `None` for a complete grid and for point clouds.
     pub cells: Option<Cells>,
+    /// The world-space box `(lo, hi)` of every input point with finite coordinates (dropped
+    /// samples included: the extent of the data), for a box domain.
+    pub bounds: ([f32; 3], [f32; 3]),
     /// What the user should know (dropped samples and what follows, degenerate edges).
     pub notes: Vec<String>,
 }
 
-/// Normalises `ds` and measures δ and L (see the module docs).
+/// Normalises `ds` and measures δ and L (see the module docs). `ds` is left as it is, so its
+/// samples are copied: [`prepare_in_place`] does the same without the copy.
 pub fn prepare(ds: &Dataset, opts: &PrepareOptions) -> Result<Prepared> {
+    check_dataset(ds)?;
+    let samples = Samples {
+        points: ds.points.clone(),
+        values: ds.values.clone(),
+        cells: ds.cells.as_ref().map(Cow::Borrowed),
+    };
+    prepare_samples(&ds.source, ds.grid.as_ref(), samples, opts)
+}
+
+/// [`prepare`] without a copy of the samples: `ds`'s points, values and cells are normalised
+/// where they lie and moved into the result, leaving `ds` with its grid, source and field (and
+/// empty sample vectors) once the checks of its layout have passed. What a pipeline that owns a
+/// large dataset uses: the peak is one copy of the samples, not two.
+pub fn prepare_in_place(ds: &mut Dataset, opts: &PrepareOptions) -> Result<Prepared> {
+    check_dataset(ds)?;
+    let samples = Samples {
+        points: std::mem::take(&mut ds.points),
+        values: std::mem::take(&mut ds.values),
+        cells: ds.cells.take().map(Cow::Owned),
+    };
+    prepare_samples(&ds.source, ds.grid.as_ref(), samples, opts)
+}
+
+/// The samples [`prepare_samples`] turns into a [`Prepared`], in world units; cells borrowed or
+/// owned (only owned ones are moved rather than copied into the result).
+struct Samples<'a> {
+    points: Vec<[f32; 3]>,
+    values: Vec<f32>,
+    cells: Option<Cow<'a, Cells>>,
+}
+
+/// The checks of a dataset's layout that need no copy of it.
+fn check_dataset(ds: &Dataset) -> Result<()> {
     let src = ds.source.display();
     let n = ds.points.len();
     if n == 0 {
@@ -97,23 +135,41 @@ pub fn prepare(ds: &Dataset, opts: &PrepareOptions) -> Result<Prepared> {
     if let Some(c) = &ds.cells {
         check_cells(ds, c)?;
     }
+    Ok(())
+}
 
-    let bad: Vec<bool> = ds
-        .points
-        .iter()
-        .zip(&ds.values)
-        .map(|(p, v)| !v.is_finite() || p.iter().any(|c| !c.is_finite()))
-        .collect();
-    let dropped = bad.iter().filter(|&&b| b).count();
+/// The work of [`prepare`] on samples it owns: every step works in place, and what it allocates
+/// per point is only needed when samples are dropped.
+fn prepare_samples(
+    source: &Path,
+    grid: Option<&GridInfo>,
+    samples: Samples<'_>,
+    opts: &PrepareOptions,
+) -> Result<Prepared> {
+    let src = source.display();
+    let Samples {
+        mut points,
+        mut values,
+        cells,
+    } = samples;
+    let n = points.len();
+    let is_bad = |p: &[f32; 3], v: f32| !v.is_finite() || p.iter().any(|c| !c.is_finite());
+    let mut dropped = 0usize;
+    let mut first_index = None;
+    for (i, (p, &v)) in points.iter().zip(&values).enumerate() {
+        if is_bad(p, v) {
+            dropped += 1;
+            first_index.get_or_insert(i);
+        }
+    }
     let mut notes = Vec::new();
-    if dropped > 0 {
-        let first_index = bad.iter().position(|&b| b).unwrap_or(0);
+    if let Some(first_index) = first_index {
         if !opts.drop_nonfinite {
             return Err(Error::NonFinite {
                 count: dropped,
                 total: n,
                 first_index,
-                first_point: ds.points[first_index],
+                first_point: points[first_index],
             });
         }
         if dropped == n {
@@ -125,25 +181,46 @@ pub fn prepare(ds: &Dataset, opts: &PrepareOptions) -> Result<Prepared> {
             "dropped {dropped} of {n} NaN/Inf samples (first at index {first_index})"
         ));
     }
-    // Old index → new index of each kept sample.
-    let mut remap = vec![u32::MAX; n];
-    let mut kept_world = Vec::with_capacity(n - dropped);
-    let mut kept_values = Vec::with_capacity(n - dropped);
-    for i in 0..n {
-        if !bad[i] {
-            remap[i] = kept_world.len() as u32;
-            kept_world.push(ds.points[i]);
-            kept_values.push(ds.values[i]);
-        }
-    }
+    let bounds = finite_bounds(&points);
+    let complete_grid = grid.is_some() && dropped == 0;
+    // A complete grid's sphere is its box's: the corners, taken before anything moves.
+    let corners: Option<Vec<[f32; 3]>> = match grid {
+        Some(g) if complete_grid => Some(
+            grid_corner_indices(g.dims)
+                .into_iter()
+                .map(|i| points[i])
+                .collect(),
+        ),
+        _ => None,
+    };
 
-    let complete_grid = ds.grid.is_some() && dropped == 0;
-    let cells = match (&ds.grid, &ds.cells) {
+    // Old index → new index of each kept sample (u32::MAX: dropped), and the kept samples moved
+    // to the front, in order. Only needed when something is dropped.
+    let remap: Option<Vec<u32>> = (dropped > 0).then(|| {
+        let mut remap = vec![u32::MAX; n];
+        let mut kept = 0usize;
+        for i in 0..n {
+            if !is_bad(&points[i], values[i]) {
+                remap[i] = kept as u32;
+                points[kept] = points[i];
+                values[kept] = values[i];
+                kept += 1;
+            }
+        }
+        points.truncate(kept);
+        values.truncate(kept);
+        remap
+    });
+
+    let cells: Option<Cells> = match (grid, cells) {
         (Some(_), _) if complete_grid => None,
         (Some(g), _) => {
             let all = grid_hexahedra(g.dims);
             let total = all.len();
-            let c = filter_cells(&all, &remap);
+            let c = match &remap {
+                Some(remap) => filter_cells(&all, remap),
+                None => all,
+            };
             notes.push(format!(
                 "the grid lost {dropped} samples, so its box is no longer its domain: {} of \
                  {total} grid cells remain (as hexahedra) and the domain needs an SDF from their \
@@ -152,36 +229,34 @@ pub fn prepare(ds: &Dataset, opts: &PrepareOptions) -> Result<Prepared> {
             ));
             Some(c)
         }
-        (None, Some(cells)) => {
-            let c = filter_cells(cells, &remap);
-            if c.len() < cells.len() {
-                notes.push(format!(
-                    "{} of {} cells touched a dropped sample and were removed: the domain \
-                     shrinks there",
-                    cells.len() - c.len(),
-                    cells.len()
-                ));
+        (None, Some(cells)) => match &remap {
+            // Nothing dropped: the cells as they are (moved if owned).
+            None => Some(cells.into_owned()),
+            Some(remap) => {
+                let c = filter_cells(&cells, remap);
+                if c.len() < cells.len() {
+                    notes.push(format!(
+                        "{} of {} cells touched a dropped sample and were removed: the domain \
+                         shrinks there",
+                        cells.len() - c.len(),
+                        cells.len()
+                    ));
+                }
+                Some(c)
             }
-            Some(c)
-        }
+        },
         (None, None) => None,
     };
 
     // The sphere: a complete grid's box corners; otherwise every kept point.
-    let sphere_points: Vec<[f32; 3]> = match &ds.grid {
-        Some(g) if complete_grid => grid_corner_indices(g.dims)
-            .into_iter()
-            .map(|i| ds.points[i])
-            .collect(),
-        _ => kept_world.clone(),
-    };
-    let (centre, radius) = fitted_sphere(&sphere_points).ok_or_else(|| {
-        Error::BadInput(format!(
-            "{src}: all {} points coincide: the domain has no extent",
-            kept_world.len()
-        ))
-    })?;
-    let (vmin, vmax) = kept_values
+    let (centre, radius) =
+        fitted_sphere(corners.as_deref().unwrap_or(&points)).ok_or_else(|| {
+            Error::BadInput(format!(
+                "{src}: all {} points coincide: the domain has no extent",
+                points.len()
+            ))
+        })?;
+    let (vmin, vmax) = values
         .iter()
         .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &v| {
             (lo.min(v), hi.max(v))
@@ -195,14 +270,14 @@ pub fn prepare(ds: &Dataset, opts: &PrepareOptions) -> Result<Prepared> {
     norm.validate()?;
 
     let r = f64::from(radius);
-    let nv: Vec<f64> = kept_values
-        .iter()
-        .map(|&v| f64::from(norm.value(v)))
-        .collect();
-    let (delta_world, slope) = match (&ds.grid, &cells) {
-        (Some(g), _) => grid_delta_slope(g, &bad, &nv, &remap, r),
+    for v in &mut values {
+        *v = norm.value(*v);
+    }
+    // δ and L read the world positions and the normalised values.
+    let (delta_world, slope) = match (grid, &cells) {
+        (Some(g), _) => grid_delta_slope(g, remap.as_deref(), &values, r),
         (None, Some(c)) if !c.is_empty() => {
-            let (d, s, degenerate) = edge_delta_slope(c, &kept_world, &nv, r);
+            let (d, s, degenerate) = edge_delta_slope(c, &points, &values, r);
             if degenerate > 0 {
                 notes.push(format!(
                     "{degenerate} cell edge(s) have zero length (coincident points) and were \
@@ -212,7 +287,7 @@ pub fn prepare(ds: &Dataset, opts: &PrepareOptions) -> Result<Prepared> {
             (d, s)
         }
         _ => {
-            let (d, s, dup) = cloud_delta_slope(&kept_world, &nv, r);
+            let (d, s, dup) = cloud_delta_slope(&points, &values, r);
             if dup > 0 {
                 notes.push(format!(
                     "{dup} point(s) coincide with another point; coincident pairs were left out \
@@ -228,21 +303,34 @@ pub fn prepare(ds: &Dataset, opts: &PrepareOptions) -> Result<Prepared> {
         ))
     })?;
 
-    let points = kept_world
-        .iter()
-        .map(|&p| norm.to_normalised(p.into()).to_array())
-        .collect();
+    for p in &mut points {
+        *p = norm.to_normalised((*p).into()).to_array();
+    }
     Ok(Prepared {
         norm,
         step_delta: (delta_world / r) as f32,
         lipschitz: slope as f32,
         points,
-        values: nv.iter().map(|&v| v as f32).collect(),
+        values,
         dropped,
         complete_grid,
         cells,
+        bounds,
         notes,
     })
+}
+
+/// The box of the points with finite coordinates (`(+∞, −∞)` when there are none).
+fn finite_bounds(points: &[[f32; 3]]) -> ([f32; 3], [f32; 3]) {
+    let mut lo = [f32::INFINITY; 3];
+    let mut hi = [f32::NEG_INFINITY; 3];
+    for p in points.iter().filter(|p| p.iter().all(|v| v.is_finite())) {
+        for i in 0..3 {
+            lo[i] = lo[i].min(p[i]);
+            hi[i] = hi[i].max(p[i]);
+        }
+    }
+    (lo, hi)
 }
 
 fn check_grid(ds: &Dataset, g: &GridInfo) -> Result<()> {
@@ -392,24 +480,82 @@ fn kind_edges(kind: CellKind) -> &'static [[usize; 2]] {
     }
 }
 
-/// Every edge of every cell once, as (smaller, larger) point index.
-pub fn unique_edges(cells: &Cells) -> Vec<[u32; 2]> {
-    let mut keys: Vec<u64> = Vec::new();
-    for i in 0..cells.len() {
-        let nodes = cells.cell(i);
-        for &[a, b] in kind_edges(cells.kinds[i]) {
-            let (a, b) = (nodes[a], nodes[b]);
-            if a != b {
-                let (lo, hi) = if a < b { (a, b) } else { (b, a) };
-                keys.push((u64::from(lo) << 32) | u64::from(hi));
+/// Edge keys (8 bytes each) collected per pass of [`for_each_unique_edge`]: 16 MiB, whatever
+/// the size of the mesh.
+const EDGE_KEYS_PER_PASS: usize = 1 << 21;
+
+/// Calls `visit(lo, hi)` for every edge of every cell once, in increasing `(lo, hi)` order
+/// (`lo < hi`, point indices below `points`). Bounded memory: the edges are bucketed by their
+/// smaller point into ranges of points holding at most [`EDGE_KEYS_PER_PASS`] edge uses each
+/// (from a count per point), and each range is one pass over the cells, sorted and deduplicated.
+/// A mesh of ~6 tetrahedra per point has 36 edge uses per point, which collected at once would
+/// cost 288 bytes per point.
+fn for_each_unique_edge(cells: &Cells, points: usize, visit: impl FnMut(u32, u32)) {
+    unique_edges_in_passes(cells, points, EDGE_KEYS_PER_PASS, visit);
+}
+
+/// [`for_each_unique_edge`] with at most `per_pass` edge uses per pass (tests use tiny ones).
+fn unique_edges_in_passes(
+    cells: &Cells,
+    points: usize,
+    per_pass: usize,
+    mut visit: impl FnMut(u32, u32),
+) {
+    let for_each_use = |f: &mut dyn FnMut(u32, u32)| {
+        for i in 0..cells.len() {
+            let nodes = cells.cell(i);
+            for &[a, b] in kind_edges(cells.kinds[i]) {
+                let (a, b) = (nodes[a], nodes[b]);
+                if a != b {
+                    f(a.min(b), a.max(b));
+                }
             }
         }
+    };
+    let mut uses_from = vec![0u32; points];
+    let mut total = 0usize;
+    for_each_use(&mut |lo, _| {
+        uses_from[lo as usize] += 1;
+        total += 1;
+    });
+    let mut keys: Vec<u64> = Vec::with_capacity(total.min(per_pass));
+    let mut start = 0usize;
+    while start < points {
+        // The next range of smaller points whose edge uses fit one pass (at least one point).
+        let mut end = start;
+        let mut count = 0usize;
+        while end < points && (end == start || count + uses_from[end] as usize <= per_pass) {
+            count += uses_from[end] as usize;
+            end += 1;
+        }
+        if count > 0 {
+            keys.clear();
+            let (s, e) = (start as u32, end as u64);
+            for_each_use(&mut |lo, hi| {
+                if lo >= s && u64::from(lo) < e {
+                    keys.push((u64::from(lo) << 32) | u64::from(hi));
+                }
+            });
+            keys.sort_unstable();
+            keys.dedup();
+            for &k in &keys {
+                visit((k >> 32) as u32, k as u32);
+            }
+        }
+        start = end;
     }
-    keys.sort_unstable();
-    keys.dedup();
-    keys.into_iter()
-        .map(|k| [(k >> 32) as u32, k as u32])
-        .collect()
+}
+
+/// Every edge of every cell once, as (smaller, larger) point index, in increasing order.
+pub fn unique_edges(cells: &Cells) -> Vec<[u32; 2]> {
+    let points = cells
+        .connectivity
+        .iter()
+        .max()
+        .map_or(0, |&m| m as usize + 1);
+    let mut out = Vec::new();
+    for_each_unique_edge(cells, points, |a, b| out.push([a, b]));
+    out
 }
 
 /// The nearest-rank `p`-th percentile (the ⌈p/100 · n⌉-th smallest value); reorders `v`.
@@ -423,14 +569,74 @@ fn percentile(v: &mut [f64], p: f64) -> Option<f64> {
     Some(*x)
 }
 
-/// Grid δ (smallest spacing, world units) and L (normalised), skipping dropped samples.
-fn grid_delta_slope(
-    g: &GridInfo,
-    bad: &[bool],
-    nv: &[f64],
-    remap: &[u32],
-    r: f64,
-) -> (Option<f64>, f64) {
+/// [`percentile`] of a stream of values no longer than `most`, keeping only the
+/// ⌈p/100 · most⌉ smallest seen so far (a max-heap), so a percentile near 0 costs almost no
+/// memory. The same value as [`percentile`] of everything pushed.
+struct LowPercentile {
+    p: f64,
+    keep: usize,
+    seen: usize,
+    smallest: std::collections::BinaryHeap<TotalF64>,
+}
+
+/// An `f64` ordered by [`f64::total_cmp`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct TotalF64(f64);
+
+impl Eq for TotalF64 {}
+
+impl PartialOrd for TotalF64 {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl Ord for TotalF64 {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        self.0.total_cmp(&other.0)
+    }
+}
+
+impl LowPercentile {
+    fn new(p: f64, most: usize) -> Self {
+        let keep = (((p / 100.0) * most as f64).ceil() as usize).max(1);
+        Self {
+            p,
+            keep,
+            seen: 0,
+            smallest: std::collections::BinaryHeap::with_capacity(keep.min(1 << 20)),
+        }
+    }
+
+    fn push(&mut self, x: f64) {
+        self.seen += 1;
+        if self.smallest.len() < self.keep {
+            self.smallest.push(TotalF64(x));
+        } else if self
+            .smallest
+            .peek()
+            .is_some_and(|m| x.total_cmp(&m.0).is_lt())
+        {
+            self.smallest.pop();
+            self.smallest.push(TotalF64(x));
+        }
+    }
+
+    fn value(self) -> Option<f64> {
+        if self.seen == 0 {
+            return None;
+        }
+        let rank = ((self.p / 100.0) * self.seen as f64).ceil() as usize;
+        let idx = rank.clamp(1, self.seen) - 1;
+        let sorted = self.smallest.into_sorted_vec();
+        sorted.get(idx).map(|x| x.0)
+    }
+}
+
+/// Grid δ (smallest spacing, world units) and L (normalised), skipping dropped samples
+/// (`remap[i] == u32::MAX`; no remap: nothing was dropped). `nv` holds the normalised values
+/// of the kept samples.
+fn grid_delta_slope(g: &GridInfo, remap: Option<&[u32]>, nv: &[f32], r: f64) -> (Option<f64>, f64) {
     let [nx, ny, nz] = g.dims;
     let axes: Vec<usize> = (0..3).filter(|&a| g.dims[a] > 1).collect();
     let delta = axes
@@ -439,6 +645,10 @@ fn grid_delta_slope(
         .filter(|&h| h > 0.0)
         .min_by(f64::total_cmp);
     let stride = [1, nx, nx * ny];
+    let kept = |i: usize| match remap {
+        None => Some(i),
+        Some(m) => (m[i] != u32::MAX).then_some(m[i] as usize),
+    };
     let mut slope = 0.0f64;
     for &a in &axes {
         let h = g.spacing[a].abs() / r;
@@ -450,10 +660,10 @@ fn grid_delta_slope(
                 for i in 0..nx - usize::from(a == 0) {
                     let p = i + nx * (j + ny * k);
                     let q = p + stride[a];
-                    if bad[p] || bad[q] {
+                    let (Some(p), Some(q)) = (kept(p), kept(q)) else {
                         continue;
-                    }
-                    let dv = (nv[remap[p] as usize] - nv[remap[q] as usize]).abs();
+                    };
+                    let dv = (f64::from(nv[p]) - f64::from(nv[q])).abs();
                     slope = slope.max(dv / h);
                 }
             }
@@ -463,32 +673,33 @@ fn grid_delta_slope(
 }
 
 /// Unstructured δ (world units) and L (normalised) over unique cell edges; also the number of
-/// zero-length edges left out.
+/// zero-length edges left out. Bounded memory ([`for_each_unique_edge`], [`LowPercentile`]).
 fn edge_delta_slope(
     cells: &Cells,
     world: &[[f32; 3]],
-    nv: &[f64],
+    nv: &[f32],
     r: f64,
 ) -> (Option<f64>, f64, usize) {
-    let edges = unique_edges(cells);
-    let mut lengths = Vec::with_capacity(edges.len());
+    let uses: usize = cells.kinds.iter().map(|&k| kind_edges(k).len()).sum();
+    let mut lengths = LowPercentile::new(STEP_PERCENTILE, uses);
     let mut slope = 0.0f64;
     let mut degenerate = 0;
-    for [a, b] in edges {
+    for_each_unique_edge(cells, world.len(), |a, b| {
         let len = dist(world[a as usize], world[b as usize]);
         if len <= 0.0 {
             degenerate += 1;
-            continue;
+            return;
         }
         lengths.push(len);
-        slope = slope.max((nv[a as usize] - nv[b as usize]).abs() / (len / r));
-    }
-    (percentile(&mut lengths, STEP_PERCENTILE), slope, degenerate)
+        let dv = (f64::from(nv[a as usize]) - f64::from(nv[b as usize])).abs();
+        slope = slope.max(dv / (len / r));
+    });
+    (lengths.value(), slope, degenerate)
 }
 
 /// Point-cloud δ (world units: nearest-neighbour distances) and L (normalised: slopes to the
 /// [`CLOUD_NEIGHBOURS`] nearest points); also how many points coincide with another.
-fn cloud_delta_slope(world: &[[f32; 3]], nv: &[f64], r: f64) -> (Option<f64>, f64, usize) {
+fn cloud_delta_slope(world: &[[f32; 3]], nv: &[f32], r: f64) -> (Option<f64>, f64, usize) {
     let tree = RTree::bulk_load(
         world
             .iter()
@@ -514,7 +725,8 @@ fn cloud_delta_slope(world: &[[f32; 3]], nv: &[f64], r: f64) -> (Option<f64>, f6
                     continue;
                 }
                 nearest.get_or_insert(d);
-                slope = slope.max((nv[i] - nv[other.data]).abs() / (d / r));
+                let dv = (f64::from(nv[i]) - f64::from(nv[other.data])).abs();
+                slope = slope.max(dv / (d / r));
                 seen += 1;
                 if seen == CLOUD_NEIGHBOURS {
                     break;
@@ -674,48 +886,63 @@ pub fn bounding_sphere(points: &[[f32; 3]]) -> Option<([f64; 3], f64)> {
     if points.is_empty() || points.iter().flatten().any(|c| !c.is_finite()) {
         return None;
     }
-    let mut p: Vec<P> = points.iter().map(|q| q.map(f64::from)).collect();
-    // Duplicates add nothing but work to the nested loops.
-    let mut seen = HashMap::with_capacity(p.len());
-    p.retain(|q| seen.insert(q.map(f64::to_bits), ()).is_none());
+    // Duplicates add nothing but work to the nested loops: keep the first of each (bitwise)
+    // position, in order. Found by sorting indices rather than hashing, and kept as f32 (each
+    // is widened to f64 where it is used, exactly): 17 bytes per point rather than ~75.
+    let key = |i: u32| points[i as usize].map(f32::to_bits);
+    let mut order: Vec<u32> = (0..points.len() as u32).collect();
+    order.sort_unstable_by(|&a, &b| key(a).cmp(&key(b)).then(a.cmp(&b)));
+    let mut first = vec![false; points.len()];
+    for (n, &i) in order.iter().enumerate() {
+        first[i as usize] = n == 0 || key(order[n - 1]) != key(i);
+    }
+    drop(order);
+    let mut p: Vec<[f32; 3]> = points
+        .iter()
+        .zip(&first)
+        .filter_map(|(q, &f)| f.then_some(*q))
+        .collect();
+    drop(first);
     let mut rng = rand_pcg::Pcg64::seed_from_u64(0x6E69_665F_5765_6C7A);
     p.shuffle(&mut rng);
-    let (lo, hi) = p
-        .iter()
-        .fold(([f64::MAX; 3], [f64::MIN; 3]), |(lo, hi), q| {
-            (
-                std::array::from_fn(|k| lo[k].min(q[k])),
-                std::array::from_fn(|k| hi[k].max(q[k])),
-            )
-        });
+    let at = |i: usize| -> P { p[i].map(f64::from) };
+    let (lo, hi) = (0..p.len()).fold(([f64::MAX; 3], [f64::MIN; 3]), |(lo, hi), i| {
+        let q = at(i);
+        (
+            std::array::from_fn(|k| lo[k].min(q[k])),
+            std::array::from_fn(|k| hi[k].max(q[k])),
+        )
+    });
     let tol = 1e-10 * norm(sub(hi, lo)).max(f64::MIN_POSITIVE);
-    let mut b = Ball { c: p[0], r: 0.0 };
+    let mut b = Ball { c: at(0), r: 0.0 };
     for i in 1..p.len() {
-        if b.contains(p[i], tol) {
+        if b.contains(at(i), tol) {
             continue;
         }
         // p[i] is on the boundary of the ball of p[..=i].
-        b = Ball { c: p[i], r: 0.0 };
+        b = Ball { c: at(i), r: 0.0 };
         for j in 0..i {
-            if b.contains(p[j], tol) {
+            if b.contains(at(j), tol) {
                 continue;
             }
-            b = Ball::two(p[i], p[j]);
+            b = Ball::two(at(i), at(j));
             for k in 0..j {
-                if b.contains(p[k], tol) {
+                if b.contains(at(k), tol) {
                     continue;
                 }
-                b = Ball::three(p[i], p[j], p[k], tol);
+                b = Ball::three(at(i), at(j), at(k), tol);
                 for l in 0..k {
-                    if !b.contains(p[l], tol) {
-                        b = Ball::four(p[i], p[j], p[k], p[l], tol);
+                    if !b.contains(at(l), tol) {
+                        b = Ball::four(at(i), at(j), at(k), at(l), tol);
                     }
                 }
             }
         }
     }
     // Guarantee containment whatever the rounding did.
-    let r = p.iter().map(|&q| norm(sub(q, b.c))).fold(0.0, f64::max);
+    let r = (0..p.len())
+        .map(|i| norm(sub(at(i), b.c)))
+        .fold(0.0, f64::max);
     Some((b.c, r))
 }
 
@@ -984,6 +1211,31 @@ mod tests {
         close(p.lipschitz, 4.0 * r * 2.0 / 9.0, "L");
         assert!(!p.complete_grid);
         assert_eq!(p.cells.as_ref().unwrap().len(), 2);
+    }
+
+    #[test]
+    fn edges_found_in_many_small_passes_are_the_same() {
+        let cells = grid_hexahedra([5, 4, 3]);
+        let all = unique_edges(&cells);
+        for per_pass in [1, 7, 50] {
+            let mut got = Vec::new();
+            unique_edges_in_passes(&cells, 60, per_pass, |a, b| got.push([a, b]));
+            assert_eq!(got, all, "{per_pass} per pass");
+        }
+    }
+
+    #[test]
+    fn the_streamed_percentile_is_the_percentile() {
+        let mut r = rng(5);
+        for n in [1usize, 2, 999, 1000, 1001, 25_000] {
+            let mut v: Vec<f64> = (0..n).map(|_| r.random_range(0.0..10.0)).collect();
+            // Ties, as a regular mesh has.
+            v.iter_mut().step_by(3).for_each(|x| *x = x.floor());
+            let mut s = LowPercentile::new(STEP_PERCENTILE, n + n / 3);
+            v.iter().for_each(|&x| s.push(x));
+            assert_eq!(s.value(), percentile(&mut v, STEP_PERCENTILE), "n = {n}");
+        }
+        assert_eq!(LowPercentile::new(STEP_PERCENTILE, 10).value(), None);
     }
 
     #[test]

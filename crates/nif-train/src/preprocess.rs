@@ -261,6 +261,14 @@ fn prepare_samples(
         .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &v| {
             (lo.min(v), hi.max(v))
         });
+    // Normalising computes 2 (v − vmin) in f32: a range wider than half of f32's would make
+    // values infinite (found by the fuzzer: values near ±1.7·10³⁸).
+    if !(2.0 * (vmax - vmin)).is_finite() {
+        return Err(Error::BadInput(format!(
+            "{src}: the values span {vmin:e} … {vmax:e}, too wide a range to normalise in single \
+             precision (rescale the field)"
+        )));
+    }
     let norm = Normalisation {
         centre,
         radius,
@@ -1275,6 +1283,25 @@ mod tests {
                 .lipschitz,
             0.0
         );
+    }
+
+    /// From fuzzing (`fuzz/regressions/vtk_legacy/crash-79e6…`): values near −1.7·10³⁸ and
+    /// +5.9·10³² normalised to ±∞ and made L infinite.
+    #[test]
+    fn a_value_range_too_wide_for_f32_is_refused() {
+        let mut ds = grid([4, 2, 2], [1.0; 3], |p| p[0] + p[2]);
+        ds.values[0] = -1.701_411_8e38;
+        ds.values[5] = 5.938_732_2e32;
+        match prepare(&ds, &PrepareOptions::default()) {
+            Err(Error::BadInput(m)) => assert!(m.contains("too wide a range"), "{m}"),
+            other => panic!("expected BadInput, got {other:?}"),
+        }
+        // A range just under half of f32's still normalises.
+        ds.values[0] = -0.8e38;
+        ds.values[5] = 0.8e38;
+        let p = prepare(&ds, &PrepareOptions::default()).unwrap();
+        assert!(p.lipschitz.is_finite());
+        assert!(p.values.iter().all(|v| (-1.0..=1.0).contains(v)));
     }
 
     #[test]

@@ -16,6 +16,15 @@ use nif_train::boundary::{extract_boundary, surface_report};
 use nif_train::preprocess::{PrepareOptions, prepare};
 use nif_train::readers::{RawType, ReadOptions, read_bytes, read_obj_bytes};
 
+/// Lets panics that nif catches (vtkio's and npyz's, turned into parse errors) pass under
+/// libFuzzer, whose panic hook aborts on every panic, caught or not: a panic that escapes still
+/// aborts, through libfuzzer-sys's own `catch_unwind`. Each fuzz target calls this first; the
+/// stable replay (`tests/fuzz_corpus.rs`) needs nothing of the kind.
+pub fn let_caught_panics_pass() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| std::panic::set_hook(Box::new(|_| {})));
+}
+
 /// Datasets up to this many points also go through `prepare` and boundary extraction (larger
 /// ones, which a compressed array can declare in a few bytes, would only slow the fuzzer down).
 pub const DEEP_CHECK_POINTS: usize = 4096;

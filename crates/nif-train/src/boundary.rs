@@ -125,37 +125,27 @@ fn boundary_faces(cells: &Cells, points: usize, per_pass: usize) -> Result<Vec<F
     let mut overused: Option<(FaceUse, FaceUse)> = None;
     let total: usize = uses_from.iter().map(|&c| c as usize).sum();
     let mut pass: Vec<(FaceKey, FaceUse)> = Vec::with_capacity(total.min(per_pass));
-    let mut start = 0usize;
-    while start < points {
-        let mut end = start;
-        let mut count = 0usize;
-        while end < points && (end == start || count + uses_from[end] as usize <= per_pass) {
-            count += uses_from[end] as usize;
-            end += 1;
-        }
-        if count > 0 {
-            pass.clear();
-            let (s, e) = (start as u64, end as u64);
-            for_each_face(cells, &mut |key, u| {
-                if (s..e).contains(&u64::from(key[0])) {
-                    pass.push((*key, u));
-                }
-            });
-            pass.sort_unstable();
-            for group in pass.chunk_by(|a, b| a.0 == b.0) {
-                match group {
-                    [(_, only)] => owners.push(*only),
-                    [_, _] => {}
-                    [(_, first), _, (_, third), ..] => {
-                        if overused.is_none_or(|(_, t)| *third < t) {
-                            overused = Some((*first, *third));
-                        }
+    for (start, end) in crate::preprocess::pass_ranges(&uses_from, per_pass) {
+        pass.clear();
+        let (s, e) = (start as u64, end as u64);
+        for_each_face(cells, &mut |key, u| {
+            if (s..e).contains(&u64::from(key[0])) {
+                pass.push((*key, u));
+            }
+        });
+        pass.sort_unstable();
+        for group in pass.chunk_by(|a, b| a.0 == b.0) {
+            match group {
+                [(_, only)] => owners.push(*only),
+                [_, _] => {}
+                [(_, first), _, (_, third), ..] => {
+                    if overused.is_none_or(|(_, t)| *third < t) {
+                        overused = Some((*first, *third));
                     }
-                    [] => {}
                 }
+                [] => {}
             }
         }
-        start = end;
     }
     if let Some((first, third)) = overused {
         let ci = use_cell(third);

@@ -527,31 +527,42 @@ fn unique_edges_in_passes(
         total += 1;
     });
     let mut keys: Vec<u64> = Vec::with_capacity(total.min(per_pass));
+    for (start, end) in pass_ranges(&uses_from, per_pass) {
+        keys.clear();
+        let (s, e) = (start as u32, end as u64);
+        for_each_use(&mut |lo, hi| {
+            if lo >= s && u64::from(lo) < e {
+                keys.push((u64::from(lo) << 32) | u64::from(hi));
+            }
+        });
+        keys.sort_unstable();
+        keys.dedup();
+        for &k in &keys {
+            visit((k >> 32) as u32, k as u32);
+        }
+    }
+}
+
+/// The ranges `start..end` of points into which a bounded-memory pass over the cells splits
+/// them: consecutive points whose `uses` (per point) sum to at most `per_pass`, a range holding
+/// at least one point; ranges with no uses are left out. Shared by the unique-edge and the
+/// boundary-face passes.
+pub(crate) fn pass_ranges(uses: &[u32], per_pass: usize) -> Vec<(usize, usize)> {
+    let mut ranges = Vec::new();
     let mut start = 0usize;
-    while start < points {
-        // The next range of smaller points whose edge uses fit one pass (at least one point).
+    while start < uses.len() {
         let mut end = start;
         let mut count = 0usize;
-        while end < points && (end == start || count + uses_from[end] as usize <= per_pass) {
-            count += uses_from[end] as usize;
+        while end < uses.len() && (end == start || count + uses[end] as usize <= per_pass) {
+            count += uses[end] as usize;
             end += 1;
         }
         if count > 0 {
-            keys.clear();
-            let (s, e) = (start as u32, end as u64);
-            for_each_use(&mut |lo, hi| {
-                if lo >= s && u64::from(lo) < e {
-                    keys.push((u64::from(lo) << 32) | u64::from(hi));
-                }
-            });
-            keys.sort_unstable();
-            keys.dedup();
-            for &k in &keys {
-                visit((k >> 32) as u32, k as u32);
-            }
+            ranges.push((start, end));
         }
         start = end;
     }
+    ranges
 }
 
 /// Every edge of every cell once, as (smaller, larger) point index, in increasing order.

@@ -70,9 +70,10 @@ pub trait Renderer {
         camera: &Camera,
         settings: &RenderSettings,
     ) -> Result<Frame>;
-    /// The measured FMA peak of the device this renderer runs on, in GFLOP/s (a fused
-    /// multiply-add counts two), measured on first call and cached; `None` where it is not
-    /// measured.
+    /// The device's measured peak in GFLOP/s (a fused multiply-add counts two): a short FMA
+    /// loop on the threads or the adapter the renderer uses, measured on the first call and
+    /// cached; the reference of `nif bench`'s fraction of peak. `None` where the backend does
+    /// not measure it.
     fn peak_gflops(&mut self) -> Option<f64> {
         None
     }

@@ -23,12 +23,13 @@
 mod backprop;
 mod checkpoint;
 mod domain;
-mod gemm;
 mod metrics;
 pub mod quantise;
 pub mod search;
-mod simd;
 mod value;
+
+// The kernels live in `nif-kernels`, shared with inference; the submodules name them as before.
+use nif_kernels::{gemm, simd};
 
 #[cfg(test)]
 mod tests;

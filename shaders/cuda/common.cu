@@ -42,11 +42,13 @@ struct Params {
     unsigned band_start;
     unsigned band_rows;
     unsigned shade_hits;
-    unsigned pad0;
+    // The WGSL march kernel's pixel pool slot and loop budget (march.wgsl); march.cu runs one
+    // pixel per thread and reads none of pool_slot, ray_budget, ray_iterations.
+    unsigned pool_slot;
     unsigned fine_width;
     unsigned fine_height;
-    unsigned pad1;
-    unsigned pad2;
+    unsigned ray_budget;
+    unsigned ray_iterations;
 };
 
 // +∞ and −∞ (as the WGSL reads them from `P`: the same numbers).

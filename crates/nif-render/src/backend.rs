@@ -32,7 +32,8 @@ impl BackendKind {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
 pub enum BackendChoice {
     /// CUDA when compiled in and a device starts, else a GPU through wgpu when there is a
-    /// hardware one, else the CPU.
+    /// hardware one, else whichever of a software adapter and the CPU renders a probe frame
+    /// faster (the CPU when there is no adapter).
     #[default]
     Auto,
     /// This backend and no other.
@@ -69,9 +70,10 @@ pub trait Renderer {
         camera: &Camera,
         settings: &RenderSettings,
     ) -> Result<Frame>;
-    /// The device's measured peak in GFLOP/s (a short fused multiply-add loop on the threads or
-    /// the adapter the renderer uses), the reference of `nif bench`'s fraction of peak; `None`
-    /// where the backend does not measure it.
+    /// The device's measured peak in GFLOP/s (a fused multiply-add counts two): a short FMA
+    /// loop on the threads or the adapter the renderer uses, measured on the first call and
+    /// cached; the reference of `nif bench`'s fraction of peak. `None` where the backend does
+    /// not measure it.
     fn peak_gflops(&mut self) -> Option<f64> {
         None
     }
@@ -138,24 +140,16 @@ pub fn create_renderer(choice: BackendChoice) -> Result<ChosenRenderer> {
                 Err(e) => Some(format!("; not cuda: {e}")),
             };
             let cpu = || Box::new(crate::cpu::CpuRenderer::new());
-            // On a machine without a GPU the only adapter is a software rasteriser (lavapipe):
-            // measured slower than the CPU backend on neural scenes (BENCHMARKS.md), so `auto`
-            // takes the CPU there; `--backend wgpu` still forces it.
+            // A hardware adapter wins. A software rasteriser (lavapipe) runs on the same cores
+            // as the CPU backend, so which is faster is measured: both render the same probe
+            // frame (`gpu::probe`) and the faster is kept.
             let (renderer, note): (Box<dyn Renderer>, String) =
                 match crate::gpu::WgpuRenderer::new() {
                     Ok(r) if !r.is_software() => {
                         let note = format!("auto: wgpu backend on {}", r.device());
                         (Box::new(r), note)
                     }
-                    Ok(r) => (
-                        cpu(),
-                        format!(
-                            "auto: cpu backend; the only GPU adapter, {}, is a software \
-                             rasteriser, slower than the CPU backend (use --backend wgpu to \
-                             force it)",
-                            r.device()
-                        ),
-                    ),
+                    Ok(r) => crate::gpu::probe::software_or_cpu(r, crate::cpu::CpuRenderer::new()),
                     Err(Error::NoAdapter(why)) => {
                         (cpu(), format!("auto: cpu backend; no GPU adapter ({why})"))
                     }

@@ -69,6 +69,8 @@ static_assert(sizeof(Params) == 160, "Params must match GpuParams");
 static_assert(offsetof(Params, forward) == 48 && offsetof(Params, iso) == 60, "Params");
 static_assert(offsetof(Params, max_steps) == 96 && offsetof(Params, pass_width) == 112, "Params");
 static_assert(offsetof(Params, band_start) == 128 && offsetof(Params, fine_width) == 144, "P");
+static_assert(offsetof(Params, pool_slot) == 140 && offsetof(Params, ray_budget) == 152, "P");
+static_assert(offsetof(Params, ray_iterations) == 156, "Params must match GpuParams");
 template <size_t N> static void set_w(float (&dst)[N], const float* src, size_t n) {
     std::memcpy(dst, src, sizeof(float) * (n < N ? n : N));
 }

@@ -12,7 +12,7 @@ mod parity;
 use std::io::Write as _;
 use std::sync::Mutex;
 
-use nif_core::{AnalyticSdf, Camera, DomainSdf, Scene};
+use nif_core::{Camera, DomainSdf, Scene};
 use nif_render::cuda::{CudaOptions, CudaRenderer};
 use nif_render::gpu::codegen::NetLayout;
 use nif_render::{

@@ -102,10 +102,10 @@ fn batch_source(shapes: &[ShaderShape]) -> String {
 fn compile_batch(nvrtc: &Nvrtc, shapes: &[ShaderShape], arch: &str) -> Result<usize, String> {
     match nvrtc.compile_ptx(&batch_source(shapes), arch, "a batch of shapes") {
         Ok(ptx) => {
-            for k in 0..shapes.len() {
+            for (k, shape) in shapes.iter().enumerate() {
                 for kernel in ["march", "upscale_min_pool"] {
                     if !ptx.contains(&format!(".entry {kernel}_{k}(")) {
-                        return Err(format!("{}: no {kernel} kernel", shapes[k]));
+                        return Err(format!("{shape}: no {kernel} kernel"));
                     }
                 }
             }

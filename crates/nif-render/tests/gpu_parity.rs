@@ -73,34 +73,63 @@ fn the_octahedron_net_is_the_octahedron() {
     }
 }
 
-/// The looped layout with its weights in a storage buffer computes what the unrolled one with
-/// uniform weights does.
+/// Every way of writing the networks computes what the unrolled one with uniform weights does:
+/// looped over a storage or a uniform buffer, and either layout with its weights baked into the
+/// code ([`WgpuOptions::bake_weights`]); each is also held to the CPU.
 #[test]
-fn looped_networks_match_unrolled_ones() {
+fn looped_and_baked_networks_match_unrolled_ones() {
     let _turn = DEVICE
         .lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner);
     let scene = net_scene(value_net(2, 8, 2, 21), DomainSdf::Net(octahedron_net(22)));
     let Some(mut unrolled) = gpu(WgpuOptions {
         net_layout: NetLayout::Unrolled,
+        bake_weights: Some(false),
         ..Default::default()
     }) else {
-        return;
-    };
-    let looped_storage = WgpuOptions {
-        net_layout: NetLayout::Looped,
-        force_storage_weights: true,
-        ..Default::default()
-    };
-    let Some(mut looped) = gpu(looped_storage) else {
         return;
     };
     let cam = Camera::orbit(40.0, 30.0, 3.0, 64, 64);
     let s = RenderSettings::mode(MarchMode::Combined);
     let a = unrolled.render(&scene, &cam, &s).expect("unrolled");
-    let b = looped.render(&scene, &cam, &s).expect("looped");
     assert!(a.stats.hits > 100, "{} hits", a.stats.hits);
-    compare(&a, &b).unwrap_or_else(|e| panic!("looped vs unrolled: {e}"));
+    let want = CpuRenderer::new().render(&scene, &cam, &s).expect("cpu");
+    compare(&want, &a).unwrap_or_else(|e| panic!("unrolled vs cpu: {e}"));
+    for (net_layout, force_storage_weights, bake) in [
+        (NetLayout::Looped, true, false),
+        (NetLayout::Looped, false, false),
+        (NetLayout::Looped, true, true),
+        (NetLayout::Unrolled, false, true),
+    ] {
+        let options = WgpuOptions {
+            net_layout,
+            force_storage_weights,
+            bake_weights: Some(bake),
+            ..Default::default()
+        };
+        let what = format!("{net_layout:?}, storage {force_storage_weights}, baked {bake}");
+        let Some(mut other) = gpu(options) else {
+            return;
+        };
+        let b = other.render(&scene, &cam, &s).expect("render");
+        compare(&a, &b).unwrap_or_else(|e| panic!("{what} vs unrolled: {e}"));
+        compare(&want, &b).unwrap_or_else(|e| panic!("{what} vs cpu: {e}"));
+    }
+}
+
+/// The device's FMA peak is measured once, positive and finite, and cached.
+#[test]
+fn the_peak_is_measured_and_cached() {
+    let _turn = DEVICE
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let Some(mut gpu) = gpu(WgpuOptions::default()) else {
+        return;
+    };
+    let p = gpu.peak_gflops().expect("the peak kernel runs");
+    assert!(p.is_finite() && p > 0.0, "peak {p} GFLOP/s");
+    assert_eq!(gpu.peak_gflops(), Some(p), "the peak is cached");
+    eprintln!("peak {p:.1} GFLOP/s on {}", gpu.device());
 }
 
 /// Banded dispatches (a tiny step budget per dispatch) give the very same frame as one dispatch
@@ -228,9 +257,9 @@ fn bad_inputs_are_refused_before_the_device() {
     );
 }
 
-/// `auto` takes CUDA when it starts, else a hardware adapter, and the CPU when there is none or
-/// only a software one (measured slower than the CPU backend); `wgpu` takes whatever adapter there
-/// is.
+/// `auto` takes CUDA when it starts, else a hardware adapter, the CPU when there is none, and
+/// with only a software one whichever renders the probe frame faster (the reason gives both
+/// times); `wgpu` takes whatever adapter there is.
 #[test]
 fn auto_and_wgpu_choices() {
     use nif_render::{BackendChoice, BackendKind, create_renderer};
@@ -239,6 +268,7 @@ fn auto_and_wgpu_choices() {
         .unwrap_or_else(std::sync::PoisonError::into_inner);
     let auto = create_renderer(BackendChoice::Auto).expect("auto never fails");
     let note = &auto.reason;
+    eprintln!("{note}");
     assert_eq!(auto.backend, auto.renderer.kind(), "{note}");
     // CUDA comes first where it is compiled in and starts (`cuda_parity.rs` tests that choice).
     if nif_render::CudaRenderer::new().is_ok() {
@@ -247,8 +277,16 @@ fn auto_and_wgpu_choices() {
     }
     match WgpuRenderer::new() {
         Ok(gpu) if gpu.is_software() => {
-            assert_eq!(auto.backend, BackendKind::Cpu, "{note}");
-            assert!(note.contains("software"), "{note}");
+            assert!(
+                note.contains("software") && note.contains("probe frame"),
+                "{note}"
+            );
+            assert!(note.contains(" ms against "), "{note}");
+            let winner = match auto.backend {
+                BackendKind::Cpu => "auto: cpu backend, measured faster",
+                _ => "auto: wgpu backend on",
+            };
+            assert!(note.starts_with(winner), "{note}");
         }
         Ok(_) => assert_eq!(auto.backend, BackendKind::Wgpu, "{note}"),
         Err(_) => assert_eq!(auto.backend, BackendKind::Cpu, "{note}"),

@@ -17,9 +17,17 @@
 //!
 //! The march kernel is generated per scene shape ([`codegen`]): networks become unrolled
 //! straight-line WGSL (or loops, for wide nets), weights live in a uniform buffer (a storage
-//! buffer when they do not fit). Pipelines
-//! are cached by [`codegen::ShaderShape`]; buffers are reused across frames and grown when a frame
-//! needs more; weights are re-uploaded only when they change.
+//! buffer when they do not fit), or, on a software adapter, are written into the code as
+//! literals ([`WgpuOptions::bake_weights`]). Pipelines are cached by [`codegen::ShaderShape`]
+//! (and by the weights' bits when they are baked in); buffers are reused across frames and grown
+//! when a frame needs more; weights are re-uploaded only when they change.
+//!
+//! Its lanes stay full: an invocation is not one pixel but takes pixels from its dispatch's pool
+//! (an atomic counter) until the band is done, so a SIMD vector's lanes are refilled as their
+//! rays end instead of idling, masked but still paying for the network, until the slowest ray of
+//! the vector ends (`shaders/march.wgsl`). Each dispatch has only enough workgroups to fill the
+//! device ([`SOFTWARE_MARCH_GROUPS_PER_THREAD`], [`HARDWARE_MARCH_GROUPS`]), and on lavapipe
+//! enough that no invocation runs past its limit on loop iterations.
 //!
 //! The adapter comes from the environment: `WGPU_BACKEND` (e.g. `vulkan`), `WGPU_ADAPTER_NAME`
 //! (a substring of the adapter's name, e.g. `llvmpipe`), `WGPU_POWER_PREF`; [`WgpuOptions`]
@@ -36,6 +44,8 @@
 //! - `readback`: waiting for the device and mapping buffers back, with timeouts.
 //! - `texture`: frames rendered into a caller's texture (`render_to_texture`), counted on the
 //!   device; `present`: its kernels. `layout`: the uniform structs the WGSL shares.
+//! - `peak`: the device's measured FMA rate ([`Renderer::peak_gflops`]), from the generated
+//!   kernel of `codegen::peak` and `shaders/peak.wgsl`.
 //!
 //! ## Where it differs from the CPU, and why
 //!
@@ -63,9 +73,17 @@
 //! - Wide nets: naga's own WGSL front end is quadratic in a function's size (35 s for one
 //!   1.3 MB function); the generator splits unrolled layers into functions of ≤ 1024
 //!   multiply-adds, and 7 MB of WGSL (width 128, 8 blocks) then validates in ~5 s.
-//! - lavapipe vs the CPU backend (2 busy cores): the tangle is about even (×0.75–1.4 frame time
-//!   by mode and size); neural scenes run 2–4× slower on lavapipe, which is why `auto` prefers
-//!   the CPU backend when the only adapter is a software one.
+//! - Step 7, persistent lanes and baked weights: on lavapipe (2 busy cores) the hydrogen γ 50
+//!   network (4,985 parameters) went from 0.5 to ~4 GFLOP/s in `combined` frames, and its
+//!   first frame (the LLVM build of the baked, unrolled kernel) takes ~6 s; BENCHMARKS.md,
+//!   "Step 7 — WGSL", has the table (`bench/wgpu_lanes.sh`). The old kernel, hydrogen's network
+//!   looped, counted fewer queries than the CPU (21.9 against 24.4 per pixel at 256²), as
+//!   lavapipe's loop limit cutting its rays short would; now the counts are the CPU's, and the
+//!   budget of `plan::WgpuRenderer::march_budget` keeps every ray within the limit.
+//! - lavapipe vs the CPU backend (2 busy cores, before step 7): the tangle was about even
+//!   (×0.75–1.4 frame time by mode and size), neural scenes 2–4× slower on lavapipe. Both
+//!   backends change, so `auto` does not guess: with only a software adapter it renders a small
+//!   probe frame on each and keeps the faster (`probe`).
 //!
 //! [`LodCascade`]: crate::cascade::LodCascade
 //! [`LodCascade::hand_down`]: crate::cascade::LodCascade::hand_down
@@ -74,8 +92,10 @@
 pub mod codegen;
 mod device;
 pub(crate) mod layout;
+mod peak;
 mod plan;
 mod present;
+pub(crate) mod probe;
 mod readback;
 mod resources;
 mod texture;
@@ -90,13 +110,24 @@ use crate::frame::{Frame, FrameStats};
 use crate::settings::RenderSettings;
 use crate::{BackendKind, Error, Renderer, Result};
 
-use codegen::{NetLayout, ShaderShape};
+use codegen::NetLayout;
 use device::DeviceHealth;
 use layout::RECORD_BYTES;
-use resources::{Binding, Buffers};
+use resources::{Binding, Buffers, MarchKey};
 
+#[doc(hidden)]
+pub use probe::cube_net_scene;
 pub use readback::read_texture;
 pub use texture::{Picture, TEXTURE_FORMAT, TEXTURE_USAGES, TextureFrame, create_texture};
+
+/// March workgroups per CPU thread on a software adapter: lavapipe runs a workgroup's
+/// invocations on one thread, 8 lanes at a time, so a few workgroups a thread keep every thread
+/// busy to the end of the pool while workgroups beyond them find it empty.
+pub const SOFTWARE_MARCH_GROUPS_PER_THREAD: u32 = 4;
+
+/// March workgroups at most on a hardware adapter: 262 k invocations, more than any GPU holds
+/// at once, so none idles for want of pixels.
+pub const HARDWARE_MARCH_GROUPS: u32 = 4096;
 
 /// Knobs of the wgpu backend.
 #[derive(Clone, Debug, PartialEq)]
@@ -111,6 +142,11 @@ pub struct WgpuOptions {
     /// Read the scene's numbers from a storage buffer even when they fit in a uniform one
     /// (tests of the storage path; slower on lavapipe).
     pub force_storage_weights: bool,
+    /// Bake the scene's numbers into the march kernel as constants (one pipeline per set of
+    /// weights, [`codegen::ShaderShape::march_wgsl_with`]) instead of reading them from a
+    /// buffer. `None`: on a software adapter, where it measured faster to build and to run
+    /// (module docs); a hardware adapter's choice is not measured yet and stays the buffer.
+    pub bake_weights: Option<bool>,
     /// Upper bound on ray steps one march dispatch may take (rows × width × max steps): long
     /// frames are split into row bands under it, so no dispatch trips a driver watchdog.
     pub max_steps_per_dispatch: u64,
@@ -125,6 +161,7 @@ impl Default for WgpuOptions {
             adapter_name: None,
             net_layout: NetLayout::Auto,
             force_storage_weights: false,
+            bake_weights: None,
             max_steps_per_dispatch: 1 << 26,
             timeout: Duration::from_secs(120),
         }
@@ -143,8 +180,14 @@ pub struct WgpuRenderer {
     poisoned: Option<String>,
     /// Per [`codegen::WeightBinding`], in `resources::binding_index` order.
     bindings: [Binding; 2],
-    marchers: HashMap<ShaderShape, wgpu::ComputePipeline>,
+    marchers: HashMap<MarchKey, wgpu::ComputePipeline>,
     slot_stride: u64,
+    /// Workgroups of one march dispatch at most (see `plan::WgpuRenderer::march_groups`).
+    max_march_groups: u32,
+    /// A march pipeline was built and no frame has finished since (`WgpuRenderer::wait_limit`).
+    building: bool,
+    /// The measured peak, once measured (`None` inside: the measurement failed).
+    peak: Option<Option<f64>>,
     buffers: Option<Buffers>,
     /// What the parameter buffer holds now.
     uploaded: Vec<f32>,
@@ -185,6 +228,13 @@ impl Renderer for WgpuRenderer {
         &self.name
     }
 
+    fn peak_gflops(&mut self) -> Option<f64> {
+        if self.peak.is_none() {
+            self.peak = Some(self.measure_peak().ok());
+        }
+        self.peak.flatten()
+    }
+
     fn render(
         &mut self,
         scene: &Scene,
@@ -206,7 +256,7 @@ impl Renderer for WgpuRenderer {
         let total = fp.cascade.total_pixels();
         let bytes = total * RECORD_BYTES;
         encoder.copy_buffer_to_buffer(&bufs.records, 0, &bufs.staging, 0, bytes);
-        let index = self.submit_checked(scope, encoder, &fp.shape)?;
+        let index = self.submit_checked(scope, encoder, &fp.key.shape)?;
         let staging = bufs.staging.clone();
         self.uploaded = fp.weights.clone();
 

@@ -144,13 +144,17 @@ impl Dialect for Cuda {
     fn relu(&self, x: &str) -> String {
         format!("fmaxf({x}, 0.0f)")
     }
+
+    fn fma(&self, a: &str, b: &str, c: &str) -> String {
+        format!("fmaf({a}, {b}, {c})")
+    }
 }
 
 impl ShaderShape {
     /// The generated part of the CUDA translation unit: `Arr`, the `W` symbol and `w(i)`, and
     /// `scene_value` / `scene_sdf` with everything they call.
     pub fn scene_cuda(&self) -> String {
-        self.scene_source(&Cuda)
+        self.scene_source(&Cuda, None)
     }
 
     /// The whole CUDA translation unit of this shape: common.cu, the generated scene,

@@ -4,9 +4,13 @@
 //! the CUDA backend submits ([`CudaFramePlan`]), and its frames held to the CPU reference.
 //!
 //! - With `NIF_EXACT_SINE` (the CPU's `sinf`) and no contracted multiply-adds, the kernels must
-//!   compute exactly what the CPU computes: every pixel's colour, depth, hit, steps and queries.
-//!   That checks the ports line by line (march, shading, the hand-down, the camera) and the
-//!   generated networks' weight offsets and summation order.
+//!   compute exactly what the CPU computes on the analytic scenes: every pixel's colour, depth,
+//!   hit, steps and queries. That checks the ports line by line (march, shading, the hand-down,
+//!   the camera). Scenes with a network are held to the GPU parity tolerances there: since
+//!   step 7 the CPU evaluates networks with fused multiply-adds (`nif-kernels`' panel kernel), a
+//!   polynomial sine and the double-angle Fourier recurrence, while the generated kernels sum
+//!   `b + w·x + …` unfused and call `sinf`, so a network value may differ in its last bit (a
+//!   depth by an ulp; measured on `value_net_in_the_cube`).
 //! - With the fast sine (range reduction, then `sinf` standing in for `__sinf`) the frames must
 //!   pass the GPU parity tolerances (`parity/mod.rs`), and the reduction's error is measured.
 //! - `struct Params` has `GpuParams`' size and offsets (static assertions in the shim).
@@ -19,7 +23,7 @@ use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use nif_core::{Camera, Scene};
+use nif_core::{Camera, DomainSdf, Scene, ValueField};
 use nif_render::cpu::CpuRenderer;
 use nif_render::cuda::{CudaFramePlan, CudaOptions, Kernel};
 use nif_render::gpu::codegen::{NetLayout, ShaderShape};
@@ -246,7 +250,7 @@ fn scenes() -> Vec<(&'static str, Scene)> {
 }
 
 /// Every scene, every mode, two cameras: `check(cpu, host, what)` on each pair of frames.
-fn each_frame(exact_sine: bool, layout: NetLayout, check: impl Fn(&Frame, &Frame, &str)) {
+fn each_frame(exact_sine: bool, layout: NetLayout, check: impl Fn(&Scene, &Frame, &Frame, &str)) {
     let Some(gxx) = gxx() else {
         return;
     };
@@ -265,6 +269,7 @@ fn each_frame(exact_sine: bool, layout: NetLayout, check: impl Fn(&Frame, &Frame
                 let host = kernels.render(&plan, camera);
                 let want = cpu.render(&scene, camera, &settings).expect("cpu");
                 check(
+                    &scene,
                     &want,
                     &host,
                     &format!("{name}, camera {c}, {}", mode.name()),
@@ -272,6 +277,18 @@ fn each_frame(exact_sine: bool, layout: NetLayout, check: impl Fn(&Frame, &Frame
             }
         }
     }
+}
+
+/// Whether `scene` evaluates a network (whose arithmetic the CPU and the kernels do not share).
+fn has_network(scene: &Scene) -> bool {
+    matches!(scene.value, ValueField::Net(_)) || matches!(scene.domain, DomainSdf::Net(_))
+}
+
+#[test]
+fn the_exact_comparison_covers_analytic_and_network_scenes() {
+    let scenes = scenes();
+    assert!(scenes.iter().any(|(_, s)| has_network(s)));
+    assert!(scenes.iter().filter(|(_, s)| !has_network(s)).count() >= 2);
 }
 
 /// The first pixel where two frames differ in anything the contract returns.
@@ -306,10 +323,12 @@ fn first_difference(a: &Frame, b: &Frame) -> Option<String> {
 }
 
 #[test]
-fn with_the_cpus_sine_the_kernels_compute_exactly_what_the_cpu_does() {
+fn with_the_cpus_sine_analytic_scenes_are_exactly_the_cpus() {
     for layout in [NetLayout::Unrolled, NetLayout::Looped] {
-        each_frame(true, layout, |cpu, host, what| {
-            if let Some(d) = first_difference(cpu, host) {
+        each_frame(true, layout, |scene, cpu, host, what| {
+            if has_network(scene) {
+                compare(cpu, host).unwrap_or_else(|e| panic!("{what} ({layout:?}): {e}"));
+            } else if let Some(d) = first_difference(cpu, host) {
                 panic!("{what} ({layout:?}): {d}");
             }
         });
@@ -318,7 +337,7 @@ fn with_the_cpus_sine_the_kernels_compute_exactly_what_the_cpu_does() {
 
 #[test]
 fn with_the_fast_sine_the_kernels_pass_the_gpu_tolerances() {
-    each_frame(false, NetLayout::Auto, |cpu, host, what| {
+    each_frame(false, NetLayout::Auto, |_, cpu, host, what| {
         compare(cpu, host).unwrap_or_else(|e| panic!("{what}: {e}"));
     });
 }

@@ -9,7 +9,12 @@ Layout as VTK writes it by default: appended raw data, Float32 points, Int64 con
 offsets, UInt8 types, UInt64 headers; `--zlib` compresses each array in 32 KiB blocks like
 vtkZLibDataCompressor.
 
-    python3 gen_tets.py N OUT.vtu [--zlib]     (N = 100 gives 10⁶ points)
+    python3 gen_tets.py N OUT.vtu [--zlib] [--grade G]     (N = 100 gives 10⁶ points)
+
+`--grade G` (default 1: uniform) maps the radial lattice coordinate u to u^G after the jitter, so
+the cells' radial size grows from about (1/(N−1))^G / 2 at the inner wall to G/(2(N−1)) at the
+outer one, each radial line of points straight (one angular and axial jitter): a graded,
+boundary-layer-like mesh (bench/mesh_delta.sh uses it for the mesh step δ).
 """
 import sys, zlib
 import numpy as np
@@ -17,6 +22,7 @@ import numpy as np
 n = int(sys.argv[1]) if len(sys.argv) > 1 else 100
 out = sys.argv[2] if len(sys.argv) > 2 else f"tets{n}.vtu"
 use_zlib = "--zlib" in sys.argv[3:]
+grade = float(sys.argv[sys.argv.index("--grade") + 1]) if "--grade" in sys.argv else 1.0
 rng = np.random.default_rng(11)
 
 u = np.linspace(0.0, 1.0, n)
@@ -24,8 +30,15 @@ U, V, W = np.meshgrid(u, u, u, indexing="ij")  # index i + n (j + n k) after the
 U, V, W = (a.transpose(2, 1, 0).ravel() for a in (U, V, W))
 h = 1.0 / (n - 1)
 U = U + rng.uniform(-0.15, 0.15, U.size) * h * ((U > 0) & (U < 1))
-V = V + rng.uniform(-0.15, 0.15, V.size) * h * ((V > 0) & (V < 1))
-W = W + rng.uniform(-0.15, 0.15, W.size) * h * ((W > 0) & (W < 1))
+jv = rng.uniform(-0.15, 0.15, V.size) * h * ((V > 0) & (V < 1))
+jw = rng.uniform(-0.15, 0.15, W.size) * h * ((W > 0) & (W < 1))
+if grade != 1.0:
+    # A boundary layer: each radial line of points keeps one angular and axial jitter (that of
+    # its point at the inner wall), so the thin cells stay thin instead of slanting.
+    jv, jw = (np.broadcast_to(a.reshape(n, n, n)[:, :, :1], (n, n, n)).ravel() for a in (jv, jw))
+    U = np.clip(U, 0.0, 1.0) ** grade
+V = V + jv
+W = W + jw
 r = 0.5 + 0.5 * U
 theta = 1.6 * np.pi * V
 pts = np.stack([r * np.cos(theta), r * np.sin(theta), W], axis=1).astype(np.float32)

@@ -22,7 +22,7 @@ use crate::{Error, Result};
 
 /// Faces of a cell as local node indices, in VTK order (the orientation is fixed later from the
 /// cell centroid, so it does not matter here). Triangles repeat no node; quads list four.
-fn cell_faces(kind: CellKind) -> &'static [&'static [usize]] {
+pub(crate) fn cell_faces(kind: CellKind) -> &'static [&'static [usize]] {
     match kind {
         CellKind::Tetra => &[&[0, 1, 3], &[1, 2, 3], &[2, 0, 3], &[0, 2, 1]],
         CellKind::Hexahedron => &[

@@ -8,10 +8,17 @@
 //!   circumsphere). The sphere is computed by Welzl's algorithm, randomised with a fixed seed
 //!   (so results are reproducible), in f64 ([`bounding_sphere`]); r is then taken as the largest
 //!   distance from the f32 centre, rounded up, so every point satisfies `|x̂| ≤ 1`.
-//! - **δ** (marching step): the 0.1 percentile (nearest rank: the ⌈0.001 n⌉-th smallest) of the
-//!   cell-edge lengths, in normalised units (÷ r). Grids: the smallest spacing. Unstructured
-//!   meshes: every unique edge of every cell. Point clouds: the distance from each point to its
-//!   nearest other point. Zero-length edges (coincident points) are left out.
+//! - **δ** (marching step), in normalised units (÷ r). Grids: the smallest spacing. Unstructured
+//!   meshes: the volume-weighted [`MESH_VOLUME_PERCENTILE`] percentile of each cell's shortest
+//!   edge — the smallest length ℓ such that cells whose shortest edge is at most ℓ hold at least
+//!   1 % of the mesh's volume ([`volume_weighted_percentile`]). A ray spends a share of its path
+//!   in each cell about equal to the cell's share of the volume, so δ follows the cells a ray
+//!   actually meets: a thin layer of tiny cells at a wall does not set the step for the whole
+//!   domain, while on a uniform mesh δ stays within 1.25× of the old rule (the 0.1 percentile of
+//!   all edges). Zero-length edges (coincident points) are left out; if every cell is flat (no
+//!   volume), the 0.1 percentile of all edge lengths is used. Point clouds: the 0.1 percentile
+//!   (nearest rank: the ⌈0.001 n⌉-th smallest) of the distance from each point to its nearest
+//!   other point.
 //! - **L** (Lipschitz bound of the data): the largest finite-difference slope `|Δv̂| / |Δx̂|`
 //!   between neighbours, in normalised units: grid neighbours along x, y, z; cell edges;
 //!   for point clouds each point's [`CLOUD_NEIGHBOURS`] nearest neighbours. A constant field
@@ -41,8 +48,13 @@ use crate::{Error, Result};
 /// How many nearest neighbours of each point of a point cloud the slope L looks at.
 pub const CLOUD_NEIGHBOURS: usize = 8;
 
-/// The percentile of edge lengths that sets δ.
+/// The percentile of edge lengths that sets δ for point clouds (nearest-neighbour distances) and,
+/// as a fallback, for meshes without volume.
 pub const STEP_PERCENTILE: f64 = 0.1;
+
+/// The volume-weighted percentile of each cell's shortest edge that sets δ for unstructured meshes
+/// (1: cells whose shortest edge is shorter than δ hold less than 1 % of the volume).
+pub const MESH_VOLUME_PERCENTILE: f64 = 1.0;
 
 /// Options for [`prepare`].
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -56,7 +68,9 @@ pub struct PrepareOptions {
 pub struct Prepared {
     /// World ↔ normalised maps (minimal bounding sphere, value range).
     pub norm: Normalisation,
-    /// δ: the 0.1 percentile of cell-edge lengths, normalised units.
+    /// δ: the marching step, normalised units (grids: the smallest spacing; meshes: the
+    /// volume-weighted 1st percentile of each cell's shortest edge; clouds: the 0.1 percentile of
+    /// nearest-neighbour distances).
     pub step_delta: f32,
     /// L: the largest finite-difference slope between neighbours, normalised units.
     pub lipschitz: f32,
@@ -691,8 +705,10 @@ fn grid_delta_slope(g: &GridInfo, remap: Option<&[u32]>, nv: &[f32], r: f64) -> 
     (delta, slope)
 }
 
-/// Unstructured δ (world units) and L (normalised) over unique cell edges; also the number of
-/// zero-length edges left out. Bounded memory ([`for_each_unique_edge`], [`LowPercentile`]).
+/// Unstructured δ (world units) and L (normalised); also the number of zero-length edges left
+/// out. L runs over unique cell edges ([`for_each_unique_edge`], bounded memory); δ is
+/// [`mesh_delta`], with the 0.1 percentile of the unique edges ([`LowPercentile`]) as the
+/// fallback for a mesh without volume.
 fn edge_delta_slope(
     cells: &Cells,
     world: &[[f32; 3]],
@@ -713,7 +729,80 @@ fn edge_delta_slope(
         let dv = (f64::from(nv[a as usize]) - f64::from(nv[b as usize])).abs();
         slope = slope.max(dv / (len / r));
     });
-    (lengths.value(), slope, degenerate)
+    let delta = mesh_delta(cells, world).or_else(|| lengths.value());
+    (delta, slope, degenerate)
+}
+
+/// Mesh δ (world units): the volume-weighted [`MESH_VOLUME_PERCENTILE`] percentile of each cell's
+/// shortest non-zero edge. `None` when no cell has both volume and a non-zero edge. Memory: one
+/// (length, volume) pair of `f32` per cell, 8 B a cell.
+fn mesh_delta(cells: &Cells, world: &[[f32; 3]]) -> Option<f64> {
+    let mut per_cell: Vec<(f32, f32)> = (0..cells.len())
+        .into_par_iter()
+        .filter_map(|i| {
+            let nodes = cells.cell(i);
+            let kind = cells.kinds[i];
+            let shortest = kind_edges(kind)
+                .iter()
+                .map(|&[a, b]| dist(world[nodes[a] as usize], world[nodes[b] as usize]))
+                .filter(|&l| l > 0.0)
+                .min_by(f64::total_cmp)?;
+            let volume = cell_volume(kind, nodes, world);
+            (volume > 0.0).then_some((shortest as f32, volume as f32))
+        })
+        .collect();
+    volume_weighted_percentile(&mut per_cell, MESH_VOLUME_PERCENTILE)
+}
+
+/// The smallest `x` among `(x, w)` such that the pairs with a value at most `x` carry at least
+/// `p` % of the total weight (the weighted nearest-rank percentile; with equal weights, the
+/// [`percentile`]). `None` when the total weight is not a positive finite number. Reorders `v`.
+fn volume_weighted_percentile(v: &mut [(f32, f32)], p: f64) -> Option<f64> {
+    let total: f64 = v.iter().map(|&(_, w)| f64::from(w)).sum();
+    if !total.is_finite() || total <= 0.0 {
+        return None;
+    }
+    v.par_sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+    let goal = p / 100.0 * total;
+    let mut acc = 0.0f64;
+    for &(x, w) in v.iter() {
+        acc += f64::from(w);
+        // Relative slack: the running sum in a different order than `total` must not skip the
+        // last pair at p = 100.
+        if acc >= goal * (1.0 - 1e-12) {
+            return Some(f64::from(x));
+        }
+    }
+    v.last().map(|&(x, _)| f64::from(x))
+}
+
+/// A cell's volume (world units): tetrahedra from the cell's centroid to each face, each face
+/// fanned into triangles from its first node ([`crate::boundary::cell_faces`]). Exact for
+/// tetrahedra and for cells with planar faces that are star-shaped from the centroid (every
+/// convex cell); a warped quad face gives a close approximation.
+fn cell_volume(kind: CellKind, nodes: &[u32], world: &[[f32; 3]]) -> f64 {
+    let at = |i: usize| {
+        let p = world[nodes[i] as usize];
+        [f64::from(p[0]), f64::from(p[1]), f64::from(p[2])]
+    };
+    let n = kind.nodes();
+    let mut c = [0.0f64; 3];
+    for i in 0..n {
+        let p = at(i);
+        (0..3).for_each(|k| c[k] += p[k] / n as f64);
+    }
+    let sub = |a: [f64; 3]| [a[0] - c[0], a[1] - c[1], a[2] - c[2]];
+    let mut volume = 0.0;
+    for face in crate::boundary::cell_faces(kind) {
+        let a = sub(at(face[0]));
+        for w in face[1..].windows(2) {
+            let (b, d) = (sub(at(w[0])), sub(at(w[1])));
+            let det = a[0] * (b[1] * d[2] - b[2] * d[1]) - a[1] * (b[0] * d[2] - b[2] * d[0])
+                + a[2] * (b[0] * d[1] - b[1] * d[0]);
+            volume += det.abs() / 6.0;
+        }
+    }
+    volume
 }
 
 /// Point-cloud δ (world units: nearest-neighbour distances) and L (normalised: slopes to the
@@ -1477,5 +1566,194 @@ mod tests {
             q.step_delta,
             q.lipschitz
         );
+    }
+
+    /// A mesh over the lattice `xs × ys × zs` (index `i + nx (j + ny k)`), each point moved by up
+    /// to `jitter` (a fraction of the local spacing, seeded) except on the lattice's faces; its
+    /// cells are the lattice's hexahedra, or with `tets` each cube split into six tetrahedra
+    /// around its 0–6 diagonal (the Kuhn split, conforming).
+    fn lattice_mesh(xs: &[f64], ys: &[f64], zs: &[f64], tets: bool, jitter: f64) -> Dataset {
+        let (nx, ny, nz) = (xs.len(), ys.len(), zs.len());
+        let mut r = rng(9);
+        let mut axis = |c: &[f64], i: usize| {
+            let h = if i + 1 < c.len() {
+                c[i + 1] - c[i]
+            } else {
+                c[i] - c[i - 1]
+            };
+            let h = if i > 0 { h.min(c[i] - c[i - 1]) } else { h };
+            let inner = i > 0 && i + 1 < c.len();
+            c[i] + if inner {
+                r.random_range(-jitter..=jitter) * h
+            } else {
+                0.0
+            }
+        };
+        let mut points = Vec::new();
+        for k in 0..nz {
+            for j in 0..ny {
+                for i in 0..nx {
+                    points.push([axis(xs, i) as f32, axis(ys, j) as f32, axis(zs, k) as f32]);
+                }
+            }
+        }
+        let hexes = grid_hexahedra([nx, ny, nz]);
+        let cells = if tets {
+            let mut out = Cells {
+                kinds: Vec::new(),
+                offsets: vec![0],
+                connectivity: Vec::new(),
+            };
+            for c in 0..hexes.len() {
+                let h = hexes.cell(c);
+                for [a, b] in [[1, 2], [1, 5], [3, 2], [3, 7], [4, 5], [4, 7]] {
+                    out.connectivity
+                        .extend_from_slice(&[h[0], h[a], h[b], h[6]]);
+                    out.kinds.push(CellKind::Tetra);
+                    out.offsets.push(out.connectivity.len());
+                }
+            }
+            out
+        } else {
+            hexes
+        };
+        Dataset {
+            values: points.iter().map(|p| p[0] + 2.0 * p[1] - p[2]).collect(),
+            points,
+            grid: None,
+            cells: Some(cells),
+            source: PathBuf::from("lattice"),
+            field: "v".into(),
+        }
+    }
+
+    /// The rule before step 8: the 0.1 percentile of every unique non-zero edge (world units).
+    fn old_mesh_delta(ds: &Dataset) -> f64 {
+        let cells = ds.cells.as_ref().unwrap();
+        let mut lengths: Vec<f64> = unique_edges(cells)
+            .iter()
+            .map(|&[a, b]| dist(ds.points[a as usize], ds.points[b as usize]))
+            .filter(|&l| l > 0.0)
+            .collect();
+        percentile(&mut lengths, STEP_PERCENTILE).unwrap()
+    }
+
+    fn steps(n: usize, h: f64) -> Vec<f64> {
+        (0..n).map(|i| i as f64 * h).collect()
+    }
+
+    #[test]
+    fn a_thin_layer_of_tiny_cells_does_not_set_the_mesh_delta() {
+        // Unit spacing 0.1 over [0, 1]², and along x a wall layer of 4 cells 10⁻⁴ thick (0.04 %
+        // of the volume) before 10 cells of 0.1: the old rule took 10⁻⁴, a ray meets such cells
+        // over 0.04 % of its path.
+        let mut xs: Vec<f64> = steps(5, 1e-4);
+        xs.extend((1..=10).map(|i| 4e-4 + f64::from(i) * 0.1));
+        let grid_yz = steps(11, 0.1);
+        for tets in [false, true] {
+            let ds = lattice_mesh(&xs, &grid_yz, &grid_yz, tets, 0.0);
+            let p = prepare(&ds, &PrepareOptions::default()).unwrap();
+            let r = f64::from(p.norm.radius);
+            close(p.step_delta, 0.1 / r, "graded δ");
+            assert!((old_mesh_delta(&ds) - 1e-4).abs() < 1e-7, "tets {tets}");
+        }
+        // With the layer holding 2 % of the volume (20 cells of 10⁻³), it does set δ.
+        let mut xs: Vec<f64> = steps(21, 1e-3);
+        xs.extend((1..=10).map(|i| 0.02 + f64::from(i) * 0.098));
+        let ds = lattice_mesh(&xs, &grid_yz, &grid_yz, true, 0.0);
+        let p = prepare(&ds, &PrepareOptions::default()).unwrap();
+        close(
+            p.step_delta,
+            1e-3 / f64::from(p.norm.radius),
+            "thick layer δ",
+        );
+    }
+
+    #[test]
+    fn on_a_uniform_mesh_delta_stays_near_the_old_rule() {
+        // Jittered by ±15 % of the spacing, as bench/gen_tets.py: the new δ is within 1.25× of
+        // the old 0.1 percentile of all edges, never below it by more than f32 rounding.
+        let c = steps(21, 0.05);
+        for tets in [false, true] {
+            let ds = lattice_mesh(&c, &c, &c, tets, 0.15);
+            let p = prepare(&ds, &PrepareOptions::default()).unwrap();
+            let new = f64::from(p.step_delta) * f64::from(p.norm.radius);
+            let ratio = new / old_mesh_delta(&ds);
+            assert!((0.999..=1.25).contains(&ratio), "tets {tets}: {ratio}");
+        }
+    }
+
+    #[test]
+    fn a_mesh_without_volume_falls_back_to_the_edge_percentile() {
+        // Every point on z = 0: flat hexahedra, no volume anywhere.
+        let c = steps(6, 0.2);
+        let mut ds = lattice_mesh(&c, &c, &[0.0, 1.0], false, 0.0);
+        ds.points.iter_mut().for_each(|p| p[2] = 0.0);
+        ds.values = ds.points.iter().map(|p| p[0]).collect();
+        let cells = ds.cells.as_ref().unwrap();
+        assert!(
+            (0..cells.len()).all(|i| cell_volume(cells.kinds[i], cells.cell(i), &ds.points) == 0.0)
+        );
+        let p = prepare(&ds, &PrepareOptions::default()).unwrap();
+        close(
+            p.step_delta,
+            old_mesh_delta(&ds) / f64::from(p.norm.radius),
+            "flat δ",
+        );
+    }
+
+    #[test]
+    fn cell_volumes_by_hand() {
+        // The unit cube's corners in VTK hexahedron order, then a tetra, wedge and pyramid on them.
+        let cube: Vec<[f32; 3]> = vec![
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [1.0, 1.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, 0.0, 1.0],
+            [1.0, 0.0, 1.0],
+            [1.0, 1.0, 1.0],
+            [0.0, 1.0, 1.0],
+        ];
+        let v = |kind, nodes: &[u32]| cell_volume(kind, nodes, &cube);
+        let near = |a: f64, b: f64| assert!((a - b).abs() < 1e-12, "{a} vs {b}");
+        near(v(CellKind::Hexahedron, &[0, 1, 2, 3, 4, 5, 6, 7]), 1.0);
+        near(v(CellKind::Tetra, &[0, 1, 3, 4]), 1.0 / 6.0);
+        near(v(CellKind::Wedge, &[0, 1, 3, 4, 5, 7]), 0.5);
+        let apex = [
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [1.0, 1.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.5, 0.5, 1.0],
+        ];
+        near(
+            cell_volume(CellKind::Pyramid, &[0, 1, 2, 3, 4], &apex),
+            1.0 / 3.0,
+        );
+    }
+
+    #[test]
+    fn the_weighted_percentile_by_hand() {
+        // Equal weights: the nearest-rank percentile.
+        let mut r = rng(6);
+        let xs: Vec<f64> = (0..3001)
+            .map(|_| f64::from(r.random_range(0.0f32..5.0)))
+            .collect();
+        for p in [0.1, 1.0, 50.0, 100.0] {
+            let mut pairs: Vec<(f32, f32)> = xs.iter().map(|&x| (x as f32, 2.5)).collect();
+            let mut plain = xs.clone();
+            assert_eq!(
+                volume_weighted_percentile(&mut pairs, p),
+                percentile(&mut plain, p),
+                "{p}"
+            );
+        }
+        // A heavy value wins over many light ones below it.
+        let mut v = vec![(1.0, 0.001); 10];
+        v.push((7.0, 100.0));
+        assert_eq!(volume_weighted_percentile(&mut v, 1.0), Some(7.0));
+        assert_eq!(volume_weighted_percentile(&mut v, 0.001), Some(1.0));
+        assert_eq!(volume_weighted_percentile(&mut [(1.0, 0.0)], 1.0), None);
     }
 }

@@ -1546,6 +1546,10 @@ mod tests {
         let d = crate::readers::read(&PathBuf::from(dir).join("disk_out_ref.vtu"), &opts).unwrap();
         let q = prepare(&d, &PrepareOptions::default()).unwrap();
         assert!(q.step_delta > 0.0 && q.step_delta < 0.1);
+        // Step 8: the reactor's smallest edges run through cells that hold more than 1 % of its
+        // volume, so the volume-weighted rule keeps the old δ (0.1 percentile of every edge).
+        let q_old = old_mesh_delta(&d) / f64::from(q.norm.radius);
+        close(q.step_delta, q_old, "disk_out_ref δ against the old rule");
         assert!(q.lipschitz.is_finite() && q.lipschitz > 0.0);
         for pr in [&p, &q] {
             assert!(

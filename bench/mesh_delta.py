@@ -14,7 +14,8 @@ A hit pixel is one whose red channel is not 255: the background is white and the
 import json
 import struct
 import sys
-import zlib
+
+from nif_png import read_png
 
 
 def set_delta(src, dst, delta):
@@ -30,51 +31,8 @@ def set_delta(src, dst, delta):
         f.write(struct.pack("<Q", len(raw)) + raw + data[8 + n:])
 
 
-def read_png(path):
-    """8-bit RGB or RGBA, non-interlaced (what nif writes): (width, height, channels, rows)."""
-    data = open(path, "rb").read()
-    assert data[:8] == b"\x89PNG\r\n\x1a\n", path
-    pos, idat, w = 8, b"", 0
-    while pos < len(data):
-        (length,) = struct.unpack(">I", data[pos:pos + 4])
-        kind = data[pos + 4:pos + 8]
-        body = data[pos + 8:pos + 8 + length]
-        if kind == b"IHDR":
-            w, h, depth, colour = struct.unpack(">IIBB", body[:10])
-            assert depth == 8 and colour in (2, 6), (path, depth, colour)
-            ch = 3 if colour == 2 else 4
-        elif kind == b"IDAT":
-            idat += body
-        pos += 12 + length
-    raw = zlib.decompress(idat)
-    stride = w * ch
-    rows, prev = [], bytearray(stride)
-    for y in range(h):
-        f = raw[y * (stride + 1)]
-        line = bytearray(raw[y * (stride + 1) + 1:(y + 1) * (stride + 1)])
-        for x in range(stride):
-            a = line[x - ch] if x >= ch else 0
-            b = prev[x]
-            c = prev[x - ch] if x >= ch else 0
-            if f == 1:
-                line[x] = (line[x] + a) & 255
-            elif f == 2:
-                line[x] = (line[x] + b) & 255
-            elif f == 3:
-                line[x] = (line[x] + (a + b) // 2) & 255
-            elif f == 4:
-                p = a + b - c
-                pa, pb, pc = abs(p - a), abs(p - b), abs(p - c)
-                pred = a if pa <= pb and pa <= pc else (b if pb <= pc else c)
-                line[x] = (line[x] + pred) & 255
-        rows.append(bytes(line))
-        prev = line
-    return w, h, ch, rows
-
-
 def hit_mask(path):
-    w, h, ch, rows = read_png(path)
-    return [row[x * ch] != 255 for row in rows for x in range(w)]
+    return [bool(x) for x in (read_png(path)[:, :, 0] != 255).ravel()]
 
 
 def hits(a, b):

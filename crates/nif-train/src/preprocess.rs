@@ -1709,16 +1709,11 @@ mod tests {
     #[test]
     fn cell_volumes_by_hand() {
         // The unit cube's corners in VTK hexahedron order, then a tetra, wedge and pyramid on them.
-        let cube: Vec<[f32; 3]> = vec![
-            [0.0, 0.0, 0.0],
-            [1.0, 0.0, 0.0],
-            [1.0, 1.0, 0.0],
-            [0.0, 1.0, 0.0],
-            [0.0, 0.0, 1.0],
-            [1.0, 0.0, 1.0],
-            [1.0, 1.0, 1.0],
-            [0.0, 1.0, 1.0],
-        ];
+        let square = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
+        let cube: Vec<[f32; 3]> = [0.0, 1.0]
+            .iter()
+            .flat_map(|&z| square.iter().map(move |&[x, y]| [x, y, z]))
+            .collect();
         let v = |kind, nodes: &[u32]| cell_volume(kind, nodes, &cube);
         let near = |a: f64, b: f64| assert!((a - b).abs() < 1e-12, "{a} vs {b}");
         near(v(CellKind::Hexahedron, &[0, 1, 2, 3, 4, 5, 6, 7]), 1.0);

@@ -1,7 +1,8 @@
 """Helpers of bench/mesh_delta.sh (Step 8, mesh δ): rewrite a .nif's step δ, compare hit masks.
 
     python3 mesh_delta.py set-delta IN.nif OUT.nif DELTA   copy IN with metadata step_delta = DELTA
-    python3 mesh_delta.py hits A.png B.png                  hit pixels of each and their agreement
+    python3 mesh_delta.py hits A.png REF.png                hit pixels of each and their agreement (JSON)
+    python3 mesh_delta.py lost A.png REF.png                the same as a table cell: lost of REF's hits
 
 A .nif is a safetensors file: an 8-byte little-endian header length, a JSON header whose
 `__metadata__.nif` is the scene's JSON document, then the tensor bytes (offsets relative to the
@@ -42,15 +43,19 @@ def hits(a, b):
     na, nb = sum(ma), sum(mb)
     differ = sum(x != y for x, y in zip(ma, mb))
     lost = nb - both  # reference hits that A misses
-    print(json.dumps({"hits": na, "reference_hits": nb, "lost": lost,
-                      "lost_pct": round(100.0 * lost / max(nb, 1), 3),
-                      "extra": na - both, "mask_equal_pct": round(100.0 * (1 - differ / len(ma)), 3)}))
+    return {"hits": na, "reference_hits": nb, "lost": lost,
+            "lost_pct": round(100.0 * lost / max(nb, 1), 3),
+            "extra": na - both, "mask_equal_pct": round(100.0 * (1 - differ / len(ma)), 3)}
 
 
 if __name__ == "__main__":
     if sys.argv[1] == "set-delta":
         set_delta(sys.argv[2], sys.argv[3], sys.argv[4])
     elif sys.argv[1] == "hits":
-        hits(sys.argv[2], sys.argv[3])
+        print(json.dumps(hits(sys.argv[2], sys.argv[3])))
+    elif sys.argv[1] == "lost":
+        d = hits(sys.argv[2], sys.argv[3])
+        extra = f", +{d['extra']}" if d["extra"] else ""
+        print(f"{d['lost']} of {d['reference_hits']} ({d['lost_pct']} %){extra}")
     else:
         sys.exit(__doc__)

@@ -53,8 +53,7 @@ for spec in "disk_out_ref:$data/disk_out_ref.vtu:Temp" "tets$n:tets$n.vtu:f" "gr
 		r "$name.nif" combined "$name-$az-cn"
 		r "$name-ref.nif" baseline "$name-$az-ref"
 		q() { printf '%.1f' "$(stat "$1.json" queries_per_pixel)"; }
-		lost() { python3 "$here/mesh_delta.py" hits "$1.png" "$name-$az-ref.png" |
-			python3 -c 'import json,sys; d=json.load(sys.stdin); print(f"{d[\"lost\"]} of {d[\"reference_hits\"]} ({d[\"lost_pct\"]} %), +{d[\"extra\"]}")'; }
+		lost() { python3 "$here/mesh_delta.py" lost "$1.png" "$name-$az-ref.png"; }
 		echo "| $name | $cells | $d_old | $d_new | $(python3 -c "print(f'{$d_new / $d_old:.2f}')") | $az" \
 			"| $(q "$name-$az-bo") → $(q "$name-$az-bn") | $(q "$name-$az-co") → $(q "$name-$az-cn")" \
 			"| $(lost "$name-$az-bo") | $(lost "$name-$az-bn") | $(lost "$name-$az-cn") | $d_ref |"

@@ -55,6 +55,19 @@ fn check_parity(name: &str, scene: &Scene, size: u32, min_hit_fraction: f64) {
 
 parity_tests!(check_parity);
 
+/// Fourier L = 10, the grids' default, held to the same tolerances. Ignored: on lavapipe it
+/// fails them (measured: in the `lod` and `combined` modes step counts equal on 90.6–98.5 % of
+/// entered pixels and colours differ by up to 218/255 on 16–47 % of pixels both hit; `baseline`
+/// and `adaptive` within 12/255 and 205/255 respectively), so the GPU's `sin` at frequencies up to
+/// 2⁹π needs work before this can pass. Run with `--ignored`.
+#[test]
+#[ignore = "fails on lavapipe: the GPU's sin at Fourier L = 10 (see the doc comment)"]
+fn fourier_l10_value_net_in_the_cube() {
+    for c in parity::cases("fourier_l10_value_net_in_the_cube") {
+        check_parity(c.name, &c.scene, c.size, c.min_hits);
+    }
+}
+
 #[test]
 fn the_octahedron_net_is_the_octahedron() {
     let net = octahedron_net(13);

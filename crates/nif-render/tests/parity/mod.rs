@@ -3,9 +3,14 @@
 //! ([`compare`]), the cameras and the scenes.
 //!
 //! Tolerances (the GPU may fuse multiply-adds and its `sin`/`exp` are not correctly rounded, so a
-//! sample within an ulp of the isovalue can fall the other way): hit masks agree on ≥ 99.5 % of
-//! pixels, step counts on ≥ 99 %, total queries within 0.5 %, and the mean colour difference on
-//! pixels both hit is ≤ 2/255. Each failure names the first pixel that differs.
+//! sample within an ulp of the isovalue can fall the other way), counted over the pixels whose ray
+//! enters the bounding sphere in either frame (misses agree trivially and are left out): hit
+//! masks and last-pass step counts agree on at least [`HIT_AGREE`] and [`STEPS_AGREE`] of them;
+//! queries (in all and per LoD pass) and each pass's steps and hits are within [`QUERIES_REL`] and
+//! [`PASS_HITS_REL`] (a frame keeps per-pixel data for its last pass only, so earlier passes are
+//! compared by their totals); on pixels both hit, no channel differs by more than [`COLOR_MAX`],
+//! at most [`COLOR_OVER`] of them differ by more than [`COLOR_TOLERANCE`], and the mean is ≤ 2/255.
+//! Each failure names the first pixel that differs.
 
 #![allow(dead_code, unreachable_pub, reason = "each test crate uses a part")]
 
@@ -25,53 +30,61 @@ pub fn cameras(size: u32) -> Vec<Camera> {
     ]
 }
 
-/// Compares two frames of the same render; `Err` names the first failing pixel.
-pub fn compare(cpu: &Frame, gpu: &Frame) -> Result<(), String> {
+/// How two frames of the same render agree, counted over the pixels whose ray enters the
+/// bounding sphere in either frame (a step or a query in the last pass: a ray that misses the
+/// sphere takes none, and agrees trivially).
+#[derive(Clone, Debug)]
+pub struct Agreement {
+    /// Pixels whose ray enters the bounding sphere in either frame.
+    pub entered: usize,
+    /// Fraction of entered pixels whose hit flags agree.
+    pub hit: f64,
+    /// Fraction of entered pixels whose last-pass step counts agree.
+    pub steps: f64,
+    /// Pixels both frames hit.
+    pub both_hit: usize,
+    /// Largest per-channel colour difference (of 255) on pixels both hit.
+    pub color_max: u8,
+    /// Fraction of pixels both hit whose colour differs by more than [`COLOR_TOLERANCE`] in a
+    /// channel.
+    pub color_over: f64,
+    /// Mean (over channels and pixels both hit) colour difference, of 255.
+    pub color_mean: f64,
+    /// Largest relative difference of a pass's total steps, over every LoD pass.
+    pub pass_steps: f64,
+    /// Largest relative difference of a pass's total queries (SDF plus value), over every pass.
+    pub pass_queries: f64,
+    /// Largest relative difference of a pass's hit count, over every pass.
+    pub pass_hits: f64,
+}
+
+/// A channel difference (of 255) up to which a pixel's colour counts as equal.
+pub const COLOR_TOLERANCE: u8 = 2;
+/// Least fraction of entered pixels whose hit flags agree.
+pub const HIT_AGREE: f64 = 0.999;
+/// Least fraction of entered pixels whose last-pass step counts agree.
+pub const STEPS_AGREE: f64 = 0.998;
+/// Largest relative difference of the queries (in all and per pass) and of a pass's steps.
+pub const QUERIES_REL: f64 = 0.001;
+/// Largest relative difference of a pass's hit count.
+pub const PASS_HITS_REL: f64 = 0.001;
+/// Largest per-channel colour difference on a pixel both frames hit.
+pub const COLOR_MAX: u8 = 4;
+/// Largest fraction of pixels both hit whose colour differs by more than [`COLOR_TOLERANCE`].
+pub const COLOR_OVER: f64 = 0.001;
+
+/// Relative difference of two counts (0 when both are 0).
+fn rel(a: u64, b: u64) -> f64 {
+    a.abs_diff(b) as f64 / a.max(1) as f64
+}
+
+/// The agreement of `cpu` (the reference) and `gpu`; `Err` when their shapes differ.
+pub fn measure(cpu: &Frame, gpu: &Frame) -> Result<Agreement, String> {
     let n = cpu.hit.len();
     if gpu.hit.len() != n || (gpu.width, gpu.height) != (cpu.width, cpu.height) {
         return Err(format!(
             "sizes differ: {}×{} vs {}×{}",
             cpu.width, cpu.height, gpu.width, gpu.height
-        ));
-    }
-    let at = |i: usize| (i as u32 % cpu.width, i as u32 / cpu.width);
-    let hit_same = cpu.hit.iter().zip(&gpu.hit).filter(|(a, b)| a == b).count();
-    let hit_agree = hit_same as f64 / n as f64;
-    if hit_agree < 0.995 {
-        let i = (0..n).find(|&i| cpu.hit[i] != gpu.hit[i]).unwrap_or(0);
-        return Err(format!(
-            "hit masks agree on {:.3} % < 99.5 %; first at pixel {:?}: cpu {} gpu {}",
-            100.0 * hit_agree,
-            at(i),
-            cpu.hit[i],
-            gpu.hit[i]
-        ));
-    }
-    let steps_same = cpu
-        .steps
-        .iter()
-        .zip(&gpu.steps)
-        .filter(|(a, b)| a == b)
-        .count();
-    let steps_agree = steps_same as f64 / n as f64;
-    if steps_agree < 0.99 {
-        let i = (0..n).find(|&i| cpu.steps[i] != gpu.steps[i]).unwrap_or(0);
-        return Err(format!(
-            "step counts agree on {:.3} % < 99 %; first at pixel {:?}: cpu {} gpu {}",
-            100.0 * steps_agree,
-            at(i),
-            cpu.steps[i],
-            gpu.steps[i]
-        ));
-    }
-    let q = |f: &Frame| (f.stats.sdf_queries + f.stats.value_queries) as f64;
-    let rel = (q(gpu) - q(cpu)).abs() / q(cpu).max(1.0);
-    if rel > 0.005 {
-        return Err(format!(
-            "total queries differ by {:.3} % > 0.5 %: cpu {} gpu {}",
-            100.0 * rel,
-            q(cpu),
-            q(gpu)
         ));
     }
     if cpu.stats.passes.len() != gpu.stats.passes.len() {
@@ -81,24 +94,144 @@ pub fn compare(cpu: &Frame, gpu: &Frame) -> Result<(), String> {
             gpu.stats.passes.len()
         ));
     }
-    let (mut sum, mut count) = (0.0f64, 0usize);
-    let mut worst: Option<(usize, f64)> = None;
-    for i in (0..n).filter(|&i| cpu.hit[i] && gpu.hit[i]) {
-        let d = (0..3)
-            .map(|c| f64::from(cpu.color[i][c].abs_diff(gpu.color[i][c])))
-            .sum::<f64>()
-            / 3.0;
-        sum += d;
-        count += 1;
-        if d > 0.0 && worst.is_none_or(|(_, w)| d > w) {
-            worst = Some((i, d));
+    let enters = |f: &Frame, i: usize| f.steps[i] > 0 || f.sdf_queries[i] > 0;
+    let entered: Vec<usize> = (0..n)
+        .filter(|&i| enters(cpu, i) || enters(gpu, i))
+        .collect();
+    let frac = |same: usize, of: usize| {
+        if of == 0 {
+            1.0
+        } else {
+            same as f64 / of as f64
         }
+    };
+    let hit_same = entered
+        .iter()
+        .filter(|&&i| cpu.hit[i] == gpu.hit[i])
+        .count();
+    let steps_same = entered
+        .iter()
+        .filter(|&&i| cpu.steps[i] == gpu.steps[i])
+        .count();
+    let (mut color_max, mut over, mut sum, mut both_hit) = (0u8, 0usize, 0.0f64, 0usize);
+    for i in (0..n).filter(|&i| cpu.hit[i] && gpu.hit[i]) {
+        let d = (0..3).map(|c| cpu.color[i][c].abs_diff(gpu.color[i][c]));
+        let worst = d.clone().max().unwrap_or(0);
+        sum += d.map(f64::from).sum::<f64>() / 3.0;
+        color_max = color_max.max(worst);
+        over += usize::from(worst > COLOR_TOLERANCE);
+        both_hit += 1;
     }
-    let mean = sum / count.max(1) as f64;
-    if mean > 2.0 {
-        let (i, d) = worst.unwrap_or((0, 0.0));
+    let (mut pass_steps, mut pass_queries, mut pass_hits) = (0.0f64, 0.0f64, 0.0f64);
+    for (a, b) in cpu.stats.passes.iter().zip(&gpu.stats.passes) {
+        pass_steps = pass_steps.max(rel(a.steps, b.steps));
+        pass_queries = pass_queries.max(rel(
+            a.sdf_queries + a.value_queries,
+            b.sdf_queries + b.value_queries,
+        ));
+        pass_hits = pass_hits.max(rel(a.hits, b.hits));
+    }
+    Ok(Agreement {
+        entered: entered.len(),
+        hit: frac(hit_same, entered.len()),
+        steps: frac(steps_same, entered.len()),
+        both_hit,
+        color_max,
+        color_over: over as f64 / both_hit.max(1) as f64,
+        color_mean: sum / both_hit.max(1) as f64,
+        pass_steps,
+        pass_queries,
+        pass_hits,
+    })
+}
+
+impl std::fmt::Display for Agreement {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "over {} entered pixels: hits equal {:.3} %, steps equal {:.3} %; colour on {} \
+             both-hit pixels: max {}/255, {:.3} % over {COLOR_TOLERANCE}, mean {:.3}; per pass \
+             (relative, worst): steps {:.4} %, queries {:.4} %, hits {:.4} %",
+            self.entered,
+            100.0 * self.hit,
+            100.0 * self.steps,
+            self.both_hit,
+            self.color_max,
+            100.0 * self.color_over,
+            self.color_mean,
+            100.0 * self.pass_steps,
+            100.0 * self.pass_queries,
+            100.0 * self.pass_hits,
+        )
+    }
+}
+
+/// Compares two frames of the same render; `Err` names the first failing pixel.
+pub fn compare(cpu: &Frame, gpu: &Frame) -> Result<(), String> {
+    let a = measure(cpu, gpu)?;
+    let n = cpu.hit.len();
+    let at = |i: usize| (i as u32 % cpu.width, i as u32 / cpu.width);
+    let first = |differs: &dyn Fn(usize) -> bool| (0..n).find(|&i| differs(i)).unwrap_or(0);
+    if a.hit < HIT_AGREE {
+        let i = first(&|i| cpu.hit[i] != gpu.hit[i]);
         return Err(format!(
-            "mean colour difference on hit pixels {mean:.3}/255 > 2/255; worst at pixel {:?}: cpu {:?} gpu {:?} ({d})",
+            "hit masks agree on {:.3} % < {} % of entered pixels; first at pixel {:?}: cpu {} gpu {}",
+            100.0 * a.hit,
+            100.0 * HIT_AGREE,
+            at(i),
+            cpu.hit[i],
+            gpu.hit[i]
+        ));
+    }
+    if a.steps < STEPS_AGREE {
+        let i = first(&|i| cpu.steps[i] != gpu.steps[i]);
+        return Err(format!(
+            "step counts agree on {:.3} % < {} % of entered pixels; first at pixel {:?}: cpu {} gpu {}",
+            100.0 * a.steps,
+            100.0 * STEPS_AGREE,
+            at(i),
+            cpu.steps[i],
+            gpu.steps[i]
+        ));
+    }
+    let q = |f: &Frame| f.stats.sdf_queries + f.stats.value_queries;
+    let total = rel(q(cpu), q(gpu));
+    if total > QUERIES_REL || a.pass_queries > QUERIES_REL || a.pass_steps > QUERIES_REL {
+        return Err(format!(
+            "queries differ by {:.3} % in all, {:.3} % in a pass, steps by {:.3} % in a pass \
+             (> {} %): cpu {:?} gpu {:?}",
+            100.0 * total,
+            100.0 * a.pass_queries,
+            100.0 * a.pass_steps,
+            100.0 * QUERIES_REL,
+            cpu.stats.passes,
+            gpu.stats.passes
+        ));
+    }
+    if a.pass_hits > PASS_HITS_REL {
+        return Err(format!(
+            "a pass's hits differ by {:.3} % > {} %: cpu {:?} gpu {:?}",
+            100.0 * a.pass_hits,
+            100.0 * PASS_HITS_REL,
+            cpu.stats.passes,
+            gpu.stats.passes
+        ));
+    }
+    let worst = |i: usize| {
+        (0..3)
+            .map(|c| cpu.color[i][c].abs_diff(gpu.color[i][c]))
+            .max()
+            .unwrap_or(0)
+    };
+    if a.color_max > COLOR_MAX || a.color_over > COLOR_OVER || a.color_mean > 2.0 {
+        let i = first(&|i| cpu.hit[i] && gpu.hit[i] && worst(i) == a.color_max);
+        return Err(format!(
+            "colour on hit pixels: max {}/255 (≤ {COLOR_MAX}), {:.3} % over {COLOR_TOLERANCE} \
+             (≤ {} %), mean {:.3} (≤ 2); worst at pixel {:?}: cpu {:?} gpu {:?}",
+            a.color_max,
+            100.0 * a.color_over,
+            100.0 * COLOR_OVER,
+            a.color_mean,
             at(i),
             cpu.color[i],
             gpu.color[i]
@@ -137,19 +270,13 @@ pub fn check_parity(
                 "{name}: only {:.1} % of pixels hit from camera {c}",
                 100.0 * hits
             );
-            let same_steps = want
-                .steps
-                .iter()
-                .zip(&got.steps)
-                .filter(|(a, b)| a == b)
-                .count();
+            let agreement = measure(&want, &got).map_or_else(|e| e, |a| a.to_string());
             eprintln!(
                 "{name} camera {c} {:>8} (cpu {cpu_s:.2} s, gpu {gpu_s:.2} s): hits cpu {} gpu {}, \
-                 steps equal on {:.3} %, queries cpu {} gpu {}",
+                 queries cpu {} gpu {}; {agreement}",
                 mode.name(),
                 want.stats.hits,
                 got.stats.hits,
-                100.0 * same_steps as f64 / want.steps.len() as f64,
                 want.stats.sdf_queries + want.stats.value_queries,
                 got.stats.sdf_queries + got.stats.value_queries,
             );
@@ -271,8 +398,9 @@ pub struct Case {
     pub min_hits: f64,
 }
 
-/// The parity scene `name`: the tangle, a value network in the cube, a Fourier value network in
-/// a neural octahedron (128²), or `analytic` (the stand-ins of [`analytic_scenes`], 96²).
+/// The parity scene `name`: the tangle, a value network in the cube, one with Fourier L = 10 in
+/// the cube, a Fourier value network in a neural octahedron (128²), or `analytic` (the stand-ins
+/// of [`analytic_scenes`], 96²).
 pub fn cases(name: &str) -> Vec<Case> {
     let case = |name, scene| Case {
         name,
@@ -286,6 +414,14 @@ pub fn cases(name: &str) -> Vec<Case> {
             "value_net_in_the_cube",
             net_scene(
                 value_net(0, 10, 2, 11),
+                DomainSdf::Analytic(AnalyticSdf::unit_cube()),
+            ),
+        )],
+        // L = 10, the grids' default: frequencies up to 2⁹π, where the GPU's `sin` is least exact.
+        "fourier_l10_value_net_in_the_cube" => vec![case(
+            "fourier_l10_value_net_in_the_cube",
+            net_scene(
+                value_net(10, 8, 1, 14),
                 DomainSdf::Analytic(AnalyticSdf::unit_cube()),
             ),
         )],

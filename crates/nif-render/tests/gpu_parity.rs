@@ -14,7 +14,7 @@ use std::time::Duration;
 
 use nif_core::{AnalyticSdf, Camera, DomainSdf, Scene};
 use nif_render::cpu::CpuRenderer;
-use nif_render::gpu::codegen::NetLayout;
+use nif_render::gpu::codegen::{self, NetLayout};
 use nif_render::gpu::{WgpuOptions, WgpuRenderer};
 use nif_render::{Error, MarchMode, RenderSettings, Renderer};
 use parity::{compare, net_scene, octahedron_net, value_net};
@@ -128,6 +128,41 @@ fn looped_and_baked_networks_match_unrolled_ones() {
         compare(&a, &b).unwrap_or_else(|e| panic!("{what} vs unrolled: {e}"));
         compare(&want, &b).unwrap_or_else(|e| panic!("{what} vs cpu: {e}"));
     }
+}
+
+/// A value net just under the hardware unroll threshold ([`codegen::UNROLL_MAX_MACS`]), forced
+/// to the hardware rule on any adapter (`UnrollUpTo`), so it is unrolled as on a real GPU, and
+/// held to the CPU (one small frame: the unrolled kernel takes long to build on lavapipe).
+#[test]
+fn a_net_at_the_hardware_unroll_threshold_matches_the_cpu() {
+    let _turn = DEVICE
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let value = value_net(0, 70, 2, 41);
+    let macs = value.spec.macs();
+    assert!(
+        macs <= codegen::UNROLL_MAX_MACS && macs + 500 > codegen::UNROLL_MAX_MACS,
+        "{macs} multiply-adds is not just under the threshold"
+    );
+    let scene = net_scene(value, DomainSdf::Analytic(AnalyticSdf::unit_cube()));
+    let Some(mut gpu) = gpu(WgpuOptions {
+        net_layout: NetLayout::UnrollUpTo(codegen::UNROLL_MAX_MACS),
+        ..Default::default()
+    }) else {
+        return;
+    };
+    let cam = Camera::orbit(40.0, 30.0, 3.0, 32, 32);
+    let s = RenderSettings::mode(MarchMode::Combined);
+    let t = std::time::Instant::now();
+    let got = gpu.render(&scene, &cam, &s).expect("render");
+    let want = CpuRenderer::new().render(&scene, &cam, &s).expect("cpu");
+    assert!(want.stats.hits > 20, "{} hits", want.stats.hits);
+    let agreement = parity::measure(&want, &got).map_or_else(|e| e, |a| a.to_string());
+    eprintln!(
+        "{macs} MACs unrolled ({:.1} s, build included): {agreement}",
+        t.elapsed().as_secs_f64()
+    );
+    compare(&want, &got).unwrap_or_else(|e| panic!("at the unroll threshold: {e}"));
 }
 
 /// The device's FMA peak is measured once, positive and finite, and cached.

@@ -56,12 +56,13 @@ fn check_parity(name: &str, scene: &Scene, size: u32, min_hit_fraction: f64) {
 parity_tests!(check_parity);
 
 /// Fourier L = 10, the grids' default, held to the same tolerances. Ignored: on lavapipe it
-/// fails them (measured: in the `lod` and `combined` modes step counts equal on 90.6–98.5 % of
-/// entered pixels and colours differ by up to 218/255 on 16–47 % of pixels both hit; `baseline`
-/// and `adaptive` within 12/255 and 205/255 respectively), so the GPU's `sin` at frequencies up to
-/// 2⁹π needs work before this can pass. Run with `--ignored`.
+/// fails them. Measured (entered pixels; colour on pixels both hit): `baseline` steps equal on
+/// ≥ 99.99 %, colour ≤ 12/255; `adaptive` ≥ 99.85 %, up to 205/255 on 1.6–2.8 %; `lod` 98.5–99.1 %,
+/// up to 217/255 on 16–24 %; `combined` 90.6–91.5 %, up to 218/255 on 47 %. The cause is not yet
+/// found (the CPU's features come from a double-angle recurrence, the GPU's `sin` is not correctly
+/// rounded, and frequencies reach 2⁹π). Run with `--ignored`.
 #[test]
-#[ignore = "fails on lavapipe: the GPU's sin at Fourier L = 10 (see the doc comment)"]
+#[ignore = "fails on lavapipe at Fourier L = 10 (see the doc comment)"]
 fn fourier_l10_value_net_in_the_cube() {
     for c in parity::cases("fourier_l10_value_net_in_the_cube") {
         check_parity(c.name, &c.scene, c.size, c.min_hits);

@@ -325,13 +325,24 @@ fn prepare_samples(
         ))
     })?;
 
+    // In single precision, δ relative to the radius can underflow to 0 and L overflow to ∞
+    // when the points span many orders of magnitude (found by the fuzzer: an N×4 `.npy` whose
+    // points lie 10⁻⁴¹ apart in a domain of radius 10³⁶).
+    let (step_delta, lipschitz) = ((delta_world / r) as f32, slope as f32);
+    if !(step_delta > 0.0 && step_delta.is_finite() && lipschitz.is_finite()) {
+        return Err(Error::BadInput(format!(
+            "{src}: the closest samples lie {delta_world:e} apart in a domain of radius {r:e}: \
+             too wide a range of scales for single precision (step δ = {step_delta:e}, \
+             L = {lipschitz:e}); rescale the coordinates or drop near-coincident points"
+        )));
+    }
     for p in &mut points {
         *p = norm.to_normalised((*p).into()).to_array();
     }
     Ok(Prepared {
         norm,
-        step_delta: (delta_world / r) as f32,
-        lipschitz: slope as f32,
+        step_delta,
+        lipschitz,
         points,
         values,
         dropped,

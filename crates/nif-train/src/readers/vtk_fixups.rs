@@ -93,6 +93,7 @@ pub(super) fn fix(bytes: &[u8]) -> Result<Option<Vec<u8>>, String> {
                     .as_ref()
                     .map_or(&[][..], |a| &bytes[a.data_start..]);
                 let offset = offset_of(tag)?;
+                let array = ArrayDecl::of(&xml[..start], tag);
                 out.push_str("<DataArray");
                 for (name, value) in attrs(tag) {
                     match name {
@@ -108,7 +109,7 @@ pub(super) fn fix(bytes: &[u8]) -> Result<Option<Vec<u8>>, String> {
                     }
                 }
                 out.push('>');
-                out.push_str(&layout.encode_raw(data, offset)?);
+                out.push_str(&layout.encode_raw(data, offset, &array)?);
                 out.push_str("</DataArray>");
                 if !self_closing {
                     let close = xml[pos..]
@@ -121,7 +122,8 @@ pub(super) fn fix(bytes: &[u8]) -> Result<Option<Vec<u8>>, String> {
                 out.push_str(&xml[start..=end]);
                 if let Some(text) = b64_appended.as_mut() {
                     let offset = offset_of(tag)?;
-                    changed |= layout.patch_b64_header(text, offset)?;
+                    let array = ArrayDecl::of(&xml[..start], tag);
+                    changed |= layout.patch_b64_header(text, offset, &array)?;
                 }
             }
             Some("binary") if layout.compressed && !self_closing => {
@@ -136,7 +138,8 @@ pub(super) fn fix(bytes: &[u8]) -> Result<Option<Vec<u8>>, String> {
                     .position(|b| !b.is_ascii_whitespace())
                     .unwrap_or(text.len());
                 if lead < text.len() {
-                    changed |= layout.patch_b64_header(&mut text, lead)?;
+                    let array = ArrayDecl::of(&xml[..start], tag);
+                    changed |= layout.patch_b64_header(&mut text, lead, &array)?;
                 }
                 out.push_str(std::str::from_utf8(&text).map_err(|_| "bad base64 text")?);
                 pos = close;
@@ -263,6 +266,61 @@ impl Layout {
         }
     }
 
+    /// Checks a decoded compression header `[nb][nu][np][nc_1..nc_nb]` against the array's
+    /// declared length and the `present` bytes that follow it, before vtkio allocates the
+    /// `nu·(nb − 1) + np` bytes it declares (a fuzzed header asked for 2⁶² bytes).
+    fn check_blocks(&self, head: &[u8], present: usize, array: &ArrayDecl) -> Result<(), String> {
+        let (nb, nu, np) = (
+            self.header(head, 0, 0)?,
+            self.header(head, 0, 1)?,
+            self.header(head, 0, 2)?,
+        );
+        let name = &array.name;
+        if np > nu {
+            return Err(format!(
+                "array {name:?}: its compression header declares a last block of {np} bytes,                  larger than the block size {nu}"
+            ));
+        }
+        let last = if np == 0 { nu } else { np };
+        let declared = match nb {
+            0 => Some(0),
+            _ => nu
+                .checked_mul(nb - 1)
+                .and_then(|full| full.checked_add(last)),
+        }
+        .ok_or_else(|| format!("array {name:?}: its compression header declares too many bytes"))?;
+        let mut packed = 0usize;
+        for i in 0..nb {
+            packed = packed.saturating_add(self.header(head, 0, 3 + i)?);
+        }
+        if packed > present {
+            return Err(format!(
+                "array {name:?}: its compression header declares {packed} compressed bytes,                  but only {present} follow"
+            ));
+        }
+        if let Some(expected) = array.bytes {
+            if declared != expected {
+                return Err(format!(
+                    "array {name:?}: its compression header declares {declared} bytes, but                      {} × {} × {} ({}) makes {expected}",
+                    array.tuples.unwrap_or_default(),
+                    array.components,
+                    array.type_size.unwrap_or_default(),
+                    array.type_name,
+                ));
+            }
+        } else if declared
+            > packed
+                .saturating_mul(MAX_ZLIB_RATIO)
+                .saturating_add(nb * 64)
+        {
+            // No declared length (a cell connectivity): zlib expands at most 1032-fold.
+            return Err(format!(
+                "array {name:?}: its compression header declares {declared} bytes from                  {packed} compressed bytes, more than zlib can expand to"
+            ));
+        }
+        Ok(())
+    }
+
     /// Sets `np = nu` in a decoded compression header with a full last block; says if it did.
     fn patch_np(&self, head: &mut [u8]) -> Result<bool, String> {
         let (nb, nu, np) = (
@@ -278,7 +336,12 @@ impl Layout {
     }
 
     /// Patches the base64 compression header that starts at `at` in `text`, in place.
-    fn patch_b64_header(&self, text: &mut [u8], at: usize) -> Result<bool, String> {
+    fn patch_b64_header(
+        &self,
+        text: &mut [u8],
+        at: usize,
+        array: &ArrayDecl,
+    ) -> Result<bool, String> {
         let chunk = |n: usize| 4 * n.div_ceil(3);
         let decode = |t: &[u8], n: usize| -> Result<Vec<u8>, String> {
             let s = t
@@ -295,6 +358,9 @@ impl Layout {
             .and_then(|n| n.checked_mul(self.header_bytes))
             .ok_or("bad block count")?;
         let mut head = decode(text, len)?;
+        // Every byte after the header, decoded, bounds what the blocks can hold.
+        let present = text.len().saturating_sub(at + chunk(len)) / 4 * 3;
+        self.check_blocks(&head, present, array)?;
         if !self.patch_np(&mut head)? {
             return Ok(false);
         }
@@ -304,7 +370,7 @@ impl Layout {
     }
 
     /// The base64 text of the raw appended block at `offset`, as VTK writes it inline.
-    fn encode_raw(&self, data: &[u8], offset: usize) -> Result<String, String> {
+    fn encode_raw(&self, data: &[u8], offset: usize, array: &ArrayDecl) -> Result<String, String> {
         let slice = |a: usize, len: usize| {
             a.checked_add(len)
                 .and_then(|b| data.get(a..b))
@@ -323,12 +389,97 @@ impl Layout {
                     .ok_or("bad block size")?;
             }
             let mut head = slice(offset, head_len)?.to_vec();
+            let present = data.len().saturating_sub(offset + head_len);
+            self.check_blocks(&head, present, array)?;
             self.patch_np(&mut head)?;
             let body = slice(offset + head_len, total)?;
             Ok(BASE64.encode(head) + &BASE64.encode(body))
         } else {
             let n = self.header(data, offset, 0)?;
             Ok(BASE64.encode(slice(offset, self.header_bytes + n)?))
+        }
+    }
+}
+
+/// The most zlib (deflate) expands its input: 1032 to 1.
+const MAX_ZLIB_RATIO: usize = 1032;
+
+/// What an XML `<DataArray>` tag and the elements around it declare of its length.
+#[derive(Debug, Default)]
+struct ArrayDecl {
+    /// The `Name` attribute (or `"?"`).
+    name: String,
+    /// The `type` attribute.
+    type_name: String,
+    /// Bytes per component of `type`, when known.
+    type_size: Option<usize>,
+    /// `NumberOfComponents` (default 1).
+    components: usize,
+    /// Number of tuples, from the enclosing `<Piece>`'s extent or point and cell counts, when
+    /// the section says which (connectivity and faces have no declared length).
+    tuples: Option<usize>,
+    /// `tuples × components × type_size`, when all three are known.
+    bytes: Option<usize>,
+}
+
+impl ArrayDecl {
+    /// The array of `tag`, whose element starts after `before` (the file's text up to it).
+    fn of(before: &str, tag: &str) -> Self {
+        let name = attr(tag, "Name").unwrap_or_else(|| "?".into());
+        let type_name = attr(tag, "type").unwrap_or_default();
+        let type_size = match type_name.as_str() {
+            "Int8" | "UInt8" => Some(1),
+            "Int16" | "UInt16" => Some(2),
+            "Int32" | "UInt32" | "Float32" => Some(4),
+            "Int64" | "UInt64" | "Float64" => Some(8),
+            _ => None,
+        };
+        let components = attr(tag, "NumberOfComponents")
+            .and_then(|c| c.trim().parse().ok())
+            .unwrap_or(1);
+        let tuples = Self::tuples(before, &name);
+        let bytes = tuples
+            .zip(type_size)
+            .and_then(|(t, s)| t.checked_mul(components)?.checked_mul(s));
+        ArrayDecl {
+            name,
+            type_name,
+            type_size,
+            components,
+            tuples,
+            bytes,
+        }
+    }
+
+    /// The number of tuples the enclosing section declares, if it declares one.
+    fn tuples(before: &str, name: &str) -> Option<usize> {
+        let piece = &before[before.rfind("<Piece")?..];
+        let piece_tag = &piece[..piece.find('>')?];
+        // The innermost open section: the last opener before the array.
+        let section = ["<PointData", "<CellData", "<Points", "<Cells"]
+            .into_iter()
+            .filter_map(|s| piece.rfind(s).map(|at| (at, s)))
+            .max()?
+            .1;
+        let count =
+            |attribute: &str| -> Option<usize> { attr(piece_tag, attribute)?.trim().parse().ok() };
+        let extent = || -> Option<[usize; 3]> {
+            let e: Vec<i64> = attr(piece_tag, "Extent")?
+                .split_whitespace()
+                .map(|v| v.parse().ok())
+                .collect::<Option<_>>()?;
+            let [a, b, c, d, f, g] = <[i64; 6]>::try_from(e).ok()?;
+            let n = |lo: i64, hi: i64| usize::try_from(hi.checked_sub(lo)?.checked_add(1)?).ok();
+            Some([n(a, b)?, n(c, d)?, n(f, g)?])
+        };
+        let product = |d: [usize; 3]| d[0].checked_mul(d[1])?.checked_mul(d[2]);
+        match section {
+            "<PointData" | "<Points" => count("NumberOfPoints").or_else(|| product(extent()?)),
+            // An image's cells: one fewer than points along each axis wider than one point.
+            "<CellData" => count("NumberOfCells")
+                .or_else(|| product(extent()?.map(|n| if n > 1 { n - 1 } else { n }))),
+            _ if name == "offsets" || name == "types" => count("NumberOfCells"),
+            _ => None,
         }
     }
 }
@@ -415,11 +566,17 @@ mod tests {
             .iter()
             .flat_map(|v| v.to_le_bytes())
             .collect();
-        let mut text = format!("  {}rest", BASE64.encode(&head)).into_bytes();
-        assert_eq!(layout.patch_b64_header(&mut text, 2), Ok(true));
+        let enc = BASE64.encode(&head);
+        // The 22 compressed bytes the header declares follow it.
+        let mut text = format!("  {enc}{}rest", "A".repeat(32)).into_bytes();
+        let array = ArrayDecl {
+            bytes: Some(65536),
+            ..ArrayDecl::default()
+        };
+        assert_eq!(layout.patch_b64_header(&mut text, 2, &array), Ok(true));
         let s = std::str::from_utf8(&text).unwrap();
         assert!(s.starts_with("  ") && s.ends_with("rest"));
-        let decoded = BASE64.decode(&s[2..s.len() - 4]).unwrap();
+        let decoded = BASE64.decode(&s[2..2 + enc.len()]).unwrap();
         assert_eq!(layout.header(&decoded, 0, 2), Ok(32768));
         // A partial last block is left as it is.
         assert_eq!(layout.patch_np(&mut head), Ok(true));

@@ -841,3 +841,99 @@ fn obj_matrix() {
         &["read error", "no faces"],
     );
 }
+
+/// The inputs the fuzzer found that once crashed a target (`fuzz/regressions/`), by name.
+fn regression(target: &str, file: &str) -> Vec<u8> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../fuzz/regressions")
+        .join(target)
+        .join(file);
+    std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+#[test]
+fn vti_zlib_header_declaring_far_more_than_the_extent_is_refused() {
+    // Its inline zlib header declares a last block of 2⁶² bytes, which vtkio allocated.
+    let bytes = regression("vti", "crash-88863cc0fd48a3f7f57ae38466134c95a5eb3e7e");
+    expect(
+        "vti",
+        "zlib header declares 2⁶² bytes",
+        &dataset_trail("x.vti", &bytes, &ReadOptions::default()),
+        &[
+            "read error",
+            "array \"a\"",
+            "4611686018427387904",
+            "larger than the block size 64",
+        ],
+    );
+}
+
+#[test]
+fn vtu_raw_zlib_header_declaring_far_more_than_the_points_is_refused() {
+    // Its raw appended zlib header declares 755 MB for 164 Float32 values (656 bytes).
+    let bytes = regression("vtu", "oom-793b452820cc6cf914722ad007f712adbc8c3719");
+    expect(
+        "vtu",
+        "raw zlib header declares 755 MB",
+        &dataset_trail("x.vtu", &bytes, &ReadOptions::default()),
+        &["read error", "array \"Temp\"", "754975376"],
+    );
+}
+
+#[test]
+fn zlib_header_must_match_the_declared_array_length() {
+    // A well-formed header whose size disagrees with the extent, and one whose compressed
+    // sizes run past the data.
+    let f32_header = |nu: u32, np: u32, nc: u32| -> String {
+        use base64::Engine;
+        base64::engine::general_purpose::STANDARD.encode(
+            [1u32, nu, np, nc]
+                .iter()
+                .flat_map(|v| v.to_le_bytes())
+                .collect::<Vec<u8>>(),
+        )
+    };
+    let file = |header: String| {
+        format!(
+            r#"<VTKFile type="ImageData" version="1.0" byte_order="LittleEndian" header_type="UInt32" compressor="vtkZLibDataCompressor"><ImageData WholeExtent="0 1 0 1 0 1" Origin="0 0 0" Spacing="1 1 1"><Piece Extent="0 1 0 1 0 1"><PointData><DataArray type="Float32" Name="s" format="binary">{header}eAEBIADf/w==</DataArray></PointData></Piece></ImageData></VTKFile>"#
+        )
+        .into_bytes()
+    };
+    expect(
+        "vti",
+        "zlib size ≠ extent",
+        &dataset_trail(
+            "x.vti",
+            &file(f32_header(64, 64, 8)),
+            &ReadOptions::default(),
+        ),
+        &[
+            "read error",
+            "array \"s\"",
+            "declares 64 bytes",
+            "8 × 1 × 4 (Float32) makes 32",
+        ],
+    );
+    expect(
+        "vti",
+        "compressed sizes past the data",
+        &dataset_trail(
+            "x.vti",
+            &file(f32_header(32, 32, 1 << 30)),
+            &ReadOptions::default(),
+        ),
+        &["read error", "array \"s\"", "1073741824 compressed bytes"],
+    );
+}
+
+#[test]
+fn npy_points_spanning_too_many_scales_for_f32_are_refused() {
+    // Points 10⁻⁴¹ apart in a domain of radius 10³⁶: δ underflowed to 0 in f32.
+    let bytes = regression("npy", "crash-f36dfce2b62f4b678c4b31b09ebea8c73831b81a");
+    expect(
+        "npy",
+        "scales too wide for f32",
+        &dataset_trail("x.npy", &bytes, &ReadOptions::default()),
+        &["read ok", "prepare error", "too wide a range of scales"],
+    );
+}

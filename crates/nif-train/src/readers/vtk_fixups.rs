@@ -43,6 +43,11 @@ pub(super) fn fix(bytes: &[u8]) -> Result<Option<Vec<u8>>, String> {
     };
     let xml_end = appended.as_ref().map_or(bytes.len(), |a| a.tag_start);
     let Ok(xml) = std::str::from_utf8(&bytes[..xml_end]) else {
+        // vtkio still parses a VTK XML file with stray non-UTF-8 bytes, and then allocates what
+        // its headers declare, unchecked (a fuzz crash): such a file is refused here.
+        if bytes[..xml_end].windows(8).any(|w| w == b"<VTKFile") {
+            return Err("the XML part of this VTK file is not UTF-8 text".into());
+        }
         return Ok(None); // not text: let vtkio say what is wrong
     };
     let Some(vtk_tag) = xml
@@ -544,6 +549,12 @@ mod tests {
         assert_eq!(fix(xml), Ok(None));
         assert_eq!(fix(b"<VTKFile/>"), Ok(None));
         assert_eq!(fix(b"\xff\xfe not text"), Ok(None));
+    }
+
+    #[test]
+    fn a_vtk_xml_file_that_is_not_utf8_is_refused() {
+        let e = fix(b"<?\xff\xffxml version=\"1.0\"?><VTKFile type=\"ImageData\"></VTKFile>");
+        assert!(e.as_ref().is_err_and(|m| m.contains("not UTF-8")), "{e:?}");
     }
 
     #[test]

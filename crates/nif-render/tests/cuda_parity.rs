@@ -9,7 +9,6 @@
 #[macro_use]
 mod parity;
 
-use std::io::Write as _;
 use std::sync::Mutex;
 
 use nif_core::{Camera, DomainSdf, Scene};
@@ -28,14 +27,10 @@ fn cuda(options: CudaOptions) -> Option<CudaRenderer> {
     match CudaRenderer::with_options(options) {
         Ok(r) => Some(r),
         Err(e) => {
-            if std::env::var("NIF_REQUIRE_CUDA").is_ok_and(|v| v == "1") {
-                panic!("NIF_REQUIRE_CUDA=1 but the CUDA backend does not start: {e}");
-            }
-            // Straight to stderr, not `eprintln!`: libtest hides what a passing test prints that
-            // way, and a skip must show.
-            let _ = writeln!(
-                std::io::stderr(),
-                "\n*** SKIP: no CUDA ({e}); the cuda parity test did not run ***\n"
+            parity::skip(
+                "NIF_REQUIRE_CUDA",
+                &format!("no CUDA ({e})"),
+                "cuda parity test",
             );
             None
         }
@@ -44,9 +39,7 @@ fn cuda(options: CudaOptions) -> Option<CudaRenderer> {
 
 /// `parity::check_parity` on the CUDA backend.
 fn check_parity(name: &str, scene: &Scene, size: u32, min_hit_fraction: f64) {
-    let _turn = DEVICE
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let _turn = parity::turn(&DEVICE);
     let Some(mut r) = cuda(CudaOptions::default()) else {
         return;
     };
@@ -59,9 +52,7 @@ parity_tests!(check_parity);
 /// and new weights of the same shape are uploaded (same module).
 #[test]
 fn looped_global_weights_match_unrolled_constant_ones() {
-    let _turn = DEVICE
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let _turn = parity::turn(&DEVICE);
     let scene = net_scene(value_net(2, 8, 2, 21), DomainSdf::Net(octahedron_net(22)));
     let Some(mut unrolled) = cuda(CudaOptions {
         net_layout: NetLayout::Unrolled,
@@ -99,9 +90,7 @@ fn looped_global_weights_match_unrolled_constant_ones() {
 /// at the sphere's edge: over a thousand).
 #[test]
 fn the_fast_sine_is_accurate_where_the_networks_evaluate_it() {
-    let _turn = DEVICE
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let _turn = parity::turn(&DEVICE);
     let Some(mut r) = cuda(CudaOptions::default()) else {
         return;
     };
@@ -117,9 +106,7 @@ fn the_fast_sine_is_accurate_where_the_networks_evaluate_it() {
 
 #[test]
 fn cuda_is_a_choice_and_auto_says_why() {
-    let _turn = DEVICE
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let _turn = parity::turn(&DEVICE);
     let auto = create_renderer(BackendChoice::Auto).expect("auto never fails");
     match create_renderer(BackendChoice::Only(BackendKind::Cuda)) {
         Ok(c) => {
@@ -139,9 +126,7 @@ fn cuda_is_a_choice_and_auto_says_why() {
 /// Without a driver, or with a device that does not exist, the error says what is missing.
 #[test]
 fn a_missing_driver_or_device_is_a_clear_error() {
-    let _turn = DEVICE
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let _turn = parity::turn(&DEVICE);
     match CudaRenderer::new() {
         Ok(_) => {
             let err = CudaRenderer::with_options(CudaOptions {

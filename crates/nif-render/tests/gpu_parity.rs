@@ -8,7 +8,6 @@
 #[macro_use]
 mod parity;
 
-use std::io::Write as _;
 use std::sync::Mutex;
 use std::time::Duration;
 
@@ -27,14 +26,10 @@ fn gpu(options: WgpuOptions) -> Option<WgpuRenderer> {
     match WgpuRenderer::with_options(options) {
         Ok(r) => Some(r),
         Err(Error::NoAdapter(msg)) => {
-            if std::env::var("NIF_REQUIRE_GPU").is_ok_and(|v| v == "1") {
-                panic!("NIF_REQUIRE_GPU=1 but there is no GPU adapter: {msg}");
-            }
-            // Straight to stderr, not `eprintln!`: libtest hides what a passing test prints that way,
-            // and a skip must show.
-            let _ = writeln!(
-                std::io::stderr(),
-                "\n*** SKIP: no GPU adapter ({msg}); the wgpu parity test did not run ***\n"
+            parity::skip(
+                "NIF_REQUIRE_GPU",
+                &format!("no GPU adapter ({msg})"),
+                "wgpu parity test",
             );
             None
         }
@@ -44,9 +39,7 @@ fn gpu(options: WgpuOptions) -> Option<WgpuRenderer> {
 
 /// The generic body of `parity::check_parity` on the wgpu backend, one test at a time.
 fn check_parity(name: &str, scene: &Scene, size: u32, min_hit_fraction: f64) {
-    let _turn = DEVICE
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let _turn = parity::turn(&DEVICE);
     let Some(mut gpu) = gpu(WgpuOptions::default()) else {
         return;
     };
@@ -92,9 +85,7 @@ fn the_octahedron_net_is_the_octahedron() {
 /// code ([`WgpuOptions::bake_weights`]); each is also held to the CPU.
 #[test]
 fn looped_and_baked_networks_match_unrolled_ones() {
-    let _turn = DEVICE
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let _turn = parity::turn(&DEVICE);
     let scene = net_scene(value_net(2, 8, 2, 21), DomainSdf::Net(octahedron_net(22)));
     let Some(mut unrolled) = gpu(WgpuOptions {
         net_layout: NetLayout::Unrolled,
@@ -136,9 +127,7 @@ fn looped_and_baked_networks_match_unrolled_ones() {
 /// held to the CPU (one small frame: the unrolled kernel takes long to build on lavapipe).
 #[test]
 fn a_net_at_the_hardware_unroll_threshold_matches_the_cpu() {
-    let _turn = DEVICE
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let _turn = parity::turn(&DEVICE);
     let value = value_net(0, 70, 2, 41);
     let macs = value.spec.macs();
     assert!(
@@ -169,9 +158,7 @@ fn a_net_at_the_hardware_unroll_threshold_matches_the_cpu() {
 /// The device's FMA peak is measured once, positive and finite, and cached.
 #[test]
 fn the_peak_is_measured_and_cached() {
-    let _turn = DEVICE
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let _turn = parity::turn(&DEVICE);
     let Some(mut gpu) = gpu(WgpuOptions::default()) else {
         return;
     };
@@ -185,9 +172,7 @@ fn the_peak_is_measured_and_cached() {
 /// per pass, and weights are re-uploaded when they change (same shape, new values).
 #[test]
 fn bands_and_reuploads_change_nothing() {
-    let _turn = DEVICE
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let _turn = parity::turn(&DEVICE);
     let Some(mut one) = gpu(WgpuOptions {
         max_steps_per_dispatch: u64::MAX,
         ..Default::default()
@@ -259,9 +244,7 @@ fn no_adapter_is_a_clear_error() {
 
 #[test]
 fn a_lost_device_is_an_error_not_a_hang() {
-    let _turn = DEVICE
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let _turn = parity::turn(&DEVICE);
     let Some(mut r) = gpu(WgpuOptions {
         timeout: Duration::from_secs(30),
         ..Default::default()
@@ -280,9 +263,7 @@ fn a_lost_device_is_an_error_not_a_hang() {
 
 #[test]
 fn bad_inputs_are_refused_before_the_device() {
-    let _turn = DEVICE
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let _turn = parity::turn(&DEVICE);
     let Some(mut r) = gpu(WgpuOptions::default()) else {
         return;
     };
@@ -312,9 +293,7 @@ fn bad_inputs_are_refused_before_the_device() {
 #[test]
 fn auto_and_wgpu_choices() {
     use nif_render::{BackendChoice, BackendKind, create_renderer};
-    let _turn = DEVICE
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let _turn = parity::turn(&DEVICE);
     let auto = create_renderer(BackendChoice::Auto).expect("auto never fails");
     let note = &auto.reason;
     eprintln!("{note}");

@@ -19,6 +19,9 @@ use nif_core::{
     AnalyticSdf, AnalyticValue, Camera, DomainNet, DomainSdf, Normalisation, Scene, ValueField,
     ValueNet, Vec3,
 };
+use std::io::Write as _;
+use std::sync::{Mutex, MutexGuard, PoisonError};
+
 use nif_render::cpu::CpuRenderer;
 use nif_render::{Frame, MarchMode, RenderSettings, Renderer};
 
@@ -500,4 +503,23 @@ pub fn analytic_scenes() -> [(&'static str, Scene); 2] {
     )
     .expect("scene");
     [("gaussian_torus_minus_box", a), ("radial_spheres", b)]
+}
+
+/// A test's turn on a device the tests of one crate share (so their timings are their own).
+pub fn turn(device: &'static Mutex<()>) -> MutexGuard<'static, ()> {
+    device.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+/// Where a backend does not start: a failure under `{require}=1`, else a loud SKIP line naming
+/// what is missing and which test did not run.
+pub fn skip(require: &str, missing: &str, test: &str) {
+    if std::env::var(require).is_ok_and(|v| v == "1") {
+        panic!("{require}=1 but {missing}");
+    }
+    // Straight to stderr, not `eprintln!`: libtest hides what a passing test prints that way, and
+    // a skip must show.
+    let _ = writeln!(
+        std::io::stderr(),
+        "\n*** SKIP: {missing}; the {test} did not run ***\n"
+    );
 }

@@ -26,12 +26,14 @@
 //! - [`nets`]: the value network fΘ and the domain network gΦ, their shapes and layouts, sizing
 //!   from a compression ratio, initialisation and CPU inference (one point or a batch).
 //! - [`fields`]: analytic stand-ins for both roles, in world coordinates.
+//! - [`bricks`]: per-brick (local) Lipschitz bounds of the value field, for longer safe steps.
 //! - [`lipschitz`]: Lipschitz bounds of the fields, sampled or certified from a network's weights.
 //! - [`scene`]: value field + domain SDF + normalisation + isovalue + L + δ, in normalised space.
 //! - [`camera`]: a pinhole camera, orbits and Fibonacci-sphere views.
 //! - [`weights`]: the `.nif` weight file (safetensors + JSON metadata).
 //! - [`files`]: atomic writes of every output, with the permissions a user expects.
 
+pub mod bricks;
 pub mod camera;
 mod error;
 pub mod fields;
@@ -41,6 +43,7 @@ pub mod nets;
 pub mod scene;
 pub mod weights;
 
+pub use bricks::LipschitzBricks;
 pub use camera::Camera;
 pub use error::{Error, Result};
 pub use fields::{AnalyticSdf, AnalyticValue};

@@ -8,6 +8,7 @@
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
+use crate::bricks::LipschitzBricks;
 use crate::fields::{AnalyticSdf, AnalyticValue};
 use crate::nets::{DomainNet, NetScratch, ValueNet};
 use crate::{Error, Result};
@@ -112,6 +113,9 @@ pub struct Scene {
     pub lipschitz: f32,
     /// The marching step δ, in normalised units.
     pub step_delta: f32,
+    /// Per-brick bounds on the slope of the normalised value field (step 8), when `compress`
+    /// measured them; the adaptive step uses them where they are tighter than [`Self::lipschitz`].
+    pub bricks: Option<LipschitzBricks>,
 }
 
 /// Working memory for batched queries of a scene; make one per thread and reuse it.
@@ -158,6 +162,7 @@ impl Scene {
         Self {
             lipschitz: grad * norm.slope_scale(),
             step_delta: 2.0 / (TANGLE_GRID - 1) as f32 / r,
+            bricks: None,
             value: ValueField::Analytic(value),
             domain: DomainSdf::Analytic(domain),
             norm,
@@ -215,6 +220,7 @@ impl Scene {
         let scene = Self {
             lipschitz: grad * norm.slope_scale(),
             step_delta: h.min_element() / r,
+            bricks: None,
             value: ValueField::Analytic(value),
             domain: DomainSdf::Analytic(domain),
             norm,

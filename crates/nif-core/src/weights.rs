@@ -1190,6 +1190,7 @@ impl NifFile {
             iso: header.iso,
             lipschitz: header.lipschitz,
             step_delta: header.step_delta,
+            bricks: None,
         };
         scene
             .validate()
@@ -1420,6 +1421,7 @@ mod tests {
             iso: 0.3,
             lipschitz: 12.75,
             step_delta: 0.0123,
+            bricks: None,
         }
     }
 

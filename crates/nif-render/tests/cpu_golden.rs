@@ -123,6 +123,7 @@ fn random_net_scene() -> Scene {
         iso: 0.0,
         lipschitz: 8.0,
         step_delta: 1.0 / 64.0,
+        bricks: None,
     };
     scene.validate().unwrap();
     scene

@@ -530,6 +530,7 @@ fn compress_prepared(
         iso: 0.5 * (prep.norm.vmin + prep.norm.vmax),
         lipschitz: prep.lipschitz,
         step_delta: prep.step_delta,
+        bricks: None,
     };
     if prep.points.is_empty() {
         return Err(Error::BadInput("the dataset has no points".into()));
@@ -1640,6 +1641,7 @@ pub fn compress_surface(
         iso: 0.6 * prep.norm.radius,
         lipschitz: prep.norm.slope_scale(),
         step_delta: (prep.step_delta).clamp(1e-4, 0.01),
+        bricks: None,
     };
     let mut file = stored_file(scene, storage);
     let (_, dp) = file.parameters();

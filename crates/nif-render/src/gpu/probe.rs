@@ -48,6 +48,7 @@ pub fn cube_net_scene(spec: ValueNetSpec, seed: u64) -> Result<Scene> {
         iso: 0.0,
         lipschitz: 8.0,
         step_delta: 2.0 / 255.0 / 3f32.sqrt(),
+        bricks: None,
     })
 }
 

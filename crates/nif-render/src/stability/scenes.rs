@@ -82,6 +82,7 @@ pub fn aliased_slab_net_scene() -> Result<Scene> {
         iso: 0.9,
         lipschitz: 0.0,
         step_delta: 1.0 / 128.0,
+        bricks: None,
     };
     scene.lipschitz = lattice_lipschitz(&scene, 9);
     scene.validate()?;
@@ -119,6 +120,7 @@ pub fn overestimating_wall_scene(factor: f32) -> Result<(Scene, Scene)> {
         iso: 100.0,
         lipschitz: 1.0,
         step_delta: 1.0 / 64.0,
+        bricks: None,
     };
     truth.validate()?;
     let neural = Scene {
@@ -156,6 +158,7 @@ pub fn sub_pixel_bars_scene() -> Result<Scene> {
         iso: 0.6,
         lipschitz: 2.0,
         step_delta: 0.01,
+        bricks: None,
     };
     scene.validate()?;
     Ok(scene)
@@ -189,6 +192,7 @@ pub fn grazing_face_scene() -> Result<Scene> {
         iso: 4.0,
         lipschitz: 1.0,
         step_delta: 1.0 / 64.0,
+        bricks: None,
     };
     scene.validate()?;
     Ok(scene)

@@ -312,6 +312,7 @@ pub fn net_scene(value: ValueNet, domain: DomainSdf) -> Scene {
         iso: 0.0,
         lipschitz: 1.0,
         step_delta: 2.0 / 127.0,
+        bricks: None,
     };
     let n = 24;
     let h = 1.2 / n as f32;

@@ -60,19 +60,32 @@ fn ray_missed() -> RayState {
     return ray;
 }
 
-// `MarchParams::inside_step`.
-fn inside_step(r: f32) -> f32 {
+// `MarchParams::inside_step` at sample point `p`, with the local bound the generated
+// `brick_relative` / `brick_side` give (`LocalBound::of`; a brick side of 0: none).
+fn inside_step(r: f32, p: vec3<f32>) -> f32 {
     let delta = P.delta;
     let lipschitz = P.lipschitz;
     if P.adaptive == 0u {
         return delta;
-    } else if lipschitz > 0.0 {
-        return max(delta, abs(r) / lipschitz);
-    } else if r != 0.0 {
-        return inf();
-    } else {
-        return delta;
     }
+    var global: f32;
+    if lipschitz > 0.0 {
+        global = max(delta, abs(r) / lipschitz);
+    } else if r != 0.0 {
+        global = inf();
+    } else {
+        global = delta;
+    }
+    let side = brick_side();
+    if side > 0.0 {
+        let l = brick_relative(p) * lipschitz;
+        var step = side;
+        if l > 0.0 {
+            step = min(abs(r) / l, side);
+        }
+        return max(global, step);
+    }
+    return global;
 }
 
 // `RayState::begin_step`: whether the ray takes another step (the caller queries at `ray.t`).
@@ -100,8 +113,8 @@ fn on_sdf(ray: ptr<function, RayState>, s: f32) -> bool {
     }
 }
 
-// `RayState::on_value`.
-fn on_value(ray: ptr<function, RayState>, v: f32) {
+// `RayState::on_value` for the value `v` sampled at `p`.
+fn on_value(ray: ptr<function, RayState>, v: f32, p: vec3<f32>) {
     let r = v - P.iso;
     if (*ray).prev_inside {
         let dt = (*ray).t - (*ray).prev_t;
@@ -121,7 +134,7 @@ fn on_value(ray: ptr<function, RayState>, v: f32) {
     (*ray).prev_inside = true;
     (*ray).prev_r = r;
     (*ray).prev_t = (*ray).t;
-    (*ray).t += inside_step(r);
+    (*ray).t += inside_step(r, p);
 }
 
 // `RayState::reached`.
@@ -239,7 +252,7 @@ fn march() {
             if need_value {
                 let v = scene_value(q);
                 if marching {
-                    on_value(&ray, v);
+                    on_value(&ray, v, q);
                 } else {
                     if shade_k % 2u == 0u {
                         plus = v;

@@ -61,19 +61,32 @@ __device__ __forceinline__ RayState ray_missed() {
     return ray;
 }
 
-// `MarchParams::inside_step`.
-__device__ __forceinline__ float inside_step(const Params& P, float r) {
+// `MarchParams::inside_step` at sample point `p`, with the local bound the generated
+// `brick_relative` / `brick_side` give (`LocalBound::of`; a brick side of 0: none).
+__device__ __forceinline__ float inside_step(const Params& P, float r, float3 p) {
     const float delta = P.delta;
     const float lipschitz = P.lipschitz;
     if (P.adaptive == 0u) {
         return delta;
-    } else if (lipschitz > 0.0f) {
-        return fmaxf(delta, fabsf(r) / lipschitz);
-    } else if (r != 0.0f) {
-        return inf();
-    } else {
-        return delta;
     }
+    float global;
+    if (lipschitz > 0.0f) {
+        global = fmaxf(delta, fabsf(r) / lipschitz);
+    } else if (r != 0.0f) {
+        global = inf();
+    } else {
+        global = delta;
+    }
+    const float side = brick_side();
+    if (side > 0.0f) {
+        const float l = brick_relative(p) * lipschitz;
+        float step = side;
+        if (l > 0.0f) {
+            step = fminf(fabsf(r) / l, side);
+        }
+        return fmaxf(global, step);
+    }
+    return global;
 }
 
 // `RayState::begin_step`: whether the ray takes another step (the caller queries at `ray.t`).
@@ -101,8 +114,8 @@ __device__ __forceinline__ bool on_sdf(const Params& P, RayState& ray, float s) 
     }
 }
 
-// `RayState::on_value`.
-__device__ __forceinline__ void on_value(const Params& P, RayState& ray, float v) {
+// `RayState::on_value` for the value `v` sampled at `p`.
+__device__ __forceinline__ void on_value(const Params& P, RayState& ray, float v, float3 p) {
     const float r = v - P.iso;
     if (ray.prev_inside) {
         const float dt = ray.t - ray.prev_t;
@@ -122,7 +135,7 @@ __device__ __forceinline__ void on_value(const Params& P, RayState& ray, float v
     ray.prev_inside = true;
     ray.prev_r = r;
     ray.prev_t = ray.t;
-    ray.t += inside_step(P, r);
+    ray.t += inside_step(P, r, p);
 }
 
 // `RayState::reached`.
@@ -188,7 +201,7 @@ march(const __grid_constant__ Params P, uint4* __restrict__ records,
         if (need_value) {
             const float v = scene_value(q);
             if (marching) {
-                on_value(P, ray, v);
+                on_value(P, ray, v, q);
             } else {
                 samples[shade_k] = v;
                 shade_k += 1u;

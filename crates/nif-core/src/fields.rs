@@ -78,10 +78,24 @@ impl AnalyticValue {
             Self::Constant { .. } => Some(0.0),
             Self::Radial { .. } => Some(1.0),
             Self::Gaussian {
-                sigma, amplitude, ..
+                centre,
+                sigma,
+                amplitude,
             } => {
-                // max |∇| of a·exp(−r²/2σ²) is |a|/σ · e^{−½}.
-                Some(amplitude.abs() / sigma * (-0.5f32).exp())
+                // |∇(a·exp(−d²/2σ²))| = |a|·g(d)/σ² with g(d) = d·exp(−d²/2σ²), which rises to
+                // its peak at d = σ (|a|/σ · e^{−½}) and falls after it; over the box, d ranges
+                // from the nearest to the farthest point of the box from the centre.
+                let c = Vec3::from(*centre);
+                let near = (c.clamp(lo, hi) - c).length();
+                let far = (c - lo).abs().max((hi - c).abs()).length();
+                let far = far.max(near);
+                if (near..=far).contains(sigma) {
+                    return Some(amplitude.abs() / sigma * (-0.5f32).exp());
+                }
+                let d = sigma.clamp(near, far);
+                let g = d * (-d * d / (2.0 * sigma * sigma)).exp();
+                // Rounded up a little: the bound must not fall below the true maximum.
+                Some(amplitude.abs() * g / (sigma * sigma) * (1.0 + 1e-5))
             }
         }
     }
@@ -325,6 +339,45 @@ mod tests {
             ) / (2.0 * h);
             assert!(g.length() <= b + 1e-3);
         }
+    }
+
+    /// The Gaussian's bound over a box holds at sampled points of the box and is tighter than
+    /// the global peak in a box far from the centre.
+    #[test]
+    fn gaussian_box_bounds_hold_and_shrink_with_distance() {
+        let g = AnalyticValue::Gaussian {
+            centre: [0.1, -0.2, 0.3],
+            sigma: 0.2,
+            amplitude: -2.0,
+        };
+        let peak = 2.0 / 0.2 * (-0.5f32).exp();
+        let h = 1e-3;
+        for (lo, hi) in [
+            (Vec3::splat(-1.0), Vec3::splat(1.0)),
+            (Vec3::new(0.5, 0.0, 0.0), Vec3::new(0.75, 0.25, 0.25)),
+            (Vec3::new(0.12, -0.19, 0.31), Vec3::new(0.13, -0.18, 0.32)),
+            (Vec3::new(-1.0, 0.6, -1.0), Vec3::new(-0.5, 1.0, -0.5)),
+        ] {
+            let b = g.gradient_bound(lo, hi).unwrap();
+            assert!(b <= peak * (1.0 + 1e-5));
+            for i in 0..500 {
+                let p = lo + (hi - lo) * (crate::lipschitz::halton(i) + Vec3::ONE) * 0.5;
+                let d = Vec3::new(
+                    g.eval(p + Vec3::X * h) - g.eval(p - Vec3::X * h),
+                    g.eval(p + Vec3::Y * h) - g.eval(p - Vec3::Y * h),
+                    g.eval(p + Vec3::Z * h) - g.eval(p - Vec3::Z * h),
+                ) / (2.0 * h);
+                assert!(
+                    d.length() <= b * 1.001 + 1e-4,
+                    "{lo} {hi}: {} > {b}",
+                    d.length()
+                );
+            }
+        }
+        let far = g
+            .gradient_bound(Vec3::new(0.5, 0.0, 0.0), Vec3::new(0.75, 0.25, 0.25))
+            .unwrap();
+        assert!(far < 0.5 * peak, "{far} vs {peak}");
     }
 
     #[test]

@@ -230,6 +230,39 @@ impl Scene {
         Ok(scene)
     }
 
+    /// The same scene with `per_axis³` local Lipschitz bricks ([`LipschitzBricks`]) whose bounds
+    /// are the analytic value field's closed-form gradient bound over each brick's box: certified
+    /// bounds, for analytic scenes and the tests of the renderers. An error for a network or a
+    /// field without a closed-form bound.
+    pub fn with_analytic_bricks(mut self, per_axis: u32) -> Result<Self> {
+        let ValueField::Analytic(value) = &self.value else {
+            return Err(Error::InvalidScene(
+                "closed-form brick bounds need an analytic value field".into(),
+            ));
+        };
+        let n = per_axis.max(1) as usize;
+        let side = 2.0 / n as f32;
+        let mut bounds = Vec::with_capacity(n * n * n);
+        for k in 0..n {
+            for j in 0..n {
+                for i in 0..n {
+                    let lo = Vec3::new(i as f32, j as f32, k as f32) * side - Vec3::ONE;
+                    let hi = lo + Vec3::splat(side);
+                    let grad = value
+                        .gradient_bound(self.norm.to_world(lo), self.norm.to_world(hi))
+                        .ok_or_else(|| {
+                            Error::InvalidScene(
+                                "the value field has no closed-form gradient bound".into(),
+                            )
+                        })?;
+                    bounds.push(grad * self.norm.slope_scale());
+                }
+            }
+        }
+        self.bricks = Some(LipschitzBricks::new(per_axis, bounds)?);
+        Ok(self)
+    }
+
     /// The same scene at another isovalue (data units).
     pub fn with_iso(mut self, iso: f32) -> Self {
         self.iso = iso;

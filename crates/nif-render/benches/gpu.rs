@@ -250,6 +250,7 @@ fn mlp() {
                 },
                 domain: DomainShape::Analytic(SdfShape::Box),
                 weights: WeightBinding::Uniform,
+                bricks: None,
             };
             let mut params = vec![0.0f32; shape.param_count()];
             for (k, p) in params.iter_mut().enumerate() {

@@ -69,17 +69,77 @@ impl MarchParams {
         })
     }
 
-    /// The step inside the domain for residual `r`: δ, or `max(δ, |r|/L)` when adaptive.
+    /// The step inside the domain for residual `r` at a sample whose local slope bound is
+    /// `local`: δ, or when adaptive `max(δ, |r|/L)` (Eq. 3), and with local bounds
+    /// ([`LocalBound`]) the longer of that and `min(|r|/L_local, side)`: both are safe, the first
+    /// by the global bound, the second because the local one holds within one brick side.
     #[inline]
-    pub fn inside_step(&self, r: f32) -> f32 {
+    pub fn inside_step(&self, r: f32, local: LocalBound) -> f32 {
         if !self.adaptive {
-            self.delta
-        } else if self.lipschitz > 0.0 {
+            return self.delta;
+        }
+        let global = if self.lipschitz > 0.0 {
             self.delta.max(r.abs() / self.lipschitz)
         } else if r != 0.0 {
             f32::INFINITY
         } else {
             self.delta
+        };
+        if local.side > 0.0 {
+            let l = local.relative * self.lipschitz;
+            let step = if l > 0.0 {
+                (r.abs() / l).min(local.side)
+            } else {
+                local.side
+            };
+            global.max(step)
+        } else {
+            global
+        }
+    }
+}
+
+/// The local slope bound at one sample (step 8, [`nif_core::LipschitzBricks`]): the reach of
+/// the sample's brick relative to the scene's global L (so that `relative ×`
+/// [`MarchParams::lipschitz`] carries the settings' safety factor), and the brick side it holds
+/// within. `side == 0`: none, the global L alone.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LocalBound {
+    /// The brick's reach over the scene's L (0 when L is 0).
+    pub relative: f32,
+    /// The brick side, normalised units; 0 for no local bound.
+    pub side: f32,
+}
+
+impl LocalBound {
+    /// No local bound: the global L alone.
+    pub const NONE: Self = Self {
+        relative: 0.0,
+        side: 0.0,
+    };
+
+    /// The local bound of `scene` at normalised point `p` ([`Self::NONE`] without bricks). The
+    /// GPU kernels read the same `relative` numbers from their parameter buffer, computed on
+    /// the host by [`Self::relative_reach`].
+    #[inline]
+    pub fn of(scene: &Scene, p: Vec3) -> Self {
+        match &scene.bricks {
+            None => Self::NONE,
+            Some(b) => Self {
+                relative: Self::relative_reach(b.reach_at(p), scene.lipschitz),
+                side: b.side(),
+            },
+        }
+    }
+
+    /// A reach over the scene's global L: `reach / L`, or 0 when L is 0 (a constant field, for
+    /// which the global step is already unbounded).
+    #[inline]
+    pub fn relative_reach(reach: f32, lipschitz: f32) -> f32 {
+        if lipschitz > 0.0 {
+            reach / lipschitz
+        } else {
+            0.0
         }
     }
 }
@@ -202,9 +262,10 @@ impl RayState {
         }
     }
 
-    /// Takes the value sample (normalised) of the current step, inside the domain.
+    /// Takes the value sample (normalised) of the current step, inside the domain, where the
+    /// local slope bound is `local`.
     #[inline]
-    pub fn on_value(&mut self, v: f32, params: &MarchParams) {
+    pub fn on_value(&mut self, v: f32, local: LocalBound, params: &MarchParams) {
         let r = v - params.iso;
         if self.prev_inside {
             let dt = self.t - self.prev_t;
@@ -224,7 +285,7 @@ impl RayState {
         self.prev_inside = true;
         self.prev_r = r;
         self.prev_t = self.t;
-        self.t += params.inside_step(r);
+        self.t += params.inside_step(r, local);
     }
 
     /// The furthest depth this ray reached, which the cascade hands down: the last sample of a
@@ -257,7 +318,8 @@ pub fn march_ray(
     let mut fields = PointFields {
         sdf: |p| scene.sdf_at(p),
         value: |p| scene.value_at(p),
-    };
+    }
+    .with_bounds(|p| LocalBound::of(scene, p));
     RayLoop::new().march(&mut fields, params, &mut lane, false);
     lane[0].ray
 }
@@ -335,13 +397,50 @@ mod tests {
     fn inside_step_never_divides_by_zero() {
         let mut p =
             MarchParams::new(&Scene::tangle(), &RenderSettings::mode(MarchMode::Adaptive)).unwrap();
-        assert!(p.inside_step(0.5) > p.delta);
-        assert_eq!(p.inside_step(0.0), p.delta);
+        let none = LocalBound::NONE;
+        assert!(p.inside_step(0.5, none) > p.delta);
+        assert_eq!(p.inside_step(0.0, none), p.delta);
         p.lipschitz = 0.0;
-        assert_eq!(p.inside_step(0.0), p.delta);
-        assert_eq!(p.inside_step(0.1), f32::INFINITY);
+        assert_eq!(p.inside_step(0.0, none), p.delta);
+        assert_eq!(p.inside_step(0.1, none), f32::INFINITY);
+        let flat = LocalBound {
+            relative: 0.0,
+            side: 0.25,
+        };
+        assert_eq!(p.inside_step(0.0, flat), 0.25);
         p.adaptive = false;
-        assert_eq!(p.inside_step(0.5), p.delta);
+        assert_eq!(p.inside_step(0.5, none), p.delta);
+    }
+
+    /// A local bound lengthens a step only up to one brick side, never shortens one, and the
+    /// global step wins where it is longer.
+    #[test]
+    fn a_local_bound_lengthens_steps_within_a_brick() {
+        let p =
+            MarchParams::new(&Scene::tangle(), &RenderSettings::mode(MarchMode::Adaptive)).unwrap();
+        let r = 40.0 * p.delta * p.lipschitz;
+        let global = p.inside_step(r, LocalBound::NONE);
+        assert!((global - 40.0 * p.delta).abs() < 1e-5 * global);
+        let quarter = LocalBound {
+            relative: 0.25,
+            side: 1.0,
+        };
+        assert!((p.inside_step(r, quarter) - 4.0 * global).abs() < 1e-5 * global);
+        let short_brick = LocalBound {
+            relative: 0.25,
+            side: 2.0 * global,
+        };
+        assert_eq!(p.inside_step(r, short_brick), 2.0 * global);
+        let tiny_brick = LocalBound {
+            relative: 0.25,
+            side: global / 8.0,
+        };
+        assert_eq!(p.inside_step(r, tiny_brick), global);
+        let steeper = LocalBound {
+            relative: 4.0,
+            side: 1.0,
+        };
+        assert_eq!(p.inside_step(r, steeper), global);
     }
 
     #[test]

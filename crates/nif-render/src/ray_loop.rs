@@ -18,8 +18,8 @@ use glam::Vec3;
 use nif_core::{QueryScratch, Scene};
 
 use crate::march::{
-    BACKGROUND, MarchParams, RayState, RayStatus, SHADE_QUERIES, gradient_points, shade,
-    sphere_interval,
+    BACKGROUND, LocalBound, MarchParams, RayState, RayStatus, SHADE_QUERIES, gradient_points,
+    shade, sphere_interval,
 };
 
 /// Evaluates a scene's two fields at batches of normalised points: the only thing the ray loop
@@ -29,6 +29,12 @@ pub trait FieldEval {
     fn sdfs(&mut self, points: &[[f32; 3]], out: &mut [f32]);
     /// Normalised values at `points`, into `out` (of the same length).
     fn values(&mut self, points: &[[f32; 3]], out: &mut [f32]);
+    /// The local slope bound at normalised point `p` for the adaptive step (no query): none
+    /// unless the evaluator knows the scene's bricks.
+    fn local_bound(&self, p: Vec3) -> LocalBound {
+        let _ = p;
+        LocalBound::NONE
+    }
 }
 
 /// A [`Scene`] with its query scratch: batched evaluation ([`Scene::sdfs`], [`Scene::values`]),
@@ -59,6 +65,10 @@ impl FieldEval for SceneFields<'_> {
     fn values(&mut self, points: &[[f32; 3]], out: &mut [f32]) {
         self.scene.values(points, out, &mut self.scratch);
     }
+
+    fn local_bound(&self, p: Vec3) -> LocalBound {
+        LocalBound::of(self.scene, p)
+    }
 }
 
 /// Two per-point functions of a normalised point, the SDF and the value field, evaluated one
@@ -87,6 +97,40 @@ where
         for (o, p) in out.iter_mut().zip(points) {
             *o = (self.value)(Vec3::from(*p));
         }
+    }
+}
+
+impl<S, V> PointFields<S, V> {
+    /// The same fields with local slope bounds `bound(p)` for the adaptive step (a scene's:
+    /// `|p| LocalBound::of(scene, p)`).
+    pub fn with_bounds<B: Fn(Vec3) -> LocalBound>(self, bound: B) -> WithBounds<Self, B> {
+        WithBounds {
+            fields: self,
+            bound,
+        }
+    }
+}
+
+/// Fields with local slope bounds added ([`PointFields::with_bounds`]).
+#[derive(Clone, Copy, Debug)]
+pub struct WithBounds<F, B> {
+    /// The fields.
+    pub fields: F,
+    /// The local bound at a normalised point.
+    pub bound: B,
+}
+
+impl<F: FieldEval, B: Fn(Vec3) -> LocalBound> FieldEval for WithBounds<F, B> {
+    fn sdfs(&mut self, points: &[[f32; 3]], out: &mut [f32]) {
+        self.fields.sdfs(points, out);
+    }
+
+    fn values(&mut self, points: &[[f32; 3]], out: &mut [f32]) {
+        self.fields.values(points, out);
+    }
+
+    fn local_bound(&self, p: Vec3) -> LocalBound {
+        (self.bound)(p)
     }
 }
 
@@ -246,7 +290,8 @@ impl RayLoop {
         self.vout.resize(self.vpts.len(), 0.0);
         fields.values(&self.vpts, &mut self.vout);
         for (j, &k) in self.vwho.iter().enumerate() {
-            lanes[k].ray.on_value(self.vout[j], params);
+            let local = fields.local_bound(Vec3::from(self.vpts[j]));
+            lanes[k].ray.on_value(self.vout[j], local, params);
         }
         self.who.len()
     }
@@ -328,7 +373,8 @@ mod tests {
             let mut point = PointFields {
                 sdf: |p| scene.sdf_at(p),
                 value: |p| scene.value_at(p),
-            };
+            }
+            .with_bounds(|p| LocalBound::of(&scene, p));
             RayLoop::new().march(&mut point, &params, &mut alone, true);
             assert_eq!(alone[0], *want, "lane {}", lane.pixel);
         }

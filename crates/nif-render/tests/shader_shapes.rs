@@ -95,6 +95,7 @@ fn naga_time_by_size() {
             value: value_net(fourier, width, blocks, Layout::Unrolled),
             domain: DomainShape::Analytic(SdfShape::Box),
             weights: WeightBinding::Storage,
+            bricks: None,
         };
         let t = Instant::now();
         let src = shape.march_wgsl();

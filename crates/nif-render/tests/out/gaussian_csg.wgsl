@@ -41,3 +41,12 @@ fn scene_sdf(p: vec3<f32>) -> f32 {
     return s0 / w(3u);
 }
 
+// `LocalBound::of` without bricks: none.
+fn brick_side() -> f32 {
+    return 0.0;
+}
+
+fn brick_relative(p: vec3<f32>) -> f32 {
+    return 0.0;
+}
+

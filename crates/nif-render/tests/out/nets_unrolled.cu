@@ -181,3 +181,12 @@ __device__ __forceinline__ float scene_sdf(float3 p) {
     return domain_net(p);
 }
 
+// `LocalBound::of` without bricks: none.
+__device__ __forceinline__ float brick_side() {
+    return 0.0f;
+}
+
+__device__ __forceinline__ float brick_relative(float3 p) {
+    return 0.0f;
+}
+

@@ -170,3 +170,12 @@ fn scene_sdf(p: vec3<f32>) -> f32 {
     return domain_net(p);
 }
 
+// `LocalBound::of` without bricks: none.
+fn brick_side() -> f32 {
+    return 0.0;
+}
+
+fn brick_relative(p: vec3<f32>) -> f32 {
+    return 0.0;
+}
+

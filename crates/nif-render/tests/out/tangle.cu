@@ -46,3 +46,12 @@ __device__ __forceinline__ float scene_sdf(float3 p) {
     return s0 / w(3u);
 }
 
+// `LocalBound::of` without bricks: none.
+__device__ __forceinline__ float brick_side() {
+    return 0.0f;
+}
+
+__device__ __forceinline__ float brick_relative(float3 p) {
+    return 0.0f;
+}
+

@@ -433,6 +433,23 @@ pub fn cases(name: &str) -> Vec<Case> {
             "fourier_value_net_in_a_neural_octahedron",
             net_scene(value_net(4, 8, 1, 12), DomainSdf::Net(octahedron_net(13))),
         )],
+        // Local Lipschitz bricks (closed-form bounds, 16³ and 5³): the adaptive step's brick
+        // lookup and its cap at one brick side.
+        "local_lipschitz_bricks" => {
+            let [(_, gauss), _] = analytic_scenes();
+            vec![
+                case(
+                    "tangle_with_bricks",
+                    Scene::tangle().with_analytic_bricks(16).expect("bricks"),
+                ),
+                Case {
+                    name: "gaussian_torus_minus_box_with_bricks",
+                    scene: gauss.with_analytic_bricks(5).expect("bricks"),
+                    size: 96,
+                    min_hits: 0.02,
+                },
+            ]
+        }
         _ => analytic_scenes()
             .into_iter()
             .map(|(name, scene)| Case {
@@ -450,7 +467,8 @@ pub fn cases(name: &str) -> Vec<Case> {
 macro_rules! parity_tests {
     ($check:ident) => {
         parity_tests!($check; tangle, value_net_in_the_cube,
-            fourier_value_net_in_a_neural_octahedron, analytic_stand_ins_match_the_cpu);
+            fourier_value_net_in_a_neural_octahedron, analytic_stand_ins_match_the_cpu,
+            local_lipschitz_bricks);
     };
     ($check:ident; $($name:ident),*) => {
         $(

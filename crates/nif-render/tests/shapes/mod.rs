@@ -2,7 +2,7 @@
 //! (`shader_shapes.rs`, naga) and the CUDA compilation (`cuda_shapes.rs`, NVRTC): value networks
 //! of widths 4–128, 0–8 residual blocks, Fourier L = 0 and 10, domain networks of depth 1–4, both
 //! network layouts and both weight bindings, every analytic field and SDF tree, and the shapes of
-//! real scenes.
+//! real scenes (one with local Lipschitz bricks).
 
 #![allow(dead_code, unreachable_pub, reason = "each test crate uses a part")]
 
@@ -18,6 +18,7 @@ pub fn both_bindings(value: ValueShape, domain: DomainShape) -> Vec<ShaderShape>
         value,
         domain,
         weights: WeightBinding::Storage,
+        bricks: None,
     };
     let mut v = vec![storage.clone()];
     if storage.param_count() <= codegen::UNIFORM_MAX_FLOATS {
@@ -78,6 +79,7 @@ pub fn largest_unrolled() -> Vec<ShaderShape> {
                 layout: Layout::Unrolled,
             },
             weights: WeightBinding::Storage,
+            bricks: None,
         })
         .collect()
 }
@@ -152,6 +154,7 @@ pub fn real_scenes() -> Vec<Scene> {
     });
     let mut all = vec![
         Scene::tangle(),
+        Scene::tangle().with_analytic_bricks(8).expect("bricks"),
         Scene::analytic(
             AnalyticValue::Constant { value: 2.0 },
             AnalyticSdf::unit_cube(),

@@ -148,6 +148,10 @@ impl Dialect for Cuda {
     fn fma(&self, a: &str, b: &str, c: &str) -> String {
         format!("fmaf({a}, {b}, {c})")
     }
+
+    fn brick_cell(&self, x: &str, half: &str, last: &str) -> String {
+        format!("(unsigned)fminf(fmaxf(floorf(({x} + 1.0f) * {half}), 0.0f), {last})")
+    }
 }
 
 impl ShaderShape {

@@ -103,6 +103,11 @@ pub(crate) trait Dialect {
     /// The fused multiply-add `a·b + c` (WGSL: `fma(a, b, c)`, C: `fmaf(a, b, c)`).
     fn fma(&self, a: &str, b: &str, c: &str) -> String;
 
+    /// The brick cell of coordinate `x` as an unsigned: `⌊(x + 1)·half⌋` clamped to
+    /// `[0, last]`, as [`nif_core::LipschitzBricks::brick_of`] computes it (WGSL:
+    /// `u32(clamp(floor((x + 1.0) * half), 0.0, last))`).
+    fn brick_cell(&self, x: &str, half: &str, last: &str) -> String;
+
     /// An array value of the given elements on one line.
     fn array(&self, items: &[String]) -> String {
         format!(
@@ -209,6 +214,9 @@ impl Dialect for Baked<'_> {
     fn fma(&self, a: &str, b: &str, c: &str) -> String {
         self.inner.fma(a, b, c)
     }
+    fn brick_cell(&self, x: &str, half: &str, last: &str) -> String {
+        self.inner.brick_cell(x, half, last)
+    }
     fn weight_at(&self, k: usize) -> String {
         self.at(k)
     }
@@ -242,10 +250,12 @@ pub(crate) mod tests {
             ValueShape::Radial,
             ValueShape::Gaussian,
         ] {
+            let bricks = (value == ValueShape::Tangle).then_some(4);
             shapes.push(ShaderShape {
                 value,
                 domain: DomainShape::Analytic(tree.clone()),
                 weights: WeightBinding::Uniform,
+                bricks,
             });
         }
         for layout in [Layout::Unrolled, Layout::Looped] {
@@ -263,6 +273,7 @@ pub(crate) mod tests {
                         layout,
                     },
                     weights: WeightBinding::Storage,
+                    bricks: (blocks == 2).then_some(3),
                 });
             }
         }

@@ -64,6 +64,7 @@ use nif_core::{DomainSdf, Scene, ValueField};
 use crate::{Error, Result};
 
 mod analytic;
+mod bricks;
 pub mod cuda;
 mod dialect;
 mod domain;
@@ -231,6 +232,8 @@ pub struct ShaderShape {
     pub domain: DomainShape,
     /// Where the numbers are read from.
     pub weights: WeightBinding,
+    /// Local Lipschitz bricks per axis ([`nif_core::LipschitzBricks`]), if the scene has them.
+    pub bricks: Option<u32>,
 }
 
 /// Floats of the normalisation block at the start of the parameter buffer: c (3), r, vmin,
@@ -271,6 +274,8 @@ struct ParamsAt {
     value: usize,
     /// The domain role: the network's flat parameters, or the SDF tree's numbers.
     domain: usize,
+    /// The local Lipschitz bricks (`bricks::params`), if any.
+    bricks: usize,
     /// Floats in all.
     len: usize,
 }
@@ -295,7 +300,7 @@ impl fmt::Display for ShaderShape {
         }
         write!(f, ", domain ")?;
         match &self.domain {
-            DomainShape::Analytic(s) => s.fmt_tree(f),
+            DomainShape::Analytic(s) => s.fmt_tree(f)?,
             DomainShape::Net {
                 hidden_layers,
                 width,
@@ -304,7 +309,11 @@ impl fmt::Display for ShaderShape {
                 f,
                 "net ({hidden_layers} hidden layers of width {width}, {})",
                 layout.name()
-            ),
+            )?,
+        }
+        match self.bricks {
+            Some(n) => write!(f, ", {n}³ Lipschitz bricks"),
+            None => Ok(()),
         }
     }
 }
@@ -336,6 +345,10 @@ impl ShaderShape {
             value,
             domain,
             weights: WeightBinding::Storage,
+            bricks: scene
+                .bricks
+                .as_ref()
+                .map(nif_core::LipschitzBricks::per_axis),
         };
         if shape.param_count() <= UNIFORM_MAX_FLOATS {
             shape.weights = WeightBinding::Uniform;
@@ -364,10 +377,12 @@ impl ShaderShape {
         };
         let value = NORM_PARAMS;
         let domain = value + value_len;
+        let bricks = domain + domain_len;
         ParamsAt {
             value,
             domain,
-            len: domain + domain_len,
+            bricks,
+            len: bricks + bricks::param_count(self.bricks),
         }
     }
 
@@ -435,7 +450,7 @@ impl ShaderShape {
     /// The parameter buffer of `scene` (which must have this shape): the normalisation
     /// (c, r, vmin, vmax − vmin), then the value role (ω0 and `ValueNet::flat_params`, or the
     /// analytic field's numbers), then the domain role (`DomainNet::flat_params`, or the SDF
-    /// tree's numbers depth first).
+    /// tree's numbers depth first), then the local Lipschitz bricks if any (`bricks::params`).
     pub fn params(&self, scene: &Scene) -> Result<Vec<f32>> {
         if Self::of(scene, NetLayout::Auto).without_layouts() != self.clone().without_layouts() {
             return Err(Error::Gpu(format!(
@@ -458,6 +473,7 @@ impl ShaderShape {
             DomainSdf::Analytic(s) => SdfShape::params(s, &mut out),
             DomainSdf::Net(d) => out.extend_from_slice(&d.flat_params()),
         }
+        bricks::params(scene, &mut out);
         if out.len() != self.param_count() {
             return Err(Error::Gpu(format!(
                 "parameter buffer of {} floats, expected {} for {self}",
@@ -543,6 +559,7 @@ impl ShaderShape {
             } => g.domain_net(&domain_spec(*hidden_layers, *width), at.domain, *layout),
             DomainShape::Analytic(tree) => g.analytic_sdf(tree, at.domain),
         }
+        g.local_bounds(self.bricks, at.bricks);
         g.src
     }
 

@@ -150,6 +150,10 @@ impl Dialect for Wgsl {
         format!("fma({a}, {b}, {c})")
     }
 
+    fn brick_cell(&self, x: &str, half: &str, last: &str) -> String {
+        format!("u32(clamp(floor(({x} + 1.0) * {half}), 0.0, {last}))")
+    }
+
     fn exact_float(&self, x: f32) -> String {
         // A subnormal literal is not portable WGSL (an implementation may flush it): spell its
         // bits.

@@ -1,0 +1,142 @@
+//! Local Lipschitz bounds (step 8, item 1) in the CPU reference: with per-brick bounds the
+//! adaptive modes take fewer queries and still see what the global bound sees; the fixed-step
+//! modes do not change at all; the batched renderer and the single-lane march agree ray for ray.
+
+#![allow(clippy::unwrap_used, reason = "tests")]
+
+use nif_core::{AnalyticSdf, AnalyticValue, Camera, Scene, Vec3};
+use nif_render::cpu::CpuRenderer;
+use nif_render::march::{MarchParams, march_ray, sphere_interval};
+use nif_render::{Frame, MarchMode, RenderSettings, Renderer};
+
+fn render(scene: &Scene, camera: &Camera, mode: MarchMode) -> Frame {
+    CpuRenderer::new()
+        .render(scene, camera, &RenderSettings::mode(mode))
+        .unwrap()
+}
+
+fn queries(f: &Frame) -> u64 {
+    f.stats.sdf_queries + f.stats.value_queries
+}
+
+/// The tangle and a narrow Gaussian bump (steep in one place, flat elsewhere: where one global
+/// L wastes the most), each with closed-form bounds on 16³ bricks.
+fn scenes() -> Vec<(&'static str, Scene, Scene)> {
+    let gauss = Scene::analytic(
+        AnalyticValue::Gaussian {
+            centre: [0.2, -0.1, 0.1],
+            sigma: 0.3,
+            amplitude: 1.0,
+        },
+        AnalyticSdf::unit_cube(),
+        0.3,
+        48,
+    )
+    .unwrap();
+    [("tangle", Scene::tangle()), ("gaussian", gauss)]
+        .into_iter()
+        .map(|(name, s)| (name, s.clone(), s.with_analytic_bricks(16).unwrap()))
+        .collect()
+}
+
+fn cameras(size: u32) -> [Camera; 3] {
+    [
+        Camera::orbit(30.0, 20.0, 3.0, size, size),
+        Camera::orbit(-110.0, -35.0, 2.6, size, size),
+        Camera::orbit(200.0, 65.0, 3.5, size, size),
+    ]
+}
+
+#[test]
+fn bricks_save_queries_in_the_adaptive_modes_and_see_the_same_surface() {
+    for (name, global, local) in scenes() {
+        for cam in cameras(128) {
+            for mode in [MarchMode::Adaptive, MarchMode::Combined] {
+                let g = render(&global, &cam, mode);
+                let l = render(&local, &cam, mode);
+                assert!(
+                    g.stats.hits > 300,
+                    "{name}: {} hits, too few to compare",
+                    g.stats.hits
+                );
+                let agree = l.hit_agreement(&g);
+                eprintln!(
+                    "{name} {mode:?} from {:?}: {} → {} queries, masks agree on {agree}",
+                    cam.eye,
+                    queries(&g),
+                    queries(&l)
+                );
+                assert!(
+                    agree >= 0.998,
+                    "{name} {mode:?} from {:?}: hit masks agree on {agree}",
+                    cam.eye
+                );
+                assert!(
+                    queries(&l) < queries(&g),
+                    "{name} {mode:?} from {:?}: {} queries with bricks, {} without",
+                    cam.eye,
+                    queries(&l),
+                    queries(&g)
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn fixed_step_modes_ignore_the_bricks() {
+    for (name, global, local) in scenes() {
+        let cam = Camera::orbit(30.0, 20.0, 3.0, 64, 64);
+        for mode in [MarchMode::Baseline, MarchMode::Lod] {
+            let (g, l) = (render(&global, &cam, mode), render(&local, &cam, mode));
+            assert_eq!(g.depth, l.depth, "{name} {mode:?}");
+            assert_eq!(g.stats.passes, l.stats.passes, "{name} {mode:?}");
+        }
+    }
+}
+
+#[test]
+fn the_batched_renderer_and_the_single_lane_march_agree_with_bricks() {
+    for (name, _, local) in scenes() {
+        let cam = Camera::orbit(-110.0, -35.0, 2.6, 48, 48);
+        let settings = RenderSettings::mode(MarchMode::Adaptive);
+        let f = CpuRenderer::new().render(&local, &cam, &settings).unwrap();
+        let params = MarchParams::new(&local, &settings).unwrap();
+        let basis = cam.basis();
+        for y in (0..48).step_by(5) {
+            for x in (0..48).step_by(5) {
+                let i = (y * 48 + x) as usize;
+                let dir = cam.ray_dir(&basis, x as f32 + 0.5, y as f32 + 0.5);
+                let Some((t0, t1)) = sphere_interval(cam.eye, dir) else {
+                    continue;
+                };
+                let ray = march_ray(&local, &params, cam.eye, dir, t0, t1);
+                assert_eq!(ray.steps, f.steps[i], "{name} pixel {x},{y}");
+                assert_eq!(
+                    ray.value_queries + 6 * u32::from(f.hit[i]),
+                    f.value_queries[i]
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn a_network_scene_has_no_closed_form_bricks() {
+    let scene = Scene::tangle();
+    let mut net = scene.clone();
+    net.value = nif_core::ValueField::Net(nif_core::ValueNet::zeros(nif_core::ValueNetSpec {
+        fourier: 0,
+        width: 8,
+        blocks: 1,
+        omega0: 30.0,
+    }));
+    assert!(net.with_analytic_bricks(4).is_err());
+    let b = scene.with_analytic_bricks(8).unwrap();
+    let bricks = b.bricks.as_ref().unwrap();
+    // The centre bricks of the tangle are flatter than its corners, and a brick inside the
+    // domain is no steeper than the global bound over the whole domain (both closed-form).
+    let own = |p: Vec3| bricks.bounds()[bricks.brick_of(p)];
+    assert!(own(Vec3::ZERO) < own(Vec3::splat(0.9)));
+    assert!(bricks.reach_at(Vec3::ZERO) <= b.lipschitz * (1.0 + 1e-6));
+}

@@ -12,6 +12,23 @@
 //! upscaled ×2 nearest-neighbour and min-pooled with a 3×3 cross
 //! ([`LodCascade::upscale_min_pool`]); the finer rays start there, never before their own sphere
 //! entry.
+//!
+//! **Never worse than no cascade** (step 8, item 3). Where the hand-down saves little (rough
+//! fields, whose retraction pulls the start back to the sphere entry; the adaptive step, which
+//! already skips what the cascade would), the coarse passes are pure cost: up to a third more
+//! rays. So once per frame, after the coarsest pass (the [`LodCascade::decision_level`]), the
+//! cascade predicts what the rest of it would cost ([`LodCascade::falls_back`]). Pass 0 marched
+//! from the sphere entry, as a frame without the cascade does, so its rays' queries are the
+//! price of marching without it; and each of its rays tells how far back its hand-down to pass
+//! j would start ([`LodCascade::handed_depth`] at pass j − 1's pixel angle), which a finer ray
+//! there marches at about two queries (SDF and value) per δ: `min(q, 2·(d − d̂)/δ + 2)` per ray.
+//! If the finer passes at those rates would cost at least the last pass at pass 0's rate, the
+//! coarse passes are skipped and the last pass marches from the sphere entry: the frame costs at
+//! most pass 0 (1/64 of the rays at K = 4) more than no cascade. The prediction was checked
+//! against the passes' measured costs on the tangle and a Gaussian bump, fixed and adaptive
+//! steps, three cameras (within 3–30 %, never on the wrong side of the decision there;
+//! BENCHMARKS.md). The frame reports a fall-back ([`crate::FrameStats::fell_back`]); on the GPU
+//! it costs one read-back of pass 0 between the passes.
 
 use nif_core::Camera;
 use serde::Serialize;
@@ -126,6 +143,52 @@ impl LodCascade {
     /// Pixels over every pass.
     pub fn total_pixels(&self) -> u64 {
         self.passes.iter().map(CascadePass::pixels).sum()
+    }
+
+    /// The pass after which the cascade decides whether to go on ([`Self::falls_back`]): the
+    /// coarsest, when a finer one follows; `None` without the cascade.
+    pub fn decision_level(&self) -> Option<usize> {
+        (self.passes.len() >= 2).then_some(0)
+    }
+
+    /// Whether the cascade gives up after its coarsest pass, whose rays (row-major, one per
+    /// pixel, marched from the sphere entry) are `coarse`: when the finer passes would cost, at
+    /// the rates their hand-downs predict (the module docs), at least what the last pass costs
+    /// at pass 0's rate. Marching queries only (shading is the same either way).
+    pub fn falls_back(&self, coarse: &[RayState], params: &MarchParams) -> bool {
+        if self.decision_level().is_none() || coarse.is_empty() {
+            return false;
+        }
+        let queries = |r: &RayState| f64::from(r.steps) + f64::from(r.value_queries);
+        let without: f64 = coarse.iter().map(queries).sum();
+        let mut with = 0.0;
+        for pair in self.passes.windows(2) {
+            let (from, to) = (&pair[0], &pair[1]);
+            let per_ray: f64 = coarse
+                .iter()
+                .map(|r| {
+                    let start = self.handed_depth(r, from.pixel_angle, params);
+                    let q = queries(r);
+                    if start.is_finite() {
+                        let gap = f64::from((r.reached() - start).max(0.0) / params.delta);
+                        q.min(2.0 * gap + 2.0)
+                    } else {
+                        q
+                    }
+                })
+                .sum();
+            with += per_ray * to.pixels() as f64;
+        }
+        with >= without * self.last().pixels() as f64
+    }
+
+    /// The passes a frame runs: every pass, or, when it fell back, the passes up to the decision
+    /// and the last.
+    pub fn passes_run(&self, fell_back: bool) -> impl Iterator<Item = &CascadePass> {
+        let k = self.decision_level().filter(|_| fell_back);
+        self.passes
+            .iter()
+            .filter(move |p| k.is_none_or(|k| p.level <= k || p.last))
     }
 
     /// The retraction in use.
@@ -254,25 +317,32 @@ impl LodCascade {
     }
 
     /// Runs the cascade on the CPU: `march_pass(pass, start)` marches every ray of `pass`, row
-    /// by row, from the depths handed down to it (`None` for the coarsest pass: the sphere
-    /// entry) and returns one result per pixel; each pass's results are handed down to the next.
-    /// Returns the last pass's results.
+    /// by row, from the depths handed down to it (`None` for the coarsest pass, and for the last
+    /// pass of a frame that fell back: the sphere entry) and returns one result per pixel; each
+    /// pass's results are handed down to the next. Returns the last pass's results and whether
+    /// the frame fell back ([`Self::falls_back`]).
     pub fn run<T: AsRef<RayState>>(
         &self,
         params: &MarchParams,
         mut march_pass: impl FnMut(&CascadePass, Option<&[f32]>) -> Vec<T>,
-    ) -> Vec<T> {
+    ) -> (Vec<T>, bool) {
         let mut start: Option<Vec<f32>> = None;
         for pass in &self.passes {
             let results = march_pass(pass, start.as_deref());
             if pass.last {
-                return results;
+                return (results, false);
+            }
+            if Some(pass.level) == self.decision_level() {
+                let coarse: Vec<RayState> = results.iter().map(|r| *r.as_ref()).collect();
+                if self.falls_back(&coarse, params) {
+                    return (march_pass(self.last(), None), true);
+                }
             }
             let mut next = start.take().unwrap_or_default();
             self.hand_down(pass, results.iter().map(AsRef::as_ref), params, &mut next);
             start = Some(next);
         }
-        Vec::new()
+        (Vec::new(), false)
     }
 }
 
@@ -297,6 +367,39 @@ mod tests {
             retract(f32::INFINITY, 1.0, 0.01, &p, Retraction::Derived),
             f32::NEG_INFINITY
         );
+    }
+
+    /// Coarse hits that hand down a start close before them predict a cheap cascade; rays
+    /// that learnt no slope (a start from the sphere entry) predict one that cannot pay.
+    #[test]
+    fn the_cascade_falls_back_where_it_cannot_pay() {
+        let p = MarchParams::new(&Scene::tangle(), &RenderSettings::default()).unwrap();
+        let cam = Camera::orbit(30.0, 20.0, 3.0, 128, 128);
+        let lod = LodCascade::new(&cam, &RenderSettings::default());
+        assert_eq!(lod.decision_level(), Some(0));
+        let mut hit = RayState::new(2.0, 3.0);
+        hit.t = 2.5;
+        hit.steps = 200;
+        hit.value_queries = 150;
+        hit.status = RayStatus::Hit;
+        // A steep slope: the retraction pulls back only about δ.
+        hit.slope = 1e4;
+        assert!(!lod.falls_back(&vec![hit; 256], &p));
+        let mut flat = hit;
+        flat.slope = 0.0;
+        assert!(lod.falls_back(&vec![flat; 256], &p));
+        assert!(!lod.falls_back(&[], &p));
+        assert_eq!(
+            lod.passes_run(true).map(|p| p.level).collect::<Vec<_>>(),
+            [0, 3]
+        );
+        assert_eq!(lod.passes_run(false).count(), 4);
+        let one = LodCascade::new(
+            &cam,
+            &RenderSettings::mode(crate::settings::MarchMode::Adaptive),
+        );
+        assert_eq!(one.decision_level(), None);
+        assert!(!one.falls_back(&vec![flat; 256], &p));
     }
 
     #[test]

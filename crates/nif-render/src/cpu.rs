@@ -303,11 +303,12 @@ impl CpuRenderer {
             mode: settings.mode.name().into(),
             ..Default::default()
         };
-        let last = cascade.run(&params, |pass, start| {
+        let (last, fell_back) = cascade.run(&params, |pass, start| {
             let results = march_pass(scene, camera, &params, &PassSpec::of(pass, start));
             stats.push_pass(PassStats::of(pass.width, pass.height, &results));
             results
         });
+        stats.fell_back = fell_back;
         stats.seconds = started.elapsed().as_secs_f64();
         Ok(Frame::from_results(
             camera.width,

@@ -24,6 +24,11 @@ pub struct PassStats {
 }
 
 impl PassStats {
+    /// Queries of the pass (SDF and value): of a pass before the last, what its rays marched.
+    pub fn queries(&self) -> u64 {
+        self.sdf_queries + self.value_queries
+    }
+
     /// The totals of one pass from its per-pixel results.
     pub fn of(width: u32, height: u32, results: &[PixelResult]) -> Self {
         let mut p = Self {
@@ -62,8 +67,12 @@ pub struct FrameStats {
     pub device: String,
     /// Marching mode.
     pub mode: String,
-    /// Per-pass totals, coarsest first.
+    /// Per-pass totals, coarsest first (of the passes that ran).
     pub passes: Vec<PassStats>,
+    /// Whether the cascade gave up after its decision pass and marched the last pass from the
+    /// sphere entry, skipping the coarse passes between ([`crate::LodCascade::falls_back`]).
+    #[serde(default)]
+    pub fell_back: bool,
 }
 
 impl FrameStats {

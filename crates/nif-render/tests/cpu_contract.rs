@@ -262,7 +262,14 @@ fn per_pixel_counts_sum_to_the_last_pass_totals() {
             f.value_queries.iter().map(|&s| u64::from(s)).sum::<u64>(),
             last.value_queries
         );
-        assert_eq!(f.stats.passes.len(), if mode.lod() { 4 } else { 1 });
+        // A cascade that falls back runs its coarsest pass and the last.
+        let passes = match (mode.lod(), f.stats.fell_back) {
+            (false, _) => 1,
+            (true, true) => 2,
+            (true, false) => 4,
+        };
+        assert_eq!(f.stats.passes.len(), passes);
+        assert!(mode.lod() || !f.stats.fell_back);
         assert_eq!((last.width, last.height), (70, 50));
         let sum: u64 = f.stats.passes.iter().map(|p| p.steps).sum();
         assert_eq!(sum, f.stats.total_steps);

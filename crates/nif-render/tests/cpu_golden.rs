@@ -236,16 +236,24 @@ fn lines() -> Vec<String> {
 /// (`combined K=3 unrefined`, whose hits are not refined) and the `march_ray` hash; every hit
 /// mask, step count, query count and frame total is as it was. The analytic scenes' lines are
 /// untouched.
+///
+/// Step 8 (issue 12, item 3) changed the cascade on purpose: it falls back to one pass from the
+/// sphere entry where its coarsest pass predicts that the rest cannot pay
+/// (`LodCascade::falls_back`). Re-recorded: the 20 lines of cascade modes whose frames fall
+/// back changed (they now equal the one-pass mode's pictures, at pass 0's cost more: e.g.
+/// `tangle lod` 47,812 → 38,419 SDF queries against `baseline`'s 37,764, `bars combined` 164 →
+/// 180 hits, the adaptive mode's); the one-pass modes and the cascades that go on are as they
+/// were.
 const EXPECTED: &str = "\
 tangle baseline: hits 458 sdf 37764 value 32152 | color c0801d1dfeaa2ee0 depth 05a88cb12bdb6402 hit b56868f622f220b5 steps e6272e4b9ad9e6d2 sdf e6272e4b9ad9e6d2 value 0a2fcecbad7975d5 totals f2375aae9c76c476 passes daacedeba71b8a2b
 tangle adaptive: hits 457 sdf 18861 value 13437 | color 15bb683ea96b766b depth 2182a09e16c41d8b hit 8d96353656147cc4 steps 5440171bf587ca1a sdf 5440171bf587ca1a value f462faea65d24c0a totals 2769a5089d0aead3 passes 633b0eab6cbd6902
-tangle lod: hits 456 sdf 47812 value 39884 | color 9922666822c7bb03 depth a92be47facb82611 hit ef98f7a74a5b27a5 steps 32a35a36b1260dcb sdf 32a35a36b1260dcb value 6a6e46fd0ef4629e totals 9f2c9fa3cce0de4a passes 6d6029a5bc3b02fd
-tangle combined: hits 457 sdf 24176 value 16503 | color b291801a4deb9fb1 depth b5291197e40d79d1 hit 5365a6852eab75d4 steps bab5e1594a482bd4 sdf bab5e1594a482bd4 value e64ecb03389c7426 totals cfd7056cf2c79b71 passes ce9072cbdba8cd48
+tangle lod: hits 458 sdf 38419 value 32663 | color c0801d1dfeaa2ee0 depth 05a88cb12bdb6402 hit b56868f622f220b5 steps e6272e4b9ad9e6d2 sdf e6272e4b9ad9e6d2 value 0a2fcecbad7975d5 totals e2a1ecd12dbe85cf passes 80a3a683081d3bbc
+tangle combined: hits 457 sdf 19187 value 13629 | color 15bb683ea96b766b depth 2182a09e16c41d8b hit 8d96353656147cc4 steps 5440171bf587ca1a sdf 5440171bf587ca1a value f462faea65d24c0a totals 7a0e5be80deef878 passes 1014aae42f3a61b0
 tangle lod literal: hits 440 sdf 40957 value 35925 | color 6978f608e714de6e depth 6a25d58da96f19b8 hit 694e238899c14255 steps eeab633bbc3c1c50 sdf eeab633bbc3c1c50 value d82370f1035c094c totals ac06f863ff6fc2ca passes 10df0361d4bc0697
-tangle combined K=3 unrefined: hits 457 sdf 23850 value 16311 | color a4c69e50bfa06294 depth e367bb97c7348a31 hit 5365a6852eab75d4 steps bab5e1594a482bd4 sdf bab5e1594a482bd4 value e64ecb03389c7426 totals 819e036ed393aae0 passes 863f6f5ba90acfb2
-tangle combined kappa 0.5: hits 456 sdf 33186 value 16491 | color 09fcedaa160b2494 depth 8469006a894fb8ec hit 4203b0d69d83ca95 steps 80e2d0856d250b2d sdf 80e2d0856d250b2d value b80531b0669b3e9b totals d7aee19355919fdc passes 2680e0de4735fc99
-tangle cascade Contract: hits 457 sdf 24176 value 16503 | color b291801a4deb9fb1 depth b5291197e40d79d1 hit 5365a6852eab75d4 steps bab5e1594a482bd4 sdf bab5e1594a482bd4 value e64ecb03389c7426 totals cfd7056cf2c79b71 passes ce9072cbdba8cd48
-tangle cascade Handed: hits 457 sdf 24556 value 16683 | color 664589d4b63f433c depth 04d6878222eaa66e hit 8d96353656147cc4 steps c25dd875d298ef11 sdf c25dd875d298ef11 value 25d46d942e66e303 totals 97612230954ad14a passes 83816f668abc3fc4
+tangle combined K=3 unrefined: hits 457 sdf 20165 value 14185 | color 8e6d20da7e7dcdfd depth f76dd42191a90b03 hit 8d96353656147cc4 steps 5440171bf587ca1a sdf 5440171bf587ca1a value f462faea65d24c0a totals dc6a690fa5540f52 passes 305131f5abd967b5
+tangle combined kappa 0.5: hits 458 sdf 26680 value 13698 | color 1e183a9f73048f3a depth a174eddb5fda527b hit b56868f622f220b5 steps 9e48435f4048beb2 sdf 9e48435f4048beb2 value ecb115760458e145 totals 505565f5066cc488 passes c5b5d59d28af09d1
+tangle cascade Contract: hits 457 sdf 19187 value 13629 | color 15bb683ea96b766b depth 2182a09e16c41d8b hit 8d96353656147cc4 steps 5440171bf587ca1a sdf 5440171bf587ca1a value f462faea65d24c0a totals 7a0e5be80deef878 passes 1014aae42f3a61b0
+tangle cascade Handed: hits 457 sdf 19187 value 13629 | color 15bb683ea96b766b depth 2182a09e16c41d8b hit 8d96353656147cc4 steps 5440171bf587ca1a sdf 5440171bf587ca1a value f462faea65d24c0a totals 7a0e5be80deef878 passes 1014aae42f3a61b0
 tangle march_ray: 4c25789839204bf3
 tangle-inside baseline: hits 1822 sdf 91974 value 92963 | color 6011716e3809aee3 depth a841e2914d5f2914 hit 0add1718d0180225 steps ff8fc90166288b3b sdf ff8fc90166288b3b value 1a3b9e0b5e5e1aaa totals 13e8b9eb71654f20 passes ccaac7e7caa7d125
 tangle-inside adaptive: hits 1822 sdf 46046 value 47314 | color eb2e7fa7504acc64 depth 5edc0fec36c0ef2d hit 0add1718d0180225 steps 15d6938e2862a30b sdf 15d6938e2862a30b value 5658fcdaf3a0da91 totals cf8fff50db450941 passes b6627e3b2eb88b3c
@@ -255,14 +263,14 @@ tangle-inside lod literal: hits 1803 sdf 29123 value 39240 | color edbf3a2be53c1
 tangle-inside combined K=3 unrefined: hits 1820 sdf 32125 value 41379 | color e5f9d8468121ceb5 depth 20f5373801343893 hit 0e838a6aed6fb6a5 steps 24e470c664d9c912 sdf 24e470c664d9c912 value fa7000ef90ca4105 totals 2882021b604e4d21 passes 0af1dcd02c21d0d7
 tangle-inside combined kappa 0.5: hits 1815 sdf 32276 value 40776 | color b8b09dab114bf7d8 depth 73880f09690b7108 hit 9fd1396fb08e7c44 steps 1285aad1fa59dc56 sdf 1285aad1fa59dc56 value 9b44bbd87051b0ce totals b9171e5f8c31a977 passes eb59c0c73b7b7da6
 tangle-inside cascade Contract: hits 1815 sdf 31394 value 40779 | color 35ed041d2cad692b depth 73fa6dd1a19601d9 hit 9fd1396fb08e7c44 steps 9e6b8251c45c5a9d sdf 9e6b8251c45c5a9d value 59bf6dec99c4c539 totals 0dd18840a19997c8 passes 748d163e795e40cd
-tangle-inside cascade Handed: hits 1822 sdf 41248 value 49168 | color f503831a1b274777 depth 065dbfb3650c9a72 hit 0add1718d0180225 steps a4ae6780e6a5cc65 sdf a4ae6780e6a5cc65 value 56437eed05fc76fe totals 0af88899df853c37 passes 6fefb585d9cde3ed
+tangle-inside cascade Handed: hits 1822 sdf 46837 value 47953 | color eb2e7fa7504acc64 depth 5edc0fec36c0ef2d hit 0add1718d0180225 steps 15d6938e2862a30b sdf 15d6938e2862a30b value 5658fcdaf3a0da91 totals e080580ff423f39f passes 5993388169d83d3e
 tangle-inside march_ray: 7822fe4d07acc945
 random-nets baseline: hits 1037 sdf 18576 value 21745 | color 6659483bc3136a46 depth 841b5e54b4aeb149 hit 0b26ad2c8ea12854 steps b1bb76db94fe6c2b sdf b1bb76db94fe6c2b value 822fc652bde6ced8 totals d53859fd64d36864 passes 8949b7bbf98f99d1
 random-nets adaptive: hits 1036 sdf 10087 value 13250 | color f224ee8d00ed8034 depth 99b18e9452b15a29 hit c22ee3022093eef5 steps ff63d9cbdd8fb9a4 sdf ff63d9cbdd8fb9a4 value 79d3e4a6a951c211 totals 5e5f9658107a3fbb passes 53f17f9383082346
 random-nets lod: hits 1052 sdf 20516 value 24518 | color 3d7db24df42f3e83 depth 3a84bf58590f4da6 hit 267821dda9e95505 steps 2eff5e9b990ed932 sdf 2eff5e9b990ed932 value 7e1cb8bb40b9a8b7 totals e43e3723fedfa9b7 passes b6e81b28b61e0e04
 random-nets combined: hits 1046 sdf 11003 value 14945 | color 7c94a7d85c3c8424 depth f269b554ac4e399a hit 730462bd1faeef95 steps 6bfdea5ad803d7a5 sdf 6bfdea5ad803d7a5 value 98fb14ed0a8fba1e totals 988420af246184c5 passes b1ec4143c7f85f34
 random-nets lod literal: hits 1025 sdf 17871 value 22584 | color fbcce1a7d79b7ce9 depth 8f56ec5fea3e15f9 hit 88de5967dc91e634 steps 9614c22e325f3210 sdf 9614c22e325f3210 value 2b9573bbdbf60043 totals d9360c4917b51bed passes b25c275c029c2dae
-random-nets combined K=3 unrefined: hits 1046 sdf 10877 value 14864 | color 9388781466eeab18 depth 250ca1a4d75d1bd0 hit 730462bd1faeef95 steps 7f75f35bcbdf22ac sdf 7f75f35bcbdf22ac value 2b20889e76cab2c2 totals 5e5f6fa12bcdba78 passes 1848a5e8dc5716aa
+random-nets combined K=3 unrefined: hits 1036 sdf 10688 value 13684 | color e91b87f3543a5b6d depth 5fc360f9964d7123 hit c22ee3022093eef5 steps ff63d9cbdd8fb9a4 sdf ff63d9cbdd8fb9a4 value 79d3e4a6a951c211 totals 590487ef24877ccb passes 57eaaa85ef06d6bf
 random-nets combined kappa 0.5: hits 1051 sdf 12801 value 15224 | color b00424c4e593ec45 depth 402269c2f69fda92 hit f38f510049ed86b4 steps 20c915ff0d25d014 sdf 20c915ff0d25d014 value 3f0de7b92360ce74 totals dc47be439796f90e passes c6f80c3521454573
 random-nets cascade Contract: hits 1046 sdf 11003 value 14945 | color 7c94a7d85c3c8424 depth f269b554ac4e399a hit 730462bd1faeef95 steps 6bfdea5ad803d7a5 sdf 6bfdea5ad803d7a5 value 98fb14ed0a8fba1e totals 988420af246184c5 passes b1ec4143c7f85f34
 random-nets cascade Handed: hits 1043 sdf 11311 value 15069 | color 583b8c1ddb8ffefb depth cd553fe96b90e197 hit 51edb59fbe6e91c4 steps 616e1e18e0b3edf1 sdf 616e1e18e0b3edf1 value 5d36fb1fb5722a73 totals 354df331706764bc passes 7b036ee55ee36be7
@@ -270,22 +278,22 @@ random-nets march_ray: 15c4c755f939ddf0
 bars baseline: hits 180 sdf 22756 value 14292 | color 721d6ac5627fdb1d depth cceef846c0405998 hit ce3f827a8ab71085 steps 6d0ac7fc38420485 sdf 6d0ac7fc38420485 value 735dc871a4844b05 totals 103527c663f0dee5 passes ae6b7ad636c50680
 bars adaptive: hits 180 sdf 10628 value 2692 | color 721d6ac5627fdb1d depth 4840e9ce48f540e4 hit ce3f827a8ab71085 steps 910a2262ab3d8ac5 sdf 910a2262ab3d8ac5 value 5cb4b325682f0385 totals 5149b6873e830e46 passes 22c8321c5c772587
 bars lod: hits 164 sdf 20318 value 15850 | color ccb10f7e7b9f9e9d depth 9db0b6dcb0af6dd0 hit e72739f1ee20d505 steps d93bdc6a14c80d65 sdf d93bdc6a14c80d65 value 66d12847cb8f0c25 totals 179806bd587b08a9 passes e5e016d832c42955
-bars combined: hits 164 sdf 8266 value 2954 | color ccb10f7e7b9f9e9d depth bddd3b6d00e6a41d hit e72739f1ee20d505 steps 09b1061b3b216665 sdf 09b1061b3b216665 value fcb5f2a10a6bbc25 totals 917fadae4c842b63 passes 3c2086048fbb5ff8
+bars combined: hits 180 sdf 10734 value 2710 | color 721d6ac5627fdb1d depth 4840e9ce48f540e4 hit ce3f827a8ab71085 steps 910a2262ab3d8ac5 sdf 910a2262ab3d8ac5 value 5cb4b325682f0385 totals e3de66c15d8664d0 passes 7396a42c0f1f9da8
 bars lod literal: hits 132 sdf 14886 value 11870 | color bb4ead88ab901595 depth a232c2c4d011e455 hit f2315f3e14740bc5 steps 5050a9c059131925 sdf 5050a9c059131925 value 66a2effe27e588e5 totals ec308d37ad1fc468 passes c4b4f85ace04e25e
-bars combined K=3 unrefined: hits 164 sdf 8160 value 2936 | color 41c170def01f3285 depth 1e7cf831d1018390 hit e72739f1ee20d505 steps 09b1061b3b216665 sdf 09b1061b3b216665 value fcb5f2a10a6bbc25 totals 43996f88def58aed passes 846e868ea3bcc68b
-bars combined kappa 0.5: hits 172 sdf 14752 value 2954 | color 08be15ff1ad68ced depth 5a57e0f66891fdd9 hit b3622c67255b62c5 steps 7711b5897417a8a5 sdf 7711b5897417a8a5 value f47b7495c3ddaf25 totals 6ba73112e81e5d5b passes 69b2dac8200178c0
-bars cascade Contract: hits 164 sdf 8266 value 2954 | color ccb10f7e7b9f9e9d depth bddd3b6d00e6a41d hit e72739f1ee20d505 steps 09b1061b3b216665 sdf 09b1061b3b216665 value fcb5f2a10a6bbc25 totals 917fadae4c842b63 passes 3c2086048fbb5ff8
-bars cascade Handed: hits 180 sdf 11690 value 3166 | color 721d6ac5627fdb1d depth 0184ee8af23306a4 hit ce3f827a8ab71085 steps 9e8bdff4188705c5 sdf 9e8bdff4188705c5 value b691206b0276c165 totals 30edda3d30a95cd2 passes 85ec8afdb1849e79
+bars combined K=3 unrefined: hits 180 sdf 11108 value 2784 | color b1fe769c07727a65 depth 3388345c34144fdd hit ce3f827a8ab71085 steps 910a2262ab3d8ac5 sdf 910a2262ab3d8ac5 value 5cb4b325682f0385 totals 77f23206e5d26eda passes f60c4b9590ca4739
+bars combined kappa 0.5: hits 176 sdf 19124 value 2702 | color 372cad9754bdd81d depth 5cddd30145c0e1fc hit 12443977e50989a5 steps 64563dd83a60f065 sdf 64563dd83a60f065 value a72a8722aff99f45 totals 8f63869a22249b60 passes 68537035bd0d0274
+bars cascade Contract: hits 180 sdf 10734 value 2710 | color 721d6ac5627fdb1d depth 4840e9ce48f540e4 hit ce3f827a8ab71085 steps 910a2262ab3d8ac5 sdf 910a2262ab3d8ac5 value 5cb4b325682f0385 totals e3de66c15d8664d0 passes 7396a42c0f1f9da8
+bars cascade Handed: hits 180 sdf 10734 value 2710 | color 721d6ac5627fdb1d depth 4840e9ce48f540e4 hit ce3f827a8ab71085 steps 910a2262ab3d8ac5 sdf 910a2262ab3d8ac5 value 5cb4b325682f0385 totals e3de66c15d8664d0 passes 7396a42c0f1f9da8
 bars march_ray: 038fae0f3c42b5f2
 wall baseline: hits 0 sdf 1420 value 0 | color c16b6f8b784d0925 depth bb34cf3a5148cf25 hit 282e145144b17b25 steps 42eab29dfcbaa0b5 sdf 42eab29dfcbaa0b5 value 282e145144b17b25 totals 68f707aa349b91d8 passes 51cea5e30017b015
 wall adaptive: hits 0 sdf 1420 value 0 | color c16b6f8b784d0925 depth bb34cf3a5148cf25 hit 282e145144b17b25 steps 42eab29dfcbaa0b5 sdf 42eab29dfcbaa0b5 value 282e145144b17b25 totals 68f707aa349b91d8 passes 51cea5e30017b015
-wall lod: hits 0 sdf 1884 value 1 | color c16b6f8b784d0925 depth bb34cf3a5148cf25 hit 282e145144b17b25 steps 42eab29dfcbaa0b5 sdf 42eab29dfcbaa0b5 value 282e145144b17b25 totals 01b98c24f3840ca9 passes 5b2ef7455aec612d
-wall combined: hits 0 sdf 1884 value 1 | color c16b6f8b784d0925 depth bb34cf3a5148cf25 hit 282e145144b17b25 steps 42eab29dfcbaa0b5 sdf 42eab29dfcbaa0b5 value 282e145144b17b25 totals 01b98c24f3840ca9 passes 5b2ef7455aec612d
-wall lod literal: hits 0 sdf 1884 value 1 | color c16b6f8b784d0925 depth bb34cf3a5148cf25 hit 282e145144b17b25 steps 42eab29dfcbaa0b5 sdf 42eab29dfcbaa0b5 value 282e145144b17b25 totals 01b98c24f3840ca9 passes 5b2ef7455aec612d
-wall combined K=3 unrefined: hits 0 sdf 1861 value 1 | color c16b6f8b784d0925 depth bb34cf3a5148cf25 hit 282e145144b17b25 steps 42eab29dfcbaa0b5 sdf 42eab29dfcbaa0b5 value 282e145144b17b25 totals d3d94295859598b9 passes 2666cbfecde544ee
-wall combined kappa 0.5: hits 783 sdf 5735 value 7821 | color cdea17f770c1783c depth 7c1b13ceb84fea67 hit 02c5e7598c6cd774 steps 77e3062e684320b3 sdf 77e3062e684320b3 value b4b35be6dfd4cc6d totals e02c576a43cd0edd passes fcd7951e28ff8536
-wall cascade Contract: hits 0 sdf 1884 value 1 | color c16b6f8b784d0925 depth bb34cf3a5148cf25 hit 282e145144b17b25 steps 42eab29dfcbaa0b5 sdf 42eab29dfcbaa0b5 value 282e145144b17b25 totals 01b98c24f3840ca9 passes 5b2ef7455aec612d
-wall cascade Handed: hits 0 sdf 1884 value 1 | color c16b6f8b784d0925 depth bb34cf3a5148cf25 hit 282e145144b17b25 steps 42eab29dfcbaa0b5 sdf 42eab29dfcbaa0b5 value 282e145144b17b25 totals 01b98c24f3840ca9 passes 5b2ef7455aec612d
+wall lod: hits 0 sdf 1443 value 0 | color c16b6f8b784d0925 depth bb34cf3a5148cf25 hit 282e145144b17b25 steps 42eab29dfcbaa0b5 sdf 42eab29dfcbaa0b5 value 282e145144b17b25 totals 3b708e34e3bbde18 passes 6c30ca265eb79b96
+wall combined: hits 0 sdf 1443 value 0 | color c16b6f8b784d0925 depth bb34cf3a5148cf25 hit 282e145144b17b25 steps 42eab29dfcbaa0b5 sdf 42eab29dfcbaa0b5 value 282e145144b17b25 totals 3b708e34e3bbde18 passes 6c30ca265eb79b96
+wall lod literal: hits 0 sdf 1443 value 0 | color c16b6f8b784d0925 depth bb34cf3a5148cf25 hit 282e145144b17b25 steps 42eab29dfcbaa0b5 sdf 42eab29dfcbaa0b5 value 282e145144b17b25 totals 3b708e34e3bbde18 passes 6c30ca265eb79b96
+wall combined K=3 unrefined: hits 0 sdf 1501 value 0 | color c16b6f8b784d0925 depth bb34cf3a5148cf25 hit 282e145144b17b25 steps 42eab29dfcbaa0b5 sdf 42eab29dfcbaa0b5 value 282e145144b17b25 totals 84d7cecc41fb8ea4 passes b6d016e4d51b7a0b
+wall combined kappa 0.5: hits 783 sdf 4922 value 7097 | color 9147a498a12198ef depth 838015aa14de31bd hit 02c5e7598c6cd774 steps 4f8827f73f140c33 sdf 4f8827f73f140c33 value 3aa623bcc9b74f0c totals ce759e8874b8e15a passes 7fc969ecc51d7ea5
+wall cascade Contract: hits 0 sdf 1443 value 0 | color c16b6f8b784d0925 depth bb34cf3a5148cf25 hit 282e145144b17b25 steps 42eab29dfcbaa0b5 sdf 42eab29dfcbaa0b5 value 282e145144b17b25 totals 3b708e34e3bbde18 passes 6c30ca265eb79b96
+wall cascade Handed: hits 0 sdf 1443 value 0 | color c16b6f8b784d0925 depth bb34cf3a5148cf25 hit 282e145144b17b25 steps 42eab29dfcbaa0b5 sdf 42eab29dfcbaa0b5 value 282e145144b17b25 totals 3b708e34e3bbde18 passes 6c30ca265eb79b96
 wall march_ray: 072c3ab4135d9c78
 ";
 

@@ -25,7 +25,7 @@ use std::process::Command;
 
 use nif_core::{Camera, DomainSdf, Scene, ValueField};
 use nif_render::cpu::CpuRenderer;
-use nif_render::cuda::{CudaFramePlan, CudaOptions, Kernel};
+use nif_render::cuda::{CudaFramePlan, CudaOptions, Kernel, Launch};
 use nif_render::gpu::codegen::{NetLayout, ShaderShape};
 use nif_render::{Frame, FrameStats, MarchMode, RenderSettings, Renderer};
 use parity::compare;
@@ -106,6 +106,7 @@ int main(int argc, char** argv) {
     }
     FILE* out = fopen(argv[2], "wb");
     if (!out || fwrite(records.data(), sizeof(uint4), records.size(), out) != records.size()) return 6;
+    if (fwrite(lod_state.data(), sizeof(float4), lod_state.size(), out) != lod_state.size()) return 7;
     fclose(out);
     return 0;
 }
@@ -188,8 +189,25 @@ impl HostKernels {
         }
     }
 
-    /// Runs the plan's launches, as the CUDA backend submits them, and makes the frame.
+    /// Runs the plan as the CUDA backend submits it (the launches before the cascade's
+    /// decision, the decision on their records, the rest) and makes the frame. The host kernels
+    /// keep no buffers between runs, so the second run repeats the first part before the rest:
+    /// the same deterministic launches, so the same records.
     fn render(&self, plan: &CudaFramePlan, camera: &Camera) -> Frame {
+        let mut plan = plan.clone();
+        let mut launches = plan.launches().to_vec();
+        if let Some(before) = plan.decision() {
+            let head = plan.launches()[..before].to_vec();
+            let (records, lod) = self.run(&plan, &head);
+            plan.decide(&records, &lod);
+            launches = [&head, plan.rest()].concat();
+        }
+        let (records, _) = self.run(&plan, &launches);
+        plan.frame(&records, camera, FrameStats::default())
+    }
+
+    /// Runs `launches` of `plan` in one process and returns every record and LoD state.
+    fn run(&self, plan: &CudaFramePlan, launches: &[Launch]) -> (Vec<[u32; 4]>, Vec<[f32; 4]>) {
         let mut input = Vec::new();
         let u32s = |input: &mut Vec<u8>, v: &[u32]| {
             for x in v {
@@ -204,10 +222,10 @@ impl HostKernels {
             &[
                 plan.records() as u32,
                 plan.start_len() as u32,
-                plan.launches().len() as u32,
+                launches.len() as u32,
             ],
         );
-        for l in plan.launches() {
+        for l in launches {
             let kernel = match l.kernel {
                 Kernel::March => 0,
                 Kernel::Upscale => 1,
@@ -224,14 +242,17 @@ impl HostKernels {
             .expect("run the kernels");
         assert!(status.success(), "the host kernels failed: {status}");
         let bytes = std::fs::read(&o).expect("read the records");
-        let records: Vec<[u32; 4]> = bytes
-            .chunks_exact(16)
-            .map(|c| {
-                let w = |k: usize| u32::from_le_bytes([c[k], c[k + 1], c[k + 2], c[k + 3]]);
-                [w(0), w(4), w(8), w(12)]
-            })
-            .collect();
-        plan.frame(&records, camera, FrameStats::default())
+        let (records, lod) = bytes.split_at(16 * plan.records());
+        let words = |c: &[u8]| {
+            let w = |k: usize| u32::from_le_bytes([c[k], c[k + 1], c[k + 2], c[k + 3]]);
+            [w(0), w(4), w(8), w(12)]
+        };
+        (
+            records.chunks_exact(16).map(words).collect(),
+            lod.chunks_exact(16)
+                .map(|c| words(c).map(f32::from_bits))
+                .collect(),
+        )
     }
 }
 

@@ -59,7 +59,15 @@ fn bricks_save_queries_in_the_adaptive_modes_and_see_the_same_surface() {
                     "{name}: {} hits, too few to compare",
                     g.stats.hits
                 );
-                let agree = l.hit_agreement(&g);
+                // Adaptive steps with and without bricks see the same surface; the cascade
+                // changes a few pixels of its own (0.5 % at most in `cpu_contract.rs`), and
+                // with bricks it may decide differently whether to fall back, so `combined`
+                // is held to the one-pass picture by that tolerance.
+                let (reference, least) = match mode {
+                    MarchMode::Combined => (render(&global, &cam, MarchMode::Adaptive), 0.995),
+                    _ => (g.clone(), 0.998),
+                };
+                let agree = l.hit_agreement(&reference);
                 eprintln!(
                     "{name} {mode:?} from {:?}: {} → {} queries, masks agree on {agree}",
                     cam.eye,
@@ -67,7 +75,7 @@ fn bricks_save_queries_in_the_adaptive_modes_and_see_the_same_surface() {
                     queries(&l)
                 );
                 assert!(
-                    agree >= 0.998,
+                    agree >= least,
                     "{name} {mode:?} from {:?}: hit masks agree on {agree}",
                     cam.eye
                 );
@@ -139,4 +147,32 @@ fn a_network_scene_has_no_closed_form_bricks() {
     let own = |p: Vec3| bricks.bounds()[bricks.brick_of(p)];
     assert!(own(Vec3::ZERO) < own(Vec3::splat(0.9)));
     assert!(bricks.reach_at(Vec3::ZERO) <= b.lipschitz * (1.0 + 1e-6));
+}
+
+/// Step 8, item 3: where the cascade cannot pay (the Gaussian bump with adaptive steps, +26 %
+/// queries before) it falls back after pass 0 and costs at most that pass more than no
+/// cascade, with the same picture; where it pays (the tangle with fixed steps) it runs every
+/// pass.
+#[test]
+fn the_cascade_is_never_much_worse_than_none() {
+    let (_, gauss, _) = scenes().remove(1);
+    for cam in cameras(128) {
+        let adaptive = render(&gauss, &cam, MarchMode::Adaptive);
+        let combined = render(&gauss, &cam, MarchMode::Combined);
+        assert!(combined.stats.fell_back, "from {:?}", cam.eye);
+        assert_eq!(combined.stats.passes.len(), 2);
+        // Pass 0 is 1/64 of the frame's rays.
+        let bound = queries(&adaptive) as f64 * (1.0 + 1.0 / 64.0);
+        assert!(
+            (queries(&combined) as f64) <= bound,
+            "from {:?}: combined {} vs adaptive {}",
+            cam.eye,
+            queries(&combined),
+            queries(&adaptive)
+        );
+        assert_eq!(combined.depth, adaptive.depth);
+        assert_eq!(combined.color, adaptive.color);
+        let lod = render(&Scene::tangle(), &cam, MarchMode::Lod);
+        assert!(!lod.stats.fell_back && lod.stats.passes.len() == 4);
+    }
 }

@@ -16,7 +16,7 @@ use nif_core::{Camera, Scene};
 
 use super::CudaOptions;
 use super::nvrtc::Nvrtc;
-use super::plan::{CudaFramePlan, Kernel};
+use super::plan::{CudaFramePlan, Kernel, Launch};
 use crate::frame::{Frame, FrameStats};
 use crate::gpu::codegen::cuda::{BLOCK, MARCH_KERNEL, UPSCALE_KERNEL, WEIGHTS_SYMBOL};
 use crate::gpu::codegen::{ShaderShape, WeightBinding};
@@ -295,9 +295,16 @@ impl CudaRenderer {
         Ok(())
     }
 
-    /// Runs the plan's launches and copies every record back.
+    /// Runs `launches` of `plan` and copies the first `records` records back, and with `lod`
+    /// as many LoD states (else none).
     #[expect(unsafe_code, reason = "launching kernels is unchecked FFI")]
-    fn run(&mut self, plan: &CudaFramePlan) -> Result<Vec<[u32; 4]>> {
+    fn run(
+        &mut self,
+        plan: &CudaFramePlan,
+        launches: &[Launch],
+        records: usize,
+        lod: bool,
+    ) -> Result<crate::gpu::layout::Readback> {
         let shape = plan.shape();
         let (Some(loaded), Some(bufs)) = (self.modules.get(shape), self.buffers.as_mut()) else {
             return Err(Error::Gpu(
@@ -305,7 +312,7 @@ impl CudaRenderer {
             ));
         };
         let launch_err = format!("running the kernels for {shape}");
-        for launch in plan.launches() {
+        for launch in launches {
             let cfg = LaunchConfig {
                 grid_dim: (launch.grid.0, launch.grid.1, 1),
                 block_dim: (BLOCK.0, BLOCK.1, 1),
@@ -331,14 +338,24 @@ impl CudaRenderer {
             // the plan's passes index (`ensure_buffers`), and the kernels check their bounds.
             unsafe { b.launch(cfg) }.map_err(driver(&launch_err))?;
         }
-        let words = 4 * plan.records();
+        let words = 4 * records;
         let src = bufs.records.slice(0..words);
         self.stream
             .memcpy_dtoh(&src, &mut bufs.host)
             .map_err(driver(&launch_err))?;
         self.stream.synchronize().map_err(driver(&launch_err))?;
         let host = bufs.host.as_slice().map_err(driver(&launch_err))?;
-        Ok(bytemuck::cast_slice(&host[..words]).to_vec())
+        let records = bytemuck::cast_slice(&host[..words]).to_vec();
+        let lod_state = if lod {
+            let state = self
+                .stream
+                .clone_dtoh(&bufs.lod_state.slice(0..words))
+                .map_err(driver(&launch_err))?;
+            bytemuck::cast_slice(&state).to_vec()
+        } else {
+            Vec::new()
+        };
+        Ok((records, lod_state))
     }
 }
 
@@ -418,7 +435,14 @@ impl Renderer for CudaRenderer {
         self.module(plan.shape())?;
         self.ensure_buffers(plan.records(), plan.start_len(), plan.weights().len())?;
         self.upload(&plan)?;
-        let records = self.run(&plan)?;
+        let mut plan = plan;
+        if let Some(before) = plan.decision() {
+            let head = plan.launches()[..before].to_vec();
+            let (records, lod) = self.run(&plan, &head, plan.decision_records(), true)?;
+            plan.decide(&records, &lod);
+        }
+        let rest = plan.rest().to_vec();
+        let (records, _) = self.run(&plan, &rest, plan.records(), false)?;
         let stats = FrameStats {
             backend: BackendKind::Cuda.name().into(),
             device: self.name.clone(),

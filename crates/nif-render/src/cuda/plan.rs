@@ -11,7 +11,7 @@ use crate::cascade::LodCascade;
 use crate::frame::{Frame, FrameStats};
 use crate::gpu::codegen::ShaderShape;
 use crate::gpu::codegen::cuda::BLOCK;
-use crate::gpu::layout::{GpuParams, frame_from_records};
+use crate::gpu::layout::{GpuParams, falls_back_on, frame_from_records};
 use crate::march::{self, MarchParams};
 use crate::settings::RenderSettings;
 
@@ -43,12 +43,21 @@ impl Launch {
 
 /// Everything one frame runs: the kernel's shape, the scene's numbers, the cascade and the
 /// launches in stream order.
+///
+/// With a cascade decision ([`LodCascade::falls_back`]) a frame runs in two parts: the launches
+/// before [`Self::decision`] (pass 0), then, once its records and LoD state are back and
+/// [`Self::decide`] has seen them, [`Self::rest`]: the rest of the cascade, or only the last
+/// pass from the sphere entry.
 #[derive(Clone, Debug)]
 pub struct CudaFramePlan {
     pub(crate) shape: ShaderShape,
     pub(crate) weights: Vec<f32>,
     pub(crate) cascade: LodCascade,
     pub(crate) launches: Vec<Launch>,
+    /// The launch after the decision pass's march, and the last pass's march.
+    decision: Option<(usize, usize)>,
+    fell_back: bool,
+    params: MarchParams,
 }
 
 impl CudaFramePlan {
@@ -68,8 +77,12 @@ impl CudaFramePlan {
         let base = GpuParams::frame(camera, &params, settings);
         let blocks = |w: u32, h: u32| (w.div_ceil(BLOCK.0), h.div_ceil(BLOCK.1));
         let mut launches = Vec::new();
+        let (mut after, mut last) = (0, 0);
         for pass in cascade.passes() {
             let p = base.pass(pass)?;
+            if pass.last {
+                last = launches.len();
+            }
             launches.push(Launch {
                 kernel: Kernel::March,
                 grid: blocks(pass.width, pass.height),
@@ -79,6 +92,9 @@ impl CudaFramePlan {
                     ..p
                 },
             });
+            if Some(pass.level) == cascade.decision_level() {
+                after = launches.len();
+            }
             if let Some(fine) = cascade.finer(pass) {
                 launches.push(Launch {
                     kernel: Kernel::Upscale,
@@ -91,12 +107,54 @@ impl CudaFramePlan {
                 });
             }
         }
+        let decision = cascade.decision_level().map(|_| (after, last));
         Ok(Self {
             shape,
             weights,
             cascade,
             launches,
+            decision,
+            fell_back: false,
+            params,
         })
+    }
+
+    /// How many launches run before the cascade's decision (`None`: no decision, every launch
+    /// runs). They write pass 0: the first [`Self::decision_records`] records and LoD states.
+    pub fn decision(&self) -> Option<usize> {
+        self.decision.map(|(after, _)| after)
+    }
+
+    /// Records (and LoD states) the launches before the decision write: pass 0's.
+    pub fn decision_records(&self) -> usize {
+        self.cascade.passes()[0].pixels() as usize
+    }
+
+    /// Takes the records and LoD states (`[reached, slope, handed, 0]`) the launches before the
+    /// decision left (at least [`Self::decision_records`] of each): if the cascade falls back,
+    /// the last pass's launch starts from the sphere entry and [`Self::rest`] is that launch
+    /// alone.
+    pub fn decide(&mut self, records: &[[u32; 4]], lod_state: &[[f32; 4]]) {
+        if let Some((_, last)) = self.decision
+            && falls_back_on(records, lod_state, &self.cascade, &self.params)
+        {
+            self.fell_back = true;
+            self.launches[last].params.has_start = 0;
+        }
+    }
+
+    /// The launches after the decision ([`Self::decide`]), or every launch without one.
+    pub fn rest(&self) -> &[Launch] {
+        match self.decision {
+            Some((_, last)) if self.fell_back => &self.launches[last..],
+            Some((after, _)) => &self.launches[after..],
+            None => &self.launches,
+        }
+    }
+
+    /// Whether the frame fell back ([`Self::decide`]).
+    pub fn fell_back(&self) -> bool {
+        self.fell_back
     }
 
     /// The kernel's shape (the key of the module cache).
@@ -109,7 +167,7 @@ impl CudaFramePlan {
         &self.weights
     }
 
-    /// The launches, in stream order.
+    /// Every launch of the cascade, in stream order (before a decision: see [`Self::rest`]).
     pub fn launches(&self) -> &[Launch] {
         &self.launches
     }
@@ -127,6 +185,6 @@ impl CudaFramePlan {
     /// The frame of the `records` the launches left (`[depth bits, steps, value queries |
     /// hit << 31, RGBA8]` per pixel of every pass), with `stats`' names.
     pub fn frame(&self, records: &[[u32; 4]], camera: &Camera, stats: FrameStats) -> Frame {
-        frame_from_records(records, &self.cascade, camera, stats)
+        frame_from_records(records, &self.cascade, camera, self.fell_back, stats)
     }
 }

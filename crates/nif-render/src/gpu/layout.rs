@@ -135,30 +135,74 @@ impl GpuParams {
     }
 }
 
+/// The totals of cascade pass `pass` from its records (at `CascadePass::first_pixel` of
+/// `records`, every pass coarsest first).
+pub(crate) fn pass_stats(records: &[[u32; 4]], pass: &CascadePass) -> PassStats {
+    let from = pass.first_pixel as usize;
+    let mut p = PassStats {
+        width: pass.width,
+        height: pass.height,
+        ..Default::default()
+    };
+    for r in &records[from..from + pass.pixels() as usize] {
+        p.hits += u64::from(r[2] & HIT_BIT != 0);
+        p.steps += u64::from(r[1]);
+        p.sdf_queries += u64::from(r[1]);
+        p.value_queries += u64::from(r[2] & !HIT_BIT);
+    }
+    p
+}
+
+/// Whether the cascade falls back after its coarsest pass ([`LodCascade::falls_back`]), from
+/// that pass's `records` and `lod_state` entries (the first pixels of both buffers; false
+/// without a decision). The rays are rebuilt with what the decision reads: status, steps,
+/// value queries, reached depth, slope and handed depth, as `RayState`s that reach the same
+/// depth.
+pub(crate) fn falls_back_on(
+    records: &[[u32; 4]],
+    lod_state: &[[f32; 4]],
+    cascade: &LodCascade,
+    params: &MarchParams,
+) -> bool {
+    if cascade.decision_level().is_none() {
+        return false;
+    }
+    let n = cascade.passes()[0].pixels() as usize;
+    let coarse: Vec<march::RayState> = records[..n]
+        .iter()
+        .zip(&lod_state[..n])
+        .map(|(r, s)| {
+            let mut ray = march::RayState::new(s[0], s[0]);
+            ray.status = if r[2] & HIT_BIT != 0 {
+                march::RayStatus::Hit
+            } else {
+                march::RayStatus::Miss
+            };
+            ray.steps = r[1];
+            ray.value_queries = r[2] & !HIT_BIT;
+            ray.slope = s[1];
+            ray.handed = s[2];
+            ray
+        })
+        .collect();
+    cascade.falls_back(&coarse, params)
+}
+
 /// The frame of a cascade's per-pixel `records` (every pass, coarsest first, at
-/// `CascadePass::first_pixel`): per-pass totals into `stats`, the last pass's pixels as the image.
+/// `CascadePass::first_pixel`): per-pass totals of the passes that ran (all, or those up to the
+/// decision and the last when the frame `fell_back`) into `stats`, the last pass's pixels as the
+/// image.
 pub(crate) fn frame_from_records(
     records: &[[u32; 4]],
     cascade: &LodCascade,
     camera: &Camera,
+    fell_back: bool,
     mut stats: FrameStats,
 ) -> Frame {
-    for pass in cascade.passes() {
-        let from = pass.first_pixel as usize;
-        let n = pass.pixels() as usize;
-        let mut p = PassStats {
-            width: pass.width,
-            height: pass.height,
-            ..Default::default()
-        };
-        for r in &records[from..from + n] {
-            p.hits += u64::from(r[2] & HIT_BIT != 0);
-            p.steps += u64::from(r[1]);
-            p.sdf_queries += u64::from(r[1]);
-            p.value_queries += u64::from(r[2] & !HIT_BIT);
-        }
-        stats.push_pass(p);
+    for pass in cascade.passes_run(fell_back) {
+        stats.push_pass(pass_stats(records, pass));
     }
+    stats.fell_back = fell_back;
     let last = &records[cascade.last().first_pixel as usize..cascade.total_pixels() as usize];
     let hit: Vec<bool> = last.iter().map(|r| r[2] & HIT_BIT != 0).collect();
     stats.pixels = u64::from(camera.width) * u64::from(camera.height);
@@ -175,6 +219,10 @@ pub(crate) fn frame_from_records(
         stats,
     }
 }
+
+/// What a backend reads back of a frame's first passes: their records and their LoD states
+/// (`[reached, slope, handed, 0]` per pixel; empty when not asked for).
+pub(crate) type Readback = (Vec<[u32; 4]>, Vec<[f32; 4]>);
 
 /// Bytes of one per-pixel record (`vec4<u32>`: depth bits, steps, value queries | hit << 31,
 /// RGBA8), and of one `lod_state` entry (`vec4<f32>`).

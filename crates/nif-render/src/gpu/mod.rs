@@ -219,6 +219,68 @@ impl WgpuRenderer {
     }
 }
 
+impl WgpuRenderer {
+    /// The cascade's decision for frame `fp` ([`crate::LodCascade::falls_back`]): runs the
+    /// dispatches before it and reads their records back; after a fall-back the last pass
+    /// starts from the sphere entry. Returns the dispatches still to run and whether it fell
+    /// back (all of them, and false, without a decision).
+    fn decide(&mut self, fp: &mut plan::FramePlan) -> Result<(std::ops::Range<usize>, bool)> {
+        let Some(decision) = fp.decision else {
+            return Ok((0..fp.plan.len(), false));
+        };
+        let decided = fp.cascade.passes()[0].pixels();
+        let (records, lod) = self.run_dispatches(fp, 0..decision.after, decided, true)?;
+        if layout::falls_back_on(&records, &lod, &fp.cascade, &fp.params) {
+            fp.fall_back(decision.last);
+            self.write_slots(fp, decision.last..fp.plan.len())?;
+            Ok((decision.last..fp.plan.len(), true))
+        } else {
+            Ok((decision.after..fp.plan.len(), false))
+        }
+    }
+
+    /// Runs dispatches `range` of the frame's plan in one submission and reads back the
+    /// records of its first `records` pixels (every pass, coarsest first), and with `lod` their
+    /// LoD state too (else empty).
+    fn run_dispatches(
+        &mut self,
+        fp: &plan::FramePlan,
+        range: std::ops::Range<usize>,
+        records: u64,
+        lod: bool,
+    ) -> Result<crate::gpu::layout::Readback> {
+        let Some(bufs) = self.buffers.as_ref() else {
+            return Err(Error::Gpu("frame buffers missing".into()));
+        };
+        let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let mut encoder = self
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("nif frame"),
+            });
+        self.encode_cascade(fp, &mut encoder, range)?;
+        let bytes = records * RECORD_BYTES;
+        encoder.copy_buffer_to_buffer(&bufs.records, 0, &bufs.staging, 0, bytes);
+        // The staging buffer holds every pass's records; pass 0's twice over fits.
+        let read = if lod {
+            encoder.copy_buffer_to_buffer(&bufs.lod_state, 0, &bufs.staging, bytes, bytes);
+            2 * bytes
+        } else {
+            bytes
+        };
+        let staging = bufs.staging.clone();
+        let index = self.submit_checked(scope, encoder, &fp.key.shape)?;
+        self.uploaded = fp.weights.clone();
+        // Read back, waiting at most the timeout.
+        let raw = self.read_buffer(&staging, read, index, "the frame")?;
+        let (rec, state) = raw.split_at(bytes as usize);
+        Ok((
+            bytemuck::pod_collect_to_vec(rec),
+            bytemuck::pod_collect_to_vec(state),
+        ))
+    }
+}
+
 impl Renderer for WgpuRenderer {
     fn kind(&self) -> BackendKind {
         BackendKind::Wgpu
@@ -242,30 +304,17 @@ impl Renderer for WgpuRenderer {
         settings: &RenderSettings,
     ) -> Result<Frame> {
         let started = Instant::now();
-        let fp = self.plan_frame(scene, camera, settings, u64::MAX)?;
-        let Some(bufs) = self.buffers.as_ref() else {
-            return Err(Error::Gpu("frame buffers missing".into()));
-        };
-        let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let mut encoder = self
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                label: Some("nif frame"),
-            });
-        self.encode_cascade(&fp, &mut encoder, 0..fp.plan.len())?;
+        let mut fp = self.plan_frame(scene, camera, settings, u64::MAX)?;
         let total = fp.cascade.total_pixels();
-        let bytes = total * RECORD_BYTES;
-        encoder.copy_buffer_to_buffer(&bufs.records, 0, &bufs.staging, 0, bytes);
-        let index = self.submit_checked(scope, encoder, &fp.key.shape)?;
-        let staging = bufs.staging.clone();
-        self.uploaded = fp.weights.clone();
-
-        // Read back, waiting at most the timeout.
-        let raw = self.read_buffer(&staging, bytes, index, "the frame")?;
-        let records: Vec<[u32; 4]> = bytemuck::pod_collect_to_vec(&raw);
-
-        let mut frame =
-            layout::frame_from_records(&records, &fp.cascade, camera, self.empty_stats(settings));
+        let (rest, fell_back) = self.decide(&mut fp)?;
+        let (records, _) = self.run_dispatches(&fp, rest, total, false)?;
+        let mut frame = layout::frame_from_records(
+            &records,
+            &fp.cascade,
+            camera,
+            fell_back,
+            self.empty_stats(settings),
+        );
         frame.stats.seconds = started.elapsed().as_secs_f64();
         Ok(frame)
     }

@@ -40,6 +40,33 @@ pub(super) struct FramePlan {
     /// Pixels of the final image.
     pub(super) full: u64,
     pub(super) plan: Vec<Dispatch>,
+    /// With a cascade decision ([`LodCascade::decision_level`]): the index of the first
+    /// dispatch after the decision pass's marches, and of the last pass's first march.
+    pub(super) decision: Option<Decision>,
+    /// The frame's march numbers (for the decision).
+    pub(super) params: MarchParams,
+}
+
+/// Where a frame's plan splits for the cascade's decision ([`LodCascade::falls_back`]).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Decision {
+    /// Dispatches `..after` march pass 0; its records and LoD state decide.
+    pub(super) after: usize,
+    /// Dispatches `last..` march the last pass: all that runs after a fall-back, from the
+    /// sphere entry.
+    pub(super) last: usize,
+}
+
+impl FramePlan {
+    /// Makes the last pass's marches start from the sphere entry (the cascade fell back):
+    /// their parameters lose the handed-down start depths.
+    pub(super) fn fall_back(&mut self, last: usize) {
+        for d in &mut self.plan[last..] {
+            if let Dispatch::March { params, .. } = d {
+                params.has_start = 0;
+            }
+        }
+    }
 }
 
 /// Splits `plan` into runs of dispatches of at most `budget` worst-case ray steps each
@@ -90,7 +117,11 @@ impl WgpuRenderer {
         let mut base = GpuParams::frame(camera, &params, settings);
         base.ray_budget = self.march_budget(&shape);
         let mut plan = Vec::new();
+        let (mut after, mut last) = (0, 0);
         for pass in cascade.passes() {
+            if pass.last {
+                last = plan.len();
+            }
             let (w, h) = (pass.width, pass.height);
             let p = base.pass(pass)?;
             let rows = self.band_rows(w, params.max_steps, budget);
@@ -111,6 +142,9 @@ impl WgpuRenderer {
                 });
                 row0 += band;
             }
+            if Some(pass.level) == cascade.decision_level() {
+                after = plan.len();
+            }
             if let Some(fine) = cascade.finer(pass) {
                 let mut pl = p;
                 pl.fine_width = fine.width;
@@ -124,12 +158,15 @@ impl WgpuRenderer {
         let full = u64::from(camera.width) * u64::from(camera.height);
         let total = cascade.total_pixels();
         self.ensure_buffers(total, full, plan.len() as u64, weights.len() as u64)?;
+        let decision = cascade.decision_level().map(|_| Decision { after, last });
         Ok(FramePlan {
             key,
             weights,
             cascade,
             full,
             plan,
+            decision,
+            params,
         })
     }
 
@@ -158,13 +195,7 @@ impl WgpuRenderer {
                 self.queue
                     .write_buffer(&bufs.weights, 0, bytemuck::cast_slice(&fp.weights));
             }
-            let mut slots = vec![0u8; fp.plan.len() * stride];
-            for (k, d) in fp.plan.iter().enumerate() {
-                let (Dispatch::March { params, .. } | Dispatch::Upscale { params, .. }) = d;
-                slots[k * stride..k * stride + size_of::<GpuParams>()]
-                    .copy_from_slice(bytemuck::bytes_of(params));
-            }
-            self.queue.write_buffer(&bufs.params, 0, &slots);
+            self.write_slots(fp, 0..fp.plan.len())?;
         }
         let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
             label: Some("nif cascade"),
@@ -179,6 +210,24 @@ impl WgpuRenderer {
             pass.set_bind_group(0, bind_group, &[(k * stride) as u32]);
             pass.dispatch_workgroups(groups.0, groups.1, 1);
         }
+        Ok(())
+    }
+
+    /// Queues the upload of the parameter slots of dispatches `range` (every one with the
+    /// frame's first dispatch; the last pass's again after a fall-back).
+    pub(super) fn write_slots(&self, fp: &FramePlan, range: std::ops::Range<usize>) -> Result<()> {
+        let Some(bufs) = self.buffers.as_ref() else {
+            return Err(Error::Gpu("frame buffers missing".into()));
+        };
+        let stride = self.slot_stride as usize;
+        let mut slots = vec![0u8; range.len() * stride];
+        for (j, d) in fp.plan[range.clone()].iter().enumerate() {
+            let (Dispatch::March { params, .. } | Dispatch::Upscale { params, .. }) = d;
+            slots[j * stride..j * stride + size_of::<GpuParams>()]
+                .copy_from_slice(bytemuck::bytes_of(params));
+        }
+        self.queue
+            .write_buffer(&bufs.params, (range.start * stride) as u64, &slots);
         Ok(())
     }
 

@@ -26,10 +26,6 @@ pub(super) struct Buffers {
     pub(super) params: wgpu::Buffer,
     pub(super) weights: wgpu::Buffer,
     pub(super) records: wgpu::Buffer,
-    #[expect(
-        dead_code,
-        reason = "only the bind group reads it; kept to show what it binds"
-    )]
     pub(super) lod_state: wgpu::Buffer,
     /// One counter per dispatch slot: the pixels of its band handed out so far.
     pub(super) pool: wgpu::Buffer,
@@ -311,7 +307,12 @@ impl WgpuRenderer {
             records * RECORD_BYTES,
             storage | wgpu::BufferUsages::COPY_SRC,
         );
-        let lod_state = make("nif lod state", records * RECORD_BYTES, storage);
+        // COPY_SRC: the cascade's decision reads pass 0's entries back.
+        let lod_state = make(
+            "nif lod state",
+            records * RECORD_BYTES,
+            storage | wgpu::BufferUsages::COPY_SRC,
+        );
         let pool = make(
             "nif pixel pools",
             slots * 4,

@@ -123,9 +123,15 @@ impl WgpuRenderer {
             )));
         }
         let budget = self.submission_steps.unwrap_or(u64::MAX);
-        let fp = self.plan_frame(scene, camera, settings, budget)?;
-        let passes = fp.cascade.passes();
-        self.ensure_present(passes.len() as u64)?;
+        let mut fp = self.plan_frame(scene, camera, settings, budget)?;
+        // The cascade's decision, as `Renderer::render` takes it: passes 0 and 1 first, their
+        // records read back, then the rest of the cascade or only the last pass.
+        let (rest, fell_back) = self.decide(&mut fp)?;
+        let passes: Vec<CascadePass> = fp.cascade.passes_run(fell_back).copied().collect();
+        let passes = passes.as_slice();
+        // Slots and counters are indexed by level, over every pass of the cascade.
+        let levels = fp.cascade.passes().len() as u64;
+        self.ensure_present(levels)?;
         let (Some(pipes), Some(pb), Some(bufs)) = (
             self.present.as_ref(),
             self.present_buffers.as_ref(),
@@ -140,7 +146,7 @@ impl WgpuRenderer {
             Picture::Heatmap { max } => (1, max.map_or(0, |m| m.max(1))),
         };
         let stride = self.slot_stride as usize;
-        let mut slots = vec![0u8; (passes.len() + 1) * stride];
+        let mut slots = vec![0u8; (levels as usize + 1) * stride];
         let params = |pass: &CascadePass| present::PresentParams {
             first_record: pass.first_pixel as u32,
             records: pass.width * pass.height,
@@ -193,7 +199,10 @@ impl WgpuRenderer {
         });
         // Submissions of at most `budget` worst-case steps, each waited for before the next, so
         // other work on a shared queue gets in between; the last one also presents.
-        let chunks = submission_chunks(&fp.plan, budget);
+        let chunks: Vec<_> = submission_chunks(&fp.plan[rest.clone()], budget)
+            .into_iter()
+            .map(|r| r.start + rest.start..r.end + rest.start)
+            .collect();
         let new_encoder = || {
             self.device
                 .create_command_encoder(&wgpu::CommandEncoderDescriptor {
@@ -238,7 +247,7 @@ impl WgpuRenderer {
             pass.set_bind_group(0, &group, &[at as u32]);
             pass.dispatch_workgroups(lw.div_ceil(8), lh.div_ceil(8), 1);
         }
-        let bytes = present::counter_bytes(passes.len() as u64);
+        let bytes = present::counter_bytes(levels);
         encoder.copy_buffer_to_buffer(&pb.counters, 0, &pb.staging, 0, bytes);
         let index = self.submit_checked(scope, encoder, &fp.key.shape)?;
         let staging = pb.staging.clone();
@@ -263,6 +272,7 @@ impl WgpuRenderer {
             stats.push_pass(p);
         }
         stats.pixels = fp.full;
+        stats.fell_back = fell_back;
         stats.hits = stats.passes.last().map_or(0, |p| p.hits);
         stats.seconds = started.elapsed().as_secs_f64();
         let heatmap_max = match picture {

@@ -90,6 +90,12 @@ pub fn measure(cpu: &Frame, gpu: &Frame) -> Result<Agreement, String> {
             cpu.width, cpu.height, gpu.width, gpu.height
         ));
     }
+    if cpu.stats.fell_back != gpu.stats.fell_back {
+        return Err(format!(
+            "the cascade fell back on the CPU: {}, on the device: {}",
+            cpu.stats.fell_back, gpu.stats.fell_back
+        ));
+    }
     if cpu.stats.passes.len() != gpu.stats.passes.len() {
         return Err(format!(
             "{} passes vs {}",

@@ -17,18 +17,19 @@
 //! fields, whose retraction pulls the start back to the sphere entry; the adaptive step, which
 //! already skips what the cascade would), the coarse passes are pure cost: up to a third more
 //! rays. So once per frame, after the coarsest pass (the [`LodCascade::decision_level`]), the
-//! cascade predicts what the rest of it would cost ([`LodCascade::falls_back`]). Pass 0 marched
-//! from the sphere entry, as a frame without the cascade does, so its rays' queries are the
-//! price of marching without it; and each of its rays tells how far back its hand-down to pass
-//! j would start ([`LodCascade::handed_depth`] at pass j − 1's pixel angle), which a finer ray
-//! there marches at about two queries (SDF and value) per δ: `min(q, 2·(d − d̂)/δ + 2)` per ray.
-//! If the finer passes at those rates would cost at least the last pass at pass 0's rate, the
-//! coarse passes are skipped and the last pass marches from the sphere entry: the frame costs at
-//! most pass 0 (1/64 of the rays at K = 4) more than no cascade. The prediction was checked
-//! against the passes' measured costs on the tangle and a Gaussian bump, fixed and adaptive
-//! steps, three cameras (within 3–30 %, never on the wrong side of the decision there;
-//! BENCHMARKS.md). The frame reports a fall-back ([`crate::FrameStats::fell_back`]); on the GPU
-//! it costs one read-back of pass 0 between the passes.
+//! cascade predicts what the rest of it would cost ([`LodCascade::predicted_ratio`]). Pass 0
+//! marched from the sphere entry, as a frame without the cascade does, so its rays' queries are
+//! the price of marching without it; and each of its rays tells how far back its hand-down to
+//! pass j would start ([`LodCascade::handed_depth`] at pass j − 1's pixel angle; pass 0's cross
+//! minimum, weighted 2^−j, for the min-pool), from where a finer ray marches to the crossing (a
+//! hit) or its last inside sample (a miss) at about two queries per step, `gap/δ` fixed steps or
+//! about `(L/|slope|)·ln(1 + gap/δ)` adaptive ones, never more than the ray took from the entry.
+//! If the finer passes would cost at least [`FALL_BACK_RATIO`] of the last pass at pass 0's rate,
+//! the coarse passes are skipped and the last pass marches from the sphere entry: the frame then
+//! costs at most pass 0 (1/64 of the rays at K = 4) more than no cascade. The prediction is
+//! checked against the measured costs by `examples/cascade_decision.rs` (BENCHMARKS.md). The frame
+//! reports a fall-back ([`crate::FrameStats::fell_back`]); on the GPU it costs one read-back of
+//! pass 0 between the passes.
 
 use nif_core::Camera;
 use serde::Serialize;
@@ -47,6 +48,15 @@ pub enum MissHandDown {
     /// where a neighbour's surface is. Measured by the stability suite; CPU only.
     Handed,
 }
+
+/// [`LodCascade::falls_back`] goes on with the cascade only where its prediction
+/// ([`LodCascade::predicted_ratio`]) is below this: the prediction is optimistic on average
+/// (measured 0.08 below the true ratio, more at small frames), so it must promise some saving.
+/// Chosen on 84 frames of `examples/cascade_decision.rs` (the tangle, a Gaussian bump, the
+/// hydrogen, disk_out_ref and a synthetic 128³ grid's networks; fixed and adaptive steps; 48×40
+/// to 192×160): 77 decisions right, the 7 wrong ones costing 6.8 % of a frame on average
+/// (BENCHMARKS.md, "The cascade's fall-back").
+pub const FALL_BACK_RATIO: f64 = 0.92;
 
 /// One pass of the cascade.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -156,30 +166,76 @@ impl LodCascade {
     /// the rates their hand-downs predict (the module docs), at least what the last pass costs
     /// at pass 0's rate. Marching queries only (shading is the same either way).
     pub fn falls_back(&self, coarse: &[RayState], params: &MarchParams) -> bool {
+        self.predicted_ratio(coarse, params)
+            .is_some_and(|r| r >= FALL_BACK_RATIO)
+    }
+
+    /// What [`Self::falls_back`] weighs: the predicted cost of the passes after the coarsest
+    /// (its rays `coarse`) over the cost of the last pass marched from the sphere entry at
+    /// pass 0's rate; `None` without a decision or rays.
+    pub fn predicted_ratio(&self, coarse: &[RayState], params: &MarchParams) -> Option<f64> {
         if self.decision_level().is_none() || coarse.is_empty() {
-            return false;
+            return None;
         }
         let queries = |r: &RayState| f64::from(r.steps) + f64::from(r.value_queries);
         let without: f64 = coarse.iter().map(queries).sum();
+        let first = &self.passes[0];
+        let estimate = |r: &RayState, start: f32| -> f64 {
+            let q = queries(r);
+            if !start.is_finite() {
+                return q;
+            }
+            // Inside the domain the finer ray marches from its start to the crossing (a hit)
+            // or to the last inside sample (a miss, which then sphere-traces out at a few
+            // queries).
+            let end = if r.status == RayStatus::Hit {
+                r.reached()
+            } else {
+                r.prev_t
+            };
+            let gap = (end - start).max(0.0) / params.delta;
+            q.min(2.0 * Self::steps_over(gap, r.slope, params) + 2.0)
+        };
+        let (mut handed, mut pooled) = (Vec::new(), Vec::new());
         let mut with = 0.0;
         for pair in self.passes.windows(2) {
             let (from, to) = (&pair[0], &pair[1]);
+            handed.clear();
+            handed.extend(
+                coarse
+                    .iter()
+                    .map(|r| self.handed_depth(r, from.pixel_angle, params)),
+            );
+            // A finer ray starts at the earliest hand-down of its cross: near an edge of the
+            // depth image that is a neighbour's. Pass 0's neighbours lie 2^level of pass
+            // `to`'s pixels apart, so the pooled estimate counts with weight 2^−level.
+            Self::cross_min(&handed, first.width, first.height, &mut pooled);
+            let w = 0.5f64.powi(to.level as i32);
             let per_ray: f64 = coarse
                 .iter()
-                .map(|r| {
-                    let start = self.handed_depth(r, from.pixel_angle, params);
-                    let q = queries(r);
-                    if start.is_finite() {
-                        let gap = f64::from((r.reached() - start).max(0.0) / params.delta);
-                        q.min(2.0 * gap + 2.0)
-                    } else {
-                        q
-                    }
+                .zip(handed.iter().zip(&pooled))
+                .map(|(r, (&own, &pool))| {
+                    let e = estimate(r, own);
+                    e + w * (estimate(r, pool) - e)
                 })
                 .sum();
             with += per_ray * to.pixels() as f64;
         }
-        with >= without * self.last().pixels() as f64
+        Some(with / (without * self.last().pixels() as f64).max(f64::MIN_POSITIVE))
+    }
+
+    /// The inside steps a ray takes over `gap` δ before a crossing where f's slope along it
+    /// is `slope`: `gap` fixed steps, or with adaptive steps `max(δ, |r|/L)`, which shrink
+    /// geometrically as |r| ≈ |slope|·(distance left) falls, about `(L/|slope|)·ln(1 + gap)`
+    /// (never more than `gap`).
+    fn steps_over(gap: f32, slope: f32, params: &MarchParams) -> f64 {
+        let gap = f64::from(gap);
+        let g = f64::from(slope.abs());
+        if !params.adaptive || g.is_nan() || g <= 0.0 || params.lipschitz <= 0.0 {
+            return gap;
+        }
+        let ratio = f64::from(params.lipschitz) / g;
+        gap.min(ratio.max(1.0) * gap.ln_1p())
     }
 
     /// The passes a frame runs: every pass, or, when it fell back, the passes up to the decision
@@ -256,6 +312,24 @@ impl LodCascade {
             f32::NEG_INFINITY
         };
         own.max(ray.handed)
+    }
+
+    /// The minimum of `depths` (`w × h`, row-major) over each pixel's 3×3 cross (clamped at the
+    /// edges), into `out`: [`Self::upscale_min_pool`]'s pooling without the upscale.
+    fn cross_min(depths: &[f32], w: u32, h: u32, out: &mut Vec<f32>) {
+        let (w, h) = (w as usize, h as usize);
+        let at = |x: usize, y: usize| depths[y * w + x];
+        out.clear();
+        for y in 0..h {
+            for x in 0..w {
+                let m = at(x, y)
+                    .min(at(x.saturating_sub(1), y))
+                    .min(at((x + 1).min(w - 1), y))
+                    .min(at(x, y.saturating_sub(1)))
+                    .min(at(x, (y + 1).min(h - 1)));
+                out.push(m);
+            }
+        }
     }
 
     /// Upscales a coarse depth image ×2 nearest-neighbour to `fw × fh` and min-pools it with a

@@ -70,7 +70,7 @@ pub struct FrameStats {
     /// Per-pass totals, coarsest first (of the passes that ran).
     pub passes: Vec<PassStats>,
     /// Whether the cascade gave up after its decision pass and marched the last pass from the
-    /// sphere entry, skipping the coarse passes between ([`crate::LodCascade::falls_back`]).
+    /// sphere entry, skipping the coarse passes between ([`crate::cascade::LodCascade::falls_back`]).
     #[serde(default)]
     pub fell_back: bool,
 }

@@ -239,18 +239,17 @@ fn lines() -> Vec<String> {
 ///
 /// Step 8 (issue 12, item 3) changed the cascade on purpose: it falls back to one pass from the
 /// sphere entry where its coarsest pass predicts that the rest cannot pay
-/// (`LodCascade::falls_back`). Re-recorded: the 20 lines of cascade modes whose frames fall
-/// back changed (they now equal the one-pass mode's pictures, at pass 0's cost more: e.g.
-/// `tangle lod` 47,812 → 38,419 SDF queries against `baseline`'s 37,764, `bars combined` 164 →
-/// 180 hits, the adaptive mode's); the one-pass modes and the cascades that go on are as they
-/// were.
+/// (`LodCascade::falls_back`). Re-recorded: the 14 lines of cascade frames that now fall back
+/// changed (they show the one-pass mode's picture at the coarsest pass's cost more: `tangle
+/// lod` 47,812 → 38,419 SDF queries against `baseline`'s 37,764, `wall lod` 1,884 → 1,443 against
+/// 1,420); the one-pass modes and the cascades that go on are as they were.
 const EXPECTED: &str = "\
 tangle baseline: hits 458 sdf 37764 value 32152 | color c0801d1dfeaa2ee0 depth 05a88cb12bdb6402 hit b56868f622f220b5 steps e6272e4b9ad9e6d2 sdf e6272e4b9ad9e6d2 value 0a2fcecbad7975d5 totals f2375aae9c76c476 passes daacedeba71b8a2b
 tangle adaptive: hits 457 sdf 18861 value 13437 | color 15bb683ea96b766b depth 2182a09e16c41d8b hit 8d96353656147cc4 steps 5440171bf587ca1a sdf 5440171bf587ca1a value f462faea65d24c0a totals 2769a5089d0aead3 passes 633b0eab6cbd6902
 tangle lod: hits 458 sdf 38419 value 32663 | color c0801d1dfeaa2ee0 depth 05a88cb12bdb6402 hit b56868f622f220b5 steps e6272e4b9ad9e6d2 sdf e6272e4b9ad9e6d2 value 0a2fcecbad7975d5 totals e2a1ecd12dbe85cf passes 80a3a683081d3bbc
 tangle combined: hits 457 sdf 19187 value 13629 | color 15bb683ea96b766b depth 2182a09e16c41d8b hit 8d96353656147cc4 steps 5440171bf587ca1a sdf 5440171bf587ca1a value f462faea65d24c0a totals 7a0e5be80deef878 passes 1014aae42f3a61b0
 tangle lod literal: hits 440 sdf 40957 value 35925 | color 6978f608e714de6e depth 6a25d58da96f19b8 hit 694e238899c14255 steps eeab633bbc3c1c50 sdf eeab633bbc3c1c50 value d82370f1035c094c totals ac06f863ff6fc2ca passes 10df0361d4bc0697
-tangle combined K=3 unrefined: hits 457 sdf 20165 value 14185 | color 8e6d20da7e7dcdfd depth f76dd42191a90b03 hit 8d96353656147cc4 steps 5440171bf587ca1a sdf 5440171bf587ca1a value f462faea65d24c0a totals dc6a690fa5540f52 passes 305131f5abd967b5
+tangle combined K=3 unrefined: hits 457 sdf 23850 value 16311 | color a4c69e50bfa06294 depth e367bb97c7348a31 hit 5365a6852eab75d4 steps bab5e1594a482bd4 sdf bab5e1594a482bd4 value e64ecb03389c7426 totals 819e036ed393aae0 passes 863f6f5ba90acfb2
 tangle combined kappa 0.5: hits 458 sdf 26680 value 13698 | color 1e183a9f73048f3a depth a174eddb5fda527b hit b56868f622f220b5 steps 9e48435f4048beb2 sdf 9e48435f4048beb2 value ecb115760458e145 totals 505565f5066cc488 passes c5b5d59d28af09d1
 tangle cascade Contract: hits 457 sdf 19187 value 13629 | color 15bb683ea96b766b depth 2182a09e16c41d8b hit 8d96353656147cc4 steps 5440171bf587ca1a sdf 5440171bf587ca1a value f462faea65d24c0a totals 7a0e5be80deef878 passes 1014aae42f3a61b0
 tangle cascade Handed: hits 457 sdf 19187 value 13629 | color 15bb683ea96b766b depth 2182a09e16c41d8b hit 8d96353656147cc4 steps 5440171bf587ca1a sdf 5440171bf587ca1a value f462faea65d24c0a totals 7a0e5be80deef878 passes 1014aae42f3a61b0
@@ -270,7 +269,7 @@ random-nets adaptive: hits 1036 sdf 10087 value 13250 | color f224ee8d00ed8034 d
 random-nets lod: hits 1052 sdf 20516 value 24518 | color 3d7db24df42f3e83 depth 3a84bf58590f4da6 hit 267821dda9e95505 steps 2eff5e9b990ed932 sdf 2eff5e9b990ed932 value 7e1cb8bb40b9a8b7 totals e43e3723fedfa9b7 passes b6e81b28b61e0e04
 random-nets combined: hits 1046 sdf 11003 value 14945 | color 7c94a7d85c3c8424 depth f269b554ac4e399a hit 730462bd1faeef95 steps 6bfdea5ad803d7a5 sdf 6bfdea5ad803d7a5 value 98fb14ed0a8fba1e totals 988420af246184c5 passes b1ec4143c7f85f34
 random-nets lod literal: hits 1025 sdf 17871 value 22584 | color fbcce1a7d79b7ce9 depth 8f56ec5fea3e15f9 hit 88de5967dc91e634 steps 9614c22e325f3210 sdf 9614c22e325f3210 value 2b9573bbdbf60043 totals d9360c4917b51bed passes b25c275c029c2dae
-random-nets combined K=3 unrefined: hits 1036 sdf 10688 value 13684 | color e91b87f3543a5b6d depth 5fc360f9964d7123 hit c22ee3022093eef5 steps ff63d9cbdd8fb9a4 sdf ff63d9cbdd8fb9a4 value 79d3e4a6a951c211 totals 590487ef24877ccb passes 57eaaa85ef06d6bf
+random-nets combined K=3 unrefined: hits 1046 sdf 10877 value 14864 | color 9388781466eeab18 depth 250ca1a4d75d1bd0 hit 730462bd1faeef95 steps 7f75f35bcbdf22ac sdf 7f75f35bcbdf22ac value 2b20889e76cab2c2 totals 5e5f6fa12bcdba78 passes 1848a5e8dc5716aa
 random-nets combined kappa 0.5: hits 1051 sdf 12801 value 15224 | color b00424c4e593ec45 depth 402269c2f69fda92 hit f38f510049ed86b4 steps 20c915ff0d25d014 sdf 20c915ff0d25d014 value 3f0de7b92360ce74 totals dc47be439796f90e passes c6f80c3521454573
 random-nets cascade Contract: hits 1046 sdf 11003 value 14945 | color 7c94a7d85c3c8424 depth f269b554ac4e399a hit 730462bd1faeef95 steps 6bfdea5ad803d7a5 sdf 6bfdea5ad803d7a5 value 98fb14ed0a8fba1e totals 988420af246184c5 passes b1ec4143c7f85f34
 random-nets cascade Handed: hits 1043 sdf 11311 value 15069 | color 583b8c1ddb8ffefb depth cd553fe96b90e197 hit 51edb59fbe6e91c4 steps 616e1e18e0b3edf1 sdf 616e1e18e0b3edf1 value 5d36fb1fb5722a73 totals 354df331706764bc passes 7b036ee55ee36be7
@@ -278,11 +277,11 @@ random-nets march_ray: 15c4c755f939ddf0
 bars baseline: hits 180 sdf 22756 value 14292 | color 721d6ac5627fdb1d depth cceef846c0405998 hit ce3f827a8ab71085 steps 6d0ac7fc38420485 sdf 6d0ac7fc38420485 value 735dc871a4844b05 totals 103527c663f0dee5 passes ae6b7ad636c50680
 bars adaptive: hits 180 sdf 10628 value 2692 | color 721d6ac5627fdb1d depth 4840e9ce48f540e4 hit ce3f827a8ab71085 steps 910a2262ab3d8ac5 sdf 910a2262ab3d8ac5 value 5cb4b325682f0385 totals 5149b6873e830e46 passes 22c8321c5c772587
 bars lod: hits 164 sdf 20318 value 15850 | color ccb10f7e7b9f9e9d depth 9db0b6dcb0af6dd0 hit e72739f1ee20d505 steps d93bdc6a14c80d65 sdf d93bdc6a14c80d65 value 66d12847cb8f0c25 totals 179806bd587b08a9 passes e5e016d832c42955
-bars combined: hits 180 sdf 10734 value 2710 | color 721d6ac5627fdb1d depth 4840e9ce48f540e4 hit ce3f827a8ab71085 steps 910a2262ab3d8ac5 sdf 910a2262ab3d8ac5 value 5cb4b325682f0385 totals e3de66c15d8664d0 passes 7396a42c0f1f9da8
+bars combined: hits 164 sdf 8266 value 2954 | color ccb10f7e7b9f9e9d depth bddd3b6d00e6a41d hit e72739f1ee20d505 steps 09b1061b3b216665 sdf 09b1061b3b216665 value fcb5f2a10a6bbc25 totals 917fadae4c842b63 passes 3c2086048fbb5ff8
 bars lod literal: hits 132 sdf 14886 value 11870 | color bb4ead88ab901595 depth a232c2c4d011e455 hit f2315f3e14740bc5 steps 5050a9c059131925 sdf 5050a9c059131925 value 66a2effe27e588e5 totals ec308d37ad1fc468 passes c4b4f85ace04e25e
-bars combined K=3 unrefined: hits 180 sdf 11108 value 2784 | color b1fe769c07727a65 depth 3388345c34144fdd hit ce3f827a8ab71085 steps 910a2262ab3d8ac5 sdf 910a2262ab3d8ac5 value 5cb4b325682f0385 totals 77f23206e5d26eda passes f60c4b9590ca4739
-bars combined kappa 0.5: hits 176 sdf 19124 value 2702 | color 372cad9754bdd81d depth 5cddd30145c0e1fc hit 12443977e50989a5 steps 64563dd83a60f065 sdf 64563dd83a60f065 value a72a8722aff99f45 totals 8f63869a22249b60 passes 68537035bd0d0274
-bars cascade Contract: hits 180 sdf 10734 value 2710 | color 721d6ac5627fdb1d depth 4840e9ce48f540e4 hit ce3f827a8ab71085 steps 910a2262ab3d8ac5 sdf 910a2262ab3d8ac5 value 5cb4b325682f0385 totals e3de66c15d8664d0 passes 7396a42c0f1f9da8
+bars combined K=3 unrefined: hits 164 sdf 8160 value 2936 | color 41c170def01f3285 depth 1e7cf831d1018390 hit e72739f1ee20d505 steps 09b1061b3b216665 sdf 09b1061b3b216665 value fcb5f2a10a6bbc25 totals 43996f88def58aed passes 846e868ea3bcc68b
+bars combined kappa 0.5: hits 172 sdf 14752 value 2954 | color 08be15ff1ad68ced depth 5a57e0f66891fdd9 hit b3622c67255b62c5 steps 7711b5897417a8a5 sdf 7711b5897417a8a5 value f47b7495c3ddaf25 totals 6ba73112e81e5d5b passes 69b2dac8200178c0
+bars cascade Contract: hits 164 sdf 8266 value 2954 | color ccb10f7e7b9f9e9d depth bddd3b6d00e6a41d hit e72739f1ee20d505 steps 09b1061b3b216665 sdf 09b1061b3b216665 value fcb5f2a10a6bbc25 totals 917fadae4c842b63 passes 3c2086048fbb5ff8
 bars cascade Handed: hits 180 sdf 10734 value 2710 | color 721d6ac5627fdb1d depth 4840e9ce48f540e4 hit ce3f827a8ab71085 steps 910a2262ab3d8ac5 sdf 910a2262ab3d8ac5 value 5cb4b325682f0385 totals e3de66c15d8664d0 passes 7396a42c0f1f9da8
 bars march_ray: 038fae0f3c42b5f2
 wall baseline: hits 0 sdf 1420 value 0 | color c16b6f8b784d0925 depth bb34cf3a5148cf25 hit 282e145144b17b25 steps 42eab29dfcbaa0b5 sdf 42eab29dfcbaa0b5 value 282e145144b17b25 totals 68f707aa349b91d8 passes 51cea5e30017b015

@@ -130,7 +130,7 @@ impl CudaFramePlan {
         self.cascade.passes()[0].pixels() as usize
     }
 
-    /// Takes the records and LoD states (`[reached, slope, handed, 0]`) the launches before the
+    /// Takes the records and LoD states (`[reached, slope, handed, last inside depth]`) the launches before the
     /// decision left (at least [`Self::decision_records`] of each): if the cascade falls back,
     /// the last pass's launch starts from the sphere entry and [`Self::rest`] is that launch
     /// alone.

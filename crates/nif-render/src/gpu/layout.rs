@@ -156,8 +156,8 @@ pub(crate) fn pass_stats(records: &[[u32; 4]], pass: &CascadePass) -> PassStats 
 /// Whether the cascade falls back after its coarsest pass ([`LodCascade::falls_back`]), from
 /// that pass's `records` and `lod_state` entries (the first pixels of both buffers; false
 /// without a decision). The rays are rebuilt with what the decision reads: status, steps,
-/// value queries, reached depth, slope and handed depth, as `RayState`s that reach the same
-/// depth.
+/// value queries, reached depth, slope, handed depth and the depth of the last inside sample,
+/// as `RayState`s that reach the same depth.
 pub(crate) fn falls_back_on(
     records: &[[u32; 4]],
     lod_state: &[[f32; 4]],
@@ -182,6 +182,7 @@ pub(crate) fn falls_back_on(
             ray.value_queries = r[2] & !HIT_BIT;
             ray.slope = s[1];
             ray.handed = s[2];
+            ray.prev_t = s[3];
             ray
         })
         .collect();
@@ -221,7 +222,7 @@ pub(crate) fn frame_from_records(
 }
 
 /// What a backend reads back of a frame's first passes: their records and their LoD states
-/// (`[reached, slope, handed, 0]` per pixel; empty when not asked for).
+/// (`[reached, slope, handed, last inside depth]` per pixel; empty when not asked for).
 pub(crate) type Readback = (Vec<[u32; 4]>, Vec<[f32; 4]>);
 
 /// Bytes of one per-pixel record (`vec4<u32>`: depth bits, steps, value queries | hit << 31,

@@ -66,7 +66,8 @@ struct Params {
 // length N, so constant indices are checked when the shader is built, not on every load.
 // Per pixel of every pass: depth bits (+∞ on a miss), steps, value queries | hit << 31, RGBA8.
 @group(0) @binding(2) var<storage, read_write> records: array<vec4<u32>>;
-// Per pixel of every pass, for the cascade: reached depth, slope, handed-down depth, 0.
+// Per pixel of every pass, for the cascade: reached depth, slope, handed-down depth, and the
+// depth of the last inside sample (for the cascade's decision, `LodCascade::falls_back`).
 @group(0) @binding(3) var<storage, read_write> lod_state: array<vec4<f32>>;
 // Per march dispatch, how many of its band's pixels have been handed out (zeroed per frame).
 @group(0) @binding(4) var<storage, read_write> pool: array<atomic<u32>>;

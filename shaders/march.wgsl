@@ -171,7 +171,7 @@ fn ray_start(i: u32, dir: vec3<f32>) -> RayState {
 // Pixel `i`'s record and cascade state: what `cpu::march_pass` keeps of its lane.
 fn ray_record(i: u32, ray: RayState, shade_queries: u32, color: u32) {
     let o = P.first_record + i;
-    lod_state[o] = vec4<f32>(reached(ray), ray.slope, ray.handed, 0.0);
+    lod_state[o] = vec4<f32>(reached(ray), ray.slope, ray.handed, ray.prev_t);
     var depth = inf();
     var hit = 0u;
     if ray.status == HIT {

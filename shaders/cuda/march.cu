@@ -213,7 +213,7 @@ march(const __grid_constant__ Params P, uint4* __restrict__ records,
         color = shade(samples, dir);
     }
     const unsigned o = P.first_record + i;
-    lod_state[o] = make_float4(reached(ray), ray.slope, ray.handed, 0.0f);
+    lod_state[o] = make_float4(reached(ray), ray.slope, ray.handed, ray.prev_t);
     float depth = inf();
     unsigned hit = 0u;
     if (ray.status == HIT) {

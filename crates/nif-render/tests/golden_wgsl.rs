@@ -77,19 +77,14 @@ fn cases() -> Vec<(&'static str, ShaderShape, Option<Vec<f32>>)> {
             ShaderShape::of(&Scene::tangle(), NetLayout::Auto),
             None,
         ),
-        // The tangle with 4³ local Lipschitz bricks: the brick lookup of the adaptive step.
-        (
-            "tangle_bricks",
-            ShaderShape::of(
-                &Scene::tangle().with_analytic_bricks(4).expect("bricks"),
-                NetLayout::Auto,
-            ),
-            None,
-        ),
-        // A Gaussian in (sphere \ sphere) ∪ torus: the SDF tree's operators.
+        // A Gaussian in (sphere \ sphere) ∪ torus: the SDF tree's operators; with 4³ local
+        // Lipschitz bricks, the adaptive step's brick lookup.
         (
             "gaussian_csg",
-            ShaderShape::of(&gaussian, NetLayout::Auto),
+            ShaderShape::of(
+                &gaussian.with_analytic_bricks(4).expect("bricks"),
+                NetLayout::Auto,
+            ),
             None,
         ),
         // Both networks unrolled, uniform weights.

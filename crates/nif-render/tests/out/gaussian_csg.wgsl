@@ -1,5 +1,5 @@
-// Generated for: value gaussian, domain union(difference(sphere, sphere), torus).
-@group(0) @binding(1) var<uniform> W: array<vec4<f32>, 6>;
+// Generated for: value gaussian, domain union(difference(sphere, sphere), torus), 4³ Lipschitz bricks.
+@group(0) @binding(1) var<uniform> W: array<vec4<f32>, 23>;
 
 fn w(i: u32) -> f32 {
     return W[i >> 2u][i & 3u];
@@ -41,12 +41,18 @@ fn scene_sdf(p: vec3<f32>) -> f32 {
     return s0 / w(3u);
 }
 
-// `LocalBound::of` without bricks: none.
+// `LipschitzBricks::side`.
 fn brick_side() -> f32 {
-    return 0.0;
+    return w(26u);
 }
 
+// `LocalBound::of`: the reach of `p`'s brick over L (`LipschitzBricks::brick_of`).
 fn brick_relative(p: vec3<f32>) -> f32 {
-    return 0.0;
+    let half = w(24u);
+    let last = w(25u);
+    let i = u32(clamp(floor((p.x + 1.0) * half), 0.0, last));
+    let j = u32(clamp(floor((p.y + 1.0) * half), 0.0, last));
+    let l = u32(clamp(floor((p.z + 1.0) * half), 0.0, last));
+    return w(27u + i + 4u * (j + 4u * l));
 }
 

@@ -48,19 +48,34 @@ fn check_parity(name: &str, scene: &Scene, size: u32, min_hit_fraction: f64) {
 
 parity_tests!(check_parity);
 
-/// Fourier L = 10, the grids' default, held to the same tolerances. Ignored: on lavapipe it
-/// fails them. Measured (entered pixels; colour on pixels both hit): `baseline` steps equal on
-/// ≥ 99.99 %, colour ≤ 12/255; `adaptive` ≥ 99.85 %, up to 205/255 on 1.6–2.8 %; `lod` 98.5–99.1 %,
-/// up to 217/255 on 16–24 %; `combined` 90.6–91.5 %, up to 218/255 on 47 %. The cause is not yet
-/// found (the CPU's features come from a double-angle recurrence, the GPU's `sin` is not correctly
-/// rounded, and frequencies reach 2⁹π). Run with `--ignored`.
+/// Fourier L = 10, the grids' default, held to the same tolerances but one: a pixel's colour may
+/// differ by up to [`L10_COLOR_MAX`]. Found (issue 15): the modes' disagreement (steps equal on
+/// only 90.6 % of pixels in `combined`, colours off by up to 218/255) came from the test scene's
+/// L, 27× below the network's slopes (`parity::net_scene`), not from a backend; with a measured L
+/// every mode agrees as `baseline` does.
 #[test]
-#[ignore = "fails on lavapipe at Fourier L = 10 (see the doc comment)"]
 fn fourier_l10_value_net_in_the_cube() {
+    let _turn = parity::turn(&DEVICE);
+    let Some(mut gpu) = gpu(WgpuOptions::default()) else {
+        return;
+    };
     for c in parity::cases("fourier_l10_value_net_in_the_cube") {
-        check_parity(c.name, &c.scene, c.size, c.min_hits);
+        parity::check_parity_with(
+            &mut gpu,
+            c.name,
+            &c.scene,
+            c.size,
+            c.min_hits,
+            L10_COLOR_MAX,
+        );
     }
 }
+
+/// The colour bound of the Fourier L = 10 scene. The features reach sin(2⁹π x): the CPU computes
+/// them by the double-angle recurrence, the GPU's `sin` takes the rounded argument 2⁹π·x, and the
+/// two differ by about 10⁻⁴, which the shading normal (central differences at step δ) turns into
+/// 12/255 on 1 of 7,766 hit pixels (lavapipe, 128², camera 1); every other pixel is within 2.
+const L10_COLOR_MAX: u8 = 16;
 
 #[test]
 fn the_octahedron_net_is_the_octahedron() {

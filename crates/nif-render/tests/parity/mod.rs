@@ -177,6 +177,11 @@ impl std::fmt::Display for Agreement {
 
 /// Compares two frames of the same render; `Err` names the first failing pixel.
 pub fn compare(cpu: &Frame, gpu: &Frame) -> Result<(), String> {
+    compare_with(cpu, gpu, COLOR_MAX)
+}
+
+/// [`compare`] with another largest per-channel colour difference on a pixel both hit.
+pub fn compare_with(cpu: &Frame, gpu: &Frame, color_max: u8) -> Result<(), String> {
     let a = measure(cpu, gpu)?;
     let n = cpu.hit.len();
     let at = |i: usize| (i as u32 % cpu.width, i as u32 / cpu.width);
@@ -232,10 +237,10 @@ pub fn compare(cpu: &Frame, gpu: &Frame) -> Result<(), String> {
             .max()
             .unwrap_or(0)
     };
-    if a.color_max > COLOR_MAX || a.color_over > COLOR_OVER || a.color_mean > 2.0 {
+    if a.color_max > color_max || a.color_over > COLOR_OVER || a.color_mean > 2.0 {
         let i = first(&|i| cpu.hit[i] && gpu.hit[i] && worst(i) == a.color_max);
         return Err(format!(
-            "colour on hit pixels: max {}/255 (≤ {COLOR_MAX}), {:.3} % over {COLOR_TOLERANCE} \
+            "colour on hit pixels: max {}/255 (≤ {color_max}), {:.3} % over {COLOR_TOLERANCE} \
              (≤ {} %), mean {:.3} (≤ 2); worst at pixel {:?}: cpu {:?} gpu {:?}",
             a.color_max,
             100.0 * a.color_over,
@@ -261,6 +266,19 @@ pub fn check_parity(
     scene: &Scene,
     size: u32,
     min_hit_fraction: f64,
+) {
+    check_parity_with(gpu, name, scene, size, min_hit_fraction, COLOR_MAX);
+}
+
+/// [`check_parity`] with another largest colour difference on a pixel both hit
+/// ([`compare_with`]).
+pub fn check_parity_with(
+    gpu: &mut dyn Renderer,
+    name: &str,
+    scene: &Scene,
+    size: u32,
+    min_hit_fraction: f64,
+    color_max: u8,
 ) {
     let mut cpu = CpuRenderer::new();
     let mut failures = Vec::new();
@@ -289,7 +307,7 @@ pub fn check_parity(
                 want.stats.sdf_queries + want.stats.value_queries,
                 got.stats.sdf_queries + got.stats.value_queries,
             );
-            if let Err(e) = compare(&want, &got) {
+            if let Err(e) = compare_with(&want, &got, color_max) {
                 failures.push(format!("{name}, camera {c}, {}: {e}", mode.name()));
             }
         }
@@ -303,7 +321,11 @@ pub fn check_parity(
 }
 
 /// A normalised scene around a value network: iso at the median of a lattice of values inside
-/// the domain, L the largest finite-difference slope on it, δ a 128³ lattice's step.
+/// the domain, L the larger of the largest finite-difference slope on it and 1.5× the largest
+/// gradient sampled at 20,000 points (`nif_core::lipschitz::sampled_lipschitz`), δ a 128³
+/// lattice's step. The lattice alone (spacing 0.05) misses a Fourier L = 10 network's slopes
+/// 27× (47.9 against 1,280 sampled): with such an L the adaptive step skips crossings, and
+/// which ones it skips turns on the last bits of each value, so no two backends agree.
 pub fn net_scene(value: ValueNet, domain: DomainSdf) -> Scene {
     let norm = Normalisation {
         centre: [0.0; 3],
@@ -338,7 +360,7 @@ pub fn net_scene(value: ValueNet, domain: DomainSdf) -> Scene {
     }
     vals.sort_by(f32::total_cmp);
     scene.iso = norm.value_to_data(vals[vals.len() / 2]);
-    scene.lipschitz = slope;
+    scene.lipschitz = slope.max(1.5 * nif_core::lipschitz::sampled_lipschitz(&scene, 20_000));
     scene.validate().expect("a valid scene");
     scene
 }

@@ -61,20 +61,13 @@ fn ray_missed() -> RayState {
 }
 
 // `MarchParams::inside_step` at sample point `p`, with the local bound the generated
-// `brick_relative` / `brick_side` give (`LocalBound::of`; a brick side of 0: none).
+// `brick_relative` / `brick_side` give (`LocalBound::of`; a brick side of 0: none), which
+// replaces the global one.
 fn inside_step(r: f32, p: vec3<f32>) -> f32 {
     let delta = P.delta;
     let lipschitz = P.lipschitz;
     if P.adaptive == 0u {
         return delta;
-    }
-    var global: f32;
-    if lipschitz > 0.0 {
-        global = max(delta, abs(r) / lipschitz);
-    } else if r != 0.0 {
-        global = inf();
-    } else {
-        global = delta;
     }
     let side = brick_side();
     if side > 0.0 {
@@ -83,9 +76,15 @@ fn inside_step(r: f32, p: vec3<f32>) -> f32 {
         if l > 0.0 {
             step = min(abs(r) / l, side);
         }
-        return max(global, step);
+        return max(delta, step);
     }
-    return global;
+    if lipschitz > 0.0 {
+        return max(delta, abs(r) / lipschitz);
+    } else if r != 0.0 {
+        return inf();
+    } else {
+        return delta;
+    }
 }
 
 // `RayState::begin_step`: whether the ray takes another step (the caller queries at `ray.t`).

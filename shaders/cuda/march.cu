@@ -62,20 +62,13 @@ __device__ __forceinline__ RayState ray_missed() {
 }
 
 // `MarchParams::inside_step` at sample point `p`, with the local bound the generated
-// `brick_relative` / `brick_side` give (`LocalBound::of`; a brick side of 0: none).
+// `brick_relative` / `brick_side` give (`LocalBound::of`; a brick side of 0: none), which
+// replaces the global one.
 __device__ __forceinline__ float inside_step(const Params& P, float r, float3 p) {
     const float delta = P.delta;
     const float lipschitz = P.lipschitz;
     if (P.adaptive == 0u) {
         return delta;
-    }
-    float global;
-    if (lipschitz > 0.0f) {
-        global = fmaxf(delta, fabsf(r) / lipschitz);
-    } else if (r != 0.0f) {
-        global = inf();
-    } else {
-        global = delta;
     }
     const float side = brick_side();
     if (side > 0.0f) {
@@ -84,9 +77,15 @@ __device__ __forceinline__ float inside_step(const Params& P, float r, float3 p)
         if (l > 0.0f) {
             step = fminf(fabsf(r) / l, side);
         }
-        return fmaxf(global, step);
+        return fmaxf(delta, step);
     }
-    return global;
+    if (lipschitz > 0.0f) {
+        return fmaxf(delta, fabsf(r) / lipschitz);
+    } else if (r != 0.0f) {
+        return inf();
+    } else {
+        return delta;
+    }
 }
 
 // `RayState::begin_step`: whether the ray takes another step (the caller queries at `ray.t`).

@@ -231,9 +231,9 @@ impl Scene {
     }
 
     /// The same scene with `per_axis³` local Lipschitz bricks ([`LipschitzBricks`]) whose bounds
-    /// are the analytic value field's closed-form gradient bound over each brick's box: certified
-    /// bounds, for analytic scenes and the tests of the renderers. An error for a network or a
-    /// field without a closed-form bound.
+    /// are the analytic value field's closed-form gradient bound over each brick's box cut to the
+    /// domain's bounding box: certified bounds where a hit can be, for analytic scenes and the
+    /// tests of the renderers. An error for a network or a field without a closed-form bound.
     pub fn with_analytic_bricks(mut self, per_axis: u32) -> Result<Self> {
         let ValueField::Analytic(value) = &self.value else {
             return Err(Error::InvalidScene(
@@ -242,19 +242,31 @@ impl Scene {
         };
         let n = per_axis.max(1) as usize;
         let side = 2.0 / n as f32;
+        // Only slopes inside the domain matter (a hit needs inside samples), so each brick's
+        // box is cut to the domain's bounding box; a brick outside it bounds nothing (0).
+        let (dlo, dhi) = match &self.domain {
+            DomainSdf::Analytic(d) => d.bounds(),
+            DomainSdf::Net(_) => (Vec3::splat(f32::NEG_INFINITY), Vec3::splat(f32::INFINITY)),
+        };
         let mut bounds = Vec::with_capacity(n * n * n);
         for k in 0..n {
             for j in 0..n {
                 for i in 0..n {
                     let lo = Vec3::new(i as f32, j as f32, k as f32) * side - Vec3::ONE;
                     let hi = lo + Vec3::splat(side);
-                    let grad = value
-                        .gradient_bound(self.norm.to_world(lo), self.norm.to_world(hi))
-                        .ok_or_else(|| {
-                            Error::InvalidScene(
-                                "the value field has no closed-form gradient bound".into(),
-                            )
-                        })?;
+                    let (lo, hi) = (
+                        self.norm.to_world(lo).max(dlo),
+                        self.norm.to_world(hi).min(dhi),
+                    );
+                    if lo.cmpgt(hi).any() {
+                        bounds.push(0.0);
+                        continue;
+                    }
+                    let grad = value.gradient_bound(lo, hi).ok_or_else(|| {
+                        Error::InvalidScene(
+                            "the value field has no closed-form gradient bound".into(),
+                        )
+                    })?;
                     bounds.push(grad * self.norm.slope_scale());
                 }
             }

@@ -70,21 +70,16 @@ impl MarchParams {
     }
 
     /// The step inside the domain for residual `r` at a sample whose local slope bound is
-    /// `local`: δ, or when adaptive `max(δ, |r|/L)` (Eq. 3), and with local bounds
-    /// ([`LocalBound`]) the longer of that and `min(|r|/L_local, side)`: both are safe, the first
-    /// by the global bound, the second because the local one holds within one brick side.
+    /// `local`: δ, or when adaptive `max(δ, |r|/L)` (Eq. 3); with local bounds ([`LocalBound`])
+    /// `max(δ, min(|r|/L_local, side))` instead, safe because the local bound holds within one
+    /// brick side. The local bound replaces the global one rather than competing with it: a
+    /// file's global L is measured on the data, and a network can be steeper than its data
+    /// (1.5–3.8× on the benchmark files), which a brick's bound, checked on the network, covers.
     #[inline]
     pub fn inside_step(&self, r: f32, local: LocalBound) -> f32 {
         if !self.adaptive {
             return self.delta;
         }
-        let global = if self.lipschitz > 0.0 {
-            self.delta.max(r.abs() / self.lipschitz)
-        } else if r != 0.0 {
-            f32::INFINITY
-        } else {
-            self.delta
-        };
         if local.side > 0.0 {
             let l = local.relative * self.lipschitz;
             let step = if l > 0.0 {
@@ -92,9 +87,14 @@ impl MarchParams {
             } else {
                 local.side
             };
-            global.max(step)
+            return self.delta.max(step);
+        }
+        if self.lipschitz > 0.0 {
+            self.delta.max(r.abs() / self.lipschitz)
+        } else if r != 0.0 {
+            f32::INFINITY
         } else {
-            global
+            self.delta
         }
     }
 }
@@ -412,8 +412,8 @@ mod tests {
         assert_eq!(p.inside_step(0.5, none), p.delta);
     }
 
-    /// A local bound lengthens a step only up to one brick side, never shortens one, and the
-    /// global step wins where it is longer.
+    /// A local bound sets the step in place of the global one: longer where the brick is flatter
+    /// (up to one brick side), shorter where it is steeper.
     #[test]
     fn a_local_bound_lengthens_steps_within_a_brick() {
         let p =
@@ -435,12 +435,17 @@ mod tests {
             relative: 0.25,
             side: global / 8.0,
         };
-        assert_eq!(p.inside_step(r, tiny_brick), global);
+        assert_eq!(p.inside_step(r, tiny_brick), global / 8.0);
         let steeper = LocalBound {
             relative: 4.0,
             side: 1.0,
         };
-        assert_eq!(p.inside_step(r, steeper), global);
+        assert!((p.inside_step(r, steeper) - global / 4.0).abs() < 1e-5 * global);
+        let flat = LocalBound {
+            relative: 0.0,
+            side: p.delta / 2.0,
+        };
+        assert_eq!(p.inside_step(r, flat), p.delta);
     }
 
     #[test]

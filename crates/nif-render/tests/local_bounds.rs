@@ -142,11 +142,13 @@ fn a_network_scene_has_no_closed_form_bricks() {
     assert!(net.with_analytic_bricks(4).is_err());
     let b = scene.with_analytic_bricks(8).unwrap();
     let bricks = b.bricks.as_ref().unwrap();
-    // The centre bricks of the tangle are flatter than its corners, and a brick inside the
-    // domain is no steeper than the global bound over the whole domain (both closed-form).
+    // The centre bricks of the tangle are flatter than those at its corners, no brick is
+    // steeper than the global bound over the whole domain (both closed-form, the bricks cut to
+    // the domain's box), and a brick outside the domain's box bounds nothing.
     let own = |p: Vec3| bricks.bounds()[bricks.brick_of(p)];
-    assert!(own(Vec3::ZERO) < own(Vec3::splat(0.9)));
-    assert!(bricks.reach_at(Vec3::ZERO) <= b.lipschitz * (1.0 + 1e-6));
+    assert!(own(Vec3::ZERO) < own(Vec3::splat(0.5)));
+    assert!(bricks.max_bound() <= b.lipschitz * (1.0 + 1e-6));
+    assert_eq!(own(Vec3::splat(0.9)), 0.0);
 }
 
 /// Step 8, item 3: where the cascade cannot pay (the Gaussian bump with adaptive steps, +26 %

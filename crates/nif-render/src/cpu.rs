@@ -95,6 +95,42 @@ pub fn measure_peak() -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// Bytes the CPU backend holds at most for a frame with this cascade: for the largest pass, each
+/// thread's finished pixels (index and result), the pass's results, and the frame made of them
+/// (colour, depth, hit, three counts), plus the start depths handed down (two passes' worth).
+pub fn frame_bytes(cascade: &LodCascade) -> u64 {
+    let pass = cascade.last().pixels();
+    let per_pixel = size_of::<(usize, PixelResult)>()
+        + size_of::<PixelResult>()
+        + (4 + 4 + 1 + 3 * 4)
+        + 2 * size_of::<f32>();
+    pass * per_pixel as u64
+}
+
+/// Refuses a frame whose [`frame_bytes`] exceed the memory `available` (bytes, when known),
+/// before anything is allocated: an error that names both and what to do, not an abort of the
+/// whole process by the allocator.
+pub fn check_frame_memory(bytes: u64, available: Option<u64>) -> Result<()> {
+    match available {
+        Some(free) if bytes > free => Err(crate::Error::InvalidSettings(format!(
+            "this frame needs about {:.1} GiB on the CPU backend and {:.1} GiB of memory is \
+             available; render smaller (or on a GPU backend)",
+            bytes as f64 / f64::from(1u32 << 30),
+            free as f64 / f64::from(1u32 << 30)
+        ))),
+        _ => Ok(()),
+    }
+}
+
+/// The memory the system can still give (Linux: `MemAvailable` of `/proc/meminfo`; `None`
+/// elsewhere or when it cannot be read).
+pub fn available_memory() -> Option<u64> {
+    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = info.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    kib.checked_mul(1024)
+}
+
 /// One pass's inputs: its resolution, its scale in full-resolution pixels, where its rays start.
 #[derive(Clone, Copy, Debug)]
 pub struct PassSpec<'a> {
@@ -297,6 +333,7 @@ impl CpuRenderer {
         march::check_camera(camera)?;
         let params = MarchParams::new(scene, settings)?;
         let cascade = LodCascade::new(camera, settings).with_miss_hand_down(miss);
+        check_frame_memory(frame_bytes(&cascade), available_memory())?;
         let mut stats = FrameStats {
             backend: "cpu".into(),
             device: self.device.clone(),
@@ -339,5 +376,33 @@ impl Renderer for CpuRenderer {
 
     fn peak_gflops(&mut self) -> Option<f64> {
         Some(*self.peak.get_or_insert_with(measure_peak))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The largest camera's frame does not fit the CI machine's 24 GiB and is refused with a
+    /// message; an ordinary one passes; without a reading nothing is refused.
+    #[test]
+    fn frames_beyond_the_memory_are_refused_early() {
+        let big = LodCascade::new(
+            &Camera::orbit(0.0, 20.0, 3.0, 16384, 16384),
+            &RenderSettings::default(),
+        );
+        let small = LodCascade::new(
+            &Camera::orbit(0.0, 20.0, 3.0, 128, 128),
+            &RenderSettings::default(),
+        );
+        assert!(frame_bytes(&big) > 24 << 30, "{}", frame_bytes(&big));
+        assert!(frame_bytes(&small) < 16 << 20, "{}", frame_bytes(&small));
+        let err = check_frame_memory(frame_bytes(&big), Some(24 << 30)).unwrap_err();
+        assert!(err.to_string().contains("render smaller"), "{err}");
+        assert!(check_frame_memory(frame_bytes(&small), Some(24 << 30)).is_ok());
+        assert!(check_frame_memory(u64::MAX, None).is_ok());
+        if cfg!(target_os = "linux") {
+            assert!(available_memory().is_some_and(|b| b > 0));
+        }
     }
 }

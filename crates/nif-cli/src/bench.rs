@@ -8,6 +8,7 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use nif_core::Camera;
 use nif_render::bench::{BenchReport, bench};
+use nif_render::frame::step_cap_warning;
 use nif_render::{BackendChoice, BackendKind, MarchMode, RenderSettings, create_renderer};
 
 use crate::args::{SceneArgs, ensure_parent, parse_size};
@@ -79,6 +80,12 @@ pub(crate) fn run(a: &BenchArgs) -> Result<()> {
         let report = bench(renderer.as_mut(), &scene, &cameras, &modes, &settings)
             .with_context(|| format!("benchmarking the {} backend", renderer.kind().name()))?;
         print_table(&report);
+        for m in &report.modes {
+            let cap = settings.max_steps_for(&scene);
+            if let Some(w) = step_cap_warning(m.capped, m.pixels, cap, m.mode) {
+                eprintln!("warning: {}: {w}", report.backend);
+            }
+        }
         reports.push(report);
     }
     if let Some(p) = &a.json {

@@ -7,6 +7,7 @@ use std::path::PathBuf;
 use anyhow::{Result, bail};
 use clap::Args;
 use nif_eval::{DomainBaselineRow, EvalOptions, EvalReport, OUTSIDE_TOLERANCE, ReportOptions};
+use nif_render::frame::step_cap_warning;
 use nif_render::{BackendChoice, MarchMode};
 
 use crate::args::{load_file, parse_backend, parse_size};
@@ -104,6 +105,11 @@ fn metric(v: Option<f64>) -> String {
 fn print_text(r: &EvalReport) {
     for n in &r.notes {
         eprintln!("note: {n}");
+    }
+    for m in &r.modes {
+        if let Some(w) = step_cap_warning(m.capped, m.pixels, m.max_steps, m.mode) {
+            eprintln!("warning: {w}");
+        }
     }
     let fm = &r.field;
     println!(

@@ -4,6 +4,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use clap::Args;
+use nif_render::frame::step_cap_warning;
 use nif_render::output::{write_exr, write_heatmap_png, write_png};
 use nif_render::{Frame, create_renderer};
 
@@ -70,6 +71,15 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
     }
     let frame = renderer.render(&scene, &camera, &settings)?;
     write_outputs(a, &frame)?;
+    let s = &frame.stats;
+    if let Some(w) = step_cap_warning(
+        s.capped,
+        s.pixels,
+        settings.max_steps_for(&scene),
+        settings.mode,
+    ) {
+        eprintln!("warning: {w}");
+    }
     if !a.quiet {
         let s = &frame.stats;
         println!(

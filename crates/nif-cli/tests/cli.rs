@@ -66,6 +66,54 @@ fn render_tangle_writes_every_output() {
     assert!(dir.path().join("h.png").exists() && dir.path().join("out/t.exr").exists());
 }
 
+/// A step cap that stops rays is never silent: `nif render` warns with the count, the cap and
+/// what to do, and the stats JSON carries the count; the default cap on the tangle stops none.
+#[test]
+fn render_warns_when_rays_stop_at_the_step_cap() {
+    let dir = tempfile::tempdir().unwrap();
+    let args = |max: &'static [&'static str]| {
+        let mut a = vec![
+            "render",
+            "--backend",
+            "cpu",
+            "--mode",
+            "baseline",
+            "--size",
+            "48x48",
+            "-o",
+            "t.png",
+            "--stats-json",
+            "s.json",
+        ];
+        a.extend_from_slice(max);
+        a
+    };
+    let o = nif(dir.path(), &args(&["--max-steps", "6"]));
+    assert!(o.status.success(), "{}", text(&o));
+    let s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("s.json")).unwrap()).unwrap();
+    let capped = s["capped"].as_u64().unwrap();
+    assert!(capped > 0, "{s}");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains(&format!("warning: {capped} of 2304 pixels"))
+            && err.contains("step cap (6 steps")
+            && err.contains("--max-steps")
+            && err.contains("--mode adaptive or combined"),
+        "{err}"
+    );
+    let o = nif(dir.path(), &args(&[]));
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        !String::from_utf8_lossy(&o.stderr).contains("step cap"),
+        "{}",
+        text(&o)
+    );
+    let s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("s.json")).unwrap()).unwrap();
+    assert_eq!(s["capped"], 0);
+}
+
 #[test]
 fn isovalue_outside_the_range_says_why() {
     let dir = tempfile::tempdir().unwrap();

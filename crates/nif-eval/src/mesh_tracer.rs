@@ -183,11 +183,12 @@ pub(crate) fn march_reference(
             lane[0].result()
         })
         .collect();
-    let pass = PassStats::of(w, h, &px);
+    let pass = PassStats::of(w, h, params.max_steps, &px);
     let stats = FrameStats {
         total_steps: pass.steps,
         sdf_queries: pass.sdf_queries,
         value_queries: pass.value_queries,
+        capped: pass.capped,
         seconds: started.elapsed().as_secs_f64(),
         backend: "reference-march".into(),
         device: "cpu".into(),

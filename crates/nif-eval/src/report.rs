@@ -80,6 +80,13 @@ pub struct ModeMetrics {
     pub queries_per_pixel: f64,
     /// Median frame time, seconds.
     pub frame_seconds: f64,
+    /// Final pixels whose ray stopped at the step cap, every camera together
+    /// ([`nif_render::FrameStats::capped`]).
+    pub capped: u64,
+    /// Final pixels, every camera together.
+    pub pixels: u64,
+    /// The step cap of these renders: steps a ray per pass.
+    pub max_steps: u32,
 }
 
 /// Everything `nif eval` measures. Serialised, it is the JSON object `nif eval --json` prints.
@@ -138,6 +145,7 @@ struct ModeTotals {
     mse: f64,
     queries: u64,
     pixels: u64,
+    capped: u64,
     seconds: Vec<f64>,
 }
 
@@ -151,10 +159,11 @@ impl ModeTotals {
         self.mse += m.color_mse;
         self.queries += f.stats.sdf_queries + f.stats.value_queries;
         self.pixels += f.stats.pixels;
+        self.capped += f.stats.capped;
         self.seconds.push(f.stats.seconds);
     }
 
-    fn metrics(&self, mode: MarchMode, cameras: usize) -> ModeMetrics {
+    fn metrics(&self, mode: MarchMode, cameras: usize, max_steps: u32) -> ModeMetrics {
         let n = cameras.max(1) as f64;
         let mut s = self.seconds.clone();
         s.sort_by(f64::total_cmp);
@@ -166,6 +175,9 @@ impl ModeTotals {
             color_psnr: color_psnr(self.mse / n),
             queries_per_pixel: self.queries as f64 / self.pixels.max(1) as f64,
             frame_seconds: median,
+            capped: self.capped,
+            pixels: self.pixels,
+            max_steps,
         }
     }
 }
@@ -250,7 +262,8 @@ fn image_metrics(
                 }
             }
         }
-        out.push(t.metrics(mode, cameras.len()));
+        let max_steps = RenderSettings::mode(mode).max_steps_for(scene);
+        out.push(t.metrics(mode, cameras.len(), max_steps));
     }
     Ok(out)
 }

@@ -31,6 +31,10 @@ pub struct ModeReport {
     pub sdf_queries: u64,
     /// Value queries over every frame (shading included).
     pub value_queries: u64,
+    /// Final pixels whose ray stopped at the step cap, over every frame
+    /// ([`crate::FrameStats::capped`]).
+    #[serde(default)]
+    pub capped: u64,
     /// (SDF + value queries) per final pixel.
     pub queries_per_pixel: f64,
     /// `1 − queries / baseline queries`: the fraction of the baseline's queries this mode saves.
@@ -129,6 +133,7 @@ pub fn bench(
             total_steps: 0,
             sdf_queries: 0,
             value_queries: 0,
+            capped: 0,
             queries_per_pixel: 0.0,
             reduction_vs_baseline: 0.0,
             median_frame_seconds: 0.0,
@@ -148,6 +153,7 @@ pub fn bench(
             r.total_steps += st.total_steps;
             r.sdf_queries += st.sdf_queries;
             r.value_queries += st.value_queries;
+            r.capped += st.capped;
         }
         let queries = (r.sdf_queries + r.value_queries) as f64;
         let seconds: f64 = r.frame_seconds.iter().sum();

@@ -305,7 +305,12 @@ impl CpuRenderer {
         };
         let last = cascade.run(&params, |pass, start| {
             let results = march_pass(scene, camera, &params, &PassSpec::of(pass, start));
-            stats.push_pass(PassStats::of(pass.width, pass.height, &results));
+            stats.push_pass(PassStats::of(
+                pass.width,
+                pass.height,
+                params.max_steps,
+                &results,
+            ));
             results
         });
         stats.seconds = started.elapsed().as_secs_f64();

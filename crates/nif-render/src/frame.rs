@@ -5,6 +5,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::march::RayStatus;
 use crate::ray_loop::PixelResult;
+use crate::settings::MarchMode;
 
 /// Totals of one pass of the cascade (or the only pass without it).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -21,18 +22,62 @@ pub struct PassStats {
     pub sdf_queries: u64,
     /// Value queries (marching, plus shading in the last pass).
     pub value_queries: u64,
+    /// Rays that used every one of the pass's `max_steps` steps without a hit ([`is_capped`]):
+    /// the step cap, not the ray, decided where they stopped.
+    #[serde(default)]
+    pub capped: u64,
+}
+
+/// Whether a ray of `steps` steps that did (`hit`) or did not hit ran into the step cap
+/// `max_steps`: it is not a hit and took every step it was allowed. Defined on what every
+/// backend's per-pixel record holds (steps and the hit flag), so all of them count the same rays.
+/// A ray whose last allowed step also left the sphere (or the domain for good) counts as capped
+/// too: the record cannot tell it from one stopped mid-march, and it is rare (one step's worth
+/// of rays), so the count errs towards warning.
+#[inline]
+pub fn is_capped(steps: u32, hit: bool, max_steps: u32) -> bool {
+    !hit && steps >= max_steps
+}
+
+/// What to tell a user whose frame (or frames) had `capped` of `pixels` final pixels stop at the
+/// step cap of `max_steps` steps a ray per pass, rendered in `mode`; `None` when none did. Every
+/// front end (`nif render`, `nif eval`, `nif bench`) prints this one text.
+pub fn step_cap_warning(
+    capped: u64,
+    pixels: u64,
+    max_steps: u32,
+    mode: MarchMode,
+) -> Option<String> {
+    if capped == 0 {
+        return None;
+    }
+    let fewer = if mode.adaptive() {
+        ""
+    } else {
+        ", or use a mode that takes fewer steps (--mode adaptive or combined)"
+    };
+    Some(format!(
+        "{capped} of {pixels} pixels ({:.2} %) stopped at the step cap ({max_steps} steps a ray \
+         per pass, {} mode) before they found the surface or left the domain: a surface behind \
+         them may be missing. Raise the cap with --max-steps{fewer}",
+        100.0 * capped as f64 / pixels.max(1) as f64,
+        mode.name(),
+    ))
 }
 
 impl PassStats {
-    /// The totals of one pass from its per-pixel results.
-    pub fn of(width: u32, height: u32, results: &[PixelResult]) -> Self {
+    /// The totals of one pass from its per-pixel results, marched with at most `max_steps` steps
+    /// a ray ([`crate::MarchParams::max_steps`]).
+    pub fn of(width: u32, height: u32, max_steps: u32, results: &[PixelResult]) -> Self {
         let mut p = Self {
             width,
             height,
             ..Self::default()
         };
         for px in results {
-            p.hits += u64::from(px.ray.status == RayStatus::Hit);
+            let hit = px.ray.status == RayStatus::Hit;
+            p.hits += u64::from(hit);
+            p.capped += u64::from(is_capped(px.ray.steps, hit, max_steps));
             p.steps += u64::from(px.ray.steps);
             p.sdf_queries += u64::from(px.ray.steps);
             p.value_queries += u64::from(px.value_queries());
@@ -64,11 +109,19 @@ pub struct FrameStats {
     pub mode: String,
     /// Per-pass totals, coarsest first.
     pub passes: Vec<PassStats>,
+    /// Pixels of the final image whose ray ran into the step cap ([`PassStats::capped`] of the
+    /// last pass): a surface behind them may be missing. Coarse passes that hit the cap only
+    /// hand a finer pass a later start, which marches on with a fresh budget, so they count in
+    /// their [`PassStats`] but not here.
+    #[serde(default)]
+    pub capped: u64,
 }
 
 impl FrameStats {
-    /// Appends the totals of the next pass (coarsest first) and adds them to the frame's.
+    /// Appends the totals of the next pass (coarsest first) and adds them to the frame's; its
+    /// capped rays become the frame's (the last pass pushed is the final image's).
     pub fn push_pass(&mut self, pass: PassStats) {
+        self.capped = pass.capped;
         self.total_steps += pass.steps;
         self.sdf_queries += pass.sdf_queries;
         self.value_queries += pass.value_queries;

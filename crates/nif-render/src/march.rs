@@ -61,9 +61,7 @@ impl MarchParams {
             lipschitz: scene.lipschitz * settings.lipschitz_safety,
             kappa: settings.kappa.unwrap_or_else(|| scene.default_kappa()),
             epsilon: scene.step_delta * settings.epsilon_factor,
-            max_steps: settings
-                .max_steps
-                .unwrap_or_else(|| scene.default_max_steps()),
+            max_steps: settings.max_steps_for(scene),
             adaptive: settings.mode.adaptive(),
             refine: settings.refine_hits,
         })

@@ -115,6 +115,11 @@ impl RenderSettings {
         }
     }
 
+    /// Steps per ray per pass on `scene`: [`Self::max_steps`], or the scene's default.
+    pub fn max_steps_for(&self, scene: &nif_core::Scene) -> u32 {
+        self.max_steps.unwrap_or_else(|| scene.default_max_steps())
+    }
+
     /// Passes this render makes: K with the cascade, else 1.
     pub fn passes(&self) -> u32 {
         if self.mode.lod() { self.lod_levels } else { 1 }

@@ -268,3 +268,39 @@ fn per_pixel_counts_sum_to_the_last_pass_totals() {
         assert_eq!(sum, f.stats.total_steps);
     }
 }
+
+/// The step cap never truncates silently: with a tiny budget the rays that use every step
+/// without a hit are counted (exactly the misses of `max_steps` steps, pass by pass), and the
+/// default budget on the tangle caps no ray in any mode.
+#[test]
+fn rays_that_reach_the_step_cap_are_counted() {
+    let scene = Scene::tangle();
+    let cam = Camera::orbit(30.0, 20.0, 3.0, 64, 64);
+    for mode in MarchMode::ALL {
+        let tiny = RenderSettings {
+            max_steps: Some(6),
+            ..RenderSettings::mode(mode)
+        };
+        let f = CpuRenderer::new().render(&scene, &cam, &tiny).unwrap();
+        let want = (0..f.hit.len())
+            .filter(|&i| !f.hit[i] && f.steps[i] >= 6)
+            .count() as u64;
+        assert!(want > 100, "{mode:?}: only {want} rays used all 6 steps");
+        assert_eq!(f.stats.capped, want, "{mode:?}");
+        assert_eq!(f.stats.passes.last().unwrap().capped, want, "{mode:?}");
+        let f = render(&scene, &cam, mode);
+        assert_eq!(f.stats.capped, 0, "{mode:?} at the default budget");
+        assert!(f.stats.passes.iter().all(|p| p.capped == 0), "{mode:?}");
+    }
+}
+
+/// Stats JSON from before the step cap was counted still reads (capped 0).
+#[test]
+fn old_stats_json_reads_with_no_capped_rays() {
+    let old = r#"{"pixels":4,"hits":1,"total_steps":9,"sdf_queries":9,"value_queries":3,
+        "seconds":0.1,"backend":"cpu","device":"x","mode":"baseline",
+        "passes":[{"width":2,"height":2,"hits":1,"steps":9,"sdf_queries":9,"value_queries":3}]}"#;
+    let s: nif_render::FrameStats = serde_json::from_str(old).unwrap();
+    assert_eq!(s.capped, 0);
+    assert_eq!(s.passes[0].capped, 0);
+}

@@ -221,6 +221,30 @@ fn bands_and_reuploads_change_nothing() {
         .unwrap_or_else(|e| panic!("second net: {e}"));
 }
 
+/// A budget of a few steps caps most rays: the wgpu backend counts the same capped rays as the
+/// CPU, pass for pass, in every mode (`parity::compare` holds them equal).
+#[test]
+fn capped_rays_match_the_cpu() {
+    let _turn = parity::turn(&DEVICE);
+    let Some(mut gpu) = gpu(WgpuOptions::default()) else {
+        return;
+    };
+    let scene = Scene::tangle();
+    let cam = Camera::orbit(30.0, 20.0, 3.0, 48, 48);
+    let mut cpu = CpuRenderer::new();
+    for mode in MarchMode::ALL {
+        let s = RenderSettings {
+            max_steps: Some(6),
+            ..RenderSettings::mode(mode)
+        };
+        let want = cpu.render(&scene, &cam, &s).expect("cpu");
+        assert!(want.stats.capped > 100, "{mode:?}: {}", want.stats.capped);
+        let got = gpu.render(&scene, &cam, &s).expect("gpu");
+        compare(&want, &got).unwrap_or_else(|e| panic!("{mode:?}: {e}"));
+        assert_eq!(got.stats.capped, want.stats.capped, "{mode:?}");
+    }
+}
+
 #[test]
 fn no_adapter_is_a_clear_error() {
     let err = WgpuRenderer::with_options(WgpuOptions {

@@ -124,6 +124,19 @@ fn texture_pixels_and_totals_equal_the_frame_path() {
                 mode.name()
             );
             assert_eq!(tf.heatmap_max, None);
+            // The device counts capped rays as the frame path does (a six-step budget caps many).
+            let tiny = RenderSettings {
+                max_steps: Some(6),
+                ..settings
+            };
+            let (frame, tf, _) = both(&mut r, &scene, &camera, &tiny, Picture::Shaded);
+            assert!(frame.stats.capped > 100, "{}: too few capped", mode.name());
+            assert_eq!(
+                timeless(&tf.stats),
+                timeless(&frame.stats),
+                "{}",
+                mode.name()
+            );
         }
     }
 }

@@ -127,6 +127,8 @@ impl CudaFramePlan {
     /// The frame of the `records` the launches left (`[depth bits, steps, value queries |
     /// hit << 31, RGBA8]` per pixel of every pass), with `stats`' names.
     pub fn frame(&self, records: &[[u32; 4]], camera: &Camera, stats: FrameStats) -> Frame {
-        frame_from_records(records, &self.cascade, camera, stats)
+        // Every launch shares the frame's march numbers (`GpuParams::frame`).
+        let max_steps = self.launches.first().map_or(0, |l| l.params.max_steps);
+        frame_from_records(records, &self.cascade, camera, max_steps, stats)
     }
 }

@@ -6,7 +6,7 @@ use bytemuck::{Pod, Zeroable};
 use nif_core::Camera;
 
 use crate::cascade::{CascadePass, LodCascade};
-use crate::frame::{Frame, FrameStats, PassStats};
+use crate::frame::{Frame, FrameStats, PassStats, is_capped};
 use crate::march::{self, MarchParams};
 use crate::settings::{RenderSettings, Retraction};
 use crate::{Error, Result};
@@ -136,11 +136,14 @@ impl GpuParams {
 }
 
 /// The frame of a cascade's per-pixel `records` (every pass, coarsest first, at
-/// `CascadePass::first_pixel`): per-pass totals into `stats`, the last pass's pixels as the image.
+/// `CascadePass::first_pixel`), marched with at most `max_steps` steps a ray: per-pass totals
+/// into `stats` (capped rays by [`crate::frame::is_capped`], as the CPU counts them), the last
+/// pass's pixels as the image.
 pub(crate) fn frame_from_records(
     records: &[[u32; 4]],
     cascade: &LodCascade,
     camera: &Camera,
+    max_steps: u32,
     mut stats: FrameStats,
 ) -> Frame {
     for pass in cascade.passes() {
@@ -152,7 +155,9 @@ pub(crate) fn frame_from_records(
             ..Default::default()
         };
         for r in &records[from..from + n] {
-            p.hits += u64::from(r[2] & HIT_BIT != 0);
+            let hit = r[2] & HIT_BIT != 0;
+            p.hits += u64::from(hit);
+            p.capped += u64::from(is_capped(r[1], hit, max_steps));
             p.steps += u64::from(r[1]);
             p.sdf_queries += u64::from(r[1]);
             p.value_queries += u64::from(r[2] & !HIT_BIT);

@@ -264,8 +264,13 @@ impl Renderer for WgpuRenderer {
         let raw = self.read_buffer(&staging, bytes, index, "the frame")?;
         let records: Vec<[u32; 4]> = bytemuck::pod_collect_to_vec(&raw);
 
-        let mut frame =
-            layout::frame_from_records(&records, &fp.cascade, camera, self.empty_stats(settings));
+        let mut frame = layout::frame_from_records(
+            &records,
+            &fp.cascade,
+            camera,
+            settings.max_steps_for(scene),
+            self.empty_stats(settings),
+        );
         frame.stats.seconds = started.elapsed().as_secs_f64();
         Ok(frame)
     }

@@ -4,14 +4,14 @@
 //!
 //! Counters (`u32` words, cleared per frame): word 0 is the largest step count of the last pass
 //! (the heat map's scale); pass `k` owns words `8 + 8k ..`: hits, steps (low, high), value
-//! queries (low, high). 64-bit totals are carried by hand: WGSL has no 64-bit atomics.
+//! queries (low, high), capped rays (`crate::frame::is_capped`). 64-bit totals are carried by hand: WGSL has no 64-bit atomics.
 
 use std::num::NonZeroU64;
 
 use crate::output::viridis;
 
 /// Bytes of one [`PresentParams`] slot before alignment.
-pub(crate) const PARAMS_BYTES: u64 = 32;
+pub(crate) const PARAMS_BYTES: u64 = 36;
 
 /// Words of the counters buffer before the first pass's.
 pub(crate) const HEADER_WORDS: u64 = 8;
@@ -43,6 +43,9 @@ pub(crate) struct PresentParams {
     pub(crate) heatmap: u32,
     /// The heat map's fixed maximum (0: the frame's own largest count).
     pub(crate) heatmap_max: u32,
+    /// Steps per ray per pass (`MarchParams::max_steps`): a record that used them all without a
+    /// hit counts as capped.
+    pub(crate) max_steps: u32,
 }
 
 /// The WGSL of the present kernels, with the viridis control points of
@@ -72,6 +75,7 @@ struct Present {
     height: u32,
     heatmap: u32,
     heatmap_max: u32,
+    max_steps: u32,
 }
 
 @group(0) @binding(0) var<uniform> pr: Present;
@@ -86,6 +90,7 @@ var<workgroup> wg_hits: array<u32, 64>;
 var<workgroup> wg_steps: array<vec2<u32>, 64>;
 var<workgroup> wg_vq: array<vec2<u32>, 64>;
 var<workgroup> wg_max: array<u32, 64>;
+var<workgroup> wg_capped: array<u32, 64>;
 
 fn add64(a: vec2<u32>, b: vec2<u32>) -> vec2<u32> {
     let lo = a.x + b.x;
@@ -108,12 +113,16 @@ fn count(
     let n = pr.records;
     let stride = nwg.x * GROUP;
     var hits = 0u;
+    var capped = 0u;
     var steps = vec2<u32>(0u, 0u);
     var vq = vec2<u32>(0u, 0u);
     var mx = 0u;
     for (var i = wid.x * GROUP + li; i < n; i += stride) {
         let r = records[first + i];
-        hits += select(0u, 1u, (r.z & HIT_BIT) != 0u);
+        let hit = (r.z & HIT_BIT) != 0u;
+        hits += select(0u, 1u, hit);
+        // `frame::is_capped`.
+        capped += select(0u, 1u, !hit && r.y >= pr.max_steps);
         steps = add64(steps, vec2<u32>(r.y, 0u));
         vq = add64(vq, vec2<u32>(r.z & ~HIT_BIT, 0u));
         mx = max(mx, r.y);
@@ -122,6 +131,7 @@ fn count(
     wg_steps[li] = steps;
     wg_vq[li] = vq;
     wg_max[li] = mx;
+    wg_capped[li] = capped;
     workgroupBarrier();
     for (var s = GROUP / 2u; s > 0u; s = s >> 1u) {
         if (li < s) {
@@ -129,6 +139,7 @@ fn count(
             wg_steps[li] = add64(wg_steps[li], wg_steps[li + s]);
             wg_vq[li] = add64(wg_vq[li], wg_vq[li + s]);
             wg_max[li] = max(wg_max[li], wg_max[li + s]);
+            wg_capped[li] = wg_capped[li] + wg_capped[li + s];
         }
         workgroupBarrier();
     }
@@ -137,6 +148,7 @@ fn count(
         atomicAdd(&counters[at], wg_hits[0]);
         atomic_add64(at + 1u, wg_steps[0]);
         atomic_add64(at + 3u, wg_vq[0]);
+        atomicAdd(&counters[at + 5u], wg_capped[0]);
         if (pr.last_pass != 0u) {
             atomicMax(&counters[0], wg_max[0]);
         }
@@ -305,6 +317,7 @@ mod tests {
     fn present_params_match_the_wgsl_uniform_field_for_field() {
         let rust = fields!(PresentParams;
             first_record, records, pass_index, last_pass, width, height, heatmap, heatmap_max,
+            max_steps,
         );
         let (wgsl, span) = wgsl_layout(&wgsl(), "Present");
         assert_eq!(wgsl, rust);

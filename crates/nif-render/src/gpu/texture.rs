@@ -141,6 +141,7 @@ impl WgpuRenderer {
         };
         let stride = self.slot_stride as usize;
         let mut slots = vec![0u8; (passes.len() + 1) * stride];
+        let max_steps = settings.max_steps_for(scene);
         let params = |pass: &CascadePass| present::PresentParams {
             first_record: pass.first_pixel as u32,
             records: pass.width * pass.height,
@@ -150,6 +151,7 @@ impl WgpuRenderer {
             height: pass.height,
             heatmap: heat,
             heatmap_max: fixed_max,
+            max_steps,
         };
         for pass in passes {
             let k = pass.level;
@@ -259,6 +261,7 @@ impl WgpuRenderer {
                 steps,
                 sdf_queries: steps,
                 value_queries: wide(c[3], c[4]),
+                capped: u64::from(c[5]),
             };
             stats.push_pass(p);
         }

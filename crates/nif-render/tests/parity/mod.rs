@@ -211,6 +211,18 @@ pub fn compare(cpu: &Frame, gpu: &Frame) -> Result<(), String> {
             gpu.stats.passes
         ));
     }
+    // Capped rays are a function of the records (steps, hit flag) every backend counts alike:
+    // equal pass for pass.
+    let capped = |f: &Frame| f.stats.passes.iter().map(|p| p.capped).collect::<Vec<_>>();
+    if capped(cpu) != capped(gpu) || cpu.stats.capped != gpu.stats.capped {
+        return Err(format!(
+            "capped rays differ: cpu {:?} (frame {}) gpu {:?} (frame {})",
+            capped(cpu),
+            cpu.stats.capped,
+            capped(gpu),
+            gpu.stats.capped
+        ));
+    }
     if a.pass_hits > PASS_HITS_REL {
         return Err(format!(
             "a pass's hits differ by {:.3} % > {} %: cpu {:?} gpu {:?}",

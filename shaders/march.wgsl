@@ -8,6 +8,8 @@
 //     s = sdf(o + t·d); steps += 1
 //     if s > 0:  prev_inside = false; t += max(κ·s, ε)
 //     else:      r = f(o + t·d) − iso; … hit on a sign change; t += δ or max(δ, |r|/L)
+//   a hit is interpolated in its bracket, then refined by `refine_iterations` regula falsi value
+//   queries in the pass whose hits are shown (`RayState::on_refine_value`).
 //
 // Needs common.wgsl, shade.wgsl and the generated `scene_sdf` / `scene_value` (gpu/codegen).
 //
@@ -46,11 +48,14 @@ struct RayState {
     slope: f32,
     t_hit: f32,
     handed: f32,
+    refine_left: u32,
+    far_t: f32,
+    far_r: f32,
 }
 
 // `RayState::new`.
 fn ray_new(t_start: f32, t_exit: f32) -> RayState {
-    return RayState(t_start, t_exit, MARCHING, 0u, 0u, false, 0.0, t_start, 0.0, inf(), neg_inf());
+    return RayState(t_start, t_exit, MARCHING, 0u, 0u, false, 0.0, t_start, 0.0, inf(), neg_inf(), 0u, t_start, 0.0);
 }
 
 // `RayState::missed`.
@@ -75,9 +80,18 @@ fn inside_step(r: f32) -> f32 {
     }
 }
 
+// `MarchParams::refine_iterations` of this pass (`MarchParams::for_pass`): `P.refine` is 0
+// (no refinement), or 1 + the iterations; only the pass that shades its hits refines them.
+fn refine_iterations() -> u32 {
+    if P.refine > 1u && P.shade_hits != 0u {
+        return P.refine - 1u;
+    }
+    return 0u;
+}
+
 // `RayState::begin_step`: whether the ray takes another step (the caller queries at `ray.t`).
 fn begin_step(ray: ptr<function, RayState>) -> bool {
-    if (*ray).status != MARCHING {
+    if (*ray).status != MARCHING || (*ray).refine_left > 0u {
         return false;
     }
     if (*ray).t > (*ray).t_exit || (*ray).steps >= P.max_steps {
@@ -109,11 +123,19 @@ fn on_value(ray: ptr<function, RayState>, v: f32) {
             (*ray).slope = (r - (*ray).prev_r) / dt;
         }
         if ((*ray).prev_r <= 0.0) != (r <= 0.0) {
-            (*ray).status = HIT;
-            if P.refine != 0u {
-                (*ray).t_hit = (*ray).prev_t + dt * ((*ray).prev_r / ((*ray).prev_r - r));
-            } else {
+            if P.refine == 0u {
+                (*ray).status = HIT;
                 (*ray).t_hit = (*ray).t;
+                return;
+            }
+            (*ray).far_t = (*ray).t;
+            (*ray).far_r = r;
+            (*ray).t_hit = secant(*ray);
+            let iterations = refine_iterations();
+            if iterations == 0u {
+                (*ray).status = HIT;
+            } else {
+                (*ray).refine_left = iterations;
             }
             return;
         }
@@ -122,6 +144,29 @@ fn on_value(ray: ptr<function, RayState>, v: f32) {
     (*ray).prev_r = r;
     (*ray).prev_t = (*ray).t;
     (*ray).t += inside_step(r);
+}
+
+// `RayState::secant`.
+fn secant(ray: RayState) -> f32 {
+    return ray.prev_t + (ray.far_t - ray.prev_t) * (ray.prev_r / (ray.prev_r - ray.far_r));
+}
+
+// `RayState::on_refine_value`.
+fn on_refine_value(ray: ptr<function, RayState>, v: f32) {
+    let r = v - P.iso;
+    (*ray).value_queries += 1u;
+    if ((*ray).prev_r <= 0.0) == (r <= 0.0) {
+        (*ray).prev_t = (*ray).t_hit;
+        (*ray).prev_r = r;
+    } else {
+        (*ray).far_t = (*ray).t_hit;
+        (*ray).far_r = r;
+    }
+    (*ray).t_hit = secant(*ray);
+    (*ray).refine_left -= 1u;
+    if (*ray).refine_left == 0u {
+        (*ray).status = HIT;
+    }
 }
 
 // `RayState::reached`.
@@ -199,10 +244,12 @@ fn march() {
     loop {
         iterations += 1u;
         var marching = begin_step(&ray);
+        // A ray refining its hit queries the value at `t_hit` (`RayLoop::step`'s refining lanes).
+        let refining = !marching && ray.refine_left > 0u;
         var shading_now = !marching && shading && ray.status == HIT && shade_k < SHADE_QUERIES;
         // A ray that has ended leaves its record, and the lane takes the next pixel (whose first
         // step is this iteration's query) if one is left and its budget allows.
-        if !(marching || shading_now) {
+        if !(marching || refining || shading_now) {
             if have_ray {
                 var color = BACKGROUND;
                 if shade_k == SHADE_QUERIES {
@@ -225,10 +272,12 @@ fn march() {
             // A ray that misses the sphere has no step; it is recorded in the next iteration.
             marching = begin_step(&ray);
         }
-        if marching || shading_now {
+        if marching || refining || shading_now {
             var q: vec3<f32>;
             if marching {
                 q = eye + ray.t * dir;
+            } else if refining {
+                q = eye + ray.t_hit * dir;
             } else {
                 q = gradient_point(eye + ray.t_hit * dir, shade_k);
             }
@@ -240,6 +289,8 @@ fn march() {
                 let v = scene_value(q);
                 if marching {
                     on_value(&ray, v);
+                } else if refining {
+                    on_refine_value(&ray, v);
                 } else {
                     if shade_k % 2u == 0u {
                         plus = v;

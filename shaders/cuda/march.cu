@@ -9,6 +9,8 @@
 //     s = sdf(o + t·d); steps += 1
 //     if s > 0:  prev_inside = false; t += max(κ·s, ε)
 //     else:      r = f(o + t·d) − iso; … hit on a sign change; t += δ or max(δ, |r|/L)
+//   a hit is interpolated in its bracket, then refined by `refine_iterations` regula falsi value
+//   queries in the pass whose hits are shown (`RayState::on_refine_value`).
 //
 // Needs common.cu, shade.cu and the generated `scene_sdf` / `scene_value` (gpu/codegen, the CUDA
 // dialect).
@@ -35,6 +37,9 @@ struct RayState {
     float slope;
     float t_hit;
     float handed;
+    unsigned refine_left;
+    float far_t;
+    float far_r;
 };
 
 // `RayState::new`.
@@ -51,6 +56,9 @@ __device__ __forceinline__ RayState ray_new(float t_start, float t_exit) {
     ray.slope = 0.0f;
     ray.t_hit = inf();
     ray.handed = neg_inf();
+    ray.refine_left = 0u;
+    ray.far_t = t_start;
+    ray.far_r = 0.0f;
     return ray;
 }
 
@@ -76,9 +84,18 @@ __device__ __forceinline__ float inside_step(const Params& P, float r) {
     }
 }
 
+// `MarchParams::refine_iterations` of this pass (`MarchParams::for_pass`): `P.refine` is 0
+// (no refinement), or 1 + the iterations; only the pass that shades its hits refines them.
+__device__ __forceinline__ unsigned refine_iterations(const Params& P) {
+    if (P.refine > 1u && P.shade_hits != 0u) {
+        return P.refine - 1u;
+    }
+    return 0u;
+}
+
 // `RayState::begin_step`: whether the ray takes another step (the caller queries at `ray.t`).
 __device__ __forceinline__ bool begin_step(const Params& P, RayState& ray) {
-    if (ray.status != MARCHING) {
+    if (ray.status != MARCHING || ray.refine_left > 0u) {
         return false;
     }
     if (ray.t > ray.t_exit || ray.steps >= P.max_steps) {
@@ -101,6 +118,11 @@ __device__ __forceinline__ bool on_sdf(const Params& P, RayState& ray, float s) 
     }
 }
 
+// `RayState::secant`.
+__device__ __forceinline__ float secant(const RayState& ray) {
+    return ray.prev_t + (ray.far_t - ray.prev_t) * (ray.prev_r / (ray.prev_r - ray.far_r));
+}
+
 // `RayState::on_value`.
 __device__ __forceinline__ void on_value(const Params& P, RayState& ray, float v) {
     const float r = v - P.iso;
@@ -110,11 +132,19 @@ __device__ __forceinline__ void on_value(const Params& P, RayState& ray, float v
             ray.slope = (r - ray.prev_r) / dt;
         }
         if ((ray.prev_r <= 0.0f) != (r <= 0.0f)) {
-            ray.status = HIT;
-            if (P.refine != 0u) {
-                ray.t_hit = ray.prev_t + dt * (ray.prev_r / (ray.prev_r - r));
-            } else {
+            if (P.refine == 0u) {
+                ray.status = HIT;
                 ray.t_hit = ray.t;
+                return;
+            }
+            ray.far_t = ray.t;
+            ray.far_r = r;
+            ray.t_hit = secant(ray);
+            const unsigned iterations = refine_iterations(P);
+            if (iterations == 0u) {
+                ray.status = HIT;
+            } else {
+                ray.refine_left = iterations;
             }
             return;
         }
@@ -123,6 +153,24 @@ __device__ __forceinline__ void on_value(const Params& P, RayState& ray, float v
     ray.prev_r = r;
     ray.prev_t = ray.t;
     ray.t += inside_step(P, r);
+}
+
+// `RayState::on_refine_value`.
+__device__ __forceinline__ void on_refine_value(const Params& P, RayState& ray, float v) {
+    const float r = v - P.iso;
+    ray.value_queries += 1u;
+    if ((ray.prev_r <= 0.0f) == (r <= 0.0f)) {
+        ray.prev_t = ray.t_hit;
+        ray.prev_r = r;
+    } else {
+        ray.far_t = ray.t_hit;
+        ray.far_r = r;
+    }
+    ray.t_hit = secant(ray);
+    ray.refine_left -= 1u;
+    if (ray.refine_left == 0u) {
+        ray.status = HIT;
+    }
 }
 
 // `RayState::reached`.
@@ -174,8 +222,12 @@ march(const __grid_constant__ Params P, uint4* __restrict__ records,
     for (;;) {
         float3 q;
         const bool marching = begin_step(P, ray);
+        // A ray refining its hit queries the value at `t_hit` (`RayLoop::step`'s refining lanes).
+        const bool refining = !marching && ray.refine_left > 0u;
         if (marching) {
             q = eye + ray.t * dir;
+        } else if (refining) {
+            q = eye + ray.t_hit * dir;
         } else if (shading && ray.status == HIT && shade_k < SHADE_QUERIES) {
             q = gradient_point(P, eye + ray.t_hit * dir, shade_k);
         } else {
@@ -189,6 +241,8 @@ march(const __grid_constant__ Params P, uint4* __restrict__ records,
             const float v = scene_value(q);
             if (marching) {
                 on_value(P, ray, v);
+            } else if (refining) {
+                on_refine_value(P, ray, v);
             } else {
                 samples[shade_k] = v;
                 shade_k += 1u;

@@ -263,6 +263,8 @@ pub fn march_pass(
     params: &MarchParams,
     pass: &PassSpec<'_>,
 ) -> Vec<PixelResult> {
+    // Only a pass whose hits are shown refines them.
+    let pass_params = params.for_pass(pass.shade);
     let tiles_x = pass.width.div_ceil(TILE);
     let source = PixelSource {
         camera,
@@ -274,7 +276,7 @@ pub fn march_pass(
     };
     let marched: Vec<Vec<(usize, PixelResult)>> = (0..rayon::current_num_threads())
         .into_par_iter()
-        .map(|_| PoolWorker::new(scene).run(params, &source))
+        .map(|_| PoolWorker::new(scene).run(&pass_params, &source))
         .collect();
     let mut out = vec![PixelResult::missed(); (pass.width * pass.height) as usize];
     for (i, px) in marched.into_iter().flatten() {

@@ -14,12 +14,18 @@
 //!   if s > 0:  prev_inside = false; t += max(κ·s, ε)            // sphere-trace, never a hit
 //!   else:      r = f(o + t·d) − iso
 //!              if prev_inside: slope = (r − r_prev)/(t − t_prev)
-//!                              if sign(r) ≠ sign(r_prev): hit
+//!                              if sign(r) ≠ sign(r_prev): hit (refined below)
 //!              prev_inside = true; r_prev = r; t_prev = t
 //!              t += δ  (baseline)  or  max(δ, |r|/L)  (adaptive, Eq. 3)
 //! ```
 //! The sign test is `(r_prev ≤ 0) ≠ (r ≤ 0)`. With L = 0 an adaptive step is infinite when
 //! r ≠ 0 (a constant field has no crossing) and δ when r = 0: nothing divides by zero.
+//!
+//! A hit is refined inside its bracket `[t_prev, t]`: the linear interpolation of the residual
+//! (no query), then, in the pass whose hits are shown, `refine_iterations` regula falsi steps,
+//! each one value query at the interpolated depth (no SDF query: both ends are inside the
+//! domain) that replaces the end of the bracket whose residual has its sign. The ray stays
+//! `Marching` while it refines ([`RayState::refining`]) and becomes a hit after the last one.
 
 use glam::Vec3;
 use nif_core::{Camera, Scene};
@@ -48,6 +54,9 @@ pub struct MarchParams {
     pub adaptive: bool,
     /// Interpolate hits between their last two samples.
     pub refine: bool,
+    /// Regula falsi iterations (one value query each) after the interpolation, when `refine`;
+    /// 0 in the passes whose hits are not shown ([`Self::for_pass`]).
+    pub refine_iterations: u32,
 }
 
 impl MarchParams {
@@ -64,7 +73,22 @@ impl MarchParams {
             max_steps: settings.max_steps_for(scene),
             adaptive: settings.mode.adaptive(),
             refine: settings.refine_hits,
+            refine_iterations: if settings.refine_hits {
+                settings.refine_iterations
+            } else {
+                0
+            },
         })
+    }
+
+    /// These numbers for a pass that shows its hits (`shown`: the last pass of the cascade) or
+    /// only hands depths down: a coarse pass hands down its last sample, not the refined hit,
+    /// so it spends no query refining.
+    pub fn for_pass(&self, shown: bool) -> Self {
+        Self {
+            refine_iterations: if shown { self.refine_iterations } else { 0 },
+            ..*self
+        }
     }
 
     /// The step inside the domain for residual `r`: δ, or `max(δ, |r|/L)` when adaptive.
@@ -134,10 +158,17 @@ pub struct RayState {
     /// Backward-difference slope of f along the ray at the last consecutive inside pair (0 if
     /// there was none).
     pub slope: f32,
-    /// The hit depth (refined if asked), valid when `status == Hit`.
+    /// The hit depth (refined if asked), valid when `status == Hit`; while refining, the depth of
+    /// the next query.
     pub t_hit: f32,
     /// The start depth the cascade handed this ray (−∞ if none).
     pub handed: f32,
+    /// Regula falsi iterations left (the ray is refining its hit while > 0).
+    pub refine_left: u32,
+    /// While refining: the far end of the bracket (the near end is `prev_t`).
+    pub far_t: f32,
+    /// While refining: the residual at `far_t` (the near end's is `prev_r`).
+    pub far_r: f32,
 }
 
 impl RayState {
@@ -155,6 +186,9 @@ impl RayState {
             slope: 0.0,
             t_hit: f32::INFINITY,
             handed: f32::NEG_INFINITY,
+            refine_left: 0,
+            far_t: t_start,
+            far_r: 0.0,
         }
     }
 
@@ -176,7 +210,7 @@ impl RayState {
     /// is finished (it becomes a miss if it left the sphere or ran out of steps).
     #[inline]
     pub fn begin_step(&mut self, params: &MarchParams) -> Option<f32> {
-        if self.status != RayStatus::Marching {
+        if self.status != RayStatus::Marching || self.refining() {
             return None;
         }
         if self.t > self.t_exit || self.steps >= params.max_steps {
@@ -210,12 +244,19 @@ impl RayState {
                 self.slope = (r - self.prev_r) / dt;
             }
             if (self.prev_r <= 0.0) != (r <= 0.0) {
-                self.status = RayStatus::Hit;
-                self.t_hit = if params.refine {
-                    self.prev_t + dt * (self.prev_r / (self.prev_r - r))
+                if !params.refine {
+                    self.status = RayStatus::Hit;
+                    self.t_hit = self.t;
+                    return;
+                }
+                self.far_t = self.t;
+                self.far_r = r;
+                self.t_hit = self.secant();
+                if params.refine_iterations == 0 {
+                    self.status = RayStatus::Hit;
                 } else {
-                    self.t
-                };
+                    self.refine_left = params.refine_iterations;
+                }
                 return;
             }
         }
@@ -223,6 +264,40 @@ impl RayState {
         self.prev_r = r;
         self.prev_t = self.t;
         self.t += params.inside_step(r);
+    }
+
+    /// Whether the ray is refining a hit: its next query is a value at `t_hit`, no step.
+    #[inline]
+    pub fn refining(&self) -> bool {
+        self.refine_left > 0
+    }
+
+    /// The linear interpolation of the residual's zero in the bracket `[prev_t, far_t]` (whose
+    /// ends' residuals differ in sign, so nothing divides by zero).
+    #[inline]
+    fn secant(&self) -> f32 {
+        self.prev_t + (self.far_t - self.prev_t) * (self.prev_r / (self.prev_r - self.far_r))
+    }
+
+    /// Takes the value sample (normalised) at `t_hit` of a refining ray: one regula falsi step.
+    /// The sample replaces the bracket's end whose residual has its sign; the new interpolation
+    /// is the next query, or the hit after the last iteration.
+    #[inline]
+    pub fn on_refine_value(&mut self, v: f32, params: &MarchParams) {
+        let r = v - params.iso;
+        self.value_queries += 1;
+        if (self.prev_r <= 0.0) == (r <= 0.0) {
+            self.prev_t = self.t_hit;
+            self.prev_r = r;
+        } else {
+            self.far_t = self.t_hit;
+            self.far_r = r;
+        }
+        self.t_hit = self.secant();
+        self.refine_left -= 1;
+        if self.refine_left == 0 {
+            self.status = RayStatus::Hit;
+        }
     }
 
     /// The furthest depth this ray reached, which the cascade hands down: the last sample of a

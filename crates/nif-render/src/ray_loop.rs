@@ -204,6 +204,8 @@ pub struct RayLoop {
     vpts: Vec<[f32; 3]>,
     vwho: Vec<usize>,
     vout: Vec<f32>,
+    /// Lanes refining a hit this step (a value query only).
+    rwho: Vec<usize>,
 }
 
 impl RayLoop {
@@ -213,7 +215,8 @@ impl RayLoop {
     }
 
     /// One step of every lane still marching: one SDF batch over their current points, then one
-    /// value batch over those that landed inside the domain. Returns how many lanes took the step
+    /// value batch over those that landed inside the domain and those refining a hit
+    /// ([`RayState::refining`]). Returns how many lanes took the step or refined
     /// (0: every lane is finished; a lane that just left the sphere or ran out of steps becomes a
     /// miss here without a query).
     pub fn step<F: FieldEval + ?Sized>(
@@ -224,17 +227,22 @@ impl RayLoop {
     ) -> usize {
         self.pts.clear();
         self.who.clear();
+        self.rwho.clear();
         for (k, lane) in lanes.iter_mut().enumerate() {
             if let Some(t) = lane.ray.begin_step(params) {
                 self.pts.push(lane.at(t).to_array());
                 self.who.push(k);
+            } else if lane.ray.refining() {
+                self.rwho.push(k);
             }
         }
-        if self.pts.is_empty() {
+        if self.pts.is_empty() && self.rwho.is_empty() {
             return 0;
         }
         self.out.resize(self.pts.len(), 0.0);
-        fields.sdfs(&self.pts, &mut self.out);
+        if !self.pts.is_empty() {
+            fields.sdfs(&self.pts, &mut self.out);
+        }
         self.vpts.clear();
         self.vwho.clear();
         for (j, &k) in self.who.iter().enumerate() {
@@ -243,12 +251,23 @@ impl RayLoop {
                 self.vwho.push(k);
             }
         }
+        // Refining lanes share the value batch: their query is a value at the interpolated hit.
+        let marching = self.vpts.len();
+        for &k in &self.rwho {
+            let lane = &lanes[k];
+            self.vpts.push(lane.at(lane.ray.t_hit).to_array());
+        }
         self.vout.resize(self.vpts.len(), 0.0);
         fields.values(&self.vpts, &mut self.vout);
         for (j, &k) in self.vwho.iter().enumerate() {
             lanes[k].ray.on_value(self.vout[j], params);
         }
-        self.who.len()
+        for (j, &k) in self.rwho.iter().enumerate() {
+            lanes[k]
+                .ray
+                .on_refine_value(self.vout[marching + j], params);
+        }
+        self.who.len() + self.rwho.len()
     }
 
     /// Shades every hit lane not shaded yet: [`SHADE_QUERIES`] central-difference value samples

@@ -89,6 +89,17 @@ pub struct RenderSettings {
     /// Place a hit between its last two samples by linear interpolation of the residual (costs
     /// no queries); otherwise the hit is the first sample past the crossing.
     pub refine_hits: bool,
+    /// With `refine_hits`: regula falsi iterations after the interpolation, one value query each,
+    /// in the pass whose hits are shown (`STABILITY.md`, "Refined hits", for the default).
+    #[serde(default = "default_refine_iterations")]
+    pub refine_iterations: u32,
+}
+
+/// [`RenderSettings::refine_iterations`]' default, and what settings serialised without it read.
+pub const DEFAULT_REFINE_ITERATIONS: u32 = 0;
+
+fn default_refine_iterations() -> u32 {
+    DEFAULT_REFINE_ITERATIONS
 }
 
 impl Default for RenderSettings {
@@ -102,6 +113,7 @@ impl Default for RenderSettings {
             lod_levels: 4,
             retraction: Retraction::Derived,
             refine_hits: true,
+            refine_iterations: DEFAULT_REFINE_ITERATIONS,
         }
     }
 }
@@ -146,6 +158,12 @@ impl RenderSettings {
             return Err(Error::InvalidSettings(format!(
                 "{} LoD levels: must lie in 1..=8",
                 self.lod_levels
+            )));
+        }
+        if self.refine_iterations > 16 {
+            return Err(Error::InvalidSettings(format!(
+                "{} refine iterations: must lie in 0..=16",
+                self.refine_iterations
             )));
         }
         if self.max_steps == Some(0) {

@@ -304,3 +304,46 @@ fn old_stats_json_reads_with_no_capped_rays() {
     assert_eq!(s.capped, 0);
     assert_eq!(s.passes[0].capped, 0);
 }
+
+/// Regula falsi refinement costs one value query per shown hit and iteration, keeps the hit
+/// masks, and brings the hits closer to the exhaustive fine march (on the tangle, whose hits
+/// the interpolation already places within δ/4 but for a fold stepped over).
+#[test]
+fn refined_hits_cost_one_query_an_iteration_and_move_closer() {
+    let scene = Scene::tangle();
+    let cam = Camera::orbit(30.0, 20.0, 3.0, 48, 48);
+    for mode in MarchMode::ALL {
+        let plain = render(&scene, &cam, mode);
+        let refined = CpuRenderer::new()
+            .render(
+                &scene,
+                &cam,
+                &RenderSettings {
+                    refine_iterations: 3,
+                    ..RenderSettings::mode(mode)
+                },
+            )
+            .unwrap();
+        assert_eq!(plain.hit, refined.hit, "{mode:?}");
+        assert_eq!(plain.steps, refined.steps, "{mode:?}");
+        assert_eq!(
+            refined.stats.value_queries,
+            plain.stats.value_queries + 3 * refined.stats.hits,
+            "{mode:?}"
+        );
+        let (mut before, mut after) = (0.0f64, 0.0f64);
+        for y in (0..48).step_by(2) {
+            for x in (0..48).step_by(2) {
+                let i = (y * 48 + x) as usize;
+                if let (Some(t), true) = (fine_march(&scene, &cam, x, y), plain.hit[i]) {
+                    let (a, b) = ((plain.depth[i] - t).abs(), (refined.depth[i] - t).abs());
+                    if a < scene.step_delta {
+                        before += f64::from(a);
+                        after += f64::from(b);
+                    }
+                }
+            }
+        }
+        assert!(after <= before, "{mode:?}: {after} vs {before}");
+    }
+}

@@ -245,6 +245,40 @@ fn capped_rays_match_the_cpu() {
     }
 }
 
+/// Regula falsi refinement (two iterations, one value query each, last pass only) on the wgpu
+/// backend is the CPU's, in every mode.
+#[test]
+fn refined_hits_match_the_cpu() {
+    let _turn = parity::turn(&DEVICE);
+    let Some(mut gpu) = gpu(WgpuOptions::default()) else {
+        return;
+    };
+    let scene = Scene::tangle();
+    let cam = Camera::orbit(30.0, 20.0, 3.0, 64, 64);
+    let mut cpu = CpuRenderer::new();
+    for mode in MarchMode::ALL {
+        let s = RenderSettings {
+            refine_iterations: 2,
+            ..RenderSettings::mode(mode)
+        };
+        let want = cpu.render(&scene, &cam, &s).expect("cpu");
+        let plain = cpu
+            .render(&scene, &cam, &RenderSettings::mode(mode))
+            .expect("cpu, no refinement");
+        assert_eq!(
+            want.stats.value_queries,
+            plain.stats.value_queries + 2 * want.stats.hits,
+            "{mode:?}: two value queries per shown hit"
+        );
+        let got = gpu.render(&scene, &cam, &s).expect("gpu");
+        compare(&want, &got).unwrap_or_else(|e| panic!("{mode:?}: {e}"));
+        let close = (0..want.hit.len())
+            .filter(|&i| want.hit[i] && got.hit[i])
+            .all(|i| (want.depth[i] - got.depth[i]).abs() < 1e-3);
+        assert!(close, "{mode:?}: refined depths differ");
+    }
+}
+
 #[test]
 fn no_adapter_is_a_clear_error() {
     let err = WgpuRenderer::with_options(WgpuOptions {

@@ -54,7 +54,9 @@ pub(crate) struct GpuParams {
     pub(crate) max_steps: u32,
     /// Lipschitz-adaptive steps (0/1).
     pub(crate) adaptive: u32,
-    /// Refine hits between their last two samples (0/1).
+    /// Hit refinement: 0 none (the first sample past the crossing), else 1 + the regula falsi
+    /// iterations after the interpolation (`MarchParams::refine`, `refine_iterations`; the
+    /// kernels run them only in the pass that shades).
     pub(crate) refine: u32,
     /// The retraction: 0 derived, 1 literal (`Retraction`).
     pub(crate) literal_retraction: u32,
@@ -109,10 +111,17 @@ impl GpuParams {
             neg_infinity: f32::NEG_INFINITY,
             max_steps: params.max_steps,
             adaptive: u32::from(params.adaptive),
-            refine: u32::from(params.refine),
+            refine: if params.refine {
+                1 + params.refine_iterations
+            } else {
+                0
+            },
             literal_retraction: u32::from(settings.retraction == Retraction::Literal),
-            // Its steps, its shading, and the iteration that ends it.
-            ray_iterations: params.max_steps.saturating_add(march::SHADE_QUERIES + 1),
+            // Its steps, its refinement, its shading, and the iteration that ends it.
+            ray_iterations: params
+                .max_steps
+                .saturating_add(params.refine_iterations)
+                .saturating_add(march::SHADE_QUERIES + 1),
             ray_budget: u32::MAX,
             ..Self::default()
         }

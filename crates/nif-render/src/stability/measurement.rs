@@ -33,6 +33,10 @@ pub struct Comparison {
     pub depth_mean: f64,
     /// Largest |depth − reference depth| over pixels both hit.
     pub depth_max: f64,
+    /// Pixels both hit.
+    pub both_hit: usize,
+    /// Pixels both hit within δ/4 of the reference depth (issue 12's goal: 99 % of hits).
+    pub depth_close: usize,
     /// Frame hits whose point lies outside the true domain by more than the tolerance.
     pub outside_domain: usize,
     /// Frame depths that are NaN (never a valid answer).
@@ -52,6 +56,15 @@ impl Comparison {
     /// [`Self::wrong`] as a fraction of the reference's hits (of all pixels when it has none).
     pub fn wrong_fraction(&self) -> f64 {
         self.wrong() as f64 / self.reference_hits.max(1) as f64
+    }
+
+    /// [`Self::depth_close`] as a fraction of the pixels both hit (1 when none are).
+    pub fn close_fraction(&self) -> f64 {
+        if self.both_hit == 0 {
+            1.0
+        } else {
+            self.depth_close as f64 / self.both_hit as f64
+        }
     }
 
     /// Hit-mask disagreement as a fraction of all pixels.
@@ -91,6 +104,7 @@ pub fn compare(
         ..Comparison::default()
     };
     let (mut sum, mut both) = (0.0f64, 0usize);
+    let close = f64::from(truth.step_delta) / 4.0;
     for (i, (&hit, &ref_hit)) in frame.hit.iter().zip(&reference.hit).enumerate() {
         let depth = frame.depth[i];
         c.nan_depths += usize::from(depth.is_nan());
@@ -104,6 +118,7 @@ pub fn compare(
                 both += 1;
                 c.depth_max = c.depth_max.max(err);
                 c.depth_far += usize::from(err > f64::from(tol));
+                c.depth_close += usize::from(err <= close);
             }
             (true, false) => c.spurious += 1,
             (false, true) => c.missed += 1,
@@ -118,6 +133,7 @@ pub fn compare(
         }
     }
     c.depth_mean = if both > 0 { sum / both as f64 } else { 0.0 };
+    c.both_hit = both;
     c
 }
 

@@ -48,5 +48,5 @@ pub use scenes::{
 };
 pub use tables::{
     StabilityRow, all_rows, cascade_rows, degenerate_rows, grazing_rows, kappa_rows,
-    lipschitz_rows, markdown_table,
+    lipschitz_rows, markdown_table, refine_rows,
 };

@@ -420,6 +420,69 @@ pub fn degenerate_rows(size: u32) -> Result<Vec<StabilityRow>> {
     Ok(rows)
 }
 
+/// Refined-hit rows (issue 12 item 4): the depth error against the reference of the tangle (two
+/// cameras) and of the stability scenes (guarded where a guard exists), every mode, with 0, 1
+/// and 2 regula falsi iterations after the interpolation; "within δ/4" is the goal's measure.
+pub fn refine_rows(size: u32) -> Result<Vec<StabilityRow>> {
+    let mut rows = Vec::new();
+    let tangle = Scene::tangle();
+    let bump = with_measured_lipschitz(&thin_bump_scene()?, 20_000, 1.25);
+    let slabs = aliased_slab_net_scene()?;
+    let slabs_guarded = with_measured_lipschitz(&slabs, 0, 1.0);
+    let bars = sub_pixel_bars_scene()?;
+    let grazing = grazing_face_scene()?;
+    let cases: [(&str, &Scene, &Scene, Camera); 6] = [
+        (
+            "tangle, orbit 30°/20°",
+            &tangle,
+            &tangle,
+            Camera::orbit(30.0, 20.0, 3.0, size, size),
+        ),
+        (
+            "tangle, orbit −110°/−35°",
+            &tangle,
+            &tangle,
+            Camera::orbit(-110.0, -35.0, 2.6, size, size),
+        ),
+        (
+            "thin bump, L = 1.25 × sampled",
+            &bump,
+            &bump,
+            thin_bump_camera(size),
+        ),
+        (
+            "slab net, L = network bound",
+            &slabs_guarded,
+            &slabs,
+            slab_camera(size),
+        ),
+        ("sub-pixel bars", &bars, &bars, bars_camera(size)),
+        ("grazing face", &grazing, &grazing, grazing_camera(size)),
+    ];
+    for (name, scene, truth, cam) in &cases {
+        let reference = reference_frame(truth, cam)?;
+        let case = Case {
+            failure: "6. refined hits",
+            scene_name: name,
+            truth,
+            reference: &reference,
+            camera: cam,
+        };
+        for mode in MarchMode::ALL {
+            for iterations in [0u32, 1, 2] {
+                let s = RenderSettings {
+                    refine_iterations: iterations,
+                    ..settings(mode)
+                };
+                let guarded = iterations == crate::settings::DEFAULT_REFINE_ITERATIONS;
+                let what = format!("{}, {iterations} regula falsi", mode.name());
+                rows.push(case.row(scene, what, guarded, &s)?);
+            }
+        }
+    }
+    Ok(rows)
+}
+
 /// Every row of the stability table at `size`² pixels.
 pub fn all_rows(size: u32) -> Result<Vec<StabilityRow>> {
     let mut rows = lipschitz_rows(size)?;
@@ -427,19 +490,20 @@ pub fn all_rows(size: u32) -> Result<Vec<StabilityRow>> {
     rows.extend(cascade_rows(size)?);
     rows.extend(grazing_rows(size)?);
     rows.extend(degenerate_rows(size)?);
+    rows.extend(refine_rows(size)?);
     Ok(rows)
 }
 
 /// The rows as a markdown table.
 pub fn markdown_table(rows: &[StabilityRow]) -> String {
     let mut s = String::from(
-        "| failure | scene | setting | guard | ref hits | wrong (% of ref) | missed | spurious | far > 2δ | mean / max depth err | outside domain | NaN | queries/px | max steps |\n\
-         |---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+        "| failure | scene | setting | guard | ref hits | wrong (% of ref) | missed | spurious | far > 2δ | mean / max depth err | within δ/4 | outside domain | NaN | queries/px | max steps |\n\
+         |---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
     );
     for r in rows {
         let c = &r.cmp;
         s += &format!(
-            "| {} | {} | {} | {} | {} | {} ({:.1} %) | {} | {} | {} | {:.4} / {:.3} | {} | {} | {:.1} | {} |\n",
+            "| {} | {} | {} | {} | {} | {} ({:.1} %) | {} | {} | {} | {:.4} / {:.3} | {:.2} % | {} | {} | {:.1} | {} |\n",
             r.failure,
             r.scene,
             r.setting,
@@ -452,6 +516,7 @@ pub fn markdown_table(rows: &[StabilityRow]) -> String {
             c.depth_far,
             c.depth_mean,
             c.depth_max,
+            100.0 * c.close_fraction(),
             c.outside_domain,
             c.nan_depths,
             c.queries_per_pixel,

@@ -9,7 +9,8 @@
 //     if s > 0:  prev_inside = false; t += max(κ·s, ε)
 //     else:      r = f(o + t·d) − iso; … hit on a sign change; t += δ or max(δ, |r|/L)
 //   a hit is interpolated in its bracket, then refined by `refine_iterations` regula falsi value
-//   queries in the pass whose hits are shown (`RayState::on_refine_value`).
+//   queries in the pass whose hits are shown (`RayState::on_refine_value`); where a ray enters
+//   or leaves the domain it first places a sample on the wall (`RayState::on_sdf`'s wall search).
 //
 // Needs common.wgsl, shade.wgsl and the generated `scene_sdf` / `scene_value` (gpu/codegen).
 //
@@ -35,6 +36,14 @@ const MARCHING: u32 = 0u;
 const HIT: u32 = 1u;
 const MISS: u32 = 2u;
 
+// `march::Wall`.
+const WALL_NONE: u32 = 0u;
+const WALL_ENTRY: u32 = 1u;
+const WALL_EXIT: u32 = 2u;
+const WALL_EXIT_SAMPLE: u32 = 3u;
+// `march::WALL_AIM`.
+const WALL_AIM: f32 = 0.015625;
+
 // `march::RayState`.
 struct RayState {
     t: f32,
@@ -51,11 +60,19 @@ struct RayState {
     refine_left: u32,
     far_t: f32,
     far_r: f32,
+    wall: u32,
+    wall_left: u32,
+    in_t: f32,
+    in_s: f32,
+    out_t: f32,
+    out_s: f32,
+    prev_s: f32,
+    cur_s: f32,
 }
 
 // `RayState::new`.
 fn ray_new(t_start: f32, t_exit: f32) -> RayState {
-    return RayState(t_start, t_exit, MARCHING, 0u, 0u, false, 0.0, t_start, 0.0, inf(), neg_inf(), 0u, t_start, 0.0);
+    return RayState(t_start, t_exit, MARCHING, 0u, 0u, false, 0.0, t_start, 0.0, inf(), neg_inf(), 0u, t_start, 0.0, WALL_NONE, 0u, t_start, 0.0, t_start, 0.0, 0.0, 0.0);
 }
 
 // `RayState::missed`.
@@ -83,10 +100,16 @@ fn inside_step(r: f32) -> f32 {
 // `MarchParams::refine_iterations` of this pass (`MarchParams::for_pass`): `P.refine` is 0
 // (no refinement), or 1 + the iterations; only the pass that shades its hits refines them.
 fn refine_iterations() -> u32 {
-    if P.refine > 1u && P.shade_hits != 0u {
-        return P.refine - 1u;
+    let refine = P.refine & 0xffffu;
+    if refine > 1u && P.shade_hits != 0u {
+        return refine - 1u;
     }
     return 0u;
+}
+
+// `MarchParams::wall_search`: the high half of `P.refine` (`GpuParams::refine`).
+fn wall_search() -> u32 {
+    return P.refine >> 16u;
 }
 
 // `RayState::begin_step`: whether the ray takes another step (the caller queries at `ray.t`).
@@ -104,26 +127,75 @@ fn begin_step(ray: ptr<function, RayState>) -> bool {
 
 // `RayState::on_sdf`: whether the value is needed (inside the domain).
 fn on_sdf(ray: ptr<function, RayState>, s: f32) -> bool {
+    (*ray).cur_s = s;
     if s > 0.0 {
-        (*ray).prev_inside = false;
-        (*ray).t += max(P.kappa * s, P.epsilon);
+        (*ray).out_t = (*ray).t;
+        (*ray).out_s = s;
+        if (*ray).wall == WALL_ENTRY || (*ray).wall == WALL_EXIT {
+            (*ray).wall_left -= 1u;
+            if (*ray).wall_left > 0u {
+                (*ray).t = wall_aim(*ray);
+            } else if (*ray).wall == WALL_ENTRY {
+                (*ray).wall = WALL_NONE;
+                (*ray).out_s = 0.0;
+                (*ray).t = (*ray).in_t;
+            } else {
+                (*ray).wall = WALL_NONE;
+                leave(ray);
+            }
+            return false;
+        }
+        if (*ray).prev_inside && (*ray).prev_s < 0.0 && wall_search() > 0u {
+            (*ray).in_t = (*ray).prev_t;
+            (*ray).in_s = (*ray).prev_s;
+            (*ray).wall = WALL_EXIT;
+            (*ray).wall_left = wall_search();
+            (*ray).t = wall_aim(*ray);
+            return false;
+        }
+        leave(ray);
         return false;
-    } else {
-        (*ray).value_queries += 1u;
-        return true;
     }
+    if (*ray).wall == WALL_ENTRY {
+        (*ray).wall = WALL_NONE;
+    } else if (*ray).wall == WALL_EXIT {
+        (*ray).wall = WALL_EXIT_SAMPLE;
+    } else if !(*ray).prev_inside && (*ray).out_s > 0.0 && s < 0.0 && wall_search() > 0u {
+        (*ray).in_t = (*ray).t;
+        (*ray).in_s = s;
+        (*ray).wall = WALL_ENTRY;
+        (*ray).wall_left = wall_search();
+        (*ray).t = wall_aim(*ray);
+        return false;
+    }
+    (*ray).value_queries += 1u;
+    return true;
+}
+
+// `RayState::leave`.
+fn leave(ray: ptr<function, RayState>) {
+    (*ray).prev_inside = false;
+    (*ray).t = (*ray).out_t + max(P.kappa * (*ray).out_s, P.epsilon);
+}
+
+// `RayState::wall_aim`.
+fn wall_aim(ray: RayState) -> f32 {
+    let aim = WALL_AIM * ray.in_s;
+    return ray.in_t + (ray.out_t - ray.in_t) * ((aim - ray.in_s) / (ray.out_s - ray.in_s));
 }
 
 // `RayState::on_value`.
 fn on_value(ray: ptr<function, RayState>, v: f32) {
     let r = v - P.iso;
+    let exit_sample = (*ray).wall == WALL_EXIT_SAMPLE;
+    (*ray).wall = WALL_NONE;
     if (*ray).prev_inside {
         let dt = (*ray).t - (*ray).prev_t;
         if dt > 0.0 {
             (*ray).slope = (r - (*ray).prev_r) / dt;
         }
         if ((*ray).prev_r <= 0.0) != (r <= 0.0) {
-            if P.refine == 0u {
+            if (P.refine & 0xffffu) == 0u {
                 (*ray).status = HIT;
                 (*ray).t_hit = (*ray).t;
                 return;
@@ -140,9 +212,14 @@ fn on_value(ray: ptr<function, RayState>, v: f32) {
             return;
         }
     }
+    if exit_sample {
+        leave(ray);
+        return;
+    }
     (*ray).prev_inside = true;
     (*ray).prev_r = r;
     (*ray).prev_t = (*ray).t;
+    (*ray).prev_s = (*ray).cur_s;
     (*ray).t += inside_step(r);
 }
 

@@ -10,7 +10,8 @@
 //     if s > 0:  prev_inside = false; t += max(κ·s, ε)
 //     else:      r = f(o + t·d) − iso; … hit on a sign change; t += δ or max(δ, |r|/L)
 //   a hit is interpolated in its bracket, then refined by `refine_iterations` regula falsi value
-//   queries in the pass whose hits are shown (`RayState::on_refine_value`).
+//   queries in the pass whose hits are shown (`RayState::on_refine_value`); where a ray enters
+//   or leaves the domain it first places a sample on the wall (`RayState::on_sdf`'s wall search).
 //
 // Needs common.cu, shade.cu and the generated `scene_sdf` / `scene_value` (gpu/codegen, the CUDA
 // dialect).
@@ -18,6 +19,14 @@
 #define MARCHING 0u
 #define HIT 1u
 #define MISS 2u
+
+// `march::Wall`.
+#define WALL_NONE 0u
+#define WALL_ENTRY 1u
+#define WALL_EXIT 2u
+#define WALL_EXIT_SAMPLE 3u
+// `march::WALL_AIM`.
+#define WALL_AIM 0.015625f
 
 // Threads per block of the march kernel, 8×8 as the WGSL workgroup: a warp is an 8×4 tile of
 // neighbouring rays, which take similar paths through the loop.
@@ -40,6 +49,14 @@ struct RayState {
     unsigned refine_left;
     float far_t;
     float far_r;
+    unsigned wall;
+    unsigned wall_left;
+    float in_t;
+    float in_s;
+    float out_t;
+    float out_s;
+    float prev_s;
+    float cur_s;
 };
 
 // `RayState::new`.
@@ -59,6 +76,14 @@ __device__ __forceinline__ RayState ray_new(float t_start, float t_exit) {
     ray.refine_left = 0u;
     ray.far_t = t_start;
     ray.far_r = 0.0f;
+    ray.wall = WALL_NONE;
+    ray.wall_left = 0u;
+    ray.in_t = t_start;
+    ray.in_s = 0.0f;
+    ray.out_t = t_start;
+    ray.out_s = 0.0f;
+    ray.prev_s = 0.0f;
+    ray.cur_s = 0.0f;
     return ray;
 }
 
@@ -87,10 +112,28 @@ __device__ __forceinline__ float inside_step(const Params& P, float r) {
 // `MarchParams::refine_iterations` of this pass (`MarchParams::for_pass`): `P.refine` is 0
 // (no refinement), or 1 + the iterations; only the pass that shades its hits refines them.
 __device__ __forceinline__ unsigned refine_iterations(const Params& P) {
-    if (P.refine > 1u && P.shade_hits != 0u) {
-        return P.refine - 1u;
+    const unsigned refine = P.refine & 0xffffu;
+    if (refine > 1u && P.shade_hits != 0u) {
+        return refine - 1u;
     }
     return 0u;
+}
+
+// `MarchParams::wall_search`: the high half of `P.refine` (`GpuParams::refine`).
+__device__ __forceinline__ unsigned wall_search(const Params& P) {
+    return P.refine >> 16u;
+}
+
+// `RayState::leave`.
+__device__ __forceinline__ void leave(const Params& P, RayState& ray) {
+    ray.prev_inside = false;
+    ray.t = ray.out_t + fmaxf(P.kappa * ray.out_s, P.epsilon);
+}
+
+// `RayState::wall_aim`.
+__device__ __forceinline__ float wall_aim(const RayState& ray) {
+    const float aim = WALL_AIM * ray.in_s;
+    return ray.in_t + (ray.out_t - ray.in_t) * ((aim - ray.in_s) / (ray.out_s - ray.in_s));
 }
 
 // `RayState::begin_step`: whether the ray takes another step (the caller queries at `ray.t`).
@@ -108,14 +151,49 @@ __device__ __forceinline__ bool begin_step(const Params& P, RayState& ray) {
 
 // `RayState::on_sdf`: whether the value is needed (inside the domain).
 __device__ __forceinline__ bool on_sdf(const Params& P, RayState& ray, float s) {
+    ray.cur_s = s;
     if (s > 0.0f) {
-        ray.prev_inside = false;
-        ray.t += fmaxf(P.kappa * s, P.epsilon);
+        ray.out_t = ray.t;
+        ray.out_s = s;
+        if (ray.wall == WALL_ENTRY || ray.wall == WALL_EXIT) {
+            ray.wall_left -= 1u;
+            if (ray.wall_left > 0u) {
+                ray.t = wall_aim(ray);
+            } else if (ray.wall == WALL_ENTRY) {
+                ray.wall = WALL_NONE;
+                ray.out_s = 0.0f;
+                ray.t = ray.in_t;
+            } else {
+                ray.wall = WALL_NONE;
+                leave(P, ray);
+            }
+            return false;
+        }
+        if (ray.prev_inside && ray.prev_s < 0.0f && wall_search(P) > 0u) {
+            ray.in_t = ray.prev_t;
+            ray.in_s = ray.prev_s;
+            ray.wall = WALL_EXIT;
+            ray.wall_left = wall_search(P);
+            ray.t = wall_aim(ray);
+            return false;
+        }
+        leave(P, ray);
         return false;
-    } else {
-        ray.value_queries += 1u;
-        return true;
     }
+    if (ray.wall == WALL_ENTRY) {
+        ray.wall = WALL_NONE;
+    } else if (ray.wall == WALL_EXIT) {
+        ray.wall = WALL_EXIT_SAMPLE;
+    } else if (!ray.prev_inside && ray.out_s > 0.0f && s < 0.0f && wall_search(P) > 0u) {
+        ray.in_t = ray.t;
+        ray.in_s = s;
+        ray.wall = WALL_ENTRY;
+        ray.wall_left = wall_search(P);
+        ray.t = wall_aim(ray);
+        return false;
+    }
+    ray.value_queries += 1u;
+    return true;
 }
 
 // `RayState::secant`.
@@ -126,13 +204,15 @@ __device__ __forceinline__ float secant(const RayState& ray) {
 // `RayState::on_value`.
 __device__ __forceinline__ void on_value(const Params& P, RayState& ray, float v) {
     const float r = v - P.iso;
+    const bool exit_sample = ray.wall == WALL_EXIT_SAMPLE;
+    ray.wall = WALL_NONE;
     if (ray.prev_inside) {
         const float dt = ray.t - ray.prev_t;
         if (dt > 0.0f) {
             ray.slope = (r - ray.prev_r) / dt;
         }
         if ((ray.prev_r <= 0.0f) != (r <= 0.0f)) {
-            if (P.refine == 0u) {
+            if ((P.refine & 0xffffu) == 0u) {
                 ray.status = HIT;
                 ray.t_hit = ray.t;
                 return;
@@ -149,9 +229,14 @@ __device__ __forceinline__ void on_value(const Params& P, RayState& ray, float v
             return;
         }
     }
+    if (exit_sample) {
+        leave(P, ray);
+        return;
+    }
     ray.prev_inside = true;
     ray.prev_r = r;
     ray.prev_t = ray.t;
+    ray.prev_s = ray.cur_s;
     ray.t += inside_step(P, r);
 }
 

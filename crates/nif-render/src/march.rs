@@ -26,6 +26,18 @@
 //! each one value query at the interpolated depth (no SDF query: both ends are inside the
 //! domain) that replaces the end of the bracket whose residual has its sign. The ray stays
 //! `Marching` while it refines ([`RayState::refining`]) and becomes a hit after the last one.
+//!
+//! Where a ray crosses the domain's wall (an outside sample followed by an inside one, or the
+//! reverse), it places a sample on the wall before going on, so a crossing of the isosurface
+//! between the wall and the first (or last) inside sample is bracketed (`STABILITY.md` row 4,
+//! "grazing seams"): up to `wall_search` SDF queries (counted as steps) at the depth where the
+//! SDF, linear between the two samples, is 1/64 of the inside sample's (just inside the wall;
+//! [`RayState::wall_aim`]); a candidate found outside becomes the bracket's outside end. The
+//! first candidate found inside takes a value query: on entry it is the first inside sample
+//! (the march goes on from it), on exit it is compared with the last inside sample (a sign
+//! change is a hit) and the ray then resumes sphere tracing from the outside end. If every
+//! candidate lies outside, an entry takes the inside sample it had and an exit resumes as if
+//! there were no search.
 
 use glam::Vec3;
 use nif_core::{Camera, Scene};
@@ -57,6 +69,9 @@ pub struct MarchParams {
     /// Regula falsi iterations (one value query each) after the interpolation, when `refine`;
     /// 0 in the passes whose hits are not shown ([`Self::for_pass`]).
     pub refine_iterations: u32,
+    /// SDF queries at most spent placing a sample on the domain's wall where a ray enters or
+    /// leaves it (0: none, a ray's first inside sample is wherever its step lands).
+    pub wall_search: u32,
 }
 
 impl MarchParams {
@@ -78,6 +93,7 @@ impl MarchParams {
             } else {
                 0
             },
+            wall_search: settings.wall_search,
         })
     }
 
@@ -135,6 +151,23 @@ pub enum RayStatus {
     Miss,
 }
 
+/// Where a ray stands with respect to the domain's wall ([`RayState::on_sdf`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Wall {
+    /// Not searching.
+    None,
+    /// Searching the wall where the ray entered the domain.
+    Entry,
+    /// Searching the wall where the ray left the domain.
+    Exit,
+    /// The exit search found a point inside: its value is the current query.
+    ExitSample,
+}
+
+/// Where [`RayState::wall_aim`] aims: this fraction of the inside sample's SDF, just inside the
+/// wall, so that a linear SDF puts the candidate inside.
+pub const WALL_AIM: f32 = 1.0 / 64.0;
+
 /// The state of one ray in one pass: the contract's loop, split at its two queries so a batched
 /// backend can gather the points of many rays between them.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -169,6 +202,22 @@ pub struct RayState {
     pub far_t: f32,
     /// While refining: the residual at `far_t` (the near end's is `prev_r`).
     pub far_r: f32,
+    /// The wall search under way.
+    pub wall: Wall,
+    /// SDF queries the wall search has left.
+    pub wall_left: u32,
+    /// The wall bracket's inside end: its depth.
+    pub in_t: f32,
+    /// Its SDF (≤ 0).
+    pub in_s: f32,
+    /// The last outside sample (the wall bracket's outside end): its depth.
+    pub out_t: f32,
+    /// Its SDF (> 0; 0: there is none to search from).
+    pub out_s: f32,
+    /// The SDF at the previous inside sample.
+    pub prev_s: f32,
+    /// The SDF of the current step's sample.
+    pub cur_s: f32,
 }
 
 impl RayState {
@@ -189,6 +238,14 @@ impl RayState {
             refine_left: 0,
             far_t: t_start,
             far_r: 0.0,
+            wall: Wall::None,
+            wall_left: 0,
+            in_t: t_start,
+            in_s: 0.0,
+            out_t: t_start,
+            out_s: 0.0,
+            prev_s: 0.0,
+            cur_s: 0.0,
         }
     }
 
@@ -224,20 +281,85 @@ impl RayState {
     /// Takes the SDF sample of the current step; returns whether the value is needed (inside).
     #[inline]
     pub fn on_sdf(&mut self, s: f32, params: &MarchParams) -> bool {
+        self.cur_s = s;
         if s > 0.0 {
-            self.prev_inside = false;
-            self.t += (params.kappa * s).max(params.epsilon);
-            false
-        } else {
-            self.value_queries += 1;
-            true
+            // Outside: the bracket's (new) outside end.
+            self.out_t = self.t;
+            self.out_s = s;
+            match self.wall {
+                Wall::Entry | Wall::Exit => {
+                    self.wall_left -= 1;
+                    if self.wall_left > 0 {
+                        self.t = self.wall_aim();
+                    } else if self.wall == Wall::Entry {
+                        // No candidate inside: take the inside sample the ray had, and search
+                        // no more from this outside sample.
+                        self.wall = Wall::None;
+                        self.out_s = 0.0;
+                        self.t = self.in_t;
+                    } else {
+                        self.wall = Wall::None;
+                        self.leave(params);
+                    }
+                    return false;
+                }
+                Wall::None | Wall::ExitSample => {}
+            }
+            if self.prev_inside && self.prev_s < 0.0 && params.wall_search > 0 {
+                // Leaving the domain: search the wall between the last inside sample and here.
+                self.in_t = self.prev_t;
+                self.in_s = self.prev_s;
+                self.wall = Wall::Exit;
+                self.wall_left = params.wall_search;
+                self.t = self.wall_aim();
+                return false;
+            }
+            self.leave(params);
+            return false;
         }
+        match self.wall {
+            Wall::Entry => self.wall = Wall::None,
+            Wall::Exit => self.wall = Wall::ExitSample,
+            Wall::None | Wall::ExitSample => {
+                if !self.prev_inside && self.out_s > 0.0 && s < 0.0 && params.wall_search > 0 {
+                    // Entering the domain: search the wall between the last outside sample and
+                    // here before taking a value.
+                    self.in_t = self.t;
+                    self.in_s = s;
+                    self.wall = Wall::Entry;
+                    self.wall_left = params.wall_search;
+                    self.t = self.wall_aim();
+                    return false;
+                }
+            }
+        }
+        self.value_queries += 1;
+        true
+    }
+
+    /// Sphere-traces on from the last outside sample: `t = out_t + max(κ·s, ε)`.
+    #[inline]
+    fn leave(&mut self, params: &MarchParams) {
+        self.prev_inside = false;
+        self.t = self.out_t + (params.kappa * self.out_s).max(params.epsilon);
+    }
+
+    /// The wall search's next candidate: the depth where the SDF, linear between the inside end
+    /// `(in_t, in_s ≤ 0)` and the outside end `(out_t, out_s > 0)`, is [`WALL_AIM`] × `in_s`
+    /// (just inside the wall; the inside end itself when `in_s` = 0). Nothing divides by zero:
+    /// `out_s − in_s > 0`.
+    #[inline]
+    pub fn wall_aim(&self) -> f32 {
+        let aim = WALL_AIM * self.in_s;
+        self.in_t + (self.out_t - self.in_t) * ((aim - self.in_s) / (self.out_s - self.in_s))
     }
 
     /// Takes the value sample (normalised) of the current step, inside the domain.
     #[inline]
     pub fn on_value(&mut self, v: f32, params: &MarchParams) {
         let r = v - params.iso;
+        let exit_sample = self.wall == Wall::ExitSample;
+        self.wall = Wall::None;
         if self.prev_inside {
             let dt = self.t - self.prev_t;
             if dt > 0.0 {
@@ -260,9 +382,15 @@ impl RayState {
                 return;
             }
         }
+        if exit_sample {
+            // The wall where the ray left held no crossing: on from the outside end.
+            self.leave(params);
+            return;
+        }
         self.prev_inside = true;
         self.prev_r = r;
         self.prev_t = self.t;
+        self.prev_s = self.cur_s;
         self.t += params.inside_step(r);
     }
 

@@ -93,6 +93,18 @@ pub struct RenderSettings {
     /// in the pass whose hits are shown (`STABILITY.md`, "Refined hits", for the default).
     #[serde(default = "default_refine_iterations")]
     pub refine_iterations: u32,
+    /// SDF queries at most spent placing a sample on the domain's wall where a ray enters or
+    /// leaves it, so an isosurface that meets the wall is bracketed (0: off; `STABILITY.md`
+    /// row 4 for the default and its cost).
+    #[serde(default = "default_wall_search")]
+    pub wall_search: u32,
+}
+
+/// [`RenderSettings::wall_search`]'s default, and what settings serialised without it read.
+pub const DEFAULT_WALL_SEARCH: u32 = 2;
+
+fn default_wall_search() -> u32 {
+    DEFAULT_WALL_SEARCH
 }
 
 /// [`RenderSettings::refine_iterations`]' default, and what settings serialised without it read.
@@ -114,6 +126,7 @@ impl Default for RenderSettings {
             retraction: Retraction::Derived,
             refine_hits: true,
             refine_iterations: DEFAULT_REFINE_ITERATIONS,
+            wall_search: DEFAULT_WALL_SEARCH,
         }
     }
 }
@@ -164,6 +177,12 @@ impl RenderSettings {
             return Err(Error::InvalidSettings(format!(
                 "{} refine iterations: must lie in 0..=16",
                 self.refine_iterations
+            )));
+        }
+        if self.wall_search > 16 {
+            return Err(Error::InvalidSettings(format!(
+                "a wall search of {} queries: must lie in 0..=16",
+                self.wall_search
             )));
         }
         if self.max_steps == Some(0) {

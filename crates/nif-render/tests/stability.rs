@@ -266,7 +266,11 @@ fn an_isosurface_grazing_the_domain_boundary_needs_a_small_epsilon() {
     let cam = grazing_camera(SIZE);
     let reference = reference_frame(&scene, &cam).unwrap();
     let m = |st: RenderSettings| measure(&scene, &scene, &reference, &cam, &st).unwrap();
-    let base = mode(MarchMode::Baseline);
+    // Without the wall search (the contract before issue 12 item 5).
+    let base = RenderSettings {
+        wall_search: 0,
+        ..mode(MarchMode::Baseline)
+    };
     // (a) ε = δ: a ray landing on the wall's face steps ε inside, past a crossing that lies
     // closer than ε to the face; the hit test never brackets it.
     let bad = m(base);
@@ -289,6 +293,37 @@ fn an_isosurface_grazing_the_domain_boundary_needs_a_small_epsilon() {
     });
     assert!(good.wrong_fraction() <= 0.03, "{good:?}");
     assert_eq!(good.spurious + good.outside_domain + good.nan_depths, 0);
+}
+
+/// Issue 12 item 5: the default settings (ε = δ and the wall search) keep the grazing seam in
+/// every mode, under 1 % of the reference's hits lost, nothing spurious or outside the domain,
+/// for at most 15 % more queries than without the search (measured: baseline +2 %, combined
+/// −10 %, STABILITY.md row 4). At 128², the table's size: at 64² the cascade's coarse misses,
+/// which hand down their exit depth (row 3), cost the `lod` and `combined` modes 1.6 % there.
+#[test]
+fn the_default_wall_search_keeps_grazing_seams_in_every_mode() {
+    let scene = grazing_face_scene().unwrap();
+    let cam = grazing_camera(128);
+    let reference = reference_frame(&scene, &cam).unwrap();
+    let m = |st: RenderSettings| measure(&scene, &scene, &reference, &cam, &st).unwrap();
+    for mm in MarchMode::ALL {
+        let old = m(RenderSettings {
+            wall_search: 0,
+            ..mode(mm)
+        });
+        let new = m(mode(mm));
+        assert!(new.reference_hits > 1000, "{new:?}");
+        assert!(old.missed * 10 > new.reference_hits, "{mm:?}: {old:?}");
+        assert!(new.missed * 100 < new.reference_hits, "{mm:?}: {new:?}");
+        assert_eq!(new.outside_domain + new.nan_depths, 0, "{mm:?}: {new:?}");
+        assert!(new.spurious * 1000 <= new.reference_hits, "{mm:?}: {new:?}");
+        assert!(
+            new.queries_per_pixel <= 1.15 * old.queries_per_pixel,
+            "{mm:?}: {} vs {} queries/px",
+            new.queries_per_pixel,
+            old.queries_per_pixel
+        );
+    }
 }
 
 #[test]

@@ -54,9 +54,11 @@ pub(crate) struct GpuParams {
     pub(crate) max_steps: u32,
     /// Lipschitz-adaptive steps (0/1).
     pub(crate) adaptive: u32,
-    /// Hit refinement: 0 none (the first sample past the crossing), else 1 + the regula falsi
-    /// iterations after the interpolation (`MarchParams::refine`, `refine_iterations`; the
-    /// kernels run them only in the pass that shades).
+    /// Two numbers in one word (the uniform has no spare one). Bits 0–15, hit refinement: 0 none
+    /// (the first sample past the crossing), else 1 + the regula falsi iterations after the
+    /// interpolation (`MarchParams::refine`, `refine_iterations`; the kernels run them only in
+    /// the pass that shades). Bits 16–31: the wall search's SDF queries
+    /// (`MarchParams::wall_search`).
     pub(crate) refine: u32,
     /// The retraction: 0 derived, 1 literal (`Retraction`).
     pub(crate) literal_retraction: u32,
@@ -111,11 +113,11 @@ impl GpuParams {
             neg_infinity: f32::NEG_INFINITY,
             max_steps: params.max_steps,
             adaptive: u32::from(params.adaptive),
-            refine: if params.refine {
+            refine: (if params.refine {
                 1 + params.refine_iterations
             } else {
                 0
-            },
+            }) | (params.wall_search << 16),
             literal_retraction: u32::from(settings.retraction == Retraction::Literal),
             // Its steps, its refinement, its shading, and the iteration that ends it.
             ray_iterations: params

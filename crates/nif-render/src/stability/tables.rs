@@ -321,34 +321,66 @@ pub fn grazing_rows(size: u32) -> Result<Vec<StabilityRow>> {
         camera: &cam,
     };
     let budget = scene.default_max_steps();
-    for mode in [MarchMode::Baseline, MarchMode::Combined] {
+    let no_search = |mode| RenderSettings {
+        wall_search: 0,
+        ..settings(mode)
+    };
+    for mode in MarchMode::ALL {
         rows.push(case.row(
             &scene,
-            format!("{}, ε = δ (default)", mode.name()),
+            format!("{}, ε = δ, no wall search (the old default)", mode.name()),
             false,
+            &no_search(mode),
+        )?);
+        rows.push(case.row(
+            &scene,
+            format!(
+                "{}, default (ε = δ, wall search {})",
+                mode.name(),
+                crate::settings::DEFAULT_WALL_SEARCH
+            ),
+            true,
             &settings(mode),
         )?);
-        let more = RenderSettings {
-            max_steps: Some(budget * 4),
-            ..settings(mode)
-        };
-        rows.push(case.row(
-            &scene,
-            format!("{}, ε = δ, 4× step budget", mode.name()),
-            false,
-            &more,
-        )?);
-        for f in [0.1f32, 0.01] {
-            let small = RenderSettings {
-                epsilon_factor: f,
+        for w in [1u32, 4] {
+            let st = RenderSettings {
+                wall_search: w,
                 ..settings(mode)
             };
             rows.push(case.row(
                 &scene,
-                format!("{}, ε = δ/{}", mode.name(), (1.0 / f).round()),
+                format!("{}, wall search {w}", mode.name()),
                 true,
-                &small,
+                &st,
             )?);
+        }
+        if matches!(mode, MarchMode::Baseline | MarchMode::Combined) {
+            let more = RenderSettings {
+                max_steps: Some(budget * 4),
+                ..no_search(mode)
+            };
+            rows.push(case.row(
+                &scene,
+                format!("{}, no wall search, 4× step budget", mode.name()),
+                false,
+                &more,
+            )?);
+            for f in [0.1f32, 0.01] {
+                let small = RenderSettings {
+                    epsilon_factor: f,
+                    ..no_search(mode)
+                };
+                rows.push(case.row(
+                    &scene,
+                    format!(
+                        "{}, no wall search, ε = δ/{}",
+                        mode.name(),
+                        (1.0 / f).round()
+                    ),
+                    false,
+                    &small,
+                )?);
+            }
         }
     }
     let tangle = Scene::tangle();

@@ -126,6 +126,14 @@ pub(crate) struct MarchArgs {
     /// Multiply the Lipschitz bound L by this (≥ 1 trades speed for safety).
     #[arg(long, default_value_t = 1.0)]
     pub lipschitz_safety: f32,
+    /// Regula falsi iterations refining each shown hit, one value query each (0: the linear
+    /// interpolation between the last two samples only).
+    #[arg(long, default_value_t = nif_render::settings::DEFAULT_REFINE_ITERATIONS)]
+    pub refine_iterations: u32,
+    /// SDF queries at most spent placing a sample on the domain's wall where a ray enters or
+    /// leaves it, so a surface that meets the wall is not lost (0: off).
+    #[arg(long, default_value_t = nif_render::settings::DEFAULT_WALL_SEARCH)]
+    pub wall_search: u32,
 }
 
 impl MarchArgs {
@@ -137,6 +145,8 @@ impl MarchArgs {
             kappa: self.kappa,
             lod_levels: self.lod_levels,
             lipschitz_safety: self.lipschitz_safety,
+            refine_iterations: self.refine_iterations,
+            wall_search: self.wall_search,
             ..RenderSettings::default()
         };
         s.validate().context("bad render settings")?;

@@ -545,6 +545,89 @@ mod tests {
         assert_eq!(p.inside_step(0.5), p.delta);
     }
 
+    /// A sphere of radius 9.5 + δ/2 around (0, 0, 10) crosses the ray down the z axis δ/2
+    /// inside the face z = 0.5 of a box. Sphere tracing at κ = 0.9 stops 0.005 short of the face
+    /// and steps ε = δ: without the wall search the first inside sample lands past the crossing
+    /// and it is lost; with it the ray enters at the wall, hits within δ/4 of the crossing, and
+    /// pays one SDF query (a step). Leaving: from inside the box, fixed steps park a sample just
+    /// before the sphere's cap δ/2 before the face and the next lands outside; the exit search
+    /// finds it.
+    #[test]
+    fn the_wall_search_brackets_crossings_next_to_the_wall() {
+        let delta = 1.0 / 64.0;
+        let scene = Scene {
+            value: nif_core::ValueField::Analytic(nif_core::AnalyticValue::Radial {
+                centre: [0.0, 0.0, 10.0],
+            }),
+            domain: nif_core::DomainSdf::Analytic(nif_core::AnalyticSdf::Box {
+                centre: [0.0; 3],
+                half_extents: [0.5; 3],
+            }),
+            norm: nif_core::Normalisation {
+                centre: [0.0; 3],
+                radius: 1.0,
+                vmin: 9.0,
+                vmax: 11.0,
+            },
+            iso: 9.5 + delta / 2.0,
+            lipschitz: 0.5,
+            step_delta: delta,
+            bricks: None,
+        };
+        let crossing = 3.0 - (0.5 - delta / 2.0);
+        let o = Vec3::new(0.0, 0.0, 3.0);
+        let (t0, t1) = sphere_interval(o, -Vec3::Z).unwrap();
+        for mode in MarchMode::ALL {
+            let with = RenderSettings {
+                kappa: Some(0.9),
+                ..RenderSettings::mode(mode)
+            };
+            let without = RenderSettings {
+                wall_search: 0,
+                ..with
+            };
+            let p0 = MarchParams::new(&scene, &without).unwrap();
+            let p2 = MarchParams::new(&scene, &with).unwrap();
+            let old = march_ray(&scene, &p0, o, -Vec3::Z, t0, t1);
+            let new = march_ray(&scene, &p2, o, -Vec3::Z, t0, t1);
+            assert_eq!(old.status, RayStatus::Miss, "{mode:?}: {old:?}");
+            assert_eq!(new.status, RayStatus::Hit, "{mode:?}: {new:?}");
+            assert!(
+                (new.t_hit - crossing).abs() < delta / 4.0,
+                "{mode:?}: {new:?}"
+            );
+            assert!(new.steps <= old.steps + 2, "{mode:?}: {new:?} vs {old:?}");
+        }
+        // The exit: from inside the box looking down +z at the sphere's near cap at z = 0.5 − δ/2.
+        let o = Vec3::new(0.0, 0.0, 0.3);
+        let (_, t1) = sphere_interval(o, Vec3::Z).unwrap();
+        let crossing = 0.5 - delta / 2.0 - 0.3;
+        let with = RenderSettings::mode(MarchMode::Baseline);
+        let without = RenderSettings {
+            wall_search: 0,
+            ..with
+        };
+        let old = march_ray(
+            &scene,
+            &MarchParams::new(&scene, &without).unwrap(),
+            o,
+            Vec3::Z,
+            0.0,
+            t1,
+        );
+        let new = march_ray(
+            &scene,
+            &MarchParams::new(&scene, &with).unwrap(),
+            o,
+            Vec3::Z,
+            0.0,
+            t1,
+        );
+        assert_eq!(old.status, RayStatus::Miss, "{old:?}");
+        assert_eq!(new.status, RayStatus::Hit, "{new:?}");
+        assert!((new.t_hit - crossing).abs() < delta / 4.0, "{new:?}");
+    }
+
     #[test]
     fn hits_are_never_outside_the_domain() {
         // A value field with its isosurface everywhere outside the domain: the cube's complement.

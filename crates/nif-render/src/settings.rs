@@ -193,3 +193,30 @@ impl RenderSettings {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Settings serialised before step 8 (no refinement iterations, no wall search) read with
+    /// today's defaults; out-of-range knobs are errors.
+    #[test]
+    fn old_settings_read_with_the_defaults_and_bad_knobs_are_refused() {
+        let old = r#"{"mode":"combined","max_steps":null,"kappa":null,"epsilon_factor":1.0,
+            "lipschitz_safety":1.0,"lod_levels":4,"retraction":"derived","refine_hits":true}"#;
+        let s: RenderSettings = serde_json::from_str(old).expect("old settings");
+        assert_eq!(s, RenderSettings::default());
+        for bad in [
+            RenderSettings {
+                refine_iterations: 17,
+                ..RenderSettings::default()
+            },
+            RenderSettings {
+                wall_search: 17,
+                ..RenderSettings::default()
+            },
+        ] {
+            assert!(bad.validate().is_err(), "{bad:?}");
+        }
+    }
+}

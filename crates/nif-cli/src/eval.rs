@@ -7,7 +7,6 @@ use std::path::PathBuf;
 use anyhow::{Result, bail};
 use clap::Args;
 use nif_eval::{DomainBaselineRow, EvalOptions, EvalReport, OUTSIDE_TOLERANCE, ReportOptions};
-use nif_render::frame::step_cap_warning;
 use nif_render::{BackendChoice, MarchMode};
 
 use crate::args::{load_file, parse_backend, parse_size};
@@ -103,13 +102,19 @@ fn metric(v: Option<f64>) -> String {
 }
 
 fn print_text(r: &EvalReport) {
+    // The report's notes include the step-cap warnings of its modes: printed as warnings.
+    let warnings: Vec<String> = r
+        .modes
+        .iter()
+        .filter_map(|m| m.step_cap_warning())
+        .collect();
     for n in &r.notes {
-        eprintln!("note: {n}");
-    }
-    for m in &r.modes {
-        if let Some(w) = step_cap_warning(m.capped, m.pixels, m.max_steps, m.mode) {
-            eprintln!("warning: {w}");
-        }
+        let kind = if warnings.contains(n) {
+            "warning"
+        } else {
+            "note"
+        };
+        eprintln!("{kind}: {n}");
     }
     let fm = &r.field;
     println!(

@@ -89,6 +89,14 @@ pub struct ModeMetrics {
     pub max_steps: u32,
 }
 
+impl ModeMetrics {
+    /// The warning for this mode's rays stopped at the step cap
+    /// ([`nif_render::frame::step_cap_warning`]), `None` when none was.
+    pub fn step_cap_warning(&self) -> Option<String> {
+        nif_render::frame::step_cap_warning(self.capped, self.pixels, self.max_steps, self.mode)
+    }
+}
+
 /// Everything `nif eval` measures. Serialised, it is the JSON object `nif eval --json` prints.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct EvalReport {
@@ -322,6 +330,9 @@ pub fn evaluate_file(
             Ok(truth) => {
                 reference = truth.name();
                 modes = image_metrics(scene, &truth, &cameras, opts)?;
+                // A step cap that stopped rays is never silent: `nif eval` prints these as
+                // warnings.
+                notes.extend(modes.iter().filter_map(ModeMetrics::step_cap_warning));
             }
         }
     }

@@ -102,8 +102,19 @@ fn metric(v: Option<f64>) -> String {
 }
 
 fn print_text(r: &EvalReport) {
+    // The report's notes include the step-cap warnings of its modes: printed as warnings.
+    let warnings: Vec<String> = r
+        .modes
+        .iter()
+        .filter_map(|m| m.step_cap_warning())
+        .collect();
     for n in &r.notes {
-        eprintln!("note: {n}");
+        let kind = if warnings.contains(n) {
+            "warning"
+        } else {
+            "note"
+        };
+        eprintln!("{kind}: {n}");
     }
     let fm = &r.field;
     println!(

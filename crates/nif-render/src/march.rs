@@ -14,12 +14,30 @@
 //!   if s > 0:  prev_inside = false; t += max(κ·s, ε)            // sphere-trace, never a hit
 //!   else:      r = f(o + t·d) − iso
 //!              if prev_inside: slope = (r − r_prev)/(t − t_prev)
-//!                              if sign(r) ≠ sign(r_prev): hit
+//!                              if sign(r) ≠ sign(r_prev): hit (refined below)
 //!              prev_inside = true; r_prev = r; t_prev = t
 //!              t += δ  (baseline)  or  max(δ, |r|/L)  (adaptive, Eq. 3)
 //! ```
 //! The sign test is `(r_prev ≤ 0) ≠ (r ≤ 0)`. With L = 0 an adaptive step is infinite when
 //! r ≠ 0 (a constant field has no crossing) and δ when r = 0: nothing divides by zero.
+//!
+//! A hit is refined inside its bracket `[t_prev, t]`: the linear interpolation of the residual
+//! (no query), then, in the pass whose hits are shown, `refine_iterations` regula falsi steps,
+//! each one value query at the interpolated depth (no SDF query: both ends are inside the
+//! domain) that replaces the end of the bracket whose residual has its sign. The ray stays
+//! `Marching` while it refines ([`RayState::refining`]) and becomes a hit after the last one.
+//!
+//! Where a ray crosses the domain's wall (an outside sample followed by an inside one, or the
+//! reverse), it places a sample on the wall before going on, so a crossing of the isosurface
+//! between the wall and the first (or last) inside sample is bracketed (`STABILITY.md` row 4,
+//! "grazing seams"): up to `wall_search` SDF queries (counted as steps) at the depth where the
+//! SDF, linear between the two samples, is 1/64 of the inside sample's (just inside the wall;
+//! [`RayState::wall_aim`]); a candidate found outside becomes the bracket's outside end. The
+//! first candidate found inside takes a value query: on entry it is the first inside sample
+//! (the march goes on from it), on exit it is compared with the last inside sample (a sign
+//! change is a hit) and the ray then resumes sphere tracing from the outside end. If every
+//! candidate lies outside, an entry takes the inside sample it had and an exit resumes as if
+//! there were no search.
 
 use glam::Vec3;
 use nif_core::{Camera, Scene};
@@ -48,6 +66,12 @@ pub struct MarchParams {
     pub adaptive: bool,
     /// Interpolate hits between their last two samples.
     pub refine: bool,
+    /// Regula falsi iterations (one value query each) after the interpolation, when `refine`;
+    /// 0 in the passes whose hits are not shown ([`Self::for_pass`]).
+    pub refine_iterations: u32,
+    /// SDF queries at most spent placing a sample on the domain's wall where a ray enters or
+    /// leaves it (0: none, a ray's first inside sample is wherever its step lands).
+    pub wall_search: u32,
 }
 
 impl MarchParams {
@@ -61,12 +85,26 @@ impl MarchParams {
             lipschitz: scene.lipschitz * settings.lipschitz_safety,
             kappa: settings.kappa.unwrap_or_else(|| scene.default_kappa()),
             epsilon: scene.step_delta * settings.epsilon_factor,
-            max_steps: settings
-                .max_steps
-                .unwrap_or_else(|| scene.default_max_steps()),
+            max_steps: settings.max_steps_for(scene),
             adaptive: settings.mode.adaptive(),
             refine: settings.refine_hits,
+            refine_iterations: if settings.refine_hits {
+                settings.refine_iterations
+            } else {
+                0
+            },
+            wall_search: settings.wall_search,
         })
+    }
+
+    /// These numbers for a pass that shows its hits (`shown`: the last pass of the cascade) or
+    /// only hands depths down: a coarse pass hands down its last sample, not the refined hit,
+    /// so it spends no query refining.
+    pub fn for_pass(&self, shown: bool) -> Self {
+        Self {
+            refine_iterations: if shown { self.refine_iterations } else { 0 },
+            ..*self
+        }
     }
 
     /// The step inside the domain for residual `r` at a sample whose local slope bound is
@@ -173,6 +211,23 @@ pub enum RayStatus {
     Miss,
 }
 
+/// Where a ray stands with respect to the domain's wall ([`RayState::on_sdf`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Wall {
+    /// Not searching.
+    None,
+    /// Searching the wall where the ray entered the domain.
+    Entry,
+    /// Searching the wall where the ray left the domain.
+    Exit,
+    /// The exit search found a point inside: its value is the current query.
+    ExitSample,
+}
+
+/// Where [`RayState::wall_aim`] aims: this fraction of the inside sample's SDF, just inside the
+/// wall, so that a linear SDF puts the candidate inside.
+pub const WALL_AIM: f32 = 1.0 / 64.0;
+
 /// The state of one ray in one pass: the contract's loop, split at its two queries so a batched
 /// backend can gather the points of many rays between them.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -196,10 +251,33 @@ pub struct RayState {
     /// Backward-difference slope of f along the ray at the last consecutive inside pair (0 if
     /// there was none).
     pub slope: f32,
-    /// The hit depth (refined if asked), valid when `status == Hit`.
+    /// The hit depth (refined if asked), valid when `status == Hit`; while refining, the depth of
+    /// the next query.
     pub t_hit: f32,
     /// The start depth the cascade handed this ray (−∞ if none).
     pub handed: f32,
+    /// Regula falsi iterations left (the ray is refining its hit while > 0).
+    pub refine_left: u32,
+    /// While refining: the far end of the bracket (the near end is `prev_t`).
+    pub far_t: f32,
+    /// While refining: the residual at `far_t` (the near end's is `prev_r`).
+    pub far_r: f32,
+    /// The wall search under way.
+    pub wall: Wall,
+    /// SDF queries the wall search has left.
+    pub wall_left: u32,
+    /// The wall bracket's inside end: its depth.
+    pub in_t: f32,
+    /// Its SDF (≤ 0).
+    pub in_s: f32,
+    /// The last outside sample (the wall bracket's outside end): its depth.
+    pub out_t: f32,
+    /// Its SDF (> 0; 0: there is none to search from).
+    pub out_s: f32,
+    /// The SDF at the previous inside sample.
+    pub prev_s: f32,
+    /// The SDF of the current step's sample.
+    pub cur_s: f32,
 }
 
 impl RayState {
@@ -217,6 +295,17 @@ impl RayState {
             slope: 0.0,
             t_hit: f32::INFINITY,
             handed: f32::NEG_INFINITY,
+            refine_left: 0,
+            far_t: t_start,
+            far_r: 0.0,
+            wall: Wall::None,
+            wall_left: 0,
+            in_t: t_start,
+            in_s: 0.0,
+            out_t: t_start,
+            out_s: 0.0,
+            prev_s: 0.0,
+            cur_s: 0.0,
         }
     }
 
@@ -238,7 +327,7 @@ impl RayState {
     /// is finished (it becomes a miss if it left the sphere or ran out of steps).
     #[inline]
     pub fn begin_step(&mut self, params: &MarchParams) -> Option<f32> {
-        if self.status != RayStatus::Marching {
+        if self.status != RayStatus::Marching || self.refining() {
             return None;
         }
         if self.t > self.t_exit || self.steps >= params.max_steps {
@@ -252,14 +341,77 @@ impl RayState {
     /// Takes the SDF sample of the current step; returns whether the value is needed (inside).
     #[inline]
     pub fn on_sdf(&mut self, s: f32, params: &MarchParams) -> bool {
+        self.cur_s = s;
         if s > 0.0 {
-            self.prev_inside = false;
-            self.t += (params.kappa * s).max(params.epsilon);
-            false
-        } else {
-            self.value_queries += 1;
-            true
+            // Outside: the bracket's (new) outside end.
+            self.out_t = self.t;
+            self.out_s = s;
+            match self.wall {
+                Wall::Entry | Wall::Exit => {
+                    self.wall_left -= 1;
+                    if self.wall_left > 0 {
+                        self.t = self.wall_aim();
+                    } else if self.wall == Wall::Entry {
+                        // No candidate inside: take the inside sample the ray had, and search
+                        // no more from this outside sample.
+                        self.wall = Wall::None;
+                        self.out_s = 0.0;
+                        self.t = self.in_t;
+                    } else {
+                        self.wall = Wall::None;
+                        self.leave(params);
+                    }
+                    return false;
+                }
+                Wall::None | Wall::ExitSample => {}
+            }
+            if self.prev_inside && self.prev_s < 0.0 && params.wall_search > 0 {
+                // Leaving the domain: search the wall between the last inside sample and here.
+                self.in_t = self.prev_t;
+                self.in_s = self.prev_s;
+                self.wall = Wall::Exit;
+                self.wall_left = params.wall_search;
+                self.t = self.wall_aim();
+                return false;
+            }
+            self.leave(params);
+            return false;
         }
+        match self.wall {
+            Wall::Entry => self.wall = Wall::None,
+            Wall::Exit => self.wall = Wall::ExitSample,
+            Wall::None | Wall::ExitSample => {
+                if !self.prev_inside && self.out_s > 0.0 && s < 0.0 && params.wall_search > 0 {
+                    // Entering the domain: search the wall between the last outside sample and
+                    // here before taking a value.
+                    self.in_t = self.t;
+                    self.in_s = s;
+                    self.wall = Wall::Entry;
+                    self.wall_left = params.wall_search;
+                    self.t = self.wall_aim();
+                    return false;
+                }
+            }
+        }
+        self.value_queries += 1;
+        true
+    }
+
+    /// Sphere-traces on from the last outside sample: `t = out_t + max(κ·s, ε)`.
+    #[inline]
+    fn leave(&mut self, params: &MarchParams) {
+        self.prev_inside = false;
+        self.t = self.out_t + (params.kappa * self.out_s).max(params.epsilon);
+    }
+
+    /// The wall search's next candidate: the depth where the SDF, linear between the inside end
+    /// `(in_t, in_s ≤ 0)` and the outside end `(out_t, out_s > 0)`, is [`WALL_AIM`] × `in_s`
+    /// (just inside the wall; the inside end itself when `in_s` = 0). Nothing divides by zero:
+    /// `out_s − in_s > 0`.
+    #[inline]
+    pub fn wall_aim(&self) -> f32 {
+        let aim = WALL_AIM * self.in_s;
+        self.in_t + (self.out_t - self.in_t) * ((aim - self.in_s) / (self.out_s - self.in_s))
     }
 
     /// Takes the value sample (normalised) of the current step, inside the domain, where the
@@ -267,25 +419,74 @@ impl RayState {
     #[inline]
     pub fn on_value(&mut self, v: f32, local: LocalBound, params: &MarchParams) {
         let r = v - params.iso;
+        let exit_sample = self.wall == Wall::ExitSample;
+        self.wall = Wall::None;
         if self.prev_inside {
             let dt = self.t - self.prev_t;
             if dt > 0.0 {
                 self.slope = (r - self.prev_r) / dt;
             }
             if (self.prev_r <= 0.0) != (r <= 0.0) {
-                self.status = RayStatus::Hit;
-                self.t_hit = if params.refine {
-                    self.prev_t + dt * (self.prev_r / (self.prev_r - r))
+                if !params.refine {
+                    self.status = RayStatus::Hit;
+                    self.t_hit = self.t;
+                    return;
+                }
+                self.far_t = self.t;
+                self.far_r = r;
+                self.t_hit = self.secant();
+                if params.refine_iterations == 0 {
+                    self.status = RayStatus::Hit;
                 } else {
-                    self.t
-                };
+                    self.refine_left = params.refine_iterations;
+                }
                 return;
             }
+        }
+        if exit_sample {
+            // The wall where the ray left held no crossing: on from the outside end.
+            self.leave(params);
+            return;
         }
         self.prev_inside = true;
         self.prev_r = r;
         self.prev_t = self.t;
+        self.prev_s = self.cur_s;
         self.t += params.inside_step(r, local);
+    }
+
+    /// Whether the ray is refining a hit: its next query is a value at `t_hit`, no step.
+    #[inline]
+    pub fn refining(&self) -> bool {
+        self.refine_left > 0
+    }
+
+    /// The linear interpolation of the residual's zero in the bracket `[prev_t, far_t]` (whose
+    /// ends' residuals differ in sign, so nothing divides by zero).
+    #[inline]
+    fn secant(&self) -> f32 {
+        self.prev_t + (self.far_t - self.prev_t) * (self.prev_r / (self.prev_r - self.far_r))
+    }
+
+    /// Takes the value sample (normalised) at `t_hit` of a refining ray: one regula falsi step.
+    /// The sample replaces the bracket's end whose residual has its sign; the new interpolation
+    /// is the next query, or the hit after the last iteration.
+    #[inline]
+    pub fn on_refine_value(&mut self, v: f32, params: &MarchParams) {
+        let r = v - params.iso;
+        self.value_queries += 1;
+        if (self.prev_r <= 0.0) == (r <= 0.0) {
+            self.prev_t = self.t_hit;
+            self.prev_r = r;
+        } else {
+            self.far_t = self.t_hit;
+            self.far_r = r;
+        }
+        self.t_hit = self.secant();
+        self.refine_left -= 1;
+        if self.refine_left == 0 {
+            self.status = RayStatus::Hit;
+        }
     }
 
     /// The furthest depth this ray reached, which the cascade hands down: the last sample of a
@@ -446,6 +647,89 @@ mod tests {
             side: p.delta / 2.0,
         };
         assert_eq!(p.inside_step(r, flat), p.delta);
+    }
+
+    /// A sphere of radius 9.5 + δ/2 around (0, 0, 10) crosses the ray down the z axis δ/2
+    /// inside the face z = 0.5 of a box. Sphere tracing at κ = 0.9 stops 0.005 short of the face
+    /// and steps ε = δ: without the wall search the first inside sample lands past the crossing
+    /// and it is lost; with it the ray enters at the wall, hits within δ/4 of the crossing, and
+    /// pays one SDF query (a step). Leaving: from inside the box, fixed steps park a sample just
+    /// before the sphere's cap δ/2 before the face and the next lands outside; the exit search
+    /// finds it.
+    #[test]
+    fn the_wall_search_brackets_crossings_next_to_the_wall() {
+        let delta = 1.0 / 64.0;
+        let scene = Scene {
+            value: nif_core::ValueField::Analytic(nif_core::AnalyticValue::Radial {
+                centre: [0.0, 0.0, 10.0],
+            }),
+            domain: nif_core::DomainSdf::Analytic(nif_core::AnalyticSdf::Box {
+                centre: [0.0; 3],
+                half_extents: [0.5; 3],
+            }),
+            norm: nif_core::Normalisation {
+                centre: [0.0; 3],
+                radius: 1.0,
+                vmin: 9.0,
+                vmax: 11.0,
+            },
+            iso: 9.5 + delta / 2.0,
+            lipschitz: 0.5,
+            step_delta: delta,
+            bricks: None,
+        };
+        let crossing = 3.0 - (0.5 - delta / 2.0);
+        let o = Vec3::new(0.0, 0.0, 3.0);
+        let (t0, t1) = sphere_interval(o, -Vec3::Z).unwrap();
+        for mode in MarchMode::ALL {
+            let with = RenderSettings {
+                kappa: Some(0.9),
+                ..RenderSettings::mode(mode)
+            };
+            let without = RenderSettings {
+                wall_search: 0,
+                ..with
+            };
+            let p0 = MarchParams::new(&scene, &without).unwrap();
+            let p2 = MarchParams::new(&scene, &with).unwrap();
+            let old = march_ray(&scene, &p0, o, -Vec3::Z, t0, t1);
+            let new = march_ray(&scene, &p2, o, -Vec3::Z, t0, t1);
+            assert_eq!(old.status, RayStatus::Miss, "{mode:?}: {old:?}");
+            assert_eq!(new.status, RayStatus::Hit, "{mode:?}: {new:?}");
+            assert!(
+                (new.t_hit - crossing).abs() < delta / 4.0,
+                "{mode:?}: {new:?}"
+            );
+            assert!(new.steps <= old.steps + 2, "{mode:?}: {new:?} vs {old:?}");
+        }
+        // The exit: from inside the box looking down +z at the sphere's near cap at z = 0.5 − δ/2.
+        let o = Vec3::new(0.0, 0.0, 0.3);
+        let (_, t1) = sphere_interval(o, Vec3::Z).unwrap();
+        let crossing = 0.5 - delta / 2.0 - 0.3;
+        let with = RenderSettings::mode(MarchMode::Baseline);
+        let without = RenderSettings {
+            wall_search: 0,
+            ..with
+        };
+        let old = march_ray(
+            &scene,
+            &MarchParams::new(&scene, &without).unwrap(),
+            o,
+            Vec3::Z,
+            0.0,
+            t1,
+        );
+        let new = march_ray(
+            &scene,
+            &MarchParams::new(&scene, &with).unwrap(),
+            o,
+            Vec3::Z,
+            0.0,
+            t1,
+        );
+        assert_eq!(old.status, RayStatus::Miss, "{old:?}");
+        assert_eq!(new.status, RayStatus::Hit, "{new:?}");
+        assert!((new.t_hit - crossing).abs() < delta / 4.0, "{new:?}");
     }
 
     #[test]

@@ -89,6 +89,29 @@ pub struct RenderSettings {
     /// Place a hit between its last two samples by linear interpolation of the residual (costs
     /// no queries); otherwise the hit is the first sample past the crossing.
     pub refine_hits: bool,
+    /// With `refine_hits`: regula falsi iterations after the interpolation, one value query each,
+    /// in the pass whose hits are shown (`STABILITY.md`, "Refined hits", for the default).
+    #[serde(default = "default_refine_iterations")]
+    pub refine_iterations: u32,
+    /// SDF queries at most spent placing a sample on the domain's wall where a ray enters or
+    /// leaves it, so an isosurface that meets the wall is bracketed (0: off; `STABILITY.md`
+    /// row 4 for the default and its cost).
+    #[serde(default = "default_wall_search")]
+    pub wall_search: u32,
+}
+
+/// [`RenderSettings::wall_search`]'s default, and what settings serialised without it read.
+pub const DEFAULT_WALL_SEARCH: u32 = 2;
+
+fn default_wall_search() -> u32 {
+    DEFAULT_WALL_SEARCH
+}
+
+/// [`RenderSettings::refine_iterations`]' default, and what settings serialised without it read.
+pub const DEFAULT_REFINE_ITERATIONS: u32 = 0;
+
+fn default_refine_iterations() -> u32 {
+    DEFAULT_REFINE_ITERATIONS
 }
 
 impl Default for RenderSettings {
@@ -102,6 +125,8 @@ impl Default for RenderSettings {
             lod_levels: 4,
             retraction: Retraction::Derived,
             refine_hits: true,
+            refine_iterations: DEFAULT_REFINE_ITERATIONS,
+            wall_search: DEFAULT_WALL_SEARCH,
         }
     }
 }
@@ -113,6 +138,11 @@ impl RenderSettings {
             mode,
             ..Self::default()
         }
+    }
+
+    /// Steps per ray per pass on `scene`: [`Self::max_steps`], or the scene's default.
+    pub fn max_steps_for(&self, scene: &nif_core::Scene) -> u32 {
+        self.max_steps.unwrap_or_else(|| scene.default_max_steps())
     }
 
     /// Passes this render makes: K with the cascade, else 1.
@@ -143,11 +173,50 @@ impl RenderSettings {
                 self.lod_levels
             )));
         }
+        if self.refine_iterations > 16 {
+            return Err(Error::InvalidSettings(format!(
+                "{} refine iterations: must lie in 0..=16",
+                self.refine_iterations
+            )));
+        }
+        if self.wall_search > 16 {
+            return Err(Error::InvalidSettings(format!(
+                "a wall search of {} queries: must lie in 0..=16",
+                self.wall_search
+            )));
+        }
         if self.max_steps == Some(0) {
             return Err(Error::InvalidSettings(
                 "max steps must be at least 1".into(),
             ));
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Settings serialised before step 8 (no refinement iterations, no wall search) read with
+    /// today's defaults; out-of-range knobs are errors.
+    #[test]
+    fn old_settings_read_with_the_defaults_and_bad_knobs_are_refused() {
+        let old = r#"{"mode":"combined","max_steps":null,"kappa":null,"epsilon_factor":1.0,
+            "lipschitz_safety":1.0,"lod_levels":4,"retraction":"derived","refine_hits":true}"#;
+        let s: RenderSettings = serde_json::from_str(old).expect("old settings");
+        assert_eq!(s, RenderSettings::default());
+        for bad in [
+            RenderSettings {
+                refine_iterations: 17,
+                ..RenderSettings::default()
+            },
+            RenderSettings {
+                wall_search: 17,
+                ..RenderSettings::default()
+            },
+        ] {
+            assert!(bad.validate().is_err(), "{bad:?}");
+        }
     }
 }

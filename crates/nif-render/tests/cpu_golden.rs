@@ -237,60 +237,65 @@ fn lines() -> Vec<String> {
 /// mask, step count, query count and frame total is as it was. The analytic scenes' lines are
 /// untouched.
 ///
+/// Step 8 (issue 12 item 5) changed the march on purpose: where a ray enters or leaves the
+/// domain it places a sample on the wall first (`RenderSettings::wall_search`, default 2 SDF
+/// queries), so hits, steps and queries change wherever rays cross the domain's wall.
+/// Re-recorded from `--nocapture`.
+///
 /// Step 8 (issue 12, item 3) changed the cascade on purpose: it falls back to one pass from the
 /// sphere entry where its coarsest pass predicts that the rest cannot pay
-/// (`LodCascade::falls_back`). Re-recorded: the 14 lines of cascade frames that now fall back
-/// changed (they show the one-pass mode's picture at the coarsest pass's cost more: `tangle
-/// lod` 47,812 → 38,419 SDF queries against `baseline`'s 37,764, `wall lod` 1,884 → 1,443 against
-/// 1,420); the one-pass modes and the cascades that go on are as they were.
+/// (`LodCascade::falls_back`). Re-recorded together with the wall search above: the cascade
+/// frames that fall back show the one-pass mode's picture at the coarsest pass's cost more
+/// (`tangle lod` 39,154 SDF queries against `baseline`'s 38,492, 47,812 before either change;
+/// `wall lod` 1,443 against 1,420).
 const EXPECTED: &str = "\
-tangle baseline: hits 458 sdf 37764 value 32152 | color c0801d1dfeaa2ee0 depth 05a88cb12bdb6402 hit b56868f622f220b5 steps e6272e4b9ad9e6d2 sdf e6272e4b9ad9e6d2 value 0a2fcecbad7975d5 totals f2375aae9c76c476 passes daacedeba71b8a2b
-tangle adaptive: hits 457 sdf 18861 value 13437 | color 15bb683ea96b766b depth 2182a09e16c41d8b hit 8d96353656147cc4 steps 5440171bf587ca1a sdf 5440171bf587ca1a value f462faea65d24c0a totals 2769a5089d0aead3 passes 633b0eab6cbd6902
-tangle lod: hits 458 sdf 38419 value 32663 | color c0801d1dfeaa2ee0 depth 05a88cb12bdb6402 hit b56868f622f220b5 steps e6272e4b9ad9e6d2 sdf e6272e4b9ad9e6d2 value 0a2fcecbad7975d5 totals e2a1ecd12dbe85cf passes 80a3a683081d3bbc
-tangle combined: hits 457 sdf 19187 value 13629 | color 15bb683ea96b766b depth 2182a09e16c41d8b hit 8d96353656147cc4 steps 5440171bf587ca1a sdf 5440171bf587ca1a value f462faea65d24c0a totals 7a0e5be80deef878 passes 1014aae42f3a61b0
-tangle lod literal: hits 440 sdf 40957 value 35925 | color 6978f608e714de6e depth 6a25d58da96f19b8 hit 694e238899c14255 steps eeab633bbc3c1c50 sdf eeab633bbc3c1c50 value d82370f1035c094c totals ac06f863ff6fc2ca passes 10df0361d4bc0697
-tangle combined K=3 unrefined: hits 457 sdf 23850 value 16311 | color a4c69e50bfa06294 depth e367bb97c7348a31 hit 5365a6852eab75d4 steps bab5e1594a482bd4 sdf bab5e1594a482bd4 value e64ecb03389c7426 totals 819e036ed393aae0 passes 863f6f5ba90acfb2
-tangle combined kappa 0.5: hits 458 sdf 26680 value 13698 | color 1e183a9f73048f3a depth a174eddb5fda527b hit b56868f622f220b5 steps 9e48435f4048beb2 sdf 9e48435f4048beb2 value ecb115760458e145 totals 505565f5066cc488 passes c5b5d59d28af09d1
-tangle cascade Contract: hits 457 sdf 19187 value 13629 | color 15bb683ea96b766b depth 2182a09e16c41d8b hit 8d96353656147cc4 steps 5440171bf587ca1a sdf 5440171bf587ca1a value f462faea65d24c0a totals 7a0e5be80deef878 passes 1014aae42f3a61b0
-tangle cascade Handed: hits 457 sdf 19187 value 13629 | color 15bb683ea96b766b depth 2182a09e16c41d8b hit 8d96353656147cc4 steps 5440171bf587ca1a sdf 5440171bf587ca1a value f462faea65d24c0a totals 7a0e5be80deef878 passes 1014aae42f3a61b0
-tangle march_ray: 4c25789839204bf3
-tangle-inside baseline: hits 1822 sdf 91974 value 92963 | color 6011716e3809aee3 depth a841e2914d5f2914 hit 0add1718d0180225 steps ff8fc90166288b3b sdf ff8fc90166288b3b value 1a3b9e0b5e5e1aaa totals 13e8b9eb71654f20 passes ccaac7e7caa7d125
-tangle-inside adaptive: hits 1822 sdf 46046 value 47314 | color eb2e7fa7504acc64 depth 5edc0fec36c0ef2d hit 0add1718d0180225 steps 15d6938e2862a30b sdf 15d6938e2862a30b value 5658fcdaf3a0da91 totals cf8fff50db450941 passes b6627e3b2eb88b3c
-tangle-inside lod: hits 1815 sdf 51286 value 60576 | color a636a88ca533b278 depth b86ecd7ee856d3fb hit 9fd1396fb08e7c44 steps 412c4a390978e2d3 sdf 412c4a390978e2d3 value bece61e4c2bd726e totals 6e864ed129d1c3e2 passes ccfd67258c2a5064
-tangle-inside combined: hits 1815 sdf 31394 value 40779 | color 35ed041d2cad692b depth 73fa6dd1a19601d9 hit 9fd1396fb08e7c44 steps 9e6b8251c45c5a9d sdf 9e6b8251c45c5a9d value 59bf6dec99c4c539 totals 0dd18840a19997c8 passes 748d163e795e40cd
-tangle-inside lod literal: hits 1803 sdf 29123 value 39240 | color edbf3a2be53c1d7e depth 8dc5b3fe5ea697cc hit b18fca93ce779de4 steps d27dd4526cc1bc87 sdf d27dd4526cc1bc87 value d216da1d8f11694c totals 066424849e04c64d passes 2ab1a07353490589
-tangle-inside combined K=3 unrefined: hits 1820 sdf 32125 value 41379 | color e5f9d8468121ceb5 depth 20f5373801343893 hit 0e838a6aed6fb6a5 steps 24e470c664d9c912 sdf 24e470c664d9c912 value fa7000ef90ca4105 totals 2882021b604e4d21 passes 0af1dcd02c21d0d7
-tangle-inside combined kappa 0.5: hits 1815 sdf 32276 value 40776 | color b8b09dab114bf7d8 depth 73880f09690b7108 hit 9fd1396fb08e7c44 steps 1285aad1fa59dc56 sdf 1285aad1fa59dc56 value 9b44bbd87051b0ce totals b9171e5f8c31a977 passes eb59c0c73b7b7da6
-tangle-inside cascade Contract: hits 1815 sdf 31394 value 40779 | color 35ed041d2cad692b depth 73fa6dd1a19601d9 hit 9fd1396fb08e7c44 steps 9e6b8251c45c5a9d sdf 9e6b8251c45c5a9d value 59bf6dec99c4c539 totals 0dd18840a19997c8 passes 748d163e795e40cd
-tangle-inside cascade Handed: hits 1822 sdf 46837 value 47953 | color eb2e7fa7504acc64 depth 5edc0fec36c0ef2d hit 0add1718d0180225 steps 15d6938e2862a30b sdf 15d6938e2862a30b value 5658fcdaf3a0da91 totals e080580ff423f39f passes 5993388169d83d3e
-tangle-inside march_ray: 7822fe4d07acc945
-random-nets baseline: hits 1037 sdf 18576 value 21745 | color 6659483bc3136a46 depth 841b5e54b4aeb149 hit 0b26ad2c8ea12854 steps b1bb76db94fe6c2b sdf b1bb76db94fe6c2b value 822fc652bde6ced8 totals d53859fd64d36864 passes 8949b7bbf98f99d1
-random-nets adaptive: hits 1036 sdf 10087 value 13250 | color f224ee8d00ed8034 depth 99b18e9452b15a29 hit c22ee3022093eef5 steps ff63d9cbdd8fb9a4 sdf ff63d9cbdd8fb9a4 value 79d3e4a6a951c211 totals 5e5f9658107a3fbb passes 53f17f9383082346
-random-nets lod: hits 1052 sdf 20516 value 24518 | color 3d7db24df42f3e83 depth 3a84bf58590f4da6 hit 267821dda9e95505 steps 2eff5e9b990ed932 sdf 2eff5e9b990ed932 value 7e1cb8bb40b9a8b7 totals e43e3723fedfa9b7 passes b6e81b28b61e0e04
-random-nets combined: hits 1046 sdf 11003 value 14945 | color 7c94a7d85c3c8424 depth f269b554ac4e399a hit 730462bd1faeef95 steps 6bfdea5ad803d7a5 sdf 6bfdea5ad803d7a5 value 98fb14ed0a8fba1e totals 988420af246184c5 passes b1ec4143c7f85f34
-random-nets lod literal: hits 1025 sdf 17871 value 22584 | color fbcce1a7d79b7ce9 depth 8f56ec5fea3e15f9 hit 88de5967dc91e634 steps 9614c22e325f3210 sdf 9614c22e325f3210 value 2b9573bbdbf60043 totals d9360c4917b51bed passes b25c275c029c2dae
-random-nets combined K=3 unrefined: hits 1046 sdf 10877 value 14864 | color 9388781466eeab18 depth 250ca1a4d75d1bd0 hit 730462bd1faeef95 steps 7f75f35bcbdf22ac sdf 7f75f35bcbdf22ac value 2b20889e76cab2c2 totals 5e5f6fa12bcdba78 passes 1848a5e8dc5716aa
-random-nets combined kappa 0.5: hits 1051 sdf 12801 value 15224 | color b00424c4e593ec45 depth 402269c2f69fda92 hit f38f510049ed86b4 steps 20c915ff0d25d014 sdf 20c915ff0d25d014 value 3f0de7b92360ce74 totals dc47be439796f90e passes c6f80c3521454573
-random-nets cascade Contract: hits 1046 sdf 11003 value 14945 | color 7c94a7d85c3c8424 depth f269b554ac4e399a hit 730462bd1faeef95 steps 6bfdea5ad803d7a5 sdf 6bfdea5ad803d7a5 value 98fb14ed0a8fba1e totals 988420af246184c5 passes b1ec4143c7f85f34
-random-nets cascade Handed: hits 1043 sdf 11311 value 15069 | color 583b8c1ddb8ffefb depth cd553fe96b90e197 hit 51edb59fbe6e91c4 steps 616e1e18e0b3edf1 sdf 616e1e18e0b3edf1 value 5d36fb1fb5722a73 totals 354df331706764bc passes 7b036ee55ee36be7
-random-nets march_ray: 15c4c755f939ddf0
-bars baseline: hits 180 sdf 22756 value 14292 | color 721d6ac5627fdb1d depth cceef846c0405998 hit ce3f827a8ab71085 steps 6d0ac7fc38420485 sdf 6d0ac7fc38420485 value 735dc871a4844b05 totals 103527c663f0dee5 passes ae6b7ad636c50680
-bars adaptive: hits 180 sdf 10628 value 2692 | color 721d6ac5627fdb1d depth 4840e9ce48f540e4 hit ce3f827a8ab71085 steps 910a2262ab3d8ac5 sdf 910a2262ab3d8ac5 value 5cb4b325682f0385 totals 5149b6873e830e46 passes 22c8321c5c772587
-bars lod: hits 164 sdf 20318 value 15850 | color ccb10f7e7b9f9e9d depth 9db0b6dcb0af6dd0 hit e72739f1ee20d505 steps d93bdc6a14c80d65 sdf d93bdc6a14c80d65 value 66d12847cb8f0c25 totals 179806bd587b08a9 passes e5e016d832c42955
-bars combined: hits 164 sdf 8266 value 2954 | color ccb10f7e7b9f9e9d depth bddd3b6d00e6a41d hit e72739f1ee20d505 steps 09b1061b3b216665 sdf 09b1061b3b216665 value fcb5f2a10a6bbc25 totals 917fadae4c842b63 passes 3c2086048fbb5ff8
-bars lod literal: hits 132 sdf 14886 value 11870 | color bb4ead88ab901595 depth a232c2c4d011e455 hit f2315f3e14740bc5 steps 5050a9c059131925 sdf 5050a9c059131925 value 66a2effe27e588e5 totals ec308d37ad1fc468 passes c4b4f85ace04e25e
-bars combined K=3 unrefined: hits 164 sdf 8160 value 2936 | color 41c170def01f3285 depth 1e7cf831d1018390 hit e72739f1ee20d505 steps 09b1061b3b216665 sdf 09b1061b3b216665 value fcb5f2a10a6bbc25 totals 43996f88def58aed passes 846e868ea3bcc68b
-bars combined kappa 0.5: hits 172 sdf 14752 value 2954 | color 08be15ff1ad68ced depth 5a57e0f66891fdd9 hit b3622c67255b62c5 steps 7711b5897417a8a5 sdf 7711b5897417a8a5 value f47b7495c3ddaf25 totals 6ba73112e81e5d5b passes 69b2dac8200178c0
-bars cascade Contract: hits 164 sdf 8266 value 2954 | color ccb10f7e7b9f9e9d depth bddd3b6d00e6a41d hit e72739f1ee20d505 steps 09b1061b3b216665 sdf 09b1061b3b216665 value fcb5f2a10a6bbc25 totals 917fadae4c842b63 passes 3c2086048fbb5ff8
-bars cascade Handed: hits 180 sdf 10734 value 2710 | color 721d6ac5627fdb1d depth 4840e9ce48f540e4 hit ce3f827a8ab71085 steps 910a2262ab3d8ac5 sdf 910a2262ab3d8ac5 value 5cb4b325682f0385 totals e3de66c15d8664d0 passes 7396a42c0f1f9da8
-bars march_ray: 038fae0f3c42b5f2
+tangle baseline: hits 459 sdf 38492 value 32330 | color f506b439a26dfd17 depth eff7710088cef490 hit 2d9d100ee505e184 steps f37ac0cba5b432aa sdf f37ac0cba5b432aa value 40f5b6caf27b0847 totals e5011ec4086d8aa0 passes e167d443b42b9a55
+tangle adaptive: hits 459 sdf 19587 value 13614 | color 516a8cb53773fe85 depth 0567ce430b91b9a9 hit 2d9d100ee505e184 steps be0601db49ba33ee sdf be0601db49ba33ee value f1da3f5ff2f51bff totals dc1c700a85e38c4d passes 40efbc4158789470
+tangle lod: hits 459 sdf 39154 value 32846 | color f506b439a26dfd17 depth eff7710088cef490 hit 2d9d100ee505e184 steps f37ac0cba5b432aa sdf f37ac0cba5b432aa value 40f5b6caf27b0847 totals f3a3c55b02c04066 passes e96e8c552d26de69
+tangle combined: hits 459 sdf 19927 value 13809 | color 516a8cb53773fe85 depth 0567ce430b91b9a9 hit 2d9d100ee505e184 steps be0601db49ba33ee sdf be0601db49ba33ee value f1da3f5ff2f51bff totals 317dcb7cf40162ba passes e0f4f77c55e9ce69
+tangle lod literal: hits 440 sdf 40689 value 35393 | color 6b8a49a01f52a69a depth 1af1395a859fb1ea hit d38dedef2bdb0725 steps 196465c9b1d206fb sdf 196465c9b1d206fb value 57ddda314adb57d7 totals 78fc816cb3eceab0 passes 55af100ee5e2921d
+tangle combined K=3 unrefined: hits 458 sdf 24665 value 16433 | color 24c97d4c3b183544 depth 338370c9949b40aa hit 8f9fd27fd94c8c65 steps f5d71a3612f1b749 sdf f5d71a3612f1b749 value 30b766f1c9b0f245 totals b040b1e37d1697cc passes 2e8125e992376850
+tangle combined kappa 0.5: hits 459 sdf 27332 value 13812 | color 516a8cb53773fe85 depth 8e31ae3df2155851 hit 2d9d100ee505e184 steps b1c3521246997675 sdf b1c3521246997675 value e22c2ef237b1736f totals ec75c3fc53eac4e3 passes 0de9d2ef8652d8e0
+tangle cascade Contract: hits 459 sdf 19927 value 13809 | color 516a8cb53773fe85 depth 0567ce430b91b9a9 hit 2d9d100ee505e184 steps be0601db49ba33ee sdf be0601db49ba33ee value f1da3f5ff2f51bff totals 317dcb7cf40162ba passes e0f4f77c55e9ce69
+tangle cascade Handed: hits 459 sdf 19927 value 13809 | color 516a8cb53773fe85 depth 0567ce430b91b9a9 hit 2d9d100ee505e184 steps be0601db49ba33ee sdf be0601db49ba33ee value f1da3f5ff2f51bff totals 317dcb7cf40162ba passes e0f4f77c55e9ce69
+tangle march_ray: 2d64fbc133d5615c
+tangle-inside baseline: hits 1822 sdf 95009 value 94082 | color e82312e75ca75c18 depth 887890bdbb704cb2 hit 0add1718d0180225 steps 8e576443d31b0f37 sdf 8e576443d31b0f37 value 4536204622f0048e totals 4bdd1d7ebdcb6449 passes 9275fed35ac6ed14
+tangle-inside adaptive: hits 1822 sdf 48251 value 47574 | color 2700315e75f84cc1 depth 4c9880460de607fb hit 0add1718d0180225 steps d894a804ca33224a sdf d894a804ca33224a value 0d73acc2c23df82d totals f8c43459e5bb3a1e passes 357d2883711f9cc7
+tangle-inside lod: hits 1815 sdf 51720 value 60755 | color 3d8a0bf909af7de0 depth 8183b03ace46058c hit 9fd1396fb08e7c44 steps 0f98879adf4f8417 sdf 0f98879adf4f8417 value e80106a5f73276c2 totals 2dd83bc5d13c872e passes af2e7cdcdd0f469e
+tangle-inside combined: hits 1815 sdf 31663 value 40858 | color 85c7523d165eefae depth c94396e46007955f hit 9fd1396fb08e7c44 steps 10570739025770ba sdf 10570739025770ba value e7e326b4acf9a244 totals bc187411c2a803e5 passes 8b8a706d13b87fbf
+tangle-inside lod literal: hits 1807 sdf 28952 value 39093 | color db94410e41a5c1ee depth b0ff61694925ec8d hit 0b7d63954bc00974 steps 392943a75b6709d4 sdf 392943a75b6709d4 value aa844975398fa93e totals 7b20059b4928247b passes 73f85a171169acae
+tangle-inside combined K=3 unrefined: hits 1820 sdf 32525 value 41522 | color 7af611e7cf74af71 depth 53ba02d68659578e hit 0e838a6aed6fb6a5 steps 714695478b307875 sdf 714695478b307875 value 237625fb73eab0b3 totals 4018a39be551ac11 passes 17859ad8bb14b0f1
+tangle-inside combined kappa 0.5: hits 1815 sdf 32541 value 40858 | color 57ac1b06e7b33c1d depth d6d908b052a6e87d hit 9fd1396fb08e7c44 steps 8385037c07845642 sdf 8385037c07845642 value ab94cf668c690764 totals 69f90fe4113c7a59 passes b67c6116866da4e3
+tangle-inside cascade Contract: hits 1815 sdf 31663 value 40858 | color 85c7523d165eefae depth c94396e46007955f hit 9fd1396fb08e7c44 steps 10570739025770ba sdf 10570739025770ba value e7e326b4acf9a244 totals bc187411c2a803e5 passes 8b8a706d13b87fbf
+tangle-inside cascade Handed: hits 1822 sdf 49075 value 48215 | color 2700315e75f84cc1 depth 4c9880460de607fb hit 0add1718d0180225 steps d894a804ca33224a sdf d894a804ca33224a value 0d73acc2c23df82d totals 28f2f62ad9b340c0 passes e2e1220555aaed0b
+tangle-inside march_ray: f37f57856a060fdb
+random-nets baseline: hits 1055 sdf 20087 value 22012 | color 93aca2868dc37574 depth e78f184b950f62e2 hit 17315ff4a1dba984 steps 551fc0e28d1daa14 sdf 551fc0e28d1daa14 value f134c13914965229 totals 01ce1dbadf340c3c passes c793005823773b15
+random-nets adaptive: hits 1053 sdf 11525 value 13438 | color 6b1b1d92f556a375 depth 2553a0db8891a386 hit 91f5600fa13768d4 steps 1e807d1383539b10 sdf 1e807d1383539b10 value 363ab565c6346e39 totals 5641e53164fdc907 passes 651592cbcb8f30e2
+random-nets lod: hits 1055 sdf 22168 value 25043 | color db9cd81817571db1 depth 2097581b0e511494 hit 17315ff4a1dba984 steps 44cf4f6f1fabe1bd sdf 44cf4f6f1fabe1bd value 40c6185bd62f3b5b totals bc81bcb6b7262493 passes ea0406982fb814f7
+random-nets combined: hits 1052 sdf 12380 value 15145 | color 244652acdc42f471 depth 4b25df7754bff603 hit b73f73845e1d93a5 steps 21690c21be4aac7b sdf 21690c21be4aac7b value 8ed966a89433a53b totals 3940a65a13b07cb8 passes fdb17151229947d7
+random-nets lod literal: hits 1028 sdf 18374 value 22624 | color 9043b1b74c1ef4e9 depth 3175cc1cdcc45ad3 hit 527863302c6907d5 steps 6eb4724f4f3ea2eb sdf 6eb4724f4f3ea2eb value 49e23121a8a5d50f totals c7705e7e975bbb14 passes 83224d66b3758c4c
+random-nets combined K=3 unrefined: hits 1052 sdf 12136 value 15024 | color 9fbfbb5964d69da2 depth 37753421b21b7dcb hit b73f73845e1d93a5 steps ef4f3d9b12b5a6dc sdf ef4f3d9b12b5a6dc value 48969111a52e0faa totals 9c5168c095539d16 passes 7f5375ba5a640a76
+random-nets combined kappa 0.5: hits 1054 sdf 13998 value 15192 | color 7046f1702bd43a5f depth 9a0df8325fa24f26 hit 1ec7c10c77ce8e25 steps 5181d4c0943379f9 sdf 5181d4c0943379f9 value b8eb30c86ba85b99 totals 16a213b11e2ec42f passes 71549d9e52f41f5c
+random-nets cascade Contract: hits 1052 sdf 12380 value 15145 | color 244652acdc42f471 depth 4b25df7754bff603 hit b73f73845e1d93a5 steps 21690c21be4aac7b sdf 21690c21be4aac7b value 8ed966a89433a53b totals 3940a65a13b07cb8 passes fdb17151229947d7
+random-nets cascade Handed: hits 1052 sdf 12511 value 15191 | color 46c9b9d1a05c6a2d depth bd2b92f5118793af hit b73f73845e1d93a5 steps 7575e1ad3e623d0b sdf 7575e1ad3e623d0b value 97fba69c85894af3 totals ba0d260d671a2832 passes 83df42533eff5b3b
+random-nets march_ray: 73af33f899f41dc1
+bars baseline: hits 184 sdf 23464 value 14552 | color 1a0329386870b05d depth 2c15a1fb0bd9c953 hit 8b927c6f29133765 steps ae5ae332e7994fa5 sdf ae5ae332e7994fa5 value 1c3b01607ddf1b65 totals 7f42cee83e47f160 passes 93080b23d2778845
+bars adaptive: hits 184 sdf 11152 value 2720 | color 1a0329386870b05d depth 07d0bbe3cecc9f67 hit 8b927c6f29133765 steps 9ffefebffe3a9825 sdf 9ffefebffe3a9825 value ced61152e09a1c65 totals aea228edc5d51d3e passes c38d088752788877
+bars lod: hits 172 sdf 20818 value 15948 | color 08be15ff1ad68ced depth 1fddcd8cac57f039 hit b3622c67255b62c5 steps d8e51cb3176f6065 sdf d8e51cb3176f6065 value 4629f4b5e63fd1a5 totals 86022c0d49902946 passes 901c9702a6ec1617
+bars combined: hits 172 sdf 8180 value 2934 | color 08be15ff1ad68ced depth e13e8f045776168d hit b3622c67255b62c5 steps 2180d0505116d625 sdf 2180d0505116d625 value 7b048814a9095a45 totals bdcb42e50d51d24f passes 5028bdcbf953ff14
+bars lod literal: hits 140 sdf 14994 value 11828 | color faaf50d8e83f7375 depth a78a9045abb00e93 hit d69bc0db2f1eabc5 steps b9866d102a159565 sdf b9866d102a159565 value b9c7192d12fa6365 totals 52406b3f61149392 passes 0fc058e8a40989c0
+bars combined K=3 unrefined: hits 172 sdf 8068 value 2916 | color ccca62d597f5621d depth b48256d6428b2c56 hit b3622c67255b62c5 steps 2180d0505116d625 sdf 2180d0505116d625 value 7b048814a9095a45 totals 24b0a496c8a7aec9 passes 94696120a6faf47f
+bars combined kappa 0.5: hits 172 sdf 14062 value 2934 | color 08be15ff1ad68ced depth 03a30b125e4e74dd hit b3622c67255b62c5 steps ad2e7ce9f24741a5 sdf ad2e7ce9f24741a5 value 7b048814a9095a45 totals 6cdd019707bbab17 passes 7c18a9caec6c2f34
+bars cascade Contract: hits 172 sdf 8180 value 2934 | color 08be15ff1ad68ced depth e13e8f045776168d hit b3622c67255b62c5 steps 2180d0505116d625 sdf 2180d0505116d625 value 7b048814a9095a45 totals bdcb42e50d51d24f passes 5028bdcbf953ff14
+bars cascade Handed: hits 184 sdf 11264 value 2738 | color 1a0329386870b05d depth 07d0bbe3cecc9f67 hit 8b927c6f29133765 steps 9ffefebffe3a9825 sdf 9ffefebffe3a9825 value ced61152e09a1c65 totals 9740f2ceec865b24 passes c5a6fb59990bcf28
+bars march_ray: 7ea864d7f9be74a7
 wall baseline: hits 0 sdf 1420 value 0 | color c16b6f8b784d0925 depth bb34cf3a5148cf25 hit 282e145144b17b25 steps 42eab29dfcbaa0b5 sdf 42eab29dfcbaa0b5 value 282e145144b17b25 totals 68f707aa349b91d8 passes 51cea5e30017b015
 wall adaptive: hits 0 sdf 1420 value 0 | color c16b6f8b784d0925 depth bb34cf3a5148cf25 hit 282e145144b17b25 steps 42eab29dfcbaa0b5 sdf 42eab29dfcbaa0b5 value 282e145144b17b25 totals 68f707aa349b91d8 passes 51cea5e30017b015
 wall lod: hits 0 sdf 1443 value 0 | color c16b6f8b784d0925 depth bb34cf3a5148cf25 hit 282e145144b17b25 steps 42eab29dfcbaa0b5 sdf 42eab29dfcbaa0b5 value 282e145144b17b25 totals 3b708e34e3bbde18 passes 6c30ca265eb79b96
 wall combined: hits 0 sdf 1443 value 0 | color c16b6f8b784d0925 depth bb34cf3a5148cf25 hit 282e145144b17b25 steps 42eab29dfcbaa0b5 sdf 42eab29dfcbaa0b5 value 282e145144b17b25 totals 3b708e34e3bbde18 passes 6c30ca265eb79b96
 wall lod literal: hits 0 sdf 1443 value 0 | color c16b6f8b784d0925 depth bb34cf3a5148cf25 hit 282e145144b17b25 steps 42eab29dfcbaa0b5 sdf 42eab29dfcbaa0b5 value 282e145144b17b25 totals 3b708e34e3bbde18 passes 6c30ca265eb79b96
 wall combined K=3 unrefined: hits 0 sdf 1501 value 0 | color c16b6f8b784d0925 depth bb34cf3a5148cf25 hit 282e145144b17b25 steps 42eab29dfcbaa0b5 sdf 42eab29dfcbaa0b5 value 282e145144b17b25 totals 84d7cecc41fb8ea4 passes b6d016e4d51b7a0b
-wall combined kappa 0.5: hits 783 sdf 4922 value 7097 | color 9147a498a12198ef depth 838015aa14de31bd hit 02c5e7598c6cd774 steps 4f8827f73f140c33 sdf 4f8827f73f140c33 value 3aa623bcc9b74f0c totals ce759e8874b8e15a passes 7fc969ecc51d7ea5
+wall combined kappa 0.5: hits 783 sdf 6787 value 7822 | color dd5a27ea4fcffdf8 depth 4aa08fb68c08973b hit 02c5e7598c6cd774 steps 0d13826be080a49c sdf 0d13826be080a49c value c0723097672109ee totals 634dcfba849fb98a passes 7f89a915804c0193
 wall cascade Contract: hits 0 sdf 1443 value 0 | color c16b6f8b784d0925 depth bb34cf3a5148cf25 hit 282e145144b17b25 steps 42eab29dfcbaa0b5 sdf 42eab29dfcbaa0b5 value 282e145144b17b25 totals 3b708e34e3bbde18 passes 6c30ca265eb79b96
 wall cascade Handed: hits 0 sdf 1443 value 0 | color c16b6f8b784d0925 depth bb34cf3a5148cf25 hit 282e145144b17b25 steps 42eab29dfcbaa0b5 sdf 42eab29dfcbaa0b5 value 282e145144b17b25 totals 3b708e34e3bbde18 passes 6c30ca265eb79b96
 wall march_ray: 072c3ab4135d9c78

@@ -6,7 +6,7 @@ use bytemuck::{Pod, Zeroable};
 use nif_core::Camera;
 
 use crate::cascade::{CascadePass, LodCascade};
-use crate::frame::{Frame, FrameStats, PassStats};
+use crate::frame::{Frame, FrameStats, PassStats, is_capped};
 use crate::march::{self, MarchParams};
 use crate::settings::{RenderSettings, Retraction};
 use crate::{Error, Result};
@@ -54,7 +54,11 @@ pub(crate) struct GpuParams {
     pub(crate) max_steps: u32,
     /// Lipschitz-adaptive steps (0/1).
     pub(crate) adaptive: u32,
-    /// Refine hits between their last two samples (0/1).
+    /// Two numbers in one word (the uniform has no spare one). Bits 0–15, hit refinement: 0 none
+    /// (the first sample past the crossing), else 1 + the regula falsi iterations after the
+    /// interpolation (`MarchParams::refine`, `refine_iterations`; the kernels run them only in
+    /// the pass that shades). Bits 16–31: the wall search's SDF queries
+    /// (`MarchParams::wall_search`).
     pub(crate) refine: u32,
     /// The retraction: 0 derived, 1 literal (`Retraction`).
     pub(crate) literal_retraction: u32,
@@ -109,10 +113,17 @@ impl GpuParams {
             neg_infinity: f32::NEG_INFINITY,
             max_steps: params.max_steps,
             adaptive: u32::from(params.adaptive),
-            refine: u32::from(params.refine),
+            refine: (if params.refine {
+                1 + params.refine_iterations
+            } else {
+                0
+            }) | (params.wall_search << 16),
             literal_retraction: u32::from(settings.retraction == Retraction::Literal),
-            // Its steps, its shading, and the iteration that ends it.
-            ray_iterations: params.max_steps.saturating_add(march::SHADE_QUERIES + 1),
+            // Its steps, its refinement, its shading, and the iteration that ends it.
+            ray_iterations: params
+                .max_steps
+                .saturating_add(params.refine_iterations)
+                .saturating_add(march::SHADE_QUERIES + 1),
             ray_budget: u32::MAX,
             ..Self::default()
         }
@@ -136,8 +147,8 @@ impl GpuParams {
 }
 
 /// The totals of cascade pass `pass` from its records (at `CascadePass::first_pixel` of
-/// `records`, every pass coarsest first).
-pub(crate) fn pass_stats(records: &[[u32; 4]], pass: &CascadePass) -> PassStats {
+/// `records`, every pass coarsest first), marched with at most `max_steps` steps a ray.
+pub(crate) fn pass_stats(records: &[[u32; 4]], pass: &CascadePass, max_steps: u32) -> PassStats {
     let from = pass.first_pixel as usize;
     let mut p = PassStats {
         width: pass.width,
@@ -145,7 +156,9 @@ pub(crate) fn pass_stats(records: &[[u32; 4]], pass: &CascadePass) -> PassStats 
         ..Default::default()
     };
     for r in &records[from..from + pass.pixels() as usize] {
-        p.hits += u64::from(r[2] & HIT_BIT != 0);
+        let hit = r[2] & HIT_BIT != 0;
+        p.hits += u64::from(hit);
+        p.capped += u64::from(is_capped(r[1], hit, max_steps));
         p.steps += u64::from(r[1]);
         p.sdf_queries += u64::from(r[1]);
         p.value_queries += u64::from(r[2] & !HIT_BIT);
@@ -190,18 +203,20 @@ pub(crate) fn falls_back_on(
 }
 
 /// The frame of a cascade's per-pixel `records` (every pass, coarsest first, at
-/// `CascadePass::first_pixel`): per-pass totals of the passes that ran (all, or those up to the
-/// decision and the last when the frame `fell_back`) into `stats`, the last pass's pixels as the
-/// image.
+/// `CascadePass::first_pixel`), marched with at most `max_steps` steps a ray: per-pass totals of
+/// the passes that ran (all, or those up to the decision and the last when the frame
+/// `fell_back`) into `stats` (capped rays by [`crate::frame::is_capped`], as the CPU counts
+/// them), the last pass's pixels as the image.
 pub(crate) fn frame_from_records(
     records: &[[u32; 4]],
     cascade: &LodCascade,
     camera: &Camera,
     fell_back: bool,
+    max_steps: u32,
     mut stats: FrameStats,
 ) -> Frame {
     for pass in cascade.passes_run(fell_back) {
-        stats.push_pass(pass_stats(records, pass));
+        stats.push_pass(pass_stats(records, pass, max_steps));
     }
     stats.fell_back = fell_back;
     let last = &records[cascade.last().first_pixel as usize..cascade.total_pixels() as usize];

@@ -313,6 +313,7 @@ impl Renderer for WgpuRenderer {
             &fp.cascade,
             camera,
             fell_back,
+            settings.max_steps_for(scene),
             self.empty_stats(settings),
         );
         frame.stats.seconds = started.elapsed().as_secs_f64();

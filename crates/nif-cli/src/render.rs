@@ -82,8 +82,16 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
     }
     if !a.quiet {
         let s = &frame.stats;
+        // Where the cascade predicted it could not pay, the frame is one pass from the sphere
+        // entry after its coarsest pass (`LodCascade::falls_back`): say so, since the mode asked
+        // for did not run as named.
+        let fell_back = if s.fell_back {
+            "; the cascade fell back to one pass"
+        } else {
+            ""
+        };
         println!(
-            "{}×{} {} on {}: {} hits, {:.2} queries/pixel ({:.2} steps/pixel), {:.3} s → {}",
+            "{}×{} {} on {}: {} hits, {:.2} queries/pixel ({:.2} steps/pixel){fell_back}, {:.3} s → {}",
             frame.width,
             frame.height,
             s.mode,

@@ -46,7 +46,7 @@
 //! The safetensors metadata map holds one key, `"nif"`, whose value is a JSON document:
 //!
 //! ```json
-//! { "format_version": 2,
+//! { "format_version": 3,
 //!   "value":  {"kind": "neural", "fourier": 10, "width": 17, "blocks": 2, "omega0": 30.0},
 //!   "domain": {"kind": "analytic", "sdf": {"kind": "box", "centre": [0,0,0], "half_extents": [1,1,1]}},
 //!   "normalisation": {"centre": [0,0,0], "radius": 1.7, "vmin": -0.75, "vmax": 0.0},
@@ -56,17 +56,39 @@
 //!                    "layers": ["value.blocks.0.a", "value.blocks.0.b", "value.blocks.1.a",
 //!                               "value.blocks.1.b"],
 //!                    "codebook_sizes": [256, 256, 255, 256]},
+//!   "lipschitz_bricks": {"per_axis": 8, "max": 15.2},
 //!   "provenance": {"source": "tangle.vti", "samples": 16777216, "created_by": "nif 0.1.0"},
 //!   "training": {}, "metrics": {"psnr_db": 48.6} }
 //! ```
 //!
-//! **Versions.** This build writes version 2 and reads versions 1 and 2. Version 1 is version 2
-//! without optional sections. Version 2's optional sections are top-level keys that may be
-//! absent (absent = none): today only `quantisation`; a later section (per-brick Lipschitz
-//! bounds, say) is one more entry of [`OPTIONAL_SECTIONS`], one more `Option` field of `Header`
-//! parsed in `parse_header`, so files without it stay valid version 2 files. Tensors a section
-//! adds must be claimed by that section (added to `expected` in [`NifFile::from_bytes`]), or
-//! loading reports them as unexpected.
+//! **Local Lipschitz bounds** (format version 3). A file whose scene carries
+//! [`LipschitzBricks`] (`nif_core::bricks`: a bound on the slope of the normalised value field
+//! per brick of a `n³` grid over [−1, 1]³) holds them as one byte per brick, a log-scale code
+//! relative to the largest bound, since a demo network is 2.5 KB and 16³ f32 bounds would be
+//! 16 KB:
+//!
+//! | tensor | dtype | shape |
+//! |---|---|---|
+//! | `lipschitz.bricks` | `U8` | `[n, n, n]` (z, y, x: x fastest, as [`LipschitzBricks::bounds`]) |
+//!
+//! with the metadata section `"lipschitz_bricks": {"per_axis": n, "max": M}` (1 ≤ n ≤
+//! [`crate::bricks::MAX_PER_AXIS`], M finite and ≥ 0). Code `q` < [`BRICK_ZERO`] stands for
+//! `M · 2^(−q / BRICK_CODES_PER_OCTAVE)` rounded up to f32 ([`decode_brick_bound`]), code
+//! [`BRICK_ZERO`] for 0. Writing rounds every bound *up* to the tightest code not below it
+//! ([`encode_brick_bounds`]: a stored bound is never below the measured one; at most 4.4 % above,
+//! or `M · 2^(−254/16)` for bounds below that), and M is the largest bound, so some code is 0
+//! (all codes are [`BRICK_ZERO`] when M = 0); loading checks both. The loaded scene holds the
+//! decoded bounds, so [`stored_bricks`] is what a scene written and read back carries.
+//!
+//! **Versions.** This build writes version 3 and reads versions 1, 2 and 3. Optional sections
+//! ([`OPTIONAL_SECTIONS`]) are top-level keys that may be absent (absent = none):
+//! `quantisation` exists from version 2 on, `lipschitz_bricks` from version 3 on; in an older
+//! document each is an unknown key. Version 1 is version 2 without optional sections, version
+//! 2 is version 3 without `lipschitz_bricks`, so files of versions 1 and 2 load as they always
+//! did (no bricks). A later section is one more entry of [`OPTIONAL_SECTIONS`], one more `Option`
+//! field of `Header` parsed in `parse_header`. Tensors a section adds must be claimed by that
+//! section (added to `expected` in [`NifFile::from_bytes`]), or loading reports them as
+//! unexpected.
 //!
 //! Choices made here, where `docs/DESIGN.md` is silent:
 //! - Loading is strict. Every tensor is checked for presence, dtype, shape and finiteness; a tensor
@@ -87,19 +109,31 @@ use half::f16;
 use safetensors::tensor::{Dtype, SafeTensorError, SafeTensors, TensorView};
 use serde::{Deserialize, Serialize};
 
+use crate::bricks::{LipschitzBricks, MAX_PER_AXIS, MIN_PER_AXIS};
 use crate::fields::{AnalyticSdf, AnalyticValue};
 use crate::nets::{Dense, DomainNet, DomainNetSpec, LayerLayout, ValueNet, ValueNetSpec};
 use crate::scene::{DomainSdf, Normalisation, Scene, ValueField};
 use crate::{Error, Result};
 
 /// The version of the metadata document this build writes.
-pub const FORMAT_VERSION: u32 = 2;
+pub const FORMAT_VERSION: u32 = 3;
 
 /// The versions of the metadata document this build reads.
-pub const READABLE_VERSIONS: [u32; 2] = [1, 2];
+pub const READABLE_VERSIONS: [u32; 3] = [1, 2, 3];
 
-/// The optional top-level sections of a version-2 document (absent = none).
-pub const OPTIONAL_SECTIONS: [&str; 1] = ["quantisation"];
+/// The optional top-level sections of a document (absent = none) and the first format version
+/// that has each.
+pub const OPTIONAL_SECTIONS: [(&str, u32); 2] = [("quantisation", 2), ("lipschitz_bricks", 3)];
+
+/// The tensor of the `lipschitz_bricks` section: one U8 code per brick.
+pub const BRICKS_TENSOR: &str = "lipschitz.bricks";
+
+/// Codes per factor of two of the `lipschitz_bricks` section: neighbouring codes differ by
+/// 2^(1/16), about 4.4 %.
+pub const BRICK_CODES_PER_OCTAVE: u32 = 16;
+
+/// The code of a zero bound; every smaller code `q` is `max · 2^(−q / 16)`.
+pub const BRICK_ZERO: u8 = 255;
 
 /// The key of the safetensors metadata map that holds the nif JSON document.
 pub const METADATA_KEY: &str = "nif";
@@ -354,6 +388,117 @@ impl QuantisationDoc {
     }
 }
 
+/// The `lipschitz_bricks` section: bricks per axis and the largest bound, which the codes of
+/// [`BRICKS_TENSOR`] are relative to.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct BricksDoc {
+    per_axis: u32,
+    max: f32,
+}
+
+impl BricksDoc {
+    fn validate(&self) -> std::result::Result<(), String> {
+        if !(MIN_PER_AXIS..=MAX_PER_AXIS).contains(&self.per_axis) {
+            return Err(format!(
+                "per_axis {} outside {MIN_PER_AXIS}..={MAX_PER_AXIS}",
+                self.per_axis
+            ));
+        }
+        if !(self.max.is_finite() && self.max >= 0.0) {
+            return Err(format!("max {} must be finite and ≥ 0", self.max));
+        }
+        Ok(())
+    }
+
+    /// The tensor shape the section claims: `[n, n, n]`.
+    fn shape(&self) -> Vec<usize> {
+        vec![self.per_axis as usize; 3]
+    }
+}
+
+/// The bound that code `q` of a `lipschitz_bricks` section with largest bound `max` stands for:
+/// `max · 2^(−q/16)` rounded up to f32 for `q` < [`BRICK_ZERO`], 0 for [`BRICK_ZERO`].
+/// Computed in f64 from exact powers of two, so that every build decodes the same bounds.
+pub fn decode_brick_bound(max: f32, q: u8) -> f32 {
+    if q == BRICK_ZERO {
+        return 0.0;
+    }
+    let per = BRICK_CODES_PER_OCTAVE;
+    let (octaves, rest) = (u32::from(q) / per, u32::from(q) % per);
+    let exact =
+        f64::from(max) * (-f64::from(rest) / f64::from(per)).exp2() / f64::from(1u32 << octaves);
+    let mut b = exact as f32;
+    if f64::from(b) < exact {
+        b = b.next_up();
+    }
+    b
+}
+
+/// The `lipschitz_bricks` encoding of `bounds` (finite, ≥ 0): the largest bound `max` and one code
+/// per bound, the largest code whose [`decode_brick_bound`] is still ≥ the bound (rounded up:
+/// a stored bound is never below the measured one).
+pub fn encode_brick_bounds(bounds: &[f32]) -> (f32, Vec<u8>) {
+    let max = bounds.iter().copied().fold(0.0f32, f32::max);
+    let codes = bounds
+        .iter()
+        .map(|&b| {
+            if b <= 0.0 || max <= 0.0 {
+                return BRICK_ZERO;
+            }
+            // A first guess from the logarithm, then corrected so that it is exact.
+            let guess = -f64::from(BRICK_CODES_PER_OCTAVE) * (f64::from(b) / f64::from(max)).log2();
+            let mut q = guess.floor().clamp(0.0, f64::from(BRICK_ZERO - 1)) as u8;
+            while q > 0 && decode_brick_bound(max, q) < b {
+                q -= 1;
+            }
+            while q + 1 < BRICK_ZERO && decode_brick_bound(max, q + 1) >= b {
+                q += 1;
+            }
+            q
+        })
+        .collect();
+    (max, codes)
+}
+
+/// The bricks a `.nif` file stores for `b`: every bound rounded up to its code, what a scene
+/// written with `b` and read back carries. Writing these again stores the same codes.
+pub fn stored_bricks(b: &LipschitzBricks) -> Result<LipschitzBricks> {
+    let (max, codes) = encode_brick_bounds(b.bounds());
+    LipschitzBricks::new(
+        b.per_axis(),
+        codes.iter().map(|&q| decode_brick_bound(max, q)).collect(),
+    )
+}
+
+/// Bytes the `lipschitz_bricks` section of `per_axis`³ bricks adds to a file: its codes, an
+/// allowance for its tensor's header entry ([`TENSOR_HEADER_ESTIMATE`]) and 48 bytes for its
+/// JSON.
+pub fn bricks_bytes(per_axis: u32) -> usize {
+    (per_axis as usize).pow(3) + TENSOR_HEADER_ESTIMATE + 48
+}
+
+/// Removes the optional section `key` ([`OPTIONAL_SECTIONS`]) from `map`; an error if the
+/// document's `version` predates it.
+fn section(
+    map: &mut serde_json::Map<String, serde_json::Value>,
+    key: &str,
+    version: u32,
+    bad: &Problem<'_>,
+) -> Result<Option<serde_json::Value>> {
+    let since = OPTIONAL_SECTIONS
+        .iter()
+        .find(|(k, _)| *k == key)
+        .map_or(FORMAT_VERSION, |(_, v)| *v);
+    match map.remove(key) {
+        Some(_) if version < since => Err(bad.err(format!(
+            "metadata key \"{key}\" is not part of format_version {version} (it exists from \
+             version {since} on)"
+        ))),
+        v => Ok(v),
+    }
+}
+
 /// The JSON document under the `"nif"` metadata key. Written with serde; read field by field by
 /// [`parse_header`], so that every error names the field it is about.
 #[derive(Serialize)]
@@ -368,6 +513,8 @@ struct Header {
     precision: Precision,
     #[serde(skip_serializing_if = "Option::is_none")]
     quantisation: Option<QuantisationDoc>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    lipschitz_bricks: Option<BricksDoc>,
     provenance: serde_json::Value,
     training: serde_json::Value,
     metrics: serde_json::Value,
@@ -424,20 +571,23 @@ fn parse_header(doc: serde_json::Value, bad: &Problem<'_>) -> Result<Header> {
         lipschitz: take(&mut map, "lipschitz", bad)?,
         step_delta: take(&mut map, "step_delta", bad)?,
         precision: take(&mut map, "precision", bad)?,
-        // Optional sections (OPTIONAL_SECTIONS) exist from version 2 on; in a version-1 document
-        // they are unknown keys.
-        quantisation: match map.remove("quantisation") {
-            Some(v) if version >= 2 => {
+        quantisation: match section(&mut map, "quantisation", version, bad)? {
+            Some(v) => {
                 let q: QuantisationDoc = serde_json::from_value(v)
                     .map_err(|e| bad.err(format!("metadata quantisation: {e}")))?;
                 q.validate()
                     .map_err(|e| bad.err(format!("metadata quantisation: {e}")))?;
                 Some(q)
             }
-            Some(_) => {
-                return Err(bad.err(
-                    "metadata key \"quantisation\" is not part of format_version 1".to_string(),
-                ));
+            None => None,
+        },
+        lipschitz_bricks: match section(&mut map, "lipschitz_bricks", version, bad)? {
+            Some(v) => {
+                let b: BricksDoc = serde_json::from_value(v)
+                    .map_err(|e| bad.err(format!("metadata lipschitz_bricks: {e}")))?;
+                b.validate()
+                    .map_err(|e| bad.err(format!("metadata lipschitz_bricks: {e}")))?;
+                Some(b)
             }
             None => None,
         },
@@ -912,6 +1062,51 @@ impl TensorReader<'_, '_> {
     }
 }
 
+/// The bricks of a `lipschitz_bricks` section (already validated: `per_axis` in range, `max`
+/// finite and ≥ 0) from its tensor, checked: U8 `[n, n, n]`, and `max` the largest bound (a
+/// code 0 somewhere, or every code [`BRICK_ZERO`] when `max` is 0).
+fn read_bricks(
+    tensors: &SafeTensors<'_>,
+    doc: &BricksDoc,
+    bad: &Problem<'_>,
+) -> Result<LipschitzBricks> {
+    let what = format!("{}³ Lipschitz bricks", doc.per_axis);
+    let view = tensors.tensor(BRICKS_TENSOR).map_err(|_| {
+        bad.err(format!(
+            "missing tensor {BRICKS_TENSOR} (the metadata describes {what})"
+        ))
+    })?;
+    if view.dtype() != Dtype::U8 || view.shape() != doc.shape() {
+        return Err(bad.err(format!(
+            "tensor {BRICKS_TENSOR} is {} {:?}; {what} are U8 {:?}",
+            view.dtype(),
+            view.shape(),
+            doc.shape()
+        )));
+    }
+    let codes = view.data();
+    let smallest = codes.iter().copied().min().unwrap_or(BRICK_ZERO);
+    if doc.max > 0.0 && smallest != 0 {
+        return Err(bad.err(format!(
+            "tensor {BRICKS_TENSOR}: no brick has code 0, so the largest bound is not the \
+             section's max {} (smallest code {smallest})",
+            doc.max
+        )));
+    }
+    if doc.max == 0.0 && smallest != BRICK_ZERO {
+        return Err(bad.err(format!(
+            "tensor {BRICKS_TENSOR}: code {smallest} with max 0; every bound of a section with max \
+             0 has code {BRICK_ZERO}"
+        )));
+    }
+    let bounds = codes
+        .iter()
+        .map(|&q| decode_brick_bound(doc.max, q))
+        .collect();
+    LipschitzBricks::new(doc.per_axis, bounds)
+        .map_err(|e| bad.err(format!("metadata lipschitz_bricks: {e}")))
+}
+
 /// Turns a safetensors parse error into a message that says what is wrong with the file.
 fn describe_container_error(bytes: &[u8], e: &SafeTensorError) -> String {
     let header_len = bytes
@@ -1028,6 +1223,20 @@ impl NifFile {
             }
         };
         scene.validate()?;
+        let lipschitz_bricks = scene.bricks.as_ref().map(|b| {
+            let (max, codes) = encode_brick_bounds(b.bounds());
+            let doc = BricksDoc {
+                per_axis: b.per_axis(),
+                max,
+            };
+            tensors.push(OwnedTensor {
+                name: BRICKS_TENSOR.into(),
+                dtype: Dtype::U8,
+                shape: doc.shape(),
+                data: codes,
+            });
+            doc
+        });
         let header = Header {
             format_version: FORMAT_VERSION,
             value,
@@ -1042,6 +1251,7 @@ impl NifFile {
                 layers: q.layers.clone(),
                 codebook_sizes: sizes,
             }),
+            lipschitz_bricks,
             provenance: self.meta.provenance.clone(),
             training: self.meta.training.clone(),
             metrics: self.meta.metrics.clone(),
@@ -1169,6 +1379,13 @@ impl NifFile {
                 )
             }
         };
+        let bricks = match &header.lipschitz_bricks {
+            None => None,
+            Some(doc) => {
+                expected.insert(BRICKS_TENSOR.into());
+                Some(read_bricks(&tensors, doc, &bad)?)
+            }
+        };
         let mut unexpected: Vec<&str> = tensors
             .names()
             .into_iter()
@@ -1190,7 +1407,7 @@ impl NifFile {
             iso: header.iso,
             lipschitz: header.lipschitz,
             step_delta: header.step_delta,
-            bricks: None,
+            bricks,
         };
         scene
             .validate()
@@ -1243,15 +1460,17 @@ impl NifFile {
     }
 
     /// An estimate of the file's size in bytes before it is written, for sizing networks to a
-    /// byte budget: [`tensor_bytes`] of each network, [`TENSOR_HEADER_ESTIMATE`] per tensor and
-    /// [`HEADER_ESTIMATE`] for the metadata document (`None` = an analytic role). It errs high by
-    /// up to a few hundred bytes unless the free-form metadata is large; the exact size is
+    /// byte budget: [`tensor_bytes`] of each network, [`TENSOR_HEADER_ESTIMATE`] per tensor,
+    /// [`HEADER_ESTIMATE`] for the metadata document (`None` = an analytic role) and
+    /// [`bricks_bytes`] for `bricks` Lipschitz bricks per axis (`None`: no bricks). It errs high
+    /// by up to a few hundred bytes unless the free-form metadata is large; the exact size is
     /// `to_bytes()?.len()`.
     pub fn bytes_estimate(
         value: Option<&ValueNetSpec>,
         domain: Option<&DomainNetSpec>,
         precision: Precision,
         quantisation: Option<&Quantisation>,
+        bricks: Option<u32>,
     ) -> usize {
         let layers: Vec<(String, LayerLayout)> = value
             .map(value_layer_names)
@@ -1260,7 +1479,7 @@ impl NifFile {
             .flatten()
             .collect();
         let (bytes, tensors) = tensor_bytes(&layers, precision, quantisation);
-        bytes + tensors * TENSOR_HEADER_ESTIMATE + HEADER_ESTIMATE
+        bytes + tensors * TENSOR_HEADER_ESTIMATE + HEADER_ESTIMATE + bricks.map_or(0, bricks_bytes)
     }
 
     /// The bytes of the tensor data (no headers) of the value and the domain network as this
@@ -1599,8 +1818,9 @@ mod tests {
         let (tensors, meta) = explode(&bytes);
         assert_eq!(meta.len(), 1);
         let doc: serde_json::Value = serde_json::from_str(&meta["nif"]).unwrap();
-        assert_eq!(doc["format_version"], 2);
+        assert_eq!(doc["format_version"], 3);
         assert!(doc.get("quantisation").is_none());
+        assert!(doc.get("lipschitz_bricks").is_none());
         assert_eq!(doc["value"]["kind"], "neural");
         assert_eq!(doc["value"]["width"], 9);
         assert_eq!(doc["value"]["fourier"], 3);
@@ -1648,6 +1868,8 @@ mod tests {
             neural_file(Precision::F16),
             NifFile::new(Scene::tangle(), Precision::F16),
             big,
+            bricks_file(8),
+            bricks_file(32),
         ];
         for f in files {
             let v = match &f.scene.value {
@@ -1664,6 +1886,7 @@ mod tests {
                 d.as_ref(),
                 f.meta.precision,
                 f.meta.quantisation.as_ref(),
+                f.scene.bricks.as_ref().map(LipschitzBricks::per_axis),
             );
             assert!(
                 est >= real && est - real < 1024,
@@ -1769,10 +1992,10 @@ mod tests {
 
     #[test]
     fn unknown_format_version_is_rejected() {
-        let bytes = edited(|_| {}, |d| d["format_version"] = 3.into());
+        let bytes = edited(|_| {}, |d| d["format_version"] = 4.into());
         let p = problem(NifFile::from_bytes(&bytes, mem()));
         assert!(
-            p.contains("format_version 3") && p.contains("[1, 2]"),
+            p.contains("format_version 4") && p.contains("[1, 2, 3]"),
             "{p}"
         );
         let bytes = edited(|_| {}, |d| d["format_version"] = "one".into());
@@ -2161,7 +2384,7 @@ mod tests {
             (ValueField::Net(v), DomainSdf::Net(d)) => (v.spec, d.spec),
             _ => panic!(),
         };
-        let est = NifFile::bytes_estimate(Some(&vs), Some(&ds), Precision::F16, Some(&q));
+        let est = NifFile::bytes_estimate(Some(&vs), Some(&ds), Precision::F16, Some(&q), None);
         assert!(
             est >= bytes.len() && est - bytes.len() < 1024,
             "{est} vs {}",
@@ -2375,7 +2598,7 @@ mod tests {
     }
 
     /// A version-1 file written by the build before format version 2 (`nif demo`, main at
-    /// 6fc51e0) still loads, and writes again as version 2 with the same network.
+    /// 6fc51e0) still loads, and writes again as version 3 with the same network.
     #[test]
     fn version_1_files_still_load() {
         let v1 = include_bytes!("../tests/data/v1-demo.nif");
@@ -2390,7 +2613,7 @@ mod tests {
         assert!(f.scene.value_at([0.1, 0.2, -0.3].into()).is_finite());
         let again = f.to_bytes().unwrap();
         let (_, meta) = explode(&again);
-        assert!(meta["nif"].contains("\"format_version\":2"));
+        assert!(meta["nif"].contains("\"format_version\":3"));
         assert_eq!(NifFile::from_bytes(&again, mem()).unwrap(), f);
     }
 
@@ -2398,5 +2621,238 @@ mod tests {
     fn error_names_the_path() {
         let e = NifFile::from_bytes(b"nonsense", Path::new("/data/x.nif")).unwrap_err();
         assert!(e.to_string().starts_with("/data/x.nif: "), "{e}");
+    }
+
+    /// Pseudo-random bounds over six orders of magnitude, with zeros, for `per_axis`³ bricks.
+    fn brick_bounds(per_axis: u32) -> Vec<f32> {
+        (0..(per_axis as usize).pow(3))
+            .map(|i| {
+                let u = ((i * 2_654_435_761) % 10_007) as f32 / 10_007.0;
+                if i % 17 == 5 {
+                    0.0
+                } else {
+                    40.0 * 10f32.powf(-6.0 * u)
+                }
+            })
+            .collect()
+    }
+
+    /// The neural file with `per_axis`³ Lipschitz bricks.
+    fn bricks_file(per_axis: u32) -> NifFile {
+        let mut f = neural_file(Precision::F32);
+        f.scene.bricks = Some(LipschitzBricks::new(per_axis, brick_bounds(per_axis)).unwrap());
+        f
+    }
+
+    /// Encoding rounds up, to the tightest code: never below the bound, at most one code
+    /// (2^(1/16)) above it unless below the smallest code.
+    #[test]
+    fn brick_codes_round_bounds_up_and_tightly() {
+        let mut bounds = brick_bounds(16);
+        bounds.extend([1e-30, f32::MIN_POSITIVE, 39.999_996, 40.0, 0.0, 1.0, 1.0e-3]);
+        let (max, codes) = encode_brick_bounds(&bounds);
+        assert_eq!(max, 40.0);
+        let step = 2f32.powf(1.0 / BRICK_CODES_PER_OCTAVE as f32);
+        let floor = decode_brick_bound(max, BRICK_ZERO - 1);
+        for (i, (&b, &q)) in bounds.iter().zip(&codes).enumerate() {
+            let d = decode_brick_bound(max, q);
+            assert!(d >= b, "bound {i}: {b} stored as {d} (code {q})");
+            assert_eq!(b == 0.0, q == BRICK_ZERO, "bound {i}: {b} has code {q}");
+            if b > floor {
+                assert!(d <= b * step * 1.000_001, "bound {i}: {b} stored as {d}");
+                assert!(
+                    decode_brick_bound(max, q + 1) < b,
+                    "bound {i}: code {q} not tightest"
+                );
+            } else if b > 0.0 {
+                assert_eq!(q, BRICK_ZERO - 1, "bound {i}: {b}");
+            }
+        }
+        assert_eq!(decode_brick_bound(max, 0), max);
+        assert_eq!(decode_brick_bound(max, 16), 20.0);
+        // Decoded codes encode to themselves: a file read and written again is the same bytes.
+        let decoded: Vec<f32> = codes.iter().map(|&q| decode_brick_bound(max, q)).collect();
+        assert_eq!(encode_brick_bounds(&decoded), (max, codes));
+        // Every bound zero: max 0, every code zero's.
+        assert_eq!(encode_brick_bounds(&[0.0; 8]), (0.0, vec![BRICK_ZERO; 8]));
+    }
+
+    #[test]
+    fn bricks_round_trip_rounded_up_in_one_byte_each() {
+        for n in [1, 8, 16] {
+            let f = bricks_file(n);
+            let bytes = f.to_bytes().unwrap();
+            let plain = neural_file(Precision::F32).to_bytes().unwrap().len();
+            let added = bytes.len() - plain;
+            assert!(
+                added >= (n as usize).pow(3) && added <= bricks_bytes(n),
+                "{n}³ bricks add {added} bytes"
+            );
+            let g = NifFile::from_bytes(&bytes, mem()).unwrap();
+            let (a, b) = (
+                f.scene.bricks.as_ref().unwrap(),
+                g.scene.bricks.as_ref().unwrap(),
+            );
+            assert_eq!(b.per_axis(), n);
+            assert_eq!(b, &stored_bricks(a).unwrap());
+            for (i, (x, y)) in a.bounds().iter().zip(b.bounds()).enumerate() {
+                assert!(y >= x, "brick {i}: {x} loaded as {y}");
+            }
+            assert_eq!(g.scene.value, f.scene.value);
+            // Read and written again: the same bytes.
+            assert_eq!(g.to_bytes().unwrap(), bytes);
+            let (tensors, meta) = explode(&bytes);
+            let t = tensors.iter().find(|t| t.0 == BRICKS_TENSOR).unwrap();
+            assert_eq!((t.1, t.2.clone()), (Dtype::U8, vec![n as usize; 3]));
+            let doc: serde_json::Value = serde_json::from_str(&meta[METADATA_KEY]).unwrap();
+            assert_eq!(doc["lipschitz_bricks"]["per_axis"], n);
+            assert_eq!(doc["lipschitz_bricks"]["max"], 40.0);
+        }
+    }
+
+    /// A version-2 file written by main at 4b6e16c (before format version 3; `nif compress
+    /// hydrogen.vti --width 5 --blocks 1 --steps 300 --fine-tune-steps 100 --bits 6 --fourier 2
+    /// --threads 1`) loads as before, without bricks, and writes again as version 3.
+    #[test]
+    fn version_2_files_still_load() {
+        let v2 = include_bytes!("../tests/data/v2-hydrogen-q6.nif");
+        let (_, meta) = explode(v2);
+        assert!(meta["nif"].contains("\"format_version\":2"));
+        let f = NifFile::from_bytes(v2, mem()).unwrap();
+        let ValueField::Net(n) = &f.scene.value else {
+            panic!("a value network");
+        };
+        assert_eq!((n.spec.width, n.spec.blocks, n.spec.fourier), (5, 1, 2));
+        assert_eq!(f.meta.precision, Precision::F16);
+        assert_eq!(f.meta.quantisation.as_ref().map(|q| q.bits), Some(6));
+        assert_eq!(f.parameters(), (131, 0));
+        assert_eq!(f.scene.bricks, None);
+        assert!(f.scene.value_at([0.1, 0.2, -0.3].into()).is_finite());
+        let again = f.to_bytes().unwrap();
+        let (_, meta) = explode(&again);
+        assert!(meta["nif"].contains("\"format_version\":3"));
+        assert!(!meta["nif"].contains("lipschitz_bricks"));
+        assert_eq!(NifFile::from_bytes(&again, mem()).unwrap(), f);
+    }
+
+    /// `bricks_file(4)` with its tensors and metadata document edited.
+    fn edited_bricks(
+        edit_tensors: impl FnOnce(&mut Vec<RawTensor>),
+        edit_doc: impl FnOnce(&mut serde_json::Value),
+    ) -> Vec<u8> {
+        let bytes = bricks_file(4).to_bytes().unwrap();
+        let (mut tensors, mut meta) = explode(&bytes);
+        edit_tensors(&mut tensors);
+        let mut doc: serde_json::Value = serde_json::from_str(&meta[METADATA_KEY]).unwrap();
+        edit_doc(&mut doc);
+        meta.insert(METADATA_KEY.into(), doc.to_string());
+        assemble(&tensors, meta)
+    }
+
+    #[test]
+    fn bad_bricks_are_named() {
+        let load = |b: Vec<u8>| problem(NifFile::from_bytes(&b, mem()));
+        let section = |f: fn(&mut serde_json::Value)| {
+            load(edited_bricks(|_| {}, |d| f(&mut d["lipschitz_bricks"])))
+        };
+        let p = section(|s| s["per_axis"] = 0.into());
+        assert!(
+            p.contains("lipschitz_bricks") && p.contains("per_axis 0"),
+            "{p}"
+        );
+        let p = section(|s| s["per_axis"] = 65.into());
+        assert!(p.contains("per_axis 65"), "{p}");
+        let p = section(|s| s["per_axis"] = (-4).into());
+        assert!(p.contains("lipschitz_bricks"), "{p}");
+        // A per_axis that disagrees with the tensor.
+        let p = section(|s| s["per_axis"] = 5.into());
+        assert!(
+            p.contains(BRICKS_TENSOR) && p.contains("U8 [5, 5, 5]"),
+            "{p}"
+        );
+        let p = section(|s| s["max"] = (-1.0).into());
+        assert!(p.contains("max -1 must be finite"), "{p}");
+        // Beyond f32: infinite.
+        let p = section(|s| s["max"] = 1e39.into());
+        assert!(p.contains("lipschitz_bricks"), "{p}");
+        let p = section(|s| s["max"] = "big".into());
+        assert!(p.contains("lipschitz_bricks"), "{p}");
+        let p = section(|s| s["steps"] = 3.into());
+        assert!(p.contains("lipschitz_bricks") && p.contains("steps"), "{p}");
+        let p = section(|s| {
+            s.as_object_mut().unwrap().remove("max");
+        });
+        assert!(p.contains("max"), "{p}");
+        // max 0 while the codes say otherwise, and codes with no 0 (max is not the largest).
+        let p = section(|s| s["max"] = 0.0.into());
+        assert!(p.contains("max 0"), "{p}");
+        let p = load(edited_bricks(
+            |t| {
+                for q in &mut tensor_mut(t, BRICKS_TENSOR).3 {
+                    *q = (*q).max(1);
+                }
+            },
+            |_| {},
+        ));
+        assert!(p.contains("no brick has code 0"), "{p}");
+        // The tensor: missing, wrong dtype, wrong shape, present without the section.
+        let p = load(edited_bricks(
+            |t| t.retain(|t| t.0 != BRICKS_TENSOR),
+            |_| {},
+        ));
+        assert!(
+            p.contains(&format!("missing tensor {BRICKS_TENSOR}")),
+            "{p}"
+        );
+        let p = load(edited_bricks(
+            |t| {
+                let b = tensor_mut(t, BRICKS_TENSOR);
+                b.1 = Dtype::I8;
+            },
+            |_| {},
+        ));
+        assert!(p.contains("I8") && p.contains("U8 [4, 4, 4]"), "{p}");
+        let p = load(edited_bricks(
+            |t| tensor_mut(t, BRICKS_TENSOR).2 = vec![16, 4],
+            |_| {},
+        ));
+        assert!(p.contains("[16, 4]"), "{p}");
+        let p = load(edited_bricks(
+            |_| {},
+            |d| {
+                d.as_object_mut().unwrap().remove("lipschitz_bricks");
+            },
+        ));
+        assert!(
+            p.contains(&format!("unexpected tensor {BRICKS_TENSOR}")),
+            "{p}"
+        );
+        // The section in a version-2 document is an unknown key there.
+        let p = load(edited_bricks(|_| {}, |d| d["format_version"] = 2.into()));
+        assert!(
+            p.contains("\"lipschitz_bricks\" is not part of format_version 2"),
+            "{p}"
+        );
+    }
+
+    #[test]
+    fn files_with_bricks_never_panic_when_corrupted() {
+        use rand::{Rng, SeedableRng};
+        let good = bricks_file(4).to_bytes().unwrap();
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(12);
+        for _ in 0..2000 {
+            let mut bytes = good.clone();
+            for _ in 0..rng.random_range(1..4) {
+                let i = rng.random_range(0..bytes.len());
+                bytes[i] = rng.random();
+            }
+            let _ = NifFile::from_bytes(&bytes, mem());
+        }
+        for cut in (0..good.len()).step_by(7) {
+            assert!(
+                NifFile::from_bytes(&good[..cut], mem()).is_err(),
+                "cut {cut}"
+            );
+        }
     }
 }

@@ -69,6 +69,13 @@ pub(crate) struct TrainArgs {
     /// the note printed says which --steps reproduces the run).
     #[arg(long, value_name = "SECONDS")]
     time: Option<f64>,
+    /// Local Lipschitz bounds stored in the file: N³ bricks over the bounding cube, each with a
+    /// bound on the value's slope (the data's and the trained network's, the larger times a
+    /// safety factor of 2), one byte each; 0 stores none. Where a brick's bound is below the
+    /// global L, the adaptive step goes further. Default: 16, or 8 or 4 where 16³ bytes would be
+    /// more than half the value network's bytes. Most 64.
+    #[arg(long, value_name = "N")]
+    lipschitz_bricks: Option<u32>,
     /// Print nothing but errors (and the JSON with --json).
     #[arg(short, long)]
     quiet: bool,
@@ -187,6 +194,7 @@ impl TrainArgs {
         o.bits = if self.f16 { Some(16) } else { self.bits };
         o.fine_tune_steps = self.fine_tune_steps;
         o.time = self.time;
+        o.lipschitz_bricks = self.lipschitz_bricks;
     }
 
     fn quiet(&self) -> bool {
@@ -309,6 +317,16 @@ fn report(s: &Summary, out: &Path, json: bool, quiet: bool) -> Result<()> {
             err
         ),
         _ => println!("  domain: {} (analytic, no network)", s.domain),
+    }
+    if let Some(b) = &s.lipschitz_bricks {
+        println!(
+            "  Lipschitz bricks: {n}³ ({} bytes) · median bound inside the domain {:.2} × L · \
+             {} bricks outside",
+            b.per_axis.pow(3),
+            b.median_over_global,
+            b.outside,
+            n = b.per_axis,
+        );
     }
     if let Some(met) = s.target_met {
         println!(

@@ -120,6 +120,8 @@ pub struct CompressOptions {
     pub resume: bool,
     /// The output path (for checkpoint names).
     pub output: PathBuf,
+    /// Local Lipschitz bounds: bricks per axis (0: none; `None`: [`crate::bricks::default_per_axis`]).
+    pub lipschitz_bricks: Option<u32>,
 }
 
 impl Default for CompressOptions {
@@ -149,6 +151,7 @@ impl Default for CompressOptions {
             checkpoint_every: None,
             resume: false,
             output: PathBuf::from("out.nif"),
+            lipschitz_bricks: None,
         }
     }
 }
@@ -256,6 +259,8 @@ pub struct Summary {
     pub target_met: Option<bool>,
     /// Things the user should know.
     pub notes: Vec<String>,
+    /// The local Lipschitz bounds stored (`None`: none).
+    pub lipschitz_bricks: Option<crate::bricks::BrickReport>,
 }
 
 /// One short training of a search by target.
@@ -377,7 +382,11 @@ fn compress_prepared(
         Some(r) => {
             let total = (source_bytes as f64 / r) as usize;
             let share = if neural_domain { 0.25 } else { 1.0 };
-            Budget::Bytes(((total.saturating_sub(HEADER_ESTIMATE)) as f64 * share) as usize)
+            let bricks =
+                crate::bricks::reserve(opts.lipschitz_bricks, (total as f64 * share) as usize);
+            Budget::Bytes(
+                ((total.saturating_sub(HEADER_ESTIMATE + bricks)) as f64 * share) as usize,
+            )
         }
     };
     let between = between_samples(ds, &prep, opts.seed);
@@ -539,6 +548,9 @@ fn compress_prepared(
     let mut file = stored_file(scene, storage);
     let (vp, dp) = file.parameters();
     let (value_bytes, domain_bytes) = file.tensor_bytes()?;
+    obs.stage("measuring local Lipschitz bounds");
+    let per_axis = crate::bricks::per_axis_for(opts.lipschitz_bricks, value_bytes);
+    let bricks = crate::bricks::attach(ds, &prep, &mut file.scene, per_axis)?;
     let target_met = goal.zip(opts.target).map(|(g, t)| t.score(&vm) >= g - 1e-9);
     let mut summary = Summary {
         samples,
@@ -564,6 +576,7 @@ fn compress_prepared(
         search,
         target_met,
         notes,
+        lipschitz_bricks: bricks,
         ..Default::default()
     };
     if target_met == Some(false) {

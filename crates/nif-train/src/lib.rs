@@ -31,6 +31,7 @@
 //! - [`preprocess`]: normalisation (minimal bounding sphere), δ, L, NaN/Inf checks.
 //! - [`boundary`]: boundary-surface extraction from unstructured cells.
 //! - [`sdf_sampling`]: signed-distance training samples around a triangle surface.
+//! - [`bricks`]: local Lipschitz bounds per brick, measured on the data and the trained network.
 //! - [`compress`](mod@compress): the whole pipeline behind `nif compress` and `nif demo`.
 //! - [`train`]: forward and backward passes written by hand, Adam, schedules, metrics.
 //!
@@ -38,6 +39,7 @@
 //! compression and lives in `nif-eval`.
 
 pub mod boundary;
+pub mod bricks;
 pub mod compress;
 pub mod dataset;
 mod error;

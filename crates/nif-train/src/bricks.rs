@@ -1,0 +1,606 @@
+//! Measuring local Lipschitz bounds (step 8): a slope bound per brick of an n³ grid over the
+//! bounding cube [−1, 1]³ of normalised space ([`nif_core::LipschitzBricks`]), which the `.nif`
+//! file stores and the adaptive step uses where it is tighter than the global L.
+//!
+//! Each brick's bound is the larger of two slopes, times [`SAFETY`]:
+//! - the **data**'s largest finite-difference slope `|Δv| / |Δp|` (normalised units) over the
+//!   neighbour pairs that [`crate::preprocess`] measures the global L on: a complete grid's
+//!   neighbours along each axis, the unique edges of the cells of a mesh (or of an incomplete
+//!   grid), each point's [`CLOUD_NEIGHBOURS`] nearest points of a cloud. A pair counts in every
+//!   brick of the box of bricks between its two ends, so in every brick the segment between
+//!   them touches (and a few more);
+//! - the trained **network**'s largest central-difference gradient norm at quasi-random
+//!   ([`halton`]) points inside the brick ([`BrickOptions::samples`], batched per brick).
+//!
+//! A brick that no pair touches has no data of its own: it gets the global L (safe), unless the
+//! domain's SDF says it lies wholly outside the domain (`κ · sdf` at the centre of each of its 2³
+//! sub-cubes beyond the sub-cube's half diagonal, κ the scene's sphere-tracing factor). Outside the domain no hit is possible, but a
+//! step that starts inside may cross such a brick, and the reach of its neighbours uses its bound:
+//! it keeps the network's sampled slope there, times [`SAFETY`].
+//!
+//! Both measures are lower estimates of the real bound of the rendered field: the data's
+//! differences miss the slope between samples, and sampling misses the network's steepest
+//! points. [`SAFETY`] is chosen by measurement (`bench/bricks.sh`, BENCHMARKS.md "Local
+//! Lipschitz bounds (step 8, item 1)").
+
+use glam::Vec3;
+use nif_core::bricks::{MAX_PER_AXIS, MIN_PER_AXIS};
+use nif_core::lipschitz::halton;
+use nif_core::weights::stored_bricks;
+use nif_core::{LipschitzBricks, QueryScratch, Scene};
+use rayon::prelude::*;
+use rstar::RTree;
+use rstar::primitives::GeomWithData;
+use serde::Serialize;
+
+use crate::preprocess::{CLOUD_NEIGHBOURS, Prepared, unique_edges};
+use crate::{Dataset, Error, Result};
+
+/// The factor on each brick's measured slope. The sampled network slope is a lower estimate:
+/// sampling 8 times as many other points per brick ([`SAMPLES_PER_BRICK`] → 2048) raised the
+/// sampled slope of a brick inside the domain by at most 1.27× (tangle), 1.54× (disk_out_ref) and
+/// 2.10× (hydrogen) at the 99th percentile of bricks, 2.8× at most (BENCHMARKS.md "Local
+/// Lipschitz bounds (step 8, item 1)"): 2 covers 99 % of the bricks on every dataset measured.
+pub const SAFETY: f32 = 2.0;
+
+/// The default bricks per axis of `compress` (`--lipschitz-bricks`), before [`default_per_axis`]'s
+/// byte cap.
+pub const DEFAULT_PER_AXIS: u32 = 16;
+
+/// The largest share of the value network's bytes the bricks may add by default.
+pub const DEFAULT_BYTES_SHARE: f64 = 0.5;
+
+/// The smallest number of bricks per axis worth storing: fewer, and a brick is a third of the
+/// domain and its reach the whole of it.
+pub const FEWEST_PER_AXIS: u32 = 4;
+
+/// Network samples per brick, where [`NETWORK_SAMPLES`] allows: where the safety factor was
+/// measured.
+pub const SAMPLES_PER_BRICK: usize = 256;
+
+/// The most quasi-random points at which the network's slope is sampled over all the bricks
+/// (6 value queries each): 32³ bricks get 64 points each, not [`SAMPLES_PER_BRICK`], so that a
+/// large network is sampled in seconds, not minutes.
+pub const NETWORK_SAMPLES: usize = 1 << 21;
+
+/// The fewest network samples per brick.
+pub const MIN_SAMPLES_PER_BRICK: usize = 8;
+
+/// Central-difference step of the sampled gradients (normalised units).
+const GRADIENT_STEP: f32 = 1e-3;
+
+/// How [`measure`] measures.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BrickOptions {
+    /// Bricks per axis.
+    pub per_axis: u32,
+    /// Network samples per brick.
+    pub samples: usize,
+    /// The factor on each measured slope.
+    pub safety: f32,
+}
+
+impl BrickOptions {
+    /// `per_axis` bricks, [`SAMPLES_PER_BRICK`] each or fewer to stay within
+    /// [`NETWORK_SAMPLES`], [`SAFETY`].
+    pub fn new(per_axis: u32) -> Self {
+        let bricks = (per_axis.max(1) as usize).pow(3);
+        Self {
+            per_axis,
+            samples: (NETWORK_SAMPLES / bricks).clamp(MIN_SAMPLES_PER_BRICK, SAMPLES_PER_BRICK),
+            safety: SAFETY,
+        }
+    }
+}
+
+/// What [`measure`] found, per brick (x fastest, as [`LipschitzBricks::bounds`]) and in total.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct BrickReport {
+    /// Bricks per axis.
+    pub per_axis: u32,
+    /// The data's largest slope in each brick (0 where no pair touches it).
+    #[serde(skip)]
+    pub data: Vec<f32>,
+    /// The network's largest sampled slope in each brick.
+    #[serde(skip)]
+    pub network: Vec<f32>,
+    /// Whether each brick lies wholly outside the domain.
+    #[serde(skip)]
+    pub outside_bricks: Vec<bool>,
+    /// Bricks that no data pair touches.
+    pub empty: usize,
+    /// Bricks wholly outside the domain.
+    pub outside: usize,
+    /// Bricks where the network's sampled slope exceeds the data's.
+    pub network_larger: usize,
+    /// The largest stored bound, and the global L.
+    pub max_bound: f32,
+    /// The global L of the scene.
+    pub global: f32,
+    /// The median stored bound of the bricks inside the domain, over the global L.
+    pub median_over_global: f32,
+    /// Network queries spent sampling.
+    pub queries: usize,
+}
+
+/// The bricks per axis `compress` stores by default for a value network of `value_bytes`: the
+/// most of [`DEFAULT_PER_AXIS`], [`DEFAULT_PER_AXIS`]/2, … whose codes are at most
+/// [`DEFAULT_BYTES_SHARE`] of the network, but never fewer than [`FEWEST_PER_AXIS`].
+pub fn default_per_axis(value_bytes: usize) -> u32 {
+    let mut n = DEFAULT_PER_AXIS;
+    while n > FEWEST_PER_AXIS && (n as f64).powi(3) > DEFAULT_BYTES_SHARE * value_bytes as f64 {
+        n /= 2;
+    }
+    n
+}
+
+/// Bricks per axis for `requested` (`--lipschitz-bricks`; `None`: [`default_per_axis`] of
+/// `value_bytes`).
+pub fn per_axis_for(requested: Option<u32>, value_bytes: usize) -> u32 {
+    requested.unwrap_or_else(|| default_per_axis(value_bytes))
+}
+
+/// The bytes to keep free for the bricks in a file whose value network may have `value_bytes`.
+pub fn reserve(requested: Option<u32>, value_bytes: usize) -> usize {
+    match per_axis_for(requested, value_bytes) {
+        0 => 0,
+        n => nif_core::weights::bricks_bytes(n),
+    }
+}
+
+/// The brick coordinates `(i, j, k)` of a normalised point (clamped into the cube), as
+/// [`LipschitzBricks::brick_of`] finds them.
+fn cell_of(p: [f32; 3], n: u32) -> [usize; 3] {
+    let nf = n as f32;
+    p.map(|x| ((x + 1.0) * (0.5 * nf)).floor().clamp(0.0, nf - 1.0) as usize)
+}
+
+/// Raises the data slope of every brick in the box between the bricks of `a` and `b` to `slope`.
+fn touch(data: &mut [f32], n: u32, a: [f32; 3], b: [f32; 3], slope: f32) {
+    let (ca, cb) = (cell_of(a, n), cell_of(b, n));
+    let n = n as usize;
+    for k in ca[2].min(cb[2])..=ca[2].max(cb[2]) {
+        for j in ca[1].min(cb[1])..=ca[1].max(cb[1]) {
+            for i in ca[0].min(cb[0])..=ca[0].max(cb[0]) {
+                let d = &mut data[i + n * (j + n * k)];
+                *d = d.max(slope);
+            }
+        }
+    }
+}
+
+/// The slope between samples `a` and `b` (normalised units); `None` for coincident points.
+fn pair_slope(prep: &Prepared, a: usize, b: usize) -> Option<f32> {
+    let (pa, pb) = (Vec3::from(prep.points[a]), Vec3::from(prep.points[b]));
+    let len = pa.distance(pb);
+    (len > 0.0).then(|| (prep.values[a] - prep.values[b]).abs() / len)
+}
+
+/// The data's largest slope per brick (module docs): the pairs of a complete grid (`ds.grid`
+/// with no cells in `prep`), of `prep`'s cells, or of each point's nearest neighbours.
+pub fn data_slopes(ds: &Dataset, prep: &Prepared, per_axis: u32) -> Vec<f32> {
+    let n = per_axis;
+    let mut data = vec![0.0f32; (n as usize).pow(3)];
+    let mut visit = |a: usize, b: usize| {
+        if let Some(s) = pair_slope(prep, a, b) {
+            touch(&mut data, n, prep.points[a], prep.points[b], s);
+        }
+    };
+    match (&prep.cells, &ds.grid) {
+        (Some(cells), _) => {
+            for [a, b] in unique_edges(cells) {
+                visit(a as usize, b as usize);
+            }
+        }
+        (None, Some(g)) if prep.complete_grid => {
+            let [nx, ny, nz] = g.dims;
+            let stride = [1, nx, nx * ny];
+            for (axis, &step) in stride.iter().enumerate() {
+                if g.dims[axis] < 2 {
+                    continue;
+                }
+                for k in 0..nz - usize::from(axis == 2) {
+                    for j in 0..ny - usize::from(axis == 1) {
+                        for i in 0..nx - usize::from(axis == 0) {
+                            let p = i + nx * (j + ny * k);
+                            visit(p, p + step);
+                        }
+                    }
+                }
+            }
+        }
+        _ => {
+            let tree = RTree::bulk_load(
+                prep.points
+                    .iter()
+                    .enumerate()
+                    .map(|(i, &p)| GeomWithData::new(p, i))
+                    .collect(),
+            );
+            for (i, p) in prep.points.iter().enumerate() {
+                tree.nearest_neighbor_iter(*p)
+                    .filter(|o| o.data != i && *o.geom() != *p)
+                    .take(CLOUD_NEIGHBOURS)
+                    .for_each(|o| visit(i, o.data));
+            }
+        }
+    }
+    data
+}
+
+/// Each brick's largest sampled network gradient norm and whether the brick lies wholly outside
+/// the domain (module docs), with `samples` quasi-random points per brick.
+pub fn network_slopes(scene: &Scene, per_axis: u32, samples: usize) -> Vec<(f32, bool)> {
+    let n = per_axis as usize;
+    let side = 2.0 / per_axis as f32;
+    let half_diagonal = 0.5 * side * 3f32.sqrt();
+    let kappa = scene.default_kappa();
+    let h = GRADIENT_STEP;
+    (0..n * n * n)
+        .into_par_iter()
+        .map_init(
+            || (QueryScratch::new(scene), Vec::new(), Vec::new()),
+            |(scratch, pts, out), b| {
+                let lo = Vec3::new((b % n) as f32, ((b / n) % n) as f32, (b / (n * n)) as f32)
+                    * side
+                    - Vec3::ONE;
+                // Wholly outside when each of its 2³ sub-cubes is farther from the domain than
+                // the sub-cube's half diagonal: tighter than one test at the centre, which
+                // keeps the bricks along a box domain's faces inside.
+                let outside = (0..8).all(|c| {
+                    let corner = Vec3::new((c & 1) as f32, ((c >> 1) & 1) as f32, (c >> 2) as f32);
+                    let centre = lo + (corner + Vec3::splat(0.5)) * (0.5 * side);
+                    kappa * scene.sdf_at(centre) > 0.5 * half_diagonal
+                });
+                pts.clear();
+                for s in 0..samples {
+                    let p = lo + (halton(s) + Vec3::ONE) * (0.5 * side);
+                    for e in [Vec3::X, Vec3::Y, Vec3::Z] {
+                        pts.push((p + e * h).to_array());
+                        pts.push((p - e * h).to_array());
+                    }
+                }
+                out.resize(pts.len(), 0.0);
+                scene.values(pts, out, scratch);
+                let slope = out
+                    .chunks_exact(6)
+                    .map(|v| Vec3::new(v[0] - v[1], v[2] - v[3], v[4] - v[5]).length() / (2.0 * h))
+                    .filter(|g| g.is_finite())
+                    .fold(0.0f32, f32::max);
+                (slope, outside)
+            },
+        )
+        .collect()
+}
+
+/// The bricks of `scene` (its value network trained on `prep`, the prepared `ds`), as the `.nif`
+/// file will store them ([`stored_bricks`]: rounded up to their codes), and what was measured.
+pub fn measure(
+    ds: &Dataset,
+    prep: &Prepared,
+    scene: &Scene,
+    opts: BrickOptions,
+) -> Result<(LipschitzBricks, BrickReport)> {
+    if !(opts.safety.is_finite() && opts.safety >= 1.0) {
+        return Err(Error::BadInput(format!(
+            "Lipschitz brick safety factor {} must be ≥ 1",
+            opts.safety
+        )));
+    }
+    let n = opts.per_axis;
+    if !(MIN_PER_AXIS..=MAX_PER_AXIS).contains(&n) {
+        return Err(Error::BadInput(format!(
+            "--lipschitz-bricks {n}: bricks per axis must lie in {MIN_PER_AXIS}..={MAX_PER_AXIS} \
+             (0 stores none)"
+        )));
+    }
+    let data = data_slopes(ds, prep, n);
+    let net = network_slopes(scene, n, opts.samples);
+    let global = scene.lipschitz;
+    let mut report = BrickReport {
+        per_axis: n,
+        global,
+        queries: net.len() * opts.samples * 6,
+        ..BrickReport::default()
+    };
+    let bounds: Vec<f32> = data
+        .iter()
+        .zip(&net)
+        .map(|(&d, &(g, outside))| {
+            let measured = if d > 0.0 || outside { d } else { global };
+            report.empty += usize::from(d == 0.0);
+            report.outside += usize::from(outside);
+            report.network_larger += usize::from(g > d);
+            opts.safety * measured.max(g)
+        })
+        .collect();
+    let bricks = LipschitzBricks::new(n, bounds).map_err(|e| {
+        Error::BadInput(format!(
+            "the measured Lipschitz bricks are unusable (a non-finite slope?): {e}"
+        ))
+    })?;
+    let bricks = stored_bricks(&bricks)
+        .map_err(|e| Error::BadInput(format!("cannot store the Lipschitz bricks: {e}")))?;
+    let mut inside: Vec<f32> = bricks
+        .bounds()
+        .iter()
+        .zip(&net)
+        .filter(|(_, (_, outside))| !outside)
+        .map(|(b, _)| *b)
+        .collect();
+    inside.sort_unstable_by(f32::total_cmp);
+    report.median_over_global = inside
+        .get(inside.len() / 2)
+        .map_or(0.0, |m| m / global.max(f32::MIN_POSITIVE));
+    report.max_bound = bricks.max_bound();
+    report.data = data;
+    report.outside_bricks = net.iter().map(|(_, o)| *o).collect();
+    report.network = net.into_iter().map(|(g, _)| g).collect();
+    Ok((bricks, report))
+}
+
+/// Measures `per_axis`³ bricks for `scene` and stores them in it (0: none, and `None`).
+pub fn attach(
+    ds: &Dataset,
+    prep: &Prepared,
+    scene: &mut Scene,
+    per_axis: u32,
+) -> Result<Option<BrickReport>> {
+    if per_axis == 0 {
+        scene.bricks = None;
+        return Ok(None);
+    }
+    let (bricks, report) = measure(ds, prep, scene, BrickOptions::new(per_axis))?;
+    scene.bricks = Some(bricks);
+    Ok(Some(report))
+}
+
+/// A proxy of the queries the bricks save, before a renderer uses them: at `n` quasi-random
+/// points of the unit ball inside the domain, the adaptive step without bricks
+/// `max(δ, |r|/L)` and with them `max(δ, |r|/L, min(|r|/reach, side))` (r = f − iso); the
+/// ratio `E[1/step with] / E[1/step without]` is roughly the ratio of marching queries of
+/// inside samples (1 without bricks; lower is better).
+pub fn query_ratio_proxy(scene: &Scene, n: usize) -> f64 {
+    let Some(b) = &scene.bricks else {
+        return 1.0;
+    };
+    let pts: Vec<[f32; 3]> = (0..n * 2)
+        .map(halton)
+        .filter(|p| p.length_squared() <= 1.0)
+        .take(n)
+        .map(|p| p.to_array())
+        .collect();
+    let mut scratch = QueryScratch::new(scene);
+    let (mut sdf, mut val) = (vec![0.0; pts.len()], vec![0.0; pts.len()]);
+    scene.sdfs(&pts, &mut sdf, &mut scratch);
+    scene.values(&pts, &mut val, &mut scratch);
+    let (delta, l, iso) = (scene.step_delta, scene.lipschitz, scene.iso_normalised());
+    let (mut with, mut without) = (0.0f64, 0.0f64);
+    for ((p, s), v) in pts.iter().zip(&sdf).zip(&val) {
+        if *s > 0.0 {
+            continue;
+        }
+        let r = (v - iso).abs();
+        let global = delta.max(r / l);
+        let local = global.max((r / b.reach_at(Vec3::from(*p))).min(b.side()));
+        with += 1.0 / f64::from(local);
+        without += 1.0 / f64::from(global);
+    }
+    if without > 0.0 { with / without } else { 1.0 }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::compress::{CompressOptions, Quiet, compress_dataset, tangle_grid};
+    use crate::preprocess::{PrepareOptions, prepare};
+    use nif_core::weights::NifFile;
+
+    fn opts(bricks: Option<u32>) -> CompressOptions {
+        CompressOptions {
+            ratio: 20.0,
+            steps: Some(400),
+            threads: 1,
+            fourier: Some(4),
+            lipschitz_bricks: bricks,
+            output: std::env::temp_dir().join("nif-bricks-test.nif"),
+            ..CompressOptions::default()
+        }
+    }
+
+    /// Every brick a data pair's segment passes through: sampled densely along the segment.
+    fn bricks_on_segment(a: [f32; 3], b: [f32; 3], n: u32) -> Vec<usize> {
+        let nn = n as usize;
+        let mut out: Vec<usize> = (0..=64)
+            .map(|s| {
+                let p = Vec3::from(a).lerp(Vec3::from(b), s as f32 / 64.0);
+                let [i, j, k] = cell_of(p.to_array(), n);
+                i + nn * (j + nn * k)
+            })
+            .collect();
+        out.dedup();
+        out
+    }
+
+    /// The stored bound of every brick a data pair passes through is at least the pair's slope,
+    /// on a grid and on a mesh; and a compressed file carries the bricks and loads them back.
+    #[test]
+    fn stored_bounds_cover_the_data_and_load_back() {
+        let grid = tangle_grid(12);
+        let (file, summary) = compress_dataset(&grid, &opts(Some(6)), &mut Quiet).unwrap();
+        let bricks = file.scene.bricks.clone().expect("bricks");
+        assert_eq!(bricks.per_axis(), 6);
+        let report = summary.lipschitz_bricks.expect("a report");
+        assert_eq!(report.per_axis, 6);
+        let prep = prepare(&grid, &PrepareOptions::default()).unwrap();
+        let [nx, ny, _] = [12, 12, 12];
+        let mut pairs = 0;
+        for p in 0..prep.points.len() {
+            for q in [p + 1, p + nx, p + nx * ny] {
+                let neighbour = q < prep.points.len()
+                    && (q != p + 1 || (p + 1) % nx != 0)
+                    && (q != p + nx || (p / nx) % ny != ny - 1);
+                if !neighbour {
+                    continue;
+                }
+                let Some(s) = pair_slope(&prep, p, q) else {
+                    continue;
+                };
+                for b in bricks_on_segment(prep.points[p], prep.points[q], 6) {
+                    assert!(
+                        bricks.bounds()[b] >= s,
+                        "brick {b}: {} < {s}",
+                        bricks.bounds()[b]
+                    );
+                }
+                pairs += 1;
+            }
+        }
+        assert_eq!(pairs, 3 * 11 * 12 * 12);
+        // The global L is the largest pair slope; the bricks are tighter somewhere.
+        assert!(bricks.max_bound() >= file.scene.lipschitz);
+        let back =
+            NifFile::from_bytes(&file.to_bytes().unwrap(), std::path::Path::new("<m>")).unwrap();
+        assert_eq!(back.scene.bricks.as_ref(), Some(&bricks));
+
+        // A mesh: the grid's cells as hexahedra of a jittered lattice.
+        let mut mesh = tangle_grid(7);
+        mesh.grid = None;
+        for (i, p) in mesh.points.iter_mut().enumerate() {
+            p[0] += 0.02 * ((i * 7919) % 13) as f32 / 13.0;
+        }
+        mesh.cells = Some(crate::preprocess::grid_hexahedra([7, 7, 7]));
+        let prep = prepare(&mesh, &PrepareOptions::default()).unwrap();
+        let data = data_slopes(&mesh, &prep, 5);
+        for [a, b] in unique_edges(prep.cells.as_ref().unwrap()) {
+            let (a, b) = (a as usize, b as usize);
+            let s = pair_slope(&prep, a, b).unwrap();
+            for k in bricks_on_segment(prep.points[a], prep.points[b], 5) {
+                assert!(data[k] >= s, "mesh brick {k}: {} < {s}", data[k]);
+            }
+        }
+    }
+
+    /// The bound is at least the safety factor times the network's slope sampled at the same
+    /// points in every brick, and at least the slope sampled at 8 times as many other points
+    /// (central differences at another step) in 99 % of the bricks inside the domain: the
+    /// safety factor covers what sampling misses.
+    #[test]
+    fn stored_bounds_cover_the_network_sampled_densely() {
+        let grid = tangle_grid(16);
+        let (file, summary) = compress_dataset(&grid, &opts(Some(8)), &mut Quiet).unwrap();
+        let bricks = file.scene.bricks.as_ref().unwrap();
+        let report = summary.lipschitz_bricks.unwrap();
+        let n = 8usize;
+        let side = bricks.side();
+        let mut scratch = QueryScratch::new(&file.scene);
+        let samples = BrickOptions::new(8).samples;
+        let slope = |b: usize, count: usize, offset: usize, h: f32, scratch: &mut QueryScratch| {
+            let lo = Vec3::new((b % n) as f32, ((b / n) % n) as f32, (b / (n * n)) as f32) * side
+                - Vec3::ONE;
+            let mut pts = Vec::new();
+            for s in 0..count {
+                let p = lo + (halton(s + offset) + Vec3::ONE) * (0.5 * side);
+                for e in [Vec3::X, Vec3::Y, Vec3::Z] {
+                    pts.push((p + e * h).to_array());
+                    pts.push((p - e * h).to_array());
+                }
+            }
+            let mut out = vec![0.0; pts.len()];
+            file.scene.values(&pts, &mut out, scratch);
+            out.chunks_exact(6)
+                .map(|v| Vec3::new(v[0] - v[1], v[2] - v[3], v[4] - v[5]).length() / (2.0 * h))
+                .fold(0.0f32, f32::max)
+        };
+        let (mut inside, mut covered) = (0, 0);
+        for b in 0..n * n * n {
+            let bound = bricks.bounds()[b];
+            let same = slope(b, samples, 0, GRADIENT_STEP, &mut scratch);
+            assert!(
+                bound >= SAFETY * same,
+                "brick {b}: bound {bound} below {SAFETY} × {same}"
+            );
+            let brick_lo = Vec3::new((b % n) as f32, ((b / n) % n) as f32, (b / (n * n)) as f32);
+            let centre = (brick_lo + Vec3::splat(0.5)) * side - Vec3::ONE;
+            if file.scene.sdf_at(centre) > 0.0 && report.data[b] == 0.0 {
+                continue;
+            }
+            inside += 1;
+            let dense = slope(b, 8 * samples, 100_003, 3e-4, &mut scratch);
+            covered += usize::from(bound >= dense);
+        }
+        assert!(inside > 0);
+        assert!(
+            covered as f64 >= 0.99 * inside as f64,
+            "{covered} of {inside} bricks inside cover the dense sample"
+        );
+    }
+
+    /// `--lipschitz-bricks 0` stores none; the default stores a size that fits the byte cap.
+    #[test]
+    fn zero_stores_no_bricks_and_the_default_fits_the_cap() {
+        let grid = tangle_grid(10);
+        let (file, summary) = compress_dataset(&grid, &opts(Some(0)), &mut Quiet).unwrap();
+        assert_eq!(file.scene.bricks, None);
+        assert_eq!(summary.lipschitz_bricks, None);
+        let bytes = file.to_bytes().unwrap();
+        let back = NifFile::from_bytes(&bytes, std::path::Path::new("<m>")).unwrap();
+        assert_eq!(back.scene.bricks, None);
+        let (file, summary) = compress_dataset(&grid, &opts(None), &mut Quiet).unwrap();
+        let n = file.scene.bricks.as_ref().unwrap().per_axis();
+        assert_eq!(n, default_per_axis(summary.value_bytes));
+        assert!(n >= FEWEST_PER_AXIS);
+        assert_eq!(default_per_axis(2500), 8);
+        assert_eq!(default_per_axis(10_000), 16);
+        assert_eq!(default_per_axis(100), FEWEST_PER_AXIS);
+        assert!(
+            measure(
+                &grid,
+                &prepare(&grid, &PrepareOptions::default()).unwrap(),
+                &file.scene,
+                BrickOptions::new(65)
+            )
+            .is_err()
+        );
+    }
+
+    /// Bricks with no data inside the domain get the global L; bricks outside keep the
+    /// network's slope.
+    #[test]
+    fn empty_bricks_get_the_global_bound_unless_outside() {
+        // A grid in a sphere domain: the bricks between the box and the sphere hold no data.
+        let grid = tangle_grid(10);
+        let o = CompressOptions {
+            domain: crate::compress::DomainChoice::Sphere,
+            ..opts(Some(0))
+        };
+        let (file, _) = compress_dataset(&grid, &o, &mut Quiet).unwrap();
+        assert!(query_ratio_proxy(&file.scene, 1000) == 1.0);
+        let prep = prepare(&grid, &PrepareOptions::default()).unwrap();
+        let (bricks, report) = measure(&grid, &prep, &file.scene, BrickOptions::new(16)).unwrap();
+        assert!(
+            report.outside > 0 && report.empty > report.outside,
+            "{} outside, {} empty",
+            report.outside,
+            report.empty
+        );
+        let global = SAFETY * file.scene.lipschitz;
+        // One code step of the file's encoding.
+        let code = 2f32.powf(1.0 / 16.0) * 1.000_001;
+        let mut outside = 0;
+        for (i, b) in bricks.bounds().iter().enumerate() {
+            assert!(*b >= SAFETY * report.network[i], "brick {i}");
+            assert!(*b >= SAFETY * report.data[i], "brick {i}");
+            if report.data[i] == 0.0 && !report.outside_bricks[i] {
+                assert!(*b >= global, "empty brick {i} inside: {b} < {global}");
+            }
+            if report.outside_bricks[i] {
+                // Not the global L: the network's own slope (and the data's, if any).
+                let own = SAFETY * report.network[i].max(report.data[i]);
+                assert!(*b <= own * code, "outside brick {i}: {b} above {own}");
+                outside += 1;
+            }
+        }
+        assert_eq!(outside, report.outside);
+    }
+}

@@ -72,8 +72,8 @@ pub(crate) struct TrainArgs {
     /// Local Lipschitz bounds stored in the file: N³ bricks over the bounding cube, each with a
     /// bound on the value's slope (the data's and the trained network's, the larger times a
     /// safety factor of 2), one byte each; 0 stores none. Where a brick's bound is below the
-    /// global L, the adaptive step goes further. Default: 16, or 8 or 4 where 16³ bytes would be
-    /// more than half the value network's bytes. Most 64.
+    /// global L, the adaptive step goes further. Default: 32, or 16, 8 or 4 where 32³ (16³, 8³)
+    /// bytes would be more than half the value network's bytes. Most 64.
     #[arg(long, value_name = "N")]
     lipschitz_bricks: Option<u32>,
     /// Print nothing but errors (and the JSON with --json).
@@ -507,4 +507,131 @@ pub(crate) fn demo(a: &DemoArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use nif_core::{Camera, Scene};
+    use nif_render::stability::{measure, reference_frame};
+    use nif_render::{MarchMode, RenderSettings};
+    use nif_train::compress::{CompressOptions, Quiet, compress_dataset, tangle_grid};
+
+    /// A network compressed with its Lipschitz bricks renders with no more queries in the
+    /// adaptive modes and hits where the exhaustive δ/10 march of the same network does as well
+    /// as without the bricks (the global L of the data is no bound on the network either, so
+    /// neither is perfect: the bricks must not be worse).
+    #[test]
+    fn bricks_keep_the_hits_of_the_exhaustive_march() {
+        let opts = CompressOptions {
+            ratio: 15.0,
+            steps: Some(3000),
+            threads: 1,
+            lipschitz_bricks: Some(8),
+            output: std::env::temp_dir().join("nif-cli-bricks-test.nif"),
+            ..CompressOptions::default()
+        };
+        let (file, _) = compress_dataset(&tangle_grid(24), &opts, &mut Quiet).unwrap();
+        let local = file.scene;
+        assert_eq!(local.bricks.as_ref().map(|b| b.per_axis()), Some(8));
+        let global = Scene {
+            bricks: None,
+            ..local.clone()
+        };
+        let (mut pixels, mut ref_hits) = (0, 0);
+        let (mut q_local, mut q_global) = (0.0, 0.0);
+        for (az, el) in [(30.0, 20.0), (-110.0, -35.0), (200.0, 65.0), (75.0, 5.0)] {
+            let cam = Camera::orbit(az, el, 3.0, 64, 64);
+            let reference = reference_frame(&global, &cam).unwrap();
+            for mode in [MarchMode::Adaptive, MarchMode::Combined] {
+                let settings = RenderSettings::mode(mode);
+                let l = measure(&local, &global, &reference, &cam, &settings).unwrap();
+                let g = measure(&global, &global, &reference, &cam, &settings).unwrap();
+                assert!(
+                    l.missed + l.spurious <= g.missed + g.spurious + 2,
+                    "{mode:?} from ({az}, {el}): with bricks {l:?}, without {g:?}"
+                );
+                q_local += l.queries_per_pixel;
+                q_global += g.queries_per_pixel;
+                pixels += l.pixels;
+                ref_hits += l.reference_hits;
+            }
+        }
+        assert!(
+            ref_hits > pixels / 20,
+            "{ref_hits} reference hits: too few to compare"
+        );
+        assert!(
+            q_local <= q_global,
+            "{q_local} queries per pixel with bricks, {q_global} without"
+        );
+    }
+}
+
+/// Measurement for `bench/bricks.sh` (not a check): each `.nif` of `$NIF_BRICKS_FILES` (space
+/// separated) rendered in the adaptive modes with and without its bricks, against the
+/// exhaustive δ/10 march of its network, from `$NIF_BRICKS_CAMERAS` (default 4) cameras at
+/// 128²; one JSON line per file and mode.
+#[cfg(test)]
+mod measurement {
+    use nif_core::weights::NifFile;
+    use nif_core::{Camera, Scene};
+    use nif_render::stability::{Comparison, measure, reference_frame};
+    use nif_render::{MarchMode, RenderSettings};
+
+    #[test]
+    #[ignore = "a measurement for bench/bricks.sh: needs $NIF_BRICKS_FILES"]
+    fn bricks_against_the_exhaustive_march() {
+        let files = std::env::var("NIF_BRICKS_FILES").unwrap_or_default();
+        let cameras: usize = std::env::var("NIF_BRICKS_CAMERAS")
+            .ok()
+            .and_then(|c| c.parse().ok())
+            .unwrap_or(4);
+        for path in files.split_whitespace() {
+            let local = NifFile::read(std::path::Path::new(path)).unwrap().scene;
+            let global = Scene {
+                bricks: None,
+                ..local.clone()
+            };
+            let mut sums = vec![(Comparison::default(), Comparison::default()); 2];
+            for c in 0..cameras {
+                // Spread over the sphere: golden-angle azimuths, elevations from −60° to 60°.
+                let az = 137.507_77 * c as f32;
+                let el = -60.0 + 120.0 * (c as f32 + 0.5) / cameras as f32;
+                let cam = Camera::orbit(az, el, 3.0, 128, 128);
+                let reference = reference_frame(&global, &cam).unwrap();
+                for (i, mode) in [MarchMode::Adaptive, MarchMode::Combined]
+                    .iter()
+                    .enumerate()
+                {
+                    let settings = RenderSettings::mode(*mode);
+                    let l = measure(&local, &global, &reference, &cam, &settings).unwrap();
+                    let g = measure(&global, &global, &reference, &cam, &settings).unwrap();
+                    let (with, without) = &mut sums[i];
+                    for (sum, x) in [(with, l), (without, g)] {
+                        sum.pixels += x.pixels;
+                        sum.reference_hits += x.reference_hits;
+                        sum.missed += x.missed;
+                        sum.spurious += x.spurious;
+                        sum.depth_far += x.depth_far;
+                        sum.queries_per_pixel += x.queries_per_pixel / cameras as f64;
+                    }
+                }
+            }
+            for (mode, (l, g)) in ["adaptive", "combined"].iter().zip(&sums) {
+                println!(
+                    "{}",
+                    serde_json::json!({
+                        "file": path, "mode": mode, "reference_hits": l.reference_hits,
+                        "pixels": l.pixels,
+                        "with_bricks": {"missed": l.missed, "spurious": l.spurious,
+                                        "depth_far": l.depth_far,
+                                        "queries_per_pixel": l.queries_per_pixel},
+                        "without": {"missed": g.missed, "spurious": g.spurious,
+                                    "depth_far": g.depth_far,
+                                    "queries_per_pixel": g.queries_per_pixel},
+                    })
+                );
+            }
+        }
+    }
 }

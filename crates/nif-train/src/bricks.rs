@@ -43,11 +43,14 @@ use crate::{Dataset, Error, Result};
 /// Lipschitz bounds (step 8, item 1)"): 2 covers 99 % of the bricks on every dataset measured.
 pub const SAFETY: f32 = 2.0;
 
-/// The default bricks per axis of `compress` (`--lipschitz-bricks`), before [`default_per_axis`]'s
-/// byte cap.
-pub const DEFAULT_PER_AXIS: u32 = 16;
+/// The most bricks per axis `compress` stores by default (`--lipschitz-bricks`), before
+/// [`default_per_axis`]'s byte cap: 32³ saved the most queries of the sizes measured (8³, 16³,
+/// 32³; BENCHMARKS.md "Local Lipschitz bounds (step 8, item 1)").
+pub const DEFAULT_PER_AXIS: u32 = 32;
 
-/// The largest share of the value network's bytes the bricks may add by default.
+/// The largest share of the value network's bytes the bricks may add by default: the queries
+/// saved grow slowly with the bricks (hydrogen at γ 50: −13 % at 16³, −18 % at 32³, eight times
+/// the bytes), so a file grows by at most half its network.
 pub const DEFAULT_BYTES_SHARE: f64 = 0.5;
 
 /// The smallest number of bricks per axis worth storing: fewer, and a brick is a third of the
@@ -125,7 +128,8 @@ pub struct BrickReport {
 
 /// The bricks per axis `compress` stores by default for a value network of `value_bytes`: the
 /// most of [`DEFAULT_PER_AXIS`], [`DEFAULT_PER_AXIS`]/2, … whose codes are at most
-/// [`DEFAULT_BYTES_SHARE`] of the network, but never fewer than [`FEWEST_PER_AXIS`].
+/// [`DEFAULT_BYTES_SHARE`] of the network, but never fewer than [`FEWEST_PER_AXIS`] (a demo
+/// network of 2.5 KB gets 8³, hydrogen at γ 50 (20 KB) 16³, a 166 KB network 32³).
 pub fn default_per_axis(value_bytes: usize) -> u32 {
     let mut n = DEFAULT_PER_AXIS;
     while n > FEWEST_PER_AXIS && (n as f64).powi(3) > DEFAULT_BYTES_SHARE * value_bytes as f64 {
@@ -552,6 +556,8 @@ mod tests {
         assert!(n >= FEWEST_PER_AXIS);
         assert_eq!(default_per_axis(2500), 8);
         assert_eq!(default_per_axis(10_000), 16);
+        assert_eq!(default_per_axis(166_000), 32);
+        assert_eq!(default_per_axis(10_000_000), DEFAULT_PER_AXIS);
         assert_eq!(default_per_axis(100), FEWEST_PER_AXIS);
         assert!(
             measure(

@@ -100,6 +100,8 @@ print("| scene | bricks | bytes added (file) | " + " | ".join(f"{m} q/px (vs non
 print("|---|---|---|" + "---|" * len(cols) + "---|---|---|---|")
 for jl in sorted(glob.glob(os.path.join(out, "*.jsonl"))):
     name = os.path.basename(jl)[:-6]
+    if name == "exhaustive":
+        continue
     rows = {str(json.loads(l)["per_axis"]): json.loads(l) for l in open(jl)}
     base = queries(os.path.join(out, f"{name}-eval-0.json"))
     b = base.get("baseline")

@@ -71,7 +71,7 @@ pub(crate) struct TrainArgs {
     time: Option<f64>,
     /// Local Lipschitz bounds stored in the file: N³ bricks over the bounding cube, each with a
     /// bound on the value's slope (the data's and the trained network's, the larger times a
-    /// safety factor of 2), one byte each; 0 stores none. Where a brick's bound is below the
+    /// safety factor of 2.5), one byte each; 0 stores none. Where a brick's bound is below the
     /// global L, the adaptive step goes further. Default: 32, or 16, 8 or 4 where 32³ (16³, 8³)
     /// bytes would be more than half the value network's bytes. Most 64.
     #[arg(long, value_name = "N")]

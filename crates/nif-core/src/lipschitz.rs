@@ -37,7 +37,7 @@ pub fn halton(i: usize) -> Vec3 {
 
 /// Up to `n` quasi-random points of the unit ball inside the scene's domain (all points of the
 /// ball if none is inside).
-fn domain_samples(scene: &Scene, n: usize) -> Vec<[f32; 3]> {
+pub fn domain_samples(scene: &Scene, n: usize) -> Vec<[f32; 3]> {
     let ball: Vec<[f32; 3]> = (0..n * 2)
         .map(halton)
         .filter(|p| p.length_squared() <= 1.0)

@@ -1688,18 +1688,27 @@ mod tests {
         safetensors::serialize(views, Some(meta)).unwrap()
     }
 
+    /// The file `bytes` with its tensors and metadata document edited.
+    fn edited_bytes(
+        bytes: &[u8],
+        edit_tensors: impl FnOnce(&mut Vec<RawTensor>),
+        edit_doc: impl FnOnce(&mut serde_json::Value),
+    ) -> Vec<u8> {
+        let (mut tensors, mut meta) = explode(bytes);
+        edit_tensors(&mut tensors);
+        let mut doc: serde_json::Value = serde_json::from_str(&meta[METADATA_KEY]).unwrap();
+        edit_doc(&mut doc);
+        meta.insert(METADATA_KEY.into(), doc.to_string());
+        assemble(&tensors, meta)
+    }
+
     /// A good neural file with its tensors and metadata document edited.
     fn edited(
         edit_tensors: impl FnOnce(&mut Vec<RawTensor>),
         edit_doc: impl FnOnce(&mut serde_json::Value),
     ) -> Vec<u8> {
         let bytes = neural_file(Precision::F32).to_bytes().unwrap();
-        let (mut tensors, mut meta) = explode(&bytes);
-        edit_tensors(&mut tensors);
-        let mut doc: serde_json::Value = serde_json::from_str(&meta[METADATA_KEY]).unwrap();
-        edit_doc(&mut doc);
-        meta.insert(METADATA_KEY.into(), doc.to_string());
-        assemble(&tensors, meta)
+        edited_bytes(&bytes, edit_tensors, edit_doc)
     }
 
     fn tensor_mut<'a>(tensors: &'a mut [RawTensor], name: &str) -> &'a mut RawTensor {
@@ -2462,12 +2471,7 @@ mod tests {
         edit_doc: impl FnOnce(&mut serde_json::Value),
     ) -> Vec<u8> {
         let bytes = quantised_file(3, 8).to_bytes().unwrap();
-        let (mut tensors, mut meta) = explode(&bytes);
-        edit_tensors(&mut tensors);
-        let mut doc: serde_json::Value = serde_json::from_str(&meta[METADATA_KEY]).unwrap();
-        edit_doc(&mut doc);
-        meta.insert(METADATA_KEY.into(), doc.to_string());
-        assemble(&tensors, meta)
+        edited_bytes(&bytes, edit_tensors, edit_doc)
     }
 
     #[test]
@@ -2741,12 +2745,7 @@ mod tests {
         edit_doc: impl FnOnce(&mut serde_json::Value),
     ) -> Vec<u8> {
         let bytes = bricks_file(4).to_bytes().unwrap();
-        let (mut tensors, mut meta) = explode(&bytes);
-        edit_tensors(&mut tensors);
-        let mut doc: serde_json::Value = serde_json::from_str(&meta[METADATA_KEY]).unwrap();
-        edit_doc(&mut doc);
-        meta.insert(METADATA_KEY.into(), doc.to_string());
-        assemble(&tensors, meta)
+        edited_bytes(&bytes, edit_tensors, edit_doc)
     }
 
     #[test]

@@ -25,7 +25,7 @@
 
 use glam::Vec3;
 use nif_core::bricks::{MAX_PER_AXIS, MIN_PER_AXIS};
-use nif_core::lipschitz::halton;
+use nif_core::lipschitz::{domain_samples, halton};
 use nif_core::weights::stored_bricks;
 use nif_core::{LipschitzBricks, QueryScratch, Scene};
 use rayon::prelude::*;
@@ -38,10 +38,11 @@ use crate::{Dataset, Error, Result};
 
 /// The factor on each brick's measured slope. The sampled network slope is a lower estimate:
 /// sampling 8 times as many other points per brick ([`SAMPLES_PER_BRICK`] → 2048) raised the
-/// sampled slope of a brick inside the domain by at most 1.27× (tangle), 1.54× (disk_out_ref) and
-/// 2.10× (hydrogen) at the 99th percentile of bricks, 2.8× at most (BENCHMARKS.md "Local
-/// Lipschitz bounds (step 8, item 1)"): 2 covers 99 % of the bricks on every dataset measured.
-pub const SAFETY: f32 = 2.0;
+/// sampled slope of the bricks inside the domain by up to 1.4× (tangle), 1.9× (disk_out_ref),
+/// 1.8× (neghip) and 2.5× (hydrogen) at their 99th percentile, 3.4× at most (BENCHMARKS.md
+/// "Local Lipschitz bounds (step 8, item 1)"): 2.5 covers the 99th percentile on every dataset
+/// measured.
+pub const SAFETY: f32 = 2.5;
 
 /// The most bricks per axis `compress` stores by default (`--lipschitz-bricks`), before
 /// [`default_per_axis`]'s byte cap: 32³ saved the most queries of the sizes measured (8³, 16³,
@@ -368,14 +369,10 @@ pub fn query_ratio_proxy(scene: &Scene, n: usize) -> f64 {
     let Some(b) = &scene.bricks else {
         return 1.0;
     };
-    let pts: Vec<[f32; 3]> = (0..n * 2)
-        .map(halton)
-        .filter(|p| p.length_squared() <= 1.0)
-        .take(n)
-        .map(|p| p.to_array())
-        .collect();
+    let pts = domain_samples(scene, n);
     let mut scratch = QueryScratch::new(scene);
     let (mut sdf, mut val) = (vec![0.0; pts.len()], vec![0.0; pts.len()]);
+    // `domain_samples` falls back to the whole ball when no point is inside: skip those.
     scene.sdfs(&pts, &mut sdf, &mut scratch);
     scene.values(&pts, &mut val, &mut scratch);
     let (delta, l, iso) = (scene.step_delta, scene.lipschitz, scene.iso_normalised());

@@ -2584,13 +2584,20 @@ mod tests {
 
     #[test]
     fn quantised_files_never_panic_when_corrupted() {
+        loads_without_panic(&quantised_file(3, 8).to_bytes().unwrap(), 5, 1);
+    }
+
+    /// `good` with 1 to `most_flips` random bytes changed, 2000 times, returns from loading (Ok
+    /// or Err), and every 7th truncation is refused.
+    fn loads_without_panic(good: &[u8], seed: u64, most_flips: usize) {
         use rand::{Rng, SeedableRng};
-        let good = quantised_file(3, 8).to_bytes().unwrap();
-        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(5);
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
         for _ in 0..2000 {
-            let mut bytes = good.clone();
-            let i = rng.random_range(0..bytes.len());
-            bytes[i] = rng.random();
+            let mut bytes = good.to_vec();
+            for _ in 0..rng.random_range(1..=most_flips) {
+                let i = rng.random_range(0..bytes.len());
+                bytes[i] = rng.random();
+            }
             let _ = NifFile::from_bytes(&bytes, mem());
         }
         for cut in (0..good.len()).step_by(7) {
@@ -2836,22 +2843,6 @@ mod tests {
 
     #[test]
     fn files_with_bricks_never_panic_when_corrupted() {
-        use rand::{Rng, SeedableRng};
-        let good = bricks_file(4).to_bytes().unwrap();
-        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(12);
-        for _ in 0..2000 {
-            let mut bytes = good.clone();
-            for _ in 0..rng.random_range(1..4) {
-                let i = rng.random_range(0..bytes.len());
-                bytes[i] = rng.random();
-            }
-            let _ = NifFile::from_bytes(&bytes, mem());
-        }
-        for cut in (0..good.len()).step_by(7) {
-            assert!(
-                NifFile::from_bytes(&good[..cut], mem()).is_err(),
-                "cut {cut}"
-            );
-        }
+        loads_without_panic(&bricks_file(4).to_bytes().unwrap(), 12, 3);
     }
 }

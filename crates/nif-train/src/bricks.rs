@@ -482,6 +482,43 @@ mod tests {
         }
     }
 
+    /// A point cloud's pairs are each point's nearest neighbours, as for the global L.
+    #[test]
+    fn cloud_pairs_cover_their_bricks() {
+        let mut ds = Dataset::default();
+        for i in 0..400 {
+            let p = halton(i) * 0.9;
+            ds.points.push(p.to_array());
+            ds.values.push((3.0 * p.x).sin() + p.y * p.z);
+        }
+        let prep = prepare(&ds, &PrepareOptions::default()).unwrap();
+        assert!(prep.cells.is_none() && !prep.complete_grid);
+        let data = data_slopes(&ds, &prep, 6);
+        let mut global = 0.0f32;
+        for (i, p) in prep.points.iter().enumerate() {
+            let mut near: Vec<(f32, usize)> = (0..prep.points.len())
+                .filter(|&j| j != i)
+                .map(|j| (Vec3::from(*p).distance(Vec3::from(prep.points[j])), j))
+                .collect();
+            near.sort_by(|a, b| a.0.total_cmp(&b.0));
+            for &(_, j) in &near[..CLOUD_NEIGHBOURS] {
+                let s = pair_slope(&prep, i, j).unwrap();
+                global = global.max(s);
+                for b in bricks_on_segment(*p, prep.points[j], 6) {
+                    assert!(data[b] >= s, "brick {b}: {} < {s}", data[b]);
+                }
+            }
+        }
+        // The same pairs as the global L (measured in world units there).
+        let top = data.iter().copied().fold(0.0f32, f32::max);
+        assert!((top - global).abs() <= 1e-4 * global, "{top} vs {global}");
+        assert!(
+            (top - prep.lipschitz).abs() <= 1e-3 * prep.lipschitz,
+            "{top} vs {}",
+            prep.lipschitz
+        );
+    }
+
     /// The bound is at least the safety factor times the network's slope sampled at the same
     /// points in every brick, and at least the slope sampled at 8 times as many other points
     /// (central differences at another step) in 99 % of the bricks inside the domain: the

@@ -83,13 +83,20 @@ fn ray_missed() -> RayState {
 }
 
 // `MarchParams::inside_step` at sample point `p`, with the local bound the generated
-// `brick_relative` / `brick_side` give (`LocalBound::of`; a brick side of 0: none), which
-// replaces the global one.
+// `brick_relative` / `brick_side` give (`LocalBound::of`; a brick side of 0: none).
 fn inside_step(r: f32, p: vec3<f32>) -> f32 {
     let delta = P.delta;
     let lipschitz = P.lipschitz;
     if P.adaptive == 0u {
         return delta;
+    }
+    var global: f32;
+    if lipschitz > 0.0 {
+        global = max(delta, abs(r) / lipschitz);
+    } else if r != 0.0 {
+        global = inf();
+    } else {
+        global = delta;
     }
     let side = brick_side();
     if side > 0.0 {
@@ -98,15 +105,9 @@ fn inside_step(r: f32, p: vec3<f32>) -> f32 {
         if l > 0.0 {
             step = min(abs(r) / l, side);
         }
-        return max(delta, step);
+        return max(global, step);
     }
-    if lipschitz > 0.0 {
-        return max(delta, abs(r) / lipschitz);
-    } else if r != 0.0 {
-        return inf();
-    } else {
-        return delta;
-    }
+    return global;
 }
 
 // `MarchParams::refine_iterations` of this pass (`MarchParams::for_pass`): `P.refine` is 0

@@ -95,13 +95,20 @@ __device__ __forceinline__ RayState ray_missed() {
 }
 
 // `MarchParams::inside_step` at sample point `p`, with the local bound the generated
-// `brick_relative` / `brick_side` give (`LocalBound::of`; a brick side of 0: none), which
-// replaces the global one.
+// `brick_relative` / `brick_side` give (`LocalBound::of`; a brick side of 0: none).
 __device__ __forceinline__ float inside_step(const Params& P, float r, float3 p) {
     const float delta = P.delta;
     const float lipschitz = P.lipschitz;
     if (P.adaptive == 0u) {
         return delta;
+    }
+    float global;
+    if (lipschitz > 0.0f) {
+        global = fmaxf(delta, fabsf(r) / lipschitz);
+    } else if (r != 0.0f) {
+        global = inf();
+    } else {
+        global = delta;
     }
     const float side = brick_side();
     if (side > 0.0f) {
@@ -110,15 +117,9 @@ __device__ __forceinline__ float inside_step(const Params& P, float r, float3 p)
         if (l > 0.0f) {
             step = fminf(fabsf(r) / l, side);
         }
-        return fmaxf(delta, step);
+        return fmaxf(global, step);
     }
-    if (lipschitz > 0.0f) {
-        return fmaxf(delta, fabsf(r) / lipschitz);
-    } else if (r != 0.0f) {
-        return inf();
-    } else {
-        return delta;
-    }
+    return global;
 }
 
 // `MarchParams::refine_iterations` of this pass (`MarchParams::for_pass`): `P.refine` is 0

@@ -39,6 +39,15 @@ pub(super) fn read_npy(
     let got = read_up_to(&mut reader, &mut preamble).map_err(|e| parse(e.to_string()))?;
     let data_start = data_offset(&preamble[..got])
         .ok_or_else(|| parse("not a readable .npy file: no NumPy header (\\x93NUMPY)".into()))?;
+    // npyz allocates the header's declared length before reading it (found by the fuzzer: a
+    // 180-byte file declaring a 662 MB header), so the length is checked against the file first.
+    if data_start > total {
+        return Err(parse(format!(
+            "the NumPy header declares {} header bytes but the file holds {total}: truncated, or \
+             a damaged header",
+            data_start - if preamble[6] == 1 { 10 } else { 12 }
+        )));
+    }
     // npyz multiplies the header's dimensions unchecked: with overflow checks on, a damaged
     // shape panics there. That panic is turned into the parse error it is.
     let npy = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {

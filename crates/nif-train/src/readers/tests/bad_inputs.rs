@@ -937,3 +937,16 @@ fn npy_points_spanning_too_many_scales_for_f32_are_refused() {
         &["read ok", "prepare error", "too wide a range of scales"],
     );
 }
+
+#[test]
+fn npy_headers_longer_than_the_file_are_refused_before_npyz_allocates_them() {
+    // Version 3, a header length field of 662,372,470 bytes in a 180-byte file: npyz allocated
+    // the declared length first (the fuzzer's malloc limit stopped it).
+    let bytes = regression("npy", "oom-2a2f6374cc020890cde326309c074fac5bd4ce10");
+    expect(
+        "npy",
+        "header longer than the file",
+        &dataset_trail("x.npy", &bytes, &ReadOptions::default()),
+        &["read error", "declares 662372470 header bytes", "holds 180"],
+    );
+}

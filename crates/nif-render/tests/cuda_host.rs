@@ -263,6 +263,7 @@ fn scenes() -> Vec<(&'static str, Scene)> {
         "value_net_in_the_cube",
         "fourier_value_net_in_a_neural_octahedron",
         "analytic",
+        "local_lipschitz_bricks",
     ]
     .into_iter()
     .flat_map(parity::cases)

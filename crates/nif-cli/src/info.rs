@@ -33,6 +33,10 @@ pub(crate) fn run(a: &InfoArgs) -> Result<()> {
             "iso": s.iso,
             "lipschitz": s.lipschitz,
             "step_delta": s.step_delta,
+            "lipschitz_bricks": s.bricks.as_ref().map(|b| serde_json::json!({
+                "per_axis": b.per_axis(),
+                "max_bound": b.max_bound(),
+            })),
             "provenance": file.meta.provenance,
             "training": file.meta.training,
             "metrics": file.meta.metrics,
@@ -73,6 +77,19 @@ pub(crate) fn run(a: &InfoArgs) -> Result<()> {
         "isovalue {} · L = {} · δ = {} (normalised units)",
         s.iso, s.lipschitz, s.step_delta
     );
+    if let Some(b) = &s.bricks {
+        // How much the bricks can lengthen a step: the flattest and the steepest brick against L.
+        let bounds = b.bounds();
+        let min = bounds.iter().copied().fold(f32::INFINITY, f32::min);
+        println!(
+            "local Lipschitz bricks: {n}³ (about {} bytes), bounds {min} … {} (L × {:.2} … {:.2})",
+            nif_core::weights::bricks_bytes(b.per_axis()),
+            b.max_bound(),
+            min / s.lipschitz.max(f32::MIN_POSITIVE),
+            b.max_bound() / s.lipschitz.max(f32::MIN_POSITIVE),
+            n = b.per_axis(),
+        );
+    }
     println!("precision: {:?}", file.meta.precision);
     if let Some(q) = &file.meta.quantisation {
         println!(

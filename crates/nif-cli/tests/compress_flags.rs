@@ -42,6 +42,20 @@ fn bits_store_quantised_weights_that_load_and_render() {
         "{}",
         text(&o)
     );
+    // The file carries its local Lipschitz bricks (on by default), and `info` shows them.
+    assert!(
+        text(&o).contains("local Lipschitz bricks: ") && text(&o).contains("³ (about "),
+        "{}",
+        text(&o)
+    );
+    let o = nif(d, &["info", "h.nif", "--json"]);
+    let v: Value = serde_json::from_str(&text(&o)).unwrap_or_default();
+    assert!(
+        v["lipschitz_bricks"]["per_axis"]
+            .as_u64()
+            .is_some_and(|n| n > 0),
+        "{v}"
+    );
     // The renderer reads it like any other file.
     let o = nif(
         d,

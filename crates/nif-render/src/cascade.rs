@@ -163,8 +163,9 @@ impl LodCascade {
 
     /// Whether the cascade gives up after its coarsest pass, whose rays (row-major, one per
     /// pixel, marched from the sphere entry) are `coarse`: when the finer passes would cost, at
-    /// the rates their hand-downs predict (the module docs), at least what the last pass costs
-    /// at pass 0's rate. Marching queries only (shading is the same either way).
+    /// the rates their hand-downs predict (the module docs), at least [`FALL_BACK_RATIO`] of
+    /// what the last pass costs at pass 0's rate. Marching queries only (shading is the same
+    /// either way).
     pub fn falls_back(&self, coarse: &[RayState], params: &MarchParams) -> bool {
         self.predicted_ratio(coarse, params)
             .is_some_and(|r| r >= FALL_BACK_RATIO)

@@ -12,7 +12,10 @@
 //!
 //! The header's shape is checked against the bytes that follow it before anything is read, so a
 //! damaged header cannot make the reader allocate (or loop) for data the file does not hold; the
-//! values are decoded straight into `f32`, one element at a time, into a vector sized once.
+//! values are decoded straight into `f32`, one element at a time, into a vector sized once. The
+//! header itself is checked before npyz sees it: its declared length against the file, at most
+//! 10,000 bytes (NumPy's own limit), brackets nested at most 8 deep (npyz's dict grammar
+//! backtracks exponentially on deep nesting).
 
 use std::io::Read;
 
@@ -48,10 +51,38 @@ pub(super) fn read_npy(
             data_start - if preamble[6] == 1 { 10 } else { 12 }
         )));
     }
+    // The header is a Python dict literal that npyz parses with a backtracking grammar
+    // (py_literal): found by the fuzzer, a header of 120 unclosed `{` held `compress` for
+    // minutes. NumPy's own reader refuses headers over 10,000 bytes for the same reason; nif
+    // refuses those and any nesting deeper than a plain or structured array's header needs.
+    let header_len = data_start as usize - got.min(data_start as usize);
+    if header_len > MAX_HEADER_BYTES {
+        return Err(parse(format!(
+            "the NumPy header is {header_len} bytes; a NumPy header is at most \
+             {MAX_HEADER_BYTES} (as numpy.load allows)"
+        )));
+    }
+    let mut header = vec![0u8; header_len];
+    let read = read_up_to(&mut reader, &mut header).map_err(|e| parse(e.to_string()))?;
+    header.truncate(read);
+    // The header text starts after the length field: inside the preamble for version 1.
+    let start = if preamble[6] == 1 { 10 } else { 12 };
+    let text: Vec<u8> = preamble[start.min(got)..got]
+        .iter()
+        .chain(&header)
+        .copied()
+        .collect();
+    let depth = nesting_depth(&text);
+    if depth > MAX_HEADER_NESTING {
+        return Err(parse(format!(
+            "the NumPy header nests brackets {depth} deep (a NumPy header needs at most \
+             {MAX_HEADER_NESTING}): a damaged header"
+        )));
+    }
     // npyz multiplies the header's dimensions unchecked: with overflow checks on, a damaged
     // shape panics there. That panic is turned into the parse error it is.
     let npy = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        NpyFile::new((&preamble[..got]).chain(reader))
+        NpyFile::new((&preamble[..got]).chain(&header[..]).chain(reader))
     }))
     .map_err(|_| parse("the header's shape is too large to address".into()))?
     .map_err(|e| parse(format!("not a readable .npy file: {e}")))?;
@@ -167,6 +198,32 @@ pub(super) fn read_npy(
 }
 
 /// Fills `buf` as far as the reader allows; returns how many bytes it got.
+/// The longest header nif reads: NumPy's own limit (`numpy.lib.format`'s `max_header_size`).
+const MAX_HEADER_BYTES: usize = 10_000;
+
+/// The deepest bracket nesting a header may have: the dict, a structured dtype's list of field
+/// tuples, a field's sub-array shape tuple, and slack for nested structures.
+const MAX_HEADER_NESTING: usize = 8;
+
+/// The deepest nesting of `(`, `[` and `{` in `text`, outside quoted strings.
+fn nesting_depth(text: &[u8]) -> usize {
+    let (mut depth, mut deepest, mut quote) = (0usize, 0usize, None);
+    for &c in text {
+        match (quote, c) {
+            (Some(q), _) if c == q => quote = None,
+            (Some(_), _) => {}
+            (None, b'\'' | b'"') => quote = Some(c),
+            (None, b'(' | b'[' | b'{') => {
+                depth += 1;
+                deepest = deepest.max(depth);
+            }
+            (None, b')' | b']' | b'}') => depth = depth.saturating_sub(1),
+            _ => {}
+        }
+    }
+    deepest
+}
+
 fn read_up_to(r: &mut dyn Read, buf: &mut [u8]) -> std::io::Result<usize> {
     let mut got = 0;
     while got < buf.len() {

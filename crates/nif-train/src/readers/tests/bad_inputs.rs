@@ -950,3 +950,32 @@ fn npy_headers_longer_than_the_file_are_refused_before_npyz_allocates_them() {
         &["read error", "declares 662372470 header bytes", "holds 180"],
     );
 }
+
+#[test]
+fn npy_headers_nested_too_deep_are_refused_before_npyz_parses_them() {
+    // Fuzz run 4: a header of 120 unclosed `{` made npyz's backtracking grammar (py_literal) run
+    // for minutes (over 2 minutes in a release build of `nif compress`).
+    let bytes = regression("npy", "timeout-ec81d533b0a831b547c246835ce3730f555a671c");
+    let started = std::time::Instant::now();
+    expect(
+        "npy",
+        "nested too deep",
+        &dataset_trail("x.npy", &bytes, &ReadOptions::default()),
+        &["read error", "nests brackets", "deep"],
+    );
+    assert!(started.elapsed().as_secs() < 10, "{:?}", started.elapsed());
+    // A header longer than NumPy allows (10,000 bytes) is refused too.
+    let mut long = b"{'descr': '<f4', 'fortran_order': False, 'shape': (2, 2, 2), }".to_vec();
+    long.resize(20_000, b' ');
+    long.push(b'\n');
+    let mut file = b"\x93NUMPY\x02\x00".to_vec();
+    file.extend_from_slice(&(long.len() as u32).to_le_bytes());
+    file.extend_from_slice(&long);
+    file.extend_from_slice(&[0u8; 32]);
+    expect(
+        "npy",
+        "header too long",
+        &dataset_trail("x.npy", &file, &ReadOptions::default()),
+        &["read error", "at most 10000"],
+    );
+}

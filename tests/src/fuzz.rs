@@ -92,10 +92,9 @@ fn check_dataset(ds: &Dataset) {
         assert_eq!(count, Some(n), "grid dims {:?} for {n} points", g.dims);
     }
     if let Some(c) = &ds.cells {
-        assert_eq!(c.offsets.len(), c.kinds.len() + 1);
-        assert_eq!(c.offsets.last().copied(), Some(c.connectivity.len()));
+        assert_eq!(c.check(), Ok(()), "cell lists");
         for i in 0..c.len() {
-            assert_eq!(c.cell(i).len(), c.kinds[i].nodes());
+            assert_eq!(c.cell(i).len(), c.kind(i).nodes());
         }
         assert!(c.connectivity.iter().all(|&v| (v as usize) < n));
     }

@@ -39,6 +39,7 @@ mod error;
 pub mod fields;
 pub mod files;
 pub mod lipschitz;
+pub mod memory;
 pub mod nets;
 pub mod scene;
 pub mod weights;

@@ -101,7 +101,7 @@ pub(crate) fn marching_tets(
     let mut out = Vec::new();
     for c in 0..cells.len() {
         let nodes = cells.cell(c);
-        let kind = cells.kinds[c];
+        let kind = cells.kind(c);
         if nodes.len() != kind.nodes() {
             return Err(Error::BadInput(format!(
                 "isosurface: cell {c} ({kind:?}) has {} nodes",
@@ -276,11 +276,7 @@ mod tests {
         let flat = marching_tets(&pts, &z, &cells, 0.5).unwrap();
         assert!((area(&flat) - 1.0).abs() < 1e-5, "area {}", area(&flat));
         // Wedge and pyramid: the half-cube prism and a pyramid, plane z = 0.5 areas 0.5 and 0.25.
-        let wedge = Cells {
-            kinds: vec![CellKind::Wedge],
-            offsets: vec![0, 6],
-            connectivity: vec![0, 1, 3, 4, 5, 7],
-        };
+        let wedge = Cells::uniform(CellKind::Wedge, vec![0, 1, 3, 4, 5, 7]).unwrap();
         let a = area(&marching_tets(&pts, &z, &wedge, 0.5).unwrap());
         assert!((a - 0.5).abs() < 1e-5, "wedge {a}");
         let apex = vec![
@@ -290,21 +286,13 @@ mod tests {
             [0.0, 1.0, 0.0],
             [0.5, 0.5, 1.0],
         ];
-        let pyr = Cells {
-            kinds: vec![CellKind::Pyramid],
-            offsets: vec![0, 5],
-            connectivity: vec![0, 1, 2, 3, 4],
-        };
+        let pyr = Cells::uniform(CellKind::Pyramid, vec![0, 1, 2, 3, 4]).unwrap();
         let za: Vec<f32> = apex.iter().map(|p| p[2]).collect();
         let a = area(&marching_tets(&apex, &za, &pyr, 0.5).unwrap());
         assert!((a - 0.25).abs() < 1e-5, "pyramid {a}");
         // Bad input is an error.
         assert!(marching_tets(&pts, &z[..3], &cells, 0.5).is_err());
-        let bad = Cells {
-            kinds: vec![CellKind::Tetra],
-            offsets: vec![0, 4],
-            connectivity: vec![0, 1, 2, 99],
-        };
+        let bad = Cells::uniform(CellKind::Tetra, vec![0, 1, 2, 99]).unwrap();
         assert!(marching_tets(&pts, &z, &bad, 0.5).is_err());
     }
 

@@ -76,10 +76,12 @@ fn face_key(nodes: &[u32; 4], n: usize) -> FaceKey {
     key
 }
 
-/// Face uses sorted per pass of [`boundary_faces`]: 24 bytes each, so 24 MiB per pass whatever
+/// Face uses sorted per pass of [`boundary_faces`]: 24 bytes each, so 6 MiB per pass whatever
 /// the size of the mesh (a hash map of every face, as this once was, costs ~1.4 kB per point of
-/// a tetrahedral mesh).
-const FACES_PER_PASS: usize = 1 << 20;
+/// a tetrahedral mesh). A pass passes over the cells with no node in its range cheaply, so many
+/// small passes cost little more than a few large ones on a mesh whose cells are numbered
+/// roughly in space, as meshers and VTK write them.
+const FACES_PER_PASS: usize = 1 << 18;
 
 /// A face use: the cell and the face's slot in it, as `cell · 8 + slot` (a cell has at most 6
 /// faces), which orders uses as the cells list them.
@@ -97,10 +99,18 @@ fn use_slot(u: FaceUse) -> usize {
     (u & 7) as usize
 }
 
-/// Calls `f(key, use)` for every face of every cell that keeps three distinct nodes.
-fn for_each_face(cells: &Cells, f: &mut dyn FnMut(&FaceKey, FaceUse)) {
-    for (ci, &kind) in cells.kinds.iter().enumerate() {
+/// Calls `f(key, use)` for every face that keeps three distinct nodes of every cell with a node
+/// in `range` (the range of the face key's smallest node a pass wants: no face of a cell whose
+/// nodes all lie outside it has its smallest node inside).
+fn for_each_face(cells: &Cells, range: std::ops::Range<u64>, f: &mut dyn FnMut(&FaceKey, FaceUse)) {
+    for (ci, kind) in cells.kinds().enumerate() {
         let cell = cells.cell(ci);
+        let (lo, hi) = cell
+            .iter()
+            .fold((u32::MAX, 0), |(l, h), &v| (l.min(v), h.max(v)));
+        if u64::from(hi) < range.start || u64::from(lo) >= range.end {
+            continue;
+        }
         for (slot, local) in cell_faces(kind).iter().enumerate() {
             if let Some((nodes, n)) = face_nodes(cell, local) {
                 f(&face_key(&nodes, n), face_use(ci, slot));
@@ -119,7 +129,9 @@ fn for_each_face(cells: &Cells, f: &mut dyn FnMut(&FaceKey, FaceUse)) {
 /// its first user and the cell that made it three, as a single pass in cell order would.
 fn boundary_faces(cells: &Cells, points: usize, per_pass: usize) -> Result<Vec<FaceUse>> {
     let mut uses_from = vec![0u32; points];
-    for_each_face(cells, &mut |key, _| uses_from[key[0] as usize] += 1);
+    for_each_face(cells, 0..u64::MAX, &mut |key, _| {
+        uses_from[key[0] as usize] += 1
+    });
     let mut owners = Vec::new();
     // The over-used face whose third use comes first: (first use, third use).
     let mut overused: Option<(FaceUse, FaceUse)> = None;
@@ -128,7 +140,7 @@ fn boundary_faces(cells: &Cells, points: usize, per_pass: usize) -> Result<Vec<F
     for (start, end) in crate::preprocess::pass_ranges(&uses_from, per_pass) {
         pass.clear();
         let (s, e) = (start as u64, end as u64);
-        for_each_face(cells, &mut |key, u| {
+        for_each_face(cells, s..e, &mut |key, u| {
             if (s..e).contains(&u64::from(key[0])) {
                 pass.push((*key, u));
             }
@@ -149,7 +161,7 @@ fn boundary_faces(cells: &Cells, points: usize, per_pass: usize) -> Result<Vec<F
     }
     if let Some((first, third)) = overused {
         let ci = use_cell(third);
-        let local = cell_faces(cells.kinds[ci])[use_slot(third)];
+        let local = cell_faces(cells.kind(ci))[use_slot(third)];
         let (nodes, n) = face_nodes(cells.cell(ci), local).unwrap_or(([u32::MAX; 4], 0));
         return Err(Error::BadInput(format!(
             "boundary extraction: the face with nodes {:?} is shared by more than two cells \
@@ -195,31 +207,11 @@ fn validate(points: &[[f32; 3]], cells: &Cells) -> Result<()> {
             "boundary extraction: the mesh has no cells".into(),
         ));
     }
-    if cells.offsets.len() != cells.len() + 1 {
-        return Err(Error::BadInput(format!(
-            "boundary extraction: {} cells need {} offsets, found {}",
-            cells.len(),
-            cells.len() + 1,
-            cells.offsets.len()
-        )));
-    }
-    for (i, kind) in cells.kinds.iter().enumerate() {
-        let (start, end) = (cells.offsets[i], cells.offsets[i + 1]);
-        if start > end || end > cells.connectivity.len() {
-            return Err(Error::BadInput(format!(
-                "boundary extraction: cell {i} spans connectivity {start}..{end}, but it has {} \
-                 entries",
-                cells.connectivity.len()
-            )));
-        }
-        if end - start != kind.nodes() {
-            return Err(Error::BadInput(format!(
-                "boundary extraction: cell {i} is a {kind:?} with {} nodes (expected {})",
-                end - start,
-                kind.nodes()
-            )));
-        }
-        for &v in &cells.connectivity[start..end] {
+    cells
+        .check()
+        .map_err(|e| Error::BadInput(format!("boundary extraction: {e}")))?;
+    for i in 0..cells.len() {
+        for &v in cells.cell(i) {
             let Some(p) = points.get(v as usize) else {
                 return Err(Error::BadInput(format!(
                     "boundary extraction: cell {i} uses point {v}, but there are only {} points",
@@ -271,7 +263,7 @@ fn boundary_from(points: &[[f32; 3]], cells: &Cells, per_pass: usize) -> Result<
     for u in owners {
         let ci = use_cell(u);
         let cell = cells.cell(ci);
-        let local = cell_faces(cells.kinds[ci])[use_slot(u)];
+        let local = cell_faces(cells.kind(ci))[use_slot(u)];
         let Some((mut nodes, n)) = face_nodes(cell, local) else {
             continue;
         };
@@ -448,14 +440,9 @@ mod tests {
     use super::*;
 
     fn cells_of(list: &[(CellKind, &[u32])]) -> Cells {
-        let mut cells = Cells {
-            offsets: vec![0],
-            ..Cells::default()
-        };
+        let mut cells = Cells::default();
         for (kind, nodes) in list {
-            cells.kinds.push(*kind);
-            cells.connectivity.extend_from_slice(nodes);
-            cells.offsets.push(cells.connectivity.len());
+            cells.push(*kind, nodes);
         }
         cells
     }
@@ -558,9 +545,7 @@ mod tests {
         let mut dup = g.clone();
         for c in [3usize, 7, 3, 7] {
             let nodes = dup.cell(c).to_vec();
-            dup.kinds.push(dup.kinds[c]);
-            dup.connectivity.extend_from_slice(&nodes);
-            dup.offsets.push(dup.connectivity.len());
+            dup.push(dup.kind(c), &nodes);
         }
         for cells in [&g, &dup] {
             let one = boundary_from(&pts, cells, usize::MAX).map_err(|e| e.to_string());
@@ -717,8 +702,8 @@ mod tests {
         assert!(msg(extract_boundary(&one_hex.0, &out_of_range)).contains("point 99"));
 
         let mut short = one_hex.1.clone();
-        short.kinds[0] = CellKind::Tetra;
-        assert!(msg(extract_boundary(&one_hex.0, &short)).contains("expected 4"));
+        short.connectivity.truncate(7);
+        assert!(msg(extract_boundary(&one_hex.0, &short)).contains("need 8 node indices"));
 
         let mut nan = one_hex.0.clone();
         nan[5][1] = f32::NAN;
@@ -728,9 +713,7 @@ mod tests {
         let (points, two) = hex_block([2, 1, 1], 1.0, |_| false);
         let mut three = two.clone();
         let dup = two.cell(1).to_vec();
-        three.kinds.push(CellKind::Hexahedron);
-        three.connectivity.extend_from_slice(&dup);
-        three.offsets.push(three.connectivity.len());
+        three.push(CellKind::Hexahedron, &dup);
         assert!(msg(extract_boundary(&points, &three)).contains("more than two cells"));
     }
 

@@ -33,7 +33,7 @@ use rstar::RTree;
 use rstar::primitives::GeomWithData;
 use serde::Serialize;
 
-use crate::preprocess::{CLOUD_NEIGHBOURS, Prepared, unique_edges};
+use crate::preprocess::{CLOUD_NEIGHBOURS, Prepared, for_each_unique_edge};
 use crate::{Dataset, Error, Result};
 
 /// The factor on each brick's measured slope. The sampled network slope is a lower estimate:
@@ -193,9 +193,11 @@ pub fn data_slopes(ds: &Dataset, prep: &Prepared, per_axis: u32) -> Vec<f32> {
     };
     match (&prep.cells, &ds.grid) {
         (Some(cells), _) => {
-            for [a, b] in unique_edges(cells) {
+            // In bounded-memory passes: the edges of a 10⁶-point tetrahedral mesh, listed at
+            // once, would take 56 MB.
+            for_each_unique_edge(cells, prep.points.len(), |a, b| {
                 visit(a as usize, b as usize);
-            }
+            });
         }
         (None, Some(g)) if prep.complete_grid => {
             let [nx, ny, nz] = g.dims;
@@ -286,6 +288,26 @@ pub fn measure(
     scene: &Scene,
     opts: BrickOptions,
 ) -> Result<(LipschitzBricks, BrickReport)> {
+    check_per_axis(opts.per_axis)?;
+    measure_with(data_slopes(ds, prep, opts.per_axis), scene, opts)
+}
+
+fn check_per_axis(n: u32) -> Result<()> {
+    if !(MIN_PER_AXIS..=MAX_PER_AXIS).contains(&n) {
+        return Err(Error::BadInput(format!(
+            "--lipschitz-bricks {n}: bricks per axis must lie in {MIN_PER_AXIS}..={MAX_PER_AXIS} \
+             (0 stores none)"
+        )));
+    }
+    Ok(())
+}
+
+/// [`measure`] from the bricks' data side.
+fn measure_with(
+    data: Vec<f32>,
+    scene: &Scene,
+    opts: BrickOptions,
+) -> Result<(LipschitzBricks, BrickReport)> {
     if !(opts.safety.is_finite() && opts.safety >= 1.0) {
         return Err(Error::BadInput(format!(
             "Lipschitz brick safety factor {} must be ≥ 1",
@@ -293,13 +315,7 @@ pub fn measure(
         )));
     }
     let n = opts.per_axis;
-    if !(MIN_PER_AXIS..=MAX_PER_AXIS).contains(&n) {
-        return Err(Error::BadInput(format!(
-            "--lipschitz-bricks {n}: bricks per axis must lie in {MIN_PER_AXIS}..={MAX_PER_AXIS} \
-             (0 stores none)"
-        )));
-    }
-    let data = data_slopes(ds, prep, n);
+    check_per_axis(n)?;
     let net = network_slopes(scene, n, opts.samples);
     let global = scene.lipschitz;
     let mut report = BrickReport {
@@ -344,18 +360,28 @@ pub fn measure(
     Ok((bricks, report))
 }
 
-/// Measures `per_axis`³ bricks for `scene` and stores them in it (0: none, and `None`).
-pub fn attach(
-    ds: &Dataset,
-    prep: &Prepared,
-    scene: &mut Scene,
-    per_axis: u32,
-) -> Result<Option<BrickReport>> {
+/// The data side of `per_axis`³ bricks ([`data_slopes`]), or `None` for no bricks (0), measured
+/// before the domain is built: the cells it reads are let go after the boundary.
+pub fn data_side(ds: &Dataset, prep: &Prepared, per_axis: u32) -> Result<Option<Vec<f32>>> {
     if per_axis == 0 {
-        scene.bricks = None;
         return Ok(None);
     }
-    let (bricks, report) = measure(ds, prep, scene, BrickOptions::new(per_axis))?;
+    check_per_axis(per_axis)?;
+    Ok(Some(data_slopes(ds, prep, per_axis)))
+}
+
+/// Stores `per_axis`³ bricks in `scene`, from their data side ([`data_side`]) and the network
+/// sampled now; `None` data: none, and `None`.
+pub fn attach(
+    scene: &mut Scene,
+    per_axis: u32,
+    data: Option<Vec<f32>>,
+) -> Result<Option<BrickReport>> {
+    let Some(data) = data else {
+        scene.bricks = None;
+        return Ok(None);
+    };
+    let (bricks, report) = measure_with(data, scene, BrickOptions::new(per_axis))?;
     scene.bricks = Some(bricks);
     Ok(Some(report))
 }
@@ -394,6 +420,7 @@ pub fn query_ratio_proxy(scene: &Scene, n: usize) -> f64 {
 mod tests {
     use super::*;
     use crate::compress::{CompressOptions, Quiet, compress_dataset, tangle_grid};
+    use crate::preprocess::unique_edges;
     use crate::preprocess::{PrepareOptions, prepare};
     use nif_core::weights::NifFile;
 

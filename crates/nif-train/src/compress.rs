@@ -311,12 +311,25 @@ pub fn compress(
     // The dataset is ours: prepare it in place, so that its samples exist once, not twice.
     let started = Instant::now();
     let storage = check_options(opts)?;
+    ensure_working_memory(&ds)?;
     obs.stage("preparing");
     let prep = prepare_in_place(&mut ds, &opts.prepare)?;
     let (file, mut summary) = compress_prepared(&ds, prep, started, storage, opts, obs)?;
     notes.append(&mut summary.notes);
     summary.notes = notes;
     Ok((file, summary))
+}
+
+/// Refuses a dataset whose compression needs more memory than the machine has left, beyond the
+/// dataset itself (already held): see [`crate::memory`] for the estimates.
+fn ensure_working_memory(ds: &Dataset) -> Result<()> {
+    use crate::memory::{GRID_WORK, MESH_FIXED, MESH_WORK, ensure};
+    let n = ds.points.len() as u64;
+    let need = match &ds.cells {
+        Some(_) => MESH_WORK * n + MESH_FIXED,
+        None => GRID_WORK * n,
+    };
+    ensure(&ds.source, need, &format!("compressing these {n} samples"))
 }
 
 /// Compresses a dataset already in memory (the demo's sampled tangle-cube, tests).
@@ -352,7 +365,7 @@ fn check_options(opts: &CompressOptions) -> Result<Storage> {
 /// ([`prepare_in_place`]): only its grid, cells, source and field are read here.
 fn compress_prepared(
     ds: &Dataset,
-    prep: Prepared,
+    mut prep: Prepared,
     started: Instant,
     storage: Storage,
     opts: &CompressOptions,
@@ -528,8 +541,14 @@ fn compress_prepared(
         1.0 - time_share,
         opts,
     )?;
+    // The bricks' data side now, while the cells exist: they go once the boundary is out.
+    let bricks_per_axis = crate::bricks::per_axis_for(
+        opts.lipschitz_bricks,
+        value_tensor_bytes(&value, &prep, storage)?,
+    );
+    let brick_data = crate::bricks::data_side(ds, &prep, bricks_per_axis)?;
     let (domain, domain_name, sdf_metrics_out) =
-        build_domain(ds, &prep, opts, plan, obs, &mut notes, &mut search)?;
+        build_domain(ds, &mut prep, opts, plan, obs, &mut notes, &mut search)?;
     let domain_seconds = t.elapsed().as_secs_f64();
 
     let scene = Scene {
@@ -549,8 +568,11 @@ fn compress_prepared(
     let (vp, dp) = file.parameters();
     let (value_bytes, domain_bytes) = file.tensor_bytes()?;
     obs.stage("measuring local Lipschitz bounds");
-    let per_axis = crate::bricks::per_axis_for(opts.lipschitz_bricks, value_bytes);
-    let bricks = crate::bricks::attach(ds, &prep, &mut file.scene, per_axis)?;
+    debug_assert_eq!(
+        bricks_per_axis,
+        crate::bricks::per_axis_for(opts.lipschitz_bricks, value_bytes)
+    );
+    let bricks = crate::bricks::attach(&mut file.scene, bricks_per_axis, brick_data)?;
     let target_met = goal.zip(opts.target).map(|(g, t)| t.score(&vm) >= g - 1e-9);
     let mut summary = Summary {
         samples,
@@ -655,6 +677,24 @@ fn stored_metrics(s: &Summary) -> serde_json::Value {
         m["sdf_mean_abs_error"] = round(e).into();
     }
     m
+}
+
+/// The bytes the value network's tensors take in the file (what sizes the bricks), before the
+/// domain exists.
+fn value_tensor_bytes(value: &ValueNet, prep: &Prepared, storage: Storage) -> Result<usize> {
+    let scene = Scene {
+        value: ValueField::Net(value.clone()),
+        domain: DomainSdf::Analytic(AnalyticSdf::Sphere {
+            centre: prep.norm.centre,
+            radius: prep.norm.radius,
+        }),
+        norm: prep.norm,
+        iso: 0.5 * (prep.norm.vmin + prep.norm.vmax),
+        lipschitz: prep.lipschitz,
+        step_delta: prep.step_delta,
+        bricks: None,
+    };
+    Ok(stored_file(scene, storage).tensor_bytes()?.0)
 }
 
 /// A file for `scene` stored as `storage` says.
@@ -1306,7 +1346,7 @@ type SdfScore = Option<(f64, f64)>;
 
 fn build_domain(
     ds: &Dataset,
-    prep: &Prepared,
+    prep: &mut Prepared,
     opts: &CompressOptions,
     plan: DomainPlan,
     obs: &mut dyn CompressObserver,
@@ -1359,7 +1399,11 @@ fn build_domain(
                 DomainChoice::Obj(p) => read_obj(p)?,
                 _ => {
                     obs.stage("extracting boundary");
-                    boundary_of(ds, prep)?
+                    let mesh = boundary_of(ds, prep)?;
+                    // Nothing after the boundary reads the cells (the bricks' data side is
+                    // measured): on a tetrahedral mesh they are most of the memory.
+                    prep.cells = None;
+                    mesh
                 }
             };
             let (net, score) = train_sdf(&mesh, plan, prep, opts, obs, notes, search)?;

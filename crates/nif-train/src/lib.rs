@@ -43,6 +43,7 @@ pub mod bricks;
 pub mod compress;
 pub mod dataset;
 mod error;
+mod memory;
 pub mod preprocess;
 pub mod readers;
 pub mod sdf_sampling;

@@ -381,15 +381,7 @@ fn check_grid(ds: &Dataset, g: &GridInfo) -> Result<()> {
 
 fn check_cells(ds: &Dataset, c: &Cells) -> Result<()> {
     let bad = |what: String| Error::BadInput(format!("{}: {what}", ds.source.display()));
-    if c.offsets.len() != c.kinds.len() + 1 || c.offsets.last() != Some(&c.connectivity.len()) {
-        return Err(bad("inconsistent cell offsets".into()));
-    }
-    for i in 0..c.len() {
-        let (a, b) = (c.offsets[i], c.offsets[i + 1]);
-        if b < a || b - a != c.kinds[i].nodes() {
-            return Err(bad(format!("cell {i} has the wrong number of nodes")));
-        }
-    }
+    c.check().map_err(bad)?;
     if let Some(&v) = c
         .connectivity
         .iter()
@@ -419,22 +411,17 @@ fn grid_corner_indices(dims: [usize; 3]) -> Vec<usize> {
 /// Empty when the grid is flat along some axis.
 pub fn grid_hexahedra(dims: [usize; 3]) -> Cells {
     let [nx, ny, nz] = dims;
-    let mut cells = Cells {
-        kinds: Vec::new(),
-        offsets: vec![0],
-        connectivity: Vec::new(),
-    };
+    let mut cells = Cells::default();
     if nx < 2 || ny < 2 || nz < 2 {
         return cells;
     }
     let id = |i: usize, j: usize, k: usize| (i + nx * (j + ny * k)) as u32;
     let count = (nx - 1) * (ny - 1) * (nz - 1);
-    cells.kinds.reserve(count);
-    cells.connectivity.reserve(count * 8);
+    cells.reserve(count, 8);
     for k in 0..nz - 1 {
         for j in 0..ny - 1 {
             for i in 0..nx - 1 {
-                cells.connectivity.extend_from_slice(&[
+                let hex = [
                     id(i, j, k),
                     id(i + 1, j, k),
                     id(i + 1, j + 1, k),
@@ -443,9 +430,8 @@ pub fn grid_hexahedra(dims: [usize; 3]) -> Cells {
                     id(i + 1, j, k + 1),
                     id(i + 1, j + 1, k + 1),
                     id(i, j + 1, k + 1),
-                ]);
-                cells.kinds.push(CellKind::Hexahedron);
-                cells.offsets.push(cells.connectivity.len());
+                ];
+                cells.push(CellKind::Hexahedron, &hex);
             }
         }
     }
@@ -454,18 +440,15 @@ pub fn grid_hexahedra(dims: [usize; 3]) -> Cells {
 
 /// The cells whose nodes are all kept, renumbered (`remap[old]`, `u32::MAX` = dropped).
 fn filter_cells(cells: &Cells, remap: &[u32]) -> Cells {
-    let mut out = Cells {
-        kinds: Vec::new(),
-        offsets: vec![0],
-        connectivity: Vec::new(),
-    };
+    let mut out = Cells::default();
     for i in 0..cells.len() {
         let nodes = cells.cell(i);
         if nodes.iter().all(|&v| remap[v as usize] != u32::MAX) {
-            out.connectivity
-                .extend(nodes.iter().map(|&v| remap[v as usize]));
-            out.kinds.push(cells.kinds[i]);
-            out.offsets.push(out.connectivity.len());
+            let mut ids = [0u32; 8];
+            for (slot, &v) in ids.iter_mut().zip(nodes) {
+                *slot = remap[v as usize];
+            }
+            out.push(cells.kind(i), &ids[..nodes.len()]);
         }
     }
     out
@@ -515,7 +498,7 @@ fn kind_edges(kind: CellKind) -> &'static [[usize; 2]] {
 
 /// Edge keys (8 bytes each) collected per pass of [`for_each_unique_edge`]: 16 MiB, whatever
 /// the size of the mesh.
-const EDGE_KEYS_PER_PASS: usize = 1 << 21;
+const EDGE_KEYS_PER_PASS: usize = 1 << 19;
 
 /// Calls `visit(lo, hi)` for every edge of every cell once, in increasing `(lo, hi)` order
 /// (`lo < hi`, point indices below `points`). Bounded memory: the edges are bucketed by their
@@ -523,7 +506,7 @@ const EDGE_KEYS_PER_PASS: usize = 1 << 21;
 /// (from a count per point), and each range is one pass over the cells, sorted and deduplicated.
 /// A mesh of ~6 tetrahedra per point has 36 edge uses per point, which collected at once would
 /// cost 288 bytes per point.
-fn for_each_unique_edge(cells: &Cells, points: usize, visit: impl FnMut(u32, u32)) {
+pub(crate) fn for_each_unique_edge(cells: &Cells, points: usize, visit: impl FnMut(u32, u32)) {
     unique_edges_in_passes(cells, points, EDGE_KEYS_PER_PASS, visit);
 }
 
@@ -534,10 +517,18 @@ fn unique_edges_in_passes(
     per_pass: usize,
     mut visit: impl FnMut(u32, u32),
 ) {
-    let for_each_use = |f: &mut dyn FnMut(u32, u32)| {
+    // The edges of the cells with a node in `range` (every cell: `0..u32::MAX`); a cell whose
+    // nodes all lie outside it is passed over without looking at its edges.
+    let for_each_use = |range: std::ops::Range<u64>, f: &mut dyn FnMut(u32, u32)| {
         for i in 0..cells.len() {
             let nodes = cells.cell(i);
-            for &[a, b] in kind_edges(cells.kinds[i]) {
+            let (lo, hi) = nodes
+                .iter()
+                .fold((u32::MAX, 0), |(l, h), &v| (l.min(v), h.max(v)));
+            if u64::from(hi) < range.start || u64::from(lo) >= range.end {
+                continue;
+            }
+            for &[a, b] in kind_edges(cells.kind(i)) {
                 let (a, b) = (nodes[a], nodes[b]);
                 if a != b {
                     f(a.min(b), a.max(b));
@@ -547,7 +538,7 @@ fn unique_edges_in_passes(
     };
     let mut uses_from = vec![0u32; points];
     let mut total = 0usize;
-    for_each_use(&mut |lo, _| {
+    for_each_use(0..u64::MAX, &mut |lo, _| {
         uses_from[lo as usize] += 1;
         total += 1;
     });
@@ -555,7 +546,7 @@ fn unique_edges_in_passes(
     for (start, end) in pass_ranges(&uses_from, per_pass) {
         keys.clear();
         let (s, e) = (start as u32, end as u64);
-        for_each_use(&mut |lo, hi| {
+        for_each_use(u64::from(s)..e, &mut |lo, hi| {
             if lo >= s && u64::from(lo) < e {
                 keys.push((u64::from(lo) << 32) | u64::from(hi));
             }
@@ -726,7 +717,7 @@ fn edge_delta_slope(
     nv: &[f32],
     r: f64,
 ) -> (Option<f64>, f64, usize) {
-    let uses: usize = cells.kinds.iter().map(|&k| kind_edges(k).len()).sum();
+    let uses: usize = cells.kinds().map(|k| kind_edges(k).len()).sum();
     let mut lengths = LowPercentile::new(STEP_PERCENTILE, uses);
     let mut slope = 0.0f64;
     let mut degenerate = 0;
@@ -745,35 +736,90 @@ fn edge_delta_slope(
 }
 
 /// Mesh δ (world units): the volume-weighted [`MESH_VOLUME_PERCENTILE`] percentile of each cell's
-/// shortest non-zero edge. `None` when no cell has both volume and a non-zero edge. Memory: one
-/// (length, volume) pair of `f32` per cell, 8 B a cell.
+/// shortest non-zero edge. `None` when no cell has both volume and a non-zero edge. Memory: two
+/// passes over the cells, the second keeping only the smallest cells that hold the percentile's
+/// share of the volume ([`LowWeighted`]); on a uniform mesh about 1 % of the cells, 8 B each.
 fn mesh_delta(cells: &Cells, world: &[[f32; 3]]) -> Option<f64> {
-    let mut per_cell: Vec<(f32, f32)> = (0..cells.len())
-        .into_par_iter()
-        .filter_map(|i| {
-            let nodes = cells.cell(i);
-            let kind = cells.kinds[i];
-            let shortest = kind_edges(kind)
-                .iter()
-                .map(|&[a, b]| dist(world[nodes[a] as usize], world[nodes[b] as usize]))
-                .filter(|&l| l > 0.0)
-                .min_by(f64::total_cmp)?;
-            let volume = cell_volume(kind, nodes, world);
-            (volume > 0.0).then_some((shortest as f32, volume as f32))
+    let pair = |i: usize| -> Option<(f32, f32)> {
+        let nodes = cells.cell(i);
+        let kind = cells.kind(i);
+        let shortest = kind_edges(kind)
+            .iter()
+            .map(|&[a, b]| dist(world[nodes[a] as usize], world[nodes[b] as usize]))
+            .filter(|&l| l > 0.0)
+            .min_by(f64::total_cmp)?;
+        let volume = cell_volume(kind, nodes, world);
+        (volume > 0.0).then_some((shortest as f32, volume as f32))
+    };
+    // In cell order, as [`volume_weighted_percentile`] sums it.
+    let total: f64 = (0..cells.len())
+        .filter_map(pair)
+        .map(|(_, w)| f64::from(w))
+        .sum();
+    let mut low = LowWeighted::new(MESH_VOLUME_PERCENTILE, total)?;
+    for i in 0..cells.len() {
+        if let Some((x, w)) = pair(i) {
+            low.push(x, w);
+        }
+    }
+    low.value()
+}
+
+/// [`volume_weighted_percentile`] of a stream of `(x, w)` pairs whose weights sum to `total`,
+/// keeping only the smallest pairs that carry `p` % of it (a max-heap by `x`): the same value,
+/// in the memory of those pairs rather than of all of them.
+struct LowWeighted {
+    goal: f64,
+    kept: f64,
+    heap: std::collections::BinaryHeap<(TotalF64, TotalF64)>,
+}
+
+impl LowWeighted {
+    /// `None` when the total weight is not a positive finite number.
+    fn new(p: f64, total: f64) -> Option<Self> {
+        (total.is_finite() && total > 0.0).then(|| Self {
+            // The same relative slack as [`volume_weighted_percentile`].
+            goal: p / 100.0 * total * (1.0 - 1e-12),
+            kept: 0.0,
+            heap: std::collections::BinaryHeap::new(),
         })
-        .collect();
-    volume_weighted_percentile(&mut per_cell, MESH_VOLUME_PERCENTILE)
+    }
+
+    fn push(&mut self, x: f32, w: f32) {
+        let (x, w) = (f64::from(x), f64::from(w));
+        // Once the kept pairs reach the goal, a larger x cannot be the percentile.
+        if self.kept >= self.goal && self.heap.peek().is_some_and(|t| x > t.0.0) {
+            return;
+        }
+        self.heap.push((TotalF64(x), TotalF64(w)));
+        self.kept += w;
+        // Drop the largest while the rest still reach the goal: every pair below the largest
+        // kept stays, so the largest kept is the smallest x whose pairs reach it.
+        while let Some(&(_, TotalF64(top))) = self.heap.peek() {
+            if self.kept - top < self.goal {
+                break;
+            }
+            self.heap.pop();
+            self.kept -= top;
+        }
+    }
+
+    fn value(&self) -> Option<f64> {
+        self.heap.peek().map(|t| t.0.0)
+    }
 }
 
 /// The smallest `x` among `(x, w)` such that the pairs with a value at most `x` carry at least
 /// `p` % of the total weight (the weighted nearest-rank percentile; with equal weights, the
 /// [`percentile`]). `None` when the total weight is not a positive finite number. Reorders `v`.
+/// The reference [`LowWeighted`] is tested against.
+#[cfg(test)]
 fn volume_weighted_percentile(v: &mut [(f32, f32)], p: f64) -> Option<f64> {
     let total: f64 = v.iter().map(|&(_, w)| f64::from(w)).sum();
     if !total.is_finite() || total <= 0.0 {
         return None;
     }
-    v.par_sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+    v.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
     let goal = p / 100.0 * total;
     let mut acc = 0.0f64;
     for &(x, w) in v.iter() {
@@ -1305,11 +1351,7 @@ mod tests {
             values: points.iter().map(|p| p[0] * p[0]).collect(),
             points,
             grid: None,
-            cells: Some(Cells {
-                kinds: vec![CellKind::Hexahedron; 2],
-                offsets: vec![0, 8, 16],
-                connectivity,
-            }),
+            cells: Cells::uniform(CellKind::Hexahedron, connectivity),
             source: PathBuf::from("two-hexes"),
             field: "v".into(),
         }
@@ -1614,18 +1656,11 @@ mod tests {
         }
         let hexes = grid_hexahedra([nx, ny, nz]);
         let cells = if tets {
-            let mut out = Cells {
-                kinds: Vec::new(),
-                offsets: vec![0],
-                connectivity: Vec::new(),
-            };
+            let mut out = Cells::default();
             for c in 0..hexes.len() {
                 let h = hexes.cell(c);
                 for [a, b] in [[1, 2], [1, 5], [3, 2], [3, 7], [4, 5], [4, 7]] {
-                    out.connectivity
-                        .extend_from_slice(&[h[0], h[a], h[b], h[6]]);
-                    out.kinds.push(CellKind::Tetra);
-                    out.offsets.push(out.connectivity.len());
+                    out.push(CellKind::Tetra, &[h[0], h[a], h[b], h[6]]);
                 }
             }
             out
@@ -1707,7 +1742,7 @@ mod tests {
         ds.values = ds.points.iter().map(|p| p[0]).collect();
         let cells = ds.cells.as_ref().unwrap();
         assert!(
-            (0..cells.len()).all(|i| cell_volume(cells.kinds[i], cells.cell(i), &ds.points) == 0.0)
+            (0..cells.len()).all(|i| cell_volume(cells.kind(i), cells.cell(i), &ds.points) == 0.0)
         );
         let p = prepare(&ds, &PrepareOptions::default()).unwrap();
         close(
@@ -1765,5 +1800,36 @@ mod tests {
         assert_eq!(volume_weighted_percentile(&mut v, 1.0), Some(7.0));
         assert_eq!(volume_weighted_percentile(&mut v, 0.001), Some(1.0));
         assert_eq!(volume_weighted_percentile(&mut [(1.0, 0.0)], 1.0), None);
+    }
+
+    #[test]
+    fn the_streamed_weighted_percentile_is_the_sorted_one() {
+        let mut r = rng(9);
+        for case in 0..40 {
+            let n = 1 + case * 37;
+            // Weights from tiny to large, values with ties (a graded mesh's many small cells).
+            let pairs: Vec<(f32, f32)> = (0..n)
+                .map(|_| {
+                    let x = (r.random_range(0..50u32) as f32) * 0.125;
+                    let w = 10f32.powf(r.random_range(-4.0f32..2.0));
+                    (x, w)
+                })
+                .collect();
+            for p in [0.001, 1.0, 37.0, 99.0, 100.0] {
+                let total: f64 = pairs.iter().map(|&(_, w)| f64::from(w)).sum();
+                let mut low = LowWeighted::new(p, total).unwrap();
+                for &(x, w) in &pairs {
+                    low.push(x, w);
+                }
+                let mut sorted = pairs.clone();
+                assert_eq!(
+                    low.value(),
+                    volume_weighted_percentile(&mut sorted, p),
+                    "case {case} p {p}"
+                );
+            }
+        }
+        assert!(LowWeighted::new(1.0, 0.0).is_none());
+        assert!(LowWeighted::new(1.0, f64::NAN).is_none());
     }
 }

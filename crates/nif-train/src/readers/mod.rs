@@ -22,6 +22,12 @@
 //! polyhedron, …) is an error naming the types and counts.
 //!
 //! Values of every numeric type are converted to `f32`; so are coordinates.
+//!
+//! **Memory**: a `.vtu` with raw appended arrays (uncompressed or zlib; VTK's and ParaView's
+//! default) is streamed (`vtu_stream`): the dataset plus one block of the file, 109 B a point
+//! for a tetrahedral mesh of ~6 cells a point, where vtkio's path held ~1.4 kB. A dataset larger
+//! than the memory available is refused from its declared sizes before it is read (`.npy`, raw,
+//! streamed `.vtu`).
 
 mod fields;
 mod npy;
@@ -29,6 +35,7 @@ mod obj;
 mod raw;
 mod vtk;
 mod vtk_fixups;
+mod vtu_stream;
 
 use std::borrow::Cow;
 use std::io::{BufRead, BufReader, Cursor};
@@ -109,6 +116,10 @@ pub fn read_bytes(name: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<(Data
     read_source(Source::Memory { name, bytes }, opts)
 }
 
+/// Read + Seek, for a boxed reader.
+pub(crate) trait ReadSeek: std::io::Read + std::io::Seek {}
+impl<T: std::io::Read + std::io::Seek> ReadSeek for T {}
+
 /// Where a reader's bytes come from: a file, or bytes already in memory.
 #[derive(Clone, Copy, Debug)]
 pub(crate) enum Source<'a> {
@@ -154,6 +165,16 @@ impl<'a> Source<'a> {
                 .map(|m| m.len())
                 .map_err(|e| self.io(e)),
             Self::Memory { bytes, .. } => Ok(bytes.len() as u64),
+        }
+    }
+
+    /// A reader that can seek, for readers that take only the parts of a file they need.
+    pub(crate) fn seekable(&self) -> Result<Box<dyn ReadSeek + 'a>> {
+        match *self {
+            Self::File(p) => std::fs::File::open(p)
+                .map(|f| Box::new(f) as Box<dyn ReadSeek>)
+                .map_err(|e| self.io(e)),
+            Self::Memory { bytes, .. } => Ok(Box::new(Cursor::new(bytes))),
         }
     }
 

@@ -115,6 +115,13 @@ pub(super) fn read_npy(
             declared.map_or_else(|| "too many".to_owned(), |d| d.to_string())
         )));
     }
+    // The decoded numbers (4 B each), then the points and values made of them.
+    let samples = if shape.len() == 2 { count / 4 } else { count } as u64;
+    crate::memory::ensure(
+        path,
+        4 * count as u64 + crate::memory::GRID_SAMPLE * samples,
+        &format!("reading this array ({count} numbers)"),
+    )?;
     let io = |source| Error::Io {
         path: path.to_path_buf(),
         source,

@@ -155,6 +155,11 @@ pub(super) fn read_raw_source(
             dtype.size()
         )));
     }
+    crate::memory::ensure(
+        path,
+        (dtype.size() as u64 + crate::memory::GRID_SAMPLE) * n as u64,
+        &format!("reading this grid ({n} samples)"),
+    )?;
     let values = dtype.decode(&src.bytes()?);
     let grid = GridInfo {
         dims,

@@ -9,7 +9,7 @@ use base64::Engine;
 use base64::engine::general_purpose::STANDARD as B64;
 
 use super::*;
-use crate::dataset::CellKind;
+use crate::dataset::{CellKind, Cells};
 
 mod bad_inputs;
 
@@ -86,7 +86,8 @@ fn disk_out_ref_is_8499_points_7472_hexahedra() {
     assert_eq!(ds.points.len(), 8499);
     let cells = ds.cells.as_ref().unwrap();
     assert_eq!(cells.len(), 7472);
-    assert!(cells.kinds.iter().all(|&k| k == CellKind::Hexahedron));
+    assert!(cells.kinds().all(|k| k == CellKind::Hexahedron));
+    assert!(cells.is_uniform());
     assert!(cells.connectivity.iter().all(|&v| (v as usize) < 8499));
     assert!(ds.grid.is_none());
     assert_eq!(ds.field, "Temp");
@@ -591,6 +592,11 @@ fn multi_piece_and_offset_extents_assemble() {
 /// An UnstructuredGrid with a tetra, a wedge, a pyramid, a voxel, a triangle and a line
 /// (plus `extra` cells of the given (type, nodes)).
 fn mesh_fixture(enc: Enc, comp: Comp, extra: &[(u8, usize)]) -> Vec<u8> {
+    mesh_fixture_with(enc, false, comp, extra)
+}
+
+/// [`mesh_fixture`] with UInt64 block headers when `h64`.
+fn mesh_fixture_with(enc: Enc, h64: bool, comp: Comp, extra: &[(u8, usize)]) -> Vec<u8> {
     let mut pts: Vec<f32> = Vec::new();
     let mut add = |x: f32, y: f32, z: f32| {
         pts.extend_from_slice(&[x, y, z]);
@@ -635,7 +641,7 @@ fn mesh_fixture(enc: Enc, comp: Comp, extra: &[(u8, usize)]) -> Vec<u8> {
     let t: Vec<f32> = (0..n).map(|i| 100.0 + i as f32).collect();
     let u: Vec<f32> = (0..n).flat_map(|i| [i as f32, 0.0, 0.0]).collect();
     let cd: Vec<f32> = (0..types.len()).map(|i| i as f32).collect();
-    let mut w = Writer::new(enc, false, comp);
+    let mut w = Writer::new(enc, h64, comp);
     let (pt, pu) = (w.array(&f32_arr("T", &t, 1)), w.array(&f32_arr("U", &u, 3)));
     let cdx = w.array(&f32_arr("cd", &cd, 1));
     let px = w.array(&f32_arr("Points", &pts, 3));
@@ -682,7 +688,7 @@ fn unstructured_cells_are_kept_converted_or_skipped() {
         assert_eq!(ds.values[3], 103.0);
         let c = ds.cells.as_ref().unwrap();
         assert_eq!(
-            c.kinds,
+            c.kinds().collect::<Vec<_>>(),
             vec![
                 CellKind::Tetra,
                 CellKind::Wedge,
@@ -711,6 +717,98 @@ fn unstructured_cells_are_kept_converted_or_skipped() {
         assert!(e.contains("cell data"), "{e}");
         assert_eq!(read(&p, &field("U:0")).unwrap().values[7], 7.0);
     }
+}
+
+#[test]
+fn the_streaming_vtu_reader_reads_what_vtkio_reads() {
+    // Raw appended files take the streaming reader; vtkio (through the raw-to-inline rewrite)
+    // must read the same dataset and report from them, for every header width, compression and
+    // field choice.
+    for h64 in [false, true] {
+        for comp in [Comp::None, Comp::Partial, Comp::Full] {
+            let bytes = mesh_fixture_with(Enc::AppendedRaw, h64, comp, &[(12, 8), (3, 2)]);
+            for spec in [
+                None,
+                Some("T"),
+                Some("U"),
+                Some("U:0"),
+                Some("U:2"),
+                Some("U:mag"),
+            ] {
+                let what = format!("h64 {h64} {comp:?} field {spec:?}");
+                let src = Source::Memory {
+                    name: Path::new("m.vtu"),
+                    bytes: &bytes,
+                };
+                let mut streamed_report = ReadReport::default();
+                let streamed = vtu_stream::read(src, spec, &mut streamed_report)
+                    .unwrap_or_else(|e| panic!("{what}: {e}"))
+                    .unwrap_or_else(|| panic!("{what}: not taken by the streaming reader"));
+                let mut report = ReadReport::default();
+                let parsed = vtk::read_with_vtkio(src, spec, &mut report)
+                    .unwrap_or_else(|e| panic!("{what}: {e}"));
+                assert_eq!(streamed, parsed, "{what}");
+                assert_eq!(streamed_report, report, "{what}");
+                assert_eq!(streamed.cells.as_ref().map(Cells::len), Some(5), "{what}");
+            }
+        }
+    }
+    // Encodings it leaves to vtkio.
+    for enc in [Enc::Ascii, Enc::Binary, Enc::AppendedBase64] {
+        let bytes = mesh_fixture(enc, Comp::None, &[]);
+        let src = Source::Memory {
+            name: Path::new("m.vtu"),
+            bytes: &bytes,
+        };
+        let taken = vtu_stream::read(src, None, &mut ReadReport::default()).unwrap();
+        assert!(taken.is_none(), "{enc:?}");
+    }
+}
+
+#[test]
+fn streamed_cells_refused_or_damaged_are_errors() {
+    // A quadratic tetra is named with its count, as vtkio's path names it.
+    let bytes = mesh_fixture(Enc::AppendedRaw, Comp::None, &[(24, 10)]);
+    let p = Path::new("q.vtu");
+    let e = read_bytes(p, &bytes, &ReadOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("1 × QuadraticTetra (24)"), "{e}");
+    // Every truncation is an error, never a panic or a short dataset.
+    let whole = mesh_fixture(Enc::AppendedRaw, Comp::Partial, &[]);
+    let data = find_bytes(&whole, b"_").unwrap();
+    // (The closing tags after the data are not needed to read it.)
+    let end = find_bytes(&whole, b"\n</AppendedData>").unwrap();
+    for cut in (data..end).step_by(7) {
+        let r = read_bytes(p, &whole[..cut], &ReadOptions::default());
+        assert!(r.is_err(), "cut at {cut} of {} read", whole.len());
+    }
+}
+
+#[test]
+fn a_mesh_too_large_for_the_machine_is_refused_before_it_is_read() {
+    if nif_core::memory::available_memory().is_none() {
+        eprintln!("SKIP: this system does not say how much memory is available");
+        return;
+    }
+    // 10¹¹ points declared: 1.6 TB for the points alone.
+    let whole = mesh_fixture(Enc::AppendedRaw, Comp::None, &[]);
+    let at = find_bytes(&whole, b"NumberOfPoints=\"23\"").unwrap();
+    let mut huge = whole[..at].to_vec();
+    huge.extend_from_slice(b"NumberOfPoints=\"100000000000\"");
+    huge.extend_from_slice(&whole[at + b"NumberOfPoints=\"23\"".len()..]);
+    let e = read_bytes(Path::new("huge.vtu"), &huge, &ReadOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("needs about") && e.contains("GiB of memory") && e.contains("available"),
+        "{e}"
+    );
+    assert!(e.contains("100000000000 points"), "{e}");
+}
+
+fn find_bytes(hay: &[u8], needle: &[u8]) -> Option<usize> {
+    hay.windows(needle.len()).position(|w| w == needle)
 }
 
 #[test]
@@ -788,7 +886,7 @@ fn legacy_vtk_grid_and_mesh_load() {
     let p = write(dir.path(), "hex.vtk", mesh.as_bytes());
     let ds = read(&p, &ReadOptions::default()).unwrap();
     let c = ds.cells.unwrap();
-    assert_eq!(c.kinds, vec![CellKind::Hexahedron]);
+    assert_eq!(c.kinds().collect::<Vec<_>>(), vec![CellKind::Hexahedron]);
     assert_eq!(c.cell(0), &[0, 1, 2, 3, 4, 5, 6, 7]);
     assert_eq!(ds.values[6], 6.0);
     assert_eq!(ds.field, "t");

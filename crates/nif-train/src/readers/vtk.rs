@@ -33,6 +33,22 @@ pub(super) fn read_vtk(
     report: &mut ReadReport,
 ) -> Result<Dataset> {
     let path = src.path();
+    let vtu = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("vtu"));
+    if vtu && let Some(ds) = super::vtu_stream::read(src, field, report)? {
+        return Ok(ds);
+    }
+    read_with_vtkio(src, field, report)
+}
+
+/// [`read_vtk`] through vtkio alone (every file the streaming reader does not take).
+pub(super) fn read_with_vtkio(
+    src: Source<'_>,
+    field: Option<&str>,
+    report: &mut ReadReport,
+) -> Result<Dataset> {
+    let path = src.path();
     let (vtk, declared) = import(src)?;
     let legacy = path
         .extension()
@@ -470,8 +486,110 @@ fn grid_dataset(
     }
 }
 
+/// The cells a reader keeps, and the counts of those it skips or refuses, shared by the vtkio
+/// and streaming readers so that both keep and say the same.
+#[derive(Debug, Default)]
+pub(super) struct CellTally {
+    skipped: BTreeMap<String, usize>,
+    unsupported: BTreeMap<String, usize>,
+    voxels: usize,
+}
+
+impl CellTally {
+    /// Cell `c` of type `t` with `nodes` (indices into a piece of `n` points whose first point is
+    /// `base`): the kind and the dataset's point indices to keep, or `None` when it is skipped or
+    /// refused (counted; [`CellTally::finish`] then reports).
+    pub(super) fn accept(
+        &mut self,
+        path: &Path,
+        c: usize,
+        t: CellType,
+        nodes: impl ExactSizeIterator<Item = u64>,
+        n: usize,
+        base: usize,
+    ) -> Result<Option<(CellKind, [u32; 8])>> {
+        let kind = match cell_use(t) {
+            CellUse::Keep(k) => k,
+            CellUse::Voxel => CellKind::Hexahedron,
+            CellUse::Skip => {
+                *self.skipped.entry(type_name(t)).or_default() += 1;
+                return Ok(None);
+            }
+            CellUse::Unsupported => {
+                *self.unsupported.entry(type_name(t)).or_default() += 1;
+                return Ok(None);
+            }
+        };
+        if nodes.len() != kind.nodes() {
+            return Err(Error::Parse {
+                path: path.to_path_buf(),
+                problem: format!(
+                    "cell {c} ({}) has {} nodes, expected {}",
+                    type_name(t),
+                    nodes.len(),
+                    kind.nodes()
+                ),
+            });
+        }
+        let mut ids = [0u32; 8];
+        for (slot, v) in ids.iter_mut().zip(nodes) {
+            let v = usize::try_from(v)
+                .ok()
+                .filter(|&v| v < n)
+                .ok_or_else(|| Error::Parse {
+                    path: path.to_path_buf(),
+                    problem: format!("cell {c} uses point {v}, but the piece has {n} points"),
+                })?;
+            *slot = u32::try_from(base + v).map_err(|_| {
+                Error::BadInput(format!("{}: more than 2³² points", path.display()))
+            })?;
+        }
+        if matches!(cell_use(t), CellUse::Voxel) {
+            // Voxel nodes go x, y, z like a pixel; hexahedron nodes go round each face.
+            ids = [
+                ids[0], ids[1], ids[3], ids[2], ids[4], ids[5], ids[7], ids[6],
+            ];
+            self.voxels += 1;
+        }
+        Ok(Some((kind, ids)))
+    }
+
+    /// A cell type number VTK does not define.
+    pub(super) fn unknown(&mut self, code: u8) {
+        *self
+            .unsupported
+            .entry(format!("unknown cell type ({code})"))
+            .or_default() += 1;
+    }
+
+    /// Fails on refused cells (naming the types and counts); reports skipped and voxel cells.
+    pub(super) fn finish(self, path: &Path, report: &mut ReadReport) -> Result<()> {
+        if !self.unsupported.is_empty() {
+            let list: Vec<String> = self
+                .unsupported
+                .iter()
+                .map(|(t, n)| format!("{n} × {t}"))
+                .collect();
+            return Err(Error::BadInput(format!(
+                "{}: unsupported cell types: {}; nif reads linear 3-D cells (tetra, hexahedron, \
+                 wedge, pyramid, voxel): tessellate or linearise the mesh first (e.g. ParaView's \
+                 Tessellate filter)",
+                path.display(),
+                list.join(", ")
+            )));
+        }
+        report.skipped_cells = self.skipped.into_iter().collect();
+        if self.voxels > 0 {
+            report
+                .warnings
+                .push(format!("{} voxel cell(s) read as hexahedra", self.voxels));
+        }
+        Ok(())
+    }
+}
+
 /// What nif does with a VTK cell type.
-enum CellUse {
+pub(super) enum CellUse {
     /// Keep it as this kind.
     Keep(CellKind),
     /// A voxel: keep as a hexahedron, nodes reordered.
@@ -482,7 +600,7 @@ enum CellUse {
     Unsupported,
 }
 
-fn cell_use(t: CellType) -> CellUse {
+pub(super) fn cell_use(t: CellType) -> CellUse {
     use CellType as T;
     match t {
         T::Tetra => CellUse::Keep(CellKind::Tetra),
@@ -530,11 +648,11 @@ fn type_name(t: CellType) -> String {
 }
 
 /// `(offsets with a leading 0, connectivity)` of a piece's cells.
-fn cell_lists(
+fn cell_lists<'a>(
     path: &Path,
-    verts: &VertexNumbers,
+    verts: &'a VertexNumbers,
     n_cells: usize,
-) -> Result<(Vec<usize>, Vec<u64>)> {
+) -> Result<(Vec<usize>, Cow<'a, [u64]>)> {
     let bad = |problem: String| Error::Parse {
         path: path.to_path_buf(),
         problem,
@@ -567,7 +685,7 @@ fn cell_lists(
                 }
                 out.push(e);
             }
-            Ok((out, connectivity.clone()))
+            Ok((out, Cow::Borrowed(connectivity)))
         }
         VertexNumbers::Legacy {
             num_cells,
@@ -594,7 +712,7 @@ fn cell_lists(
                     offsets.len() - 1
                 )));
             }
-            Ok((offsets, conn))
+            Ok((offsets, Cow::Owned(conn)))
         }
     }
 }
@@ -612,14 +730,8 @@ fn unstructured(
     let choice = choose(path, &first.data, field, report)?;
     let mut points: Vec<[f32; 3]> = Vec::new();
     let mut values = Vec::new();
-    let mut cells = Cells {
-        kinds: Vec::new(),
-        offsets: vec![0],
-        connectivity: Vec::new(),
-    };
-    let mut skipped: BTreeMap<String, usize> = BTreeMap::new();
-    let mut unsupported: BTreeMap<String, usize> = BTreeMap::new();
-    let mut voxels = 0usize;
+    let mut cells = Cells::default();
+    let mut tally = CellTally::default();
     for piece in pieces {
         let coords = fields::to_f32(path, "Points", &piece.points)?;
         if coords.len() % 3 != 0 {
@@ -635,74 +747,32 @@ fn unstructured(
         let n_cells = piece.cells.types.len();
         let (offsets, conn) = cell_lists(path, &piece.cells.cell_verts, n_cells)?;
         for (c, &t) in piece.cells.types.iter().enumerate() {
-            let nodes = &conn[offsets[c]..offsets[c + 1]];
-            let kind = match cell_use(t) {
-                CellUse::Keep(k) => k,
-                CellUse::Voxel => CellKind::Hexahedron,
-                CellUse::Skip => {
-                    *skipped.entry(type_name(t)).or_default() += 1;
-                    continue;
-                }
-                CellUse::Unsupported => {
-                    *unsupported.entry(type_name(t)).or_default() += 1;
-                    continue;
-                }
-            };
-            if nodes.len() != kind.nodes() {
-                return Err(Error::Parse {
-                    path: path.to_path_buf(),
-                    problem: format!(
-                        "cell {c} ({}) has {} nodes, expected {}",
-                        type_name(t),
-                        nodes.len(),
-                        kind.nodes()
-                    ),
-                });
+            let nodes = conn[offsets[c]..offsets[c + 1]].iter().copied();
+            if let Some((kind, ids)) = tally.accept(path, c, t, nodes, n, base)? {
+                cells.push(kind, &ids[..kind.nodes()]);
             }
-            let mut ids = [0u32; 8];
-            for (slot, &v) in ids.iter_mut().zip(nodes) {
-                let v = usize::try_from(v)
-                    .ok()
-                    .filter(|&v| v < n)
-                    .ok_or_else(|| Error::Parse {
-                        path: path.to_path_buf(),
-                        problem: format!("cell {c} uses point {v}, but the piece has {n} points"),
-                    })?;
-                *slot = u32::try_from(base + v).map_err(|_| {
-                    Error::BadInput(format!("{}: more than 2³² points", path.display()))
-                })?;
-            }
-            if matches!(cell_use(t), CellUse::Voxel) {
-                // Voxel nodes go x, y, z like a pixel; hexahedron nodes go round each face.
-                ids = [
-                    ids[0], ids[1], ids[3], ids[2], ids[4], ids[5], ids[7], ids[6],
-                ];
-                voxels += 1;
-            }
-            cells.kinds.push(kind);
-            cells.connectivity.extend_from_slice(&ids[..kind.nodes()]);
-            cells.offsets.push(cells.connectivity.len());
         }
     }
-    if !unsupported.is_empty() {
-        let list: Vec<String> = unsupported
-            .iter()
-            .map(|(t, n)| format!("{n} × {t}"))
-            .collect();
-        return Err(Error::BadInput(format!(
-            "{}: unsupported cell types: {}; nif reads linear 3-D cells (tetra, hexahedron, \
-             wedge, pyramid, voxel): tessellate or linearise the mesh first (e.g. ParaView's \
-             Tessellate filter)",
-            path.display(),
-            list.join(", ")
-        )));
-    }
-    report.skipped_cells = skipped.into_iter().collect();
-    if voxels > 0 {
-        report
-            .warnings
-            .push(format!("{voxels} voxel cell(s) read as hexahedra"));
-    }
+    tally.finish(path, report)?;
+    Ok(mesh_dataset(
+        path,
+        points,
+        values,
+        cells,
+        choice.label,
+        report,
+    ))
+}
+
+/// An unstructured dataset; with no 3-D cells, a point cloud (and the report says so).
+pub(super) fn mesh_dataset(
+    path: &Path,
+    points: Vec<[f32; 3]>,
+    values: Vec<f32>,
+    cells: Cells,
+    field: String,
+    report: &mut ReadReport,
+) -> Dataset {
     let cells = if cells.is_empty() {
         report.warnings.push(format!(
             "{}: no 3-D cells: read as a point cloud of {} points",
@@ -713,12 +783,12 @@ fn unstructured(
     } else {
         Some(cells)
     };
-    Ok(Dataset {
+    Dataset {
         points,
         values,
         grid: None,
         cells,
         source: path.to_path_buf(),
-        field: choice.label,
-    })
+        field,
+    }
 }

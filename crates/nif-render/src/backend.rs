@@ -2,7 +2,7 @@
 
 use nif_core::{Camera, Scene};
 
-use crate::frame::Frame;
+use crate::frame::{Frame, PassPixels};
 use crate::settings::RenderSettings;
 use crate::{Error, Result};
 
@@ -70,6 +70,18 @@ pub trait Renderer {
         camera: &Camera,
         settings: &RenderSettings,
     ) -> Result<Frame>;
+    /// [`Renderer::render`], also keeping every pass's per-pixel records, coarsest first (the
+    /// passes that ran: [`crate::cascade::LodCascade::passes_run`]). For tests and diagnostics;
+    /// a backend that does not keep them returns none (the CPU and wgpu backends do).
+    fn render_passes(
+        &mut self,
+        scene: &Scene,
+        camera: &Camera,
+        settings: &RenderSettings,
+    ) -> Result<(Frame, Vec<PassPixels>)> {
+        Ok((self.render(scene, camera, settings)?, Vec::new()))
+    }
+
     /// The device's measured peak in GFLOP/s (a fused multiply-add counts two): a short FMA
     /// loop on the threads or the adapter the renderer uses, measured on the first call and
     /// cached; the reference of `nif bench`'s fraction of peak. `None` where the backend does

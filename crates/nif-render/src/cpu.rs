@@ -14,12 +14,13 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use nif_core::camera::CameraBasis;
+use nif_core::memory::gib;
 use nif_core::nets::CHUNK;
 use nif_core::{Camera, Scene};
 use rayon::prelude::*;
 
 use crate::cascade::{CascadePass, LodCascade, MissHandDown};
-use crate::frame::{Frame, FrameStats, PassStats};
+use crate::frame::{Frame, FrameStats, PassPixels, PassStats};
 use crate::march::{self, MarchParams, RayStatus, SHADE_QUERIES};
 use crate::ray_loop::{Lane, PixelResult, RayLoop, SceneFields};
 use crate::settings::RenderSettings;
@@ -113,23 +114,16 @@ pub fn frame_bytes(cascade: &LodCascade) -> u64 {
 pub fn check_frame_memory(bytes: u64, available: Option<u64>) -> Result<()> {
     match available {
         Some(free) if bytes > free => Err(crate::Error::InvalidSettings(format!(
-            "this frame needs about {:.1} GiB on the CPU backend and {:.1} GiB of memory is \
-             available; render smaller (or on a GPU backend)",
-            bytes as f64 / f64::from(1u32 << 30),
-            free as f64 / f64::from(1u32 << 30)
+            "this frame needs about {} on the CPU backend and {} of memory is available; \
+             render smaller (or on a GPU backend)",
+            gib(bytes),
+            gib(free)
         ))),
         _ => Ok(()),
     }
 }
 
-/// The memory the system can still give (Linux: `MemAvailable` of `/proc/meminfo`; `None`
-/// elsewhere or when it cannot be read).
-pub fn available_memory() -> Option<u64> {
-    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = info.lines().find(|l| l.starts_with("MemAvailable:"))?;
-    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    kib.checked_mul(1024)
-}
+pub use nif_core::memory::available_memory;
 
 /// One pass's inputs: its resolution, its scale in full-resolution pixels, where its rays start.
 #[derive(Clone, Copy, Debug)]
@@ -331,6 +325,18 @@ impl CpuRenderer {
         settings: &RenderSettings,
         miss: MissHandDown,
     ) -> Result<Frame> {
+        self.render_keeping(scene, camera, settings, miss, None)
+    }
+
+    /// The render, pushing each pass's per-pixel records to `keep` when given.
+    fn render_keeping(
+        &self,
+        scene: &Scene,
+        camera: &Camera,
+        settings: &RenderSettings,
+        miss: MissHandDown,
+        mut keep: Option<&mut Vec<PassPixels>>,
+    ) -> Result<Frame> {
         let started = Instant::now();
         march::check_camera(camera)?;
         let params = MarchParams::new(scene, settings)?;
@@ -344,6 +350,9 @@ impl CpuRenderer {
         };
         let (last, fell_back) = cascade.run(&params, |pass, start| {
             let results = march_pass(scene, camera, &params, &PassSpec::of(pass, start));
+            if let Some(keep) = keep.as_deref_mut() {
+                keep.push(PassPixels::from_results(pass.width, pass.height, &results));
+            }
             stats.push_pass(PassStats::of(
                 pass.width,
                 pass.height,
@@ -381,6 +390,23 @@ impl Renderer for CpuRenderer {
         self.render_with_hand_down(scene, camera, settings, MissHandDown::Contract)
     }
 
+    fn render_passes(
+        &mut self,
+        scene: &Scene,
+        camera: &Camera,
+        settings: &RenderSettings,
+    ) -> Result<(Frame, Vec<PassPixels>)> {
+        let mut passes = Vec::new();
+        let frame = self.render_keeping(
+            scene,
+            camera,
+            settings,
+            MissHandDown::Contract,
+            Some(&mut passes),
+        )?;
+        Ok((frame, passes))
+    }
+
     fn peak_gflops(&mut self) -> Option<f64> {
         Some(*self.peak.get_or_insert_with(measure_peak))
     }
@@ -389,6 +415,31 @@ impl Renderer for CpuRenderer {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Every pass kept is the pass its totals describe, and the last is the frame's image.
+    #[test]
+    fn kept_passes_are_the_frames_passes() {
+        let scene = Scene::tangle();
+        let camera = Camera::orbit(30.0, 20.0, 3.0, 64, 48);
+        let settings = RenderSettings::mode(crate::MarchMode::Combined);
+        let (frame, passes) = CpuRenderer::new()
+            .render_passes(&scene, &camera, &settings)
+            .unwrap();
+        assert!(passes.len() > 1);
+        assert_eq!(passes.len(), frame.stats.passes.len());
+        for (p, s) in passes.iter().zip(&frame.stats.passes) {
+            assert_eq!((p.width, p.height), (s.width, s.height));
+            assert_eq!(p.steps.iter().map(|&x| u64::from(x)).sum::<u64>(), s.steps);
+            assert_eq!(p.hit.iter().filter(|&&h| h).count() as u64, s.hits);
+        }
+        let last = passes.last().unwrap();
+        assert_eq!((&last.hit, &last.steps), (&frame.hit, &frame.steps));
+        assert_eq!(last.value_queries, frame.value_queries);
+        let plain = CpuRenderer::new()
+            .render(&scene, &camera, &settings)
+            .unwrap();
+        assert_eq!((plain.hit, plain.steps), (frame.hit, frame.steps));
+    }
 
     /// The largest camera's frame does not fit the CI machine's 24 GiB and is refused with a
     /// message; an ordinary one passes; without a reading nothing is refused.

@@ -148,6 +148,39 @@ impl FrameStats {
     }
 }
 
+/// One cascade pass's per-pixel records, row-major from the top-left pixel: what
+/// [`crate::Renderer::render_passes`] keeps of every pass that ran, where a [`Frame`] keeps the
+/// last pass's only (the parity tests compare every pass pixel by pixel).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PassPixels {
+    /// Pass width.
+    pub width: u32,
+    /// Pass height.
+    pub height: u32,
+    /// Whether the ray hit the isosurface.
+    pub hit: Vec<bool>,
+    /// Steps (one SDF query each).
+    pub steps: Vec<u32>,
+    /// Value queries.
+    pub value_queries: Vec<u32>,
+}
+
+impl PassPixels {
+    /// The records of a `width × height` pass's results.
+    pub fn from_results(width: u32, height: u32, results: &[PixelResult]) -> Self {
+        Self {
+            width,
+            height,
+            hit: results
+                .iter()
+                .map(|p| p.ray.status == RayStatus::Hit)
+                .collect(),
+            steps: results.iter().map(|p| p.ray.steps).collect(),
+            value_queries: results.iter().map(PixelResult::value_queries).collect(),
+        }
+    }
+}
+
 /// A rendered frame, row-major from the top-left pixel. Per-pixel counts are those of the final
 /// pass; the totals in [`FrameStats`] include every pass.
 #[derive(Clone, Debug, Default, PartialEq)]

@@ -62,6 +62,6 @@ pub use backend::{BackendChoice, BackendKind, ChosenRenderer, Renderer, create_r
 pub use cpu::CpuRenderer;
 pub use cuda::CudaRenderer;
 pub use error::{Error, Result};
-pub use frame::{Frame, FrameStats, PassStats};
+pub use frame::{Frame, FrameStats, PassPixels, PassStats};
 pub use gpu::WgpuRenderer;
 pub use settings::{MarchMode, RenderSettings, Retraction};

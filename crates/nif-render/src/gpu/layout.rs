@@ -6,7 +6,7 @@ use bytemuck::{Pod, Zeroable};
 use nif_core::Camera;
 
 use crate::cascade::{CascadePass, LodCascade};
-use crate::frame::{Frame, FrameStats, PassStats, is_capped};
+use crate::frame::{Frame, FrameStats, PassPixels, PassStats, is_capped};
 use crate::march::{self, MarchParams};
 use crate::settings::{RenderSettings, Retraction};
 use crate::{Error, Result};
@@ -164,6 +164,19 @@ pub(crate) fn pass_stats(records: &[[u32; 4]], pass: &CascadePass, max_steps: u3
         p.value_queries += u64::from(r[2] & !HIT_BIT);
     }
     p
+}
+
+/// The per-pixel records of cascade pass `pass` (at `CascadePass::first_pixel` of `records`).
+pub(crate) fn pass_pixels(records: &[[u32; 4]], pass: &CascadePass) -> PassPixels {
+    let from = pass.first_pixel as usize;
+    let mine = &records[from..from + pass.pixels() as usize];
+    PassPixels {
+        width: pass.width,
+        height: pass.height,
+        hit: mine.iter().map(|r| r[2] & HIT_BIT != 0).collect(),
+        steps: mine.iter().map(|r| r[1]).collect(),
+        value_queries: mine.iter().map(|r| r[2] & !HIT_BIT).collect(),
+    }
 }
 
 /// Whether the cascade falls back after its coarsest pass ([`LodCascade::falls_back`]), from

@@ -7,8 +7,9 @@
 //! enters the bounding sphere in either frame (misses agree trivially and are left out): hit
 //! masks and last-pass step counts agree on at least [`HIT_AGREE`] and [`STEPS_AGREE`] of them;
 //! queries (in all and per LoD pass) and each pass's steps and hits are within [`QUERIES_REL`] and
-//! [`PASS_HITS_REL`] (a frame keeps per-pixel data for its last pass only, so earlier passes are
-//! compared by their totals); on pixels both hit, no channel differs by more than [`COLOR_MAX`],
+//! [`PASS_HITS_REL`]; every pass that ran is also compared pixel by pixel where the backend keeps
+//! its records ([`Renderer::render_passes`]: the CPU and wgpu do), its hits and steps to the same
+//! [`HIT_AGREE`] and [`STEPS_AGREE`] over its entered pixels ([`compare_passes`]); on pixels both hit, no channel differs by more than [`COLOR_MAX`],
 //! at most [`COLOR_OVER`] of them differ by more than [`COLOR_TOLERANCE`], and the mean is ≤ 2/255.
 //! Each failure names the first pixel that differs.
 
@@ -23,7 +24,7 @@ use std::io::Write as _;
 use std::sync::{Mutex, MutexGuard, PoisonError};
 
 use nif_render::cpu::CpuRenderer;
-use nif_render::{Frame, MarchMode, RenderSettings, Renderer};
+use nif_render::{Frame, MarchMode, PassPixels, RenderSettings, Renderer};
 
 /// The parity tests' cameras.
 pub fn cameras(size: u32) -> Vec<Camera> {
@@ -271,6 +272,70 @@ pub fn compare_with(cpu: &Frame, gpu: &Frame, color_max: u8) -> Result<(), Strin
     Ok(())
 }
 
+/// Compares every pass's per-pixel records (coarsest first) over the pixels whose ray entered the
+/// sphere in either: hit flags and step counts agree on at least [`HIT_AGREE`] and
+/// [`STEPS_AGREE`] of them. `Ok` with the worst agreements (or a note that `gpu` keeps no records);
+/// `Err` names the pass and its first differing pixel.
+pub fn compare_passes(cpu: &[PassPixels], gpu: &[PassPixels]) -> Result<String, String> {
+    if gpu.is_empty() {
+        return Ok("per-pass records: not kept by this backend".into());
+    }
+    if cpu.len() != gpu.len() {
+        return Err(format!("{} passes kept vs {}", cpu.len(), gpu.len()));
+    }
+    let (mut worst_hit, mut worst_steps) = (1.0f64, 1.0f64);
+    for (j, (a, b)) in cpu.iter().zip(gpu).enumerate() {
+        if (a.width, a.height) != (b.width, b.height) || a.hit.len() != b.hit.len() {
+            return Err(format!(
+                "pass {j}: sizes differ: {}×{} vs {}×{}",
+                a.width, a.height, b.width, b.height
+            ));
+        }
+        let entered: Vec<usize> = (0..a.hit.len())
+            .filter(|&i| a.steps[i] > 0 || b.steps[i] > 0)
+            .collect();
+        let frac = |same: usize| same as f64 / entered.len().max(1) as f64;
+        let hit = frac(entered.iter().filter(|&&i| a.hit[i] == b.hit[i]).count());
+        let steps = frac(
+            entered
+                .iter()
+                .filter(|&&i| a.steps[i] == b.steps[i])
+                .count(),
+        );
+        worst_hit = worst_hit.min(hit);
+        worst_steps = worst_steps.min(steps);
+        let at = |i: usize| (i as u32 % a.width, i as u32 / a.width);
+        if hit < HIT_AGREE || steps < STEPS_AGREE {
+            let i = entered
+                .iter()
+                .copied()
+                .find(|&i| a.hit[i] != b.hit[i] || a.steps[i] != b.steps[i])
+                .unwrap_or(0);
+            return Err(format!(
+                "pass {j} ({}×{}): hits agree on {:.3} %, steps on {:.3} % of {} entered pixels                  (≥ {} %, ≥ {} %); first at pixel {:?}: cpu hit {} steps {}, gpu hit {} steps {}",
+                a.width,
+                a.height,
+                100.0 * hit,
+                100.0 * steps,
+                entered.len(),
+                100.0 * HIT_AGREE,
+                100.0 * STEPS_AGREE,
+                at(i),
+                a.hit[i],
+                a.steps[i],
+                b.hit[i],
+                b.steps[i]
+            ));
+        }
+    }
+    Ok(format!(
+        "per pass, pixel by pixel ({} passes): hits equal ≥ {:.3} %, steps equal ≥ {:.3} %",
+        gpu.len(),
+        100.0 * worst_hit,
+        100.0 * worst_steps
+    ))
+}
+
 /// The generic body: every mode, every camera, the CPU reference against `gpu` (any backend).
 pub fn check_parity(
     gpu: &mut dyn Renderer,
@@ -298,10 +363,14 @@ pub fn check_parity_with(
         for mode in MarchMode::ALL {
             let settings = RenderSettings::mode(mode);
             let t = std::time::Instant::now();
-            let want = cpu.render(scene, camera, &settings).expect("cpu render");
+            let (want, want_passes) = cpu
+                .render_passes(scene, camera, &settings)
+                .expect("cpu render");
             let cpu_s = t.elapsed().as_secs_f64();
             let t = std::time::Instant::now();
-            let got = gpu.render(scene, camera, &settings).expect("gpu render");
+            let (got, got_passes) = gpu
+                .render_passes(scene, camera, &settings)
+                .expect("gpu render");
             let gpu_s = t.elapsed().as_secs_f64();
             let hits = want.stats.hits as f64 / want.stats.pixels as f64;
             assert!(
@@ -310,16 +379,18 @@ pub fn check_parity_with(
                 100.0 * hits
             );
             let agreement = measure(&want, &got).map_or_else(|e| e, |a| a.to_string());
+            let passes = compare_passes(&want_passes, &got_passes);
             eprintln!(
                 "{name} camera {c} {:>8} (cpu {cpu_s:.2} s, gpu {gpu_s:.2} s): hits cpu {} gpu {}, \
-                 queries cpu {} gpu {}; {agreement}",
+                 queries cpu {} gpu {}; {agreement}; {}",
                 mode.name(),
                 want.stats.hits,
                 got.stats.hits,
                 want.stats.sdf_queries + want.stats.value_queries,
                 got.stats.sdf_queries + got.stats.value_queries,
+                passes.as_deref().unwrap_or_else(|e| e),
             );
-            if let Err(e) = compare_with(&want, &got, color_max) {
+            if let Err(e) = compare_with(&want, &got, color_max).and(passes) {
                 failures.push(format!("{name}, camera {c}, {}: {e}", mode.name()));
             }
         }

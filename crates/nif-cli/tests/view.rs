@@ -1,11 +1,14 @@
 //! Headless tests of the `nif view` state machine, driven by `egui_kittest` on the CPU renderer
 //! with renders done inline (deterministic): start-up, the isovalue slider, a camera drag
-//! restarting progressive refinement, and a 64×64 snapshot against a committed reference.
+//! restarting progressive refinement, and a 64×64 snapshot against a committed reference; and on
+//! a render thread as in the window, a frame held as long as the test wants while the UI runs.
 //!
 //! Reference images live in `tests/snapshots/`; a missing one fails. Write them deliberately with
 //! `NIF_UPDATE_SNAPSHOTS=1 cargo test -p nif-cli --test view`.
 
 use std::path::PathBuf;
+use std::sync::mpsc::{Receiver, channel};
+use std::time::{Duration, Instant};
 
 use egui::{Pos2, Vec2};
 use egui_kittest::Harness;
@@ -13,10 +16,14 @@ use egui_kittest::kittest::Queryable;
 use nif_cli::view::{Engine, Orbit, Presenter, ViewerApp, Worker};
 use nif_core::{Camera, Scene};
 use nif_render::cpu::CpuRenderer;
-use nif_render::{RenderSettings, Renderer};
+use nif_render::{BackendKind, Frame, RenderSettings, Renderer};
 
 fn viewer() -> ViewerApp {
-    let worker = Worker::inline(Box::new(CpuRenderer::new()));
+    viewer_on(Worker::inline(Box::new(CpuRenderer::new())))
+}
+
+/// The viewer of the tangle at 64×64 on `worker`.
+fn viewer_on(worker: Worker) -> ViewerApp {
     let mut app = ViewerApp::new(
         Scene::tangle(),
         RenderSettings::default(),
@@ -158,16 +165,7 @@ fn camera_drag_resets_lod_and_later_frames_refine() {
     refine(&mut h);
     let orbit = h.state().orbit();
     let before = h.state().shown_frame().expect("frame").clone();
-    // Drag across the viewport (left of the side panel).
-    let start = Pos2::new(150.0, 200.0);
-    h.hover_at(start);
-    h.step();
-    h.drag_at(start);
-    h.step();
-    h.hover_at(start + Vec2::new(60.0, 10.0));
-    h.step();
-    h.drop_at(start + Vec2::new(60.0, 10.0));
-    h.step();
+    drag(&mut h, Vec2::new(60.0, 10.0));
     let moved = h.state().orbit();
     assert!(
         (moved.azimuth - orbit.azimuth).abs() > 5.0,
@@ -187,6 +185,96 @@ fn camera_drag_resets_lod_and_later_frames_refine() {
         changed > 100,
         "the view did not change after orbiting ({changed} pixels)"
     );
+}
+
+/// A CPU renderer that holds each frame until the test lets one go: a frame as slow as the test
+/// wants, without timing anything.
+struct Held {
+    cpu: CpuRenderer,
+    gate: Receiver<()>,
+}
+
+impl Renderer for Held {
+    fn kind(&self) -> BackendKind {
+        self.cpu.kind()
+    }
+
+    fn device(&self) -> &str {
+        self.cpu.device()
+    }
+
+    fn render(
+        &mut self,
+        scene: &Scene,
+        camera: &Camera,
+        settings: &RenderSettings,
+    ) -> nif_render::Result<Frame> {
+        let _ = self.gate.recv();
+        self.cpu.render(scene, camera, settings)
+    }
+}
+
+/// A UI drag across the viewport (left of the side panel).
+fn drag(h: &mut Harness<'_, ViewerApp>, by: Vec2) {
+    let start = Pos2::new(150.0, 200.0);
+    h.hover_at(start);
+    h.step();
+    h.drag_at(start);
+    h.step();
+    h.hover_at(start + by);
+    h.step();
+    h.drop_at(start + by);
+    h.step();
+}
+
+#[test]
+fn the_window_stays_responsive_while_a_frame_takes_long() {
+    // Renders on a thread of their own, as in the window, each held until let go.
+    let (open, gate) = channel();
+    let worker = Worker::threaded(move || {
+        Box::new(Held {
+            cpu: CpuRenderer::new(),
+            gate,
+        }) as Box<dyn Renderer>
+    })
+    .expect("render thread");
+    let mut h = harness(viewer_on(worker));
+    // The first frame is held: the UI runs frame after frame, showing nothing yet...
+    for _ in 0..20 {
+        h.step();
+    }
+    assert_eq!(h.state().shown_level(), None);
+    // ...and takes the user's input: a drag orbits the camera while the render is held.
+    let orbit = h.state().orbit();
+    drag(&mut h, Vec2::new(60.0, 10.0));
+    let moved = h.state().orbit();
+    assert!(
+        (moved.azimuth - orbit.azimuth).abs() > 5.0,
+        "the UI did not take the drag while a frame was held: {orbit:?} → {moved:?}"
+    );
+    // Let every frame go: the held frame of the old camera is dropped, the new one refines.
+    let levels = h.state().controls().levels as usize;
+    for _ in 0..levels + 1 {
+        open.send(()).unwrap();
+    }
+    let deadline = Instant::now() + Duration::from_secs(120);
+    while !h.state().refined() {
+        assert!(
+            Instant::now() < deadline,
+            "not refined after the frames were let go; status {:?}",
+            h.state().status()
+        );
+        std::thread::sleep(Duration::from_millis(5));
+        h.step();
+    }
+    let log = h.state().log();
+    let generation = current_generation(h.state());
+    assert!(
+        log.iter().all(|e| e.1 == generation),
+        "a frame of the camera before the drag was shown: {log:?}"
+    );
+    let shown: Vec<u32> = log.iter().map(|e| e.2).collect();
+    assert_eq!(shown, (0..levels as u32).rev().collect::<Vec<_>>());
 }
 
 #[test]

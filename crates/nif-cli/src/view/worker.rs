@@ -135,6 +135,15 @@ impl Worker {
         })
     }
 
+    /// A worker that renders on a thread of its own, with the renderer `make` creates there, as
+    /// the window's does (the tests of a slow frame use it).
+    pub fn threaded<F>(make: F) -> Result<Self, String>
+    where
+        F: FnOnce() -> Box<dyn Renderer> + Send + 'static,
+    {
+        Self::spawn(move || Ok((Engine::Frames(make()), String::new())), || {}).map(|(w, ..)| w)
+    }
+
     /// A worker thread whose engine `make` creates there (renderers need not be `Send`). It
     /// returns the renderer's device description, or the error that stopped its creation.
     /// `wake` is called after each reply (e.g. to repaint the UI).

@@ -72,7 +72,7 @@ pub trait Renderer {
     ) -> Result<Frame>;
     /// [`Renderer::render`], also keeping every pass's per-pixel records, coarsest first (the
     /// passes that ran: [`crate::cascade::LodCascade::passes_run`]). For tests and diagnostics;
-    /// a backend that does not keep them returns none (the CPU and wgpu backends do).
+    /// a backend that does not keep them returns none (the CPU, wgpu and CUDA backends do).
     fn render_passes(
         &mut self,
         scene: &Scene,

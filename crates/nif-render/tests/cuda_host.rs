@@ -27,8 +27,8 @@ use nif_core::{Camera, DomainSdf, Scene, ValueField};
 use nif_render::cpu::CpuRenderer;
 use nif_render::cuda::{CudaFramePlan, CudaOptions, Kernel, Launch};
 use nif_render::gpu::codegen::{NetLayout, ShaderShape};
-use nif_render::{Frame, FrameStats, MarchMode, RenderSettings, Renderer};
-use parity::compare;
+use nif_render::{Frame, FrameStats, MarchMode, PassPixels, RenderSettings, Renderer};
+use parity::{compare, compare_passes};
 
 /// What CUDA provides and host C++ lacks, and the grid of a launch as globals.
 const SHIM: &str = r#"
@@ -193,7 +193,7 @@ impl HostKernels {
     /// decision, the decision on their records, the rest) and makes the frame. The host kernels
     /// keep no buffers between runs, so the second run repeats the first part before the rest:
     /// the same deterministic launches, so the same records.
-    fn render(&self, plan: &CudaFramePlan, camera: &Camera) -> Frame {
+    fn render(&self, plan: &CudaFramePlan, camera: &Camera) -> (Frame, Vec<PassPixels>) {
         let mut plan = plan.clone();
         let mut launches = plan.launches().to_vec();
         if let Some(before) = plan.decision() {
@@ -203,7 +203,10 @@ impl HostKernels {
             launches = [&head, plan.rest()].concat();
         }
         let (records, _) = self.run(&plan, &launches);
-        plan.frame(&records, camera, FrameStats::default())
+        (
+            plan.frame(&records, camera, FrameStats::default()),
+            plan.passes(&records),
+        )
     }
 
     /// Runs `launches` of `plan` in one process and returns every record and LoD state.
@@ -271,8 +274,12 @@ fn scenes() -> Vec<(&'static str, Scene)> {
     .collect()
 }
 
-/// Every scene, every mode, two cameras: `check(cpu, host, what)` on each pair of frames.
-fn each_frame(exact_sine: bool, layout: NetLayout, check: impl Fn(&Scene, &Frame, &Frame, &str)) {
+/// A frame and every pass's per-pixel records.
+type Kept = (Frame, Vec<PassPixels>);
+
+/// Every scene, every mode, two cameras: `check(cpu, host, what)` on each pair of frames (with
+/// every pass's records).
+fn each_frame(exact_sine: bool, layout: NetLayout, check: impl Fn(&Scene, &Kept, &Kept, &str)) {
     let Some(gxx) = gxx() else {
         return;
     };
@@ -289,7 +296,7 @@ fn each_frame(exact_sine: bool, layout: NetLayout, check: impl Fn(&Scene, &Frame
                 let settings = RenderSettings::mode(mode);
                 let plan = CudaFramePlan::new(&scene, camera, &settings, &options).expect("plan");
                 let host = kernels.render(&plan, camera);
-                let want = cpu.render(&scene, camera, &settings).expect("cpu");
+                let want = cpu.render_passes(&scene, camera, &settings).expect("cpu");
                 check(
                     &scene,
                     &want,
@@ -349,9 +356,17 @@ fn with_the_cpus_sine_analytic_scenes_are_exactly_the_cpus() {
     for layout in [NetLayout::Unrolled, NetLayout::Looped] {
         each_frame(true, layout, |scene, cpu, host, what| {
             if has_network(scene) {
-                compare(cpu, host).unwrap_or_else(|e| panic!("{what} ({layout:?}): {e}"));
-            } else if let Some(d) = first_difference(cpu, host) {
+                compare(&cpu.0, &host.0)
+                    .and(compare_passes(&cpu.1, &host.1).map(drop))
+                    .unwrap_or_else(|e| panic!("{what} ({layout:?}): {e}"));
+            } else if let Some(d) = first_difference(&cpu.0, &host.0) {
                 panic!("{what} ({layout:?}): {d}");
+            } else {
+                assert!(!host.1.is_empty(), "{what}: no passes kept");
+                assert_eq!(
+                    cpu.1, host.1,
+                    "{what} ({layout:?}): a pass's records differ"
+                );
             }
         });
     }
@@ -360,7 +375,9 @@ fn with_the_cpus_sine_analytic_scenes_are_exactly_the_cpus() {
 #[test]
 fn with_the_fast_sine_the_kernels_pass_the_gpu_tolerances() {
     each_frame(false, NetLayout::Auto, |_, cpu, host, what| {
-        compare(cpu, host).unwrap_or_else(|e| panic!("{what}: {e}"));
+        compare(&cpu.0, &host.0)
+            .and(compare_passes(&cpu.1, &host.1).map(drop))
+            .unwrap_or_else(|e| panic!("{what}: {e}"));
     });
 }
 

@@ -17,7 +17,7 @@ use nif_core::{Camera, Scene};
 use super::CudaOptions;
 use super::nvrtc::Nvrtc;
 use super::plan::{CudaFramePlan, Kernel, Launch};
-use crate::frame::{Frame, FrameStats};
+use crate::frame::{Frame, FrameStats, PassPixels};
 use crate::gpu::codegen::cuda::{BLOCK, MARCH_KERNEL, UPSCALE_KERNEL, WEIGHTS_SYMBOL};
 use crate::gpu::codegen::{ShaderShape, WeightBinding};
 use crate::gpu::layout::GpuParams;
@@ -430,6 +430,30 @@ impl Renderer for CudaRenderer {
         camera: &Camera,
         settings: &RenderSettings,
     ) -> Result<Frame> {
+        self.render_keeping(scene, camera, settings, false)
+            .map(|(f, _)| f)
+    }
+
+    fn render_passes(
+        &mut self,
+        scene: &Scene,
+        camera: &Camera,
+        settings: &RenderSettings,
+    ) -> Result<(Frame, Vec<PassPixels>)> {
+        self.render_keeping(scene, camera, settings, true)
+    }
+}
+
+impl CudaRenderer {
+    /// A frame, and with `keep` every pass's per-pixel records (read back anyway: the last
+    /// pass's are the image).
+    fn render_keeping(
+        &mut self,
+        scene: &Scene,
+        camera: &Camera,
+        settings: &RenderSettings,
+        keep: bool,
+    ) -> Result<(Frame, Vec<PassPixels>)> {
         let started = Instant::now();
         let plan = CudaFramePlan::new(scene, camera, settings, &self.options)?;
         self.module(plan.shape())?;
@@ -451,6 +475,11 @@ impl Renderer for CudaRenderer {
         };
         let mut frame = plan.frame(&records, camera, stats);
         frame.stats.seconds = started.elapsed().as_secs_f64();
-        Ok(frame)
+        let passes = if keep {
+            plan.passes(&records)
+        } else {
+            Vec::new()
+        };
+        Ok((frame, passes))
     }
 }

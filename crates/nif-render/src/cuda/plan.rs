@@ -8,10 +8,10 @@ use nif_core::{Camera, Scene};
 use super::CudaOptions;
 use crate::Result;
 use crate::cascade::LodCascade;
-use crate::frame::{Frame, FrameStats};
+use crate::frame::{Frame, FrameStats, PassPixels};
 use crate::gpu::codegen::ShaderShape;
 use crate::gpu::codegen::cuda::BLOCK;
-use crate::gpu::layout::{GpuParams, falls_back_on, frame_from_records};
+use crate::gpu::layout::{GpuParams, falls_back_on, frame_from_records, pass_pixels};
 use crate::march::{self, MarchParams};
 use crate::settings::RenderSettings;
 
@@ -180,6 +180,15 @@ impl CudaFramePlan {
     /// Start depths the frame hands down at most: the pixels of its largest pass.
     pub fn start_len(&self) -> usize {
         self.cascade.last().pixels() as usize
+    }
+
+    /// Every pass's per-pixel records in `records` (the passes that ran), coarsest first
+    /// ([`crate::Renderer::render_passes`]).
+    pub fn passes(&self, records: &[[u32; 4]]) -> Vec<PassPixels> {
+        self.cascade
+            .passes_run(self.fell_back)
+            .map(|p| pass_pixels(records, p))
+            .collect()
     }
 
     /// The frame of the `records` the launches left (`[depth bits, steps, value queries |

@@ -7,10 +7,11 @@
 //! enters the bounding sphere in either frame (misses agree trivially and are left out): hit
 //! masks and last-pass step counts agree on at least [`HIT_AGREE`] and [`STEPS_AGREE`] of them;
 //! queries (in all and per LoD pass) and each pass's steps and hits are within [`QUERIES_REL`] and
-//! [`PASS_HITS_REL`]; every pass that ran is also compared pixel by pixel where the backend keeps
-//! its records ([`Renderer::render_passes`]: the CPU, wgpu and CUDA do), its hits and steps to the same
-//! [`HIT_AGREE`] and [`STEPS_AGREE`] over its entered pixels ([`compare_passes`]); on pixels both hit, no channel differs by more than [`COLOR_MAX`],
-//! at most [`COLOR_OVER`] of them differ by more than [`COLOR_TOLERANCE`], and the mean is ≤ 2/255.
+//! [`PASS_HITS_REL`]; every pass that ran is also compared pixel by pixel where the backend
+//! keeps its records ([`Renderer::render_passes`]: the CPU, wgpu and CUDA do), its hits and steps
+//! to the same [`HIT_AGREE`] and [`STEPS_AGREE`] over its entered pixels ([`compare_passes`]); on
+//! pixels both hit, no channel differs by more than [`COLOR_MAX`], at most [`COLOR_OVER`] of them
+//! differ by more than [`COLOR_TOLERANCE`], and the mean is ≤ 2/255.
 //! Each failure names the first pixel that differs.
 
 #![allow(dead_code, unreachable_pub, reason = "each test crate uses a part")]

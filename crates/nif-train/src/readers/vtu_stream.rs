@@ -25,8 +25,10 @@ use super::{ReadReport, ReadSeek, Source};
 use crate::dataset::{Cells, Dataset};
 use crate::{Error, Result};
 
-/// How far into a file the `<AppendedData>` tag is looked for (the XML header before it).
-const MAX_HEADER: usize = 64 << 20;
+/// How far into a file the `<AppendedData>` tag is looked for (the XML header before it: a few
+/// kilobytes in a raw appended file; a file whose arrays are inline is left to vtkio after this
+/// much, read once and dropped).
+const MAX_HEADER: usize = 8 << 20;
 /// Bytes read from the file at a time.
 const CHUNK: usize = 1 << 20;
 

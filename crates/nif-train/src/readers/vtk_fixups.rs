@@ -17,9 +17,62 @@
 use base64::Engine;
 use base64::engine::general_purpose::STANDARD as BASE64;
 
+/// Where the markup of a VTK XML file begins: after a byte-order mark and the XML declaration,
+/// processing instructions, comments and DOCTYPE before the root element. These readers find
+/// elements by searching the text, as the XML parser does not, so a file that hides markup in
+/// its prolog (a fuzz crash: an `<AppendedData>` inside the declaration's text, which the text
+/// search took for the real one while vtkio read the real one, unchecked) or that holds
+/// comments or processing instructions among the elements is refused; VTK writes neither.
+pub(super) fn markup_start(xml: &[u8]) -> Result<usize, String> {
+    let mut at = if xml.starts_with(&[0xEF, 0xBB, 0xBF]) {
+        3
+    } else {
+        0
+    };
+    loop {
+        while xml.get(at).is_some_and(u8::is_ascii_whitespace) {
+            at += 1;
+        }
+        let rest = &xml[at..];
+        let close: &[u8] = if rest.starts_with(b"<?") {
+            b"?>"
+        } else if rest.starts_with(b"<!--") {
+            b"-->"
+        } else if rest.starts_with(b"<!") {
+            b">"
+        } else {
+            break;
+        };
+        at = find(xml, close, at + 2).ok_or("an unterminated XML declaration or comment")?
+            + close.len();
+    }
+    let hidden = |tag: &[u8]| find(&xml[..at], tag, 0).is_some();
+    if [&b"<VTKFile"[..], b"<DataArray", b"<AppendedData", b"<Piece"]
+        .iter()
+        .any(|t| hidden(t))
+    {
+        return Err(
+            "VTK elements inside the XML declaration or a comment before the root \
+                    element: not a file VTK wrote"
+                .into(),
+        );
+    }
+    if find(xml, b"<!--", at).is_some() || find(xml, b"<?", at).is_some() {
+        return Err(
+            "comments or processing instructions among the VTK elements are not read \
+                    (VTK writes none)"
+                .into(),
+        );
+    }
+    Ok(at)
+}
+
 /// The file rewritten so that vtkio reads it, or `None` when it needs no change.
 pub(super) fn fix(bytes: &[u8]) -> Result<Option<Vec<u8>>, String> {
-    let appended = match find(bytes, b"<AppendedData", 0) {
+    // The markup's start, checked on the part before the appended data (which is not text).
+    let first_appended = find(bytes, b"<AppendedData", 0).unwrap_or(bytes.len());
+    let body = markup_start(&bytes[..first_appended])?;
+    let appended = match find(bytes, b"<AppendedData", body) {
         None => None,
         Some(tag_start) => {
             let tag_end = find(bytes, b">", tag_start).ok_or("unterminated <AppendedData> tag")?;

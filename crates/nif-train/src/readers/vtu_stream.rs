@@ -510,6 +510,11 @@ fn find_header(r: &mut dyn ReadSeek) -> std::io::Result<Option<(Vec<u8>, u64)>> 
     let Some(tag_start) = tag_start else {
         return Ok(None);
     };
+    // Markup hidden in the prolog (or comments among the elements) would make the text search
+    // above disagree with the XML parser: vtkio's path refuses such a file, with the reason.
+    if super::vtk_fixups::markup_start(&head[..tag_start]).is_err() {
+        return Ok(None);
+    }
     // The tag, its '>' and the '_' marker are within a few hundred bytes.
     while head.len() < tag_start + 4096 {
         let got = r.read(&mut buf)?;

@@ -852,6 +852,33 @@ fn regression(target: &str, file: &str) -> Vec<u8> {
 }
 
 #[test]
+fn vti_with_elements_hidden_in_its_xml_declaration_is_refused() {
+    // Fuzz run 5: a copy of the file's elements inside the `<?xml … ?>` declaration, with an
+    // intact zlib header there and one declaring 2³⁹ bytes in the real appended data; the text
+    // search checked the copy, vtkio read the real one and allocated 512 GiB.
+    let bytes = regression("vti", "crash-a3d1a86536ac00a10d7a8b1fb7fa40ad1654a3cf");
+    expect(
+        "vti",
+        "elements hidden in the XML declaration",
+        &dataset_trail("x.vti", &bytes, &ReadOptions::default()),
+        &["read error", "XML declaration"],
+    );
+    // Comments among the elements are refused too: the text search would not skip them.
+    let commented =
+        b"<?xml version=\"1.0\"?>\n<VTKFile type=\"ImageData\"><!-- <AppendedData> -->\n</VTKFile>";
+    expect(
+        "vti",
+        "a comment among the elements",
+        &dataset_trail("x.vti", commented, &ReadOptions::default()),
+        &["read error", "comments"],
+    );
+    for name in ["x.vtu", "x.vti"] {
+        let e = read_bytes(Path::new(name), &bytes, &ReadOptions::default()).unwrap_err();
+        assert!(e.to_string().contains("XML declaration"), "{name}: {e}");
+    }
+}
+
+#[test]
 fn vti_zlib_header_declaring_far_more_than_the_extent_is_refused() {
     // Its inline zlib header declares a last block of 2⁶² bytes, which vtkio allocated.
     let bytes = regression("vti", "crash-88863cc0fd48a3f7f57ae38466134c95a5eb3e7e");

@@ -6,12 +6,11 @@ Runs `nif compress --json` for hydrogen.vti and disk_out_ref.vtu (Temp) at ratio
 and for bunny.obj at ratios 50 and 200, and prints one table row per run (parameters, PSNR, max
 error, SDF sign accuracy and mean |error|, seconds). Every number comes from the JSON nif prints.
 """
-import argparse, json, os, subprocess, sys, tempfile
+import os, tempfile
 
-ap = argparse.ArgumentParser()
-ap.add_argument("--nif", default="target/release/nif")
-ap.add_argument("--data", default="../shared/data")
-ap.add_argument("--out", default=None)
+from nif_run import arguments, run_nif
+
+ap = arguments(nif="target/release/nif", out=None)
 ap.add_argument("--ratios", default="25,50,100,200")
 ap.add_argument("--extra", default="", help="extra arguments for every nif compress")
 a = ap.parse_args()
@@ -23,10 +22,7 @@ def run(src, ratio, field=None):
     cmd = [a.nif, "compress", path, "--ratio", str(ratio), "-o", dst, "--json"] + a.extra.split()
     if field:
         cmd += ["--field", field]
-    r = subprocess.run(cmd, capture_output=True, text=True)
-    if r.returncode != 0:
-        return {"error": r.stderr.strip().splitlines()[-1] if r.stderr.strip() else "failed"}
-    return json.loads(r.stdout)
+    return run_nif(cmd, echo=False)
 
 def fmt(v, f):
     return "—" if v is None else f.format(v)

@@ -10,12 +10,11 @@ Needs a nif built with `--features baselines`. For every dataset and ratio it ru
 It prints three Markdown tables and draws `nif chart psnr` and `nif chart cost` per dataset into
 --charts. Every number comes from the JSON nif prints; all of it is kept under --out.
 """
-import argparse, json, os, subprocess, sys
+import json, os
 
-ap = argparse.ArgumentParser()
-ap.add_argument("--nif", default="target/release/nif")
-ap.add_argument("--data", default="../shared/data")
-ap.add_argument("--out", default="bench-out")
+from nif_run import arguments, run_nif
+
+ap = arguments(nif="target/release/nif", out="bench-out")
 ap.add_argument("--ratios", default="25,50,100,200")
 ap.add_argument("--charts", default="docs")
 ap.add_argument("--datasets", default="hydrogen.vti,neghip.vti,disk_out_ref.vtu:Temp")
@@ -33,12 +32,7 @@ def run(cmd, cache=None, parse=True):
     if cache and os.path.exists(os.path.join(a.out, cache)) and not a.fresh:
         with open(os.path.join(a.out, cache)) as f:
             return json.load(f)
-    print("$ " + " ".join(cmd), file=sys.stderr, flush=True)
-    r = subprocess.run(cmd, capture_output=True, text=True)
-    if r.returncode != 0:
-        msg = r.stderr.strip().splitlines()
-        return {"error": msg[-1] if msg else "failed"}
-    return json.loads(r.stdout) if parse else {}
+    return run_nif(cmd, parse)
 
 
 def save(name, obj):

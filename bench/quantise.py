@@ -8,12 +8,11 @@ Usage: python3 bench/quantise.py [--nif target/ci/nif] [--data ../shared/data] [
 Every number comes from `nif compress --json`; the JSON is kept under --out (and read back
 instead of rerunning only with --reuse).
 """
-import argparse, json, os, subprocess, sys
+import json, os
 
-ap = argparse.ArgumentParser()
-ap.add_argument("--nif", default="target/ci/nif")
-ap.add_argument("--data", default="../shared/data")
-ap.add_argument("--out", default="bench-out/q")
+from nif_run import arguments, run_nif
+
+ap = arguments(nif="target/ci/nif", out="bench-out/q")
 ap.add_argument("--files", default="hydrogen.vti")
 ap.add_argument("--byte-ratios", default="100,200,400")
 ap.add_argument("--bits", default="32,16,9,8,7,6,5")
@@ -33,13 +32,7 @@ def compress(src, tag, flags):
     if a.reuse and os.path.exists(cache):
         return json.load(open(cache))
     out = os.path.join(a.out, f"{tag}.nif")
-    cmd = [a.nif, "compress", src, "-o", out, "--json"] + flags + a.extra.split()
-    print("$ " + " ".join(cmd), file=sys.stderr, flush=True)
-    r = subprocess.run(cmd, capture_output=True, text=True)
-    if r.returncode != 0:
-        s = {"error": (r.stderr.strip().splitlines() or ["failed"])[-1]}
-    else:
-        s = json.loads(r.stdout)
+    s = run_nif([a.nif, "compress", src, "-o", out, "--json"] + flags + a.extra.split())
     json.dump(s, open(cache, "w"), indent=1)
     return s
 

@@ -109,15 +109,10 @@ fn check_dataset(ds: &Dataset) {
         assert!(prep.step_delta.is_finite() && prep.step_delta > 0.0);
         assert!(prep.lipschitz.is_finite() && prep.lipschitz >= 0.0);
         assert!(prep.values.iter().all(|v| (-1.0..=1.0).contains(v)));
-        if let Some(cells) = prep.cells.as_ref().filter(|c| !c.is_empty()) {
-            let world: Vec<[f32; 3]> = prep
-                .points
-                .iter()
-                .map(|&p| prep.norm.to_world(p.into()).to_array())
-                .collect();
-            if let Ok(mesh) = extract_boundary(&world, cells) {
-                let _ = surface_report(&mesh);
-            }
+        if let Some(cells) = prep.cells.as_ref().filter(|c| !c.is_empty())
+            && let Ok(mesh) = extract_boundary(&prep.world_points(), cells)
+        {
+            let _ = surface_report(&mesh);
         }
     }
 }

@@ -296,40 +296,84 @@ fn psnr(a: &PsnrArgs) -> Result<()> {
     for pts in series.values_mut() {
         pts.sort_by(|a, b| a.0.total_cmp(&b.0));
     }
-    write_psnr(&a.output, a.size, &series, x_desc)
+    write_charts(&a.output, a.size, &PsnrChart { series, x_desc })
 }
 
-fn write_psnr(outputs: &[PathBuf], size: (u32, u32), series: &Series, x_desc: &str) -> Result<()> {
+/// A chart that draws itself on any plotters backend.
+trait Figure {
+    /// Draws the chart on `root`, already filled white.
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>;
+}
+
+/// Writes `chart` at `size` into every output: SVG for a `.svg` file, PNG for anything else.
+fn write_charts(outputs: &[PathBuf], size: (u32, u32), chart: &impl Figure) -> Result<()> {
     for out in outputs {
         let out = ensure_parent(out)?;
         if is_svg(&out) {
-            let root = SVGBackend::new(&out, size).into_drawing_area();
-            root.fill(&WHITE).map_err(pe)?;
-            plot(
-                &root,
-                series,
-                "PSNR against compression ratio",
-                x_desc,
-                "PSNR (dB)",
-                true,
-            )?;
-            root.present().map_err(pe)?;
+            draw_on(SVGBackend::new(&out, size).into_drawing_area(), chart)?;
         } else {
-            let root = BitMapBackend::new(&out, size).into_drawing_area();
-            root.fill(&WHITE).map_err(pe)?;
-            plot(
-                &root,
-                series,
-                "PSNR against compression ratio",
-                x_desc,
-                "PSNR (dB)",
-                true,
-            )?;
-            root.present().map_err(pe)?;
+            draw_on(BitMapBackend::new(&out, size).into_drawing_area(), chart)?;
         }
         println!("wrote {}", out.display());
     }
     Ok(())
+}
+
+/// Fills `root` white, draws `chart` on it and writes it out.
+fn draw_on<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, chart: &impl Figure) -> Result<()> {
+    root.fill(&WHITE).map_err(pe)?;
+    chart.draw(&root)?;
+    root.present().map_err(pe)
+}
+
+/// `nif chart psnr`: PSNR against the x axis, one series per method.
+struct PsnrChart<'a> {
+    series: Series,
+    x_desc: &'a str,
+}
+
+impl Figure for PsnrChart<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
+        plot(
+            root,
+            &self.series,
+            "PSNR against compression ratio",
+            self.x_desc,
+            "PSNR (dB)",
+            true,
+        )
+    }
+}
+
+/// `nif chart cost`: queries per pixel (left half) and frame time (right half) against the
+/// image error, one series per mode.
+struct CostChart<'a> {
+    queries: Series,
+    millis: Series,
+    x_desc: &'a str,
+    width: u32,
+}
+
+impl Figure for CostChart<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
+        let (l, r) = root.split_horizontally((self.width / 2) as i32);
+        plot(
+            &l,
+            &self.queries,
+            "queries per pixel",
+            self.x_desc,
+            "queries per pixel",
+            false,
+        )?;
+        plot(
+            &r,
+            &self.millis,
+            "frame time",
+            self.x_desc,
+            "median frame time (ms)",
+            false,
+        )
+    }
 }
 
 fn is_svg(p: &Path) -> bool {
@@ -390,40 +434,13 @@ fn cost(a: &CostArgs) -> Result<()> {
         "depth" => "mean depth error (units of r)",
         _ => "colour PSNR (dB)",
     };
-    for out in &a.output {
-        let out = ensure_parent(out)?;
-        macro_rules! draw {
-            ($root:expr) => {{
-                let root = $root;
-                root.fill(&WHITE).map_err(pe)?;
-                let (l, r) = root.split_horizontally((a.size.0 / 2) as i32);
-                plot(
-                    &l,
-                    &qpp,
-                    "queries per pixel",
-                    x_desc,
-                    "queries per pixel",
-                    false,
-                )?;
-                plot(
-                    &r,
-                    &ms,
-                    "frame time",
-                    x_desc,
-                    "median frame time (ms)",
-                    false,
-                )?;
-                root.present().map_err(pe)?;
-            }};
-        }
-        if is_svg(&out) {
-            draw!(SVGBackend::new(&out, a.size).into_drawing_area());
-        } else {
-            draw!(BitMapBackend::new(&out, a.size).into_drawing_area());
-        }
-        println!("wrote {}", out.display());
-    }
-    Ok(())
+    let chart = CostChart {
+        queries: qpp,
+        millis: ms,
+        x_desc,
+        width: a.size.0,
+    };
+    write_charts(&a.output, a.size, &chart)
 }
 
 fn heatmap(a: &HeatmapArgs) -> Result<()> {

@@ -102,7 +102,8 @@ pub(crate) struct CompressArgs {
     #[arg(long, value_name = "R", conflicts_with = "ratio")]
     byte_ratio: Option<f64>,
     /// Find the smallest network and bit width whose value PSNR (dB, on the range mapped to
-    /// [−1, 1]) is at least this: short trials, then one full training.
+    /// [−1, 1]) is at least this: short trials, then a full training (again larger after a miss,
+    /// and once smaller after a run more than 0.5 dB over; the smallest that meets it is kept).
     #[arg(long, value_name = "DB", group = "target")]
     psnr: Option<f64>,
     /// As --psnr, for a largest |error| over the samples of at most E, in data units.

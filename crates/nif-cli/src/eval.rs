@@ -129,9 +129,9 @@ fn print_text(r: &EvalReport) {
     );
     println!(
         "  domain: sign_accuracy {}  iou {}  chamfer {} (units of r)",
-        metric(fm.sign_accuracy),
-        metric(fm.iou),
-        metric(fm.chamfer)
+        metric(fm.domain.sign_accuracy),
+        metric(fm.domain.iou),
+        metric(fm.domain.chamfer)
     );
     println!(
         "  images ({} cameras, {}×{}, {} vs {}): image_iou {}  depth_error {}  color_psnr {} dB",
@@ -173,16 +173,17 @@ fn domain_table(rows: &[DomainBaselineRow], cameras: usize, mode: MarchMode) -> 
     let n = |v: Option<u64>| v.map_or_else(|| "n/a".into(), |x| x.to_string());
     for row in rows {
         let m = &row.metrics;
+        let d = &m.domain;
         table.push_str(&format!(
             "  {:<16} {:>8} {:>7} {:>8} {:>8} {:>8} {:>6} {:>8} {:>7} {:>8} {:>8}\n",
             m.name,
             m.bytes,
             m.triangles.map_or_else(|| "-".into(), |t| t.to_string()),
-            f(m.sign_accuracy, 4),
-            f(m.sign_accuracy_near, 4),
-            f(m.sign_accuracy_uniform, 4),
-            f(m.iou, 3),
-            f(m.chamfer, 4),
+            f(d.sign_accuracy, 4),
+            f(d.sign_accuracy_near, 4),
+            f(d.sign_accuracy_uniform, 4),
+            f(d.iou, 3),
+            f(d.chamfer, 4),
             n(row.hit_pixels),
             n(row.outside_pixels),
             n(row.missing_pixels),
@@ -197,25 +198,37 @@ fn domain_table(rows: &[DomainBaselineRow], cameras: usize, mode: MarchMode) -> 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nif_eval::BaselineMetrics;
+    use nif_eval::{BaselineMetrics, DomainMetrics};
+
+    /// A rendered row: `hits` pixels, `outside` of them artefacts, none missing.
+    fn rendered(metrics: BaselineMetrics, hits: u64, outside: u64) -> DomainBaselineRow {
+        DomainBaselineRow {
+            metrics,
+            rendered: true,
+            hit_pixels: Some(hits),
+            outside_pixels: Some(outside),
+            missing_pixels: Some(0),
+            ..Default::default()
+        }
+    }
 
     #[test]
     fn the_domain_table_names_every_row_and_its_artefacts() {
         let rows = [
-            DomainBaselineRow {
-                metrics: BaselineMetrics {
+            rendered(
+                BaselineMetrics {
                     name: "exact-mesh".into(),
                     bytes: 240,
                     triangles: Some(12),
-                    sign_accuracy: Some(1.0),
+                    domain: DomainMetrics {
+                        sign_accuracy: Some(1.0),
+                        ..Default::default()
+                    },
                     ..Default::default()
                 },
-                rendered: true,
-                hit_pixels: Some(900),
-                outside_pixels: Some(0),
-                missing_pixels: Some(0),
-                ..Default::default()
-            },
+                900,
+                0,
+            ),
             DomainBaselineRow {
                 metrics: BaselineMetrics {
                     name: "decimated-mesh".into(),
@@ -225,18 +238,15 @@ mod tests {
                 },
                 ..Default::default()
             },
-            DomainBaselineRow {
-                metrics: BaselineMetrics {
+            rendered(
+                BaselineMetrics {
                     name: "bounding-sphere".into(),
                     bytes: 16,
                     ..Default::default()
                 },
-                rendered: true,
-                hit_pixels: Some(1200),
-                outside_pixels: Some(300),
-                missing_pixels: Some(0),
-                ..Default::default()
-            },
+                1200,
+                300,
+            ),
         ];
         let table = domain_table(&rows, 2, MarchMode::Adaptive);
         assert!(

@@ -2,9 +2,9 @@
 //! nif's ratios, and their rows charted beside nif's own in `nif chart psnr`.
 
 mod common;
+use common::nif_fails;
 #[cfg(feature = "baselines")]
-use common::data;
-use common::{nif, text};
+use common::{data, nif_ok, text};
 #[cfg(feature = "baselines")]
 use std::path::Path;
 
@@ -12,18 +12,12 @@ use std::path::Path;
 #[test]
 fn without_the_feature_the_command_says_how_to_get_it() {
     let dir = tempfile::tempdir().unwrap();
-    let o = nif(dir.path(), &["baselines", "x.vti"]);
-    assert!(!o.status.success());
-    assert!(text(&o).contains("--features baselines"), "{}", text(&o));
+    nif_fails(dir.path(), &["baselines", "x.vti"], "--features baselines");
 }
 
 #[cfg(feature = "baselines")]
 fn rows(dir: &Path, args: &[&str]) -> Vec<serde_json::Value> {
-    let mut all = vec!["baselines"];
-    all.extend_from_slice(args);
-    all.push("--json");
-    let o = nif(dir, &all);
-    assert!(o.status.success(), "{}", text(&o));
+    let o = nif_ok(dir, &[&["baselines"][..], args, &["--json"]].concat());
     serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", text(&o)))
 }
 
@@ -47,8 +41,7 @@ fn hydrogen_every_method_within_budget_then_charted() {
         assert_eq!(row["coordinate_bytes"].as_f64(), Some(0.0), "{row}");
     }
     std::fs::write(d.join("b.json"), serde_json::to_vec(&r).unwrap()).unwrap();
-    let o = nif(d, &["chart", "psnr", "b.json", "-o", "psnr.png"]);
-    assert!(o.status.success(), "{}", text(&o));
+    nif_ok(d, &["chart", "psnr", "b.json", "-o", "psnr.png"]);
     assert!(std::fs::metadata(d.join("psnr.png")).unwrap().len() > 1000);
 }
 
@@ -95,16 +88,16 @@ fn disk_out_ref_file_order() {
 #[test]
 fn bad_arguments_are_explained() {
     let dir = tempfile::tempdir().unwrap();
-    let o = nif(
-        dir.path(),
-        &["baselines", &data("hydrogen.vti"), "--methods", "gzip"],
-    );
-    assert!(!o.status.success());
-    assert!(text(&o).contains("unknown baseline"), "{}", text(&o));
-    let o = nif(dir.path(), &["baselines", "missing.vti"]);
-    assert!(!o.status.success());
-    assert!(text(&o).contains("no such file"), "{}", text(&o));
-    let o = nif(dir.path(), &["baselines", &data("bunny.obj")]);
-    assert!(!o.status.success());
-    assert!(text(&o).contains("no values to compress"), "{}", text(&o));
+    let (hydrogen, bunny) = (data("hydrogen.vti"), data("bunny.obj"));
+    let cases: [(&[&str], &str); 3] = [
+        (
+            &["baselines", &hydrogen, "--methods", "gzip"],
+            "unknown baseline",
+        ),
+        (&["baselines", "missing.vti"], "no such file"),
+        (&["baselines", &bunny], "no values to compress"),
+    ];
+    for (args, want) in cases {
+        nif_fails(dir.path(), args, want);
+    }
 }

@@ -2,7 +2,7 @@
 //! what they get back.
 
 mod common;
-use common::{nif, text};
+use common::{nif, nif_ok, read_json, stdout_json, text};
 
 use nif_core::weights::{NifFile, Precision};
 use nif_core::{DomainNet, DomainNetSpec, DomainSdf, Scene, ValueField, ValueNet, ValueNetSpec};
@@ -10,7 +10,7 @@ use nif_core::{DomainNet, DomainNetSpec, DomainSdf, Scene, ValueField, ValueNet,
 #[test]
 fn render_tangle_writes_every_output() {
     let dir = tempfile::tempdir().unwrap();
-    let o = nif(
+    nif_ok(
         dir.path(),
         &[
             "render",
@@ -32,7 +32,6 @@ fn render_tangle_writes_every_output() {
             "out/t.exr",
         ],
     );
-    assert!(o.status.success(), "{}", text(&o));
     let img = image::open(dir.path().join("t.png")).unwrap();
     assert_eq!((img.width(), img.height()), (96, 64));
     let rgba = img.to_rgba8();
@@ -44,8 +43,7 @@ fn render_tangle_writes_every_output() {
         background > 0 && background < 96 * 64,
         "the image shows the surface and the background"
     );
-    let s: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.path().join("s.json")).unwrap()).unwrap();
+    let s = read_json(&dir.path().join("s.json"));
     for key in [
         "pixels",
         "hits",
@@ -88,10 +86,8 @@ fn render_warns_when_rays_stop_at_the_step_cap() {
         a.extend_from_slice(max);
         a
     };
-    let o = nif(dir.path(), &args(&["--max-steps", "6"]));
-    assert!(o.status.success(), "{}", text(&o));
-    let s: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.path().join("s.json")).unwrap()).unwrap();
+    let o = nif_ok(dir.path(), &args(&["--max-steps", "6"]));
+    let s = read_json(&dir.path().join("s.json"));
     let capped = s["capped"].as_u64().unwrap();
     assert!(capped > 0, "{s}");
     let err = String::from_utf8_lossy(&o.stderr);
@@ -102,22 +98,20 @@ fn render_warns_when_rays_stop_at_the_step_cap() {
             && err.contains("--mode adaptive or combined"),
         "{err}"
     );
-    let o = nif(dir.path(), &args(&[]));
-    assert!(o.status.success(), "{}", text(&o));
+    let o = nif_ok(dir.path(), &args(&[]));
     assert!(
         !String::from_utf8_lossy(&o.stderr).contains("step cap"),
         "{}",
         text(&o)
     );
-    let s: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.path().join("s.json")).unwrap()).unwrap();
+    let s = read_json(&dir.path().join("s.json"));
     assert_eq!(s["capped"], 0);
 }
 
 #[test]
 fn isovalue_outside_the_range_says_why() {
     let dir = tempfile::tempdir().unwrap();
-    let o = nif(
+    let o = nif_ok(
         dir.path(),
         &[
             "render",
@@ -131,7 +125,6 @@ fn isovalue_outside_the_range_says_why() {
             "m.png",
         ],
     );
-    assert!(o.status.success(), "{}", text(&o));
     let t = text(&o);
     assert!(
         t.contains("outside the data range") && t.contains("every ray misses"),
@@ -196,17 +189,16 @@ fn info_and_render_read_a_weight_file() {
     scene.iso = -0.375; // the normalised value 0 of the tangle's range
     let path = dir.path().join("random.nif");
     NifFile::new(scene, Precision::F16).write(&path).unwrap();
-    let o = nif(dir.path(), &["info", "random.nif"]);
-    assert!(o.status.success(), "{}", text(&o));
+    let o = nif_ok(dir.path(), &["info", "random.nif"]);
     let t = text(&o);
     assert!(
         t.contains("703 parameters") && t.contains("1148 parameters"),
         "{t}"
     );
     let o = nif(dir.path(), &["info", "random.nif", "--json"]);
-    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let j = stdout_json(&o);
     assert_eq!(j["value_parameters"], 703);
-    let o = nif(
+    nif_ok(
         dir.path(),
         &[
             "render",
@@ -220,5 +212,4 @@ fn info_and_render_read_a_weight_file() {
             "r.png",
         ],
     );
-    assert!(o.status.success(), "{}", text(&o));
 }

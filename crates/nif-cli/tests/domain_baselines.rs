@@ -2,31 +2,20 @@
 //! its neural SDF with the exact boundary, the decimated boundary and the bounding sphere.
 
 mod common;
-use common::{compress_disk, data, nif, text};
-
-use serde_json::Value;
-
-fn num(v: &Value, k: &str) -> f64 {
-    v[k].as_f64()
-        .unwrap_or_else(|| panic!("{k} is not a number in {v}"))
-}
+use common::{disk_in_tempdir, eval, num, stdout_json, text};
 
 #[test]
 fn disk_domain_baselines() {
-    let dir = tempfile::tempdir().unwrap();
+    let (dir, src, c) = disk_in_tempdir();
     let d = dir.path();
-    let src = data("disk_out_ref.vtu");
-    let c = compress_disk(d);
     let domain_bytes = 4.0 * num(&c, "domain_parameters");
     assert!(domain_bytes > 0.0, "{c}");
 
-    let o = nif(
+    let v = stdout_json(&eval(
         d,
+        "d.nif",
+        &src,
         &[
-            "eval",
-            "d.nif",
-            "--source",
-            &src,
             "--json",
             "--size",
             "40x40",
@@ -36,10 +25,7 @@ fn disk_domain_baselines() {
             "32",
             "--domain-baselines",
         ],
-    );
-    assert!(o.status.success(), "{}", text(&o));
-    let v: Value =
-        serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", text(&o)));
+    ));
     let rows = v["domain_baselines"]
         .as_array()
         .unwrap_or_else(|| panic!("no domain_baselines array: {v}"));
@@ -101,22 +87,12 @@ fn disk_domain_baselines() {
     assert!(num(sphere, "iou") < num(exact, "iou"), "{sphere}");
 
     // The text output has the table.
-    let o = nif(
+    let t = text(&eval(
         d,
-        &[
-            "eval",
-            "d.nif",
-            "--source",
-            &src,
-            "--cameras",
-            "0",
-            "--grid",
-            "24",
-            "--domain-baselines",
-        ],
-    );
-    assert!(o.status.success(), "{}", text(&o));
-    let t = text(&o);
+        "d.nif",
+        &src,
+        &["--cameras", "0", "--grid", "24", "--domain-baselines"],
+    ));
     assert!(
         t.contains("domain baselines") && t.contains("decimated-mesh") && t.contains("n/a"),
         "{t}"

@@ -2,16 +2,11 @@
 //! dataset, measure it against its source, chart the JSON.
 
 mod common;
-use common::{compress_disk, data, nif, text};
+use common::{data, disk_in_tempdir, eval, nif, nif_fails, nif_ok, num, stdout_json, text};
 
 use std::path::Path;
 
 use serde_json::Value;
-
-fn num(v: &Value, k: &str) -> f64 {
-    v[k].as_f64()
-        .unwrap_or_else(|| panic!("{k} is not a number in {v}"))
-}
 
 const KEYS: [&str; 10] = [
     "psnr_db",
@@ -26,23 +21,11 @@ const KEYS: [&str; 10] = [
     "modes",
 ];
 
-fn eval(dir: &Path, nif_file: &str, source: &str, extra: &[&str]) -> Value {
-    let mut args = vec![
-        "eval",
-        nif_file,
-        "--source",
-        source,
-        "--json",
-        "--size",
-        "48x48",
-        "--cameras",
-        "2",
-    ];
-    args.extend_from_slice(extra);
-    let o = nif(dir, &args);
-    assert!(o.status.success(), "{}", text(&o));
-    let v: Value =
-        serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", text(&o)));
+/// `nif eval --json` at test size (two 48×48 cameras); its report, which has every key of
+/// [`KEYS`].
+fn eval_json(dir: &Path, nif_file: &str, source: &str, extra: &[&str]) -> Value {
+    let args = [&["--json", "--size", "48x48", "--cameras", "2"][..], extra].concat();
+    let v = stdout_json(&eval(dir, nif_file, source, &args));
     for k in KEYS {
         assert!(v.get(k).is_some(), "eval JSON lacks {k}: {v}");
     }
@@ -55,16 +38,15 @@ fn hydrogen_eval_and_charts() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let src = data("hydrogen.vti");
-    let o = nif(
+    let o = nif_ok(
         d,
         &[
             "compress", &src, "--ratio", "200", "--steps", "300", "-o", "h.nif", "--json",
         ],
     );
-    assert!(o.status.success(), "{}", text(&o));
     std::fs::write(d.join("compress.json"), &o.stdout).unwrap();
-    let v = eval(d, "h.nif", &src, &["--modes", "combined,baseline"]);
-    let c: Value = serde_json::from_slice(&o.stdout).unwrap();
+    let v = eval_json(d, "h.nif", &src, &["--modes", "combined,baseline"]);
+    let c = stdout_json(&o);
     assert!(num(&v, "psnr_db") > 15.0, "{v}");
     // The same samples and the same network: eval agrees with the compressor's own numbers.
     assert!(
@@ -155,11 +137,10 @@ fn hydrogen_eval_and_charts() {
         "compress.json",
         "sz3b.json",
     ];
-    let o = nif(d, &[&args[..], &["-o", "b.svg"]].concat());
-    assert!(o.status.success(), "{}", text(&o));
+    nif_ok(d, &[&args[..], &["-o", "b.svg"]].concat());
     let svg = std::fs::read_to_string(d.join("b.svg")).unwrap();
     assert!(svg.contains("byte ratio"), "the axis says what it is");
-    let o = nif(
+    nif_fails(
         d,
         &[
             "chart",
@@ -170,26 +151,16 @@ fn hydrogen_eval_and_charts() {
             "-o",
             "x.svg",
         ],
-    );
-    assert!(
-        !o.status.success() && text(&o).contains("byte_ratio"),
-        "{}",
-        text(&o)
+        "byte_ratio",
     );
 
     // Bad input says what is wrong.
     std::fs::write(d.join("bad.json"), r#"{"method":"x"}"#).unwrap();
-    let o = nif(d, &["chart", "psnr", "bad.json", "-o", "x.png"]);
-    assert!(
-        !o.status.success() && text(&o).contains("ratio"),
-        "{}",
-        text(&o)
-    );
-    let o = nif(d, &["chart", "cost", "compress.json", "-o", "x.png"]);
-    assert!(
-        !o.status.success() && text(&o).contains("modes"),
-        "{}",
-        text(&o)
+    nif_fails(d, &["chart", "psnr", "bad.json", "-o", "x.png"], "ratio");
+    nif_fails(
+        d,
+        &["chart", "cost", "compress.json", "-o", "x.png"],
+        "modes",
     );
 }
 
@@ -197,11 +168,9 @@ fn hydrogen_eval_and_charts() {
 /// the traced isosurface mesh.
 #[test]
 fn disk_eval_with_a_neural_domain() {
-    let dir = tempfile::tempdir().unwrap();
+    let (dir, src, c) = disk_in_tempdir();
     let d = dir.path();
-    let src = data("disk_out_ref.vtu");
-    let c = compress_disk(d);
-    let v = eval(d, "d.nif", &src, &["--field", "Temp"]);
+    let v = eval_json(d, "d.nif", &src, &["--field", "Temp"]);
     assert_eq!(v["boundary"], "cells");
     assert_eq!(v["reference"], "isosurface-mesh");
     assert!(num(&v, "psnr_db") > 15.0, "{v}");
@@ -219,23 +188,6 @@ fn disk_eval_with_a_neural_domain() {
     let im = num(&v, "image_iou");
     assert!(im > 0.0 && im <= 1.0, "{v}");
     // Human-readable output names the metrics too.
-    let o = nif(
-        d,
-        &[
-            "eval",
-            "d.nif",
-            "--source",
-            &src,
-            "--cameras",
-            "0",
-            "--grid",
-            "16",
-        ],
-    );
-    assert!(o.status.success(), "{}", text(&o));
-    assert!(
-        text(&o).contains("sign_accuracy") && text(&o).contains("psnr_db"),
-        "{}",
-        text(&o)
-    );
+    let t = text(&eval(d, "d.nif", &src, &["--cameras", "0", "--grid", "16"]));
+    assert!(t.contains("sign_accuracy") && t.contains("psnr_db"), "{t}");
 }

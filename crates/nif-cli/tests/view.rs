@@ -16,7 +16,7 @@ use egui_kittest::kittest::Queryable;
 use nif_cli::view::{Engine, Orbit, Presenter, ViewerApp, Worker};
 use nif_core::{Camera, Scene};
 use nif_render::cpu::CpuRenderer;
-use nif_render::{BackendKind, Frame, RenderSettings, Renderer};
+use nif_render::{BackendKind, Frame, FrameRequest, PassPixels, RenderSettings, Renderer};
 
 fn viewer() -> ViewerApp {
     viewer_on(Worker::inline(Box::new(CpuRenderer::new())))
@@ -203,14 +203,12 @@ impl Renderer for Held {
         self.cpu.device()
     }
 
-    fn render(
+    fn render_frame(
         &mut self,
-        scene: &Scene,
-        camera: &Camera,
-        settings: &RenderSettings,
-    ) -> nif_render::Result<Frame> {
+        request: FrameRequest<'_>,
+    ) -> nif_render::Result<(Frame, Vec<PassPixels>)> {
         let _ = self.gate.recv();
-        self.cpu.render(scene, camera, settings)
+        self.cpu.render_frame(request)
     }
 }
 

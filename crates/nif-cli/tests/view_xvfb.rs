@@ -7,7 +7,7 @@
 //! display at all, the command fails with a message that points to `nif render`.
 
 use std::io::Write as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 fn have(tool: &str) -> bool {
@@ -55,9 +55,25 @@ fn no_gpu_skip(test: &str, ok: bool, log: &str) -> bool {
     true
 }
 
-/// Runs `nif view --backend <backend> … --screenshot <out>` under Xvfb; returns whether it
-/// succeeded, its stdout, and both streams for messages.
-fn view_under_xvfb(backend: &str, out: &Path) -> (bool, String, String) {
+/// A `nif view` run under Xvfb: whether it succeeded, its stdout, both streams for messages,
+/// and its screenshot (in a folder that lives as long as the run).
+struct ViewRun {
+    backend: String,
+    ok: bool,
+    stdout: String,
+    log: String,
+    screenshot: PathBuf,
+    _dir: tempfile::TempDir,
+}
+
+/// Runs `nif view --backend <backend> … --screenshot out.png` under Xvfb in a fresh folder;
+/// `None` without xvfb-run ([`xvfb_or_skip`]: a loud SKIP, or a failure).
+fn view_under_xvfb(test: &str, backend: &str) -> Option<ViewRun> {
+    if !xvfb_or_skip(test) {
+        return None;
+    }
+    let dir = tempfile::tempdir().expect("tempdir");
+    let screenshot = dir.path().join("out.png");
     let output = Command::new("xvfb-run")
         .args(["-a", "-s", "-screen 0 1024x768x24"])
         .arg(env!("CARGO_BIN_EXE_nif"))
@@ -73,7 +89,7 @@ fn view_under_xvfb(backend: &str, out: &Path) -> (bool, String, String) {
             "30",
         ])
         .arg("--screenshot")
-        .arg(out)
+        .arg(&screenshot)
         .output()
         .expect("run xvfb-run");
     let stdout = String::from_utf8_lossy(&output.stdout).into_owned();
@@ -82,26 +98,44 @@ fn view_under_xvfb(backend: &str, out: &Path) -> (bool, String, String) {
         output.status,
         String::from_utf8_lossy(&output.stderr)
     );
-    (output.status.success(), stdout, log)
+    Some(ViewRun {
+        backend: backend.into(),
+        ok: output.status.success(),
+        stdout,
+        log,
+        screenshot,
+        _dir: dir,
+    })
+}
+
+impl ViewRun {
+    /// Asserts that the run succeeded, drew the viewport by `viewport` (`upload`, `zero-copy`;
+    /// `why` says what that means for this backend), and that the screenshot shows the surface.
+    fn assert_shows_the_surface(&self, viewport: &str, why: &str) {
+        assert!(
+            self.ok,
+            "nif view --backend {} failed:\n{}",
+            self.backend, self.log
+        );
+        assert!(
+            self.stdout.contains(&format!("viewport: {viewport}")),
+            "{why}:\n{}",
+            self.log
+        );
+        check_screenshot(&self.screenshot, &self.log);
+    }
 }
 
 #[test]
 fn window_screenshot_shows_the_surface() {
-    if !xvfb_or_skip("window_screenshot_shows_the_surface") {
+    const TEST: &str = "window_screenshot_shows_the_surface";
+    let Some(run) = view_under_xvfb(TEST, "cpu") else {
+        return;
+    };
+    if no_gpu_skip(TEST, run.ok, &run.log) {
         return;
     }
-    let dir = tempfile::tempdir().expect("tempdir");
-    let out = dir.path().join("out.png");
-    let (ok, stdout, log) = view_under_xvfb("cpu", &out);
-    if no_gpu_skip("window_screenshot_shows_the_surface", ok, &log) {
-        return;
-    }
-    assert!(ok, "nif view failed:\n{log}");
-    assert!(
-        stdout.contains("viewport: upload"),
-        "the CPU backend's frames are uploaded:\n{log}"
-    );
-    check_screenshot(&out, &log);
+    run.assert_shows_the_surface("upload", "the CPU backend's frames are uploaded");
 }
 
 /// With `--backend wgpu`, eframe's own wgpu device renders the viewport into a texture egui
@@ -109,26 +143,19 @@ fn window_screenshot_shows_the_surface() {
 /// adapter (so no zero-copy), a loud SKIP; with `NIF_REQUIRE_GPU=1` a failure.
 #[test]
 fn wgpu_window_takes_the_zero_copy_path() {
-    if !xvfb_or_skip("wgpu_window_takes_the_zero_copy_path") {
+    const TEST: &str = "wgpu_window_takes_the_zero_copy_path";
+    let Some(run) = view_under_xvfb(TEST, "wgpu") else {
         return;
-    }
-    let dir = tempfile::tempdir().expect("tempdir");
-    let out = dir.path().join("out.png");
-    let (ok, stdout, log) = view_under_xvfb("wgpu", &out);
-    let zero_copy = ok && stdout.contains("viewport: zero-copy");
+    };
+    let zero_copy = run.ok && run.stdout.contains("viewport: zero-copy");
     if !(zero_copy || required("NIF_REQUIRE_GPU")) {
-        skip(
-            "wgpu_window_takes_the_zero_copy_path",
-            &format!("no zero-copy here:\n{log}"),
-        );
+        skip(TEST, &format!("no zero-copy here:\n{}", run.log));
         return;
     }
-    assert!(ok, "nif view --backend wgpu failed:\n{log}");
-    assert!(
-        stdout.contains("viewport: zero-copy"),
-        "the wgpu backend on eframe's device should draw the viewport without a CPU copy:\n{log}"
+    run.assert_shows_the_surface(
+        "zero-copy",
+        "the wgpu backend on eframe's device should draw the viewport without a CPU copy",
     );
-    check_screenshot(&out, &log);
 }
 
 /// Points the side panel may take at the right edge.

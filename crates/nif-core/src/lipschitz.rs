@@ -35,15 +35,20 @@ pub fn halton(i: usize) -> Vec3 {
     Vec3::new(radical(i + 1, 2), radical(i + 1, 3), radical(i + 1, 5)) * 2.0 - Vec3::ONE
 }
 
-/// Up to `n` quasi-random points of the unit ball inside the scene's domain (all points of the
-/// ball if none is inside).
-pub fn domain_samples(scene: &Scene, n: usize) -> Vec<[f32; 3]> {
-    let ball: Vec<[f32; 3]> = (0..n * 2)
+/// Up to `n` quasi-random points of the unit ball: those among the first `2n` [`halton`] points.
+fn ball_samples(n: usize) -> Vec<[f32; 3]> {
+    (0..n * 2)
         .map(halton)
         .filter(|p| p.length_squared() <= 1.0)
         .take(n)
         .map(|p| p.to_array())
-        .collect();
+        .collect()
+}
+
+/// Up to `n` quasi-random points of the unit ball inside the scene's domain (all points of the
+/// ball if none is inside).
+pub fn domain_samples(scene: &Scene, n: usize) -> Vec<[f32; 3]> {
+    let ball = ball_samples(n);
     let mut sdf = vec![0.0; ball.len()];
     scene.sdfs(&ball, &mut sdf, &mut QueryScratch::new(scene));
     let inside: Vec<[f32; 3]> = ball
@@ -89,12 +94,7 @@ pub fn sampled_lipschitz(scene: &Scene, n: usize) -> f32 {
 /// The largest gradient norm of the scene's SDF found by central differences at `n` quasi-random
 /// points of the unit ball (a lower estimate of the SDF's Lipschitz constant; 1 for an exact SDF).
 pub fn sampled_sdf_lipschitz(scene: &Scene, n: usize) -> f32 {
-    let pts: Vec<[f32; 3]> = (0..n * 2)
-        .map(halton)
-        .filter(|p| p.length_squared() <= 1.0)
-        .take(n)
-        .map(|p| p.to_array())
-        .collect();
+    let pts = ball_samples(n);
     let mut scratch = QueryScratch::new(scene);
     max_gradient(&pts, |p, o| scene.sdfs(p, o, &mut scratch))
 }
@@ -106,19 +106,43 @@ pub fn lattice_lipschitz(scene: &Scene, n: usize) -> f32 {
     let n = n.max(2);
     let h = 2.0 / (n - 1) as f32;
     let at = |i: usize, j: usize, k: usize| Vec3::new(i as f32, j as f32, k as f32) * h - Vec3::ONE;
+    lattice_slope(
+        n,
+        at,
+        Vec3::splat(h),
+        |p| scene.sdf_at(p),
+        |p| scene.value_at(p),
+        |_| {},
+    )
+}
+
+/// The largest finite-difference slope `|value(q) − value(p)| / len` over the points
+/// `p = at(i, j, k)` of an `n³` lattice inside the domain (`sdf(p) ≤ 0`) and their next points
+/// `q` along each axis whose spacing `len` (that axis of `step`) is positive; `visit` sees the
+/// value at every such `p`. The lattice walk of [`lattice_lipschitz`] and of
+/// [`Scene::analytic`].
+pub(crate) fn lattice_slope(
+    n: usize,
+    at: impl Fn(usize, usize, usize) -> Vec3,
+    step: Vec3,
+    sdf: impl Fn(Vec3) -> f32,
+    value: impl Fn(Vec3) -> f32,
+    mut visit: impl FnMut(f32),
+) -> f32 {
     let mut slope = 0.0f32;
     for i in 0..n {
         for j in 0..n {
             for k in 0..n {
                 let p = at(i, j, k);
-                if scene.sdf_at(p) > 0.0 {
+                if sdf(p) > 0.0 {
                     continue;
                 }
-                let v = scene.value_at(p);
-                for (di, dj, dk) in [(1, 0, 0), (0, 1, 0), (0, 0, 1)] {
-                    if i + di < n && j + dj < n && k + dk < n {
+                let v = value(p);
+                visit(v);
+                for (di, dj, dk, len) in [(1, 0, 0, step.x), (0, 1, 0, step.y), (0, 0, 1, step.z)] {
+                    if i + di < n && j + dj < n && k + dk < n && len > 0.0 {
                         let q = at(i + di, j + dj, k + dk);
-                        slope = slope.max((scene.value_at(q) - v).abs() / h);
+                        slope = slope.max((value(q) - v).abs() / len);
                     }
                 }
             }
@@ -248,6 +272,22 @@ pub fn with_measured_lipschitz(scene: &Scene, n: usize, margin: f32) -> Scene {
 mod tests {
     use super::*;
 
+    /// `W x`, or `Wᵀ x` with `transpose`, in f64 (summed in ascending order).
+    fn product(layer: &Dense, x: &[f64], transpose: bool) -> Vec<f64> {
+        let (rows, cols) = if transpose {
+            (layer.inputs, layer.outputs)
+        } else {
+            (layer.outputs, layer.inputs)
+        };
+        let w = |r: usize, c: usize| {
+            let (o, i) = if transpose { (c, r) } else { (r, c) };
+            f64::from(layer.weight[o * layer.inputs + i])
+        };
+        (0..rows)
+            .map(|r| (0..cols).map(|c| w(r, c) * x[c]).sum())
+            .collect()
+    }
+
     #[test]
     fn spectral_norm_bound_is_an_upper_bound_and_tight() {
         let mut d = Dense::zeros(3, 2);
@@ -274,20 +314,8 @@ mod tests {
         let mut v = vec![1.0f64; a.inputs];
         let mut est = 0.0;
         for _ in 0..200 {
-            let u: Vec<f64> = (0..a.outputs)
-                .map(|r| {
-                    (0..a.inputs)
-                        .map(|c| f64::from(a.weight[r * a.inputs + c]) * v[c])
-                        .sum()
-                })
-                .collect();
-            let w: Vec<f64> = (0..a.inputs)
-                .map(|c| {
-                    (0..a.outputs)
-                        .map(|r| f64::from(a.weight[r * a.inputs + c]) * u[r])
-                        .sum()
-                })
-                .collect();
+            let u = product(a, &v, false);
+            let w = product(a, &u, true);
             let n = w.iter().map(|x| x * x).sum::<f64>().sqrt();
             est = n.sqrt();
             v = w.into_iter().map(|x| x / n).collect();

@@ -297,6 +297,40 @@ fn total_parameters(layers: &[LayerLayout]) -> usize {
     layers.last().map_or(0, LayerLayout::end)
 }
 
+/// Floating-point operations of one query through `layers`: two per multiply-add, one per bias,
+/// and one per output of a sine or ReLU layer.
+fn layer_flops(layers: &[LayerLayout]) -> usize {
+    let nonlinear: usize = layers
+        .iter()
+        .filter(|l| l.activation != Activation::Linear)
+        .map(|l| l.outputs)
+        .sum();
+    2 * total_parameters(layers) + nonlinear
+}
+
+/// The widest network `of_width(w)` (`w ≥ 1`) whose `parameters` fit in `budget`; `what` names
+/// it in the error when even width 1 does not fit.
+fn widest_fitting<S>(
+    what: &'static str,
+    budget: usize,
+    of_width: impl Fn(usize) -> S,
+    parameters: impl Fn(&S) -> usize,
+) -> Result<S> {
+    let needed = parameters(&of_width(1));
+    if needed > budget {
+        return Err(Error::BudgetTooSmall {
+            what,
+            budget,
+            needed,
+        });
+    }
+    let mut w = 1;
+    while parameters(&of_width(w + 1)) <= budget {
+        w += 1;
+    }
+    Ok(of_width(w))
+}
+
 /// The shape of a value network.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ValueNetSpec {
@@ -377,13 +411,7 @@ impl ValueNetSpec {
     /// Floating-point operations of one query: two per multiply-add, one per bias, and one per
     /// sine (the sines of the encoding included). Used for the FLOP floor of a frame.
     pub fn flops_per_query(&self) -> u64 {
-        let layer_sines: usize = self
-            .layers()
-            .iter()
-            .filter(|l| matches!(l.activation, Activation::Sine | Activation::ResidualSine))
-            .map(|l| l.outputs)
-            .sum();
-        (2 * self.parameters() + layer_sines + self.encoded_features()) as u64
+        (layer_flops(&self.layers()) + self.encoded_features()) as u64
     }
 
     /// The widest network of `blocks` residual blocks whose parameters fit in `budget`.
@@ -394,19 +422,7 @@ impl ValueNetSpec {
             blocks,
             omega0,
         };
-        let needed = of_width(1).parameters();
-        if needed > budget {
-            return Err(Error::BudgetTooSmall {
-                what: "value network",
-                budget,
-                needed,
-            });
-        }
-        let mut m = 1;
-        while of_width(m + 1).parameters() <= budget {
-            m += 1;
-        }
-        Ok(of_width(m))
+        widest_fitting("value network", budget, of_width, Self::parameters)
     }
 
     /// The paper's sizing: l = 8 blocks and the widest m that fits.
@@ -777,13 +793,7 @@ impl DomainNetSpec {
 
     /// Floating-point operations of one query (two per multiply-add, one per bias and ReLU).
     pub fn flops_per_query(&self) -> u64 {
-        let relus: usize = self
-            .layers()
-            .iter()
-            .filter(|l| l.activation == Activation::Relu)
-            .map(|l| l.outputs)
-            .sum();
-        (2 * self.parameters() + relus) as u64
+        layer_flops(&self.layers()) as u64
     }
 
     /// The widest network of `hidden_layers` layers that fits in `budget` parameters.
@@ -797,19 +807,7 @@ impl DomainNetSpec {
             hidden_layers,
             width,
         };
-        let needed = of_width(1).parameters();
-        if needed > budget {
-            return Err(Error::BudgetTooSmall {
-                what: "domain network",
-                budget,
-                needed,
-            });
-        }
-        let mut q = 1;
-        while of_width(q + 1).parameters() <= budget {
-            q += 1;
-        }
-        Ok(of_width(q))
+        widest_fitting("domain network", budget, of_width, Self::parameters)
     }
 
     /// Checks the shape is one the code can build and render.
@@ -958,23 +956,31 @@ fn check_layers(want: &[LayerLayout], layers: &[Dense], what: &str) -> Result<()
         )));
     }
     for (w, l) in want.iter().zip(layers) {
-        if l.inputs != w.inputs
-            || l.outputs != w.outputs
-            || l.weight.len() != w.macs()
-            || l.bias.len() != w.outputs
-        {
-            return Err(Error::InvalidNetwork(format!(
-                "{what} layer {} is {}→{} with {} weights and {} biases, but its network's spec \
-                 says {}→{}",
-                w.name,
-                l.inputs,
-                l.outputs,
-                l.weight.len(),
-                l.bias.len(),
-                w.inputs,
-                w.outputs
-            )));
-        }
+        check_layer_shape(w, l, format_args!("{what} layer {}", w.name))?;
+    }
+    Ok(())
+}
+
+/// Checks that `layer` has the shape `want` describes; the error calls it `label`.
+pub(crate) fn check_layer_shape(
+    want: &LayerLayout,
+    layer: &Dense,
+    label: impl std::fmt::Display,
+) -> Result<()> {
+    if layer.inputs != want.inputs
+        || layer.outputs != want.outputs
+        || layer.weight.len() != want.macs()
+        || layer.bias.len() != want.outputs
+    {
+        return Err(Error::InvalidNetwork(format!(
+            "{label} is {}→{} with {} weights and {} biases, but its network's spec says {}→{}",
+            layer.inputs,
+            layer.outputs,
+            layer.weight.len(),
+            layer.bias.len(),
+            want.inputs,
+            want.outputs
+        )));
     }
     Ok(())
 }
@@ -1060,13 +1066,16 @@ mod tests {
         assert_eq!(DomainNet::zeros(d).parameters(), 1148);
     }
 
-    #[test]
-    fn layouts_place_every_layer_where_flat_params_puts_it() {
-        let v = ValueNet::init(spec(2, 5, 3), 1).unwrap();
-        let flat = v.flat_params();
-        let layers = v.spec.layers();
-        assert_eq!(layers.len(), v.layers().count());
-        for (l, dense) in layers.iter().zip(v.layers()) {
+    /// `layers` (a spec's layout) describe the network's `dense` layers one for one, and place
+    /// each one's weights and biases where `flat` (its `flat_params`) holds them.
+    fn assert_layers_at_their_offsets<'a>(
+        layers: &[LayerLayout],
+        dense: impl Iterator<Item = &'a Dense>,
+        flat: &[f32],
+    ) {
+        let dense: Vec<&Dense> = dense.collect();
+        assert_eq!(layers.len(), dense.len());
+        for (l, dense) in layers.iter().zip(dense) {
             assert_eq!(
                 (l.inputs, l.outputs),
                 (dense.inputs, dense.outputs),
@@ -1082,6 +1091,14 @@ mod tests {
             assert_eq!(&flat[l.bias_range()], dense.bias.as_slice(), "{}", l.name);
         }
         assert_eq!(layers.last().unwrap().end(), flat.len());
+    }
+
+    #[test]
+    fn layouts_place_every_layer_where_flat_params_puts_it() {
+        let v = ValueNet::init(spec(2, 5, 3), 1).unwrap();
+        let flat = v.flat_params();
+        let layers = v.spec.layers();
+        assert_layers_at_their_offsets(&layers, v.layers(), &flat);
         let names: Vec<String> = layers.iter().map(|l| l.name.path()).collect();
         assert_eq!(
             names,
@@ -1123,22 +1140,7 @@ mod tests {
         .unwrap();
         let flat = d.flat_params();
         let layers = d.spec.layers();
-        for (l, dense) in layers.iter().zip(d.layers()) {
-            assert_eq!(
-                (l.inputs, l.outputs),
-                (dense.inputs, dense.outputs),
-                "{}",
-                l.name
-            );
-            assert_eq!(
-                &flat[l.weight_range()],
-                dense.weight.as_slice(),
-                "{}",
-                l.name
-            );
-            assert_eq!(&flat[l.bias_range()], dense.bias.as_slice(), "{}", l.name);
-        }
-        assert_eq!(layers.last().unwrap().end(), flat.len());
+        assert_layers_at_their_offsets(&layers, d.layers(), &flat);
         let names: Vec<String> = layers.iter().map(|l| l.name.to_string()).collect();
         assert_eq!(names, ["hidden 0", "hidden 1", "hidden 2", "out"]);
         let acts: Vec<Activation> = layers.iter().map(|l| l.activation).collect();

@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::bricks::LipschitzBricks;
 use crate::fields::{AnalyticSdf, AnalyticValue};
+use crate::lipschitz::lattice_slope;
 use crate::nets::{DomainNet, NetScratch, ValueNet};
 use crate::{Error, Result};
 
@@ -170,6 +171,26 @@ impl Scene {
         }
     }
 
+    /// A narrow Gaussian bump (σ 0.3, off the centre) in the cube [−1, 1]³ at isovalue 0.3, over
+    /// a 48³ lattice: steep in one place and flat elsewhere, where one global Lipschitz bound
+    /// wastes the most. The local-bounds tests and the cascade-decision example march it beside
+    /// [`Scene::tangle`].
+    ///
+    /// # Errors
+    /// None in practice: the fields are valid ([`Scene::analytic`]'s checks).
+    pub fn gaussian_bump() -> Result<Self> {
+        Self::analytic(
+            AnalyticValue::Gaussian {
+                centre: [0.2, -0.1, 0.1],
+                sigma: 0.3,
+                amplitude: 1.0,
+            },
+            AnalyticSdf::unit_cube(),
+            0.3,
+            48,
+        )
+    }
+
     /// An analytic scene: normalisation from the domain's bounding sphere, the value range and δ
     /// from an `n³` lattice over the domain's bounds (inside points only), L from the field's
     /// closed-form gradient bound, or the largest finite-difference slope on the lattice.
@@ -185,26 +206,18 @@ impl Scene {
         let (lo, hi) = domain.bounds();
         let h = (hi - lo) / (n - 1) as f32;
         let at = |i: usize, j: usize, k: usize| lo + h * Vec3::new(i as f32, j as f32, k as f32);
-        let (mut vmin, mut vmax, mut slope) = (f32::INFINITY, f32::NEG_INFINITY, 0.0f32);
-        for i in 0..n {
-            for j in 0..n {
-                for k in 0..n {
-                    let p = at(i, j, k);
-                    if domain.eval(p) > 0.0 {
-                        continue;
-                    }
-                    let v = value.eval(p);
-                    vmin = vmin.min(v);
-                    vmax = vmax.max(v);
-                    for (di, dj, dk, len) in [(1, 0, 0, h.x), (0, 1, 0, h.y), (0, 0, 1, h.z)] {
-                        if i + di < n && j + dj < n && k + dk < n && len > 0.0 {
-                            let q = at(i + di, j + dj, k + dk);
-                            slope = slope.max((value.eval(q) - v).abs() / len);
-                        }
-                    }
-                }
-            }
-        }
+        let (mut vmin, mut vmax) = (f32::INFINITY, f32::NEG_INFINITY);
+        let slope = lattice_slope(
+            n,
+            at,
+            h,
+            |p| domain.eval(p),
+            |p| value.eval(p),
+            |v| {
+                vmin = vmin.min(v);
+                vmax = vmax.max(v);
+            },
+        );
         if vmin > vmax {
             return Err(Error::InvalidScene(
                 "the domain contains no lattice point".into(),
@@ -313,29 +326,30 @@ impl Scene {
             )));
         }
         // A NaN weight would render a silently blank image: refuse it.
-        fn finite<'a>(mut layers: impl Iterator<Item = &'a crate::nets::Dense>) -> bool {
-            layers.all(|l| l.weight.iter().chain(&l.bias).all(|w| w.is_finite()))
+        fn finite_net<'a>(
+            what: &str,
+            mut layers: impl Iterator<Item = &'a crate::nets::Dense>,
+        ) -> Result<()> {
+            if layers.all(|l| l.weight.iter().chain(&l.bias).all(|w| w.is_finite())) {
+                Ok(())
+            } else {
+                Err(Error::InvalidScene(format!(
+                    "the {what} network has NaN or Inf weights"
+                )))
+            }
         }
         match &self.value {
             ValueField::Analytic(v) => v.validate()?,
             ValueField::Net(n) => {
                 n.spec.validate()?;
-                if !finite(n.layers()) {
-                    return Err(Error::InvalidScene(
-                        "the value network has NaN or Inf weights".into(),
-                    ));
-                }
+                finite_net("value", n.layers())?;
             }
         }
         match &self.domain {
             DomainSdf::Analytic(d) => d.validate()?,
             DomainSdf::Net(n) => {
                 n.spec.validate()?;
-                if !finite(n.layers()) {
-                    return Err(Error::InvalidScene(
-                        "the domain network has NaN or Inf weights".into(),
-                    ));
-                }
+                finite_net("domain", n.layers())?;
             }
         }
         Ok(())

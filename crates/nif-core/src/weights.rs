@@ -111,7 +111,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::bricks::{LipschitzBricks, MAX_PER_AXIS, MIN_PER_AXIS};
 use crate::fields::{AnalyticSdf, AnalyticValue};
-use crate::nets::{Dense, DomainNet, DomainNetSpec, LayerLayout, ValueNet, ValueNetSpec};
+use crate::nets::{
+    Dense, DomainNet, DomainNetSpec, LayerLayout, ValueNet, ValueNetSpec, check_layer_shape,
+};
 use crate::scene::{DomainSdf, Normalisation, Scene, ValueField};
 use crate::{Error, Result};
 
@@ -478,27 +480,6 @@ pub fn bricks_bytes(per_axis: u32) -> usize {
     (per_axis as usize).pow(3) + TENSOR_HEADER_ESTIMATE + 48
 }
 
-/// Removes the optional section `key` ([`OPTIONAL_SECTIONS`]) from `map`; an error if the
-/// document's `version` predates it.
-fn section(
-    map: &mut serde_json::Map<String, serde_json::Value>,
-    key: &str,
-    version: u32,
-    bad: &Problem<'_>,
-) -> Result<Option<serde_json::Value>> {
-    let since = OPTIONAL_SECTIONS
-        .iter()
-        .find(|(k, _)| *k == key)
-        .map_or(FORMAT_VERSION, |(_, v)| *v);
-    match map.remove(key) {
-        Some(_) if version < since => Err(bad.err(format!(
-            "metadata key \"{key}\" is not part of format_version {version} (it exists from \
-             version {since} on)"
-        ))),
-        v => Ok(v),
-    }
-}
-
 /// The JSON document under the `"nif"` metadata key. Written with serde; read field by field by
 /// [`parse_header`], so that every error names the field it is about.
 #[derive(Serialize)]
@@ -518,6 +499,64 @@ struct Header {
     provenance: serde_json::Value,
     training: serde_json::Value,
     metrics: serde_json::Value,
+}
+
+/// The fields of a metadata document of format `version`, each removed from `map` as it is read,
+/// every error naming the field.
+struct Fields<'a, 'p> {
+    map: serde_json::Map<String, serde_json::Value>,
+    version: u32,
+    bad: &'a Problem<'p>,
+}
+
+impl Fields<'_, '_> {
+    /// A required field.
+    fn take<T: serde::de::DeserializeOwned>(&mut self, key: &str) -> Result<T> {
+        let v = self
+            .map
+            .remove(key)
+            .ok_or_else(|| self.bad.err(format!("the metadata has no {key}")))?;
+        serde_json::from_value(v).map_err(|e| self.bad.err(format!("metadata {key}: {e}")))
+    }
+
+    /// A free-form field: `{}` when absent, else a JSON object.
+    fn free_form(&mut self, key: &str) -> Result<serde_json::Value> {
+        match self.map.remove(key) {
+            None => Ok(empty_object()),
+            Some(v) if v.is_object() => Ok(v),
+            Some(v) => Err(self
+                .bad
+                .err(format!("metadata {key} must be a JSON object, not {v}"))),
+        }
+    }
+
+    /// The optional section `key` ([`OPTIONAL_SECTIONS`]) as a `T` that `validate` accepts; an
+    /// error if the document's version predates it.
+    fn section<T: serde::de::DeserializeOwned, U>(
+        &mut self,
+        key: &str,
+        validate: impl FnOnce(&T) -> std::result::Result<U, String>,
+    ) -> Result<Option<T>> {
+        let (version, bad) = (self.version, self.bad);
+        let since = OPTIONAL_SECTIONS
+            .iter()
+            .find(|(k, _)| *k == key)
+            .map_or(FORMAT_VERSION, |(_, v)| *v);
+        let v = match self.map.remove(key) {
+            Some(_) if version < since => {
+                return Err(bad.err(format!(
+                    "metadata key \"{key}\" is not part of format_version {version} (it exists \
+                     from version {since} on)"
+                )));
+            }
+            None => return Ok(None),
+            Some(v) => v,
+        };
+        let doc: T =
+            serde_json::from_value(v).map_err(|e| bad.err(format!("metadata {key}: {e}")))?;
+        validate(&doc).map_err(|e| bad.err(format!("metadata {key}: {e}")))?;
+        Ok(Some(doc))
+    }
 }
 
 /// Checks the format version, then reads each field of the metadata document, naming the field in
@@ -541,61 +580,23 @@ fn parse_header(doc: serde_json::Value, bad: &Problem<'_>) -> Result<Header> {
             )));
         }
     };
-    fn take<T: serde::de::DeserializeOwned>(
-        map: &mut serde_json::Map<String, serde_json::Value>,
-        key: &str,
-        bad: &Problem<'_>,
-    ) -> Result<T> {
-        let v = map
-            .remove(key)
-            .ok_or_else(|| bad.err(format!("the metadata has no {key}")))?;
-        serde_json::from_value(v).map_err(|e| bad.err(format!("metadata {key}: {e}")))
-    }
-    fn free_form(
-        map: &mut serde_json::Map<String, serde_json::Value>,
-        key: &str,
-        bad: &Problem<'_>,
-    ) -> Result<serde_json::Value> {
-        match map.remove(key) {
-            None => Ok(empty_object()),
-            Some(v) if v.is_object() => Ok(v),
-            Some(v) => Err(bad.err(format!("metadata {key} must be a JSON object, not {v}"))),
-        }
-    }
+    let mut f = Fields { map, version, bad };
     let header = Header {
         format_version: version,
-        value: take(&mut map, "value", bad)?,
-        domain: take(&mut map, "domain", bad)?,
-        normalisation: take(&mut map, "normalisation", bad)?,
-        iso: take(&mut map, "iso", bad)?,
-        lipschitz: take(&mut map, "lipschitz", bad)?,
-        step_delta: take(&mut map, "step_delta", bad)?,
-        precision: take(&mut map, "precision", bad)?,
-        quantisation: match section(&mut map, "quantisation", version, bad)? {
-            Some(v) => {
-                let q: QuantisationDoc = serde_json::from_value(v)
-                    .map_err(|e| bad.err(format!("metadata quantisation: {e}")))?;
-                q.validate()
-                    .map_err(|e| bad.err(format!("metadata quantisation: {e}")))?;
-                Some(q)
-            }
-            None => None,
-        },
-        lipschitz_bricks: match section(&mut map, "lipschitz_bricks", version, bad)? {
-            Some(v) => {
-                let b: BricksDoc = serde_json::from_value(v)
-                    .map_err(|e| bad.err(format!("metadata lipschitz_bricks: {e}")))?;
-                b.validate()
-                    .map_err(|e| bad.err(format!("metadata lipschitz_bricks: {e}")))?;
-                Some(b)
-            }
-            None => None,
-        },
-        provenance: free_form(&mut map, "provenance", bad)?,
-        training: free_form(&mut map, "training", bad)?,
-        metrics: free_form(&mut map, "metrics", bad)?,
+        value: f.take("value")?,
+        domain: f.take("domain")?,
+        normalisation: f.take("normalisation")?,
+        iso: f.take("iso")?,
+        lipschitz: f.take("lipschitz")?,
+        step_delta: f.take("step_delta")?,
+        precision: f.take("precision")?,
+        quantisation: f.section("quantisation", QuantisationDoc::validate)?,
+        lipschitz_bricks: f.section("lipschitz_bricks", BricksDoc::validate)?,
+        provenance: f.free_form("provenance")?,
+        training: f.free_form("training")?,
+        metrics: f.free_form("metrics")?,
     };
-    if let Some(key) = map.keys().next() {
+    if let Some(key) = f.map.keys().next() {
         return Err(bad.err(format!(
             "unknown metadata key {key:?} (free-form data belongs in provenance, training or \
              metrics)"
@@ -753,25 +754,7 @@ fn encode_quantised(
 
 /// Checks a layer's weights and biases against its slot.
 fn check_layer(slot: &LayerSlot, layer: &Dense) -> Result<()> {
-    let want = &slot.layer;
-    if layer.inputs != want.inputs
-        || layer.outputs != want.outputs
-        || layer.weight.len() != want.macs()
-        || layer.bias.len() != want.outputs
-    {
-        return Err(Error::InvalidNetwork(format!(
-            "layer {} is {}→{} with {} weights and {} biases, but its network's spec says \
-             {}→{}",
-            slot.prefix,
-            layer.inputs,
-            layer.outputs,
-            layer.weight.len(),
-            layer.bias.len(),
-            want.inputs,
-            want.outputs
-        )));
-    }
-    Ok(())
+    check_layer_shape(&slot.layer, layer, format_args!("layer {}", slot.prefix))
 }
 
 /// The tensor names of a network `net` (`value`, `domain`) stored with quantised layers: every
@@ -784,20 +767,19 @@ fn packed_names(net: &str) -> [String; 3] {
     ]
 }
 
-/// Encodes the tensors of network `net` (`slots` and `layers` in `flat_params` order). Without a
-/// quantised layer, a weight and a bias tensor per layer; with one, a weight tensor per float
-/// layer and the three packed tensors ([`packed_names`]), appending each quantised layer's
-/// codebook size to `codebook_sizes`.
-fn encode_network<'a>(
+/// Encodes the tensors of network `net` (`slots` and `layers` in `flat_params` order) at
+/// `meta`'s precision and quantisation. Without a quantised layer, a weight and a bias tensor per
+/// layer; with one, a weight tensor per float layer and the three packed tensors
+/// ([`packed_names`]), appending each quantised layer's codebook size to `codebook_sizes`.
+fn encode_network(
     net: &str,
     slots: &[LayerSlot],
-    layers: impl Iterator<Item = &'a Dense>,
-    precision: Precision,
-    quantisation: Option<&Quantisation>,
+    layers: Vec<&Dense>,
+    meta: &Metadata,
     codebook_sizes: &mut Vec<usize>,
     out: &mut Vec<OwnedTensor>,
 ) -> Result<()> {
-    let layers: Vec<&Dense> = layers.collect();
+    let (precision, quantisation) = (meta.precision, meta.quantisation.as_ref());
     let quantised = |slot: &LayerSlot| quantisation.filter(|q| q.quantises(&slot.prefix));
     let packed = slots.iter().any(|s| quantised(s).is_some());
     let (mut biases, mut codebooks, mut indices) = (Vec::new(), Vec::new(), Vec::new());
@@ -1186,39 +1168,23 @@ impl NifFile {
         }
         let mut tensors = Vec::new();
         let mut sizes = Vec::new();
+        let mut encode = |net: &str, slots: Vec<LayerSlot>, layers: Vec<&Dense>| {
+            check_layer_count(&slots, layers.len(), net)?;
+            encode_network(net, &slots, layers, &self.meta, &mut sizes, &mut tensors)
+        };
         let value = match &scene.value {
             ValueField::Analytic(field) => ValueHeader::Analytic {
                 field: field.clone(),
             },
             ValueField::Net(net) => {
-                let slots = value_slots(&net.spec);
-                check_layer_count(&slots, net.layers().count(), "value")?;
-                encode_network(
-                    "value",
-                    &slots,
-                    net.layers(),
-                    precision,
-                    quantisation,
-                    &mut sizes,
-                    &mut tensors,
-                )?;
+                encode("value", value_slots(&net.spec), net.layers().collect())?;
                 ValueHeader::Neural(net.spec)
             }
         };
         let domain = match &scene.domain {
             DomainSdf::Analytic(sdf) => DomainHeader::Analytic { sdf: sdf.clone() },
             DomainSdf::Net(net) => {
-                let slots = domain_slots(&net.spec);
-                check_layer_count(&slots, net.layers().count(), "domain")?;
-                encode_network(
-                    "domain",
-                    &slots,
-                    net.layers(),
-                    precision,
-                    quantisation,
-                    &mut sizes,
-                    &mut tensors,
-                )?;
+                encode("domain", domain_slots(&net.spec), net.layers().collect())?;
                 DomainHeader::Neural(net.spec)
             }
         };
@@ -1341,41 +1307,39 @@ impl NifFile {
             _ => 0,
         };
         let (value_sizes, domain_sizes) = sizes.split_at(value_quantised.min(sizes.len()));
+        let in_net = |net: &str, e: Error| bad.err(format!("{net} network: {e}"));
+        let mut read = |net: &str, slots: Vec<LayerSlot>, sizes: &[usize], what: String| {
+            let (layers, names) = reader.network(net, &slots, sizes, &what)?;
+            expected.extend(names);
+            Ok::<_, Error>(layers)
+        };
         let value = match header.value {
             ValueHeader::Analytic { field } => ValueField::Analytic(field),
             ValueHeader::Neural(spec) => {
-                spec.validate()
-                    .map_err(|e| bad.err(format!("value network: {e}")))?;
+                spec.validate().map_err(|e| in_net("value", e))?;
                 let what = format!(
                     "a value network of width {}, {} blocks, {} inputs",
                     spec.width,
                     spec.blocks,
                     spec.inputs()
                 );
-                let slots = value_slots(&spec);
-                let (layers, names) = reader.network("value", &slots, value_sizes, &what)?;
-                expected.extend(names);
+                let layers = read("value", value_slots(&spec), value_sizes, what)?;
                 ValueField::Net(
-                    ValueNet::from_layers(spec, layers)
-                        .map_err(|e| bad.err(format!("value network: {e}")))?,
+                    ValueNet::from_layers(spec, layers).map_err(|e| in_net("value", e))?,
                 )
             }
         };
         let domain = match header.domain {
             DomainHeader::Analytic { sdf } => DomainSdf::Analytic(sdf),
             DomainHeader::Neural(spec) => {
-                spec.validate()
-                    .map_err(|e| bad.err(format!("domain network: {e}")))?;
+                spec.validate().map_err(|e| in_net("domain", e))?;
                 let what = format!(
                     "a domain network of {} hidden layers of width {}",
                     spec.hidden_layers, spec.width
                 );
-                let slots = domain_slots(&spec);
-                let (layers, names) = reader.network("domain", &slots, domain_sizes, &what)?;
-                expected.extend(names);
+                let layers = read("domain", domain_slots(&spec), domain_sizes, what)?;
                 DomainSdf::Net(
-                    DomainNet::from_layers(spec, layers)
-                        .map_err(|e| bad.err(format!("domain network: {e}")))?,
+                    DomainNet::from_layers(spec, layers).map_err(|e| in_net("domain", e))?,
                 )
             }
         };
@@ -1486,15 +1450,13 @@ impl NifFile {
     /// file stores them; 0 for an analytic role.
     pub fn tensor_bytes(&self) -> Result<(usize, usize)> {
         let mut tensors = Vec::new();
-        let (q, p) = (self.meta.quantisation.as_ref(), self.meta.precision);
         let mut bytes = |net: &str, slots: Vec<LayerSlot>, layers: Vec<&Dense>| -> Result<usize> {
             tensors.clear();
             encode_network(
                 net,
                 &slots,
-                layers.into_iter(),
-                p,
-                q,
+                layers,
+                &self.meta,
                 &mut Vec::new(),
                 &mut tensors,
             )?;
@@ -1709,6 +1671,13 @@ mod tests {
     ) -> Vec<u8> {
         let bytes = neural_file(Precision::F32).to_bytes().unwrap();
         edited_bytes(&bytes, edit_tensors, edit_doc)
+    }
+
+    /// A document edit that removes the key `key`.
+    fn without(key: &str) -> impl FnOnce(&mut serde_json::Value) + '_ {
+        move |d| {
+            d.as_object_mut().unwrap().remove(key);
+        }
     }
 
     fn tensor_mut<'a>(tensors: &'a mut [RawTensor], name: &str) -> &'a mut RawTensor {
@@ -2010,24 +1979,14 @@ mod tests {
         let bytes = edited(|_| {}, |d| d["format_version"] = "one".into());
         let p = problem(NifFile::from_bytes(&bytes, mem()));
         assert!(p.contains("not supported"), "{p}");
-        let bytes = edited(
-            |_| {},
-            |d| {
-                d.as_object_mut().unwrap().remove("format_version");
-            },
-        );
+        let bytes = edited(|_| {}, without("format_version"));
         let p = problem(NifFile::from_bytes(&bytes, mem()));
         assert!(p.contains("no format_version"), "{p}");
     }
 
     #[test]
     fn bad_metadata_fields_are_named() {
-        let bytes = edited(
-            |_| {},
-            |d| {
-                d.as_object_mut().unwrap().remove("step_delta");
-            },
-        );
+        let bytes = edited(|_| {}, without("step_delta"));
         let p = problem(NifFile::from_bytes(&bytes, mem()));
         assert!(p.contains("no step_delta"), "{p}");
         let bytes = edited(|_| {}, |d| d["lipshitz"] = 3.0.into());
@@ -2049,12 +2008,7 @@ mod tests {
         let p = problem(NifFile::from_bytes(&bytes, mem()));
         assert!(p.contains("metadata normalisation"), "{p}");
         // Free-form sections may be left out.
-        let bytes = edited(
-            |_| {},
-            |d| {
-                d.as_object_mut().unwrap().remove("training");
-            },
-        );
+        let bytes = edited(|_| {}, without("training"));
         let f = NifFile::from_bytes(&bytes, mem()).unwrap();
         assert_eq!(f.meta.training, empty_object());
         let bytes = edited(|_| {}, |d| d["metrics"] = 3.into());
@@ -2823,12 +2777,7 @@ mod tests {
             |_| {},
         ));
         assert!(p.contains("[16, 4]"), "{p}");
-        let p = load(edited_bricks(
-            |_| {},
-            |d| {
-                d.as_object_mut().unwrap().remove("lipschitz_bricks");
-            },
-        ));
+        let p = load(edited_bricks(|_| {}, without("lipschitz_bricks")));
         assert!(
             p.contains(&format!("unexpected tensor {BRICKS_TENSOR}")),
             "{p}"

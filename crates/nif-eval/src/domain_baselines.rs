@@ -27,7 +27,7 @@ use serde::Serialize;
 use nif_train::TriMesh;
 use nif_train::sdf_sampling::MeshSdf;
 
-use crate::metrics::{DomainProbe, DomainScores, EvalOptions};
+use crate::metrics::{DomainMetrics, DomainProbe, EvalOptions};
 use crate::{Error, Result};
 
 /// Raw bytes of a triangle mesh: 3 × f32 per vertex plus 3 × u32 per triangle.
@@ -216,29 +216,12 @@ pub struct BaselineMetrics {
     pub method: Option<String>,
     /// How inside and outside are decided.
     pub sign: String,
-    /// Sign accuracy over near-surface and uniform points.
-    pub sign_accuracy: Option<f64>,
-    /// Over the near-surface points alone.
-    pub sign_accuracy_near: Option<f64>,
-    /// Over the uniform points alone.
-    pub sign_accuracy_uniform: Option<f64>,
-    /// Inside/outside IoU on the lattice.
-    pub iou: Option<f64>,
-    /// Symmetric mean distance of the zero level set (on the lattice) to the true boundary, r.
-    pub chamfer: Option<f64>,
+    /// Its domain metrics, on the points of [`crate::evaluate`] (`None` everywhere when it
+    /// could not be built).
+    #[serde(flatten)]
+    pub domain: DomainMetrics,
     /// Why a representation is missing or approximate.
     pub note: Option<String>,
-}
-
-impl BaselineMetrics {
-    fn scored(mut self, s: DomainScores) -> Self {
-        self.sign_accuracy = s.sign_accuracy;
-        self.sign_accuracy_near = s.sign_accuracy_near;
-        self.sign_accuracy_uniform = s.sign_accuracy_uniform;
-        self.iou = Some(s.iou);
-        self.chamfer = s.chamfer;
-        self
-    }
 }
 
 /// A representation with its metrics, and the model to render it with (`None` when it could
@@ -249,6 +232,19 @@ pub(crate) struct Baseline {
     pub(crate) metrics: BaselineMetrics,
     /// Its signed distance.
     pub(crate) model: Option<DomainModel>,
+}
+
+impl Baseline {
+    /// `model` with `metrics` and its domain metrics on `probe`'s points.
+    fn scored(probe: &DomainProbe, metrics: BaselineMetrics, model: DomainModel) -> Result<Self> {
+        Ok(Self {
+            metrics: BaselineMetrics {
+                domain: probe.score(&|p| model.sdfs(p))?,
+                ..metrics
+            },
+            model: Some(model),
+        })
+    }
 }
 
 /// The mesh mapped into normalised space.
@@ -293,16 +289,11 @@ pub(crate) fn scene_domain_metrics(
     scene: &Scene,
     boundary: &TriMesh,
     opts: &EvalOptions,
-) -> Result<BaselineMetrics> {
+) -> Result<DomainMetrics> {
     scene.validate()?;
     let probe = DomainProbe::new(boundary, &scene.norm, opts)?;
     let m = DomainModel::Scene(Box::new(scene.clone()));
-    Ok(BaselineMetrics {
-        name: "scene".into(),
-        sign: "the scene's SDF <= 0".into(),
-        ..Default::default()
-    }
-    .scored(probe.score(&|p| m.sdfs(p))?))
+    probe.score(&|p| m.sdfs(p))
 }
 
 /// Builds and scores every representation of the domain bounded by `boundary` (world
@@ -333,12 +324,8 @@ pub(crate) fn domain_baselines(
         vertices: Some(boundary.vertices.len()),
         sign: "pseudo-normals (winding numbers near holes)".into(),
         ..Default::default()
-    }
-    .scored(probe.score(&|p| m.sdfs(p))?);
-    out.push(Baseline {
-        metrics,
-        model: Some(m),
-    });
+    };
+    out.push(Baseline::scored(&probe, metrics, m)?);
 
     let budget = domain_bytes(scene, net_bytes);
     let dec = BaselineMetrics {
@@ -348,19 +335,18 @@ pub(crate) fn domain_baselines(
     };
     match decimate_to_bytes(&exact, budget).and_then(|d| Ok((MeshSdf::new(&d.mesh)?, d))) {
         Ok((sdf, d)) => {
-            let m = DomainModel::WindingMesh(sdf);
             let metrics = BaselineMetrics {
                 bytes: mesh_bytes(&d.mesh),
                 triangles: Some(d.mesh.triangles.len()),
                 vertices: Some(d.mesh.vertices.len()),
                 method: Some(d.method.into()),
                 ..dec
-            }
-            .scored(probe.score(&|p| m.sdfs(p))?);
-            out.push(Baseline {
+            };
+            out.push(Baseline::scored(
+                &probe,
                 metrics,
-                model: Some(m),
-            });
+                DomainModel::WindingMesh(sdf),
+            )?);
         }
         Err(e) => out.push(Baseline {
             metrics: BaselineMetrics {
@@ -372,18 +358,13 @@ pub(crate) fn domain_baselines(
         }),
     }
 
-    let m = DomainModel::Sphere;
     let metrics = BaselineMetrics {
         name: "bounding-sphere".into(),
         bytes: 16,
         sign: "|p| <= 1".into(),
         ..Default::default()
-    }
-    .scored(probe.score(&|p| m.sdfs(p))?);
-    out.push(Baseline {
-        metrics,
-        model: Some(m),
-    });
+    };
+    out.push(Baseline::scored(&probe, metrics, DomainModel::Sphere)?);
 
     let name = match &scene.domain {
         DomainSdf::Net(_) => "neural-sdf",
@@ -397,12 +378,8 @@ pub(crate) fn domain_baselines(
         bytes: budget,
         sign: "the scene's SDF <= 0".into(),
         ..Default::default()
-    }
-    .scored(probe.score(&|p| m.sdfs(p))?);
-    out.push(Baseline {
-        metrics,
-        model: Some(m),
-    });
+    };
+    out.push(Baseline::scored(&probe, metrics, m)?);
     Ok(out)
 }
 
@@ -447,13 +424,7 @@ mod tests {
     }
 
     fn opts() -> EvalOptions {
-        EvalOptions {
-            grid: 24,
-            near_points: 2000,
-            uniform_points: 2000,
-            surface_points: 2000,
-            ..Default::default()
-        }
+        EvalOptions::small(24, 2000)
     }
 
     fn by_name<'a>(b: &'a [Baseline], name: &str) -> &'a BaselineMetrics {
@@ -518,19 +489,22 @@ mod tests {
             ]
         );
         let e = by_name(&b, "exact-mesh");
-        assert_eq!(e.sign_accuracy, Some(1.0), "{e:?}");
-        assert!(e.iou.unwrap() > 0.999 && e.chamfer.unwrap() < 0.02, "{e:?}");
+        assert_eq!(e.domain.sign_accuracy, Some(1.0), "{e:?}");
+        assert!(
+            e.domain.iou.unwrap() > 0.999 && e.domain.chamfer.unwrap() < 0.02,
+            "{e:?}"
+        );
         assert_eq!((e.bytes, e.triangles), (8 * 12 + 12 * 12, Some(12)));
         // The box's own 24 bytes cannot hold a 12-triangle mesh.
         let d = &b[1];
         assert!(d.model.is_none() && d.metrics.note.is_some(), "{d:?}");
         let s = by_name(&b, "bounding-sphere");
         assert!(
-            s.sign_accuracy.unwrap() < 0.8 && s.iou.unwrap() < 0.8,
+            s.domain.sign_accuracy.unwrap() < 0.8 && s.domain.iou.unwrap() < 0.8,
             "the sphere holds far more than the box (even in the box's lattice): {s:?}"
         );
         let a = by_name(&b, "analytic-box");
-        assert_eq!(a.sign_accuracy, Some(1.0), "{a:?}");
+        assert_eq!(a.domain.sign_accuracy, Some(1.0), "{a:?}");
         // Queries agree with the shapes.
         let model = |i: usize| b[i].model.as_ref().unwrap();
         let (inside, outside) = (Vec3::new(0.0, 0.0, 0.0), Vec3::new(0.0, 0.0, 0.5 / r));
@@ -561,10 +535,10 @@ mod tests {
         // The true sphere and its 24-segment mesh differ only in a thin shell (the chords).
         let s = by_name(&b, "analytic-sphere");
         assert!(
-            s.sign_accuracy_uniform.unwrap() > 0.99 && s.iou.unwrap() > 0.98,
+            s.domain.sign_accuracy_uniform.unwrap() > 0.99 && s.domain.iou.unwrap() > 0.98,
             "{s:?}"
         );
         let e = by_name(&b, "exact-mesh");
-        assert_eq!(e.sign_accuracy, Some(1.0), "{e:?}");
+        assert_eq!(e.domain.sign_accuracy, Some(1.0), "{e:?}");
     }
 }

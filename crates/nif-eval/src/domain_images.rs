@@ -215,13 +215,7 @@ mod tests {
             half_extents: hi,
         });
         scene.step_delta = 0.01;
-        let opts = EvalOptions {
-            grid: 16,
-            near_points: 500,
-            uniform_points: 500,
-            surface_points: 500,
-            ..Default::default()
-        };
+        let opts = EvalOptions::small(16, 500);
         let cams = Camera::fibonacci(2, nif_core::camera::DEFAULT_DISTANCE, 40, 40);
         let rows = domain_baseline_rows(
             &scene,

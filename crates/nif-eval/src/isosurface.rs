@@ -32,6 +32,17 @@ pub(crate) const HEX_TETS: [[usize; 4]; 6] = [
 pub(crate) const WEDGE_TETS: [[usize; 4]; 3] = [[0, 1, 2, 3], [1, 2, 3, 4], [2, 3, 4, 5]];
 /// The 2 tetrahedra of a pyramid (VTK node order).
 pub(crate) const PYRAMID_TETS: [[usize; 4]; 2] = [[0, 1, 2, 4], [0, 2, 3, 4]];
+/// The corners of a hexahedron in VTK node order, as (di, dj, dk) steps of a lattice.
+pub(crate) const HEX_CORNERS: [[usize; 3]; 8] = [
+    [0, 0, 0],
+    [1, 0, 0],
+    [1, 1, 0],
+    [0, 1, 0],
+    [0, 0, 1],
+    [1, 0, 1],
+    [1, 1, 1],
+    [0, 1, 1],
+];
 
 /// The tetrahedra of a cell kind, as local node indices.
 pub(crate) fn tets_of(kind: CellKind) -> &'static [[usize; 4]] {
@@ -151,28 +162,19 @@ pub(crate) fn marching_tets_grid(
     if nx < 2 || ny < 2 || nz < 2 {
         return Ok(out);
     }
-    // VTK hexahedron corners as (di, dj, dk).
-    const CORNERS: [[usize; 3]; 8] = [
-        [0, 0, 0],
-        [1, 0, 0],
-        [1, 1, 0],
-        [0, 1, 0],
-        [0, 0, 1],
-        [1, 0, 1],
-        [1, 1, 1],
-        [0, 1, 1],
-    ];
     for k in 0..nz - 1 {
         for j in 0..ny - 1 {
             for i in 0..nx - 1 {
                 let id = |c: [usize; 3]| (i + c[0]) + nx * ((j + c[1]) + ny * (k + c[2]));
-                let v: [f32; 8] = std::array::from_fn(|c| values[id(CORNERS[c])]);
+                let v: [f32; 8] = std::array::from_fn(|c| values[id(HEX_CORNERS[c])]);
                 if v.iter().all(|&x| x > iso) || v.iter().all(|&x| x <= iso) {
                     continue;
                 }
                 let p: [[f32; 3]; 8] = std::array::from_fn(|c| {
-                    let ijk = [i + CORNERS[c][0], j + CORNERS[c][1], k + CORNERS[c][2]];
-                    std::array::from_fn(|a| origin[a] + spacing[a] * ijk[a] as f32)
+                    let ijk = [i, j, k];
+                    std::array::from_fn(|a| {
+                        origin[a] + spacing[a] * (ijk[a] + HEX_CORNERS[c][a]) as f32
+                    })
                 });
                 for t in &HEX_TETS {
                     march_tet(t.map(|c| p[c]), t.map(|c| v[c]), iso, &mut out);
@@ -250,16 +252,7 @@ mod tests {
     fn hex_and_other_cells_cut_the_plane_with_the_right_area() {
         // One unit hexahedron, VTK order, through marching_tets; and the plane z = 0.5 through
         // it has area exactly 1.
-        let pts = vec![
-            [0.0, 0.0, 0.0],
-            [1.0, 0.0, 0.0],
-            [1.0, 1.0, 0.0],
-            [0.0, 1.0, 0.0],
-            [0.0, 0.0, 1.0],
-            [1.0, 0.0, 1.0],
-            [1.0, 1.0, 1.0],
-            [0.0, 1.0, 1.0],
-        ];
+        let pts: Vec<[f32; 3]> = HEX_CORNERS.iter().map(|c| c.map(|x| x as f32)).collect();
         let cells = grid_hexahedra([2, 2, 2]);
         let iso = 0.1;
         let soup = marching_tets(
@@ -279,13 +272,8 @@ mod tests {
         let wedge = Cells::uniform(CellKind::Wedge, vec![0, 1, 3, 4, 5, 7]).unwrap();
         let a = area(&marching_tets(&pts, &z, &wedge, 0.5).unwrap());
         assert!((a - 0.5).abs() < 1e-5, "wedge {a}");
-        let apex = vec![
-            [0.0, 0.0, 0.0],
-            [1.0, 0.0, 0.0],
-            [1.0, 1.0, 0.0],
-            [0.0, 1.0, 0.0],
-            [0.5, 0.5, 1.0],
-        ];
+        // The pyramid on the cube's bottom face, apex at the centre of its top.
+        let apex = [&pts[..4], &[[0.5, 0.5, 1.0]]].concat();
         let pyr = Cells::uniform(CellKind::Pyramid, vec![0, 1, 2, 3, 4]).unwrap();
         let za: Vec<f32> = apex.iter().map(|p| p[2]).collect();
         let a = area(&marching_tets(&apex, &za, &pyr, 0.5).unwrap());
@@ -300,19 +288,11 @@ mod tests {
     fn lattice_sphere_has_the_sphere_area() {
         let n = 33;
         let h = 2.4 / (n - 1) as f32;
-        let mut vals = Vec::new();
-        for k in 0..n {
-            for j in 0..n {
-                for i in 0..n {
-                    let p = [
-                        -1.2 + h * i as f32,
-                        -1.2 + h * j as f32,
-                        -1.2 + h * k as f32,
-                    ];
-                    vals.push((p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt() - 1.0);
-                }
-            }
-        }
+        let vals: Vec<f32> =
+            crate::metrics::lattice(n, glam::Vec3::splat(-1.2), glam::Vec3::splat(h))
+                .iter()
+                .map(|p| (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt() - 1.0)
+                .collect();
         let soup = marching_tets_grid([n; 3], [-1.2; 3], [h; 3], &vals, 0.0).unwrap();
         let area = soup_area(&soup);
         let want = 4.0 * std::f32::consts::PI;

@@ -58,5 +58,5 @@ pub use domain_images::{DomainBaselineRow, OUTSIDE_TOLERANCE};
 pub use error::{Error, Result};
 pub use ground_truth::GroundTruth;
 pub use mesh_tracer::{ImageMetrics, MeshTracer, color_psnr, compare_frames};
-pub use metrics::{EvalOptions, FieldMetrics, evaluate};
+pub use metrics::{DomainMetrics, EvalOptions, FieldMetrics, evaluate};
 pub use report::{EvalReport, ModeMetrics, ReportOptions, evaluate_file};

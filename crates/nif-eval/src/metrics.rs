@@ -64,6 +64,20 @@ impl Default for EvalOptions {
     }
 }
 
+#[cfg(test)]
+impl EvalOptions {
+    /// Test-sized options: a `grid³` lattice and `points` of each kind of sample.
+    pub(crate) fn small(grid: usize, points: usize) -> Self {
+        Self {
+            grid,
+            near_points: points,
+            uniform_points: points,
+            surface_points: points,
+            ..Default::default()
+        }
+    }
+}
+
 /// The field metrics of a scene against its source.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct FieldMetrics {
@@ -75,6 +89,18 @@ pub struct FieldMetrics {
     pub max_abs_error: f64,
     /// Mean |value error|, normalised units.
     pub mean_abs_error: f64,
+    /// The scene's domain SDF against the true boundary (`None` everywhere without one).
+    #[serde(flatten)]
+    pub domain: DomainMetrics,
+    /// What the true boundary was: `box` (a grid), `cells` (extracted boundary) or `none`.
+    pub boundary: String,
+}
+
+/// The domain metrics of one SDF against the true boundary (see the module docs), normalised
+/// space: the scene's own domain in [`FieldMetrics`], every domain baseline in
+/// [`crate::BaselineMetrics`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct DomainMetrics {
     /// Fraction of near-surface and uniform points on the right side of the domain SDF.
     pub sign_accuracy: Option<f64>,
     /// The same over the near-surface points alone.
@@ -86,8 +112,6 @@ pub struct FieldMetrics {
     /// Symmetric mean surface distance of the SDF's zero level set to the true boundary, units
     /// of r (`None` if the SDF has no zero level set in the box).
     pub chamfer: Option<f64>,
-    /// What the true boundary was: `box` (a grid), `cells` (extracted boundary) or `none`.
-    pub boundary: String,
 }
 
 /// An axis-aligned box as 12 triangles, counter-clockwise seen from outside.
@@ -95,16 +119,9 @@ pub(crate) fn box_mesh(lo: [f32; 3], hi: [f32; 3]) -> TriMesh {
     TriMesh::cuboid(lo, hi)
 }
 
-/// The box around the finite points.
+/// The box around the finite points (`None` when there are none).
 fn bounds(points: &[[f32; 3]]) -> Option<([f32; 3], [f32; 3])> {
-    let mut lo = [f32::INFINITY; 3];
-    let mut hi = [f32::NEG_INFINITY; 3];
-    for p in points.iter().filter(|p| p.iter().all(|v| v.is_finite())) {
-        for i in 0..3 {
-            lo[i] = lo[i].min(p[i]);
-            hi[i] = hi[i].max(p[i]);
-        }
-    }
+    let (lo, hi) = nif_train::preprocess::finite_bounds(points);
     (lo[0] <= hi[0]).then_some((lo, hi))
 }
 
@@ -331,23 +348,18 @@ pub fn evaluate(scene: &Scene, ds: &Dataset, opts: &EvalOptions) -> Result<Field
         return Ok(m);
     };
     m.boundary = kind.into();
-    let d = DomainProbe::new(&mesh, &norm, opts)?.score(&|p| scene_values(scene, p, true))?;
-    m.sign_accuracy_near = d.sign_accuracy_near;
-    m.sign_accuracy_uniform = d.sign_accuracy_uniform;
-    m.sign_accuracy = d.sign_accuracy;
-    m.iou = Some(d.iou);
-    m.chamfer = d.chamfer;
+    m.domain = DomainProbe::new(&mesh, &norm, opts)?.score(&|p| scene_values(scene, p, true))?;
     Ok(m)
 }
 
-/// The domain metrics of one SDF (see the module docs), normalised space.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub(crate) struct DomainScores {
-    pub(crate) sign_accuracy: Option<f64>,
-    pub(crate) sign_accuracy_near: Option<f64>,
-    pub(crate) sign_accuracy_uniform: Option<f64>,
-    pub(crate) iou: f64,
-    pub(crate) chamfer: Option<f64>,
+/// The points of a `g³` lattice from `lo` with spacing `h`, x fastest.
+pub(crate) fn lattice(g: usize, lo: Vec3, h: Vec3) -> Vec<[f32; 3]> {
+    (0..g * g * g)
+        .map(|i| {
+            (lo + h * Vec3::new((i % g) as f32, ((i / g) % g) as f32, (i / (g * g)) as f32))
+                .to_array()
+        })
+        .collect()
 }
 
 /// The points every domain is measured on, with their true sides: built once per boundary, so
@@ -406,12 +418,7 @@ impl DomainProbe {
             .collect();
         let g = opts.grid.max(2);
         let h = (hi - lo) / (g - 1) as f32;
-        let lattice: Vec<[f32; 3]> = (0..g * g * g)
-            .map(|i| {
-                (lo + h * Vec3::new((i % g) as f32, ((i / g) % g) as f32, (i / (g * g)) as f32))
-                    .to_array()
-            })
-            .collect();
+        let lattice = lattice(g, lo, h);
         let true_in: Vec<bool> = lattice
             .par_iter()
             .map(|p| truth.signed_distance(world(*p)) < 0.0)
@@ -439,7 +446,7 @@ impl DomainProbe {
     pub(crate) fn score(
         &self,
         sdf: &(dyn Fn(&[[f32; 3]]) -> Vec<f32> + Sync),
-    ) -> Result<DomainScores> {
+    ) -> Result<DomainMetrics> {
         let band = 1e-5f32;
         let right = |p: &[[f32; 3]], d: &[f32]| -> (usize, usize) {
             let g = sdf(p);
@@ -453,7 +460,7 @@ impl DomainProbe {
             }
             (right, counted)
         };
-        let mut m = DomainScores::default();
+        let mut m = DomainMetrics::default();
         let (rn, cn) = right(&self.near.0, &self.near.1);
         let (ru, cu) = right(&self.uniform.0, &self.uniform.1);
         let frac = |a: usize, b: usize| (b > 0).then(|| a as f64 / b as f64);
@@ -471,11 +478,11 @@ impl DomainProbe {
                 union += usize::from(a || *t);
             }
         }
-        m.iou = if union == 0 {
+        m.iou = Some(if union == 0 {
             1.0
         } else {
             inter as f64 / union as f64
-        };
+        });
 
         // Chamfer between the zero level set and the true boundary.
         let g = self.g;
@@ -518,34 +525,11 @@ mod tests {
     use super::*;
     use nif_core::{AnalyticSdf, AnalyticValue, DomainSdf, ValueField};
 
+    /// `f` on the `n³` lattice over [−1, 1]³ of [`nif_train::tangle_grid`], a complete grid.
     fn grid_dataset(n: usize, f: impl Fn([f32; 3]) -> f32) -> Dataset {
-        let h = 2.0 / (n - 1) as f64;
-        let mut points = Vec::new();
-        let mut values = Vec::new();
-        for k in 0..n {
-            for j in 0..n {
-                for i in 0..n {
-                    let p = [
-                        -1.0 + h * i as f64,
-                        -1.0 + h * j as f64,
-                        -1.0 + h * k as f64,
-                    ]
-                    .map(|v| v as f32);
-                    points.push(p);
-                    values.push(f(p));
-                }
-            }
-        }
-        Dataset {
-            points,
-            values,
-            grid: Some(GridInfo {
-                dims: [n; 3],
-                origin: [-1.0; 3],
-                spacing: [h; 3],
-            }),
-            ..Default::default()
-        }
+        let mut ds = nif_train::tangle_grid(n);
+        ds.values = ds.points.iter().map(|p| f(*p)).collect();
+        ds
     }
 
     #[test]
@@ -571,23 +555,17 @@ mod tests {
 
     #[test]
     fn the_exact_scene_scores_perfectly_and_a_wrong_domain_does_not() {
-        let ds = grid_dataset(17, |p| AnalyticValue::Tangle.eval(Vec3::from(p)));
+        let ds = nif_train::tangle_grid(17);
         let mut scene = Scene::tangle();
         scene.norm.vmin = ds.values.iter().copied().fold(f32::INFINITY, f32::min);
         scene.norm.vmax = ds.values.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-        let opts = EvalOptions {
-            grid: 24,
-            near_points: 3000,
-            uniform_points: 3000,
-            surface_points: 3000,
-            ..Default::default()
-        };
+        let opts = EvalOptions::small(24, 3000);
         let m = evaluate(&scene, &ds, &opts).unwrap();
         assert_eq!(m.boundary, "box");
         assert!(m.psnr_db > 100.0 && m.max_abs_error < 1e-5, "{m:?}");
-        assert_eq!(m.sign_accuracy, Some(1.0));
-        assert!(m.iou.unwrap() > 0.999, "{m:?}");
-        assert!(m.chamfer.unwrap() < 0.01, "{m:?}");
+        assert_eq!(m.domain.sign_accuracy, Some(1.0));
+        assert!(m.domain.iou.unwrap() > 0.999, "{m:?}");
+        assert!(m.domain.chamfer.unwrap() < 0.01, "{m:?}");
         // A ball domain half the size is wrong in measurable ways.
         scene.domain = DomainSdf::Analytic(AnalyticSdf::Sphere {
             centre: [0.0; 3],
@@ -596,7 +574,9 @@ mod tests {
         scene.value = ValueField::Analytic(AnalyticValue::Tangle);
         let w = evaluate(&scene, &ds, &opts).unwrap();
         assert!(
-            w.sign_accuracy.unwrap() < 0.95 && w.iou.unwrap() < 0.6 && w.chamfer.unwrap() > 0.05,
+            w.domain.sign_accuracy.unwrap() < 0.95
+                && w.domain.iou.unwrap() < 0.6
+                && w.domain.chamfer.unwrap() > 0.05,
             "{w:?}"
         );
         // A point cloud has no boundary.
@@ -605,7 +585,7 @@ mod tests {
             ..ds.clone()
         };
         let c = evaluate(&scene, &cloud, &opts).unwrap();
-        assert!(c.iou.is_none() && c.boundary == "none");
+        assert!(c.domain.iou.is_none() && c.boundary == "none");
     }
 
     #[test]

@@ -302,12 +302,7 @@ pub fn evaluate_file(
     let mut field = evaluate(scene, &ds, &opts.sampling)?;
     let mut notes: Vec<String> = Vec::new();
     if let Some(mesh) = &obj {
-        let d = scene_domain_metrics(scene, mesh, &opts.sampling)?;
-        field.sign_accuracy = d.sign_accuracy;
-        field.sign_accuracy_near = d.sign_accuracy_near;
-        field.sign_accuracy_uniform = d.sign_accuracy_uniform;
-        field.iou = d.iou;
-        field.chamfer = d.chamfer;
+        field.domain = scene_domain_metrics(scene, mesh, &opts.sampling)?;
         field.boundary = "obj".into();
         notes.push(
             "the source is a surface: its value field is the scene's analytic one (value \
@@ -451,13 +446,7 @@ mod tests {
         scene.step_delta = 0.01;
         let file = NifFile::new(scene, Precision::F32);
         let opts = ReportOptions {
-            sampling: EvalOptions {
-                grid: 16,
-                near_points: 500,
-                uniform_points: 500,
-                surface_points: 500,
-                ..Default::default()
-            },
+            sampling: EvalOptions::small(16, 500),
             cameras: 2,
             width: 32,
             height: 32,
@@ -469,7 +458,7 @@ mod tests {
         assert_eq!(r.field.boundary, "obj");
         assert_eq!(r.field.samples, 8);
         assert!(r.field.psnr_db > 100.0, "{r:?}");
-        assert!(r.field.sign_accuracy.unwrap() > 0.999, "{r:?}");
+        assert!(r.field.domain.sign_accuracy.unwrap() > 0.999, "{r:?}");
         assert_eq!(
             (r.reference.as_str(), r.mode),
             ("none", MarchMode::Adaptive)

@@ -91,7 +91,7 @@ impl MatMut<'_> {
 
 /// `c ← alpha · a · b + beta · c`.
 ///
-/// Where the CPU has FMA and `alpha = 1`: products with a row-contiguous `b` at least [`LANES`]
+/// Where the CPU has FMA and `alpha = 1`: products with a row-contiguous `b` at least `LANES`
 /// wide and at most [`PANEL_MAX_K`] inner terms go to the panel kernel; reductions `A · Bᵀ` over a
 /// long, contiguous inner dimension (the weight gradients `dZ · Xᵀ`) to the reduction kernel; the
 /// rest to `sgemm` (so a CPU without FMA never runs the software `fmaf` here).
@@ -497,6 +497,30 @@ fn dots_4x2(a: [&[f32]; 4], b: [&[f32]; 2]) -> [[f32; 2]; 4] {
 mod tests {
     use super::*;
 
+    /// Checks every element `(i, j)` of the row-major `m × n` result `got` against
+    /// `want(dot, i, j)`, `dot` the f64 sum over `l < k` of `a(i, l) · b(l, j)`, within `tol`.
+    fn assert_product(
+        got: &[f32],
+        (m, k, n): (usize, usize, usize),
+        a: impl Fn(usize, usize) -> f32,
+        b: impl Fn(usize, usize) -> f32,
+        want: impl Fn(f64, usize, usize) -> f64,
+        tol: f64,
+    ) {
+        for i in 0..m {
+            for j in 0..n {
+                let dot: f64 = (0..k)
+                    .map(|l| f64::from(a(i, l)) * f64::from(b(l, j)))
+                    .sum();
+                let want = want(dot, i, j);
+                assert!(
+                    (f64::from(got[i * n + j]) - want).abs() < tol,
+                    "{m}×{k}×{n} ({i}, {j})"
+                );
+            }
+        }
+    }
+
     #[test]
     fn matches_a_naive_product_with_transposes_and_beta() {
         let (m, k, n) = (5, 7, 3);
@@ -512,15 +536,14 @@ mod tests {
             0.5,
             MatMut::rm(&mut c, m, n),
         );
-        for i in 0..m {
-            for j in 0..n {
-                let dot: f64 = (0..k)
-                    .map(|l| f64::from(a[i * k + l]) * f64::from(b[j * k + l]))
-                    .sum();
-                let want = 2.0 * dot + 0.5 * f64::from(c0[i * n + j]);
-                assert!((f64::from(c[i * n + j]) - want).abs() < 1e-5, "({i}, {j})");
-            }
-        }
+        assert_product(
+            &c,
+            (m, k, n),
+            |i, l| a[i * k + l],
+            |l, j| b[j * k + l],
+            |dot, i, j| 2.0 * dot + 0.5 * f64::from(c0[i * n + j]),
+            1e-5,
+        );
     }
 
     #[test]
@@ -538,18 +561,14 @@ mod tests {
                 Start::Scaled(beta),
                 MatMut::rm(&mut c, m, n),
             );
-            for i in 0..m {
-                for j in 0..n {
-                    let dot: f64 = (0..k)
-                        .map(|l| f64::from(a[l * m + i]) * f64::from(b[l * n + j]))
-                        .sum();
-                    let want = dot + f64::from(beta) * f64::from(c0[i * n + j]);
-                    assert!(
-                        (f64::from(c[i * n + j]) - want).abs() < 1e-5,
-                        "{m}×{k}×{n} ({i}, {j})"
-                    );
-                }
-            }
+            assert_product(
+                &c,
+                (m, k, n),
+                |i, l| a[l * m + i],
+                |l, j| b[l * n + j],
+                |dot, i, j| dot + f64::from(beta) * f64::from(c0[i * n + j]),
+                1e-5,
+            );
         }
     }
 
@@ -573,18 +592,14 @@ mod tests {
                 Mat::rm(&x, k, n),
                 MatMut::rm(&mut y, m, n),
             );
-            for i in 0..m {
-                for j in 0..n {
-                    let dot: f64 = (0..k)
-                        .map(|l| f64::from(w[i * k + l]) * f64::from(x[l * n + j]))
-                        .sum::<f64>()
-                        + f64::from(bias[i]);
-                    assert!(
-                        (f64::from(y[i * n + j]) - dot).abs() < 1e-5,
-                        "{m}×{k}×{n} ({i}, {j})"
-                    );
-                }
-            }
+            assert_product(
+                &y,
+                (m, k, n),
+                |i, l| w[i * k + l],
+                |l, j| x[l * n + j],
+                |dot, i, _| dot + f64::from(bias[i]),
+                1e-5,
+            );
             // The dispatched variant, against the other variants' tiles and a scalar one.
             let same = |other: &[f32]| y.iter().zip(other).all(|(p, q)| p.to_bits() == q.to_bits());
             let mut other = vec![0.0; m * n];
@@ -634,18 +649,14 @@ mod tests {
                 beta,
                 MatMut::rm(&mut c, m, p),
             );
-            for i in 0..m {
-                for j in 0..p {
-                    let dot: f64 = (0..n)
-                        .map(|l| f64::from(a[i * n + l]) * f64::from(b[j * n + l]))
-                        .sum();
-                    let want = dot + f64::from(beta) * f64::from(c0[i * p + j]);
-                    assert!(
-                        (f64::from(c[i * p + j]) - want).abs() < 1e-4,
-                        "{m}×{p}×{n} ({i}, {j})"
-                    );
-                }
-            }
+            assert_product(
+                &c,
+                (m, n, p),
+                |i, l| a[i * n + l],
+                |l, j| b[j * n + l],
+                |dot, i, j| dot + f64::from(beta) * f64::from(c0[i * p + j]),
+                1e-4,
+            );
         }
     }
 

@@ -12,7 +12,7 @@ use multiversion::target::match_target;
 /// Accumulator vectors of the loop.
 const CHAINS: usize = 12;
 
-/// Runs `iters` rounds of [`CHAINS`] vector fused multiply-adds; returns the floating-point
+/// Runs `iters` rounds of `CHAINS` vector fused multiply-adds; returns the floating-point
 /// operations done (two per lane per multiply-add) and a value the caller must consume (so the
 /// loop is not optimised away).
 pub fn fma_burst(iters: u64) -> (u64, f32) {

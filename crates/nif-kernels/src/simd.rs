@@ -19,7 +19,7 @@ use multiversion::multiversion;
 /// diverging network) are recomputed with `f32::sin_cos`.
 const REDUCTION_LIMIT: f32 = 8192.0;
 
-/// `(sin x, cos x)` for |x| ≤ [`REDUCTION_LIMIT`]: reduction by multiples of π/2 (round-to-nearest
+/// `(sin x, cos x)` for |x| ≤ `REDUCTION_LIMIT`: reduction by multiples of π/2 (round-to-nearest
 /// through the 1.5·2²³ trick, which also leaves the quadrant in the low mantissa bits), then the
 /// Cephes minimax polynomials on [−π/4, π/4]. Error ≤ 2 ulp of the result (absolute ≤ 1e-7),
 /// tested against f64 below. Branch-free, so loops over it vectorise.
@@ -44,7 +44,7 @@ pub fn sincos(x: f32) -> (f32, f32) {
     (s, c)
 }
 
-/// `sin x` for |x| ≤ [`REDUCTION_LIMIT`], the inference layers' sine: reduction by multiples of
+/// `sin x` for |x| ≤ `REDUCTION_LIMIT`, the inference layers' sine: reduction by multiples of
 /// π (the 1.5·2²³ trick again, the parity of the multiple in the low mantissa bit), then one odd
 /// polynomial of degree 9 on [−π/2, π/2] (SLEEF's `sinf_u35` coefficients) and the sign from the
 /// parity. Error ≤ 1.01 ulp of the result (absolute ≤ 1.2e-7), tested against f64 below.

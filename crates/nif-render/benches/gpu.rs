@@ -47,6 +47,15 @@ fn cube_net_scene(spec: ValueNetSpec, seed: u64) -> Scene {
     nif_render::gpu::cube_net_scene(spec, seed).expect("value net")
 }
 
+/// A wgpu renderer whose networks take `net_layout`.
+fn gpu_with_layout(net_layout: NetLayout) -> WgpuRenderer {
+    WgpuRenderer::with_options(WgpuOptions {
+        net_layout,
+        ..Default::default()
+    })
+    .expect("a wgpu adapter")
+}
+
 fn side_by_side(scene: &Scene, sizes: &[u32], n_cams: usize, modes: &[MarchMode]) {
     let mut gpu = WgpuRenderer::new().expect("a wgpu adapter");
     let mut cpu = CpuRenderer::new();
@@ -84,11 +93,7 @@ fn net700(n_cams: usize) {
     let modes = [MarchMode::Baseline, MarchMode::Combined];
     let settings = RenderSettings::default();
     for layout in [NetLayout::Unrolled, NetLayout::Looped] {
-        let mut gpu = WgpuRenderer::with_options(WgpuOptions {
-            net_layout: layout,
-            ..Default::default()
-        })
-        .expect("a wgpu adapter");
+        let mut gpu = gpu_with_layout(layout);
         let t = Instant::now();
         gpu.render(&scene, &cams[0], &RenderSettings::mode(MarchMode::Combined))
             .expect("first frame");
@@ -123,11 +128,7 @@ fn layouts() {
             5,
         );
         for layout in [NetLayout::Unrolled, NetLayout::Looped] {
-            let mut gpu = WgpuRenderer::with_options(WgpuOptions {
-                net_layout: layout,
-                ..Default::default()
-            })
-            .expect("a wgpu adapter");
+            let mut gpu = gpu_with_layout(layout);
             let t = Instant::now();
             let f = gpu.render(&scene, &cam, &settings).expect("frame");
             let first = t.elapsed().as_secs_f64();

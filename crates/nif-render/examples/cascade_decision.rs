@@ -7,7 +7,7 @@
 //! tangle, a narrow Gaussian bump, and each file given; four cameras each at 128² and 192×160,
 //! plus the tangle at 48×40 and 64².
 
-use nif_core::{AnalyticSdf, AnalyticValue, Camera, NifFile, Scene};
+use nif_core::{Camera, NifFile, Scene};
 use nif_render::cascade::{FALL_BACK_RATIO, LodCascade};
 use nif_render::cpu::{PassSpec, march_pass};
 use nif_render::march::MarchParams;
@@ -16,19 +16,7 @@ use nif_render::{MarchMode, RenderSettings};
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut scenes = vec![
         ("tangle".to_string(), Scene::tangle()),
-        (
-            "gaussian".to_string(),
-            Scene::analytic(
-                AnalyticValue::Gaussian {
-                    centre: [0.2, -0.1, 0.1],
-                    sigma: 0.3,
-                    amplitude: 1.0,
-                },
-                AnalyticSdf::unit_cube(),
-                0.3,
-                48,
-            )?,
-        ),
+        ("gaussian".to_string(), Scene::gaussian_bump()?),
     ];
     for path in std::env::args().skip(1) {
         scenes.push((

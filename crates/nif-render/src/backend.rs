@@ -57,19 +57,61 @@ impl std::str::FromStr for BackendChoice {
     }
 }
 
+/// One frame to render, as [`Renderer::render_frame`] is given it.
+#[derive(Clone, Copy, Debug)]
+pub struct FrameRequest<'a> {
+    /// What to render.
+    pub scene: &'a Scene,
+    /// Where from, and the image's size.
+    pub camera: &'a Camera,
+    /// How.
+    pub settings: &'a RenderSettings,
+    /// Whether to keep every pass's per-pixel records too, coarsest first (the passes that
+    /// ran: [`crate::cascade::LodCascade::passes_run`]).
+    pub keep_passes: bool,
+}
+
+impl<'a> FrameRequest<'a> {
+    /// The request for `scene` seen by `camera` with `settings`, keeping the passes or not.
+    pub fn new(
+        scene: &'a Scene,
+        camera: &'a Camera,
+        settings: &'a RenderSettings,
+        keep_passes: bool,
+    ) -> Self {
+        Self {
+            scene,
+            camera,
+            settings,
+            keep_passes,
+        }
+    }
+}
+
 /// Every backend renders exactly the contract of `docs/DESIGN.md`.
 pub trait Renderer {
     /// Which backend this is.
     fn kind(&self) -> BackendKind;
     /// The device it runs on, in words.
     fn device(&self) -> &str;
+    /// Renders the frame `request` describes, with every pass's per-pixel records when it asks
+    /// to keep them ([`FrameRequest::keep_passes`]). The one rendering method a backend writes:
+    /// [`Renderer::render`] and [`Renderer::render_passes`] call it. Without `keep_passes` the
+    /// `Vec` is empty; a backend that does not keep passes returns it empty either way (the
+    /// CPU, wgpu and CUDA backends keep them).
+    fn render_frame(&mut self, request: FrameRequest<'_>) -> Result<(Frame, Vec<PassPixels>)>;
+
     /// Renders one frame.
     fn render(
         &mut self,
         scene: &Scene,
         camera: &Camera,
         settings: &RenderSettings,
-    ) -> Result<Frame>;
+    ) -> Result<Frame> {
+        let request = FrameRequest::new(scene, camera, settings, false);
+        self.render_frame(request).map(|(frame, _)| frame)
+    }
+
     /// [`Renderer::render`], also keeping every pass's per-pixel records, coarsest first (the
     /// passes that ran: [`crate::cascade::LodCascade::passes_run`]). For tests and diagnostics;
     /// a backend that does not keep them returns none (the CPU, wgpu and CUDA backends do).
@@ -79,7 +121,7 @@ pub trait Renderer {
         camera: &Camera,
         settings: &RenderSettings,
     ) -> Result<(Frame, Vec<PassPixels>)> {
-        Ok((self.render(scene, camera, settings)?, Vec::new()))
+        self.render_frame(FrameRequest::new(scene, camera, settings, true))
     }
 
     /// The device's measured peak in GFLOP/s (a fused multiply-add counts two): a short FMA

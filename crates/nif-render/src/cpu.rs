@@ -1,7 +1,7 @@
 //! The CPU backend: the reference every other backend is held to.
 //!
 //! A frame is the [`LodCascade`] run pass by pass ([`LodCascade::run`]). Each pass hands out its
-//! 8×8 tiles of rays to one pool of lanes per rayon thread ([`PoolWorker`]); a pool's lanes are
+//! 8×8 tiles of rays to one pool of lanes per rayon thread (`PoolWorker`); a pool's lanes are
 //! advanced in lock-step by one [`RayLoop`], as a GPU wavefront would: one SDF batch per step
 //! over every ray still marching, one value batch over those that landed inside. A ray that
 //! finishes leaves the pool at once and a new pixel's ray takes its place, so the batches stay
@@ -24,7 +24,7 @@ use crate::frame::{Frame, FrameStats, PassPixels, PassStats};
 use crate::march::{self, MarchParams, RayStatus, SHADE_QUERIES};
 use crate::ray_loop::{Lane, PixelResult, RayLoop, SceneFields};
 use crate::settings::RenderSettings;
-use crate::{BackendKind, Renderer, Result};
+use crate::{BackendKind, FrameRequest, Renderer, Result};
 
 /// Tile side in pixels.
 pub const TILE: u32 = 8;
@@ -71,7 +71,7 @@ const PEAK_ROUNDS: usize = 7;
 /// The CPU's peak GFLOP/s on the threads that render: `nif-kernels`' multiply-add loop
 /// ([`nif_kernels::peak::fma_burst`]) on every thread of rayon's pool at once, each thread timing
 /// its own burst (so a late start of one is not counted against the others), sized to run about
-/// [`PEAK_ROUND_SECONDS`]; the best of [`PEAK_ROUNDS`] rounds, since on a shared machine other work
+/// `PEAK_ROUND_SECONDS`; the best of `PEAK_ROUNDS` rounds, since on a shared machine other work
 /// only ever slows a round down.
 pub fn measure_peak() -> f64 {
     let round = |iters: u64| -> f64 {
@@ -285,7 +285,7 @@ impl<'s> PoolWorker<'s> {
     }
 }
 
-/// Marches every ray of one pass on every thread of rayon's pool ([`PoolWorker`]).
+/// Marches every ray of one pass on every thread of rayon's pool (`PoolWorker`).
 /// Deterministic: each pixel depends only on its own inputs.
 pub fn march_pass(
     scene: &Scene,
@@ -325,11 +325,11 @@ impl CpuRenderer {
         settings: &RenderSettings,
         miss: MissHandDown,
     ) -> Result<Frame> {
-        self.render_keeping(scene, camera, settings, miss, None)
+        self.render_cascade(scene, camera, settings, miss, None)
     }
 
     /// The render, pushing each pass's per-pixel records to `keep` when given.
-    fn render_keeping(
+    fn render_cascade(
         &self,
         scene: &Scene,
         camera: &Camera,
@@ -381,28 +381,15 @@ impl Renderer for CpuRenderer {
         &self.device
     }
 
-    fn render(
-        &mut self,
-        scene: &Scene,
-        camera: &Camera,
-        settings: &RenderSettings,
-    ) -> Result<Frame> {
-        self.render_with_hand_down(scene, camera, settings, MissHandDown::Contract)
-    }
-
-    fn render_passes(
-        &mut self,
-        scene: &Scene,
-        camera: &Camera,
-        settings: &RenderSettings,
-    ) -> Result<(Frame, Vec<PassPixels>)> {
+    fn render_frame(&mut self, request: FrameRequest<'_>) -> Result<(Frame, Vec<PassPixels>)> {
         let mut passes = Vec::new();
-        let frame = self.render_keeping(
-            scene,
-            camera,
-            settings,
+        let keep = request.keep_passes.then_some(&mut passes);
+        let frame = self.render_cascade(
+            request.scene,
+            request.camera,
+            request.settings,
             MissHandDown::Contract,
-            Some(&mut passes),
+            keep,
         )?;
         Ok((frame, passes))
     }

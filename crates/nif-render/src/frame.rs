@@ -72,7 +72,7 @@ impl PassStats {
     }
 
     /// The totals of one pass from its per-pixel results, marched with at most `max_steps` steps
-    /// a ray ([`crate::MarchParams::max_steps`]).
+    /// a ray ([`crate::march::MarchParams::max_steps`]).
     pub fn of(width: u32, height: u32, max_steps: u32, results: &[PixelResult]) -> Self {
         let mut p = Self {
             width,

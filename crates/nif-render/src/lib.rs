@@ -58,7 +58,9 @@ pub mod settings;
 #[doc(hidden)]
 pub mod stability;
 
-pub use backend::{BackendChoice, BackendKind, ChosenRenderer, Renderer, create_renderer};
+pub use backend::{
+    BackendChoice, BackendKind, ChosenRenderer, FrameRequest, Renderer, create_renderer,
+};
 pub use cpu::CpuRenderer;
 pub use cuda::CudaRenderer;
 pub use error::{Error, Result};

@@ -681,6 +681,17 @@ mod tests {
             step_delta: delta,
             bricks: None,
         };
+        // The ray marched without the wall search, and with it as `with` has it.
+        let without_and_with = |with: RenderSettings, o, dir, t0, t1| {
+            let without = RenderSettings {
+                wall_search: 0,
+                ..with
+            };
+            [without, with].map(|s| {
+                let params = MarchParams::new(&scene, &s).unwrap();
+                march_ray(&scene, &params, o, dir, t0, t1)
+            })
+        };
         let crossing = 3.0 - (0.5 - delta / 2.0);
         let o = Vec3::new(0.0, 0.0, 3.0);
         let (t0, t1) = sphere_interval(o, -Vec3::Z).unwrap();
@@ -689,14 +700,7 @@ mod tests {
                 kappa: Some(0.9),
                 ..RenderSettings::mode(mode)
             };
-            let without = RenderSettings {
-                wall_search: 0,
-                ..with
-            };
-            let p0 = MarchParams::new(&scene, &without).unwrap();
-            let p2 = MarchParams::new(&scene, &with).unwrap();
-            let old = march_ray(&scene, &p0, o, -Vec3::Z, t0, t1);
-            let new = march_ray(&scene, &p2, o, -Vec3::Z, t0, t1);
+            let [old, new] = without_and_with(with, o, -Vec3::Z, t0, t1);
             assert_eq!(old.status, RayStatus::Miss, "{mode:?}: {old:?}");
             assert_eq!(new.status, RayStatus::Hit, "{mode:?}: {new:?}");
             assert!(
@@ -710,26 +714,7 @@ mod tests {
         let (_, t1) = sphere_interval(o, Vec3::Z).unwrap();
         let crossing = 0.5 - delta / 2.0 - 0.3;
         let with = RenderSettings::mode(MarchMode::Baseline);
-        let without = RenderSettings {
-            wall_search: 0,
-            ..with
-        };
-        let old = march_ray(
-            &scene,
-            &MarchParams::new(&scene, &without).unwrap(),
-            o,
-            Vec3::Z,
-            0.0,
-            t1,
-        );
-        let new = march_ray(
-            &scene,
-            &MarchParams::new(&scene, &with).unwrap(),
-            o,
-            Vec3::Z,
-            0.0,
-            t1,
-        );
+        let [old, new] = without_and_with(with, o, Vec3::Z, 0.0, t1);
         assert_eq!(old.status, RayStatus::Miss, "{old:?}");
         assert_eq!(new.status, RayStatus::Hit, "{new:?}");
         assert!((new.t_hit - crossing).abs() < delta / 4.0, "{new:?}");

@@ -84,7 +84,7 @@ fn check_nonempty(path: &Path, width: u32, height: u32) -> Result<()> {
 }
 
 /// Writes an 8-bit sRGB RGBA PNG of `width × height` pixels (row-major, top row first),
-/// atomically ([`write_encoded`]).
+/// atomically (`write_encoded`).
 pub fn write_png(path: &Path, width: u32, height: u32, rgba: &[[u8; 4]]) -> Result<()> {
     check_len(rgba.len(), width, height, "the RGBA pixel slice")?;
     check_nonempty(path, width, height)?;

@@ -5,16 +5,13 @@
 
 #![allow(clippy::unwrap_used, reason = "tests")]
 
+mod common;
+
+use common::{cameras, constant_field, every_mode, queries, render};
 use nif_core::{AnalyticSdf, AnalyticValue, Camera, Scene, Vec3};
 use nif_render::cpu::CpuRenderer;
 use nif_render::march::{MarchParams, RayStatus, march_ray, sphere_interval};
-use nif_render::{Frame, MarchMode, RenderSettings, Renderer};
-
-fn render(scene: &Scene, camera: &Camera, mode: MarchMode) -> Frame {
-    CpuRenderer::new()
-        .render(scene, camera, &RenderSettings::mode(mode))
-        .expect("render")
-}
+use nif_render::{MarchMode, RenderSettings, Renderer};
 
 /// An exhaustive march of one pixel at a tenth of δ, baseline rules: the trusted reference.
 fn fine_march(scene: &Scene, camera: &Camera, x: u32, y: u32) -> Option<f32> {
@@ -26,18 +23,6 @@ fn fine_march(scene: &Scene, camera: &Camera, x: u32, y: u32) -> Option<f32> {
     let (t0, t1) = sphere_interval(camera.eye, dir)?;
     let ray = march_ray(scene, &params, camera.eye, dir, t0, t1);
     (ray.status == RayStatus::Hit).then_some(ray.t_hit)
-}
-
-fn cameras(size: u32) -> Vec<Camera> {
-    vec![
-        Camera::orbit(30.0, 20.0, 3.0, size, size),
-        Camera::orbit(-110.0, -35.0, 2.6, size, size),
-        Camera::orbit(200.0, 65.0, 3.5, size, size),
-    ]
-}
-
-fn total_queries(f: &Frame) -> u64 {
-    f.stats.sdf_queries + f.stats.value_queries
 }
 
 #[test]
@@ -58,11 +43,11 @@ fn modes_agree_with_baseline_and_save_queries() {
                 cam.eye
             );
             assert!(
-                total_queries(&f) < total_queries(&base),
+                queries(&f) < queries(&base),
                 "{mode:?} from {:?}: {} queries, baseline {}",
                 cam.eye,
-                total_queries(&f),
-                total_queries(&base)
+                queries(&f),
+                queries(&base)
             );
         }
     }
@@ -72,8 +57,7 @@ fn modes_agree_with_baseline_and_save_queries() {
 fn hit_positions_match_an_exhaustive_fine_march() {
     let scene = Scene::tangle();
     let cam = Camera::orbit(30.0, 20.0, 3.0, 96, 96);
-    for mode in MarchMode::ALL {
-        let f = render(&scene, &cam, mode);
+    for (mode, f) in every_mode(&scene, &cam) {
         let (mut checked, mut mask_diff, mut far) = (0, 0, 0);
         for y in (0..96).step_by(3) {
             for x in (0..96).step_by(3) {
@@ -121,8 +105,7 @@ fn camera_inside_the_sphere_and_inside_the_domain() {
         64,
     );
     for cam in [inside_sphere, inside_domain] {
-        for mode in MarchMode::ALL {
-            let f = render(&scene, &cam, mode);
+        for (mode, f) in every_mode(&scene, &cam) {
             assert!(f.depth.iter().all(|d| d.is_finite() || *d == f32::INFINITY));
             let mut diff = 0;
             for y in (0..64).step_by(4) {
@@ -143,17 +126,10 @@ fn camera_inside_the_sphere_and_inside_the_domain() {
 
 #[test]
 fn constant_field_renders_nothing_and_never_divides_by_zero() {
-    let scene = Scene::analytic(
-        AnalyticValue::Constant { value: 1.0 },
-        AnalyticSdf::unit_cube(),
-        0.5,
-        65,
-    )
-    .unwrap();
+    let scene = constant_field(65);
     assert_eq!(scene.lipschitz, 0.0);
     let cam = Camera::orbit(10.0, 10.0, 3.0, 48, 48);
-    for mode in MarchMode::ALL {
-        let f = render(&scene, &cam, mode);
+    for (mode, f) in every_mode(&scene, &cam) {
         assert_eq!(f.stats.hits, 0, "{mode:?}");
         assert!(f.steps.iter().all(|s| *s <= scene.default_max_steps()));
     }
@@ -168,8 +144,8 @@ fn isovalue_outside_the_range_misses_everywhere() {
     let scene = Scene::tangle().with_iso(0.5);
     assert!(!scene.iso_in_range());
     let cam = Camera::orbit(30.0, 20.0, 3.0, 64, 64);
-    for mode in MarchMode::ALL {
-        assert_eq!(render(&scene, &cam, mode).stats.hits, 0, "{mode:?}");
+    for (mode, f) in every_mode(&scene, &cam) {
+        assert_eq!(f.stats.hits, 0, "{mode:?}");
     }
 }
 
@@ -190,8 +166,7 @@ fn grazing_rays_at_the_sphere_silhouette() {
     let d: f32 = 3.0;
     let fov = 2.0 * (1.0 / d).asin().to_degrees();
     let cam = Camera::look_at(Vec3::new(0.0, 0.0, d), Vec3::ZERO, Vec3::Y, fov, 64, 64);
-    for mode in MarchMode::ALL {
-        let f = render(&scene, &cam, mode);
+    for (mode, f) in every_mode(&scene, &cam) {
         assert!(f.depth.iter().all(|d| !d.is_nan()));
         let mut diff = 0;
         for y in 0..64 {
@@ -251,8 +226,7 @@ fn rendering_is_deterministic_across_thread_counts() {
 fn per_pixel_counts_sum_to_the_last_pass_totals() {
     let scene = Scene::tangle();
     let cam = Camera::orbit(45.0, 10.0, 3.0, 70, 50);
-    for mode in MarchMode::ALL {
-        let f = render(&scene, &cam, mode);
+    for (mode, f) in every_mode(&scene, &cam) {
         let last = f.stats.passes.last().unwrap();
         assert_eq!(
             f.steps.iter().map(|&s| u64::from(s)).sum::<u64>(),
@@ -319,8 +293,7 @@ fn old_stats_json_reads_with_no_capped_rays() {
 fn refined_hits_cost_one_query_an_iteration_and_move_closer() {
     let scene = Scene::tangle();
     let cam = Camera::orbit(30.0, 20.0, 3.0, 48, 48);
-    for mode in MarchMode::ALL {
-        let plain = render(&scene, &cam, mode);
+    for (mode, plain) in every_mode(&scene, &cam) {
         let refined = CpuRenderer::new()
             .render(
                 &scene,

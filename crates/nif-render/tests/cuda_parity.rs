@@ -11,12 +11,10 @@ mod parity;
 
 use std::sync::Mutex;
 
-use nif_core::{Camera, DomainSdf, Scene};
+use nif_core::DomainSdf;
 use nif_render::cuda::{CudaOptions, CudaRenderer};
 use nif_render::gpu::codegen::NetLayout;
-use nif_render::{
-    BackendChoice, BackendKind, Error, MarchMode, RenderSettings, Renderer, create_renderer,
-};
+use nif_render::{BackendChoice, BackendKind, Error, Renderer, create_renderer};
 use parity::{compare, net_scene, octahedron_net, value_net};
 
 /// Tests that share the device take turns (their timings are printed).
@@ -37,23 +35,13 @@ fn cuda(options: CudaOptions) -> Option<CudaRenderer> {
     }
 }
 
-/// `parity::check_parity` on the CUDA backend.
-fn check_parity(name: &str, scene: &Scene, size: u32, min_hit_fraction: f64) {
-    let _turn = parity::turn(&DEVICE);
-    let Some(mut r) = cuda(CudaOptions::default()) else {
-        return;
-    };
-    parity::check_parity(&mut r, name, scene, size, min_hit_fraction);
-}
-
-parity_tests!(check_parity);
+parity_tests!(&DEVICE, || cuda(CudaOptions::default()));
 
 /// Looped networks reading global memory compute what unrolled ones reading constant memory do,
 /// and new weights of the same shape are uploaded (same module).
 #[test]
 fn looped_global_weights_match_unrolled_constant_ones() {
     let _turn = parity::turn(&DEVICE);
-    let scene = net_scene(value_net(2, 8, 2, 21), DomainSdf::Net(octahedron_net(22)));
     let Some(mut unrolled) = cuda(CudaOptions {
         net_layout: NetLayout::Unrolled,
         ..Default::default()
@@ -67,11 +55,8 @@ fn looped_global_weights_match_unrolled_constant_ones() {
     }) else {
         return;
     };
-    let cam = Camera::orbit(40.0, 30.0, 3.0, 64, 64);
-    let s = RenderSettings::mode(MarchMode::Combined);
-    let a = unrolled.render(&scene, &cam, &s).expect("unrolled");
+    let (scene, cam, s, a) = parity::layouts_reference(&mut unrolled);
     let b = looped.render(&scene, &cam, &s).expect("looped");
-    assert!(a.stats.hits > 100, "{} hits", a.stats.hits);
     compare(&a, &b).unwrap_or_else(|e| panic!("looped vs unrolled: {e}"));
     let other = net_scene(value_net(2, 8, 2, 23), DomainSdf::Net(octahedron_net(22)));
     for r in [&mut unrolled, &mut looped] {
@@ -90,8 +75,7 @@ fn looped_global_weights_match_unrolled_constant_ones() {
 /// at the sphere's edge: over a thousand).
 #[test]
 fn the_fast_sine_is_accurate_where_the_networks_evaluate_it() {
-    let _turn = parity::turn(&DEVICE);
-    let Some(mut r) = cuda(CudaOptions::default()) else {
+    let Some((_turn, mut r)) = parity::turn_and(&DEVICE, || cuda(CudaOptions::default())) else {
         return;
     };
     for (range, bound) in [(4.0f32, 2e-6f32), (100.0, 4e-6), (2000.0, 2e-5)] {

@@ -1,7 +1,10 @@
 //! Golden generated WGSL, as naga keeps the expected output of its test shaders in `tests/out/`:
 //! the generated scene part of the march module ([`ShaderShape::scene_wgsl`]) for a few shapes is
 //! committed under `tests/out/`, and this test regenerates it and compares byte for byte, so any
-//! change to the generator shows up as a reviewed diff of those files.
+//! change to the generator shows up as a reviewed diff of those files. They are named
+//! `NAME.wgsl.golden` / `NAME.cu.golden` (as insta names its `.snap` files): they are expected
+//! output, data compared byte for byte, not source — tools that look for repeated code pass
+//! over them, since a generator's outputs repeat each other by design.
 //!
 //! On a difference the test fails naming the first differing line and writes the new text next to
 //! the golden file as `NAME.actual.wgsl`. After a deliberate change, rewrite the golden files with
@@ -10,30 +13,20 @@
 //!
 //! Only `scene_wgsl` is compared: `march_wgsl` adds the static shaders of `shaders/`, which change
 //! by hand and are validated by `shader_shapes.rs`. One case has its weights baked in
-//! (`scene_wgsl_with`), from seeded networks. Two shapes also have golden CUDA (`NAME.cu`,
+//! (`scene_wgsl_with`), from seeded networks. Two shapes also have golden CUDA (`NAME.cu.golden`,
 //! [`ShaderShape::scene_cuda`]), the same emitters in the other dialect.
+
+mod shapes;
 
 use std::path::{Path, PathBuf};
 
-use nif_core::nets::{DomainNetSpec, ValueNetSpec};
-use nif_core::{AnalyticSdf, AnalyticValue, DomainNet, DomainSdf, Scene, ValueField, ValueNet};
+use nif_core::{DomainNet, DomainSdf, Scene, ValueField, ValueNet};
 use nif_render::gpu::codegen::{self, NetLayout, ShaderShape, WeightBinding};
 
 /// A value network L = 2, width 5, one residual block, over a domain network of two ReLU layers of
 /// width 4: every kind of layer, small enough to read.
 fn small_net_scene() -> Scene {
-    let mut scene = Scene::tangle();
-    scene.value = ValueField::Net(ValueNet::zeros(ValueNetSpec {
-        fourier: 2,
-        width: 5,
-        blocks: 1,
-        omega0: 30.0,
-    }));
-    scene.domain = DomainSdf::Net(DomainNet::zeros(DomainNetSpec {
-        hidden_layers: 2,
-        width: 4,
-    }));
-    scene
+    shapes::with_zero_domain_net(shapes::zero_value_net_scene(2, 5, 1), 2, 4)
 }
 
 /// [`small_net_scene`]'s shapes with seeded weights, for the baked case.
@@ -51,22 +44,7 @@ fn small_seeded_scene() -> Scene {
 /// The golden shapes, by file name, and the numbers baked into them (if any).
 fn cases() -> Vec<(&'static str, ShaderShape, Option<Vec<f32>>)> {
     let nets = small_net_scene();
-    let shell = AnalyticSdf::shell([0.0, 0.2, 0.0], 1.0, 0.1).union(AnalyticSdf::Torus {
-        centre: [0.0; 3],
-        major: 0.7,
-        minor: 0.2,
-    });
-    let gaussian = Scene::analytic(
-        AnalyticValue::Gaussian {
-            centre: [0.0; 3],
-            sigma: 0.3,
-            amplitude: 1.0,
-        },
-        shell,
-        0.5,
-        9,
-    )
-    .expect("a valid analytic scene");
+    let gaussian = shapes::gaussian_in_the_shell();
     let seeded = small_seeded_scene();
     let baked = ShaderShape::of(&seeded, NetLayout::Unrolled);
     let numbers = baked.params(&seeded).expect("the scene has the shape");
@@ -138,12 +116,12 @@ fn first_difference(want: &str, got: &str) -> Option<String> {
     unreachable!("an endless iterator")
 }
 
-/// Compares `src` with golden file `name.ext` (or blesses it), pushing a failure that says what
+/// Compares `src` with golden file `name.ext.golden` (or blesses it), pushing a failure that says what
 /// differs.
 fn check_golden(name: &str, shape: &ShaderShape, ext: &str, src: &str, failures: &mut Vec<String>) {
     let bless = std::env::var_os("NIF_BLESS").is_some_and(|v| v == "1");
     let dir = out_dir();
-    let golden = dir.join(format!("{name}.{ext}"));
+    let golden = dir.join(format!("{name}.{ext}.golden"));
     let actual = dir.join(format!("{name}.actual.{ext}"));
     if bless {
         std::fs::create_dir_all(&dir).expect("create tests/out");
@@ -200,7 +178,7 @@ fn generated_scene_wgsl_matches_the_golden_files() {
     assert!(failures.is_empty(), "{}", failures.join("\n\n"));
 }
 
-/// The same for the CUDA dialect ([`ShaderShape::scene_cuda`], `NAME.cu`) of two shapes: the
+/// The same for the CUDA dialect ([`ShaderShape::scene_cuda`], `NAME.cu.golden`) of two shapes: the
 /// tangle and both networks unrolled (NVRTC compiles them in `cuda_shapes.rs`).
 #[test]
 fn generated_scene_cuda_matches_the_golden_files() {

@@ -6,12 +6,13 @@
 
 #[macro_use]
 mod parity;
+mod shapes;
 
 use std::sync::Mutex;
 
-use nif_core::{Camera, Scene, ValueField, ValueNet, nets::ValueNetSpec};
+use nif_core::{Camera, Scene};
+use nif_render::gpu::WgpuOptions;
 use nif_render::gpu::codegen::{self, NetLayout, ShaderShape};
-use nif_render::gpu::{WgpuOptions, WgpuRenderer};
 use nif_render::{Error, MarchMode, RenderSettings, Renderer};
 
 /// lavapipe spreads one device over every core: tests that share it take turns.
@@ -22,18 +23,9 @@ static DEVICE: Mutex<()> = Mutex::new(());
 /// the renderer still renders a small frame afterwards.
 #[test]
 fn a_frame_too_large_for_the_device_is_a_clear_error() {
-    let _turn = parity::turn(&DEVICE);
-    let mut r = match WgpuRenderer::with_options(WgpuOptions::default()) {
-        Ok(r) => r,
-        Err(Error::NoAdapter(msg)) => {
-            parity::skip(
-                "NIF_REQUIRE_GPU",
-                &format!("no GPU adapter ({msg})"),
-                "gpu_faults",
-            );
-            return;
-        }
-        Err(e) => panic!("creating the wgpu renderer failed: {e}"),
+    let start = || parity::wgpu(WgpuOptions::default(), "gpu_faults");
+    let Some((_turn, mut r)) = parity::turn_and(&DEVICE, start) else {
+        return;
     };
     let scene = Scene::tangle();
     let huge = Camera::orbit(30.0, 20.0, 3.0, 16384, 16384);
@@ -59,13 +51,7 @@ fn a_frame_too_large_for_the_device_is_a_clear_error() {
 /// broken line appended to a real network's module, as a generator bug would leave it).
 #[test]
 fn a_shader_that_fails_to_build_names_the_network_shape() {
-    let mut scene = Scene::tangle();
-    scene.value = ValueField::Net(ValueNet::zeros(ValueNetSpec {
-        fourier: 4,
-        width: 12,
-        blocks: 2,
-        omega0: 30.0,
-    }));
+    let scene = shapes::zero_value_net_scene(4, 12, 2);
     let shape = ShaderShape::of(&scene, NetLayout::Auto);
     let good = shape.march_wgsl();
     assert!(codegen::validate_wgsl(&good, &shape.to_string()).is_ok());

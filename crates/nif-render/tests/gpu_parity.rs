@@ -1,6 +1,6 @@
 //! The wgpu backend held to the CPU reference, number for number: one generic test body
 //! (`parity::check_parity`, shared with `cuda_parity.rs`) instantiated per scene
-//! (`parity_case!`), every mode, a few cameras, 128², with the tolerances of `parity/mod.rs`.
+//! (`parity_tests!`), every mode, a few cameras, 128², with the tolerances of `parity/mod.rs`.
 //!
 //! Without an adapter every test prints a loud SKIP; with `NIF_REQUIRE_GPU=1` it fails instead.
 //! lavapipe (`mesa-vulkan-drivers`) is enough.
@@ -8,14 +8,14 @@
 #[macro_use]
 mod parity;
 
-use std::sync::Mutex;
+use std::sync::{Mutex, MutexGuard};
 use std::time::Duration;
 
 use nif_core::{AnalyticSdf, Camera, DomainSdf, Scene};
 use nif_render::cpu::CpuRenderer;
 use nif_render::gpu::codegen::{self, NetLayout};
 use nif_render::gpu::{WgpuOptions, WgpuRenderer};
-use nif_render::{Error, MarchMode, RenderSettings, Renderer};
+use nif_render::{Error, Frame, MarchMode, RenderSettings, Renderer};
 use parity::{compare, net_scene, octahedron_net, value_net};
 
 /// lavapipe spreads one device over every core: tests that share it take turns.
@@ -23,30 +23,15 @@ static DEVICE: Mutex<()> = Mutex::new(());
 
 /// A GPU renderer, or `None` after a loud SKIP (a failure under `NIF_REQUIRE_GPU=1`).
 fn gpu(options: WgpuOptions) -> Option<WgpuRenderer> {
-    match WgpuRenderer::with_options(options) {
-        Ok(r) => Some(r),
-        Err(Error::NoAdapter(msg)) => {
-            parity::skip(
-                "NIF_REQUIRE_GPU",
-                &format!("no GPU adapter ({msg})"),
-                "wgpu parity test",
-            );
-            None
-        }
-        Err(e) => panic!("creating the wgpu renderer failed: {e}"),
-    }
+    parity::wgpu(options, "wgpu parity test")
 }
 
-/// The generic body of `parity::check_parity` on the wgpu backend, one test at a time.
-fn check_parity(name: &str, scene: &Scene, size: u32, min_hit_fraction: f64) {
-    let _turn = parity::turn(&DEVICE);
-    let Some(mut gpu) = gpu(WgpuOptions::default()) else {
-        return;
-    };
-    parity::check_parity(&mut gpu, name, scene, size, min_hit_fraction);
+/// The device's turn and a GPU renderer of the default options, or `None` after a loud SKIP.
+fn default_gpu() -> Option<(MutexGuard<'static, ()>, WgpuRenderer)> {
+    parity::turn_and(&DEVICE, || gpu(WgpuOptions::default()))
 }
 
-parity_tests!(check_parity);
+parity_tests!(&DEVICE, || gpu(WgpuOptions::default()));
 
 /// Fourier L = 10, the grids' default, held to the same tolerances but one: a pixel's colour may
 /// differ by up to [`L10_COLOR_MAX`]. Found (issue 15): the modes' disagreement (steps equal on
@@ -55,19 +40,8 @@ parity_tests!(check_parity);
 /// every mode agrees as `baseline` does.
 #[test]
 fn fourier_l10_value_net_in_the_cube() {
-    let _turn = parity::turn(&DEVICE);
-    let Some(mut gpu) = gpu(WgpuOptions::default()) else {
-        return;
-    };
     for c in parity::cases("fourier_l10_value_net_in_the_cube") {
-        parity::check_parity_with(
-            &mut gpu,
-            c.name,
-            &c.scene,
-            c.size,
-            c.min_hits,
-            L10_COLOR_MAX,
-        );
+        parity::check_parity_on(&DEVICE, || gpu(WgpuOptions::default()), &c, L10_COLOR_MAX);
     }
 }
 
@@ -101,7 +75,6 @@ fn the_octahedron_net_is_the_octahedron() {
 #[test]
 fn looped_and_baked_networks_match_unrolled_ones() {
     let _turn = parity::turn(&DEVICE);
-    let scene = net_scene(value_net(2, 8, 2, 21), DomainSdf::Net(octahedron_net(22)));
     let Some(mut unrolled) = gpu(WgpuOptions {
         net_layout: NetLayout::Unrolled,
         bake_weights: Some(false),
@@ -109,10 +82,7 @@ fn looped_and_baked_networks_match_unrolled_ones() {
     }) else {
         return;
     };
-    let cam = Camera::orbit(40.0, 30.0, 3.0, 64, 64);
-    let s = RenderSettings::mode(MarchMode::Combined);
-    let a = unrolled.render(&scene, &cam, &s).expect("unrolled");
-    assert!(a.stats.hits > 100, "{} hits", a.stats.hits);
+    let (scene, cam, s, a) = parity::layouts_reference(&mut unrolled);
     let want = CpuRenderer::new().render(&scene, &cam, &s).expect("cpu");
     compare(&want, &a).unwrap_or_else(|e| panic!("unrolled vs cpu: {e}"));
     for (net_layout, force_storage_weights, bake) in [
@@ -173,8 +143,7 @@ fn a_net_at_the_hardware_unroll_threshold_matches_the_cpu() {
 /// The device's FMA peak is measured once, positive and finite, and cached.
 #[test]
 fn the_peak_is_measured_and_cached() {
-    let _turn = parity::turn(&DEVICE);
-    let Some(mut gpu) = gpu(WgpuOptions::default()) else {
+    let Some((_turn, mut gpu)) = default_gpu() else {
         return;
     };
     let p = gpu.peak_gflops().expect("the peak kernel runs");
@@ -236,47 +205,55 @@ fn bands_and_reuploads_change_nothing() {
         .unwrap_or_else(|e| panic!("second net: {e}"));
 }
 
+/// `scene` from `cam` in every mode with `settings(mode)`, on the CPU and the wgpu backend:
+/// `parity::compare` holds the frames equal, then `check(mode, cpu, gpu)` checks more.
+fn every_mode_against_the_cpu(
+    scene: &Scene,
+    cam: &Camera,
+    settings: impl Fn(MarchMode) -> RenderSettings,
+    mut check: impl FnMut(MarchMode, &Frame, &Frame),
+) {
+    let Some((_turn, mut gpu)) = default_gpu() else {
+        return;
+    };
+    let mut cpu = CpuRenderer::new();
+    for mode in MarchMode::ALL {
+        let s = settings(mode);
+        let want = cpu.render(scene, cam, &s).expect("cpu");
+        let got = gpu.render(scene, cam, &s).expect("gpu");
+        compare(&want, &got).unwrap_or_else(|e| panic!("{mode:?}: {e}"));
+        check(mode, &want, &got);
+    }
+}
+
 /// A budget of a few steps caps most rays: the wgpu backend counts the same capped rays as the
 /// CPU, pass for pass, in every mode (`parity::compare` holds them equal).
 #[test]
 fn capped_rays_match_the_cpu() {
-    let _turn = parity::turn(&DEVICE);
-    let Some(mut gpu) = gpu(WgpuOptions::default()) else {
-        return;
-    };
     let scene = Scene::tangle();
     let cam = Camera::orbit(30.0, 20.0, 3.0, 48, 48);
-    let mut cpu = CpuRenderer::new();
-    for mode in MarchMode::ALL {
-        let s = RenderSettings {
-            max_steps: Some(6),
-            ..RenderSettings::mode(mode)
-        };
-        let want = cpu.render(&scene, &cam, &s).expect("cpu");
+    let settings = |mode| RenderSettings {
+        max_steps: Some(6),
+        ..RenderSettings::mode(mode)
+    };
+    every_mode_against_the_cpu(&scene, &cam, settings, |mode, want, got| {
         assert!(want.stats.capped > 100, "{mode:?}: {}", want.stats.capped);
-        let got = gpu.render(&scene, &cam, &s).expect("gpu");
-        compare(&want, &got).unwrap_or_else(|e| panic!("{mode:?}: {e}"));
         assert_eq!(got.stats.capped, want.stats.capped, "{mode:?}");
-    }
+    });
 }
 
 /// Regula falsi refinement (two iterations, one value query each, last pass only) on the wgpu
 /// backend is the CPU's, in every mode.
 #[test]
 fn refined_hits_match_the_cpu() {
-    let _turn = parity::turn(&DEVICE);
-    let Some(mut gpu) = gpu(WgpuOptions::default()) else {
-        return;
-    };
     let scene = Scene::tangle();
     let cam = Camera::orbit(30.0, 20.0, 3.0, 64, 64);
+    let settings = |mode| RenderSettings {
+        refine_iterations: 2,
+        ..RenderSettings::mode(mode)
+    };
     let mut cpu = CpuRenderer::new();
-    for mode in MarchMode::ALL {
-        let s = RenderSettings {
-            refine_iterations: 2,
-            ..RenderSettings::mode(mode)
-        };
-        let want = cpu.render(&scene, &cam, &s).expect("cpu");
+    every_mode_against_the_cpu(&scene, &cam, settings, |mode, want, got| {
         let plain = cpu
             .render(&scene, &cam, &RenderSettings::mode(mode))
             .expect("cpu, no refinement");
@@ -285,13 +262,11 @@ fn refined_hits_match_the_cpu() {
             plain.stats.value_queries + 2 * want.stats.hits,
             "{mode:?}: two value queries per shown hit"
         );
-        let got = gpu.render(&scene, &cam, &s).expect("gpu");
-        compare(&want, &got).unwrap_or_else(|e| panic!("{mode:?}: {e}"));
         let close = (0..want.hit.len())
             .filter(|&i| want.hit[i] && got.hit[i])
             .all(|i| (want.depth[i] - got.depth[i]).abs() < 1e-3);
         assert!(close, "{mode:?}: refined depths differ");
-    }
+    });
 }
 
 #[test]
@@ -336,8 +311,7 @@ fn a_lost_device_is_an_error_not_a_hang() {
 
 #[test]
 fn bad_inputs_are_refused_before_the_device() {
-    let _turn = parity::turn(&DEVICE);
-    let Some(mut r) = gpu(WgpuOptions::default()) else {
+    let Some((_turn, mut r)) = default_gpu() else {
         return;
     };
     let mut cam = Camera::orbit(0.0, 20.0, 3.0, 16, 16);

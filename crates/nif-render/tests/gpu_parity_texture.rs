@@ -7,8 +7,9 @@
 //!
 //! Without an adapter every test prints a loud SKIP; with `NIF_REQUIRE_GPU=1` it fails instead.
 
-use std::io::Write as _;
-use std::sync::{Mutex, MutexGuard, PoisonError};
+mod parity;
+
+use std::sync::{Mutex, MutexGuard};
 use std::time::Duration;
 
 use nif_core::{Camera, Scene};
@@ -21,34 +22,11 @@ use nif_render::{Error, Frame, FrameStats, MarchMode, RenderSettings, Renderer};
 /// lavapipe spreads one device over every core: tests that share it take turns.
 static DEVICE: Mutex<()> = Mutex::new(());
 
-fn require_gpu(msg: &str) {
-    if std::env::var("NIF_REQUIRE_GPU").is_ok_and(|v| v == "1") {
-        panic!("NIF_REQUIRE_GPU=1 but there is no GPU adapter: {msg}");
-    }
-    // Straight to stderr, not `eprintln!`: libtest hides what a passing test prints that way,
-    // and a skip must show.
-    let _ = writeln!(
-        std::io::stderr(),
-        "\n*** SKIP: no GPU adapter ({msg}); the texture parity test did not run ***\n"
-    );
-}
-
-/// This test's turn on the device.
-fn turn() -> MutexGuard<'static, ()> {
-    DEVICE.lock().unwrap_or_else(PoisonError::into_inner)
-}
-
 /// The turn and a renderer, or `None` (after a loud SKIP) without an adapter.
 fn gpu() -> Option<(MutexGuard<'static, ()>, WgpuRenderer)> {
-    let turn = turn();
-    match WgpuRenderer::new() {
-        Ok(r) => Some((turn, r)),
-        Err(Error::NoAdapter(msg)) => {
-            require_gpu(&msg);
-            None
-        }
-        Err(e) => panic!("creating the wgpu renderer failed: {e}"),
-    }
+    parity::turn_and(&DEVICE, || {
+        parity::wgpu(WgpuOptions::default(), "texture parity test")
+    })
 }
 
 /// Stats without the wall-clock time, which differs between any two renders.
@@ -185,7 +163,7 @@ fn the_heat_map_is_painted_on_the_device() {
 
 #[test]
 fn a_renderer_on_a_device_opened_elsewhere() {
-    let _turn = turn();
+    let _turn = parity::turn(&DEVICE);
     // Open a device the way eframe does: default limits, no features.
     let instance =
         wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
@@ -194,7 +172,11 @@ fn a_renderer_on_a_device_opened_elsewhere() {
         {
             Ok(a) => a,
             Err(e) => {
-                require_gpu(&e.to_string());
+                parity::skip(
+                    "NIF_REQUIRE_GPU",
+                    &format!("no GPU adapter ({e})"),
+                    "texture parity test",
+                );
                 return;
             }
         };

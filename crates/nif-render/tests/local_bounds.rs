@@ -4,47 +4,24 @@
 
 #![allow(clippy::unwrap_used, reason = "tests")]
 
-use nif_core::{AnalyticSdf, AnalyticValue, Camera, Scene, Vec3};
+mod common;
+
+use common::{cameras, queries, render};
+use nif_core::{Camera, Scene, Vec3};
 use nif_render::cpu::CpuRenderer;
 use nif_render::march::{MarchParams, march_ray, sphere_interval};
-use nif_render::{Frame, MarchMode, RenderSettings, Renderer};
-
-fn render(scene: &Scene, camera: &Camera, mode: MarchMode) -> Frame {
-    CpuRenderer::new()
-        .render(scene, camera, &RenderSettings::mode(mode))
-        .unwrap()
-}
-
-fn queries(f: &Frame) -> u64 {
-    f.stats.sdf_queries + f.stats.value_queries
-}
+use nif_render::{MarchMode, RenderSettings, Renderer};
 
 /// The tangle and a narrow Gaussian bump (steep in one place, flat elsewhere: where one global
 /// L wastes the most), each with closed-form bounds on 16³ bricks.
 fn scenes() -> Vec<(&'static str, Scene, Scene)> {
-    let gauss = Scene::analytic(
-        AnalyticValue::Gaussian {
-            centre: [0.2, -0.1, 0.1],
-            sigma: 0.3,
-            amplitude: 1.0,
-        },
-        AnalyticSdf::unit_cube(),
-        0.3,
-        48,
-    )
-    .unwrap();
-    [("tangle", Scene::tangle()), ("gaussian", gauss)]
-        .into_iter()
-        .map(|(name, s)| (name, s.clone(), s.with_analytic_bricks(16).unwrap()))
-        .collect()
-}
-
-fn cameras(size: u32) -> [Camera; 3] {
     [
-        Camera::orbit(30.0, 20.0, 3.0, size, size),
-        Camera::orbit(-110.0, -35.0, 2.6, size, size),
-        Camera::orbit(200.0, 65.0, 3.5, size, size),
+        ("tangle", Scene::tangle()),
+        ("gaussian", Scene::gaussian_bump().unwrap()),
     ]
+    .into_iter()
+    .map(|(name, s)| (name, s.clone(), s.with_analytic_bricks(16).unwrap()))
+    .collect()
 }
 
 #[test]

@@ -11,6 +11,8 @@
 //! `inverted_and_welded_surfaces_are_repaired`, `bad_surfaces_and_options_are_errors`). The
 //! certified spectral-norm bound on its own is tested with it in nif-core (`lipschitz.rs`).
 
+mod common;
+
 use nif_core::lipschitz::{
     domain_net_lipschitz_bound, safe_kappa, sampled_lipschitz, sampled_sdf_lipschitz,
     value_net_lipschitz_bound, with_measured_lipschitz,
@@ -365,19 +367,12 @@ fn cameras_inside_the_sphere_and_the_domain_match_the_reference() {
 #[test]
 fn degenerate_data_renders_nothing_and_stops() {
     let cam = Camera::orbit(30.0, 20.0, 3.0, SIZE, SIZE);
-    let constant = Scene::analytic(
-        AnalyticValue::Constant { value: 1.0 },
-        AnalyticSdf::unit_cube(),
-        0.5,
-        33,
-    )
-    .unwrap();
+    let constant = common::constant_field(33);
     assert_eq!(constant.lipschitz, 0.0);
     let high = Scene::tangle().with_iso(0.5);
     let empty = empty_domain_net_scene().unwrap();
     for scene in [&constant, &high, &empty] {
-        for m in MarchMode::ALL {
-            let f = CpuRenderer::new().render(scene, &cam, &mode(m)).unwrap();
+        for (m, f) in common::every_mode(scene, &cam) {
             assert_eq!(f.stats.hits, 0, "{m:?}");
             assert!(f.steps.iter().all(|s| *s <= scene.default_max_steps()));
             assert!(f.depth.iter().all(|d| *d == f32::INFINITY));

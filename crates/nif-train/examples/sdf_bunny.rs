@@ -8,7 +8,19 @@ use std::time::Instant;
 
 use nif_train::TriMesh;
 use nif_train::boundary::surface_report;
-use nif_train::sdf_sampling::{MeshSdf, SdfSampleOptions, sample_sdf};
+use nif_train::sdf_sampling::{MeshSdf, SamplingReport, SdfSampleOptions, SdfSamples, sample_sdf};
+
+/// One line on a sampling run: what was sampled, how many samples, how long, what it found.
+fn print_run(what: &str, samples: &SdfSamples, report: &SamplingReport) {
+    println!(
+        "{what}, {} samples: {:.3} s, closed {}, inside {:.3}, warnings {:?}",
+        samples.points.len(),
+        report.seconds,
+        report.closed,
+        report.inside_fraction,
+        report.warnings
+    );
+}
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let default = concat!(
@@ -40,14 +52,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!("rayon threads: {}", rayon::current_num_threads());
 
     let (samples, report) = sample_sdf(&mesh, &SdfSampleOptions::default())?;
-    println!(
-        "closed surface, {} samples: {:.3} s, closed {}, inside {:.3}, warnings {:?}",
-        samples.points.len(),
-        report.seconds,
-        report.closed,
-        report.inside_fraction,
-        report.warnings
-    );
+    print_run("closed surface", &samples, &report);
 
     // Pseudo-normal signs against generalized winding numbers on the first 10⁵ samples.
     let sdf = MeshSdf::new(&mesh)?;
@@ -66,13 +71,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut open = mesh.clone();
     open.triangles.pop();
     let (samples, report) = sample_sdf(&open, &SdfSampleOptions::default())?;
-    println!(
-        "one triangle removed, {} samples: {:.3} s, closed {}, inside {:.3}, warnings {:?}",
-        samples.points.len(),
-        report.seconds,
-        report.closed,
-        report.inside_fraction,
-        report.warnings
-    );
+    print_run("one triangle removed", &samples, &report);
     Ok(())
 }

@@ -11,17 +11,16 @@
 //! Normalisation as `shared/bench/peer_train.py`: the box's circumscribed sphere, values min–max
 //! to [−1, 1], so the PSNRs compare with the peer's.
 
-use std::collections::HashMap;
+mod common;
+
 use std::path::Path;
 
+use common::{AnyResult, Flags};
 use nif_core::nets::budget_for_ratio;
 use nif_core::{ValueNet, ValueNetSpec};
 use nif_train::train::{
-    Control, Progress, Role, Schedule, TrainConfig, TrainPreset, train_value, value_metrics,
-    value_spec_for,
+    Control, Progress, Role, TrainConfig, train_value, value_metrics, value_spec_for,
 };
-
-type AnyResult<T> = Result<T, Box<dyn std::error::Error>>;
 
 /// A scalar grid: dims and values, x fastest.
 fn load_vti(path: &Path) -> AnyResult<([usize; 3], Vec<f64>)> {
@@ -109,13 +108,8 @@ fn synthetic(kind: &str) -> AnyResult<([usize; 3], Vec<f64>)> {
 }
 
 fn main() -> AnyResult<()> {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    let mut o: HashMap<String, String> = HashMap::new();
-    for pair in args.chunks(2) {
-        let key = pair[0].trim_start_matches("--").to_string();
-        o.insert(key, pair.get(1).cloned().unwrap_or_default());
-    }
-    let get = |k: &str, d: &str| o.get(k).cloned().unwrap_or_else(|| d.to_string());
+    let flags = Flags::from_args();
+    let get = |k: &str, d: &str| flags.get(k, d);
     let data = get("data", "gauss");
     let (dims, raw) = if data.ends_with(".vti") {
         load_vti(Path::new(&data))?
@@ -142,47 +136,17 @@ fn main() -> AnyResult<()> {
         }
     }
 
-    let preset = if get("preset", "default") == "paper" {
-        TrainPreset::Paper
-    } else {
-        TrainPreset::Default
-    };
+    let preset = flags.preset();
     let ratio: f64 = get("ratio", "50").parse()?;
     let fourier: u32 = get("fourier", "10").parse()?;
     let budget = budget_for_ratio(targets.len(), 1, ratio)?;
-    let mut spec = match o.get("blocks") {
+    let mut spec = match flags.opt("blocks") {
         Some(b) => ValueNetSpec::widest(budget, b.parse()?, fourier, 30.0)?,
         None => value_spec_for(preset, budget, fourier)?,
     };
     spec.omega0 = get("omega", "30").parse()?;
     let mut cfg = TrainConfig::preset(preset, Role::Value, targets.len());
-    if let Some(b) = o.get("batch") {
-        cfg.batch = b.parse()?;
-    }
-    if let Some(s) = o.get("steps") {
-        cfg.max_steps = Some(s.parse()?);
-        cfg.epochs = usize::MAX;
-    }
-    if let Some(e) = o.get("epochs") {
-        cfg.epochs = e.parse()?;
-        cfg.max_steps = None;
-    }
-    if let Some(h) = o.get("half-life-steps") {
-        cfg.schedule = Schedule::HalfLifeSteps(h.parse()?);
-    }
-    if let Some(h) = o.get("half-life-epochs") {
-        cfg.schedule = Schedule::HalfLifeEpochs(h.parse()?);
-    }
-    if let Some(f) = o.get("cosine") {
-        cfg.schedule = Schedule::Cosine {
-            final_fraction: f.parse()?,
-        };
-    }
-    if let Some(lr) = o.get("lr") {
-        cfg.lr = lr.parse()?;
-    }
-    cfg.threads = get("threads", "2").parse()?;
-    cfg.seed = get("seed", "0").parse()?;
+    flags.configure(&mut cfg)?;
     let mut net = ValueNet::init(spec, get("init-seed", "0").parse()?)?;
     let trace = get("trace", "0") == "1";
     let mut observer = |p: &Progress| {

@@ -10,15 +10,12 @@
 //! Half the samples are uniform in the unit ball, half within ±0.05 of the surface (as an SDF
 //! sampler concentrates them), distances already in units of the bounding radius.
 
-use std::collections::HashMap;
+mod common;
 
+use common::{AnyResult, Flags};
 use nif_core::nets::DEFAULT_DOMAIN_LAYERS;
 use nif_core::{AnalyticSdf, DomainNet, DomainNetSpec, Vec3};
-use nif_train::train::{
-    Role, Schedule, Silent, TrainConfig, TrainPreset, sdf_metrics, train_domain,
-};
-
-type AnyResult<T> = Result<T, Box<dyn std::error::Error>>;
+use nif_train::train::{Role, Silent, TrainConfig, sdf_metrics, train_domain};
 
 fn shape() -> AnalyticSdf {
     AnalyticSdf::Torus {
@@ -64,50 +61,15 @@ fn samples(n: usize, seed: u64) -> (Vec<[f32; 3]>, Vec<f32>) {
 }
 
 fn main() -> AnyResult<()> {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    let mut o: HashMap<String, String> = HashMap::new();
-    for pair in args.chunks(2) {
-        o.insert(
-            pair[0].trim_start_matches("--").to_string(),
-            pair.get(1).cloned().unwrap_or_default(),
-        );
-    }
-    let get = |k: &str, d: &str| o.get(k).cloned().unwrap_or_else(|| d.to_string());
+    let flags = Flags::from_args();
+    let get = |k: &str, d: &str| flags.get(k, d);
     let n: usize = get("samples", "200000").parse()?;
     let (pts, sdf) = samples(n, 1);
     let (test_pts, test_sdf) = samples(100_000, 2);
     let layers: usize = get("layers", &DEFAULT_DOMAIN_LAYERS.to_string()).parse()?;
     let spec = DomainNetSpec::for_budget(get("budget", "1200").parse()?, layers)?;
-    let preset = if get("preset", "default") == "paper" {
-        TrainPreset::Paper
-    } else {
-        TrainPreset::Default
-    };
-    let mut cfg = TrainConfig::preset(preset, Role::Domain, n);
-    if let Some(b) = o.get("batch") {
-        cfg.batch = b.parse()?;
-    }
-    if let Some(s) = o.get("steps") {
-        cfg.max_steps = Some(s.parse()?);
-        cfg.epochs = usize::MAX;
-    }
-    if let Some(e) = o.get("epochs") {
-        cfg.epochs = e.parse()?;
-        cfg.max_steps = None;
-    }
-    if let Some(f) = o.get("cosine") {
-        cfg.schedule = Schedule::Cosine {
-            final_fraction: f.parse()?,
-        };
-    }
-    if let Some(h) = o.get("half-life-steps") {
-        cfg.schedule = Schedule::HalfLifeSteps(h.parse()?);
-    }
-    if let Some(lr) = o.get("lr") {
-        cfg.lr = lr.parse()?;
-    }
-    cfg.threads = get("threads", "2").parse()?;
-    cfg.seed = get("seed", "0").parse()?;
+    let mut cfg = TrainConfig::preset(flags.preset(), Role::Domain, n);
+    flags.configure(&mut cfg)?;
     let mut net = DomainNet::init(spec, 0)?;
     let r = train_domain(&mut net, &pts, &sdf, &cfg, None, &mut Silent)?;
     let m = sdf_metrics(&net, &test_pts, &test_sdf)?;

@@ -18,6 +18,7 @@
 use std::collections::HashMap;
 
 use crate::dataset::{CellKind, Cells, TriMesh};
+use crate::vec3::{cross, dot, sub, to_f64};
 use crate::{Error, Result};
 
 /// Faces of a cell as local node indices, in VTK order (the orientation is fixed later from the
@@ -172,26 +173,6 @@ fn boundary_faces(cells: &Cells, points: usize, per_pass: usize) -> Result<Vec<F
     }
     owners.sort_unstable();
     Ok(owners)
-}
-
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-fn to_f64(p: [f32; 3]) -> [f64; 3] {
-    [f64::from(p[0]), f64::from(p[1]), f64::from(p[2])]
 }
 
 /// Checks the cell arrays are consistent with each other and with `points`, and that every point a
@@ -471,6 +452,29 @@ mod tests {
 
     const UNIT_TETRA: [[f32; 3]; 4] = [[0., 0., 0.], [1., 0., 0.], [0., 1., 0.], [0., 0., 1.]];
 
+    /// The unit cube's corners in VTK hexahedron order: the bottom face counter-clockwise, then
+    /// the top.
+    const UNIT_CUBE: [[f32; 3]; 8] = [
+        [0., 0., 0.],
+        [1., 0., 0.],
+        [1., 1., 0.],
+        [0., 1., 0.],
+        [0., 0., 1.],
+        [1., 0., 1.],
+        [1., 1., 1.],
+        [0., 1., 1.],
+    ];
+
+    /// A right prism on the triangle (0,0)-(1,0)-(0,1), height 2 (volume 1), in VTK wedge order.
+    const WEDGE: [[f32; 3]; 6] = [
+        [0., 0., 0.],
+        [1., 0., 0.],
+        [0., 1., 0.],
+        [0., 0., 2.],
+        [1., 0., 2.],
+        [0., 1., 2.],
+    ];
+
     #[test]
     fn one_tetra_faces_outwards() {
         let mesh =
@@ -596,30 +600,13 @@ mod tests {
 
     #[test]
     fn one_wedge_and_one_pyramid() {
-        // Right prism on the triangle (0,0)-(1,0)-(0,1), height 2: volume 1.
-        let wedge_pts = [
-            [0., 0., 0.],
-            [1., 0., 0.],
-            [0., 1., 0.],
-            [0., 0., 2.],
-            [1., 0., 2.],
-            [0., 1., 2.],
-        ];
-        let mesh = extract_boundary(
-            &wedge_pts,
-            &cells_of(&[(CellKind::Wedge, &[0, 1, 2, 3, 4, 5])]),
-        )
-        .unwrap();
+        let mesh =
+            extract_boundary(&WEDGE, &cells_of(&[(CellKind::Wedge, &[0, 1, 2, 3, 4, 5])])).unwrap();
         assert_closed_outward(&mesh, 1.0, 8);
 
         // Unit-square base, apex at height 3: volume 1.
-        let pyr_pts = [
-            [0., 0., 0.],
-            [1., 0., 0.],
-            [1., 1., 0.],
-            [0., 1., 0.],
-            [0.5, 0.5, 3.],
-        ];
+        let mut pyr_pts = UNIT_CUBE[..4].to_vec();
+        pyr_pts.push([0.5, 0.5, 3.]);
         let mesh = extract_boundary(
             &pyr_pts,
             &cells_of(&[(CellKind::Pyramid, &[0, 1, 2, 3, 4])]),
@@ -639,19 +626,12 @@ mod tests {
     fn mixed_mesh() {
         // A unit-cube hex; a pyramid on its top face (apex height 0.5); a wedge on its x = 1 face;
         // a tetra on the pyramid's y = 0 side face.
-        let mut pts: Vec<[f32; 3]> = vec![
-            [0., 0., 0.],
-            [1., 0., 0.],
-            [1., 1., 0.],
-            [0., 1., 0.],
-            [0., 0., 1.],
-            [1., 0., 1.],
-            [1., 1., 1.],
-            [0., 1., 1.],
+        let mut pts = UNIT_CUBE.to_vec();
+        pts.extend([
             [0.5, 0.5, 1.5], // 8: apex
             [2., 0.5, 0.],   // 9, 10: wedge's far edge
             [2., 0.5, 1.],
-        ];
+        ]);
         // Tetra tip: 0.3·(0, −1, 1) off the centroid of the face (4, 5, 8).
         pts.push([0.5, 1.0 / 6.0 - 0.3, 7.0 / 6.0 + 0.3]);
         let cells = cells_of(&[
@@ -673,17 +653,9 @@ mod tests {
 
     #[test]
     fn collapsed_hex_is_a_wedge() {
-        let pts = [
-            [0., 0., 0.],
-            [1., 0., 0.],
-            [0., 1., 0.],
-            [0., 0., 2.],
-            [1., 0., 2.],
-            [0., 1., 2.],
-        ];
         // Hex nodes 2 and 3 collapse onto point 2, 6 and 7 onto point 5.
         let cells = cells_of(&[(CellKind::Hexahedron, &[0, 1, 2, 2, 3, 4, 5, 5])]);
-        let mesh = extract_boundary(&pts, &cells).unwrap();
+        let mesh = extract_boundary(&WEDGE, &cells).unwrap();
         assert_closed_outward(&mesh, 1.0, 8);
     }
 

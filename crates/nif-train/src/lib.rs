@@ -21,7 +21,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 //!
-//! [`compress`] does the same from a file (`.vti`, `.vtu`, `.vtk`, `.npy`, raw, `.obj`);
+//! [`compress()`] does the same from a file (`.vti`, `.vtu`, `.vtk`, `.npy`, raw, `.obj`);
 //! `examples/compress_file.rs` is a complete program.
 //!
 //! # Modules
@@ -48,6 +48,7 @@ pub mod preprocess;
 pub mod readers;
 pub mod sdf_sampling;
 pub mod train;
+mod vec3;
 
 pub use compress::{
     CompressObserver, CompressOptions, DomainChoice, Quiet, Summary, Target, compress,

@@ -11,14 +11,14 @@
 //! - **δ** (marching step), in normalised units (÷ r). Grids: the smallest spacing. Unstructured
 //!   meshes: the volume-weighted [`MESH_VOLUME_PERCENTILE`] percentile of each cell's shortest
 //!   edge — the smallest length ℓ such that cells whose shortest edge is at most ℓ hold at least
-//!   1 % of the mesh's volume ([`volume_weighted_percentile`]). A ray spends a share of its path
-//!   in each cell about equal to the cell's share of the volume, so δ follows the cells a ray
-//!   actually meets: a thin layer of tiny cells at a wall does not set the step for the whole
-//!   domain, while on a uniform mesh δ stays within 1.25× of the old rule (the 0.1 percentile of
-//!   all edges). Zero-length edges (coincident points) are left out; if every cell is flat (no
-//!   volume), the 0.1 percentile of all edge lengths is used. Point clouds: the 0.1 percentile
-//!   (nearest rank: the ⌈0.001 n⌉-th smallest) of the distance from each point to its nearest
-//!   other point.
+//!   1 % of the mesh's volume (`volume_weighted_percentile`, streamed by `LowWeighted`). A ray
+//!   spends a share of its path in each cell about equal to the cell's share of the volume, so δ
+//!   follows the cells a ray actually meets: a thin layer of tiny cells at a wall does not set the
+//!   step for the whole domain, while on a uniform mesh δ stays within 1.25× of the old rule (the
+//!   0.1 percentile of all edges). Zero-length edges (coincident points) are left out; if every
+//!   cell is flat (no volume), the 0.1 percentile of all edge lengths is used. Point clouds: the
+//!   0.1 percentile (nearest rank: the ⌈0.001 n⌉-th smallest) of the distance from each point to
+//!   its nearest other point.
 //! - **L** (Lipschitz bound of the data): the largest finite-difference slope `|Δv̂| / |Δx̂|`
 //!   between neighbours, in normalised units: grid neighbours along x, y, z; cell edges;
 //!   for point clouds each point's [`CLOUD_NEIGHBOURS`] nearest neighbours. A constant field
@@ -43,6 +43,7 @@ use rstar::RTree;
 use rstar::primitives::GeomWithData;
 
 use crate::dataset::{CellKind, Cells, Dataset, GridInfo};
+use crate::vec3::{cross, dot, norm, sub};
 use crate::{Error, Result};
 
 /// How many nearest neighbours of each point of a point cloud the slope L looks at.
@@ -92,6 +93,17 @@ pub struct Prepared {
     pub bounds: ([f32; 3], [f32; 3]),
     /// What the user should know (dropped samples and what follows, degenerate edges).
     pub notes: Vec<String>,
+}
+
+impl Prepared {
+    /// The kept sample positions back in world coordinates, rounded to `f32` (what boundary
+    /// extraction from [`Self::cells`] takes).
+    pub fn world_points(&self) -> Vec<[f32; 3]> {
+        self.points
+            .iter()
+            .map(|&p| self.norm.to_world(p.into()).to_array())
+            .collect()
+    }
 }
 
 /// Normalises `ds` and measures δ and L (see the module docs). `ds` is left as it is, so its
@@ -353,8 +365,9 @@ fn prepare_samples(
     })
 }
 
-/// The box of the points with finite coordinates (`(+∞, −∞)` when there are none).
-fn finite_bounds(points: &[[f32; 3]]) -> ([f32; 3], [f32; 3]) {
+/// The box of the points with finite coordinates (`(+∞, −∞)` when there are none); evaluation
+/// (`nif-eval`) measures a source's box with it too.
+pub fn finite_bounds(points: &[[f32; 3]]) -> ([f32; 3], [f32; 3]) {
     let mut lo = [f32::INFINITY; 3];
     let mut hi = [f32::NEG_INFINITY; 3];
     for p in points.iter().filter(|p| p.iter().all(|v| v.is_finite())) {
@@ -939,23 +952,6 @@ type P = [f64; 3];
 struct Ball {
     c: P,
     r: f64,
-}
-
-fn sub(a: P, b: P) -> P {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-fn dot(a: P, b: P) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-fn cross(a: P, b: P) -> P {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-fn norm(a: P) -> f64 {
-    dot(a, a).sqrt()
 }
 
 impl Ball {

@@ -46,6 +46,7 @@ use rayon::prelude::*;
 
 use crate::boundary::{is_zero_area, surface_report};
 use crate::dataset::TriMesh;
+use crate::vec3::{V3, add, cross, dot, norm, scale, sub, to_f64};
 use crate::{Error, Result};
 
 /// Samples per random stream (and per parallel work item).
@@ -114,40 +115,6 @@ pub struct SamplingReport {
     pub inside_fraction: f32,
     /// The bounding sphere (centre, radius) the samples were drawn for.
     pub bounding_sphere: ([f32; 3], f32),
-}
-
-type V3 = [f64; 3];
-
-fn sub(a: V3, b: V3) -> V3 {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn add(a: V3, b: V3) -> V3 {
-    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
-}
-
-fn scale(a: V3, s: f64) -> V3 {
-    [a[0] * s, a[1] * s, a[2] * s]
-}
-
-fn dot(a: V3, b: V3) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-fn cross(a: V3, b: V3) -> V3 {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-fn norm(a: V3) -> f64 {
-    dot(a, a).sqrt()
-}
-
-fn to_f64(p: [f32; 3]) -> V3 {
-    p.map(f64::from)
 }
 
 /// How inside/outside is decided.

@@ -6,6 +6,8 @@
 use std::path::Path;
 use std::process::{Command, Output};
 
+use serde_json::Value;
+
 /// Runs `nif ARGS…` in `dir`.
 pub(crate) fn nif(dir: &Path, args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_nif"))
@@ -13,6 +15,34 @@ pub(crate) fn nif(dir: &Path, args: &[&str]) -> Output {
         .args(args)
         .output()
         .expect("run nif")
+}
+
+/// Runs `nif ARGS…` in `dir`, which must succeed (else what it said is the panic message).
+#[track_caller]
+pub(crate) fn nif_ok(dir: &Path, args: &[&str]) -> Output {
+    let o = nif(dir, args);
+    assert!(o.status.success(), "{}", text(&o));
+    o
+}
+
+/// Runs `nif ARGS…` in `dir`, which must fail with a message that contains `want`.
+#[track_caller]
+pub(crate) fn nif_fails(dir: &Path, args: &[&str], want: &str) {
+    let o = nif(dir, args);
+    assert!(
+        !o.status.success() && text(&o).contains(want),
+        "{}",
+        text(&o)
+    );
+}
+
+/// `nif eval NIF --source SOURCE ARGS…` in `dir`, which must succeed.
+#[track_caller]
+pub(crate) fn eval(dir: &Path, nif_file: &str, source: &str, args: &[&str]) -> Output {
+    nif_ok(
+        dir,
+        &[&["eval", nif_file, "--source", source][..], args].concat(),
+    )
 }
 
 /// Its stdout then stderr, as text.
@@ -24,6 +54,22 @@ pub(crate) fn text(o: &Output) -> String {
     )
 }
 
+/// Its stdout, as JSON.
+pub(crate) fn stdout_json(o: &Output) -> Value {
+    serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", text(o)))
+}
+
+/// A JSON file.
+pub(crate) fn read_json(path: &Path) -> Value {
+    serde_json::from_slice(&std::fs::read(path).expect("read the JSON file")).expect("JSON")
+}
+
+/// `v[k]`, which must be a number.
+pub(crate) fn num(v: &Value, k: &str) -> f64 {
+    v[k].as_f64()
+        .unwrap_or_else(|| panic!("{k} is not a number in {v}"))
+}
+
 /// A dataset of `../shared/data`.
 pub(crate) fn data(name: &str) -> String {
     format!("{}/../../../shared/data/{name}", env!("CARGO_MANIFEST_DIR"))
@@ -31,9 +77,9 @@ pub(crate) fn data(name: &str) -> String {
 
 /// `nif compress disk_out_ref.vtu --field Temp --ratio 50` at test size (300 steps, 10⁵ SDF
 /// samples) into `dir/d.nif`; its JSON summary.
-pub(crate) fn compress_disk(dir: &Path) -> serde_json::Value {
+pub(crate) fn compress_disk(dir: &Path) -> Value {
     let src = data("disk_out_ref.vtu");
-    let o = nif(
+    let o = nif_ok(
         dir,
         &[
             "compress",
@@ -51,26 +97,34 @@ pub(crate) fn compress_disk(dir: &Path) -> serde_json::Value {
             "--json",
         ],
     );
-    assert!(o.status.success(), "{}", text(&o));
-    serde_json::from_slice(&o.stdout).expect("compress JSON")
+    stdout_json(&o)
 }
 
-/// A 16³ float32 grid (a smooth, non-constant field) as an `.npy` file at `path`.
+/// [`compress_disk`] in a fresh folder: the folder, the source's path and the JSON summary.
+pub(crate) fn disk_in_tempdir() -> (tempfile::TempDir, String, Value) {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let summary = compress_disk(dir.path());
+    (dir, data("disk_out_ref.vtu"), summary)
+}
+
+/// A 16³ float32 grid (a smooth, non-constant field) as an `.npy` file at `path` (C order, x
+/// fastest).
 pub(crate) fn write_grid(path: &Path) {
+    use npyz::WriterBuilder as _;
     let n = 16usize;
-    let mut header =
-        format!("{{'descr': '<f4', 'fortran_order': False, 'shape': ({n}, {n}, {n}), }}");
-    while (10 + header.len() + 1) % 64 != 0 {
-        header.push(' ');
-    }
-    header.push('\n');
-    let mut out = b"\x93NUMPY\x01\x00".to_vec();
-    out.extend_from_slice(&(header.len() as u16).to_le_bytes());
-    out.extend_from_slice(header.as_bytes());
-    for i in 0..n * n * n {
-        let (x, y, z) = (i % n, (i / n) % n, i / (n * n));
-        let v = ((x as f32 * 0.4).sin() + (y as f32 * 0.3).cos() + z as f32 * 0.05).to_le_bytes();
-        out.extend_from_slice(&v);
-    }
+    let mut out = Vec::new();
+    let mut writer = npyz::WriteOptions::new()
+        .default_dtype()
+        .shape(&[n as u64; 3])
+        .writer(&mut out)
+        .begin_nd()
+        .expect("an npy writer");
+    writer
+        .extend((0..n * n * n).map(|i| {
+            let (x, y, z) = (i % n, (i / n) % n, i / (n * n));
+            (x as f32 * 0.4).sin() + (y as f32 * 0.3).cos() + z as f32 * 0.05
+        }))
+        .expect("write the grid's values");
+    writer.finish().expect("finish the grid");
     std::fs::write(path, out).expect("write the grid");
 }

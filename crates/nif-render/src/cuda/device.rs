@@ -12,7 +12,7 @@ use cudarc::driver::{
     LaunchConfig, PinnedHostSlice, PushKernelArg,
 };
 use cudarc::nvrtc::Ptx;
-use nif_core::{Camera, Scene};
+use nif_core::Scene;
 
 use super::CudaOptions;
 use super::nvrtc::Nvrtc;
@@ -21,8 +21,7 @@ use crate::frame::{Frame, FrameStats, PassPixels};
 use crate::gpu::codegen::cuda::{BLOCK, MARCH_KERNEL, UPSCALE_KERNEL, WEIGHTS_SYMBOL};
 use crate::gpu::codegen::{ShaderShape, WeightBinding};
 use crate::gpu::layout::GpuParams;
-use crate::settings::RenderSettings;
-use crate::{BackendKind, Error, Renderer, Result};
+use crate::{BackendKind, Error, FrameRequest, Renderer, Result};
 
 // SAFETY: `GpuParams` is `#[repr(C)]` plain data (`Pod`), laid out as `struct Params` of
 // `shaders/cuda/common.cu` (`tests/cuda_host.rs` checks the size and offsets with the C++
@@ -424,38 +423,16 @@ impl Renderer for CudaRenderer {
         &self.name
     }
 
-    fn render(
-        &mut self,
-        scene: &Scene,
-        camera: &Camera,
-        settings: &RenderSettings,
-    ) -> Result<Frame> {
-        self.render_keeping(scene, camera, settings, false)
-            .map(|(f, _)| f)
-    }
-
-    fn render_passes(
-        &mut self,
-        scene: &Scene,
-        camera: &Camera,
-        settings: &RenderSettings,
-    ) -> Result<(Frame, Vec<PassPixels>)> {
-        self.render_keeping(scene, camera, settings, true)
-    }
-}
-
-impl CudaRenderer {
-    /// A frame, and with `keep` every pass's per-pixel records (read back anyway: the last
-    /// pass's are the image).
-    fn render_keeping(
-        &mut self,
-        scene: &Scene,
-        camera: &Camera,
-        settings: &RenderSettings,
-        keep: bool,
-    ) -> Result<(Frame, Vec<PassPixels>)> {
+    /// Every pass's records are read back anyway (the last pass's are the image); with
+    /// `keep_passes` they are kept.
+    fn render_frame(&mut self, request: FrameRequest<'_>) -> Result<(Frame, Vec<PassPixels>)> {
         let started = Instant::now();
-        let plan = CudaFramePlan::new(scene, camera, settings, &self.options)?;
+        let plan = CudaFramePlan::new(
+            request.scene,
+            request.camera,
+            request.settings,
+            &self.options,
+        )?;
         self.module(plan.shape())?;
         self.ensure_buffers(plan.records(), plan.start_len(), plan.weights().len())?;
         self.upload(&plan)?;
@@ -470,12 +447,12 @@ impl CudaRenderer {
         let stats = FrameStats {
             backend: BackendKind::Cuda.name().into(),
             device: self.name.clone(),
-            mode: settings.mode.name().into(),
+            mode: request.settings.mode.name().into(),
             ..FrameStats::default()
         };
-        let mut frame = plan.frame(&records, camera, stats);
+        let mut frame = plan.frame(&records, request.camera, stats);
         frame.stats.seconds = started.elapsed().as_secs_f64();
-        let passes = if keep {
+        let passes = if request.keep_passes {
             plan.passes(&records)
         } else {
             Vec::new()

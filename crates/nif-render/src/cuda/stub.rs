@@ -1,13 +1,12 @@
 //! The CUDA backend's API in a build without the `cuda` feature: every constructor says how to
 //! rebuild with it, so callers need no `cfg`.
 
-use nif_core::{Camera, Scene};
+use nif_core::Scene;
 
 use super::CudaOptions;
-use crate::frame::Frame;
+use crate::frame::{Frame, PassPixels};
 use crate::gpu::codegen::ShaderShape;
-use crate::settings::RenderSettings;
-use crate::{BackendKind, Error, Renderer, Result};
+use crate::{BackendKind, Error, FrameRequest, Renderer, Result};
 
 /// The CUDA renderer; this build has none ([`Error::NotCompiled`]).
 #[derive(Debug)]
@@ -41,7 +40,7 @@ impl Renderer for CudaRenderer {
         match self.never {}
     }
 
-    fn render(&mut self, _: &Scene, _: &Camera, _: &RenderSettings) -> Result<Frame> {
+    fn render_frame(&mut self, _: FrameRequest<'_>) -> Result<(Frame, Vec<PassPixels>)> {
         match self.never {}
     }
 }

@@ -9,7 +9,7 @@ use std::sync::{Arc, Mutex};
 use super::codegen::{self, WeightBinding};
 use super::layout::GpuParams;
 use super::resources::make_binding;
-use super::{WgpuOptions, WgpuRenderer};
+use super::{WgpuOptions, WgpuRenderer, objects};
 use crate::{Error, Result};
 
 /// Errors the device reports outside an error scope, and whether it was lost.
@@ -146,18 +146,12 @@ impl WgpuRenderer {
             device.on_uncaptured_error(Arc::new(move |e| lock(&h).uncaptured.push(e.to_string())));
         }
 
-        let lod_src = codegen::lod_wgsl();
-        codegen::validate_wgsl(&lod_src, "the LoD kernels")?;
-        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("nif lod"),
-            source: wgpu::ShaderSource::Wgsl(lod_src.into()),
-        });
-        let bindings = [WeightBinding::Uniform, WeightBinding::Storage]
-            .map(|w| make_binding(&device, &module, w));
-        if let Some(e) = pollster::block_on(scope.pop()) {
-            return Err(Error::Gpu(format!("the LoD kernels failed to build: {e}")));
-        }
+        let what = "the LoD kernels";
+        let bindings =
+            objects::build_wgsl(&device, "nif lod", codegen::lod_wgsl(), what, what, |m| {
+                [WeightBinding::Uniform, WeightBinding::Storage]
+                    .map(|w| make_binding(&device, m, w))
+            })?;
         let align = u64::from(device.limits().min_uniform_buffer_offset_alignment).max(1);
         let slot_stride = (size_of::<GpuParams>() as u64).div_ceil(align) * align;
         let name = format!("{} ({:?}, {:?})", info.name, info.backend, info.device_type);

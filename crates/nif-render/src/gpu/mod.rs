@@ -92,6 +92,7 @@
 pub mod codegen;
 mod device;
 pub(crate) mod layout;
+mod objects;
 mod peak;
 mod plan;
 mod present;
@@ -104,11 +105,9 @@ use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use nif_core::{Camera, Scene};
-
 use crate::frame::{Frame, FrameStats, PassPixels};
 use crate::settings::RenderSettings;
-use crate::{BackendKind, Error, Renderer, Result};
+use crate::{BackendKind, Error, FrameRequest, Renderer, Result};
 
 use codegen::NetLayout;
 use device::DeviceHealth;
@@ -221,40 +220,6 @@ impl WgpuRenderer {
 
 impl WgpuRenderer {
     /// The cascade's decision for frame `fp` ([`crate::LodCascade::falls_back`]): runs the
-    /// A frame, and with `keep` every pass's per-pixel records (all of them are read back
-    /// anyway: the last pass's are the image).
-    fn render_keeping(
-        &mut self,
-        scene: &Scene,
-        camera: &Camera,
-        settings: &RenderSettings,
-        keep: bool,
-    ) -> Result<(Frame, Vec<PassPixels>)> {
-        let started = Instant::now();
-        let mut fp = self.plan_frame(scene, camera, settings, u64::MAX)?;
-        let total = fp.cascade.total_pixels();
-        let (rest, fell_back) = self.decide(&mut fp)?;
-        let (records, _) = self.run_dispatches(&fp, rest, total, false)?;
-        let mut frame = layout::frame_from_records(
-            &records,
-            &fp.cascade,
-            camera,
-            fell_back,
-            settings.max_steps_for(scene),
-            self.empty_stats(settings),
-        );
-        frame.stats.seconds = started.elapsed().as_secs_f64();
-        let passes = if keep {
-            fp.cascade
-                .passes_run(fell_back)
-                .map(|p| layout::pass_pixels(&records, p))
-                .collect()
-        } else {
-            Vec::new()
-        };
-        Ok((frame, passes))
-    }
-
     /// dispatches before it and reads their records back; after a fall-back the last pass
     /// starts from the sphere entry. Returns the dispatches still to run and whether it fell
     /// back (all of them, and false, without a decision).
@@ -331,22 +296,31 @@ impl Renderer for WgpuRenderer {
         self.peak.flatten()
     }
 
-    fn render(
-        &mut self,
-        scene: &Scene,
-        camera: &Camera,
-        settings: &RenderSettings,
-    ) -> Result<Frame> {
-        self.render_keeping(scene, camera, settings, false)
-            .map(|(f, _)| f)
-    }
-
-    fn render_passes(
-        &mut self,
-        scene: &Scene,
-        camera: &Camera,
-        settings: &RenderSettings,
-    ) -> Result<(Frame, Vec<PassPixels>)> {
-        self.render_keeping(scene, camera, settings, true)
+    /// Every pass's records are read back anyway (the last pass's are the image); with
+    /// `keep_passes` they are kept.
+    fn render_frame(&mut self, request: FrameRequest<'_>) -> Result<(Frame, Vec<PassPixels>)> {
+        let started = Instant::now();
+        let mut fp = self.plan_frame(request.scene, request.camera, request.settings, u64::MAX)?;
+        let total = fp.cascade.total_pixels();
+        let (rest, fell_back) = self.decide(&mut fp)?;
+        let (records, _) = self.run_dispatches(&fp, rest, total, false)?;
+        let mut frame = layout::frame_from_records(
+            &records,
+            &fp.cascade,
+            request.camera,
+            fell_back,
+            request.settings.max_steps_for(request.scene),
+            self.empty_stats(request.settings),
+        );
+        frame.stats.seconds = started.elapsed().as_secs_f64();
+        let passes = if request.keep_passes {
+            fp.cascade
+                .passes_run(fell_back)
+                .map(|p| layout::pass_pixels(&records, p))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        Ok((frame, passes))
     }
 }

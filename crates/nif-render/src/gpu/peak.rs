@@ -11,7 +11,7 @@
 use std::time::{Duration, Instant};
 
 use super::readback::wait_for;
-use super::{WgpuRenderer, codegen};
+use super::{WgpuRenderer, codegen, objects};
 use crate::{Error, Result};
 
 /// Workgroups of one peak dispatch (64 invocations each).
@@ -30,45 +30,26 @@ impl WgpuRenderer {
     /// Measures the FMA rate of this renderer's device, in GFLOP/s (an FMA counts two).
     pub(super) fn measure_peak(&mut self) -> Result<f64> {
         self.check_health()?;
+        let what = "the peak kernel";
+        let failing = format!("{}: {what}", self.name);
+        let peak = |module: &wgpu::ShaderModule| {
+            let pipeline =
+                objects::compute_pipeline(&self.device, "nif peak", None, module, "peak");
+            let size = u64::from(PEAK_GROUPS) * 64 * 4;
+            let out = objects::buffer(&self.device, "nif peak", size, wgpu::BufferUsages::STORAGE);
+            let group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("nif peak"),
+                layout: &pipeline.get_bind_group_layout(0),
+                entries: &[wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: out.as_entire_binding(),
+                }],
+            });
+            (pipeline, out, group)
+        };
         let src = codegen::peak_wgsl();
-        codegen::validate_wgsl(&src, "the peak kernel")?;
-        let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let module = self
-            .device
-            .create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some("nif peak"),
-                source: wgpu::ShaderSource::Wgsl(src.into()),
-            });
-        let pipeline = self
-            .device
-            .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some("nif peak"),
-                layout: None,
-                module: &module,
-                entry_point: Some("peak"),
-                compilation_options: Default::default(),
-                cache: None,
-            });
-        let out = self.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("nif peak"),
-            size: u64::from(PEAK_GROUPS) * 64 * 4,
-            usage: wgpu::BufferUsages::STORAGE,
-            mapped_at_creation: false,
-        });
-        let group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("nif peak"),
-            layout: &pipeline.get_bind_group_layout(0),
-            entries: &[wgpu::BindGroupEntry {
-                binding: 0,
-                resource: out.as_entire_binding(),
-            }],
-        });
-        if let Some(e) = pollster::block_on(scope.pop()) {
-            return Err(Error::Gpu(format!(
-                "{}: the peak kernel failed to build: {e}",
-                self.name
-            )));
-        }
+        let (pipeline, _out, group) =
+            objects::build_wgsl(&self.device, "nif peak", src, what, &failing, peak)?;
         let timeout = self.options.timeout;
         let mut run = |dispatches: u32| -> Result<f64> {
             let mut encoder = self

@@ -8,6 +8,7 @@
 
 use std::num::NonZeroU64;
 
+use super::objects::{self, compute_entry, storage_entry, uniform_entry};
 use crate::output::viridis;
 
 /// Bytes of one [`PresentParams`] slot before alignment.
@@ -200,57 +201,25 @@ pub(crate) struct Pipelines {
 
 /// Builds the present pipelines on `device` (the caller holds an error scope).
 pub(crate) fn pipelines(device: &wgpu::Device, module: &wgpu::ShaderModule) -> Pipelines {
-    let storage = |binding: u32, read_only: bool| wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Storage { read_only },
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    };
     let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: Some("nif present"),
         entries: &[
-            wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                visibility: wgpu::ShaderStages::COMPUTE,
-                ty: wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Uniform,
-                    has_dynamic_offset: true,
-                    min_binding_size: NonZeroU64::new(PARAMS_BYTES),
-                },
-                count: None,
-            },
-            storage(1, true),
-            storage(2, false),
-            wgpu::BindGroupLayoutEntry {
-                binding: 3,
-                visibility: wgpu::ShaderStages::COMPUTE,
-                ty: wgpu::BindingType::StorageTexture {
+            uniform_entry(0, true, NonZeroU64::new(PARAMS_BYTES)),
+            storage_entry(1, true),
+            storage_entry(2, false),
+            compute_entry(
+                3,
+                wgpu::BindingType::StorageTexture {
                     access: wgpu::StorageTextureAccess::WriteOnly,
                     format: wgpu::TextureFormat::Rgba8Unorm,
                     view_dimension: wgpu::TextureViewDimension::D2,
                 },
-                count: None,
-            },
+            ),
         ],
     });
-    let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-        label: Some("nif present"),
-        bind_group_layouts: &[Some(&layout)],
-        immediate_size: 0,
-    });
+    let pipeline_layout = objects::pipeline_layout(device, "nif present", &layout);
     let make = |entry: &str| {
-        device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-            label: Some(entry),
-            layout: Some(&pipeline_layout),
-            module,
-            entry_point: Some(entry),
-            compilation_options: Default::default(),
-            cache: None,
-        })
+        objects::compute_pipeline(device, entry, Some(&pipeline_layout), module, entry)
     };
     Pipelines {
         count: make("count"),
@@ -278,14 +247,7 @@ pub(crate) fn counter_bytes(passes: u64) -> u64 {
 
 /// Buffers for `passes` passes with parameter slots `slot_stride` bytes apart.
 pub(crate) fn buffers(device: &wgpu::Device, passes: u64, slot_stride: u64) -> PresentBuffers {
-    let make = |label: &str, size: u64, usage: wgpu::BufferUsages| {
-        device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some(label),
-            size,
-            usage,
-            mapped_at_creation: false,
-        })
-    };
+    let make = |label: &str, size: u64, usage| objects::buffer(device, label, size, usage);
     PresentBuffers {
         passes_cap: passes,
         params: make(

@@ -4,8 +4,8 @@
 
 use std::time::Duration;
 
-use super::WgpuRenderer;
 use super::texture::TEXTURE_FORMAT;
+use super::{WgpuRenderer, objects};
 use crate::{Error, Result};
 
 /// Extra time a submission may take while it runs a newly built march pipeline
@@ -32,12 +32,13 @@ pub fn read_texture(
     let (w, h) = (texture.width(), texture.height());
     let row = u64::from(w) * 4;
     let padded = row.next_multiple_of(u64::from(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT));
-    let buffer = device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("nif texture read-back"),
-        size: padded * u64::from(h),
-        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-        mapped_at_creation: false,
-    });
+    let usage = wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST;
+    let buffer = objects::buffer(
+        device,
+        "nif texture read-back",
+        padded * u64::from(h),
+        usage,
+    );
     let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
         label: Some("nif texture read-back"),
     });

@@ -11,6 +11,7 @@ use nif_core::Scene;
 use super::WgpuRenderer;
 use super::codegen::{self, NetLayout, ShaderShape, WeightBinding};
 use super::layout::{GpuParams, RECORD_BYTES};
+use super::objects::{self, storage_entry, uniform_entry};
 use crate::{Error, Result};
 
 /// Buffers sized for the largest frame so far, with the bind group over them.
@@ -77,19 +78,6 @@ impl MarchKey {
     }
 }
 
-fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Storage { read_only },
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    }
-}
-
 /// The bind group layout for `weights`, its pipeline layout, and the LoD pipelines under it.
 pub(super) fn make_binding(
     device: &wgpu::Device,
@@ -97,31 +85,13 @@ pub(super) fn make_binding(
     weights: WeightBinding,
 ) -> Binding {
     let weights_entry = match weights {
-        WeightBinding::Uniform => wgpu::BindGroupLayoutEntry {
-            binding: 1,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Uniform,
-                has_dynamic_offset: false,
-                min_binding_size: None,
-            },
-            count: None,
-        },
+        WeightBinding::Uniform => uniform_entry(1, false, None),
         WeightBinding::Storage => storage_entry(1, true),
     };
     let bind_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: Some("nif march"),
         entries: &[
-            wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                visibility: wgpu::ShaderStages::COMPUTE,
-                ty: wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Uniform,
-                    has_dynamic_offset: true,
-                    min_binding_size: NonZeroU64::new(size_of::<GpuParams>() as u64),
-                },
-                count: None,
-            },
+            uniform_entry(0, true, NonZeroU64::new(size_of::<GpuParams>() as u64)),
             weights_entry,
             storage_entry(2, false),
             storage_entry(3, false),
@@ -129,22 +99,9 @@ pub(super) fn make_binding(
             storage_entry(5, false),
         ],
     });
-    let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-        label: Some("nif"),
-        bind_group_layouts: &[Some(&bind_layout)],
-        immediate_size: 0,
-    });
-    let make = |entry: &str| {
-        device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-            label: Some(entry),
-            layout: Some(&pipeline_layout),
-            module: lod,
-            entry_point: Some(entry),
-            compilation_options: Default::default(),
-            cache: None,
-        })
-    };
-    let upscale = make("upscale_min_pool");
+    let pipeline_layout = objects::pipeline_layout(device, "nif", &bind_layout);
+    let entry = "upscale_min_pool";
+    let upscale = objects::compute_pipeline(device, entry, Some(&pipeline_layout), lod, entry);
     Binding {
         bind_layout,
         pipeline_layout,
@@ -211,29 +168,24 @@ impl WgpuRenderer {
         let shape = &key.shape;
         if !self.marchers.contains_key(key) {
             let src = shape.march_wgsl_with(key.baked.as_ref().map(|_| params));
-            codegen::validate_wgsl(&src, &shape.to_string())?;
-            let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
-            let module = self
-                .device
-                .create_shader_module(wgpu::ShaderModuleDescriptor {
-                    label: Some("nif march"),
-                    source: wgpu::ShaderSource::Wgsl(src.into()),
-                });
-            let pipeline = self
-                .device
-                .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                    label: Some("nif march"),
-                    layout: Some(&self.bindings[binding_index(shape.weights)].pipeline_layout),
-                    module: &module,
-                    entry_point: Some("march"),
-                    compilation_options: Default::default(),
-                    cache: None,
-                });
-            if let Some(e) = pollster::block_on(scope.pop()) {
-                return Err(Error::Gpu(format!(
-                    "the march shader for {shape} failed to build: {e}"
-                )));
-            }
+            let layout = &self.bindings[binding_index(shape.weights)].pipeline_layout;
+            let failing = format!("the march shader for {shape}");
+            let pipeline = objects::build_wgsl(
+                &self.device,
+                "nif march",
+                src,
+                &shape.to_string(),
+                &failing,
+                |module| {
+                    objects::compute_pipeline(
+                        &self.device,
+                        "nif march",
+                        Some(layout),
+                        module,
+                        "march",
+                    )
+                },
+            )?;
             self.check_health()?;
             if self.marchers.len() >= MAX_PIPELINES {
                 self.marchers.clear();
@@ -283,14 +235,8 @@ impl WgpuRenderer {
             )));
         }
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
-        let make = |label: &str, size: u64, usage: wgpu::BufferUsages| {
-            self.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(label),
-                size,
-                usage,
-                mapped_at_creation: false,
-            })
-        };
+        let make =
+            |label: &str, size: u64, usage| objects::buffer(&self.device, label, size, usage);
         let storage = wgpu::BufferUsages::STORAGE;
         let params = make(
             "nif params",

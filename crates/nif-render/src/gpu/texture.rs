@@ -11,7 +11,7 @@ use nif_core::{Camera, Scene};
 
 use super::plan::submission_chunks;
 use super::readback::wait_for;
-use super::{WgpuRenderer, codegen, present};
+use super::{WgpuRenderer, objects, present};
 use crate::cascade::CascadePass;
 use crate::frame::{FrameStats, PassStats};
 use crate::settings::RenderSettings;
@@ -293,22 +293,16 @@ impl WgpuRenderer {
     /// Builds the present pipelines (once) and sizes their buffers for `passes` passes.
     fn ensure_present(&mut self, passes: u64) -> Result<()> {
         if self.present.is_none() {
-            let src = present::wgsl();
-            codegen::validate_wgsl(&src, "the present kernels")?;
-            let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
-            let module = self
-                .device
-                .create_shader_module(wgpu::ShaderModuleDescriptor {
-                    label: Some("nif present"),
-                    source: wgpu::ShaderSource::Wgsl(src.into()),
-                });
-            let pipes = present::pipelines(&self.device, &module);
-            if let Some(e) = pollster::block_on(scope.pop()) {
-                return Err(Error::Gpu(format!(
-                    "{}: the present kernels failed to build: {e}",
-                    self.name
-                )));
-            }
+            let what = "the present kernels";
+            let failing = format!("{}: {what}", self.name);
+            let pipes = objects::build_wgsl(
+                &self.device,
+                "nif present",
+                present::wgsl(),
+                what,
+                &failing,
+                |module| present::pipelines(&self.device, module),
+            )?;
             self.present = Some(pipes);
         }
         if self

@@ -31,48 +31,101 @@ fn settings(mode: MarchMode) -> RenderSettings {
     RenderSettings::mode(mode)
 }
 
+/// One failure mode's scene seen by one camera, with its reference frame: what its rows are
+/// measured against, and the rows measured so far.
 struct Case<'a> {
     failure: &'static str,
     scene_name: &'a str,
     truth: &'a Scene,
-    reference: &'a Frame,
+    reference: Frame,
     camera: &'a Camera,
+    rows: Vec<StabilityRow>,
 }
 
-impl Case<'_> {
+impl<'a> Case<'a> {
+    /// The case of `truth` seen by `camera`, rendering its [`reference_frame`].
+    fn new(
+        failure: &'static str,
+        scene_name: &'a str,
+        truth: &'a Scene,
+        camera: &'a Camera,
+    ) -> Result<Self> {
+        Ok(Self {
+            failure,
+            scene_name,
+            truth,
+            reference: reference_frame(truth, camera)?,
+            camera,
+            rows: Vec::new(),
+        })
+    }
+
+    /// Adds the row of `scene` rendered with `s`, named `setting`.
     fn row(
-        &self,
+        &mut self,
         scene: &Scene,
-        setting: String,
+        setting: impl Into<String>,
         guarded: bool,
         s: &RenderSettings,
-    ) -> Result<StabilityRow> {
-        Ok(StabilityRow {
+    ) -> Result<()> {
+        let cmp = measure(scene, self.truth, &self.reference, self.camera, s)?;
+        self.push(setting.into(), guarded, cmp);
+        Ok(())
+    }
+
+    /// Adds a row rendered by [`render_cascade`] with [`MissHandDown::Handed`].
+    fn row_handed(&mut self, scene: &Scene, setting: String, s: &RenderSettings) -> Result<()> {
+        let frame = render_cascade(scene, self.camera, s, MissHandDown::Handed)?;
+        let tol = 2.0 * self.truth.step_delta;
+        let cmp = compare(&frame, &self.reference, self.truth, self.camera, tol);
+        self.push(setting, false, cmp);
+        Ok(())
+    }
+
+    fn push(&mut self, setting: String, guarded: bool, cmp: Comparison) {
+        self.rows.push(StabilityRow {
             failure: self.failure,
             scene: self.scene_name.to_string(),
             setting,
             guarded,
-            cmp: measure(scene, self.truth, self.reference, self.camera, s)?,
-        })
+            cmp,
+        });
     }
 
-    /// A row rendered by [`render_cascade`] with [`MissHandDown::Handed`].
-    fn row_handed(
-        &self,
+    /// The rows of `scene` in `mode` with 4 levels and either retraction, each also with
+    /// [`MissHandDown::Handed`]; the derived retraction's row is guarded when `derived_guards`.
+    fn retraction_rows(
+        &mut self,
         scene: &Scene,
-        setting: String,
-        s: &RenderSettings,
-    ) -> Result<StabilityRow> {
-        let frame = render_cascade(scene, self.camera, s, MissHandDown::Handed)?;
-        let tol = 2.0 * self.truth.step_delta;
-        Ok(StabilityRow {
-            failure: self.failure,
-            scene: self.scene_name.to_string(),
-            setting,
-            guarded: false,
-            cmp: compare(&frame, self.reference, self.truth, self.camera, tol),
-        })
+        mode: MarchMode,
+        derived_guards: bool,
+    ) -> Result<()> {
+        for retraction in [Retraction::Derived, Retraction::Literal] {
+            let s = RenderSettings {
+                retraction,
+                ..settings(mode)
+            };
+            let guarded = derived_guards && retraction == Retraction::Derived;
+            let setting = format!("{}, K = 4, {retraction:?}", mode.name());
+            self.row(scene, setting.clone(), guarded, &s)?;
+            self.row_handed(scene, format!("{setting}, misses hand down nothing"), &s)?;
+        }
+        Ok(())
     }
+}
+
+/// The rows of `truth` seen by `camera` in the baseline and combined modes, both guarded.
+fn baseline_and_combined(
+    failure: &'static str,
+    scene_name: &str,
+    truth: &Scene,
+    camera: &Camera,
+) -> Result<Vec<StabilityRow>> {
+    let mut case = Case::new(failure, scene_name, truth, camera)?;
+    for mode in [MarchMode::Baseline, MarchMode::Combined] {
+        case.row(truth, mode.name(), true, &settings(mode))?;
+    }
+    Ok(case.rows)
 }
 
 /// Failure 1 rows: the thin bump (adaptive, L from the 17³ lattice; safety ×2, ×4; L from
@@ -82,73 +135,43 @@ impl Case<'_> {
 /// [`sampled_lipschitz`]: nif_core::lipschitz::sampled_lipschitz
 /// [`value_net_lipschitz_bound`]: nif_core::lipschitz::value_net_lipschitz_bound
 pub fn lipschitz_rows(size: u32) -> Result<Vec<StabilityRow>> {
-    let mut rows = Vec::new();
     let bump = thin_bump_scene()?;
     let cam = thin_bump_camera(size);
-    let reference = reference_frame(&bump, &cam)?;
     let name = format!(
         "Gaussian bump σ=0.04 between 17³ lattice points; L {:.2} (true {:.1})",
         bump.lipschitz,
         thin_bump_true_lipschitz(&bump)
     );
-    let case = Case {
-        failure: "1. L below the real slope",
-        scene_name: &name,
-        truth: &bump,
-        reference: &reference,
-        camera: &cam,
-    };
+    let mut case = Case::new("1. L below the real slope", &name, &bump, &cam)?;
     let adaptive = settings(MarchMode::Adaptive);
-    rows.push(case.row(&bump, "adaptive, lattice L".into(), false, &adaptive)?);
+    let baseline = settings(MarchMode::Baseline);
+    case.row(&bump, "adaptive, lattice L", false, &adaptive)?;
     for s in [2.0f32, 4.0] {
         let st = RenderSettings {
             lipschitz_safety: s,
             ..adaptive
         };
-        rows.push(case.row(&bump, format!("adaptive, lipschitz_safety {s}"), false, &st)?);
+        case.row(&bump, format!("adaptive, lipschitz_safety {s}"), false, &st)?;
     }
     let guarded = with_measured_lipschitz(&bump, 20_000, 1.25);
-    rows.push(case.row(
-        &guarded,
-        format!("adaptive, L = 1.25 × sampled ({:.1})", guarded.lipschitz),
-        true,
-        &adaptive,
-    )?);
-    rows.push(case.row(
-        &bump,
-        "baseline (fixed δ)".into(),
-        true,
-        &settings(MarchMode::Baseline),
-    )?);
+    let setting = format!("adaptive, L = 1.25 × sampled ({:.1})", guarded.lipschitz);
+    case.row(&guarded, setting, true, &adaptive)?;
+    case.row(&bump, "baseline (fixed δ)", true, &baseline)?;
+    let mut rows = case.rows;
 
     let slabs = aliased_slab_net_scene()?;
     let cam = slab_camera(size);
-    let reference = reference_frame(&slabs, &cam)?;
     let name = format!(
         "value net sin(kx), k={SLAB_WAVE:.1}, iso 0.9; L {:.2} from a 9³ lattice",
         slabs.lipschitz
     );
-    let case = Case {
-        failure: "1. L below the real slope",
-        scene_name: &name,
-        truth: &slabs,
-        reference: &reference,
-        camera: &cam,
-    };
-    rows.push(case.row(&slabs, "adaptive, lattice L".into(), false, &adaptive)?);
+    let mut case = Case::new("1. L below the real slope", &name, &slabs, &cam)?;
+    case.row(&slabs, "adaptive, lattice L", false, &adaptive)?;
     let guarded = with_measured_lipschitz(&slabs, 0, 1.0);
-    rows.push(case.row(
-        &guarded,
-        format!("adaptive, L = network bound ({:.1})", guarded.lipschitz),
-        true,
-        &adaptive,
-    )?);
-    rows.push(case.row(
-        &slabs,
-        "baseline (fixed δ)".into(),
-        true,
-        &settings(MarchMode::Baseline),
-    )?);
+    let setting = format!("adaptive, L = network bound ({:.1})", guarded.lipschitz);
+    case.row(&guarded, setting, true, &adaptive)?;
+    case.row(&slabs, "baseline (fixed δ)", true, &baseline)?;
+    rows.extend(case.rows);
     Ok(rows)
 }
 
@@ -157,22 +180,14 @@ pub fn lipschitz_rows(size: u32) -> Result<Vec<StabilityRow>> {
 pub fn kappa_rows(size: u32) -> Result<Vec<StabilityRow>> {
     let (neural, truth) = overestimating_wall_scene(2.0)?;
     let cam = wall_camera(size);
-    let reference = reference_frame(&truth, &cam)?;
     let name = "ReLU-net SDF = 2 × wall SDF (wall 0.06 ≈ 4δ)";
-    let case = Case {
-        failure: "2. SDF overestimates",
-        scene_name: name,
-        truth: &truth,
-        reference: &reference,
-        camera: &cam,
+    let mut case = Case::new("2. SDF overestimates", name, &truth, &cam)?;
+    let kappa = |k| RenderSettings {
+        kappa: Some(k),
+        ..settings(MarchMode::Combined)
     };
-    let mut rows = Vec::new();
     for k in [1.0f32, 0.9, 0.5] {
-        let s = RenderSettings {
-            kappa: Some(k),
-            ..settings(MarchMode::Combined)
-        };
-        rows.push(case.row(&neural, format!("combined, κ = {k}"), k <= 0.5, &s)?);
+        case.row(&neural, format!("combined, κ = {k}"), k <= 0.5, &kappa(k))?;
     }
     let DomainSdf::Net(net) = &neural.domain else {
         return Err(Error::InvalidSettings(
@@ -180,33 +195,17 @@ pub fn kappa_rows(size: u32) -> Result<Vec<StabilityRow>> {
         ));
     };
     let kb = safe_kappa(domain_net_lipschitz_bound(net));
-    let s = RenderSettings {
-        kappa: Some(kb),
-        ..settings(MarchMode::Combined)
-    };
-    rows.push(case.row(
+    case.row(
         &neural,
         format!("combined, κ = 1/bound = {kb:.3}"),
         true,
-        &s,
-    )?);
+        &kappa(kb),
+    )?;
     let ks = safe_kappa(1.1 * sampled_sdf_lipschitz(&neural, 4000));
-    let s = RenderSettings {
-        kappa: Some(ks),
-        ..settings(MarchMode::Combined)
-    };
-    rows.push(case.row(
-        &neural,
-        format!("combined, κ = 1/(1.1 × sampled) = {ks:.3}"),
-        true,
-        &s,
-    )?);
-    let exact = RenderSettings {
-        kappa: Some(1.0),
-        ..settings(MarchMode::Combined)
-    };
-    rows.push(case.row(&truth, "exact SDF, κ = 1 (cost floor)".into(), true, &exact)?);
-    Ok(rows)
+    let setting = format!("combined, κ = 1/(1.1 × sampled) = {ks:.3}");
+    case.row(&neural, setting, true, &kappa(ks))?;
+    case.row(&truth, "exact SDF, κ = 1 (cost floor)", true, &kappa(1.0))?;
+    Ok(case.rows)
 }
 
 /// Failure 3 rows: the sub-pixel bars in the combined and LoD modes with 4 levels (derived and
@@ -215,92 +214,37 @@ pub fn kappa_rows(size: u32) -> Result<Vec<StabilityRow>> {
 pub fn cascade_rows(size: u32) -> Result<Vec<StabilityRow>> {
     let scene = sub_pixel_bars_scene()?;
     let cam = bars_camera(size);
-    let reference = reference_frame(&scene, &cam)?;
     let name = "5 bars 0.024 wide (≈ 1/10 coarse px at 64²) in front of a surface";
-    let case = Case {
-        failure: "3. cascade skips sub-pixel features",
-        scene_name: name,
-        truth: &scene,
-        reference: &reference,
-        camera: &cam,
-    };
-    let mut rows = Vec::new();
+    let mut case = Case::new("3. cascade skips sub-pixel features", name, &scene, &cam)?;
     for mode in [MarchMode::Lod, MarchMode::Combined] {
-        for retraction in [Retraction::Derived, Retraction::Literal] {
-            let s = RenderSettings {
-                retraction,
-                ..settings(mode)
-            };
-            rows.push(case.row(
-                &scene,
-                format!("{}, K = 4, {retraction:?}", mode.name()),
-                false,
-                &s,
-            )?);
-            let setting = format!(
-                "{}, K = 4, {retraction:?}, misses hand down nothing",
-                mode.name()
-            );
-            rows.push(case.row_handed(&scene, setting, &s)?);
-        }
+        case.retraction_rows(&scene, mode, false)?;
         let s = RenderSettings {
             lod_levels: 2,
             ..settings(mode)
         };
-        rows.push(case.row(&scene, format!("{}, K = 2", mode.name()), false, &s)?);
+        case.row(&scene, format!("{}, K = 2", mode.name()), false, &s)?;
         let s = RenderSettings {
             lipschitz_safety: 8.0,
             ..settings(mode)
         };
-        rows.push(case.row(
-            &scene,
-            format!("{}, K = 4, lipschitz_safety 8", mode.name()),
-            false,
-            &s,
-        )?);
+        let setting = format!("{}, K = 4, lipschitz_safety 8", mode.name());
+        case.row(&scene, setting, false, &s)?;
     }
-    rows.push(case.row(
+    let adaptive = settings(MarchMode::Adaptive);
+    case.row(&scene, "adaptive (K = 1, no cascade)", true, &adaptive)?;
+    case.row(
         &scene,
-        "adaptive (K = 1, no cascade)".into(),
-        true,
-        &settings(MarchMode::Adaptive),
-    )?);
-    rows.push(case.row(
-        &scene,
-        "baseline (K = 1)".into(),
+        "baseline (K = 1)",
         true,
         &settings(MarchMode::Baseline),
-    )?);
+    )?;
+    let mut rows = case.rows;
     let tangle = Scene::tangle();
     let cam = Camera::orbit(30.0, 20.0, 3.0, size, size);
-    let reference = reference_frame(&tangle, &cam)?;
-    let case = Case {
-        failure: "3. cascade retraction",
-        scene_name: "tangle",
-        truth: &tangle,
-        reference: &reference,
-        camera: &cam,
-    };
-    for retraction in [Retraction::Derived, Retraction::Literal] {
-        let s = RenderSettings {
-            retraction,
-            ..settings(MarchMode::Combined)
-        };
-        rows.push(case.row(
-            &tangle,
-            format!("combined, K = 4, {retraction:?}"),
-            retraction == Retraction::Derived,
-            &s,
-        )?);
-        let setting = format!("combined, K = 4, {retraction:?}, misses hand down nothing");
-        rows.push(case.row_handed(&tangle, setting, &s)?);
-    }
-    rows.push(case.row(
-        &tangle,
-        "adaptive (K = 1)".into(),
-        true,
-        &settings(MarchMode::Adaptive),
-    )?);
+    let mut case = Case::new("3. cascade retraction", "tangle", &tangle, &cam)?;
+    case.retraction_rows(&tangle, MarchMode::Combined, true)?;
+    case.row(&tangle, "adaptive (K = 1)", true, &adaptive)?;
+    rows.extend(case.rows);
     Ok(rows)
 }
 
@@ -308,81 +252,49 @@ pub fn cascade_rows(size: u32) -> Result<Vec<StabilityRow>> {
 /// step budget (which is not what binds); the tangle seen from inside the sphere and from inside
 /// the domain.
 pub fn grazing_rows(size: u32) -> Result<Vec<StabilityRow>> {
-    let mut rows = Vec::new();
     let scene = grazing_face_scene()?;
     let cam = grazing_camera(size);
-    let reference = reference_frame(&scene, &cam)?;
     let name = "sheet meeting a box face at a grazing angle; rays grazing a lower face";
-    let case = Case {
-        failure: "4. grazing rays, seams",
-        scene_name: name,
-        truth: &scene,
-        reference: &reference,
-        camera: &cam,
-    };
+    let mut case = Case::new("4. grazing rays, seams", name, &scene, &cam)?;
     let budget = scene.default_max_steps();
     let no_search = |mode| RenderSettings {
         wall_search: 0,
         ..settings(mode)
     };
     for mode in MarchMode::ALL {
-        rows.push(case.row(
-            &scene,
-            format!("{}, ε = δ, no wall search (the old default)", mode.name()),
-            false,
-            &no_search(mode),
-        )?);
-        rows.push(case.row(
-            &scene,
-            format!(
-                "{}, default (ε = δ, wall search {})",
-                mode.name(),
-                crate::settings::DEFAULT_WALL_SEARCH
-            ),
-            true,
-            &settings(mode),
-        )?);
+        let name = mode.name();
+        let setting = format!("{name}, ε = δ, no wall search (the old default)");
+        case.row(&scene, setting, false, &no_search(mode))?;
+        let setting = format!(
+            "{name}, default (ε = δ, wall search {})",
+            crate::settings::DEFAULT_WALL_SEARCH
+        );
+        case.row(&scene, setting, true, &settings(mode))?;
         for w in [1u32, 4] {
             let st = RenderSettings {
                 wall_search: w,
                 ..settings(mode)
             };
-            rows.push(case.row(
-                &scene,
-                format!("{}, wall search {w}", mode.name()),
-                true,
-                &st,
-            )?);
+            case.row(&scene, format!("{name}, wall search {w}"), true, &st)?;
         }
         if matches!(mode, MarchMode::Baseline | MarchMode::Combined) {
             let more = RenderSettings {
                 max_steps: Some(budget * 4),
                 ..no_search(mode)
             };
-            rows.push(case.row(
-                &scene,
-                format!("{}, no wall search, 4× step budget", mode.name()),
-                false,
-                &more,
-            )?);
+            let setting = format!("{name}, no wall search, 4× step budget");
+            case.row(&scene, setting, false, &more)?;
             for f in [0.1f32, 0.01] {
                 let small = RenderSettings {
                     epsilon_factor: f,
                     ..no_search(mode)
                 };
-                rows.push(case.row(
-                    &scene,
-                    format!(
-                        "{}, no wall search, ε = δ/{}",
-                        mode.name(),
-                        (1.0 / f).round()
-                    ),
-                    false,
-                    &small,
-                )?);
+                let setting = format!("{name}, no wall search, ε = δ/{}", (1.0 / f).round());
+                case.row(&scene, setting, false, &small)?;
             }
         }
     }
+    let mut rows = case.rows;
     let tangle = Scene::tangle();
     let inside_sphere = Camera::look_at(
         Vec3::new(0.1, 0.2, 0.85),
@@ -404,17 +316,12 @@ pub fn grazing_rows(size: u32) -> Result<Vec<StabilityRow>> {
         (inside_sphere, "tangle, camera inside the sphere"),
         (inside_domain, "tangle, camera inside the domain"),
     ] {
-        let reference = reference_frame(&tangle, &cam)?;
-        let case = Case {
-            failure: "4. camera inside",
-            scene_name: name,
-            truth: &tangle,
-            reference: &reference,
-            camera: &cam,
-        };
-        for mode in [MarchMode::Baseline, MarchMode::Combined] {
-            rows.push(case.row(&tangle, mode.name().into(), true, &settings(mode))?);
-        }
+        rows.extend(baseline_and_combined(
+            "4. camera inside",
+            name,
+            &tangle,
+            &cam,
+        )?);
     }
     Ok(rows)
 }
@@ -437,17 +344,12 @@ pub fn degenerate_rows(size: u32) -> Result<Vec<StabilityRow>> {
         (&out_of_range, "tangle, isovalue 0.5 above the range"),
         (&empty, "domain net +0.3 everywhere (empty domain)"),
     ] {
-        let reference = reference_frame(scene, &cam)?;
-        let case = Case {
-            failure: "5. degenerate data",
-            scene_name: name,
-            truth: scene,
-            reference: &reference,
-            camera: &cam,
-        };
-        for mode in [MarchMode::Baseline, MarchMode::Combined] {
-            rows.push(case.row(scene, mode.name().into(), true, &settings(mode))?);
-        }
+        rows.extend(baseline_and_combined(
+            "5. degenerate data",
+            name,
+            scene,
+            &cam,
+        )?);
     }
     Ok(rows)
 }
@@ -492,14 +394,7 @@ pub fn refine_rows(size: u32) -> Result<Vec<StabilityRow>> {
         ("grazing face", &grazing, &grazing, grazing_camera(size)),
     ];
     for (name, scene, truth, cam) in &cases {
-        let reference = reference_frame(truth, cam)?;
-        let case = Case {
-            failure: "6. refined hits",
-            scene_name: name,
-            truth,
-            reference: &reference,
-            camera: cam,
-        };
+        let mut case = Case::new("6. refined hits", name, truth, cam)?;
         for mode in MarchMode::ALL {
             for iterations in [0u32, 1, 2] {
                 let s = RenderSettings {
@@ -508,9 +403,10 @@ pub fn refine_rows(size: u32) -> Result<Vec<StabilityRow>> {
                 };
                 let guarded = iterations == crate::settings::DEFAULT_REFINE_ITERATIONS;
                 let what = format!("{}, {iterations} regula falsi", mode.name());
-                rows.push(case.row(scene, what, guarded, &s)?);
+                case.row(scene, what, guarded, &s)?;
             }
         }
+        rows.extend(case.rows);
     }
     Ok(rows)
 }

@@ -1,6 +1,8 @@
 //! What the GPU backends' parity tests share (`gpu_parity.rs`, `cuda_parity.rs`): one generic test
 //! body ([`check_parity`]) run against any [`Renderer`], the comparison with its tolerances
-//! ([`compare`]), the cameras and the scenes.
+//! ([`compare`]), the cameras and the scenes; and, for every GPU test file (`gpu_faults.rs`,
+//! `gpu_parity_texture.rs` and `cuda_host.rs` too), a test's turn on the shared device and a
+//! backend that starts or is skipped loudly ([`turn_and`], [`wgpu`], [`skip`]).
 //!
 //! Tolerances (the GPU may fuse multiply-adds and its `sin`/`exp` are not correctly rounded, so a
 //! sample within an ulp of the isovalue can fall the other way), counted over the pixels whose ray
@@ -25,7 +27,8 @@ use std::io::Write as _;
 use std::sync::{Mutex, MutexGuard, PoisonError};
 
 use nif_render::cpu::CpuRenderer;
-use nif_render::{Frame, MarchMode, PassPixels, RenderSettings, Renderer};
+use nif_render::gpu::{WgpuOptions, WgpuRenderer};
+use nif_render::{Error, Frame, MarchMode, PassPixels, RenderSettings, Renderer};
 
 /// The parity tests' cameras.
 pub fn cameras(size: u32) -> Vec<Camera> {
@@ -182,34 +185,45 @@ pub fn compare(cpu: &Frame, gpu: &Frame) -> Result<(), String> {
     compare_with(cpu, gpu, COLOR_MAX)
 }
 
+/// `Err` when `fraction` of the entered pixels, less than `least`, agree on `what` (per pixel in
+/// `cpu` and `gpu`, rows of `width`), naming the first pixel where they differ.
+fn agree<T: PartialEq + std::fmt::Display>(
+    what: &str,
+    fraction: f64,
+    least: f64,
+    cpu: &[T],
+    gpu: &[T],
+    width: u32,
+) -> Result<(), String> {
+    if fraction < least {
+        let i = (0..cpu.len()).find(|&i| cpu[i] != gpu[i]).unwrap_or(0);
+        return Err(format!(
+            "{what} agree on {:.3} % < {} % of entered pixels; first at pixel {:?}: cpu {} gpu {}",
+            100.0 * fraction,
+            100.0 * least,
+            (i as u32 % width, i as u32 / width),
+            cpu[i],
+            gpu[i]
+        ));
+    }
+    Ok(())
+}
+
 /// [`compare`] with another largest per-channel colour difference on a pixel both hit.
 pub fn compare_with(cpu: &Frame, gpu: &Frame, color_max: u8) -> Result<(), String> {
     let a = measure(cpu, gpu)?;
     let n = cpu.hit.len();
     let at = |i: usize| (i as u32 % cpu.width, i as u32 / cpu.width);
     let first = |differs: &dyn Fn(usize) -> bool| (0..n).find(|&i| differs(i)).unwrap_or(0);
-    if a.hit < HIT_AGREE {
-        let i = first(&|i| cpu.hit[i] != gpu.hit[i]);
-        return Err(format!(
-            "hit masks agree on {:.3} % < {} % of entered pixels; first at pixel {:?}: cpu {} gpu {}",
-            100.0 * a.hit,
-            100.0 * HIT_AGREE,
-            at(i),
-            cpu.hit[i],
-            gpu.hit[i]
-        ));
-    }
-    if a.steps < STEPS_AGREE {
-        let i = first(&|i| cpu.steps[i] != gpu.steps[i]);
-        return Err(format!(
-            "step counts agree on {:.3} % < {} % of entered pixels; first at pixel {:?}: cpu {} gpu {}",
-            100.0 * a.steps,
-            100.0 * STEPS_AGREE,
-            at(i),
-            cpu.steps[i],
-            gpu.steps[i]
-        ));
-    }
+    agree("hit masks", a.hit, HIT_AGREE, &cpu.hit, &gpu.hit, cpu.width)?;
+    agree(
+        "step counts",
+        a.steps,
+        STEPS_AGREE,
+        &cpu.steps,
+        &gpu.steps,
+        cpu.width,
+    )?;
     let q = |f: &Frame| f.stats.sdf_queries + f.stats.value_queries;
     let total = rel(q(cpu), q(gpu));
     if total > QUERIES_REL || a.pass_queries > QUERIES_REL || a.pass_steps > QUERIES_REL {
@@ -337,27 +351,16 @@ pub fn compare_passes(cpu: &[PassPixels], gpu: &[PassPixels]) -> Result<String, 
     ))
 }
 
-/// The generic body: every mode, every camera, the CPU reference against `gpu` (any backend).
-pub fn check_parity(
-    gpu: &mut dyn Renderer,
-    name: &str,
-    scene: &Scene,
-    size: u32,
-    min_hit_fraction: f64,
-) {
-    check_parity_with(gpu, name, scene, size, min_hit_fraction, COLOR_MAX);
-}
-
-/// [`check_parity`] with another largest colour difference on a pixel both hit
-/// ([`compare_with`]).
-pub fn check_parity_with(
-    gpu: &mut dyn Renderer,
-    name: &str,
-    scene: &Scene,
-    size: u32,
-    min_hit_fraction: f64,
-    color_max: u8,
-) {
+/// The generic body: every mode, every camera, the CPU reference against `gpu` (any backend) on
+/// `case`, with `color_max` the largest colour difference on a pixel both hit ([`compare_with`];
+/// [`COLOR_MAX`] but for one scene).
+pub fn check_parity(gpu: &mut dyn Renderer, case: &Case, color_max: u8) {
+    let &Case {
+        name,
+        ref scene,
+        size,
+        min_hits: min_hit_fraction,
+    } = case;
     let mut cpu = CpuRenderer::new();
     let mut failures = Vec::new();
     for (c, camera) in cameras(size).iter().enumerate() {
@@ -402,6 +405,32 @@ pub fn check_parity_with(
         gpu.kind().name(),
         failures.join("\n")
     );
+}
+
+/// [`check_parity`] in the device's turn on the renderer `start` makes; where it makes none (the
+/// backend is missing, its SKIP printed) the case passes.
+pub fn check_parity_on<R: Renderer>(
+    device: &'static Mutex<()>,
+    start: impl FnOnce() -> Option<R>,
+    case: &Case,
+    color_max: u8,
+) {
+    let Some((_turn, mut gpu)) = turn_and(device, start) else {
+        return;
+    };
+    check_parity(&mut gpu, case, color_max);
+}
+
+/// What the network-layout tests render (a value net with Fourier L = 2 in the neural octahedron,
+/// 64², `combined`) and `unrolled`'s frame of it, which the other layouts are held to (asserted to
+/// hit enough to compare).
+pub fn layouts_reference(unrolled: &mut dyn Renderer) -> (Scene, Camera, RenderSettings, Frame) {
+    let scene = net_scene(value_net(2, 8, 2, 21), DomainSdf::Net(octahedron_net(22)));
+    let cam = Camera::orbit(40.0, 30.0, 3.0, 64, 64);
+    let s = RenderSettings::mode(MarchMode::Combined);
+    let a = unrolled.render(&scene, &cam, &s).expect("unrolled");
+    assert!(a.stats.hits > 100, "{} hits", a.stats.hits);
+    (scene, cam, s, a)
 }
 
 /// A normalised scene around a value network: iso at the median of a lattice of values inside
@@ -574,23 +603,25 @@ pub fn cases(name: &str) -> Vec<Case> {
     }
 }
 
-/// One `#[test]` per parity scene, each calling `$check(name, scene, size, min_hits)`.
+/// One `#[test]` per parity scene, each holding every case of it to the CPU on a renderer of
+/// its own that `$start` (a closure: `Option<impl Renderer>`) makes in `$device`'s turn
+/// ([`check_parity_on`]).
 #[allow(unused_macros, reason = "cuda_host.rs runs the scenes its own way")]
 macro_rules! parity_tests {
-    ($check:ident) => {
-        parity_tests!($check; tangle, value_net_in_the_cube,
-            fourier_value_net_in_a_neural_octahedron, analytic_stand_ins_match_the_cpu,
-            local_lipschitz_bricks);
-    };
-    ($check:ident; $($name:ident),*) => {
+    ($device:expr, $start:expr; $($name:ident),*) => {
         $(
             #[test]
             fn $name() {
                 for c in parity::cases(stringify!($name)) {
-                    $check(c.name, &c.scene, c.size, c.min_hits);
+                    parity::check_parity_on($device, $start, &c, parity::COLOR_MAX);
                 }
             }
         )*
+    };
+    ($device:expr, $start:expr) => {
+        parity_tests!($device, $start; tangle, value_net_in_the_cube,
+            fourier_value_net_in_a_neural_octahedron, analytic_stand_ins_match_the_cpu,
+            local_lipschitz_bricks);
     };
 }
 
@@ -639,6 +670,29 @@ pub fn analytic_scenes() -> [(&'static str, Scene); 2] {
 /// A test's turn on a device the tests of one crate share (so their timings are their own).
 pub fn turn(device: &'static Mutex<()>) -> MutexGuard<'static, ()> {
     device.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+/// The device's turn and the renderer `start` makes in it, or `None` where it makes none (the
+/// backend is missing; `start` printed the SKIP).
+pub fn turn_and<R>(
+    device: &'static Mutex<()>,
+    start: impl FnOnce() -> Option<R>,
+) -> Option<(MutexGuard<'static, ()>, R)> {
+    let turn = turn(device);
+    start().map(|r| (turn, r))
+}
+
+/// A wgpu renderer, or `None` after a loud SKIP ([`skip`]) without an adapter (a failure under
+/// `NIF_REQUIRE_GPU=1`); `test` names what did not run. Any other error is a panic.
+pub fn wgpu(options: WgpuOptions, test: &str) -> Option<WgpuRenderer> {
+    match WgpuRenderer::with_options(options) {
+        Ok(r) => Some(r),
+        Err(Error::NoAdapter(msg)) => {
+            skip("NIF_REQUIRE_GPU", &format!("no GPU adapter ({msg})"), test);
+            None
+        }
+        Err(e) => panic!("creating the wgpu renderer failed: {e}"),
+    }
 }
 
 /// Where a backend does not start: a failure under `{require}=1`, else a loud SKIP line naming

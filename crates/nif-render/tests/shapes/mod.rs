@@ -117,23 +117,9 @@ pub fn analytic_fields_and_trees() -> Vec<ShaderShape> {
         }
     }
     // A deeper tree: (sphere \ (box ∪ torus)) ∩ box.
-    trees.push(SdfShape::Intersection(
-        Box::new(SdfShape::Difference(
-            Box::new(SdfShape::Sphere),
-            Box::new(SdfShape::Union(
-                Box::new(SdfShape::Box),
-                Box::new(SdfShape::Torus),
-            )),
-        )),
-        Box::new(SdfShape::Box),
-    ));
+    trees.push(SdfShape::every_operator());
     let mut shapes = Vec::new();
-    for value in [
-        ValueShape::Tangle,
-        ValueShape::Constant,
-        ValueShape::Radial,
-        ValueShape::Gaussian,
-    ] {
+    for value in ValueShape::ANALYTIC {
         for tree in &trees {
             shapes.extend(both_bindings(
                 value.clone(),
@@ -144,15 +130,55 @@ pub fn analytic_fields_and_trees() -> Vec<ShaderShape> {
     shapes
 }
 
-/// Real scenes: the tangle, a constant in the cube, radial and Gaussian fields in a shell and a
-/// torus, and a scene of two networks.
-pub fn real_scenes() -> Vec<Scene> {
-    let shell = AnalyticSdf::shell([0.0, 0.2, 0.0], 1.0, 0.1).union(AnalyticSdf::Torus {
+/// A thin shell around (0, 0.2, 0) united with a torus: an SDF tree of three leaves.
+pub fn shell_and_torus() -> AnalyticSdf {
+    AnalyticSdf::shell([0.0, 0.2, 0.0], 1.0, 0.1).union(AnalyticSdf::Torus {
         centre: [0.0; 3],
         major: 0.7,
         minor: 0.2,
-    });
-    let mut all = vec![
+    })
+}
+
+/// A Gaussian bump (σ = 0.3) at the centre of [`shell_and_torus`], iso 0.5, a 9³ lattice.
+pub fn gaussian_in_the_shell() -> Scene {
+    Scene::analytic(
+        AnalyticValue::Gaussian {
+            centre: [0.0; 3],
+            sigma: 0.3,
+            amplitude: 1.0,
+        },
+        shell_and_torus(),
+        0.5,
+        9,
+    )
+    .expect("a valid scene")
+}
+
+/// The tangle's scene with a zero value network (SIREN, ω0 = 30) of this shape for its field.
+pub fn zero_value_net_scene(fourier: u32, width: usize, blocks: usize) -> Scene {
+    let mut scene = Scene::tangle();
+    scene.value = ValueField::Net(ValueNet::zeros(ValueNetSpec {
+        fourier,
+        width,
+        blocks,
+        omega0: 30.0,
+    }));
+    scene
+}
+
+/// `scene` with a zero domain network of `hidden_layers` ReLU layers of `width` for its domain.
+pub fn with_zero_domain_net(mut scene: Scene, hidden_layers: usize, width: usize) -> Scene {
+    scene.domain = DomainSdf::Net(DomainNet::zeros(DomainNetSpec {
+        hidden_layers,
+        width,
+    }));
+    scene
+}
+
+/// Real scenes: the tangle, a constant in the cube, radial and Gaussian fields in a shell and a
+/// torus, and a scene of two networks.
+pub fn real_scenes() -> Vec<Scene> {
+    vec![
         Scene::tangle(),
         Scene::tangle().with_analytic_bricks(8).expect("bricks"),
         Scene::analytic(
@@ -166,37 +192,14 @@ pub fn real_scenes() -> Vec<Scene> {
             AnalyticValue::Radial {
                 centre: [0.1, 0.0, 0.0],
             },
-            shell.clone(),
+            shell_and_torus(),
             0.5,
             9,
         )
         .expect("a valid scene"),
-        Scene::analytic(
-            AnalyticValue::Gaussian {
-                centre: [0.0; 3],
-                sigma: 0.3,
-                amplitude: 1.0,
-            },
-            shell,
-            0.5,
-            9,
-        )
-        .expect("a valid scene"),
-    ];
-    let spec = ValueNetSpec {
-        fourier: 10,
-        width: 24,
-        blocks: 3,
-        omega0: 30.0,
-    };
-    let mut s = Scene::tangle();
-    s.value = ValueField::Net(ValueNet::zeros(spec));
-    s.domain = DomainSdf::Net(DomainNet::zeros(DomainNetSpec {
-        hidden_layers: 3,
-        width: 20,
-    }));
-    all.push(s);
-    all
+        gaussian_in_the_shell(),
+        with_zero_domain_net(zero_value_net_scene(10, 24, 3), 3, 20),
+    ]
 }
 
 /// The shapes of [`real_scenes`] under every layout.

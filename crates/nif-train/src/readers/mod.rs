@@ -1,5 +1,5 @@
 //! Readers: every input format nif understands becomes one [`Dataset`] (points, one scalar value
-//! per point, and the structure they came with), and OBJ files become [`TriMesh`] boundaries.
+//! per point, and the structure they came with), and OBJ files become [`TriMesh`](crate::TriMesh) boundaries.
 //!
 //! | extension | what | result |
 //! |---|---|---|
@@ -8,7 +8,7 @@
 //! | `.vtk` | legacy VTK `STRUCTURED_POINTS` / `UNSTRUCTURED_GRID` | grid / cells |
 //! | `.npy` | NumPy: a 3-D array (a grid, origin 0, spacing 1) or an N×4 table x, y, z, value | grid / point cloud |
 //! | `.raw`, `.bin` | headerless little-endian samples, x fastest; needs dims and dtype | grid |
-//! | `.obj` | triangle surface (boundary of a domain), through [`read_obj`] | [`TriMesh`] |
+//! | `.obj` | triangle surface (boundary of a domain), through [`read_obj`] | [`TriMesh`](crate::TriMesh) |
 //!
 //! **Field selection** (`--field`): a point array by name (`Temp`); a component of a vector array
 //! (`V:0`, `V:1`, `V:2`, or `V:x`, `V:y`, `V:z`) or its magnitude (`V:mag`). A vector array named
@@ -192,11 +192,7 @@ impl<'a> Source<'a> {
 
 fn read_source(src: Source<'_>, opts: &ReadOptions) -> Result<(Dataset, ReadReport)> {
     let path = src.path();
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase)
-        .unwrap_or_default();
+    let ext = extension(path).unwrap_or_default();
     let mut report = ReadReport::default();
     let ds = match ext.as_str() {
         "vti" | "vtu" | "vtk" => vtk::read_vtk(src, opts.field.as_deref(), &mut report)?,
@@ -245,6 +241,38 @@ pub(crate) fn grid_points(g: &GridInfo) -> Vec<[f32; 3]> {
         }
     }
     points
+}
+
+/// The dataset of a grid of `dims` points from `origin` by `spacing`, `values` x fastest.
+pub(crate) fn grid_dataset(
+    path: &Path,
+    dims: [usize; 3],
+    origin: [f64; 3],
+    spacing: [f64; 3],
+    values: Vec<f32>,
+    field: String,
+) -> Dataset {
+    let grid = GridInfo {
+        dims,
+        origin,
+        spacing,
+    };
+    Dataset {
+        points: grid_points(&grid),
+        values,
+        grid: Some(grid),
+        cells: None,
+        source: path.to_path_buf(),
+        field,
+    }
+}
+
+/// The extension of `path` in lower case (`None` without one, or one that is not UTF-8): what
+/// picks a file's reader.
+pub(crate) fn extension(path: &Path) -> Option<String> {
+    path.extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
 }
 
 /// The name given to the one unnamed array of an `.npy` or raw file: the file's stem.

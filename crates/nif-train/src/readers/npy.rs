@@ -22,7 +22,7 @@ use std::io::Read;
 use npyz::{DType, NpyFile, Order, TypeChar};
 
 use super::{ReadReport, Source};
-use crate::dataset::{Dataset, GridInfo};
+use crate::dataset::Dataset;
 use crate::{Error, Result};
 
 /// Reads an `.npy` file (see the module docs for the layouts).
@@ -159,19 +159,9 @@ pub(super) fn read_npy(
                     path.display()
                 )));
             }
-            let grid = GridInfo {
-                dims,
-                origin: [0.0; 3],
-                spacing: [1.0; 3],
-            };
-            Ok(Dataset {
-                points: super::grid_points(&grid),
-                values: data,
-                grid: Some(grid),
-                cells: None,
-                source: path.to_path_buf(),
-                field: name,
-            })
+            Ok(super::grid_dataset(
+                path, dims, [0.0; 3], [1.0; 3], data, name,
+            ))
         }
         &[n, 4] => {
             if n == 0 {

@@ -7,7 +7,7 @@ use std::path::Path;
 use std::str::FromStr;
 
 use super::Source;
-use crate::dataset::{Dataset, GridInfo};
+use crate::dataset::Dataset;
 use crate::{Error, Result};
 
 /// The sample type of a raw file (little endian).
@@ -161,17 +161,12 @@ pub(super) fn read_raw_source(
         &format!("reading this grid ({n} samples)"),
     )?;
     let values = dtype.decode(&src.bytes()?);
-    let grid = GridInfo {
+    Ok(super::grid_dataset(
+        path,
         dims,
-        origin: [0.0; 3],
-        spacing: [1.0; 3],
-    };
-    Ok(Dataset {
-        points: super::grid_points(&grid),
+        [0.0; 3],
+        [1.0; 3],
         values,
-        grid: Some(grid),
-        cells: None,
-        source: path.to_path_buf(),
-        field: field.to_owned(),
-    })
+        field.to_owned(),
+    ))
 }

@@ -337,60 +337,45 @@ struct Arr {
     ascii: String,
 }
 
-fn f32_arr(name: &'static str, v: &[f32], comps: usize) -> Arr {
+/// An array of `comps`-component tuples of the VTK type `vtk_type`: its little-endian bytes and
+/// its ASCII text.
+fn arr<T: num_traits::ToBytes + ToString>(
+    name: &'static str,
+    vtk_type: &'static str,
+    v: &[T],
+    comps: usize,
+) -> Arr {
+    let mut bytes = Vec::new();
+    for x in v {
+        bytes.extend_from_slice(x.to_le_bytes().as_ref());
+    }
     Arr {
         name,
-        vtk_type: "Float32",
+        vtk_type,
         comps,
-        bytes: v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+        bytes,
         ascii: v
             .iter()
             .map(|x| x.to_string())
             .collect::<Vec<_>>()
             .join(" "),
     }
+}
+
+fn f32_arr(name: &'static str, v: &[f32], comps: usize) -> Arr {
+    arr(name, "Float32", v, comps)
 }
 
 fn i16_arr(name: &'static str, v: &[i16], comps: usize) -> Arr {
-    Arr {
-        name,
-        vtk_type: "Int16",
-        comps,
-        bytes: v.iter().flat_map(|x| x.to_le_bytes()).collect(),
-        ascii: v
-            .iter()
-            .map(|x| x.to_string())
-            .collect::<Vec<_>>()
-            .join(" "),
-    }
+    arr(name, "Int16", v, comps)
 }
 
 fn i64_arr(name: &'static str, v: &[i64]) -> Arr {
-    Arr {
-        name,
-        vtk_type: "Int64",
-        comps: 1,
-        bytes: v.iter().flat_map(|x| x.to_le_bytes()).collect(),
-        ascii: v
-            .iter()
-            .map(|x| x.to_string())
-            .collect::<Vec<_>>()
-            .join(" "),
-    }
+    arr(name, "Int64", v, 1)
 }
 
 fn u8_arr(name: &'static str, v: &[u8]) -> Arr {
-    Arr {
-        name,
-        vtk_type: "UInt8",
-        comps: 1,
-        bytes: v.to_vec(),
-        ascii: v
-            .iter()
-            .map(|x| x.to_string())
-            .collect::<Vec<_>>()
-            .join(" "),
-    }
+    arr(name, "UInt8", v, 1)
 }
 
 /// Writes a VTK XML file: `body(arrays_xml)` places the `<DataArray>` elements of each group.

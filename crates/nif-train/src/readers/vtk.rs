@@ -20,7 +20,7 @@ use vtkio::model::{
 
 use super::fields::{self, Array, Choice};
 use super::{ReadReport, Source};
-use crate::dataset::{CellKind, Cells, Dataset, GridInfo};
+use crate::dataset::{CellKind, Cells, Dataset};
 use crate::{Error, Result};
 
 /// The identity `Direction` of an ImageData.
@@ -32,10 +32,7 @@ pub(super) fn read_vtk(
     field: Option<&str>,
     report: &mut ReadReport,
 ) -> Result<Dataset> {
-    let path = src.path();
-    let vtu = path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("vtu"));
+    let vtu = super::extension(src.path()).as_deref() == Some("vtu");
     if vtu && let Some(ds) = super::vtu_stream::read(src, field, report)? {
         return Ok(ds);
     }
@@ -50,13 +47,8 @@ pub(super) fn read_with_vtkio(
 ) -> Result<Dataset> {
     let path = src.path();
     let (vtk, declared) = import(src)?;
-    let legacy = path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("vtk"));
-    let expected = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase);
+    let expected = super::extension(path);
+    let legacy = expected.as_deref() == Some("vtk");
     let (kind, ds) = match vtk.data {
         DataSet::ImageData {
             extent,
@@ -166,9 +158,7 @@ fn check_decoded(
 /// file; that panic is turned into a [`Error::Parse`] so that bad input never aborts a caller.
 fn import(src: Source<'_>) -> Result<(Vtk, super::vtk_fixups::Declared)> {
     let path = src.path();
-    let legacy = path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("vtk"));
+    let legacy = super::extension(path).as_deref() == Some("vtk");
     let bytes = if legacy {
         Cow::Borrowed(&[][..])
     } else {
@@ -403,20 +393,37 @@ fn image_data(
         });
     }
     // One piece that is the whole extent (the usual file): its values are the grid's, as stored.
-    if let [(_, ps, pd, _)] = decoded.as_slice()
+    let values = if let [(_, ps, pd, _)] = decoded.as_slice()
         && *ps == start
         && *pd == dims
     {
         let (_, _, _, values) = decoded.pop().expect("one piece");
-        return Ok(grid_dataset(
-            path,
-            dims,
-            grid_origin,
-            spacing,
-            values,
-            choice.label,
-        ));
-    }
+        values
+    } else {
+        place_pieces(path, decoded, start, dims, n)?
+    };
+    Ok(super::grid_dataset(
+        path,
+        dims,
+        grid_origin,
+        spacing,
+        values,
+        choice.label,
+    ))
+}
+
+/// A piece of an ImageData with its extent's start and dimensions and its values.
+type DecodedPiece<'a> = (&'a ImageDataPiece, [i64; 3], [usize; 3], Vec<f32>);
+
+/// The `n` values of the whole extent (from `start`, `dims` points) from the decoded pieces, each
+/// placed at its own extent; every point must be covered.
+fn place_pieces(
+    path: &Path,
+    decoded: Vec<DecodedPiece<'_>>,
+    start: [i64; 3],
+    dims: [usize; 3],
+    n: usize,
+) -> Result<Vec<f32>> {
     let mut values = vec![f32::NAN; n];
     let mut covered = vec![false; n];
     for (piece, ps, pd, v) in decoded {
@@ -452,38 +459,7 @@ fn image_data(
             ),
         });
     }
-    Ok(grid_dataset(
-        path,
-        dims,
-        grid_origin,
-        spacing,
-        values,
-        choice.label,
-    ))
-}
-
-/// The dataset of a grid of `dims` points from `origin` by `spacing`, `values` x fastest.
-fn grid_dataset(
-    path: &Path,
-    dims: [usize; 3],
-    origin: [f64; 3],
-    spacing: [f64; 3],
-    values: Vec<f32>,
-    field: String,
-) -> Dataset {
-    let grid = GridInfo {
-        dims,
-        origin,
-        spacing,
-    };
-    Dataset {
-        points: super::grid_points(&grid),
-        values,
-        grid: Some(grid),
-        cells: None,
-        source: path.to_path_buf(),
-        field,
-    }
+    Ok(values)
 }
 
 /// The cells a reader keeps, and the counts of those it skips or refuses, shared by the vtkio

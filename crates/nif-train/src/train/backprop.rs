@@ -1,5 +1,6 @@
-//! The steps that every network's hand-written backward pass shares: gathering a chunk, the
-//! squared-error residuals, and one dense layer's weight gradient and input gradient. Matrices
+//! The steps that every network's hand-written passes share: gathering a chunk, one dense layer's
+//! affine map, the squared-error residuals, and one dense layer's weight gradient and input
+//! gradient. Matrices
 //! are row-major, feature-major over the chunk: a layer of `outputs × inputs` maps an
 //! `inputs × n` matrix to an `outputs × n` one.
 
@@ -24,6 +25,27 @@ pub(crate) fn gather(
             coords[c * n + j] = v;
         }
         out_targets[j] = targets[i as usize];
+    }
+}
+
+/// `layer`'s affine map on the chunk: `z = W x + b` (`outputs × n`) for its input `x`
+/// (`inputs × n`); each row of `z` starts as its bias and the product is added.
+pub(crate) fn affine(layer: &LayerLayout, theta: &[f32], x: &[f32], z: &mut [f32], n: usize) {
+    let (rows, cols) = (layer.outputs, layer.inputs);
+    fill_rows(z, &theta[layer.bias_range()], n);
+    gemm(
+        1.0,
+        Mat::rm(&theta[layer.weight_range()], rows, cols),
+        Mat::rm(x, cols, n),
+        1.0,
+        MatMut::rm(z, rows, n),
+    );
+}
+
+/// Fills each row `r` of the row-major `rows × n` matrix `z` with `bias[r]`.
+fn fill_rows(z: &mut [f32], bias: &[f32], n: usize) {
+    for (row, &b) in z.chunks_exact_mut(n).zip(bias) {
+        row.fill(b);
     }
 }
 

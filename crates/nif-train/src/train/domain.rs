@@ -7,11 +7,12 @@
 //! ```
 
 use nif_core::nets::LayerLayout;
+use nif_core::weights::domain_layer_names;
 use nif_core::{DomainNet, DomainNetSpec};
 
-use super::gemm::{Mat, MatMut, gemm};
-use super::{ChunkModel, fill_rows};
+use super::{ChunkModel, NetShape, TrainNet};
 use super::{backprop, simd};
+use crate::Result;
 
 /// The shape of a domain network as the trainer sees it, with the offsets of each layer in the
 /// flat parameter vector ([`DomainNetSpec::layers`]: hidden layer `i` is `layers[i]`, the output
@@ -50,13 +51,9 @@ impl DomainModel {
     }
 
     fn forward(&self, theta: &[f32], s: &mut DomainScratch, n: usize) {
-        let q = self.spec.width;
-        let qn = q * n;
+        let qn = self.spec.width * n;
         let p = self.spec.hidden_layers;
         for (i, layer) in self.layers[..p].iter().enumerate() {
-            let k = layer.inputs;
-            let w = &theta[layer.weight_range()];
-            let b = &theta[layer.bias_range()];
             let (done, rest) = s.h.split_at_mut(i);
             let x: &[f32] = if i == 0 {
                 &s.x[..3 * n]
@@ -64,27 +61,11 @@ impl DomainModel {
                 &done[i - 1][..qn]
             };
             let z = &mut rest[0][..qn];
-            fill_rows(z, b, n);
-            gemm(
-                1.0,
-                Mat::rm(w, q, k),
-                Mat::rm(x, k, n),
-                1.0,
-                MatMut::rm(z, q, n),
-            );
+            backprop::affine(layer, theta, x, z, n);
             simd::relu_in_place(z);
         }
-        let out = &self.layers[p];
-        let y = &mut s.y[..n];
-        y.fill(theta[out.bias_offset]);
         let hp = &s.h[p - 1][..qn];
-        gemm(
-            1.0,
-            Mat::rm(&theta[out.weight_range()], 1, q),
-            Mat::rm(hp, q, n),
-            1.0,
-            MatMut::rm(y, 1, n),
-        );
+        backprop::affine(&self.layers[p], theta, hp, &mut s.y[..n], n);
     }
 }
 
@@ -157,7 +138,30 @@ impl ChunkModel for DomainModel {
     }
 }
 
-/// The trainer's view of a [`DomainNet`].
-pub(crate) fn model_of(net: &DomainNet) -> DomainModel {
-    DomainModel::new(net.spec)
+impl TrainNet for DomainNet {
+    type Model = DomainModel;
+
+    fn validate(&self) -> Result<()> {
+        Ok(self.spec.validate()?)
+    }
+
+    fn model(&self) -> DomainModel {
+        DomainModel::new(self.spec)
+    }
+
+    fn shape(&self) -> NetShape {
+        NetShape::Domain(self.spec)
+    }
+
+    fn layer_names(&self) -> Vec<(String, LayerLayout)> {
+        domain_layer_names(&self.spec)
+    }
+
+    fn flat_params(&self) -> Vec<f32> {
+        DomainNet::flat_params(self)
+    }
+
+    fn set_flat_params(&mut self, theta: &[f32]) -> Result<()> {
+        Ok(DomainNet::set_flat_params(self, theta)?)
+    }
 }

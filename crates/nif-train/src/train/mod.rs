@@ -4,7 +4,7 @@
 //!
 //! # How a step runs
 //! A batch is cut into chunks of a fixed length that depends only on the batch size and the
-//! network's width ([`chunk_len`]); each chunk's forward and backward pass (matrix products by
+//! network's width (`chunk_len`); each chunk's forward and backward pass (matrix products by
 //! `matrixmultiply`, element-wise kernels by [`simd`]) writes its own gradient, and the chunk
 //! gradients are summed in chunk order. Which thread ran a chunk never changes a bit, so **the same
 //! seed and configuration give the same weights for any thread count** on a given machine (the
@@ -385,15 +385,7 @@ pub fn train_value(
     resume: Option<&Checkpoint>,
     observer: &mut dyn Observer,
 ) -> Result<TrainReport> {
-    net.spec.validate()?;
-    let model = value::model_of(net);
-    let mut theta = net.flat_params();
-    let shape = NetShape::Value(net.spec);
-    let report = run(
-        &model, shape, &mut theta, points, targets, cfg, resume, observer,
-    )?;
-    net.set_flat_params(&theta)?;
-    Ok(report)
+    train_net(net, points, targets, cfg, resume, observer)
 }
 
 /// Trains the domain network on signed distances `sdf` (normalised, negative inside) at `points`,
@@ -406,15 +398,52 @@ pub fn train_domain(
     resume: Option<&Checkpoint>,
     observer: &mut dyn Observer,
 ) -> Result<TrainReport> {
-    net.spec.validate()?;
-    let model = domain::model_of(net);
+    train_net(net, points, sdf, cfg, resume, observer)
+}
+
+/// The shared body of [`train_value`] and [`train_domain`].
+fn train_net<N: TrainNet>(
+    net: &mut N,
+    points: &[[f32; 3]],
+    targets: &[f32],
+    cfg: &TrainConfig,
+    resume: Option<&Checkpoint>,
+    observer: &mut dyn Observer,
+) -> Result<TrainReport> {
+    net.validate()?;
+    let model = net.model();
     let mut theta = net.flat_params();
-    let shape = NetShape::Domain(net.spec);
-    let report = run(
-        &model, shape, &mut theta, points, sdf, cfg, resume, observer,
+    let report = run_steps(
+        &model,
+        net.shape(),
+        &mut theta,
+        points,
+        targets,
+        cfg,
+        resume,
+        None,
+        observer,
     )?;
     net.set_flat_params(&theta)?;
     Ok(report)
+}
+
+/// A network the trainer takes: [`ValueNet`] or [`DomainNet`], with the model its step loop runs.
+pub(crate) trait TrainNet {
+    /// The trainer's view of the network.
+    type Model: ChunkModel;
+    /// Checks the network's spec.
+    fn validate(&self) -> Result<()>;
+    /// The trainer's view of the network.
+    fn model(&self) -> Self::Model;
+    /// The network's shape, as a checkpoint records it.
+    fn shape(&self) -> NetShape;
+    /// The tensor prefix and layout of each layer (as `nif_core::weights` names them).
+    fn layer_names(&self) -> Vec<(String, nif_core::nets::LayerLayout)>;
+    /// The parameters as one flat vector.
+    fn flat_params(&self) -> Vec<f32>;
+    /// Replaces the parameters with a flat vector laid out as [`Self::flat_params`].
+    fn set_flat_params(&mut self, theta: &[f32]) -> Result<()>;
 }
 
 /// One network as the step loop sees it: a chunked forward/backward pass on a flat parameter
@@ -443,13 +472,6 @@ pub(crate) trait ChunkModel: Sync {
         scale: f32,
         grad: &mut [f32],
     ) -> f64;
-}
-
-/// Fills each row `r` of the row-major `rows × n` matrix `z` with `bias[r]`.
-pub(crate) fn fill_rows(z: &mut [f32], bias: &[f32], n: usize) {
-    for (row, &b) in z.chunks_exact_mut(n).zip(bias) {
-        row.fill(b);
-    }
 }
 
 /// Points per chunk for a batch of `batch` through a network whose widest layer is `widest`:
@@ -557,60 +579,10 @@ fn check_data(points: &[[f32; 3]], targets: &[f32]) -> Result<()> {
     Ok(())
 }
 
-/// The step loop shared by both networks.
-#[expect(
-    clippy::too_many_arguments,
-    reason = "internal; the public entry points are narrow"
-)]
-fn run<M: ChunkModel>(
-    model: &M,
-    shape: NetShape,
-    theta: &mut [f32],
-    points: &[[f32; 3]],
-    targets: &[f32],
-    cfg: &TrainConfig,
-    resume: Option<&Checkpoint>,
-    observer: &mut dyn Observer,
-) -> Result<TrainReport> {
-    run_steps(
-        model, shape, theta, points, targets, cfg, resume, None, observer,
-    )
-}
-
-/// The step loop with every forward and backward pass on `projection` of the latent weights
-/// `theta`, which the gradient there updates (quantisation-aware training; see [`quantise`]).
-/// `theta` ends as the latent weights; the caller projects them.
-#[expect(
-    clippy::too_many_arguments,
-    reason = "internal; the public entry points are narrow"
-)]
-pub(crate) fn run_projected<M: ChunkModel>(
-    model: &M,
-    shape: NetShape,
-    theta: &mut [f32],
-    points: &[[f32; 3]],
-    targets: &[f32],
-    cfg: &TrainConfig,
-    projection: &quantise::Projection,
-    observer: &mut dyn Observer,
-) -> Result<TrainReport> {
-    let cfg = TrainConfig {
-        checkpoint_every: None,
-        ..cfg.clone()
-    };
-    run_steps(
-        model,
-        shape,
-        theta,
-        points,
-        targets,
-        &cfg,
-        None,
-        Some(projection),
-        observer,
-    )
-}
-
+/// The step loop shared by both networks. With a `projection`, every forward and backward pass
+/// runs on `projection` of the latent weights `theta`, which the gradient there updates
+/// (quantisation-aware training; see [`quantise`]); `theta` ends as the latent weights and the
+/// caller projects them.
 #[expect(
     clippy::too_many_arguments,
     reason = "internal; the public entry points are narrow"

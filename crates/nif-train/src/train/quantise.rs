@@ -27,10 +27,7 @@ use nif_core::weights::{
 use nif_core::{DomainNet, DomainNetSpec, ValueNet, ValueNetSpec};
 use serde::Serialize;
 
-use super::checkpoint::NetShape;
-use super::{
-    ChunkModel, Observer, Schedule, TrainConfig, TrainReport, domain, run_projected, value,
-};
+use super::{Observer, Schedule, TrainConfig, TrainNet, TrainReport, run_steps};
 use crate::{Error, Result};
 
 /// Lloyd's iterations at most; 1-D k-means from quantiles settles in far fewer.
@@ -252,19 +249,7 @@ pub fn quantise_value(
     cfg: Option<(&TrainConfig, FineTune)>,
     observer: &mut dyn Observer,
 ) -> Result<QuantiseReport> {
-    let layers = value_layer_names(&net.spec);
-    let model = value::model_of(net);
-    let (theta, report) = quantise_flat(
-        net.flat_params(),
-        &layers,
-        (&model, NetShape::Value(net.spec)),
-        (q, precision),
-        (points, targets),
-        cfg,
-        observer,
-    )?;
-    net.set_flat_params(&theta)?;
-    Ok(report)
+    quantise_net(net, (q, precision), (points, targets), cfg, observer)
 }
 
 /// As [`quantise_value`], for the domain network on its SDF samples.
@@ -277,51 +262,48 @@ pub fn quantise_domain(
     cfg: Option<(&TrainConfig, FineTune)>,
     observer: &mut dyn Observer,
 ) -> Result<QuantiseReport> {
-    let layers = domain_layer_names(&net.spec);
-    let model = domain::model_of(net);
-    let (theta, report) = quantise_flat(
-        net.flat_params(),
-        &layers,
-        (&model, NetShape::Domain(net.spec)),
-        (q, precision),
-        (points, sdf),
-        cfg,
-        observer,
-    )?;
-    net.set_flat_params(&theta)?;
-    Ok(report)
+    quantise_net(net, (q, precision), (points, sdf), cfg, observer)
 }
 
-/// The shared body of [`quantise_value`] and [`quantise_domain`] on a flat parameter vector:
-/// fits the codebooks, fine-tunes through the projection, returns the projected parameters.
-fn quantise_flat<M: ChunkModel>(
-    mut theta: Vec<f32>,
-    layers: &[(String, nif_core::nets::LayerLayout)],
-    (model, shape): (&M, NetShape),
+/// The shared body of [`quantise_value`] and [`quantise_domain`]: fits the codebooks, fine-tunes
+/// through the projection, leaves the projected parameters in `net`.
+fn quantise_net<N: TrainNet>(
+    net: &mut N,
     (q, precision): (&Quantisation, Precision),
     (points, targets): (&[[f32; 3]], &[f32]),
     cfg: Option<(&TrainConfig, FineTune)>,
     observer: &mut dyn Observer,
-) -> Result<(Vec<f32>, QuantiseReport)> {
-    let mut proj = Projection::fit(&theta, layers, q, precision);
+) -> Result<QuantiseReport> {
+    let mut theta = net.flat_params();
+    let mut proj = Projection::fit(&theta, &net.layer_names(), q, precision);
     let fine_tune = match cfg {
         Some((cfg, mode)) => {
             proj.start(&mut theta, mode);
-            Some(run_projected(
-                model, shape, &mut theta, points, targets, cfg, &proj, observer,
+            let cfg = TrainConfig {
+                checkpoint_every: None,
+                ..cfg.clone()
+            };
+            Some(run_steps(
+                &net.model(),
+                net.shape(),
+                &mut theta,
+                points,
+                targets,
+                &cfg,
+                None,
+                Some(&proj),
+                observer,
             )?)
         }
         None => None,
     };
     let mut out = vec![0.0; theta.len()];
     proj.apply(&theta, &mut out);
-    Ok((
-        out,
-        QuantiseReport {
-            codebook_sizes: proj.codebook_sizes(),
-            fine_tune,
-        },
-    ))
+    net.set_flat_params(&out)?;
+    Ok(QuantiseReport {
+        codebook_sizes: proj.codebook_sizes(),
+        fine_tune,
+    })
 }
 
 /// How a compressed network is stored: `--bits 32` (f32), `16` (f16), or b ≤ 12 (codebooks of

@@ -19,12 +19,13 @@
 //! dz₀ = g ⊙ cos(z₀)
 //! ```
 
-use nif_core::nets::{ValueLayout, fourier_frequency};
+use nif_core::nets::{LayerLayout, ValueLayout, fourier_frequency};
+use nif_core::weights::value_layer_names;
 use nif_core::{ValueNet, ValueNetSpec};
 
-use super::gemm::{Mat, MatMut, gemm};
-use super::{ChunkModel, fill_rows};
+use super::{ChunkModel, NetShape, TrainNet};
 use super::{backprop, simd};
+use crate::Result;
 
 /// The shape of a value network as the trainer sees it, with the offsets of each layer in the
 /// flat parameter vector ([`ValueNetSpec::layout`]).
@@ -112,64 +113,24 @@ impl ValueModel {
     /// The forward pass of a chunk whose coordinates and targets are already in `s`; leaves the
     /// outputs in `s.y[..n]`.
     fn forward(&self, theta: &[f32], s: &mut ValueScratch, n: usize) {
-        let (n_in, m) = (self.n_in, self.m);
-        let mn = m * n;
+        let mn = self.m * n;
         self.encode(&s.coords, &mut s.x0, n);
-        let first = &self.layout.first;
-        let w0 = &theta[first.weight_range()];
-        let b0 = &theta[first.bias_range()];
         let h0 = &mut s.h[0][..mn];
-        fill_rows(h0, b0, n);
-        gemm(
-            1.0,
-            Mat::rm(w0, m, n_in),
-            Mat::rm(&s.x0, n_in, n),
-            1.0,
-            MatMut::rm(h0, m, n),
-        );
+        backprop::affine(&self.layout.first, theta, &s.x0, h0, n);
         simd::sincos_in_place(h0, &mut s.c0);
         for (k, block) in self.layout.blocks.iter().enumerate() {
-            let wa = &theta[block.a.weight_range()];
-            let ba = &theta[block.a.bias_range()];
-            let wb = &theta[block.b.weight_range()];
-            let bb = &theta[block.b.bias_range()];
             let (done, next) = s.h.split_at_mut(k + 1);
             let h = &done[k][..mn];
             let sk = &mut s.s[k][..mn];
-            fill_rows(sk, ba, n);
-            gemm(
-                1.0,
-                Mat::rm(wa, m, m),
-                Mat::rm(h, m, n),
-                1.0,
-                MatMut::rm(sk, m, n),
-            );
+            backprop::affine(&block.a, theta, h, sk, n);
             simd::sincos_in_place(sk, &mut s.ca[k]);
             let u = &mut s.u[..mn];
-            fill_rows(u, bb, n);
-            gemm(
-                1.0,
-                Mat::rm(wb, m, m),
-                Mat::rm(sk, m, n),
-                1.0,
-                MatMut::rm(u, m, n),
-            );
+            backprop::affine(&block.b, theta, sk, u, n);
             simd::sincos_in_place(u, &mut s.cb[k]);
             simd::half_sum(&mut next[0][..mn], h, u);
         }
-        let out = &self.layout.out;
-        let wo = &theta[out.weight_range()];
-        let bo = theta[out.bias_offset];
-        let y = &mut s.y[..n];
-        y.fill(bo);
         let hl = &s.h[self.spec.blocks][..mn];
-        gemm(
-            1.0,
-            Mat::rm(wo, 1, m),
-            Mat::rm(hl, m, n),
-            1.0,
-            MatMut::rm(y, 1, n),
-        );
+        backprop::affine(&self.layout.out, theta, hl, &mut s.y[..n], n);
     }
 }
 
@@ -250,7 +211,30 @@ impl ChunkModel for ValueModel {
     }
 }
 
-/// The trainer's view of a [`ValueNet`].
-pub(crate) fn model_of(net: &ValueNet) -> ValueModel {
-    ValueModel::new(net.spec)
+impl TrainNet for ValueNet {
+    type Model = ValueModel;
+
+    fn validate(&self) -> Result<()> {
+        Ok(self.spec.validate()?)
+    }
+
+    fn model(&self) -> ValueModel {
+        ValueModel::new(self.spec)
+    }
+
+    fn shape(&self) -> NetShape {
+        NetShape::Value(self.spec)
+    }
+
+    fn layer_names(&self) -> Vec<(String, LayerLayout)> {
+        value_layer_names(&self.spec)
+    }
+
+    fn flat_params(&self) -> Vec<f32> {
+        ValueNet::flat_params(self)
+    }
+
+    fn set_flat_params(&mut self, theta: &[f32]) -> Result<()> {
+        Ok(ValueNet::set_flat_params(self, theta)?)
+    }
 }

@@ -1,8 +1,8 @@
 //! Everything CUDA-specific of the generator: the static kernels of `shaders/cuda/` (ports of
-//! the WGSL of `shaders/`), the [`Cuda`] dialect of the generated scene code, and the whole
+//! the WGSL of `shaders/`), the `Cuda` dialect of the generated scene code, and the whole
 //! CUDA C++ translation unit of a shape ([`ShaderShape::march_cuda`]) that NVRTC compiles.
 //!
-//! The scene part comes from the same emitters as the WGSL ([`ShaderShape::scene_source`]):
+//! The scene part comes from the same emitters as the WGSL (`ShaderShape::scene_source`):
 //! only the spelling differs. Networks become `__device__` functions over `Arr<N>`, a by-value
 //! array struct (activations stay in registers once the layer functions are inlined), and every
 //! sine is `nif_sin` (range reduction, then `__sinf`; `shaders/cuda/common.cu`). The scene's

@@ -233,23 +233,9 @@ pub(crate) mod tests {
     /// Shapes that exercise every emitter: both networks in both layouts (a chunked unrolled
     /// layer among them), every analytic field and an SDF tree with every operator.
     pub(crate) fn every_emitter() -> Vec<ShaderShape> {
-        let tree = SdfShape::Intersection(
-            Box::new(SdfShape::Difference(
-                Box::new(SdfShape::Sphere),
-                Box::new(SdfShape::Union(
-                    Box::new(SdfShape::Box),
-                    Box::new(SdfShape::Torus),
-                )),
-            )),
-            Box::new(SdfShape::Box),
-        );
+        let tree = SdfShape::every_operator();
         let mut shapes = Vec::new();
-        for value in [
-            ValueShape::Tangle,
-            ValueShape::Constant,
-            ValueShape::Radial,
-            ValueShape::Gaussian,
-        ] {
+        for value in ValueShape::ANALYTIC {
             let bricks = (value == ValueShape::Tangle).then_some(4);
             shapes.push(ShaderShape {
                 value,

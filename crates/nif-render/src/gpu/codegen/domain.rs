@@ -8,7 +8,7 @@ use nif_core::nets::LayerName;
 
 use super::Layout;
 use super::dialect::Ty;
-use super::layer::{Gen, layer_fn};
+use super::layer::Gen;
 
 impl Gen<'_> {
     /// `fn domain_net(p)` for `spec` with its parameters from `base`, written as `layout` says,
@@ -18,11 +18,7 @@ impl Gen<'_> {
             Layout::Unrolled => self.domain_net_unrolled(spec, base),
             Layout::Looped => self.domain_net_looped(spec, base),
         }
-        let _ = writeln!(
-            self.src,
-            "{}\n    return domain_net(p);\n}}\n",
-            self.d.fn_open("scene_sdf", &[("p", Ty::Vec3)], Ty::F32)
-        );
+        self.entry_over("scene_sdf", "domain_net");
     }
 
     /// The point's coordinates as an array, the first layer's input.
@@ -34,30 +30,18 @@ impl Gen<'_> {
     /// The domain network as straight-line code, one function per layer as for the value
     /// network.
     fn domain_net_unrolled(&mut self, spec: &DomainNetSpec, base: usize) {
-        let d = self.d;
         let _ = writeln!(
             self.src,
             "// The domain network gΦ, unrolled: {} ReLU layers of width {}.",
             spec.hidden_layers, spec.width
         );
         let layers: Vec<_> = spec.layers().into_iter().map(|l| l.at(base)).collect();
-        let mut glue = format!("    {}\n", d.let_("d", &self.domain_input()));
-        self.unrolled_chain(
-            &mut glue,
-            &layers,
-            "d",
-            |name| layer_fn("domain", name),
-            |name| match name {
-                LayerName::Hidden(i) => format!("d{i}"),
-                // The output (a domain network has no other layers).
-                _ => "y".into(),
-            },
-        );
-        let _ = writeln!(
-            self.src,
-            "{}\n{glue}    return y[0];\n}}\n",
-            d.fn_open("domain_net", &[("p", Ty::Vec3)], Ty::F32)
-        );
+        let input = self.domain_input();
+        self.unrolled_net("domain", &layers, "d", &input, |name| match name {
+            LayerName::Hidden(i) => format!("d{i}"),
+            // The output (a domain network has no other layers).
+            _ => "y".into(),
+        });
     }
 
     /// The domain network as loops over the weight buffer: the hidden layers after the first are

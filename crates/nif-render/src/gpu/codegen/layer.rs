@@ -49,6 +49,15 @@ impl<'d> Gen<'d> {
         self.src.push('\n');
     }
 
+    /// `fn {name}(p)`, which returns `{net}(p)`: a scene's entry point over its network.
+    pub(super) fn entry_over(&mut self, name: &str, net: &str) {
+        let _ = writeln!(
+            self.src,
+            "{}\n    return {net}(p);\n}}\n",
+            self.d.fn_open(name, &[("p", Ty::Vec3)], Ty::F32)
+        );
+    }
+
     /// `act(z)` for output `o`; `h` is the residual block's input element for
     /// [`Activation::ResidualSine`].
     fn activate(&self, act: Activation, z: &str, h: &str) -> String {
@@ -73,17 +82,20 @@ impl<'d> Gen<'d> {
         }
     }
 
-    /// Emits `layers` as unrolled functions (named by `fn_name`) and, into `glue`, the lets that
-    /// chain them from the array `input`, naming each layer's output by `out_name`. A residual
-    /// layer also takes, as `h`, the input of the layer before it (its block's input).
-    pub(super) fn unrolled_chain(
+    /// Emits the layers of network `net` (`value`, `domain`) as unrolled functions (named by
+    /// [`layer_fn`]), then the network's function `{net}_net(p)`: the `let` of the array
+    /// `input` (`init`), the lets that chain the layers from it, naming each layer's output by
+    /// `out_name` (the last layer's `y`), and `y[0]` returned. A residual layer also takes, as
+    /// `h`, the input of the layer before it (its block's input).
+    pub(super) fn unrolled_net(
         &mut self,
-        glue: &mut String,
+        net: &str,
         layers: &[LayerLayout],
         input: &str,
-        fn_name: impl Fn(LayerName) -> String,
+        init: &str,
         out_name: impl Fn(LayerName) -> String,
     ) {
+        let mut glue = format!("    {}\n", self.d.let_(input, init));
         let mut x = input.to_string();
         let mut block_input = x.clone();
         for layer in layers {
@@ -92,9 +104,15 @@ impl<'d> Gen<'d> {
             if residual {
                 let _ = writeln!(glue, "    {}", self.d.let_(&format!("{x}_h"), &block_input));
             }
-            self.dense_unrolled(glue, &fn_name(layer.name), layer, &x, &out);
+            self.dense_unrolled(&mut glue, &layer_fn(net, layer.name), layer, &x, &out);
             block_input = std::mem::replace(&mut x, out);
         }
+        let _ = writeln!(
+            self.src,
+            "{}\n{glue}    return y[0];\n}}\n",
+            self.d
+                .fn_open(&format!("{net}_net"), &[("p", Ty::Vec3)], Ty::F32)
+        );
     }
 
     /// Emits the functions of one dense layer, unrolled, and the caller's `let {out}` (an array of

@@ -37,7 +37,8 @@
 //!   and offsets in `flat_params`) moved to the network's base in the buffer
 //!   ([`LayerLayout::at`](nif_core::nets::LayerLayout::at)). The generator computes no parameter
 //!   count or offset of its own.
-//! - `layer.rs`: one dense layer, unrolled or looped, from a `LayerLayout`; both networks use it.
+//! - `layer.rs`: one dense layer, unrolled or looped, from a `LayerLayout`, an unrolled network's
+//!   chain of them and a scene's entry point over a network; both networks use it.
 //! - `analytic.rs`: the normalisation, the analytic value fields and the SDF tree.
 //! - `dialect.rs`: the `Dialect` trait, the handful of constructs the languages spell
 //!   differently (types, `let` / `const auto`, `var`, loops, function signatures, array values,
@@ -173,6 +174,16 @@ pub enum ValueShape {
     },
 }
 
+impl ValueShape {
+    /// The analytic value fields, each once: shape corpora iterate over them.
+    pub const ANALYTIC: [ValueShape; 4] = [
+        ValueShape::Tangle,
+        ValueShape::Constant,
+        ValueShape::Radial,
+        ValueShape::Gaussian,
+    ];
+}
+
 /// The shape of an analytic SDF tree.
 #[derive(Clone, Debug, PartialEq, Eq, Hash)]
 pub enum SdfShape {
@@ -188,6 +199,23 @@ pub enum SdfShape {
     Intersection(Box<SdfShape>, Box<SdfShape>),
     /// `a \ b`.
     Difference(Box<SdfShape>, Box<SdfShape>),
+}
+
+impl SdfShape {
+    /// `(sphere \ (box ∪ torus)) ∩ box`: every leaf and every operator, two deep, for the shape
+    /// corpora that must reach every emitter.
+    pub fn every_operator() -> Self {
+        SdfShape::Intersection(
+            Box::new(SdfShape::Difference(
+                Box::new(SdfShape::Sphere),
+                Box::new(SdfShape::Union(
+                    Box::new(SdfShape::Box),
+                    Box::new(SdfShape::Torus),
+                )),
+            )),
+            Box::new(SdfShape::Box),
+        )
+    }
 }
 
 /// The shape of the domain role.
@@ -654,31 +682,18 @@ mod tests {
     #[test]
     fn auto_layout_unrolls_small_and_loops_wide_networks() {
         let mut scene = Scene::tangle();
-        scene.value = ValueField::Net(ValueNet::zeros(ValueNetSpec {
-            fourier: 0,
-            width: 16,
-            blocks: 2,
-            omega0: 30.0,
-        }));
-        assert!(matches!(
-            ShaderShape::of(&scene, NetLayout::Auto).value,
-            ValueShape::Net {
-                layout: Layout::Unrolled,
-                ..
-            }
-        ));
-        scene.value = ValueField::Net(ValueNet::zeros(ValueNetSpec {
-            fourier: 0,
-            width: 128,
-            blocks: 8,
-            omega0: 30.0,
-        }));
-        assert!(matches!(
-            ShaderShape::of(&scene, NetLayout::Auto).value,
-            ValueShape::Net {
-                layout: Layout::Looped,
-                ..
-            }
-        ));
+        for (width, blocks, want) in [(16, 2, Layout::Unrolled), (128, 8, Layout::Looped)] {
+            scene.value = ValueField::Net(ValueNet::zeros(ValueNetSpec {
+                fourier: 0,
+                width,
+                blocks,
+                omega0: 30.0,
+            }));
+            let value = ShaderShape::of(&scene, NetLayout::Auto).value;
+            assert!(
+                matches!(value, ValueShape::Net { layout, .. } if layout == want),
+                "width {width}, {blocks} blocks: {value:?}"
+            );
+        }
     }
 }

@@ -10,7 +10,7 @@ use nif_core::ValueNetSpec;
 use nif_core::nets::{LayerName, fourier_frequency};
 
 use super::dialect::Ty;
-use super::layer::{Gen, layer_fn};
+use super::layer::Gen;
 use super::{Layout, lit};
 
 const XYZ: [&str; 3] = ["x", "y", "z"];
@@ -31,11 +31,7 @@ impl Gen<'_> {
             Layout::Unrolled => self.value_net_unrolled(spec, at),
             Layout::Looped => self.value_net_looped(spec, at),
         }
-        let _ = writeln!(
-            self.src,
-            "{}\n    return value_net(p);\n}}\n",
-            self.d.fn_open("scene_value", &[("p", Ty::Vec3)], Ty::F32)
-        );
+        self.entry_over("scene_value", "value_net");
     }
 
     /// The encoded, ω0-scaled input names, emitting their `let`s (`ValueNet::encode_chunk`).
@@ -75,31 +71,36 @@ impl Gen<'_> {
         names
     }
 
+    /// The ω0 constant, the comment naming the network's form (`how`: unrolled, looped) and
+    /// size, and `open`, the first line of the function that follows them.
+    fn value_net_header(&mut self, spec: &ValueNetSpec, at: ValueNetAt, how: &str, open: &str) {
+        let _ = writeln!(
+            self.src,
+            "{}\n\n// The value network fΘ, {how}: L = {}, width {}, {} blocks.\n{open}",
+            self.d.index_const("OMEGA0", at.omega0),
+            spec.fourier,
+            spec.width,
+            spec.blocks,
+        );
+    }
+
     /// The value network as straight-line code, split into one function per layer (or per chunk
     /// of a layer) that take and return activations as arrays indexed by constants only, so they
     /// stay in registers once inlined.
     fn value_net_unrolled(&mut self, spec: &ValueNetSpec, at: ValueNetAt) {
         let d = self.d;
         let n_in = spec.inputs();
-        let _ = writeln!(
-            self.src,
-            "{}\n\n// The value network fΘ, unrolled: L = {}, width {}, {} blocks.\n{}",
-            d.index_const("OMEGA0", at.omega0),
-            spec.fourier,
-            spec.width,
-            spec.blocks,
-            d.fn_open("value_net_inputs", &[("p", Ty::Vec3)], Ty::Array(n_in))
-        );
+        let open = d.fn_open("value_net_inputs", &[("p", Ty::Vec3)], Ty::Array(n_in));
+        self.value_net_header(spec, at, "unrolled", &open);
         let inputs = self.value_inputs(spec, at);
         let _ = writeln!(self.src, "    return {};\n}}\n", d.array(&inputs));
         let layers: Vec<_> = spec.layers().into_iter().map(|l| l.at(at.base)).collect();
-        let mut glue = format!("    {}\n", d.let_("x", "value_net_inputs(p)"));
-        self.unrolled_chain(
-            &mut glue,
+        // h_k is the input of block k, t_k its inner activation.
+        self.unrolled_net(
+            "value",
             &layers,
             "x",
-            |name| layer_fn("value", name),
-            // h_k is the input of block k, t_k its inner activation.
+            "value_net_inputs(p)",
             |name| match name {
                 LayerName::First => "h0".into(),
                 LayerName::BlockA(k) => format!("t{k}"),
@@ -107,11 +108,6 @@ impl Gen<'_> {
                 // The output (a value network has no hidden ReLU layers).
                 LayerName::Hidden(_) | LayerName::Out => "y".into(),
             },
-        );
-        let _ = writeln!(
-            self.src,
-            "{}\n{glue}    return y[0];\n}}\n",
-            d.fn_open("value_net", &[("p", Ty::Vec3)], Ty::F32)
         );
     }
 
@@ -123,14 +119,8 @@ impl Gen<'_> {
         let layout = spec.layout();
         let first = layout.first.at(at.base);
         let out = layout.out.at(at.base);
-        let _ = writeln!(
-            self.src,
-            "{}\n\n// The value network fΘ, looped: L = {}, width {m}, {} blocks.\n{}",
-            d.index_const("OMEGA0", at.omega0),
-            spec.fourier,
-            spec.blocks,
-            d.fn_open("value_net", &[("p", Ty::Vec3)], Ty::F32)
-        );
+        let open = d.fn_open("value_net", &[("p", Ty::Vec3)], Ty::F32);
+        self.value_net_header(spec, at, "looped", &open);
         let inputs = self.value_inputs(spec, at);
         let _ = writeln!(self.src, "    {}", d.var("x", Ty::Array(n_in), None));
         for (i, name) in inputs.iter().enumerate() {

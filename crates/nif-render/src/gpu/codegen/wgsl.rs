@@ -170,19 +170,12 @@ mod tests {
 
     #[test]
     fn a_broken_shader_names_its_shape() {
-        let err = validate_wgsl("fn f( {", "value net (width 7)")
-            .unwrap_err()
-            .to_string();
-        assert!(
-            err.contains("value net (width 7)") && err.contains("parse"),
-            "{err}"
-        );
-        let err = validate_wgsl("fn f() -> f32 { return 1u; }", "domain box")
-            .unwrap_err()
-            .to_string();
-        assert!(
-            err.contains("domain box") && err.contains("validate"),
-            "{err}"
-        );
+        for (src, what, failed) in [
+            ("fn f( {", "value net (width 7)", "parse"),
+            ("fn f() -> f32 { return 1u; }", "domain box", "validate"),
+        ] {
+            let err = validate_wgsl(src, what).unwrap_err().to_string();
+            assert!(err.contains(what) && err.contains(failed), "{err}");
+        }
     }
 }

@@ -46,12 +46,7 @@ fn dataset_trail(name: &str, bytes: &[u8], opts: &ReadOptions) -> String {
         trail += " (constant field)";
     }
     if let Some(cells) = prep.cells.as_ref().filter(|c| !c.is_empty()) {
-        let world: Vec<[f32; 3]> = prep
-            .points
-            .iter()
-            .map(|&p| prep.norm.to_world(p.into()).to_array())
-            .collect();
-        trail += &match extract_boundary(&world, cells) {
+        trail += &match extract_boundary(&prep.world_points(), cells) {
             Ok(m) => format!("; boundary ok: {} triangles", m.triangles.len()),
             Err(e) => format!("; boundary error: {e}"),
         };

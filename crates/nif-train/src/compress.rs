@@ -278,6 +278,19 @@ pub struct Trial {
     pub score: f64,
 }
 
+impl Trial {
+    /// Adds the trial to the `search` record and returns what the search goes on: its bytes and
+    /// score.
+    fn record(self, search: &mut Vec<Trial>) -> TrialScore {
+        let score = TrialScore {
+            bytes: self.bytes,
+            score: self.score,
+        };
+        search.push(self);
+        score
+    }
+}
+
 /// Hears what the pipeline is doing.
 pub trait CompressObserver {
     /// A new stage starts (`reading`, `sampling SDF`, …).
@@ -443,6 +456,12 @@ fn compress_prepared(
     let mut spec = spec;
     let mut storage = storage;
     let mut attempt = 0;
+    let mut shrinks = 0;
+    // Of the full runs of a search by target: the smallest that met it, and the largest that
+    // missed (stored bytes, score and storage), which brackets the next size at that storage.
+    let mut kept: Option<FullRun> = None;
+    let mut missed: Option<(f64, f64, Storage)> = None;
+    let mut misses: Vec<(f64, f64, Storage)> = Vec::new();
     let (value, vm, report, fine_tune, cfg, obs) = loop {
         let mut value = ValueNet::init(spec, opts.seed)?;
         let mut cfg = train_config(opts, Role::Value, samples);
@@ -495,22 +514,66 @@ fn compress_prepared(
         )? {
             (value, storage, vm, fine_tune) = (net, s, m, ft);
         }
-        // A miss (short trials underrate what capacity gives a full run): train again, larger
-        // by the miss at RETRY_DB_PER_DOUBLING and a margin, and at least at the smallest size a
-        // trial predicted to meet the target.
         let reached = target.score(&vm);
-        let retry = (reached < goal && attempt < MAX_RETRIES)
+        let now = storage.value_bytes(&value.spec) as f64;
+        if reached >= goal {
+            if kept.as_ref().is_none_or(|k| now < k.bytes) {
+                kept = Some(FullRun {
+                    bytes: now,
+                    value: value.clone(),
+                    metrics: vm,
+                    report: report.clone(),
+                    fine_tune,
+                    cfg: cfg.clone(),
+                    storage,
+                });
+            }
+        } else {
+            if missed.is_none_or(|(b, _, s)| s != storage || now > b) {
+                missed = Some((now, reached, storage));
+            }
+            misses.push((now, reached, storage));
+        }
+        // A miss (short trials underrate what capacity gives a full run): train again, larger
+        // by the miss at the slope two misses measured (else RETRY_DB_PER_DOUBLING) and a
+        // margin, and at least at the smallest size a trial predicted to meet the target.
+        let grow = (reached < goal && kept.is_none() && attempt < MAX_RETRIES)
             .then(|| {
-                let now = storage.value_bytes(&spec) as f64;
-                let doublings = (goal - reached) / RETRY_DB_PER_DOUBLING + RETRY_MARGIN;
+                let at_storage: Vec<(f64, f64)> = misses
+                    .iter()
+                    .filter(|m| m.2 == storage)
+                    .map(|&(b, score, _)| (b, score))
+                    .collect();
+                let doublings =
+                    (goal - reached) / retry_db_per_doubling(&at_storage) + RETRY_MARGIN;
                 let jump = (now * doublings.exp2()).ceil() as usize;
                 let floor = larger.as_ref().map_or(0, |l| storage.value_bytes(l));
                 value_spec(opts, Budget::Bytes(jump.max(floor)), fourier, storage).ok()
             })
             .flatten()
-            .filter(|l| l.parameters() > spec.parameters());
-        match retry {
-            Some(l) => {
+            .filter(|l| l.parameters() > value.spec.parameters());
+        // Met by more than OVERSHOOT_DB (the trials' sizes are coarse): train once more,
+        // smaller, aimed at SHRINK_AIM_DB over the goal, and keep whichever meets it smaller.
+        let overshot =
+            reached >= goal + OVERSHOOT_DB && shrinks < MAX_SHRINKS && opts.time.is_none();
+        let shrink = overshot
+            .then(|| {
+                // A miss brackets only at the same storage (fewer bits hold more parameters).
+                let missed = missed
+                    .filter(|m| m.2 == storage)
+                    .map(|(b, score, _)| (b, score));
+                let bytes = shrunk_bytes(goal + SHRINK_AIM_DB, (now, reached), missed);
+                value_spec(opts, Budget::Bytes(bytes), fourier, storage)
+                    .ok()
+                    .filter(|l| {
+                        let b = storage.value_bytes(l) as f64;
+                        l.parameters() < value.spec.parameters()
+                            && missed.is_none_or(|(m, _)| b > m)
+                    })
+            })
+            .flatten();
+        match (grow, shrink) {
+            (Some(l), _) => {
                 let n = format!(
                     "the full training reached {reached:.2} dB of {goal:.2}: training again at {} \
                      parameters ({} bytes)",
@@ -522,7 +585,37 @@ fn compress_prepared(
                 spec = l;
                 attempt += 1;
             }
-            None => break (value, vm, report, fine_tune, cfg, bridge.obs),
+            (None, Some(l)) => {
+                let n = format!(
+                    "the full training reached {reached:.2} dB of {goal:.2}, {:.2} dB over: \
+                     training again, smaller, at {} parameters ({} bytes)",
+                    reached - goal,
+                    l.parameters(),
+                    storage.value_bytes(&l)
+                );
+                bridge.obs.note(&n);
+                notes.push(n);
+                spec = l;
+                shrinks += 1;
+            }
+            (None, None) => {
+                // The smallest run that met the target, or this one.
+                if let Some(k) = kept.take().filter(|k| k.bytes < now || reached < goal) {
+                    if reached < goal {
+                        let n = format!(
+                            "the smaller network reached {reached:.2} dB of {goal:.2}: keeping the \
+                             one of {} parameters ({:.2} dB)",
+                            k.value.spec.parameters(),
+                            target.score(&k.metrics)
+                        );
+                        bridge.obs.note(&n);
+                        notes.push(n);
+                    }
+                    storage = k.storage;
+                    break (k.value, k.metrics, k.report, k.fine_tune, k.cfg, bridge.obs);
+                }
+                break (value, vm, report, fine_tune, cfg, bridge.obs);
+            }
         }
     };
     let value_train_seconds = t.elapsed().as_secs_f64();
@@ -551,15 +644,7 @@ fn compress_prepared(
         build_domain(ds, &mut prep, opts, plan, obs, &mut notes, &mut search)?;
     let domain_seconds = t.elapsed().as_secs_f64();
 
-    let scene = Scene {
-        value: ValueField::Net(value),
-        domain,
-        norm: prep.norm,
-        iso: 0.5 * (prep.norm.vmin + prep.norm.vmax),
-        lipschitz: prep.lipschitz,
-        step_delta: prep.step_delta,
-        bricks: None,
-    };
+    let scene = value_scene(value, domain, &prep);
     if prep.points.is_empty() {
         return Err(Error::BadInput("the dataset has no points".into()));
     }
@@ -682,19 +767,26 @@ fn stored_metrics(s: &Summary) -> serde_json::Value {
 /// The bytes the value network's tensors take in the file (what sizes the bricks), before the
 /// domain exists.
 fn value_tensor_bytes(value: &ValueNet, prep: &Prepared, storage: Storage) -> Result<usize> {
-    let scene = Scene {
-        value: ValueField::Net(value.clone()),
-        domain: DomainSdf::Analytic(AnalyticSdf::Sphere {
-            centre: prep.norm.centre,
-            radius: prep.norm.radius,
-        }),
+    let sphere = DomainSdf::Analytic(AnalyticSdf::Sphere {
+        centre: prep.norm.centre,
+        radius: prep.norm.radius,
+    });
+    let scene = value_scene(value.clone(), sphere, prep);
+    Ok(stored_file(scene, storage).tensor_bytes()?.0)
+}
+
+/// The scene of a trained value network in `domain`: `prep`'s normalisation, δ and L, the
+/// isovalue halfway through the value range, no bricks yet.
+fn value_scene(value: ValueNet, domain: DomainSdf, prep: &Prepared) -> Scene {
+    Scene {
+        value: ValueField::Net(value),
+        domain,
         norm: prep.norm,
         iso: 0.5 * (prep.norm.vmin + prep.norm.vmax),
         lipschitz: prep.lipschitz,
         step_delta: prep.step_delta,
         bricks: None,
-    };
-    Ok(stored_file(scene, storage).tensor_bytes()?.0)
+    }
 }
 
 /// A file for `scene` stored as `storage` says.
@@ -914,15 +1006,14 @@ fn search_value_size(
             Ok(_) => target.score(&value_metrics(&net, &sp, &sv)?),
             Err(_) => 0.0,
         };
-        let bytes = storage.value_bytes(&spec);
-        search.push(Trial {
+        let trial = Trial {
             role: "value".into(),
-            bytes,
+            bytes: storage.value_bytes(&spec),
             parameters: spec.parameters(),
             steps,
             score,
-        });
-        Ok(Some(TrialScore { bytes, score }))
+        };
+        Ok(Some(trial.record(search)))
     };
     let choice = search_bytes(goal, start, 4 * n, full, MIN_TRIAL_STEPS, &mut trial)?;
     let spec = value_spec(opts, Budget::Bytes(choice.bytes), fourier, storage)?;
@@ -1002,6 +1093,67 @@ const RETRY_DB_PER_DOUBLING: f64 = 6.0;
 
 /// Doublings a retry adds beyond the miss, so that it does not miss again by a hair.
 const RETRY_MARGIN: f64 = 0.25;
+
+/// The least slope a retry assumes, dB a doubling, so that two noisy misses that barely differ
+/// do not send it to a giant network: neghip gains 1.6 dB a doubling near 30 dB.
+const MIN_RETRY_DB_PER_DOUBLING: f64 = 1.0;
+
+/// What a doubling of the bytes adds to a full run, for the next retry: the slope between the
+/// two largest misses (`(bytes, score)`, one storage), within [`MIN_RETRY_DB_PER_DOUBLING`] and
+/// [`RETRY_DB_PER_DOUBLING`]; [`RETRY_DB_PER_DOUBLING`] with fewer than two, or where the larger
+/// scored no better (noise says nothing of the slope).
+fn retry_db_per_doubling(misses: &[(f64, f64)]) -> f64 {
+    let mut by_bytes = misses.to_vec();
+    by_bytes.sort_by(|a, b| a.0.total_cmp(&b.0));
+    match by_bytes[..] {
+        [.., (b1, s1), (b2, s2)] if b2 > b1 && s2 > s1 => {
+            ((s2 - s1) / (b2 / b1).log2()).clamp(MIN_RETRY_DB_PER_DOUBLING, RETRY_DB_PER_DOUBLING)
+        }
+        _ => RETRY_DB_PER_DOUBLING,
+    }
+}
+
+/// A full run that meets its target by more than this (dB on the target's scale) is followed by
+/// one smaller run ([`shrunk_bytes`]): the issue's "within 0.5 dB".
+const OVERSHOOT_DB: f64 = 0.5;
+
+/// Where the smaller run aims: this far over the goal, so that its spread still meets it.
+const SHRINK_AIM_DB: f64 = 0.2;
+
+/// What a halving of the bytes takes from a full run, dB, for the smaller run when no missed
+/// full run brackets it: the 7.5 measured on hydrogen (see [`RETRY_DB_PER_DOUBLING`]), so that
+/// the step down errs small.
+const SHRINK_DB_PER_DOUBLING: f64 = 7.5;
+
+/// Smaller full runs a search by target adds after an overshoot, at most.
+const MAX_SHRINKS: usize = 1;
+
+/// A full run of a search by target, kept while another is tried.
+struct FullRun {
+    /// Its value tensors' stored bytes.
+    bytes: f64,
+    value: ValueNet,
+    metrics: ValueMetrics,
+    report: crate::train::TrainReport,
+    fine_tune: usize,
+    cfg: TrainConfig,
+    storage: Storage,
+}
+
+/// The bytes of the smaller run after `met = (bytes, score)` overshot `aim`: interpolated in
+/// log(bytes) towards the largest run that missed (`missed`), where one brackets the aim, else
+/// down by the excess at [`SHRINK_DB_PER_DOUBLING`].
+fn shrunk_bytes(aim: f64, met: (f64, f64), missed: Option<(f64, f64)>) -> usize {
+    let (mb, ms) = met;
+    let bytes = match missed {
+        Some((lb, ls)) if ls < aim && ms > ls && lb < mb => {
+            let f = (aim - ls) / (ms - ls);
+            (lb.ln() + f * (mb.ln() - lb.ln())).exp()
+        }
+        _ => mb * (-(ms - aim).max(0.0) / SHRINK_DB_PER_DOUBLING).exp2(),
+    };
+    bytes.ceil() as usize
+}
 
 /// The fewest index bits a search by target tries.
 const MIN_SEARCH_BITS: u32 = 4;
@@ -1426,12 +1578,7 @@ fn unreachable_auto() -> Result<(DomainSdf, String, SdfScore)> {
 /// The boundary surface of the data's cells (a grid's cells are its hexahedra).
 fn boundary_of(ds: &Dataset, prep: &Prepared) -> Result<TriMesh> {
     if let Some(cells) = &prep.cells {
-        let world: Vec<[f32; 3]> = prep
-            .points
-            .iter()
-            .map(|p| prep.norm.to_world((*p).into()).to_array())
-            .collect();
-        return crate::boundary::extract_boundary(&world, cells);
+        return crate::boundary::extract_boundary(&prep.world_points(), cells);
     }
     match (&ds.grid, &ds.cells) {
         (Some(g), _) => {
@@ -1610,15 +1757,14 @@ fn train_sdf(
                     Ok(()) => accuracy_db(sdf_metrics(&net, &hp, &hd)?.sign_accuracy),
                     Err(_) => 0.0,
                 };
-                let bytes = plan.storage.domain_bytes(&spec);
-                search.push(Trial {
+                let trial = Trial {
                     role: "domain".into(),
-                    bytes,
+                    bytes: plan.storage.domain_bytes(&spec),
                     parameters: spec.parameters(),
                     steps,
                     score,
-                });
-                Ok(Some(TrialScore { bytes, score }))
+                };
+                Ok(Some(trial.record(search)))
             };
             // A network bigger than the boundary mesh it replaces is pointless.
             let max = 12 * (mesh.vertices.len() + mesh.triangles.len());
@@ -1788,6 +1934,29 @@ mod tests {
         (se / points.len() as f64).sqrt()
     }
 
+    /// The note a compression gives on the Fourier L it chose.
+    fn choice_note(summary: &Summary) -> &str {
+        summary
+            .notes
+            .iter()
+            .find(|n| n.contains("chosen on"))
+            .expect("a note on the choice")
+    }
+
+    /// Asserts that the file of the chosen L, `auto`, predicts `truth` at `fresh` at least as
+    /// well as the one of L = 10 (within 5 %); `what` prefixes the line printed.
+    fn assert_as_good_as_l10(
+        what: &str,
+        auto: &NifFile,
+        l10: &NifFile,
+        fresh: &[[f32; 3]],
+        note: &str,
+    ) {
+        let (e10, ea) = (between_rmse(l10, fresh), between_rmse(auto, fresh));
+        eprintln!("{what}auto {ea} against L = 10 {e10}: {note}");
+        assert!(ea <= e10 * 1.05, "auto {ea} against L = 10 {e10}: {note}");
+    }
+
     /// Scattered samples and a tiny budget: the chosen L predicts the field between the samples
     /// at least as well as L = 10, and says which it chose.
     #[test]
@@ -1813,15 +1982,9 @@ mod tests {
         let fresh = cloud(3000, 2);
         let (l10, _) = run(Some(10));
         let (auto, summary) = run(None);
-        let note = summary
-            .notes
-            .iter()
-            .find(|n| n.contains("chosen on"))
-            .expect("a note on the choice");
+        let note = choice_note(&summary);
         assert!(note.contains("L=10") && note.contains("L=0"), "{note}");
-        let (e10, ea) = (between_rmse(&l10, &fresh), between_rmse(&auto, &fresh));
-        eprintln!("auto {ea} against L = 10 {e10}: {note}");
-        assert!(ea <= e10 * 1.05, "auto {ea} against L = 10 {e10}: {note}");
+        assert_as_good_as_l10("", &auto, &l10, &fresh, note);
     }
 
     fn grid_opts(name: &str) -> CompressOptions {
@@ -1923,6 +2086,15 @@ mod tests {
         assert!(!s.search.is_empty());
         assert!(s.psnr_db >= 25.0 - 0.5, "{s:?}");
         assert_eq!(s.target_met, Some(s.psnr_db >= 25.0));
+        // This run misses, retries larger, lands 0.71 dB over, and so trains once more, smaller
+        // (seeded, one thread): the file is the smaller run only where it still meets the
+        // target, else the run that met it.
+        let has = |what: &str| s.notes.iter().any(|n| n.contains(what));
+        assert!(has("training again, smaller"), "{:?}", s.notes);
+        assert_eq!(s.target_met, Some(true), "{:?}", s.notes);
+        if has("keeping the one") {
+            assert!(s.psnr_db >= 25.0 + OVERSHOOT_DB, "{s:?}");
+        }
         assert!(
             s.bits <= 16,
             "the search stores fewer bits than f32: {}",
@@ -1938,6 +2110,55 @@ mod tests {
         let (_, s) = compress_dataset(&ds, &opts, &mut Quiet).unwrap();
         // 0.25 of the range is 0.5 in normalised units (the range is 2).
         assert!(s.max_abs_error <= 0.5 * 1.06, "{s:?}");
+    }
+
+    /// The smaller run after an overshoot: down by the excess at 7.5 dB a halving, or between
+    /// the run that met and the largest that missed, in log(bytes).
+    #[test]
+    fn the_smaller_run_is_sized_from_the_overshoot() {
+        // 1.8 dB over the aim: 2^(−1.8/7.5) of the bytes.
+        let b = shrunk_bytes(50.2, (1000.0, 52.0), None);
+        assert_eq!(b, (1000.0 * (-1.8f64 / 7.5).exp2()).ceil() as usize);
+        assert!((840..=850).contains(&b), "{b}");
+        // Bracketed by a miss at half the bytes: 45.8 → 51.6 dB over one doubling puts 50.2 at
+        // 0.759 of it.
+        let b = shrunk_bytes(50.2, (1000.0, 51.6), Some((500.0, 45.8)));
+        let want = 500.0 * ((50.2f64 - 45.8) / (51.6 - 45.8)).exp2();
+        assert_eq!(b, want.ceil() as usize);
+        // A "miss" that does not bracket (larger, or scoring above the run that met) is ignored.
+        assert_eq!(
+            shrunk_bytes(50.2, (1000.0, 52.0), Some((2000.0, 49.0))),
+            shrunk_bytes(50.2, (1000.0, 52.0), None)
+        );
+        // Never more bytes than the run that met.
+        assert!(shrunk_bytes(50.2, (1000.0, 50.4), None) <= 1000);
+    }
+
+    /// A retry grows by the slope its misses measured, within bounds.
+    #[test]
+    fn a_retry_grows_by_the_slope_of_its_misses() {
+        assert_eq!(retry_db_per_doubling(&[]), RETRY_DB_PER_DOUBLING);
+        assert_eq!(
+            retry_db_per_doubling(&[(1000.0, 27.0)]),
+            RETRY_DB_PER_DOUBLING
+        );
+        // neghip: 27.18 dB at 2,100 bytes, 28.52 at 3,602: 1.34 dB over 0.78 doublings.
+        let s = retry_db_per_doubling(&[(3602.0, 28.52), (2100.0, 27.18)]);
+        assert!((s - 1.34 / (3602.0f64 / 2100.0).log2()).abs() < 1e-9, "{s}");
+        // Steeper than the default, or flat: clamped.
+        assert_eq!(
+            retry_db_per_doubling(&[(1000.0, 20.0), (2000.0, 40.0)]),
+            RETRY_DB_PER_DOUBLING
+        );
+        assert_eq!(
+            retry_db_per_doubling(&[(1000.0, 20.0), (2000.0, 20.1)]),
+            MIN_RETRY_DB_PER_DOUBLING
+        );
+        // The larger scored worse: no slope.
+        assert_eq!(
+            retry_db_per_doubling(&[(1000.0, 20.0), (2000.0, 19.0)]),
+            RETRY_DB_PER_DOUBLING
+        );
     }
 
     /// `--time` shortens the run to fit and says which `--steps` reproduces it.
@@ -1989,11 +2210,7 @@ mod tests {
             ..CompressOptions::default()
         };
         let (file, summary) = compress_dataset(&ds, &opts, &mut Quiet).unwrap();
-        let note = summary
-            .notes
-            .iter()
-            .find(|n| n.contains("chosen on"))
-            .expect("a note on the choice");
+        let note = choice_note(&summary);
         assert!(note.contains("cell centres"), "{note}");
         assert_eq!(summary.samples, ds.points.len());
         let nif_core::ValueField::Net(net) = &file.scene.value else {
@@ -2047,19 +2264,13 @@ mod tests {
         };
         let (l10, _) = run(Some(10));
         let (auto, summary) = run(None);
-        let note = summary
-            .notes
-            .iter()
-            .find(|n| n.contains("chosen on"))
-            .expect("a note on the choice");
+        let note = choice_note(&summary);
         assert!(
             note.contains("grid cell centres") && note.contains("L=10"),
             "{note}"
         );
         assert_eq!(summary.domain, "box", "a complete grid keeps its box");
         let fresh = cloud(3000, 3);
-        let (e10, ea) = (between_rmse(&l10, &fresh), between_rmse(&auto, &fresh));
-        eprintln!("grid: auto {ea} against L = 10 {e10}: {note}");
-        assert!(ea <= e10 * 1.05, "auto {ea} against L = 10 {e10}: {note}");
+        assert_as_good_as_l10("grid: ", &auto, &l10, &fresh, note);
     }
 }

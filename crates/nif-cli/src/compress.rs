@@ -256,16 +256,10 @@ pub(crate) fn run(a: &CompressArgs) -> Result<()> {
     if let DomainChoice::Obj(surface) = &opts.domain {
         inputs.push(("--domain", surface.as_path()));
     }
-    let value_ckpt = nif_train::compress::checkpoint_path(&a.output, "value");
-    let domain_ckpt = nif_train::compress::checkpoint_path(&a.output, "domain");
-    check_outputs(
-        &inputs,
-        &[
-            ("--output", a.output.as_path()),
-            ("its checkpoint", value_ckpt.as_path()),
-            ("its checkpoint", domain_ckpt.as_path()),
-        ],
-    )?;
+    let checkpoints = nif_train::compress::checkpoint_paths(&a.output);
+    let mut outputs = vec![("--output", a.output.as_path())];
+    outputs.extend(checkpoints.iter().map(|c| ("its checkpoint", c.as_path())));
+    check_outputs(&inputs, &outputs)?;
     let mut obs = Bar::new(a.train.quiet());
     let is_obj = a
         .input
@@ -279,8 +273,8 @@ pub(crate) fn run(a: &CompressArgs) -> Result<()> {
     obs.finish();
     file.write(&ensure_parent(&a.output)?)
         .with_context(|| format!("writing {}", a.output.display()))?;
-    for role in ["value", "domain"] {
-        let _ = std::fs::remove_file(nif_train::compress::checkpoint_path(&a.output, role));
+    for c in &checkpoints {
+        let _ = std::fs::remove_file(c);
     }
     report(&summary, &a.output, a.train.json, a.train.quiet)
 }

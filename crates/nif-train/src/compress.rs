@@ -480,11 +480,14 @@ fn compress_prepared(
             cap_to_time(&mut cfg, t * time_share, samples, probe, &mut notes, obs)?;
         }
         obs.stage("training value network");
-        let resume = load_checkpoint(opts, "value")?;
+        // Each full run of a search keeps a checkpoint of its own: the search is deterministic
+        // for a seed and thread count, so a resumed search meets its runs again in order.
+        let path = run_checkpoint_path(&opts.output, "value", attempt + shrinks);
+        let resume = load_checkpoint_at(opts, &path)?;
         let mut bridge = Bridge {
             obs,
             role: Role::Value,
-            path: checkpoint_path(&opts.output, "value"),
+            path,
         };
         let report = train_value(
             &mut value,
@@ -1460,20 +1463,47 @@ fn train_config(opts: &CompressOptions, role: Role, samples: usize) -> TrainConf
     cfg
 }
 
-/// Where the checkpoint of one network of a run that writes `output` lives.
+/// Where the checkpoint of one network of a run that writes `output` lives (of the first full
+/// training, where a search by target trains several: [`run_checkpoint_path`]).
 pub fn checkpoint_path(output: &Path, role: &str) -> PathBuf {
+    run_checkpoint_path(output, role, 0)
+}
+
+/// Where the checkpoint of the `run`-th full training (from 0) of one network lives:
+/// `OUT.value.ckpt` for the first, `OUT.value.run2.ckpt` for the second, and so on.
+pub fn run_checkpoint_path(output: &Path, role: &str, run: usize) -> PathBuf {
     let mut name = output
         .file_name()
         .map(|n| n.to_os_string())
         .unwrap_or_default();
-    name.push(format!(".{role}.ckpt"));
+    if run == 0 {
+        name.push(format!(".{role}.ckpt"));
+    } else {
+        name.push(format!(".{role}.run{}.ckpt", run + 1));
+    }
     output.with_file_name(name)
 }
 
+/// Every checkpoint a compression that writes `output` may leave: one per full training of the
+/// value network (a search by target trains up to [`MAX_FULL_RUNS`]) and the domain network's.
+pub fn checkpoint_paths(output: &Path) -> Vec<PathBuf> {
+    (0..MAX_FULL_RUNS)
+        .map(|run| run_checkpoint_path(output, "value", run))
+        .chain([checkpoint_path(output, "domain")])
+        .collect()
+}
+
+/// Full trainings of the value network in one compression, at most: the first, the retries
+/// after misses and the smaller runs after an overshoot.
+pub const MAX_FULL_RUNS: usize = 1 + MAX_RETRIES + MAX_SHRINKS;
+
 fn load_checkpoint(opts: &CompressOptions, role: &str) -> Result<Option<Checkpoint>> {
-    let path = checkpoint_path(&opts.output, role);
+    load_checkpoint_at(opts, &checkpoint_path(&opts.output, role))
+}
+
+fn load_checkpoint_at(opts: &CompressOptions, path: &Path) -> Result<Option<Checkpoint>> {
     if opts.resume && path.exists() {
-        return Ok(Some(Checkpoint::load(&path)?));
+        return Ok(Some(Checkpoint::load(path)?));
     }
     Ok(None)
 }
@@ -2073,15 +2103,21 @@ mod tests {
         assert!(e.contains("--byte-ratio"), "{e}");
     }
 
+    /// A search for 25 dB on [`tangle_grid`]`(16)`, 1,000 steps a full run: it misses, retries
+    /// larger and overshoots, so it trains three full runs.
+    fn psnr_25(name: &str) -> CompressOptions {
+        CompressOptions {
+            target: Some(Target::Psnr(25.0)),
+            steps: Some(1000),
+            ..grid_opts(name)
+        }
+    }
+
     /// `--psnr` finds a network that meets it, with the trials in the summary.
     #[test]
     fn a_psnr_target_is_met() {
         let ds = tangle_grid(16);
-        let opts = CompressOptions {
-            target: Some(Target::Psnr(25.0)),
-            steps: Some(1000),
-            ..grid_opts("psnr-target")
-        };
+        let opts = psnr_25("psnr-target");
         let (file, s) = compress_dataset(&ds, &opts, &mut Quiet).unwrap();
         assert!(!s.search.is_empty());
         assert!(s.psnr_db >= 25.0 - 0.5, "{s:?}");
@@ -2110,6 +2146,51 @@ mod tests {
         let (_, s) = compress_dataset(&ds, &opts, &mut Quiet).unwrap();
         // 0.25 of the range is 0.5 in normalised units (the range is 2).
         assert!(s.max_abs_error <= 0.5 * 1.06, "{s:?}");
+    }
+
+    /// A search by target trains several full runs, each with a checkpoint of its own, so that
+    /// `--resume` meets every run's own checkpoint and lands on the networks the uninterrupted
+    /// search wrote (before, the second run found the last run's checkpoint and refused it).
+    #[test]
+    fn a_resumed_search_resumes_every_full_run() {
+        let ds = tangle_grid(16);
+        let opts = CompressOptions {
+            checkpoint_every: Some(300),
+            ..psnr_25("psnr-resume")
+        };
+        for c in checkpoint_paths(&opts.output) {
+            let _ = std::fs::remove_file(c);
+        }
+        let (first, s) = compress_dataset(&ds, &opts, &mut Quiet).unwrap();
+        // The search of `a_psnr_target_is_met`: a miss, a larger retry, a smaller run.
+        let runs = s
+            .notes
+            .iter()
+            .filter(|n| n.contains("training again"))
+            .count()
+            + 1;
+        assert!(runs >= 2, "{:?}", s.notes);
+        for run in 0..MAX_FULL_RUNS {
+            let path = run_checkpoint_path(&opts.output, "value", run);
+            assert_eq!(path.exists(), run < runs, "{}", path.display());
+        }
+        let resumed = CompressOptions {
+            resume: true,
+            ..opts.clone()
+        };
+        let (again, s2) = compress_dataset(&ds, &resumed, &mut Quiet).unwrap();
+        assert_eq!(s2.notes, s.notes);
+        // The same networks, bit for bit, and the same file but for the seconds it took.
+        assert_eq!(again.scene, first.scene);
+        let timeless = |f: &NifFile| {
+            let mut f = f.clone();
+            f.meta.metrics["seconds"] = 0.into();
+            f.to_bytes().unwrap()
+        };
+        assert_eq!(timeless(&again), timeless(&first));
+        for c in checkpoint_paths(&opts.output) {
+            let _ = std::fs::remove_file(c);
+        }
     }
 
     /// The smaller run after an overshoot: down by the excess at 7.5 dB a halving, or between

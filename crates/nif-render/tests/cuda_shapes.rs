@@ -131,8 +131,14 @@ fn compile_all(what: &str, shapes: Vec<ShaderShape>) {
     let Some(nvrtc) = nvrtc() else {
         return;
     };
-    let mut shapes: Vec<ShaderShape> = shapes.into_iter().map(as_cuda_writes_it).collect();
-    shapes.dedup();
+    // Shapes the CUDA backend writes as the same translation unit (an unrolled network it loops
+    // is the looped shape again; a binding CUDA does not distinguish) are compiled once.
+    let mut sources = std::collections::HashSet::new();
+    let shapes: Vec<ShaderShape> = shapes
+        .into_iter()
+        .map(as_cuda_writes_it)
+        .filter(|s| sources.insert(s.march_cuda()))
+        .collect();
     let t = Instant::now();
     let jobs: Vec<(&[ShaderShape], &str)> = shapes
         .chunks(BATCH)

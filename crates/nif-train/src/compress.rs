@@ -575,20 +575,19 @@ fn compress_prepared(
                     })
             })
             .flatten();
-        match (grow, shrink) {
+        let (l, n) = match (grow, shrink) {
             (Some(l), _) => {
+                attempt += 1;
                 let n = format!(
                     "the full training reached {reached:.2} dB of {goal:.2}: training again at {} \
                      parameters ({} bytes)",
                     l.parameters(),
                     storage.value_bytes(&l)
                 );
-                bridge.obs.note(&n);
-                notes.push(n);
-                spec = l;
-                attempt += 1;
+                (l, n)
             }
             (None, Some(l)) => {
+                shrinks += 1;
                 let n = format!(
                     "the full training reached {reached:.2} dB of {goal:.2}, {:.2} dB over: \
                      training again, smaller, at {} parameters ({} bytes)",
@@ -596,10 +595,7 @@ fn compress_prepared(
                     l.parameters(),
                     storage.value_bytes(&l)
                 );
-                bridge.obs.note(&n);
-                notes.push(n);
-                spec = l;
-                shrinks += 1;
+                (l, n)
             }
             (None, None) => {
                 // The smallest run that met the target, or this one.
@@ -619,7 +615,10 @@ fn compress_prepared(
                 }
                 break (value, vm, report, fine_tune, cfg, bridge.obs);
             }
-        }
+        };
+        bridge.obs.note(&n);
+        notes.push(n);
+        spec = l;
     };
     let value_train_seconds = t.elapsed().as_secs_f64();
 

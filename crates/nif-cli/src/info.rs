@@ -21,12 +21,19 @@ pub(crate) struct InfoArgs {
 pub(crate) fn run(a: &InfoArgs) -> Result<()> {
     let file = load_file(&a.file)?;
     let s = &file.scene;
+    let bytes = std::fs::metadata(&a.file)?.len();
+    // Files record their source's bytes (older ones their own size and byte ratio, which may be
+    // a few bytes off): the byte ratio is against the length on disk.
+    let byte_ratio = file.meta.metrics["source_bytes"]
+        .as_u64()
+        .filter(|_| bytes > 0)
+        .map(|src| src as f64 / bytes as f64);
     if a.json {
-        let bytes = std::fs::metadata(&a.file)?.len();
         let (vp, dp) = file.parameters();
         let v = serde_json::json!({
             "file": a.file.display().to_string(),
             "bytes": bytes,
+            "byte_ratio": byte_ratio,
             "value_parameters": vp,
             "domain_parameters": dp,
             "normalisation": s.norm,
@@ -44,11 +51,14 @@ pub(crate) fn run(a: &InfoArgs) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
-    println!(
-        "{}: {} bytes",
-        a.file.display(),
-        std::fs::metadata(&a.file)?.len()
-    );
+    match byte_ratio {
+        Some(r) => println!(
+            "{}: {bytes} bytes (byte ratio {r:.1}× against the source's {} bytes)",
+            a.file.display(),
+            file.meta.metrics["source_bytes"]
+        ),
+        None => println!("{}: {bytes} bytes", a.file.display()),
+    }
     match &s.value {
         ValueField::Net(n) => println!(
             "value network: {} parameters — Fourier L = {}, width {}, {} residual blocks, ω0 = {}",

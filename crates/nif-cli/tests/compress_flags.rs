@@ -36,6 +36,8 @@ fn bits_store_quantised_weights_that_load_and_render() {
     );
     let (b6, b32) = (bytes(&s, "file_bytes"), bytes(&f32s, "file_bytes"));
     assert!(2 * b6 < b32, "file at 6 bits: {b6} bytes, at f32: {b32}");
+    // The size printed is the size written.
+    assert_eq!(std::fs::metadata(d.join("h.nif")).unwrap().len(), b6, "{s}");
     let o = nif(d, &["info", "h.nif"]);
     assert!(
         o.status.success() && text(&o).contains("6-bit codebooks"),
@@ -50,6 +52,12 @@ fn bits_store_quantised_weights_that_load_and_render() {
     );
     let o = nif(d, &["info", "h.nif", "--json"]);
     let v: Value = serde_json::from_str(&text(&o)).unwrap_or_default();
+    assert_eq!(v["bytes"].as_u64(), Some(b6), "{v}");
+    assert_eq!(
+        v["byte_ratio"].as_f64(),
+        s["byte_ratio"].as_f64(),
+        "{v}\n{s}"
+    );
     assert!(
         v["lipschitz_bricks"]["per_axis"]
             .as_u64()

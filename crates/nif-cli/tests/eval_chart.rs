@@ -53,6 +53,12 @@ fn hydrogen_eval_and_charts() {
         (num(&v, "psnr_db") - num(&c, "psnr_db")).abs() < 0.05,
         "{v}\n{c}"
     );
+    // The size compress prints is the file's length, and eval's size and byte ratio are the
+    // same.
+    let len = std::fs::metadata(d.join("h.nif")).unwrap().len();
+    assert_eq!(c["file_bytes"].as_u64(), Some(len), "{c}");
+    assert_eq!(v["file_bytes"].as_u64(), Some(len), "{v}");
+    assert_eq!(num(&v, "byte_ratio"), num(&c, "byte_ratio"), "{v}\n{c}");
     assert!(
         num(&v, "max_abs_error") >= num(&v, "mean_abs_error") && num(&v, "mean_abs_error") > 0.0
     );

@@ -111,9 +111,10 @@ pub struct EvalReport {
     pub file: String,
     /// The ratio γ recorded in the file's metrics.
     pub ratio: Option<f64>,
-    /// The byte ratio recorded in the file's metrics.
+    /// The source's bytes (recorded in the file's metrics) over the file's; for files older than
+    /// that record, the byte ratio they recorded.
     pub byte_ratio: Option<f64>,
-    /// The file's size recorded in its metrics, bytes.
+    /// The file's length, bytes.
     pub file_bytes: Option<u64>,
     /// The parameter count recorded in the file's metrics.
     pub parameters: Option<u64>,
@@ -311,6 +312,17 @@ pub fn evaluate_file(
         );
     }
     let recorded = |key: &str| file.meta.metrics.get(key);
+    // The file's size is its length on disk (or, for a file not read from disk, what it
+    // serialises to); the byte ratio divides the source's recorded bytes by it. Files written
+    // before the source's bytes were stored recorded their own size and ratio instead.
+    let file_bytes = match std::fs::metadata(file_path) {
+        Ok(m) if m.is_file() => Some(m.len()),
+        _ => file.to_bytes().ok().map(|b| b.len() as u64),
+    };
+    let byte_ratio = match (recorded("source_bytes").and_then(Value::as_u64), file_bytes) {
+        (Some(source), Some(bytes)) if bytes > 0 => Some(source as f64 / bytes as f64),
+        _ => recorded("byte_ratio").and_then(Value::as_f64),
+    };
     let cameras = Camera::fibonacci(
         opts.cameras,
         nif_core::camera::DEFAULT_DISTANCE,
@@ -361,8 +373,8 @@ pub fn evaluate_file(
         source: source.display().to_string(),
         file: file_path.display().to_string(),
         ratio: recorded("ratio").and_then(Value::as_f64),
-        byte_ratio: recorded("byte_ratio").and_then(Value::as_f64),
-        file_bytes: recorded("file_bytes").and_then(Value::as_u64),
+        byte_ratio,
+        file_bytes,
         parameters: recorded("parameters").and_then(Value::as_u64),
         cameras: opts.cameras,
         width: opts.width,

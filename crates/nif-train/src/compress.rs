@@ -719,26 +719,27 @@ fn compress_prepared(
     Ok((file, summary))
 }
 
-/// Fills in the file's bytes and byte ratio and stores the summary's numbers in the file. Two
-/// passes: the metrics include the file's own size.
+/// Stores the summary's numbers in the file, then fills in the file's size and byte ratio from
+/// the bytes it serialises to. The stored metrics hold the source's bytes, not the file's own
+/// size (which depends on the metrics' digits and the header's padding): a reader has the file's
+/// length, so the size printed is the size written.
 fn finish_sizes(
     file: &mut NifFile,
     summary: &mut Summary,
     source_bytes: usize,
     started: Instant,
 ) -> Result<()> {
-    for _ in 0..2 {
-        summary.file_bytes = file.to_bytes()?.len();
-        summary.byte_ratio = source_bytes as f64 / summary.file_bytes as f64;
-        summary.seconds = started.elapsed().as_secs_f64();
-        file.meta.metrics = stored_metrics(summary);
-    }
+    summary.seconds = started.elapsed().as_secs_f64();
+    file.meta.metrics = stored_metrics(summary, source_bytes);
+    summary.file_bytes = file.to_bytes()?.len();
+    summary.byte_ratio = source_bytes as f64 / summary.file_bytes as f64;
     Ok(())
 }
 
 /// The numbers of a summary the file keeps (its notes and search stay in the summary): five
-/// significant digits, as every byte of the header counts against the byte ratio.
-fn stored_metrics(s: &Summary) -> serde_json::Value {
+/// significant digits, as every byte of the header counts against the byte ratio. The byte ratio
+/// is the source's bytes over the file's length, which the file does not store.
+fn stored_metrics(s: &Summary, source_bytes: usize) -> serde_json::Value {
     let round = |v: f64| {
         if v == 0.0 || !v.is_finite() {
             return v;
@@ -750,8 +751,7 @@ fn stored_metrics(s: &Summary) -> serde_json::Value {
     let mut m = serde_json::json!({
         "parameters": s.parameters,
         "ratio": round(s.ratio),
-        "byte_ratio": round(s.byte_ratio),
-        "file_bytes": s.file_bytes,
+        "source_bytes": source_bytes,
         "seconds": round(s.seconds),
     });
     if s.value_parameters > 0 {
@@ -2061,6 +2061,9 @@ mod tests {
         };
         assert!(distinct(&net.blocks[0].a.weight) <= 32);
         assert!(summary.file_bytes < f32_sum.file_bytes, "{summary:?}");
+        // The sizes reported are the bytes written, at either storage.
+        assert_eq!(file.to_bytes().unwrap().len(), summary.file_bytes);
+        assert_eq!(f32_file.to_bytes().unwrap().len(), f32_sum.file_bytes);
         // Codebooks of up to 32 entries are a large part of layers of 8 × 8 weights.
         assert!(summary.value_bytes * 2 < f32_sum.value_bytes, "{summary:?}");
         // A 5-bit network of the same shape loses little.

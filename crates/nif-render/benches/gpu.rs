@@ -275,10 +275,11 @@ fn mlp() {
                 // The store is guarded: stored unconditionally, LLVM scalarises the network on
                 // lavapipe (see shaders/peak.wgsl).
                 let src = format!(
-                    "{}\n{scene}\n@compute @workgroup_size(64)\nfn bench(@builtin(global_invocation_id) gid: vec3<u32>) {{\n    \
+                    "{}\n{}\n{scene}\n@compute @workgroup_size(64)\nfn bench(@builtin(global_invocation_id) gid: vec3<u32>) {{\n    \
                      let i = gid.x;\n    let p = vec3<f32>(f32(i % 97u), f32(i % 89u), f32(i % 83u)) * 0.01 - 0.4;\n    {body}\n    \
                      if v != 1.2345 {{ records[gid.x] = vec4<u32>(bitcast<u32>(v)); }}\n}}\n",
                     codegen::COMMON_WGSL,
+                    codegen::SINE_WGSL,
                 );
                 let t = Instant::now();
                 let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {

@@ -44,7 +44,8 @@
 //!   differently (types, `let` / `const auto`, `var`, loops, function signatures, array values,
 //!   how a weight is loaded, `sin` / `__sinf`, float constants). The emitters write only the
 //!   syntax the C family shares and call the dialect for the rest.
-//! - `wgsl.rs`: the WGSL dialect, the static shaders of `shaders/`, naga validation.
+//! - `wgsl.rs`: the WGSL dialect (its sine is `nif_sin`, the CPU's polynomial, from
+//!   `shaders/sine.wgsl`), the static shaders of `shaders/`, naga validation.
 //!
 //! - `cuda.rs`: the CUDA C++ dialect (`impl Dialect for Cuda`: `float`, `float3`, a by-value
 //!   array struct for `Ty::Array`, `__device__` signatures, `const auto` lets, `__constant__
@@ -79,7 +80,8 @@ use layer::Gen;
 pub use peak::{PEAK_CHAINS, PEAK_FLOPS_PER_INVOCATION, PEAK_STEPS};
 use value::ValueNetAt;
 pub use wgsl::{
-    COMMON_WGSL, LOD_WGSL, MARCH_WGSL, PEAK_WGSL, SHADE_WGSL, lod_wgsl, peak_wgsl, validate_wgsl,
+    COMMON_WGSL, LOD_WGSL, MARCH_WGSL, PEAK_WGSL, SHADE_WGSL, SINE_WGSL, lod_wgsl, peak_wgsl,
+    validate_wgsl,
 };
 
 /// Networks with at most this many multiply-adds are unrolled by [`NetLayout::Auto`] on a
@@ -591,7 +593,8 @@ impl ShaderShape {
         g.src
     }
 
-    /// The whole march module: common.wgsl, the generated scene, shade.wgsl, march.wgsl.
+    /// The whole march module: common.wgsl, sine.wgsl, the generated scene, shade.wgsl,
+    /// march.wgsl.
     pub fn march_wgsl(&self) -> String {
         self.march_wgsl_with(None)
     }
@@ -600,7 +603,7 @@ impl ShaderShape {
     pub fn march_wgsl_with(&self, baked: Option<&[f32]>) -> String {
         let scene = self.scene_wgsl_with(baked);
         let mut s = String::with_capacity(scene.len() + 16 * 1024);
-        for part in [COMMON_WGSL, &scene, SHADE_WGSL, MARCH_WGSL] {
+        for part in [COMMON_WGSL, SINE_WGSL, &scene, SHADE_WGSL, MARCH_WGSL] {
             s.push_str(part);
             s.push('\n');
         }

@@ -9,6 +9,8 @@ use crate::{Error, Result};
 
 /// `shaders/common.wgsl`: parameters, buffers, glam-order vector helpers.
 pub const COMMON_WGSL: &str = include_str!("../../../../../shaders/common.wgsl");
+/// `shaders/sine.wgsl`: `nif_sin` and `nif_cos`, the CPU's sine polynomial.
+pub const SINE_WGSL: &str = include_str!("../../../../../shaders/sine.wgsl");
 /// `shaders/march.wgsl`: the per-pixel march kernel.
 pub const MARCH_WGSL: &str = include_str!("../../../../../shaders/march.wgsl");
 /// `shaders/shade.wgsl`: headlight shading.
@@ -135,11 +137,11 @@ impl Dialect for Wgsl {
     }
 
     fn sin(&self, x: &str) -> String {
-        format!("sin({x})")
+        format!("nif_sin({x})")
     }
 
     fn cos(&self, x: &str) -> String {
-        format!("cos({x})")
+        format!("nif_cos({x})")
     }
 
     fn relu(&self, x: &str) -> String {

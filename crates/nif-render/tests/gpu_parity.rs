@@ -33,23 +33,25 @@ fn default_gpu() -> Option<(MutexGuard<'static, ()>, WgpuRenderer)> {
 
 parity_tests!(&DEVICE, || gpu(WgpuOptions::default()));
 
-/// Fourier L = 10, the grids' default, held to the same tolerances but one: a pixel's colour may
-/// differ by up to [`L10_COLOR_MAX`]. Found (issue 15): the modes' disagreement (steps equal on
-/// only 90.6 % of pixels in `combined`, colours off by up to 218/255) came from the test scene's
-/// L, 27× below the network's slopes (`parity::net_scene`), not from a backend; with a measured L
-/// every mode agrees as `baseline` does.
+/// Fourier L = 10, the grids' default, held to the same tolerances as every scene. Found (issue
+/// 15): the modes' disagreement (steps equal on only 90.6 % of pixels in `combined`, colours off
+/// by up to 218/255) came from the test scene's L, 27× below the network's slopes
+/// (`parity::net_scene`), not from a backend; with a measured L every mode agrees as `baseline`
+/// does. Until the generated networks computed the features by the CPU's double-angle
+/// recurrence, this scene needed a colour bound of 16/255: the GPU's `sin` of the rounded
+/// argument 2⁹π·x differed from the CPU's features by ~10⁻⁴, which the shading normal turned
+/// into 12/255 on one pixel; with the recurrence the worst pixel is 2/255.
 #[test]
 fn fourier_l10_value_net_in_the_cube() {
     for c in parity::cases("fourier_l10_value_net_in_the_cube") {
-        parity::check_parity_on(&DEVICE, || gpu(WgpuOptions::default()), &c, L10_COLOR_MAX);
+        parity::check_parity_on(
+            &DEVICE,
+            || gpu(WgpuOptions::default()),
+            &c,
+            parity::COLOR_MAX,
+        );
     }
 }
-
-/// The colour bound of the Fourier L = 10 scene. The features reach sin(2⁹π x): the CPU computes
-/// them by the double-angle recurrence, the GPU's `sin` takes the rounded argument 2⁹π·x, and the
-/// two differ by about 10⁻⁴, which the shading normal (central differences at step δ) turns into
-/// 12/255 on 1 of 7,766 hit pixels (lavapipe, 128², camera 1); every other pixel is within 2.
-const L10_COLOR_MAX: u8 = 16;
 
 #[test]
 fn the_octahedron_net_is_the_octahedron() {

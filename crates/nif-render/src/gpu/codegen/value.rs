@@ -1,7 +1,8 @@
 //! The value network fΘ as generated code: `ValueNet::eval_batch` for one point.
 //!
 //! The inputs are encoded as `ValueNet::encode_chunk` does (sin k = 0..L, then cos k = 0..L, per
-//! coordinate, scaled by ω0, placed by [`ValueNetSpec::fourier_inputs`]); the layers come from
+//! coordinate, from one sine and cosine by the double-angle recurrence, scaled by ω0, placed by
+//! [`ValueNetSpec::fourier_inputs`]); the layers come from
 //! [`ValueNetSpec::layout`], moved to where the network's parameters start in the buffer.
 
 use std::fmt::Write as _;
@@ -52,20 +53,43 @@ impl Gen<'_> {
             }
             return (0..3).map(|c| format!("i{c}")).collect();
         }
+        // The CPU's features (`nif_kernels::simd::fourier_features`): one sine and cosine of πx
+        // per coordinate, then the double-angle recurrence s ← 2sc, c ← (c − s)(c + s) for each
+        // level above, in the CPU's operation order (60 sines a query at L = 10 become 6).
         let mut names = vec![String::new(); spec.inputs()];
         for (c, axis) in XYZ.iter().enumerate() {
+            let a = format!("a{c}");
+            let _ = writeln!(
+                self.src,
+                "    {}
+    {}
+    {}",
+                d.let_(&a, &format!("{} * p.{axis}", lit(fourier_frequency(0)))),
+                d.let_(&format!("s{c}_0"), &d.sin(&a)),
+                d.let_(&format!("c{c}_0"), &d.cos(&a)),
+            );
             for k in 0..spec.fourier as usize {
-                let (s, co) = spec.fourier_inputs(c, k);
-                let a = format!("a{c}_{k}");
+                let (si, ci) = spec.fourier_inputs(c, k);
+                let (sk, ck) = (format!("s{c}_{k}"), format!("c{c}_{k}"));
+                if k > 0 {
+                    let (sp, cp) = (format!("s{c}_{}", k - 1), format!("c{c}_{}", k - 1));
+                    let _ = writeln!(
+                        self.src,
+                        "    {}
+    {}",
+                        d.let_(&sk, &format!("{} * {sp} * {cp}", d.float("2.0"))),
+                        d.let_(&ck, &format!("({cp} - {sp}) * ({cp} + {sp})")),
+                    );
+                }
                 let _ = writeln!(
                     self.src,
-                    "    {}\n    {}\n    {}",
-                    d.let_(&a, &format!("{} * p.{axis}", lit(fourier_frequency(k)))),
-                    d.let_(&format!("i{s}"), &format!("omega0 * {}", d.sin(&a))),
-                    d.let_(&format!("i{co}"), &format!("omega0 * {}", d.cos(&a))),
+                    "    {}
+    {}",
+                    d.let_(&format!("i{si}"), &format!("omega0 * {sk}")),
+                    d.let_(&format!("i{ci}"), &format!("omega0 * {ck}")),
                 );
-                names[s] = format!("i{s}");
-                names[co] = format!("i{co}");
+                names[si] = format!("i{si}");
+                names[ci] = format!("i{ci}");
             }
         }
         names

@@ -61,9 +61,7 @@ impl Gen<'_> {
             let a = format!("a{c}");
             let _ = writeln!(
                 self.src,
-                "    {}
-    {}
-    {}",
+                "    {}\n    {}\n    {}",
                 d.let_(&a, &format!("{} * p.{axis}", lit(fourier_frequency(0)))),
                 d.let_(&format!("s{c}_0"), &d.sin(&a)),
                 d.let_(&format!("c{c}_0"), &d.cos(&a)),
@@ -75,16 +73,14 @@ impl Gen<'_> {
                     let (sp, cp) = (format!("s{c}_{}", k - 1), format!("c{c}_{}", k - 1));
                     let _ = writeln!(
                         self.src,
-                        "    {}
-    {}",
+                        "    {}\n    {}",
                         d.let_(&sk, &format!("{} * {sp} * {cp}", d.float("2.0"))),
                         d.let_(&ck, &format!("({cp} - {sp}) * ({cp} + {sp})")),
                     );
                 }
                 let _ = writeln!(
                     self.src,
-                    "    {}
-    {}",
+                    "    {}\n    {}",
                     d.let_(&format!("i{si}"), &format!("omega0 * {sk}")),
                     d.let_(&format!("i{ci}"), &format!("omega0 * {ck}")),
                 );

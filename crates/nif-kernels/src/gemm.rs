@@ -8,8 +8,10 @@
 //! operands and in its masked edge kernel (profiled in the trainer: 40 % of a step against 22 % in
 //! its inner kernel). The panel kernel streams `X` straight from memory, reads `W` where it lies
 //! (or packs it, when it is a strided view, as a transpose is), and keeps a tile of `Z` in
-//! registers: 8 rows × 32 points (16 zmm accumulators) with AVX-512, 4 × 16 (8 ymm) with AVX2 and
-//! elsewhere, enough independent multiply-add chains to keep both FMA units busy. Every element
+//! registers: 8 rows × 32 points (16 zmm accumulators) with AVX-512, 6 × 16 (12 ymm) with AVX2,
+//! 4 × 16 elsewhere: more independent multiply-add chains than the two FMA units' latency needs
+//! (8 at 4 cycles), so a late load does not stall them (8 chains measured 20–30 % slower on a
+//! Zen 3 EPYC than 12, BENCHMARKS.md "The panel kernel's tiles"). Every element
 //! is summed in one order, its start (`beta·z`, or the layer's bias) then the inner index
 //! ascending, with `f32::mul_add`, so the tile shape and the SIMD variant never change a bit.
 //!
@@ -215,7 +217,7 @@ enum Start<'a> {
 
 /// `c ← start + a · b` with a row-contiguous `b` and `1 ≤ a.cols`: blocks of up to `R` rows of `c`, each swept in register tiles of
 /// `R` rows × `V` vectors across the columns. The variant picks the vectors and the tile:
-/// AVX-512 8 × 2 × 16 lanes (16 of its 32 registers hold sums), AVX2 4 × 2 × 8 (8 of 16),
+/// AVX-512 8 × 2 × 16 lanes (16 of its 32 registers hold sums), AVX2 6 × 2 × 8 (12 of 16),
 /// elsewhere 4 × 4 × 4 portable lanes.
 #[multiversion(targets(
     "x86_64+avx512f+avx512bw+avx512cd+avx512dq+avx512vl+avx2+fma",
@@ -231,7 +233,7 @@ fn panel<'a>(a: Mat<'a>, b: Mat<'a>, start: Start<'a>, c: MatMut<'a>) {
         }
         "x86_64+avx2" => {
             if let Some(s) = crate::arch::Avx2::detect() {
-                return row_blocks::<_, 4, 2>(s, a, b, start, c);
+                return row_blocks::<_, 6, 2>(s, a, b, start, c);
             }
         }
         _ => {}
@@ -240,6 +242,11 @@ fn panel<'a>(a: Mat<'a>, b: Mat<'a>, start: Start<'a>, c: MatMut<'a>) {
 }
 
 /// The panel kernel in `S`'s vectors, blocks of up to `R ≤ 8` rows, tiles of `V` vectors.
+///
+/// The rows are split into the fewest blocks of at most `R`, as evenly as they go (31 rows at
+/// `R = 6` are 6 + 5 + 5 + 5 + 5 + 5, not five sixes and a one): a block of `r` rows keeps `r · V`
+/// multiply-add chains in flight, and a block short of chains waits on the FMA latency (a
+/// one-row block costs as long as a full one), so even blocks cost the least.
 #[inline(always)]
 fn row_blocks<S: Simd, const R: usize, const V: usize>(
     s: S,
@@ -255,10 +262,15 @@ fn row_blocks<S: Simd, const R: usize, const V: usize>(
         n,
     };
     let mut packed = [[0.0f32; PIECE]; MAX_ROWS];
-    for (block, z) in c.data[..m * n].chunks_mut(R * n).enumerate() {
-        let o = block * R;
+    let blocks = m.div_ceil(R);
+    let mut rest = &mut c.data[..m * n];
+    let mut o = 0;
+    for block in 0..blocks {
+        let rows = m / blocks + usize::from(block < m % blocks);
+        let (z, tail) = rest.split_at_mut(rows * n);
+        rest = tail;
         let p = &mut packed;
-        match (m - o).min(R) {
+        match rows {
             1 => row_block::<S, 1, V>(s, a, o, cols, start, z, p),
             2 => row_block::<S, 2, V>(s, a, o, cols, start, z, p),
             3 => row_block::<S, 3, V>(s, a, o, cols, start, z, p),
@@ -268,6 +280,7 @@ fn row_blocks<S: Simd, const R: usize, const V: usize>(
             7 => row_block::<S, 7, V>(s, a, o, cols, start, z, p),
             _ => row_block::<S, MAX_ROWS, V>(s, a, o, cols, start, z, p),
         }
+        o += rows;
     }
 }
 
@@ -581,6 +594,8 @@ mod tests {
             (28, 60, 50),
             (94, 94, 80),
             (9, 3, 33),
+            (31, 39, 48),
+            (7, 7, 16),
         ] {
             let w: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.37).sin() * 0.3).collect();
             let bias: Vec<f32> = (0..m).map(|i| (i as f32 * 0.7).cos()).collect();
@@ -612,8 +627,10 @@ mod tests {
             #[cfg(target_arch = "x86_64")]
             {
                 if let Some(s) = crate::arch::Avx2::detect() {
-                    row_blocks::<_, 4, 2>(s, a, b, start, MatMut::rm(&mut other, m, n));
+                    row_blocks::<_, 6, 2>(s, a, b, start, MatMut::rm(&mut other, m, n));
                     assert!(same(&other), "avx2 {m}×{k}×{n}");
+                    row_blocks::<_, 4, 2>(s, a, b, start, MatMut::rm(&mut other, m, n));
+                    assert!(same(&other), "avx2 4-row tiles {m}×{k}×{n}");
                 }
                 if let Some(s) = crate::arch::Avx512::detect() {
                     row_blocks::<_, 8, 2>(s, a, b, start, MatMut::rm(&mut other, m, n));

@@ -7,6 +7,11 @@ use std::process::ExitCode;
 use clap::Parser;
 
 fn main() -> ExitCode {
+    // Rust ignores SIGPIPE, so `println!` into a closed pipe (`nif info f.nif | head -1`) would
+    // panic with "failed printing to stdout". Restore the default that `cat` and `ls` have: the
+    // process ends quietly when its reader goes away. No output file can be torn by it: every
+    // one is written to a temporary file and renamed into place.
+    sigpipe::reset();
     match nif_cli::run(nif_cli::Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

@@ -213,3 +213,43 @@ fn info_and_render_read_a_weight_file() {
         ],
     );
 }
+
+/// `nif info f.nif | head -1`: output into a pipe whose reader has gone ends the process
+/// quietly (SIGPIPE, as `cat` does), never with a "failed printing to stdout" panic.
+#[cfg(unix)]
+#[test]
+fn output_into_a_closed_pipe_ends_quietly() {
+    use std::os::unix::process::ExitStatusExt;
+    use std::process::{Command, Stdio};
+
+    let dir = tempfile::tempdir().unwrap();
+    let mut scene = Scene::tangle();
+    let spec = ValueNetSpec {
+        fourier: 0,
+        width: 6,
+        blocks: 1,
+        omega0: 30.0,
+    };
+    scene.value = ValueField::Net(ValueNet::init(spec, 3).unwrap());
+    NifFile::new(scene, Precision::F32)
+        .write(&dir.path().join("small.nif"))
+        .unwrap();
+    for args in [&["info", "small.nif", "--json"][..], &["info", "small.nif"]] {
+        // The reader is closed before nif starts: its first write meets a broken pipe.
+        let (reader, writer) = std::io::pipe().unwrap();
+        drop(reader);
+        let out = Command::new(env!("CARGO_BIN_EXE_nif"))
+            .current_dir(dir.path())
+            .args(args)
+            .stdout(Stdio::from(writer))
+            .stderr(Stdio::piped())
+            .output()
+            .expect("run nif");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            stderr.is_empty() && out.status.signal() == Some(13),
+            "{args:?}: {:?}, stderr: {stderr}",
+            out.status
+        );
+    }
+}

@@ -34,7 +34,8 @@ for scene in "${scenes[@]}"; do
           if [ "$side" = A ]; then bin=$old; else bin=$new; fi
           "$bin" render --scene "$scene" --backend cpu --mode combined --size "$size" \
             --azimuth "$az" --elevation "$el" -q -o "$OUT/$name-$size-$c-$side.png" \
-            --stats-json "$OUT/$name-$size-$r-$c-$side.json" > /dev/null 2>&1
+            --stats-json "$OUT/$name-$size-$r-$c-$side.json" > /dev/null ||
+            { echo "$bin failed on $scene (above); an older build may not read this file" >&2; exit 1; }
         done
         if ! cmp -s "$OUT/$name-$size-$c-A.png" "$OUT/$name-$size-$c-B.png"; then
           touch "$OUT/$name-$size-differs"

@@ -10,9 +10,9 @@
 //! (or packs it, when it is a strided view, as a transpose is), and keeps a tile of `Z` in
 //! registers: 8 rows × 32 points (16 zmm accumulators) with AVX-512, 6 × 16 (12 ymm) with AVX2,
 //! 4 × 16 elsewhere: more independent multiply-add chains than the two FMA units' latency needs
-//! (8 at 4 cycles), so a late load does not stall them (8 chains measured 20–30 % slower on a
-//! Zen 3 EPYC than 12, BENCHMARKS.md "The panel kernel's tiles"). Every element
-//! is summed in one order, its start (`beta·z`, or the layer's bias) then the inner index
+//! (8 at 4 cycles), so a late load does not stall them (on a Zen 3 EPYC, 12 chains render the
+//! networks 1.4–2.1× faster than 8: BENCHMARKS.md, "The panel kernel's tiles on AVX2"). Every
+//! element is summed in one order, its start (`beta·z`, or the layer's bias) then the inner index
 //! ascending, with `f32::mul_add`, so the tile shape and the SIMD variant never change a bit.
 //!
 //! Matrices are strided views: element (i, j) of a view lies at `data[i·rs + j·cs]`, so a

@@ -119,13 +119,19 @@ pub(crate) struct CompressArgs {
     /// Target ratio of the domain network (coordinates per parameter; default: --ratio).
     #[arg(long)]
     domain_ratio: Option<f64>,
-    /// Domain representation: auto (box for a complete grid, neural SDF for a mesh), box, sphere,
-    /// neural, or a boundary surface FILE.obj to train the neural SDF on.
+    /// Domain representation: auto (box for a complete grid; for a mesh its bounding box or
+    /// sphere where that fits the boundary as well as a network would, else a neural SDF), box,
+    /// sphere, neural, or a boundary surface FILE.obj to train the neural SDF on.
     #[arg(long, default_value = "auto")]
     domain: String,
     /// SDF training samples.
     #[arg(long, default_value_t = 1_000_000)]
     sdf_samples: usize,
+    /// Clamp of the domain network's loss, in units of the bounding radius r (DeepSDF's: errors
+    /// are counted only within ±C of the boundary and where the sign is wrong); 0 trains on the
+    /// plain squared error everywhere.
+    #[arg(long, default_value_t = nif_train::compress::DEFAULT_SDF_CLAMP)]
+    sdf_clamp: f32,
     /// Grid dimensions of a raw file, `X,Y,Z`.
     #[arg(long, value_parser = parse_dims)]
     dims: Option<[usize; 3]>,
@@ -243,6 +249,11 @@ pub(crate) fn run(a: &CompressArgs) -> Result<()> {
         domain_ratio: a.domain_ratio,
         domain: a.domain.parse::<DomainChoice>()?,
         sdf_samples: a.sdf_samples,
+        sdf_clamp: match a.sdf_clamp {
+            c if c == 0.0 => None,
+            c if c.is_finite() && c > 0.0 => Some(c),
+            c => bail!("--sdf-clamp {c} must be 0 (no clamp) or a positive fraction of r"),
+        },
         checkpoint_every: a.checkpoint_every,
         resume: a.resume,
         output: a.output.clone(),
@@ -305,6 +316,13 @@ fn report(s: &Summary, out: &Path, json: bool, quiet: bool) -> Result<()> {
         );
     }
     match (s.sdf_sign_accuracy, s.sdf_mean_abs_error) {
+        (Some(acc), Some(err)) if s.domain_parameters == 0 => println!(
+            "  domain: {} (analytic, fitted to the boundary) · SDF sign accuracy {:.2} % · mean \
+             |error| {:.4} r",
+            s.domain,
+            100.0 * acc,
+            err
+        ),
         (Some(acc), Some(err)) => println!(
             "  domain: {} · SDF sign accuracy {:.2} % · mean |error| {:.4} r",
             s.domain,

@@ -26,6 +26,11 @@ use crate::train::{
 };
 use crate::{Dataset, Error, Result, TriMesh};
 
+/// The default clamp of the domain network's loss, in units of r: DeepSDF's clamp, at the
+/// half-width of the band that decides the sign near the boundary (BENCHMARKS.md, "A boundary
+/// that holds").
+pub const DEFAULT_SDF_CLAMP: f32 = 0.05;
+
 /// How the domain is represented.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub enum DomainChoice {
@@ -96,6 +101,9 @@ pub struct CompressOptions {
     pub threads: usize,
     /// SDF training samples.
     pub sdf_samples: usize,
+    /// DeepSDF's clamp of the domain network's loss, in units of r ([`TrainConfig::sdf_clamp`]);
+    /// `None` trains on the plain squared error.
+    pub sdf_clamp: Option<f32>,
     /// How weights are stored: 32 (f32), 16 (f16), or 1..=12 bits per weight of the hidden
     /// layers (k-means codebooks, the rest f16; [`crate::train::quantise`]). `None`: f32, or
     /// with a `target` the bit width the search finds.
@@ -142,6 +150,7 @@ impl Default for CompressOptions {
             seed: 0,
             threads: 0,
             sdf_samples: 1_000_000,
+            sdf_clamp: Some(DEFAULT_SDF_CLAMP),
             bits: None,
             byte_ratio: None,
             target: None,
@@ -391,8 +400,32 @@ fn compress_prepared(
     let samples = prep.values.len();
     let unstructured = ds.grid.is_none();
     let source_bytes = 4 * samples + if unstructured { 12 * samples } else { 0 };
+    // `--domain auto` on a mesh: the box or the sphere where one is the boundary, decided now so
+    // that a file without a domain network gives the values every byte.
+    let mut fit = None;
+    let choice = match opts.domain {
+        DomainChoice::Auto if !prep.complete_grid && prep.cells.is_some() => {
+            obs.stage("extracting boundary");
+            let mesh = boundary_of(ds, &prep)?;
+            let f = AnalyticFit::new(mesh, &prep, opts.seed)?;
+            let exact = f.exact();
+            if exact.is_some() {
+                let n = format!(
+                    "the boundary is its bounding {}: sign accuracy {:.4} within 0.01 r, volume \
+                     IoU {:.4}, so the domain is analytic and no domain network is trained (pass \
+                     --domain neural for one)",
+                    f.best.name, f.best.score.near_accuracy, f.best.score.iou
+                );
+                obs.note(&n);
+                notes.push(n);
+            }
+            fit = Some(f);
+            exact.unwrap_or(DomainChoice::Neural)
+        }
+        ref other => other.clone(),
+    };
     // Whether the file will hold a domain network too (its share of bytes and time).
-    let neural_domain = match opts.domain {
+    let neural_domain = match choice {
         DomainChoice::Auto => !prep.complete_grid && prep.cells.is_some(),
         DomainChoice::Neural | DomainChoice::Obj(_) => true,
         DomainChoice::Box | DomainChoice::Sphere => false,
@@ -642,8 +675,15 @@ fn compress_prepared(
         value_tensor_bytes(&value, &prep, storage)?,
     );
     let brick_data = crate::bricks::data_side(ds, &prep, bricks_per_axis)?;
-    let (domain, domain_name, sdf_metrics_out) =
-        build_domain(ds, &mut prep, opts, plan, obs, &mut notes, &mut search)?;
+    let (domain, domain_name, sdf_metrics_out) = build_domain(
+        ds,
+        &mut prep,
+        opts,
+        DomainTask { choice, fit, plan },
+        obs,
+        &mut notes,
+        &mut search,
+    )?;
     let domain_seconds = t.elapsed().as_secs_f64();
 
     let scene = value_scene(value, domain, &prep);
@@ -1456,6 +1496,9 @@ fn train_config(opts: &CompressOptions, role: Role, samples: usize) -> TrainConf
         cfg.max_steps = Some(s);
         cfg.epochs = cfg.epochs.max(s.div_ceil(cfg.steps_per_epoch(samples)));
     }
+    if role == Role::Domain {
+        cfg.sdf_clamp = opts.sdf_clamp;
+    }
     cfg.seed = opts.seed;
     cfg.threads = opts.threads;
     cfg.checkpoint_every = opts.checkpoint_every;
@@ -1525,11 +1568,20 @@ impl Observer for Bridge<'_> {
 
 type SdfScore = Option<(f64, f64)>;
 
+/// The domain [`build_domain`] makes: the choice (`Auto` still to resolve, or what `--domain auto`
+/// already resolved to), the analytic fit of a mesh's boundary when that resolved to a network,
+/// and how the network is sized.
+struct DomainTask {
+    choice: DomainChoice,
+    fit: Option<AnalyticFit>,
+    plan: DomainPlan,
+}
+
 fn build_domain(
     ds: &Dataset,
     prep: &mut Prepared,
     opts: &CompressOptions,
-    plan: DomainPlan,
+    task: DomainTask,
     obs: &mut dyn CompressObserver,
     notes: &mut Vec<String>,
     search: &mut Vec<Trial>,
@@ -1538,9 +1590,10 @@ fn build_domain(
         obs.note(&s);
         notes.push(s);
     };
+    let DomainTask { choice, fit, plan } = task;
     let c = prep.norm.centre;
     let r = prep.norm.radius;
-    let choice = match &opts.domain {
+    let choice = match &choice {
         DomainChoice::Auto if prep.complete_grid => DomainChoice::Box,
         DomainChoice::Auto if prep.cells.is_some() => DomainChoice::Neural,
         DomainChoice::Auto => {
@@ -1552,19 +1605,13 @@ fn build_domain(
     };
     match choice {
         DomainChoice::Box => {
-            let (lo, hi) = prep.bounds;
-            let centre = std::array::from_fn(|i| 0.5 * (lo[i] + hi[i]));
-            let half = std::array::from_fn(|i| (0.5 * (hi[i] - lo[i])).max(1e-6 * r));
-            if !prep.complete_grid && ds.grid.is_none() {
+            if !prep.complete_grid && ds.grid.is_none() && opts.domain == DomainChoice::Box {
                 note(obs, "--domain box on data that is not a complete grid: the box may include space the data does not cover".into());
             }
             Ok((
-                DomainSdf::Analytic(AnalyticSdf::Box {
-                    centre,
-                    half_extents: half,
-                }),
+                DomainSdf::Analytic(box_of(prep)),
                 "box".into(),
-                None,
+                fitted(&fit),
             ))
         }
         DomainChoice::Sphere => Ok((
@@ -1573,21 +1620,50 @@ fn build_domain(
                 radius: r,
             }),
             "sphere".into(),
-            None,
+            fitted(&fit),
         )),
         DomainChoice::Neural | DomainChoice::Obj(_) => {
-            let mesh = match &choice {
-                DomainChoice::Obj(p) => read_obj(p)?,
-                _ => {
+            let (mesh, held, fitted) = match (&choice, fit) {
+                (DomainChoice::Obj(p), _) => {
+                    let mesh = read_obj(p)?;
+                    let held = HeldOut::new(&mesh, prep, opts.seed)?;
+                    (mesh, held, None)
+                }
+                (_, Some(f)) => (f.mesh, f.held, Some(f.best)),
+                (_, None) => {
                     obs.stage("extracting boundary");
                     let mesh = boundary_of(ds, prep)?;
-                    // Nothing after the boundary reads the cells (the bricks' data side is
-                    // measured): on a tetrahedral mesh they are most of the memory.
-                    prep.cells = None;
-                    mesh
+                    let held = HeldOut::new(&mesh, prep, opts.seed)?;
+                    (mesh, held, None)
                 }
             };
-            let (net, score) = train_sdf(&mesh, plan, prep, opts, obs, notes, search)?;
+            // Nothing after the boundary reads the cells (the bricks' data side is measured): on
+            // a tetrahedral mesh they are most of the memory.
+            prep.cells = None;
+            let (net, score) = train_sdf(&mesh, &held, plan, prep, opts, obs, notes, search)?;
+            if let Some(best) = fitted {
+                let ours = held.score_net(&net, prep)?;
+                if best.score.near_accuracy >= ours.near_accuracy && best.score.iou >= ours.iou {
+                    let n = format!(
+                        "the bounding {} fits the boundary better than the domain network \
+                             (sign accuracy within 0.01 r {:.4} against {:.4}, volume IoU {:.4} \
+                             against {:.4}) in fewer bytes, so the domain is the {0}",
+                        best.name,
+                        best.score.near_accuracy,
+                        ours.near_accuracy,
+                        best.score.iou,
+                        ours.iou
+                    );
+                    obs.note(&n);
+                    notes.push(n);
+                    let s = best.score;
+                    return Ok((
+                        DomainSdf::Analytic(best.sdf),
+                        best.name.into(),
+                        Some((s.near_accuracy, s.mean_abs_error)),
+                    ));
+                }
+            }
             let name = match choice {
                 DomainChoice::Obj(p) => format!("neural ({})", p.display()),
                 _ => "neural".into(),
@@ -1623,6 +1699,163 @@ fn boundary_of(ds: &Dataset, prep: &Prepared) -> Result<TriMesh> {
         (None, None) => Err(Error::BadInput(
             "--domain neural needs cells to extract a boundary from; this is a point cloud (pass --domain FILE.obj)".into(),
         )),
+    }
+}
+
+/// Points held out of training that every domain of a boundary is scored on (world coordinates):
+/// 20,000 within σ = 0.01 r of the boundary, whose sign accuracy `nif compress` reports, and
+/// 20,000 uniform in the bounding ball, for the volume IoU.
+struct HeldOut {
+    near: SdfSamples,
+    uniform: SdfSamples,
+}
+
+/// A domain's scores on [`HeldOut`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct DomainScore {
+    /// Sign accuracy near the boundary.
+    near_accuracy: f64,
+    /// Mean |SDF error| near the boundary, normalised units.
+    mean_abs_error: f64,
+    /// Intersection over union of the inside, at the uniform points.
+    iou: f64,
+}
+
+/// Sign accuracy and IoU of an analytic domain at least this high take the place of a network
+/// without training one: the shape is the boundary up to the held-out sets' resolution.
+const EXACT_FIT: f64 = 0.995;
+
+impl HeldOut {
+    fn new(mesh: &TriMesh, prep: &Prepared, seed: u64) -> Result<Self> {
+        let near = held_out_near_surface(mesh, 20_000, seed.wrapping_add(7))?;
+        let opts = SdfSampleOptions {
+            count: 20_000,
+            seed: seed.wrapping_add(11),
+            uniform_fraction: 1.0,
+            bounding_sphere: Some((prep.norm.centre, prep.norm.radius)),
+            ..SdfSampleOptions::default()
+        };
+        let (uniform, _) = sample_sdf(mesh, &opts)?;
+        Ok(Self { near, uniform })
+    }
+
+    /// Scores a domain from its signed distances (world units / `r`: normalised) at the near and
+    /// the uniform points.
+    fn score(&self, near: &[f32], uniform: &[f32], r: f32) -> DomainScore {
+        let inside = |d: f32| d <= 0.0;
+        let n = self.near.distances.len().max(1) as f64;
+        let (mut right, mut abs) = (0usize, 0.0f64);
+        for (&y, &t) in near.iter().zip(&self.near.distances) {
+            right += usize::from(inside(y) == inside(t));
+            abs += f64::from((y - t / r).abs());
+        }
+        let (mut both, mut either) = (0usize, 0usize);
+        for (&y, &t) in uniform.iter().zip(&self.uniform.distances) {
+            both += usize::from(inside(y) && inside(t));
+            either += usize::from(inside(y) || inside(t));
+        }
+        DomainScore {
+            near_accuracy: right as f64 / n,
+            mean_abs_error: abs / n,
+            iou: if either == 0 {
+                1.0
+            } else {
+                both as f64 / either as f64
+            },
+        }
+    }
+
+    fn score_analytic(&self, sdf: &AnalyticSdf, r: f32) -> DomainScore {
+        let eval = |s: &SdfSamples| -> Vec<f32> {
+            s.points.iter().map(|&p| sdf.eval(p.into()) / r).collect()
+        };
+        self.score(&eval(&self.near), &eval(&self.uniform), r)
+    }
+
+    fn score_net(&self, net: &DomainNet, prep: &Prepared) -> Result<DomainScore> {
+        let mut scratch = nif_core::nets::NetScratch::new(net.max_features());
+        let mut eval = |s: &SdfSamples| -> Vec<f32> {
+            let (pts, _) = normalised(s, prep);
+            let mut out = vec![0.0; pts.len()];
+            net.eval_batch(&pts, &mut out, &mut scratch);
+            out
+        };
+        let (near, uniform) = (eval(&self.near), eval(&self.uniform));
+        Ok(self.score(&near, &uniform, prep.norm.radius))
+    }
+}
+
+/// An analytic shape as the domain of a mesh, and how well it fits the boundary.
+struct Candidate {
+    name: &'static str,
+    choice: DomainChoice,
+    sdf: AnalyticSdf,
+    score: DomainScore,
+}
+
+/// `--domain auto` on a mesh: the boundary, its held-out points, and the analytic domain (the
+/// data's bounding box or its minimal bounding sphere, as `--domain box|sphere` make them) that
+/// fits it best.
+struct AnalyticFit {
+    mesh: TriMesh,
+    held: HeldOut,
+    best: Candidate,
+}
+
+impl AnalyticFit {
+    fn new(mesh: TriMesh, prep: &Prepared, seed: u64) -> Result<Self> {
+        let held = HeldOut::new(&mesh, prep, seed)?;
+        let r = prep.norm.radius;
+        let candidates = [
+            ("box", DomainChoice::Box, box_of(prep)),
+            (
+                "sphere",
+                DomainChoice::Sphere,
+                AnalyticSdf::Sphere {
+                    centre: prep.norm.centre,
+                    radius: r,
+                },
+            ),
+        ];
+        let best = candidates
+            .into_iter()
+            .map(|(name, choice, sdf)| {
+                let score = held.score_analytic(&sdf, r);
+                Candidate {
+                    name,
+                    choice,
+                    sdf,
+                    score,
+                }
+            })
+            .max_by(|a, b| {
+                let key = |c: &Candidate| c.score.near_accuracy.min(c.score.iou);
+                key(a).total_cmp(&key(b))
+            })
+            .expect("two candidates");
+        Ok(Self { mesh, held, best })
+    }
+
+    /// The choice that replaces the network, when the best shape is the boundary.
+    fn exact(&self) -> Option<DomainChoice> {
+        let s = self.best.score;
+        (s.near_accuracy >= EXACT_FIT && s.iou >= EXACT_FIT).then(|| self.best.choice.clone())
+    }
+}
+
+/// The sign accuracy and mean |error| of the analytic domain `--domain auto` fitted, if it did.
+fn fitted(fit: &Option<AnalyticFit>) -> SdfScore {
+    fit.as_ref()
+        .map(|f| (f.best.score.near_accuracy, f.best.score.mean_abs_error))
+}
+
+/// The data's axis-aligned bounding box as an analytic domain.
+fn box_of(prep: &Prepared) -> AnalyticSdf {
+    let (lo, hi) = prep.bounds;
+    let r = prep.norm.radius;
+    AnalyticSdf::Box {
+        centre: std::array::from_fn(|i| 0.5 * (lo[i] + hi[i])),
+        half_extents: std::array::from_fn(|i| (0.5 * (hi[i] - lo[i])).max(1e-6 * r)),
     }
 }
 
@@ -1719,8 +1952,10 @@ fn store_domain(
     Ok(())
 }
 
+#[allow(clippy::too_many_arguments)]
 fn train_sdf(
     mesh: &TriMesh,
+    held: &HeldOut,
     plan: DomainPlan,
     prep: &Prepared,
     opts: &CompressOptions,
@@ -1741,8 +1976,7 @@ fn train_sdf(
         notes.push(w.clone());
     }
     let (pts, sdf) = normalised(&samples, prep);
-    let held = held_out_near_surface(mesh, 20_000, opts.seed.wrapping_add(7))?;
-    let (hp, hd) = normalised(&held, prep);
+    let (hp, hd) = normalised(&held.near, prep);
     let n = pts.len();
     let spec = match opts.sdf_accuracy {
         None => plan.spec(plan.budget)?,
@@ -1863,7 +2097,17 @@ pub fn compress_surface(
         .byte_ratio
         .map(|r| ((source_bytes as f64 / r) as usize).saturating_sub(HEADER_ESTIMATE));
     let plan = DomainPlan::new(mesh.vertices.len(), bytes, storage, 1.0, opts)?;
-    let (net, (acc, err)) = train_sdf(&mesh, plan, &prep, opts, obs, &mut notes, &mut search)?;
+    let held = HeldOut::new(&mesh, &prep, opts.seed)?;
+    let (net, (acc, err)) = train_sdf(
+        &mesh,
+        &held,
+        plan,
+        &prep,
+        opts,
+        obs,
+        &mut notes,
+        &mut search,
+    )?;
     let scene = Scene {
         value: ValueField::Analytic(AnalyticValue::Radial {
             centre: prep.norm.centre,
@@ -1936,6 +2180,7 @@ pub fn tangle_grid(n: usize) -> Dataset {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::{CellKind, Cells};
     use rand::{Rng, SeedableRng};
 
     fn truth(p: [f32; 3]) -> f32 {
@@ -2014,6 +2259,124 @@ mod tests {
         let note = choice_note(&summary);
         assert!(note.contains("L=10") && note.contains("L=0"), "{note}");
         assert_as_good_as_l10("", &auto, &l10, &fresh, note);
+    }
+
+    /// An unstructured mesh of hexahedra on an `n³` lattice over `[−1, 1] × [−0.5, 0.5] ×
+    /// [−0.25, 0.25]`, less the cells `drop` names by their lattice index, with a smooth field.
+    fn hex_mesh(n: usize, drop: impl Fn([usize; 3]) -> bool) -> Dataset {
+        let half = [1.0f32, 0.5, 0.25];
+        let mut points = Vec::new();
+        for k in 0..n {
+            for j in 0..n {
+                for i in 0..n {
+                    let t = |c: usize, h: f32| h * (2.0 * c as f32 / (n - 1) as f32 - 1.0);
+                    points.push([t(i, half[0]), t(j, half[1]), t(k, half[2])]);
+                }
+            }
+        }
+        let all = grid_hexahedra([n, n, n]);
+        let mut cells = Cells::default();
+        for c in 0..all.len() {
+            let (i, j, k) = (
+                c % (n - 1),
+                (c / (n - 1)) % (n - 1),
+                c / ((n - 1) * (n - 1)),
+            );
+            if !drop([i, j, k]) {
+                cells.push(CellKind::Hexahedron, all.cell(c));
+            }
+        }
+        Dataset {
+            values: points.iter().map(|&p| truth(p)).collect(),
+            points,
+            cells: Some(cells),
+            ..Default::default()
+        }
+    }
+
+    fn mesh_opts(name: &str) -> CompressOptions {
+        CompressOptions {
+            ratio: 10.0,
+            steps: Some(300),
+            fourier: Some(2),
+            sdf_samples: 20_000,
+            threads: 1,
+            output: std::env::temp_dir().join(name),
+            ..CompressOptions::default()
+        }
+    }
+
+    /// `--domain auto` on a mesh that fills its bounding box: the box, exactly, and no network.
+    #[test]
+    fn auto_domain_of_a_mesh_that_fills_its_box_is_the_box() {
+        let ds = hex_mesh(6, |_| false);
+        let (file, summary) =
+            compress_dataset(&ds, &mesh_opts("nif-auto-box-test.nif"), &mut Quiet).unwrap();
+        assert_eq!(summary.domain, "box", "{:?}", summary.notes);
+        assert_eq!(summary.domain_parameters, 0);
+        assert!(matches!(
+            file.scene.domain,
+            DomainSdf::Analytic(AnalyticSdf::Box { .. })
+        ));
+        let acc = summary.sdf_sign_accuracy.expect("the box is scored");
+        assert!(acc >= EXACT_FIT, "{acc}");
+        assert!(
+            summary
+                .notes
+                .iter()
+                .any(|n| n.contains("is its bounding box")),
+            "{:?}",
+            summary.notes
+        );
+        // `--domain neural` still trains a network on the same mesh.
+        let opts = CompressOptions {
+            domain: DomainChoice::Neural,
+            ..mesh_opts("nif-auto-box-test.nif")
+        };
+        let (_, neural) = compress_dataset(&ds, &opts, &mut Quiet).unwrap();
+        assert_eq!(neural.domain, "neural");
+        assert!(neural.domain_parameters > 0);
+    }
+
+    /// A box with a cavity is not its box: the network is trained, and the box is kept only where
+    /// it scores at least as well as the network on both held-out sets.
+    #[test]
+    fn auto_domain_of_a_hollow_mesh_trains_the_network() {
+        let ds = hex_mesh(8, |c| c.iter().all(|&x| (2..5).contains(&x)));
+        let opts = mesh_opts("nif-auto-hollow-test.nif");
+        let prep = prepare(&ds, &opts.prepare).unwrap();
+        let fit = AnalyticFit::new(boundary_of(&ds, &prep).unwrap(), &prep, opts.seed).unwrap();
+        assert_eq!(fit.exact(), None, "{:?}", fit.best.score);
+        assert!(fit.best.score.near_accuracy < 0.95, "{:?}", fit.best.score);
+        let (file, summary) = compress_dataset(&ds, &opts, &mut Quiet).unwrap();
+        assert!(
+            !summary.notes.iter().any(|n| n.contains("is its bounding")),
+            "{:?}",
+            summary.notes
+        );
+        let acc = summary.sdf_sign_accuracy.expect("scored");
+        match &file.scene.domain {
+            DomainSdf::Net(net) => {
+                let ours = fit.held.score_net(net, &prep).unwrap();
+                assert_eq!(ours.near_accuracy, acc);
+                assert!(
+                    ours.near_accuracy > fit.best.score.near_accuracy
+                        || ours.iou > fit.best.score.iou,
+                    "the network {ours:?} lost to the {} {:?} and was kept",
+                    fit.best.name,
+                    fit.best.score
+                );
+            }
+            DomainSdf::Analytic(_) => {
+                assert_eq!(acc, fit.best.score.near_accuracy);
+                assert!(
+                    summary
+                        .notes
+                        .iter()
+                        .any(|n| n.contains("fits the boundary better"))
+                );
+            }
+        }
     }
 
     fn grid_opts(name: &str) -> CompressOptions {

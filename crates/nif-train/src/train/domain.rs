@@ -10,7 +10,7 @@ use nif_core::nets::LayerLayout;
 use nif_core::weights::domain_layer_names;
 use nif_core::{DomainNet, DomainNetSpec};
 
-use super::{ChunkModel, NetShape, TrainNet};
+use super::{ChunkModel, NetShape, TrainConfig, TrainNet};
 use super::{backprop, simd};
 use crate::Result;
 
@@ -22,6 +22,8 @@ pub(crate) struct DomainModel {
     spec: DomainNetSpec,
     layers: Vec<LayerLayout>,
     params: usize,
+    /// DeepSDF's clamp of the loss ([`TrainConfig::sdf_clamp`]).
+    clamp: Option<f32>,
 }
 
 /// Activations of one chunk, kept for the backward pass.
@@ -42,11 +44,12 @@ pub(crate) struct DomainScratch {
 }
 
 impl DomainModel {
-    pub(crate) fn new(spec: DomainNetSpec) -> Self {
+    pub(crate) fn new(spec: DomainNetSpec, clamp: Option<f32>) -> Self {
         Self {
             spec,
             layers: spec.layers(),
             params: spec.parameters(),
+            clamp,
         }
     }
 
@@ -115,7 +118,10 @@ impl ChunkModel for DomainModel {
         let (q, p) = (self.spec.width, self.spec.hidden_layers);
         let qn = q * n;
         self.forward(theta, s, n);
-        let sq = backprop::residuals(&mut s.y[..n], &s.targets[..n], scale);
+        let sq = match self.clamp {
+            None => backprop::residuals(&mut s.y[..n], &s.targets[..n], scale),
+            Some(c) => clamped_residuals(&mut s.y[..n], &s.targets[..n], scale, c),
+        };
         let dy = &s.y[..n];
         let out = &self.layers[p];
         backprop::weight_gradient(out, grad, dy, &s.h[p - 1][..qn], n);
@@ -145,8 +151,8 @@ impl TrainNet for DomainNet {
         Ok(self.spec.validate()?)
     }
 
-    fn model(&self) -> DomainModel {
-        DomainModel::new(self.spec)
+    fn model(&self, cfg: &TrainConfig) -> DomainModel {
+        DomainModel::new(self.spec, cfg.sdf_clamp)
     }
 
     fn shape(&self) -> NetShape {
@@ -164,4 +170,18 @@ impl TrainNet for DomainNet {
     fn set_flat_params(&mut self, theta: &[f32]) -> Result<()> {
         Ok(DomainNet::set_flat_params(self, theta)?)
     }
+}
+
+/// [`backprop::residuals`] of DeepSDF's clamped loss, `r = clamp(y, ±c) − clamp(t, ±c)`, with
+/// the gradient `2·scale·r` passed straight through the prediction's clamp. A prediction past the
+/// clamp on the target's side costs nothing (`r = 0`); one past it on the other side is still
+/// pulled back, where DeepSDF's flat clamp would leave a wrong sign far from the boundary.
+fn clamped_residuals(y: &mut [f32], targets: &[f32], scale: f32, c: f32) -> f64 {
+    let mut sq = 0.0f64;
+    for (y, &t) in y.iter_mut().zip(targets) {
+        let r = y.clamp(-c, c) - t.clamp(-c, c);
+        sq += f64::from(r) * f64::from(r);
+        *y = 2.0 * scale * r;
+    }
+    sq
 }

@@ -167,6 +167,12 @@ pub struct TrainConfig {
     /// Call [`Observer::progress`] every this many steps (and after the last); 0 = about 100 times
     /// per run.
     pub progress_every: usize,
+    /// Domain networks only: train on DeepSDF's clamped loss `(clamp(y, ±c) − clamp(t, ±c))²`
+    /// (normalised units), which spends the network on the band `|t| < c` around the boundary;
+    /// the gradient passes straight through the prediction's clamp, so a wrong sign far from the
+    /// boundary is still corrected. `None` (the default) is the plain squared error.
+    #[serde(default)]
+    pub sdf_clamp: Option<f32>,
 }
 
 impl TrainConfig {
@@ -183,6 +189,7 @@ impl TrainConfig {
             threads: 0,
             checkpoint_every: None,
             progress_every: 0,
+            sdf_clamp: None,
         };
         match (preset, role) {
             (TrainPreset::Paper, Role::Value) => base,
@@ -228,6 +235,13 @@ impl TrainConfig {
             return Err(Error::Training(format!(
                 "learning rate {} must be positive",
                 self.lr
+            )));
+        }
+        if let Some(c) = self.sdf_clamp
+            && !(c.is_finite() && c > 0.0)
+        {
+            return Err(Error::Training(format!(
+                "the SDF clamp {c} must be positive"
             )));
         }
         let a = &self.adam;
@@ -291,8 +305,8 @@ const DEFAULT_VALUE: DefaultPlan = DefaultPlan {
 /// 0.0076 where the paper's schedule ends at 85 % and 0.0196.
 const DEFAULT_DOMAIN: DefaultPlan = DefaultPlan {
     batch: 256,
-    lr: 3e-3,
-    steps: 20_000,
+    lr: 1e-2,
+    steps: 60_000,
     min_epochs: 2,
     final_fraction: 0.01,
 };
@@ -411,7 +425,7 @@ fn train_net<N: TrainNet>(
     observer: &mut dyn Observer,
 ) -> Result<TrainReport> {
     net.validate()?;
-    let model = net.model();
+    let model = net.model(cfg);
     let mut theta = net.flat_params();
     let report = run_steps(
         &model,
@@ -434,8 +448,8 @@ pub(crate) trait TrainNet {
     type Model: ChunkModel;
     /// Checks the network's spec.
     fn validate(&self) -> Result<()>;
-    /// The trainer's view of the network.
-    fn model(&self) -> Self::Model;
+    /// The trainer's view of the network, with the loss `cfg` asks for.
+    fn model(&self, cfg: &TrainConfig) -> Self::Model;
     /// The network's shape, as a checkpoint records it.
     fn shape(&self) -> NetShape;
     /// The tensor prefix and layout of each layer (as `nif_core::weights` names them).

@@ -284,7 +284,7 @@ fn quantise_net<N: TrainNet>(
                 ..cfg.clone()
             };
             Some(run_steps(
-                &net.model(),
+                &net.model(&cfg),
                 net.shape(),
                 &mut theta,
                 points,

@@ -100,6 +100,19 @@ fn check_gradient<M: ChunkModel>(
     reference: impl Fn(&[f64], [f32; 3]) -> f64,
     names: &[(&str, usize)],
 ) {
+    check_gradient_with(model, theta, reference, names, |y, t| y - t, |y, t| y - t);
+}
+
+/// [`check_gradient`] of the loss `Σ residual(y, t)²`, whose gradient the model computes as
+/// `2·straight(y, t)·∂y/∂θ` (for the plain squared error both are `y − t`).
+fn check_gradient_with<M: ChunkModel>(
+    model: &M,
+    theta: &[f32],
+    reference: impl Fn(&[f64], [f32; 3]) -> f64,
+    names: &[(&str, usize)],
+    residual: impl Fn(f64, f64) -> f64,
+    straight: impl Fn(f64, f64) -> f64,
+) {
     let n = 37;
     let pts = random_points(n, 5);
     let targets: Vec<f32> = pts
@@ -115,11 +128,24 @@ fn check_gradient<M: ChunkModel>(
     let loss = |th: &[f64]| -> f64 {
         pts.iter()
             .zip(&targets)
-            .map(|(&p, &t)| (reference(th, p) - f64::from(t)).powi(2))
+            .map(|(&p, &t)| residual(reference(th, p), f64::from(t)).powi(2))
             .sum::<f64>()
             / n as f64
     };
     let l0 = loss(&th64);
+    // The surrogate whose exact gradient the model computes: `Σ 2·straight(y₀, t)·y(θ)`.
+    let weights: Vec<f64> = pts
+        .iter()
+        .zip(&targets)
+        .map(|(&p, &t)| 2.0 * straight(reference(&th64, p), f64::from(t)))
+        .collect();
+    let surrogate = |th: &[f64]| -> f64 {
+        pts.iter()
+            .zip(&weights)
+            .map(|(&p, &w)| w * reference(th, p))
+            .sum::<f64>()
+            / n as f64
+    };
     assert!(
         (sq / n as f64 - l0).abs() < 1e-4 * l0.max(1e-3),
         "loss {} vs {l0}",
@@ -130,9 +156,9 @@ fn check_gradient<M: ChunkModel>(
     for i in 0..theta.len() {
         let mut t = th64.clone();
         t[i] += h;
-        let up = loss(&t);
+        let up = surrogate(&t);
         t[i] -= 2.0 * h;
-        fd[i] = (up - loss(&t)) / (2.0 * h);
+        fd[i] = (up - surrogate(&t)) / (2.0 * h);
     }
     let big = fd.iter().fold(0.0f64, |a, &g| a.max(g.abs()));
     assert!(big > 1e-3, "degenerate test: all gradients tiny");
@@ -246,12 +272,24 @@ fn domain_gradients_match_central_differences() {
             ]);
         }
         names.extend([("output W", q), ("output b", 1)]);
-        let model = DomainModel::new(spec);
+        let model = DomainModel::new(spec, None);
         check_gradient(
             &model,
             &net.flat_params(),
             |th, p| domain_ref(&spec, th, p),
             &names,
+        );
+        // DeepSDF's clamped loss, its gradient straight through the prediction's clamp (the
+        // targets reach ±0.75, so the clamp at 0.2 cuts both sides).
+        let c = 0.2;
+        let clamped = |y: f64, t: f64| y.clamp(-c, c) - t.clamp(-c, c);
+        check_gradient_with(
+            &DomainModel::new(spec, Some(c as f32)),
+            &net.flat_params(),
+            |th, p| domain_ref(&spec, th, p),
+            &names,
+            clamped,
+            clamped,
         );
     }
 }
@@ -284,7 +322,7 @@ fn training_forward_pass_matches_inference() {
         width: 13,
     };
     let dnet = DomainNet::init(dspec, 1).expect("valid spec");
-    let model = DomainModel::new(dspec);
+    let model = DomainModel::new(dspec, None);
     let mut s = model.scratch(70);
     model.load(&mut s, &pts, &t, &idx);
     let y = model.outputs(&dnet.flat_params(), &mut s, 70).to_vec();
@@ -314,6 +352,7 @@ fn quick_config(steps: usize, batch: usize) -> TrainConfig {
         threads: 2,
         checkpoint_every: None,
         progress_every: 0,
+        sdf_clamp: None,
     }
 }
 

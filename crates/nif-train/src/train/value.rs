@@ -23,7 +23,7 @@ use nif_core::nets::{LayerLayout, ValueLayout, fourier_frequency};
 use nif_core::weights::value_layer_names;
 use nif_core::{ValueNet, ValueNetSpec};
 
-use super::{ChunkModel, NetShape, TrainNet};
+use super::{ChunkModel, NetShape, TrainConfig, TrainNet};
 use super::{backprop, simd};
 use crate::Result;
 
@@ -218,7 +218,7 @@ impl TrainNet for ValueNet {
         Ok(self.spec.validate()?)
     }
 
-    fn model(&self) -> ValueModel {
+    fn model(&self, _cfg: &TrainConfig) -> ValueModel {
         ValueModel::new(self.spec)
     }
 

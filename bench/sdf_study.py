@@ -16,27 +16,30 @@ import statistics
 import subprocess
 import sys
 
-# name → extra flags of the example. The first row is today's default.
+# name → flags of the example. OLD is the default before this study (20,000 steps at lr 0.003,
+# plain squared error); every other row changes OLD by what its name says. The last row is the
+# default it chose (the preset's 60,000 steps at lr 0.01, `nif compress`'s clamp 0.05).
+OLD = ["--steps", "20000", "--lr", "0.003"]
 VARIANTS = [
-    ("default", []),
-    ("sigma-near 0.005", ["--sigma-near", "0.005"]),
-    ("sigma-near 0.0025", ["--sigma-near", "0.0025"]),
-    ("sigma-far 0.05", ["--sigma-far", "0.05"]),
-    ("uniform 0.1", ["--uniform", "0.1"]),
-    ("uniform 0.4", ["--uniform", "0.4"]),
-    ("clamp 0.1", ["--clamp", "0.1"]),
-    ("clamp 0.05", ["--clamp", "0.05"]),
-    ("clamp 0.02", ["--clamp", "0.02"]),
-    ("3 layers", ["--layers", "3"]),
-    ("4 layers", ["--layers", "4"]),
-    ("steps 60000", ["--steps", "60000"]),
-    ("batch 1024", ["--batch", "1024"]),
-    ("lr 0.001", ["--lr", "0.001"]),
-    ("steps 200000", ["--steps", "200000"]),
-    ("lr 0.01", ["--lr", "0.01"]),
-    ("steps 60000 + clamp 0.05", ["--steps", "60000", "--clamp", "0.05"]),
+    ("old default", OLD),
+    ("sigma-near 0.005", OLD + ["--sigma-near", "0.005"]),
+    ("sigma-near 0.0025", OLD + ["--sigma-near", "0.0025"]),
+    ("sigma-far 0.05", OLD + ["--sigma-far", "0.05"]),
+    ("uniform 0.1", OLD + ["--uniform", "0.1"]),
+    ("uniform 0.4", OLD + ["--uniform", "0.4"]),
+    ("clamp 0.1", OLD + ["--clamp", "0.1"]),
+    ("clamp 0.05", OLD + ["--clamp", "0.05"]),
+    ("clamp 0.02", OLD + ["--clamp", "0.02"]),
+    ("3 layers", OLD + ["--layers", "3"]),
+    ("4 layers", OLD + ["--layers", "4"]),
+    ("batch 1024", OLD + ["--batch", "1024"]),
+    ("lr 0.001", ["--steps", "20000", "--lr", "0.001"]),
+    ("lr 0.01", ["--steps", "20000", "--lr", "0.01"]),
+    ("steps 60000", ["--steps", "60000", "--lr", "0.003"]),
+    ("steps 200000", ["--steps", "200000", "--lr", "0.003"]),
+    ("steps 60000 + clamp 0.05", ["--steps", "60000", "--lr", "0.003", "--clamp", "0.05"]),
     ("steps 60000 + lr 0.01", ["--steps", "60000", "--lr", "0.01"]),
-    ("steps 60000 + clamp 0.05 + lr 0.01", ["--steps", "60000", "--clamp", "0.05", "--lr", "0.01"]),
+    ("new default: steps 60000 + lr 0.01 + clamp 0.05", ["--clamp", "0.05"]),
 ]
 DATA = ["bunny.obj", "cow.obj", "disk_out_ref.vtu"]
 

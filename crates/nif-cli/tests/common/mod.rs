@@ -75,8 +75,9 @@ pub(crate) fn data(name: &str) -> String {
     format!("{}/../../../shared/data/{name}", env!("CARGO_MANIFEST_DIR"))
 }
 
-/// `nif compress disk_out_ref.vtu --field Temp --ratio 50` at test size (300 steps, 10⁵ SDF
-/// samples) into `dir/d.nif`; its JSON summary.
+/// `nif compress disk_out_ref.vtu --field Temp --ratio 50 --domain neural` at test size (300
+/// steps, 10⁵ SDF samples) into `dir/d.nif`; its JSON summary. The domain is asked for: at 300
+/// steps the network is worse than the bounding box, which `--domain auto` would then take.
 pub(crate) fn compress_disk(dir: &Path) -> Value {
     let src = data("disk_out_ref.vtu");
     let o = nif_ok(
@@ -92,6 +93,8 @@ pub(crate) fn compress_disk(dir: &Path) -> Value {
             "300",
             "--sdf-samples",
             "100000",
+            "--domain",
+            "neural",
             "-o",
             "d.nif",
             "--json",

@@ -119,9 +119,10 @@ pub(crate) struct CompressArgs {
     /// Target ratio of the domain network (coordinates per parameter; default: --ratio).
     #[arg(long)]
     domain_ratio: Option<f64>,
-    /// Domain representation: auto (box for a complete grid; for a mesh its bounding box or
-    /// sphere where that fits the boundary as well as a network would, else a neural SDF), box,
-    /// sphere, neural, or a boundary surface FILE.obj to train the neural SDF on.
+    /// Domain representation: auto (box for a complete grid; for a mesh its bounding box, sphere
+    /// or axis-aligned cylinder where that fits the boundary as well as a network would, else a
+    /// neural SDF), box, sphere, neural, or a boundary surface FILE.obj to train the neural SDF
+    /// on.
     #[arg(long, default_value = "auto")]
     domain: String,
     /// SDF training samples.
@@ -250,7 +251,7 @@ pub(crate) fn run(a: &CompressArgs) -> Result<()> {
         domain: a.domain.parse::<DomainChoice>()?,
         sdf_samples: a.sdf_samples,
         sdf_clamp: match a.sdf_clamp {
-            c if c == 0.0 => None,
+            0.0 => None,
             c if c.is_finite() && c > 0.0 => Some(c),
             c => bail!("--sdf-clamp {c} must be 0 (no clamp) or a positive fraction of r"),
         },

@@ -117,3 +117,16 @@ fn byte_ratio_and_targets_size_the_network() {
     let notes = s["notes"].to_string();
     assert!(notes.contains("--steps"), "{notes}");
 }
+
+#[test]
+fn a_bad_sdf_clamp_is_refused_before_any_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = data("disk_out_ref.vtu");
+    for bad in ["--sdf-clamp=-0.1", "--sdf-clamp=NaN", "--sdf-clamp=inf"] {
+        let o = nif(dir.path(), &["compress", &src, bad, "-o", "d.nif"]);
+        let t = text(&o);
+        assert!(!o.status.success(), "{bad}: {t}");
+        assert!(t.contains("must be 0 (no clamp) or a positive fraction of r"), "{bad}: {t}");
+        assert!(!dir.path().join("d.nif").exists(), "{bad}");
+    }
+}

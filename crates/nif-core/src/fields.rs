@@ -147,6 +147,17 @@ pub enum AnalyticSdf {
         /// The tube's radius.
         minor: f32,
     },
+    /// A capped cylinder whose axis runs along a coordinate axis through `centre`.
+    Cylinder {
+        /// The centre of its axis.
+        centre: [f32; 3],
+        /// The coordinate axis it runs along: 0 = x, 1 = y, 2 = z.
+        axis: u8,
+        /// Its radius.
+        radius: f32,
+        /// Half its length along the axis.
+        half_length: f32,
+    },
     /// Inside either.
     Union {
         /// One operand.
@@ -235,6 +246,19 @@ impl AnalyticSdf {
                 let ring = (d.x * d.x + d.z * d.z).sqrt() - major;
                 (ring * ring + d.y * d.y).sqrt() - minor
             }
+            Self::Cylinder {
+                centre,
+                axis,
+                radius,
+                half_length,
+            } => {
+                let d = (p - Vec3::from(*centre)).to_array();
+                let a = usize::from(*axis).min(2);
+                let (u, v) = ((a + 1) % 3, (a + 2) % 3);
+                let rad = (d[u] * d[u] + d[v] * d[v]).sqrt() - radius;
+                let ax = d[a].abs() - half_length;
+                rad.max(ax).min(0.0) + (rad.max(0.0).powi(2) + ax.max(0.0).powi(2)).sqrt()
+            }
             Self::Union { a, b } => a.eval(p).min(b.eval(p)),
             Self::Intersection { a, b } => a.eval(p).max(b.eval(p)),
             Self::Difference { a, b } => a.eval(p).max(-b.eval(p)),
@@ -262,6 +286,17 @@ impl AnalyticSdf {
             } => {
                 let c = Vec3::from(*centre);
                 let h = Vec3::new(major + minor, *minor, major + minor);
+                (c - h, c + h)
+            }
+            Self::Cylinder {
+                centre,
+                axis,
+                radius,
+                half_length,
+            } => {
+                let mut h = [*radius; 3];
+                h[usize::from(*axis).min(2)] = *half_length;
+                let (c, h) = (Vec3::from(*centre), Vec3::from(h));
                 (c - h, c + h)
             }
             Self::Union { a, b } => {
@@ -300,6 +335,18 @@ impl AnalyticSdf {
                 major,
                 minor,
             } => finite(centre) && *minor > 0.0 && *major > 0.0 && major.is_finite(),
+            Self::Cylinder {
+                centre,
+                axis,
+                radius,
+                half_length,
+            } => {
+                finite(centre)
+                    && *axis < 3
+                    && [*radius, *half_length]
+                        .iter()
+                        .all(|x| *x > 0.0 && x.is_finite())
+            }
             Self::Union { a, b } | Self::Intersection { a, b } | Self::Difference { a, b } => {
                 a.validate()?;
                 b.validate()?;
@@ -400,6 +447,43 @@ mod tests {
         assert!((t.eval(Vec3::new(1.0, 0.0, 0.0)) + 0.25).abs() < 1e-6);
         assert!((t.eval(Vec3::new(0.0, 0.0, 0.0)) - 0.75).abs() < 1e-6);
         assert!((t.eval(Vec3::new(0.0, 0.0, 2.0)) - 0.75).abs() < 1e-6);
+        // A cylinder along z: radius 0.5, from z = −1 to 1, around (1, 0, 0).
+        let c = AnalyticSdf::Cylinder {
+            centre: [1.0, 0.0, 0.0],
+            axis: 2,
+            radius: 0.5,
+            half_length: 1.0,
+        };
+        let at = |x: f32, y: f32, z: f32| c.eval(Vec3::new(x, y, z));
+        assert!((at(1.0, 0.0, 0.0) + 0.5).abs() < 1e-6, "the axis");
+        assert!((at(1.0, 0.0, 0.8) + 0.2).abs() < 1e-6, "nearer the cap");
+        assert!((at(1.0, 2.0, 0.0) - 1.5).abs() < 1e-6, "beside the side");
+        assert!((at(1.0, 0.0, 3.0) - 2.0).abs() < 1e-6, "beyond the cap");
+        assert!(
+            (at(1.0, 1.5, 2.0) - 2f32.sqrt()).abs() < 1e-6,
+            "beyond the rim"
+        );
+        // Along another axis it is the same shape turned.
+        let x = AnalyticSdf::Cylinder {
+            centre: [1.0, 0.0, 0.0],
+            axis: 0,
+            radius: 0.5,
+            half_length: 1.0,
+        };
+        assert!((x.eval(Vec3::new(4.0, 0.0, 0.0)) - 2.0).abs() < 1e-6);
+        assert!((x.eval(Vec3::new(1.0, 0.0, 2.0)) - 1.5).abs() < 1e-6);
+        assert_eq!(
+            c.bounds(),
+            (Vec3::new(0.5, -0.5, -1.0), Vec3::new(1.5, 0.5, 1.0))
+        );
+        assert!(c.validate().is_ok());
+        let bad = AnalyticSdf::Cylinder {
+            centre: [0.0; 3],
+            axis: 3,
+            radius: 0.5,
+            half_length: 1.0,
+        };
+        assert!(bad.validate().is_err(), "an axis past z");
     }
 
     #[test]

@@ -409,7 +409,7 @@ fn compress_prepared(
             let mesh = boundary_of(ds, &prep)?;
             let f = AnalyticFit::new(mesh, &prep, opts.seed)?;
             let exact = f.exact();
-            if exact.is_some() {
+            if exact {
                 let n = format!(
                     "the boundary is its bounding {}: sign accuracy {:.4} within 0.01 r, volume \
                      IoU {:.4}, so the domain is analytic and no domain network is trained (pass \
@@ -420,13 +420,18 @@ fn compress_prepared(
                 notes.push(n);
             }
             fit = Some(f);
-            exact.unwrap_or(DomainChoice::Neural)
+            // `Auto` with an exact fit: `build_domain` takes the fitted shape.
+            if exact {
+                DomainChoice::Auto
+            } else {
+                DomainChoice::Neural
+            }
         }
         ref other => other.clone(),
     };
     // Whether the file will hold a domain network too (its share of bytes and time).
     let neural_domain = match choice {
-        DomainChoice::Auto => !prep.complete_grid && prep.cells.is_some(),
+        DomainChoice::Auto => !prep.complete_grid && prep.cells.is_some() && fit.is_none(),
         DomainChoice::Neural | DomainChoice::Obj(_) => true,
         DomainChoice::Box | DomainChoice::Sphere => false,
     };
@@ -1591,6 +1596,13 @@ fn build_domain(
         notes.push(s);
     };
     let DomainTask { choice, fit, plan } = task;
+    if let Some(f) = fit.as_ref().filter(|f| f.exact()) {
+        return Ok((
+            DomainSdf::Analytic(f.best.sdf.clone()),
+            f.best.name.into(),
+            fitted(&fit),
+        ));
+    }
     let c = prep.norm.centre;
     let r = prep.norm.radius;
     let choice = match &choice {
@@ -1608,11 +1620,7 @@ fn build_domain(
             if !prep.complete_grid && ds.grid.is_none() && opts.domain == DomainChoice::Box {
                 note(obs, "--domain box on data that is not a complete grid: the box may include space the data does not cover".into());
             }
-            Ok((
-                DomainSdf::Analytic(box_of(prep)),
-                "box".into(),
-                fitted(&fit),
-            ))
+            Ok((DomainSdf::Analytic(box_of(prep)), "box".into(), None))
         }
         DomainChoice::Sphere => Ok((
             DomainSdf::Analytic(AnalyticSdf::Sphere {
@@ -1620,7 +1628,7 @@ fn build_domain(
                 radius: r,
             }),
             "sphere".into(),
-            fitted(&fit),
+            None,
         )),
         DomainChoice::Neural | DomainChoice::Obj(_) => {
             let (mesh, held, fitted) = match (&choice, fit) {
@@ -1788,14 +1796,13 @@ impl HeldOut {
 /// An analytic shape as the domain of a mesh, and how well it fits the boundary.
 struct Candidate {
     name: &'static str,
-    choice: DomainChoice,
     sdf: AnalyticSdf,
     score: DomainScore,
 }
 
-/// `--domain auto` on a mesh: the boundary, its held-out points, and the analytic domain (the
-/// data's bounding box or its minimal bounding sphere, as `--domain box|sphere` make them) that
-/// fits it best.
+/// `--domain auto` on a mesh: the boundary, its held-out points, and the analytic domain that
+/// fits it best: the data's bounding box or its minimal bounding sphere (as `--domain box|sphere`
+/// make them), or the capped cylinder along x, y or z that holds it ([`cylinder_of`]).
 struct AnalyticFit {
     mesh: TriMesh,
     held: HeldOut,
@@ -1806,40 +1813,43 @@ impl AnalyticFit {
     fn new(mesh: TriMesh, prep: &Prepared, seed: u64) -> Result<Self> {
         let held = HeldOut::new(&mesh, prep, seed)?;
         let r = prep.norm.radius;
-        let candidates = [
-            ("box", DomainChoice::Box, box_of(prep)),
+        let mut candidates = vec![
+            ("box", box_of(prep)),
             (
                 "sphere",
-                DomainChoice::Sphere,
                 AnalyticSdf::Sphere {
                     centre: prep.norm.centre,
                     radius: r,
                 },
             ),
         ];
+        for (axis, name) in [
+            (0, "cylinder along x"),
+            (1, "cylinder along y"),
+            (2, "cylinder along z"),
+        ] {
+            if let Some(c) = cylinder_of(prep, &mesh, axis) {
+                candidates.push((name, c));
+            }
+        }
         let best = candidates
             .into_iter()
-            .map(|(name, choice, sdf)| {
+            .map(|(name, sdf)| {
                 let score = held.score_analytic(&sdf, r);
-                Candidate {
-                    name,
-                    choice,
-                    sdf,
-                    score,
-                }
+                Candidate { name, sdf, score }
             })
             .max_by(|a, b| {
                 let key = |c: &Candidate| c.score.near_accuracy.min(c.score.iou);
                 key(a).total_cmp(&key(b))
             })
-            .expect("two candidates");
+            .expect("the box and the sphere at least");
         Ok(Self { mesh, held, best })
     }
 
-    /// The choice that replaces the network, when the best shape is the boundary.
-    fn exact(&self) -> Option<DomainChoice> {
+    /// Whether the best shape is the boundary: it replaces the network without training one.
+    fn exact(&self) -> bool {
         let s = self.best.score;
-        (s.near_accuracy >= EXACT_FIT && s.iou >= EXACT_FIT).then(|| self.best.choice.clone())
+        s.near_accuracy >= EXACT_FIT && s.iou >= EXACT_FIT
     }
 }
 
@@ -1847,6 +1857,28 @@ impl AnalyticFit {
 fn fitted(fit: &Option<AnalyticFit>) -> SdfScore {
     fit.as_ref()
         .map(|f| (f.best.score.near_accuracy, f.best.score.mean_abs_error))
+}
+
+/// The capped cylinder along coordinate `axis` that holds the boundary `mesh`: its axis through
+/// the centre of the data's bounding box, its caps at the box's faces, its radius the farthest
+/// vertex from the axis. `None` where that is degenerate.
+fn cylinder_of(prep: &Prepared, mesh: &TriMesh, axis: u8) -> Option<AnalyticSdf> {
+    let (lo, hi) = prep.bounds;
+    let a = usize::from(axis);
+    let (u, v) = ((a + 1) % 3, (a + 2) % 3);
+    let centre: [f32; 3] = std::array::from_fn(|i| 0.5 * (lo[i] + hi[i]));
+    let radius = mesh
+        .vertices
+        .iter()
+        .map(|p| (p[u] - centre[u]).hypot(p[v] - centre[v]))
+        .fold(0.0f32, f32::max);
+    let c = AnalyticSdf::Cylinder {
+        centre,
+        axis,
+        radius,
+        half_length: (0.5 * (hi[a] - lo[a])).max(1e-6 * prep.norm.radius),
+    };
+    c.validate().is_ok().then_some(c)
 }
 
 /// The data's axis-aligned bounding box as an analytic domain.
@@ -2338,6 +2370,66 @@ mod tests {
         assert!(neural.domain_parameters > 0);
     }
 
+    /// A closed cylinder of radius 0.4 along z (256 segments), from z = −1 to 1, around (0.2, 0, 0).
+    fn cylinder_surface() -> TriMesh {
+        let n = 256u32;
+        let mut vertices = Vec::new();
+        for z in [-1.0f32, 1.0] {
+            for i in 0..n {
+                let a = std::f32::consts::TAU * i as f32 / n as f32;
+                vertices.push([0.2 + 0.4 * a.cos(), 0.4 * a.sin(), z]);
+            }
+        }
+        vertices.extend([[0.2, 0.0, -1.0], [0.2, 0.0, 1.0]]);
+        let (cb, ct) = (2 * n, 2 * n + 1);
+        let mut triangles = Vec::new();
+        for i in 0..n {
+            let j = (i + 1) % n;
+            triangles.extend([
+                [i, j, n + j],
+                [i, n + j, n + i],
+                [cb, j, i],
+                [ct, n + i, n + j],
+            ]);
+        }
+        TriMesh {
+            vertices,
+            triangles,
+        }
+    }
+
+    /// The fit finds a cylinder, on its axis, where the boundary is one.
+    #[test]
+    fn the_fit_finds_a_cylinder() {
+        let mesh = cylinder_surface();
+        let ds = Dataset {
+            points: mesh.vertices.clone(),
+            values: vec![0.0; mesh.vertices.len()],
+            ..Default::default()
+        };
+        let prep = prepare(&ds, &PrepareOptions::default()).unwrap();
+        let fit = AnalyticFit::new(mesh, &prep, 0).unwrap();
+        assert_eq!(fit.best.name, "cylinder along z", "{:?}", fit.best.score);
+        assert!(fit.exact(), "{:?}", fit.best.score);
+        let AnalyticSdf::Cylinder {
+            centre,
+            radius,
+            half_length,
+            ..
+        } = fit.best.sdf
+        else {
+            panic!("{:?}", fit.best.sdf)
+        };
+        assert!(
+            (centre[0] - 0.2).abs() < 1e-5 && centre[1].abs() < 1e-5,
+            "{centre:?}"
+        );
+        assert!((radius - 0.4).abs() < 1e-5 && (half_length - 1.0).abs() < 1e-6);
+        // The box around it is not the boundary.
+        let r = prep.norm.radius;
+        assert!(fit.held.score_analytic(&box_of(&prep), r).iou < 0.9);
+    }
+
     /// A box with a cavity is not its box: the network is trained, and the box is kept only where
     /// it scores at least as well as the network on both held-out sets.
     #[test]
@@ -2346,7 +2438,7 @@ mod tests {
         let opts = mesh_opts("nif-auto-hollow-test.nif");
         let prep = prepare(&ds, &opts.prepare).unwrap();
         let fit = AnalyticFit::new(boundary_of(&ds, &prep).unwrap(), &prep, opts.seed).unwrap();
-        assert_eq!(fit.exact(), None, "{:?}", fit.best.score);
+        assert!(!fit.exact(), "{:?}", fit.best.score);
         assert!(fit.best.score.near_accuracy < 0.95, "{:?}", fit.best.score);
         let (file, summary) = compress_dataset(&ds, &opts, &mut Quiet).unwrap();
         assert!(

@@ -577,7 +577,7 @@ pub fn cases(name: &str) -> Vec<Case> {
         // Local Lipschitz bricks (closed-form bounds, 16³ and 5³): the adaptive step's brick
         // lookup and its cap at one brick side.
         "local_lipschitz_bricks" => {
-            let [(_, gauss), _] = analytic_scenes();
+            let [(_, gauss), ..] = analytic_scenes();
             vec![
                 case(
                     "tangle_with_bricks",
@@ -625,9 +625,9 @@ macro_rules! parity_tests {
     };
 }
 
-/// The analytic stand-ins: a Gaussian bump in a torus minus a box, and a radial field in a union
-/// of spheres cut by a slab.
-pub fn analytic_scenes() -> [(&'static str, Scene); 2] {
+/// The analytic stand-ins: a Gaussian bump in a torus minus a box, a radial field in a union
+/// of spheres cut by a slab, and the tangle in a pipe along x with a bore along z.
+pub fn analytic_scenes() -> [(&'static str, Scene); 3] {
     let torus = AnalyticSdf::Torus {
         centre: [0.0; 3],
         major: 0.8,
@@ -664,7 +664,24 @@ pub fn analytic_scenes() -> [(&'static str, Scene); 2] {
         33,
     )
     .expect("scene");
-    [("gaussian_torus_minus_box", a), ("radial_spheres", b)]
+    let pipe = AnalyticSdf::Cylinder {
+        centre: [0.0; 3],
+        axis: 0,
+        radius: 0.7,
+        half_length: 0.9,
+    }
+    .difference(AnalyticSdf::Cylinder {
+        centre: [0.1, 0.0, 0.0],
+        axis: 2,
+        radius: 0.3,
+        half_length: 1.0,
+    });
+    let c = Scene::analytic(AnalyticValue::Tangle, pipe, -0.2, 33).expect("scene");
+    [
+        ("gaussian_torus_minus_box", a),
+        ("radial_spheres", b),
+        ("tangle_in_a_bored_pipe", c),
+    ]
 }
 
 /// A test's turn on a device the tests of one crate share (so their timings are their own).

@@ -51,6 +51,7 @@ impl SdfShape {
             AnalyticSdf::Sphere { .. } => Self::Sphere,
             AnalyticSdf::Box { .. } => Self::Box,
             AnalyticSdf::Torus { .. } => Self::Torus,
+            AnalyticSdf::Cylinder { axis, .. } => Self::Cylinder(*axis),
             AnalyticSdf::Union { a, b } => {
                 let (a, b) = pair(a, b);
                 Self::Union(a, b)
@@ -67,7 +68,8 @@ impl SdfShape {
     }
 
     /// Appends the tree's numbers, depth first: sphere centre and radius, box centre and half
-    /// extents, torus centre, major and minor radius.
+    /// extents, torus centre, major and minor radius, cylinder centre, radius and half length (its
+    /// axis is in the shape).
     pub(super) fn params(sdf: &AnalyticSdf, out: &mut Vec<f32>) {
         match sdf {
             AnalyticSdf::Sphere { centre, radius } => {
@@ -89,6 +91,15 @@ impl SdfShape {
                 out.extend_from_slice(centre);
                 out.extend_from_slice(&[*major, *minor]);
             }
+            AnalyticSdf::Cylinder {
+                centre,
+                radius,
+                half_length,
+                ..
+            } => {
+                out.extend_from_slice(centre);
+                out.extend_from_slice(&[*radius, *half_length]);
+            }
             AnalyticSdf::Union { a, b }
             | AnalyticSdf::Intersection { a, b }
             | AnalyticSdf::Difference { a, b } => {
@@ -103,7 +114,7 @@ impl SdfShape {
         match self {
             Self::Sphere => 4,
             Self::Box => 6,
-            Self::Torus => 5,
+            Self::Torus | Self::Cylinder(_) => 5,
             Self::Union(a, b) | Self::Intersection(a, b) | Self::Difference(a, b) => {
                 a.param_count() + b.param_count()
             }
@@ -123,6 +134,7 @@ impl SdfShape {
             Self::Sphere => write!(f, "sphere"),
             Self::Box => write!(f, "box"),
             Self::Torus => write!(f, "torus"),
+            Self::Cylinder(axis) => write!(f, "cylinder_{}", axis_name(*axis)),
             Self::Union(a, b) => op("union", a, b),
             Self::Intersection(a, b) => op("intersection", a, b),
             Self::Difference(a, b) => op("difference", a, b),
@@ -280,6 +292,37 @@ impl Gen<'_> {
                     )
                 );
             }
+            SdfShape::Cylinder(axis) => {
+                *next += node.param_count();
+                let a = usize::from(*axis).min(2);
+                let c = |i: usize| ["x", "y", "z"][i];
+                let (u, v, w) = (c((a + 1) % 3), c((a + 2) % 3), c(a));
+                let (dn, rad, ax) = (format!("d{n}"), format!("rad{n}"), format!("ax{n}"));
+                let zero = d.float("0.0");
+                let _ = writeln!(
+                    body,
+                    "    {}
+    {}
+    {}
+    {}",
+                    d.let_(&dn, &format!("x - {}", self.vec3_at(k))),
+                    d.let_(
+                        &rad,
+                        &format!(
+                            "sqrt({dn}.{u} * {dn}.{u} + {dn}.{v} * {dn}.{v}) - {}",
+                            d.weight_at(k + 3)
+                        )
+                    ),
+                    d.let_(&ax, &format!("abs({dn}.{w}) - {}", d.weight_at(k + 4))),
+                    d.let_(
+                        &name,
+                        &format!(
+                            "min(max({rad}, {ax}), {zero}) + sqrt(max({rad}, {zero}) * \
+                             max({rad}, {zero}) + max({ax}, {zero}) * max({ax}, {zero}))"
+                        )
+                    )
+                );
+            }
             SdfShape::Union(a, b) | SdfShape::Intersection(a, b) | SdfShape::Difference(a, b) => {
                 let a = self.sdf_node(a, next, names, body);
                 let b = self.sdf_node(b, next, names, body);
@@ -293,4 +336,9 @@ impl Gen<'_> {
         }
         name
     }
+}
+
+/// `x`, `y` or `z`: the name of a coordinate axis in a shape's name.
+fn axis_name(axis: u8) -> &'static str {
+    ["x", "y", "z"][usize::from(axis).min(2)]
 }

@@ -195,6 +195,8 @@ pub enum SdfShape {
     Box,
     /// A torus around y.
     Torus,
+    /// A capped cylinder along the coordinate axis it names (0 = x, 1 = y, 2 = z).
+    Cylinder(u8),
     /// `a ∪ b`.
     Union(Box<SdfShape>, Box<SdfShape>),
     /// `a ∩ b`.

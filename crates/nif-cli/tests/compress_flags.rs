@@ -126,7 +126,10 @@ fn a_bad_sdf_clamp_is_refused_before_any_work() {
         let o = nif(dir.path(), &["compress", &src, bad, "-o", "d.nif"]);
         let t = text(&o);
         assert!(!o.status.success(), "{bad}: {t}");
-        assert!(t.contains("must be 0 (no clamp) or a positive fraction of r"), "{bad}: {t}");
+        assert!(
+            t.contains("must be 0 (no clamp) or a positive fraction of r"),
+            "{bad}: {t}"
+        );
         assert!(!dir.path().join("d.nif").exists(), "{bad}");
     }
 }

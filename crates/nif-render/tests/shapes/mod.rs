@@ -106,15 +106,15 @@ pub fn domain_networks() -> Vec<ShaderShape> {
 
 /// Every analytic field over every SDF tree of two leaves, and a deeper tree.
 pub fn analytic_fields_and_trees() -> Vec<ShaderShape> {
-    let leaves = [
-        SdfShape::Sphere,
-        SdfShape::Box,
-        SdfShape::Torus,
-        SdfShape::Cylinder(1),
-    ];
-    // The cylinder's other two axes, alone (each axis is its own swizzle).
+    let leaves = [SdfShape::Sphere, SdfShape::Box, SdfShape::Torus];
     let mut trees: Vec<SdfShape> = leaves.to_vec();
-    trees.extend([SdfShape::Cylinder(0), SdfShape::Cylinder(2)]);
+    // The cylinder along each axis (each is its own swizzle), and one cut by another: its
+    // emitter in a tree, without a fourth leaf in every pair (NVRTC's time).
+    trees.extend((0..3).map(SdfShape::Cylinder));
+    trees.push(SdfShape::Difference(
+        Box::new(SdfShape::Cylinder(0)),
+        Box::new(SdfShape::Cylinder(2)),
+    ));
     for a in &leaves {
         for b in &leaves {
             let (a, b) = (Box::new(a.clone()), Box::new(b.clone()));

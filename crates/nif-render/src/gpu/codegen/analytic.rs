@@ -313,7 +313,12 @@ impl Gen<'_> {
                             d.weight_at(k + 3)
                         )
                     ),
-                    d.let_(&ax, &format!("abs({dn}.{w}) - {}", d.weight_at(k + 4))),
+                    // `max(t, −t)`: the prelude's `abs` is on 3-vectors only (a scalar `abs`
+                    // would be C's `int abs(int)` in the CUDA build).
+                    d.let_(
+                        &ax,
+                        &format!("max({dn}.{w}, -{dn}.{w}) - {}", d.weight_at(k + 4))
+                    ),
                     d.let_(
                         &name,
                         &format!(

@@ -34,13 +34,7 @@ fn load(path: &Path) -> AnyResult<(TriMesh, Dataset)> {
         .is_some_and(|e| e.eq_ignore_ascii_case("obj"))
     {
         let mesh = read_obj(path)?;
-        let ds = Dataset {
-            points: mesh.vertices.clone(),
-            values: vec![0.0; mesh.vertices.len()],
-            source: path.to_path_buf(),
-            field: "surface".into(),
-            ..Default::default()
-        };
+        let ds = Dataset::of_surface(&mesh, path);
         return Ok((mesh, ds));
     }
     let ds = read(path, &ReadOptions::default())?;

@@ -2112,13 +2112,7 @@ pub fn compress_surface(
     let storage = Storage::from_bits(opts.bits.unwrap_or(32))?;
     obs.stage("reading");
     let mesh = read_obj(input)?;
-    let ds = Dataset {
-        points: mesh.vertices.clone(),
-        values: vec![0.0; mesh.vertices.len()],
-        source: input.to_path_buf(),
-        field: "surface".into(),
-        ..Default::default()
-    };
+    let ds = Dataset::of_surface(&mesh, input);
     let mut prep = prepare(&ds, &opts.prepare)?;
     prep.norm.vmin = 0.0;
     prep.norm.vmax = prep.norm.radius;
@@ -2402,11 +2396,7 @@ mod tests {
     #[test]
     fn the_fit_finds_a_cylinder() {
         let mesh = cylinder_surface();
-        let ds = Dataset {
-            points: mesh.vertices.clone(),
-            values: vec![0.0; mesh.vertices.len()],
-            ..Default::default()
-        };
+        let ds = Dataset::of_surface(&mesh, Path::new("cylinder.obj"));
         let prep = prepare(&ds, &PrepareOptions::default()).unwrap();
         let fit = AnalyticFit::new(mesh, &prep, 0).unwrap();
         assert_eq!(fit.best.name, "cylinder along z", "{:?}", fit.best.score);

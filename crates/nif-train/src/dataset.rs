@@ -328,3 +328,17 @@ pub struct Dataset {
     /// The field it holds (`Temp`, `V:mag`, …).
     pub field: String,
 }
+
+impl Dataset {
+    /// A closed surface read from `source` as a dataset: its vertices as the points, each with
+    /// the value 0, in the field `surface` (`nif compress SURFACE.obj` normalises by these).
+    pub fn of_surface(mesh: &TriMesh, source: &std::path::Path) -> Self {
+        Self {
+            points: mesh.vertices.clone(),
+            values: vec![0.0; mesh.vertices.len()],
+            source: source.to_path_buf(),
+            field: "surface".into(),
+            ..Self::default()
+        }
+    }
+}

@@ -60,7 +60,7 @@ fn main() -> AnyResult<()> {
     let fourier: u32 = get("fourier", "10").parse()?;
     let budget = nif_core::nets::budget_for_ratio(n, 1, ratio)?;
     let spec = value_spec_for(TrainPreset::Default, budget, fourier)?;
-    let mut cfg = TrainConfig::preset(TrainPreset::Default, Role::Value, n);
+    let mut cfg = TrainConfig::preset(TrainPreset::Default, Role::Value, n, spec.parameters());
     cfg.max_steps = Some(get("steps", "20000").parse()?);
     cfg.threads = get("threads", "0").parse()?;
     let mut net = ValueNet::init(spec, 0)?;

@@ -84,7 +84,7 @@ fn main() -> AnyResult<()> {
     // As `nif compress` sizes it: every input point (a surface's are its vertices).
     let budget = budget_for_ratio(ds.points.len(), 3, get("ratio", "50").parse()?)?;
     let spec = DomainNetSpec::for_budget(budget, layers)?;
-    let mut cfg = TrainConfig::preset(flags.preset(), Role::Domain, pts.len());
+    let mut cfg = TrainConfig::preset(flags.preset(), Role::Domain, pts.len(), spec.parameters());
     flags.configure(&mut cfg)?;
     cfg.sdf_clamp = clamp;
     let mut net = DomainNet::init(spec, seed.wrapping_add(1))?;

@@ -145,7 +145,7 @@ fn main() -> AnyResult<()> {
         None => value_spec_for(preset, budget, fourier)?,
     };
     spec.omega0 = get("omega", "30").parse()?;
-    let mut cfg = TrainConfig::preset(preset, Role::Value, targets.len());
+    let mut cfg = TrainConfig::preset(preset, Role::Value, targets.len(), spec.parameters());
     flags.configure(&mut cfg)?;
     let mut net = ValueNet::init(spec, get("init-seed", "0").parse()?)?;
     let trace = get("trace", "0") == "1";

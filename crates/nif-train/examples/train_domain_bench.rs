@@ -68,7 +68,7 @@ fn main() -> AnyResult<()> {
     let (test_pts, test_sdf) = samples(100_000, 2);
     let layers: usize = get("layers", &DEFAULT_DOMAIN_LAYERS.to_string()).parse()?;
     let spec = DomainNetSpec::for_budget(get("budget", "1200").parse()?, layers)?;
-    let mut cfg = TrainConfig::preset(flags.preset(), Role::Domain, n);
+    let mut cfg = TrainConfig::preset(flags.preset(), Role::Domain, n, spec.parameters());
     flags.configure(&mut cfg)?;
     let mut net = DomainNet::init(spec, 0)?;
     let r = train_domain(&mut net, &pts, &sdf, &cfg, None, &mut Silent)?;

@@ -502,7 +502,7 @@ fn compress_prepared(
     let mut misses: Vec<(f64, f64, Storage)> = Vec::new();
     let (value, vm, report, fine_tune, cfg, obs) = loop {
         let mut value = ValueNet::init(spec, opts.seed)?;
-        let mut cfg = train_config(opts, Role::Value, samples);
+        let mut cfg = train_config(opts, Role::Value, samples, spec.parameters());
         if let Some(t) = opts.time {
             let probe = |c: &TrainConfig| {
                 let mut probe = value.clone();
@@ -1011,13 +1011,16 @@ fn search_value_size(
         None => Storage::from_bits(SEARCH_BITS)?,
     };
     let n = prep.values.len();
-    let full = train_config(opts, Role::Value, n).total_steps(n);
     let (sp, sv) = subsample(prep, TRIAL_SCORE_SAMPLES, opts.seed);
     let start = match budget {
         Budget::Bytes(b) => b,
         Budget::Params(p) => value_spec(opts, Budget::Params(p), fourier, Storage::F32)
             .map_or(4 * p, |s| Storage::F32.value_bytes(&s)),
     };
+    // The full run's steps, for the network the search starts from.
+    let start_parameters =
+        value_spec(opts, Budget::Bytes(start), fourier, storage).map_or(0, |s| s.parameters());
+    let full = train_config(opts, Role::Value, n, start_parameters).total_steps(n);
     let mut trial = |bytes: usize, steps: usize| -> Result<Option<TrialScore>> {
         let Ok(spec) = value_spec(opts, Budget::Bytes(bytes), fourier, storage) else {
             return Ok(None);
@@ -1029,7 +1032,7 @@ fn search_value_size(
             storage.bits()
         ));
         let mut net = ValueNet::init(spec, opts.seed)?;
-        let mut cfg = train_config(opts, Role::Value, n);
+        let mut cfg = train_config(opts, Role::Value, n, spec.parameters());
         cfg.max_steps = Some(steps);
         cfg.epochs = cfg.epochs.max(steps.div_ceil(cfg.steps_per_epoch(n)));
         cfg.checkpoint_every = None;
@@ -1448,7 +1451,7 @@ fn choose_fourier(
             continue;
         }
         let mut net = ValueNet::init(spec, opts.seed)?;
-        let mut cfg = train_config(opts, Role::Value, train_points.len());
+        let mut cfg = train_config(opts, Role::Value, train_points.len(), spec.parameters());
         cfg.max_steps = Some(
             cfg.max_steps
                 .unwrap_or(FOURIER_TRIAL_STEPS)
@@ -1488,8 +1491,15 @@ fn choose_fourier(
     Ok(l)
 }
 
-fn train_config(opts: &CompressOptions, role: Role, samples: usize) -> TrainConfig {
-    let mut cfg = TrainConfig::preset(opts.preset, role, samples);
+/// The training settings of a network of `parameters` parameters in `role` on `samples` samples:
+/// the preset's, with the flags that override it.
+fn train_config(
+    opts: &CompressOptions,
+    role: Role,
+    samples: usize,
+    parameters: usize,
+) -> TrainConfig {
+    let mut cfg = TrainConfig::preset(opts.preset, role, samples, parameters);
     if let Some(b) = opts.batch {
         cfg.batch = b;
     }
@@ -2018,7 +2028,8 @@ fn train_sdf(
                     "--sdf-accuracy {acc} must lie between 0 and 1"
                 )));
             }
-            let full = train_config(opts, Role::Domain, n).total_steps(n);
+            // The domain's steps do not depend on its size.
+            let full = train_config(opts, Role::Domain, n, 0).total_steps(n);
             let start = match plan.budget {
                 Budget::Bytes(b) => b,
                 Budget::Params(p) => Storage::F32.domain_bytes(&domain_spec_for(p)?),
@@ -2032,7 +2043,7 @@ fn train_sdf(
                     spec.parameters()
                 ));
                 let mut net = DomainNet::init(spec, opts.seed.wrapping_add(1))?;
-                let mut cfg = train_config(opts, Role::Domain, n);
+                let mut cfg = train_config(opts, Role::Domain, n, spec.parameters());
                 cfg.max_steps = Some(steps);
                 cfg.epochs = cfg.epochs.max(steps.div_ceil(cfg.steps_per_epoch(n)));
                 cfg.checkpoint_every = None;
@@ -2076,7 +2087,7 @@ fn train_sdf(
         }
     };
     let mut net = DomainNet::init(spec, opts.seed.wrapping_add(1))?;
-    let mut cfg = train_config(opts, Role::Domain, n);
+    let mut cfg = train_config(opts, Role::Domain, n, spec.parameters());
     if let Some(t) = opts.time {
         let probe = |c: &TrainConfig| {
             let mut probe = net.clone();

@@ -176,8 +176,9 @@ pub struct TrainConfig {
 }
 
 impl TrainConfig {
-    /// The settings of `preset` for a network in `role` trained on `samples` samples.
-    pub fn preset(preset: TrainPreset, role: Role, samples: usize) -> Self {
+    /// The settings of `preset` for a network of `parameters` parameters in `role` trained on
+    /// `samples` samples.
+    pub fn preset(preset: TrainPreset, role: Role, samples: usize, parameters: usize) -> Self {
         let base = Self {
             epochs: 40,
             max_steps: None,
@@ -200,7 +201,14 @@ impl TrainConfig {
                     Role::Domain => DEFAULT_DOMAIN,
                 };
                 let per_epoch = samples.div_ceil(plan.batch).max(1);
-                let steps = plan.steps.max(plan.min_epochs * per_epoch);
+                let by_size = plan
+                    .steps_per_parameter
+                    .saturating_mul(parameters)
+                    .min(plan.max_size_steps);
+                let steps = plan
+                    .steps
+                    .max(plan.min_epochs.saturating_mul(per_epoch))
+                    .max(by_size);
                 Self {
                     epochs: steps.div_ceil(per_epoch),
                     max_steps: Some(steps),
@@ -271,15 +279,20 @@ impl TrainConfig {
 }
 
 /// The shape of a default preset: a step budget, so a small dataset gets as many optimiser steps
-/// as a large one.
+/// as a large one, raised for large data (passes over it) and large networks (steps per
+/// parameter).
 #[derive(Clone, Copy)]
 struct DefaultPlan {
     batch: usize,
     lr: f32,
-    /// Optimiser steps, unless `min_epochs` needs more.
+    /// Optimiser steps, unless `min_epochs` or `steps_per_parameter` needs more.
     steps: usize,
     /// Passes over the data at least (large datasets).
     min_epochs: usize,
+    /// Steps per network parameter at least (large networks), up to `max_size_steps`.
+    steps_per_parameter: usize,
+    /// The most steps `steps_per_parameter` asks for.
+    max_size_steps: usize,
     /// Cosine decay to this fraction of `lr`.
     final_fraction: f32,
 }
@@ -290,24 +303,35 @@ struct DefaultPlan {
 /// and splits into too few chunks to use more cores; a peak rate of 1e-3 is as good on average but
 /// its final PSNR varies by ±3 dB between seeds, 5e-4 by ±0.3 dB; cosine decay beat half-lives of
 /// 1/3–1/8 of the run by 2–5 dB. 20 000 steps is the knee: 55 dB at 10 000, 59 at 20 000, 61.4 at
-/// 40 000 (hydrogen, ratio 50).
+/// 40 000 (hydrogen, ratio 50, 4,985 parameters). Larger networks need more steps: 4 a parameter
+/// (the knee's rate) gained 3.1 dB on hydrogen at ratio 25 (10,235 parameters: 20,000 → 40,000
+/// steps) and 3.5–4.0 dB on a 9-million-sample grid at ratio 200 (44,885 parameters: 2 epochs,
+/// 70,304 steps, → 140,000 and 210,000), where a larger batch at the same epochs lost 4 dB
+/// (BENCHMARKS.md, "Training that scales"). Capped at 250,000 steps.
 const DEFAULT_VALUE: DefaultPlan = DefaultPlan {
     batch: 256,
     lr: 5e-4,
     steps: 20_000,
     min_epochs: 2,
+    steps_per_parameter: 4,
+    max_size_steps: 250_000,
     final_fraction: 0.01,
 };
 
-/// The domain network's default, measured on 200 000 SDF samples of a torus ∪ box − sphere (a
-/// ReLU net of 1148 parameters): the ReLU net takes a higher rate than the sine net (3e-3 beat
+/// The domain network's default. First measured on 200 000 SDF samples of a torus ∪ box − sphere
+/// (a ReLU net of 1148 parameters): the ReLU net takes a higher rate than the sine net (3e-3 beat
 /// 1e-3 and 2e-3), and 20 000 steps reach 95 % sign accuracy near the surface and a mean error of
-/// 0.0076 where the paper's schedule ends at 85 % and 0.0196.
+/// 0.0076 where the paper's schedule ends at 85 % and 0.0196. Then on the real boundaries of
+/// bunny, cow and disk_out_ref at ratio 50 (92–476 parameters, `bench/sdf_study.py`): 60 000
+/// steps at 1e-2 with the clamped loss raised the sign accuracy within 0.01 r from 0.60 / 0.64 /
+/// 0.78 to 0.64 / 0.70 / 0.92 (BENCHMARKS.md, "A boundary that holds").
 const DEFAULT_DOMAIN: DefaultPlan = DefaultPlan {
     batch: 256,
     lr: 1e-2,
     steps: 60_000,
     min_epochs: 2,
+    steps_per_parameter: 0,
+    max_size_steps: 0,
     final_fraction: 0.01,
 };
 

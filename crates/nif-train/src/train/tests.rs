@@ -559,7 +559,7 @@ fn checkpoint_bytes_round_trip_and_damage_is_reported() {
             hidden_layers: 2,
             width: 3,
         }),
-        config: TrainConfig::preset(TrainPreset::Paper, Role::Domain, 1000),
+        config: TrainConfig::preset(TrainPreset::Paper, Role::Domain, 1000, 22),
         step: 17,
         samples: 1000,
         data_fingerprint: 0xdead_beef_0123_4567,
@@ -670,27 +670,43 @@ fn schedules_and_presets() {
         (c.lr(1.0, 1000, 7, 1000) - 0.1).abs() < 1e-6
             && (c.lr(1.0, 500, 7, 1000) - 0.55).abs() < 1e-6
     );
-    let paper = TrainConfig::preset(TrainPreset::Paper, Role::Value, 262_144);
+    let paper = TrainConfig::preset(TrainPreset::Paper, Role::Value, 262_144, 5000);
     assert_eq!(
         (paper.epochs, paper.batch, paper.total_steps(262_144)),
         (40, 4096, 40 * 64)
     );
     assert_eq!(paper.schedule, Schedule::HalfLifeEpochs(2.0));
     assert_eq!(
-        TrainConfig::preset(TrainPreset::Paper, Role::Domain, 10).batch,
+        TrainConfig::preset(TrainPreset::Paper, Role::Domain, 10, 22).batch,
         256
     );
     // The default preset is a step budget: the same number of steps for small and large data.
-    let small = TrainConfig::preset(TrainPreset::Default, Role::Value, 3000);
-    let mid = TrainConfig::preset(TrainPreset::Default, Role::Value, 300_000);
-    assert_eq!(small.total_steps(3000), mid.total_steps(300_000));
+    let value = |samples, parameters| {
+        TrainConfig::preset(TrainPreset::Default, Role::Value, samples, parameters)
+            .total_steps(samples)
+    };
+    let small = TrainConfig::preset(TrainPreset::Default, Role::Value, 3000, 600);
+    assert_eq!(value(3000, 600), value(300_000, 600));
+    assert_eq!(value(300_000, 600), 20_000);
     assert!(small.total_steps(3000) > 40 * 3000usize.div_ceil(small.batch));
-    // ... and at least two passes over a large one.
-    let large = TrainConfig::preset(TrainPreset::Default, Role::Value, 30_000_000);
+    // ... at least two passes over a large one ...
+    assert_eq!(value(30_000_000, 600), 2 * 30_000_000usize.div_ceil(256));
+    // ... and 4 steps a parameter for a large network, up to 250,000.
+    assert_eq!(value(262_144, 4985), 20_000);
+    assert_eq!(value(262_144, 10_235), 40_940);
+    assert_eq!(value(9_000_000, 44_885), 179_540);
+    assert_eq!(value(9_000_000, 10_000_000), 250_000);
     assert_eq!(
-        large.total_steps(30_000_000),
-        2 * 30_000_000usize.div_ceil(large.batch)
+        value(1_000_000_000, 10_000_000),
+        2 * 1_000_000_000usize.div_ceil(256)
     );
+    // The domain network's steps do not grow with its size.
+    let domain = |parameters| {
+        TrainConfig::preset(TrainPreset::Default, Role::Domain, 1_000_000, parameters)
+            .total_steps(1_000_000)
+    };
+    assert_eq!(domain(92), 60_000);
+    assert_eq!(domain(50_000), 60_000);
     assert!(matches!(small.schedule, Schedule::Cosine { .. }));
 }
 

@@ -49,14 +49,7 @@ fn main() -> AnyResult<()> {
     let (mesh, ds) = load(Path::new(&path))?;
     let prep = prepare(&ds, &PrepareOptions::default())?;
     let (centre, radius) = (prep.norm.centre, prep.norm.radius);
-    let normalised = |s: &SdfSamples| -> (Vec<[f32; 3]>, Vec<f32>) {
-        let pts = s
-            .points
-            .iter()
-            .map(|p| prep.norm.to_normalised((*p).into()).to_array())
-            .collect();
-        (pts, s.distances.iter().map(|d| d / radius).collect())
-    };
+    let normalised = |s: &SdfSamples| s.normalised(&prep.norm);
     let seed: u64 = get("seed", "0").parse()?;
     let opts = SdfSampleOptions {
         count: get("samples", "1000000").parse()?,

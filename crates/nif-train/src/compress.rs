@@ -1793,7 +1793,7 @@ impl HeldOut {
     fn score_net(&self, net: &DomainNet, prep: &Prepared) -> Result<DomainScore> {
         let mut scratch = nif_core::nets::NetScratch::new(net.max_features());
         let mut eval = |s: &SdfSamples| -> Vec<f32> {
-            let (pts, _) = normalised(s, prep);
+            let (pts, _) = s.normalised(&prep.norm);
             let mut out = vec![0.0; pts.len()];
             net.eval_batch(&pts, &mut out, &mut scratch);
             out
@@ -1899,16 +1899,6 @@ fn box_of(prep: &Prepared) -> AnalyticSdf {
         centre: std::array::from_fn(|i| 0.5 * (lo[i] + hi[i])),
         half_extents: std::array::from_fn(|i| (0.5 * (hi[i] - lo[i])).max(1e-6 * r)),
     }
-}
-
-fn normalised(samples: &SdfSamples, prep: &Prepared) -> (Vec<[f32; 3]>, Vec<f32>) {
-    let r = prep.norm.radius;
-    let pts = samples
-        .points
-        .iter()
-        .map(|p| prep.norm.to_normalised((*p).into()).to_array())
-        .collect();
-    (pts, samples.distances.iter().map(|d| d / r).collect())
 }
 
 /// How the domain network is sized and stored, and its share of `--time`.
@@ -2017,8 +2007,8 @@ fn train_sdf(
         obs.note(w);
         notes.push(w.clone());
     }
-    let (pts, sdf) = normalised(&samples, prep);
-    let (hp, hd) = normalised(&held.near, prep);
+    let (pts, sdf) = samples.normalised(&prep.norm);
+    let (hp, hd) = held.near.normalised(&prep.norm);
     let n = pts.len();
     let spec = match opts.sdf_accuracy {
         None => plan.spec(plan.budget)?,

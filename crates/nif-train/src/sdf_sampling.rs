@@ -65,6 +65,20 @@ pub struct SdfSamples {
     pub distances: Vec<f32>,
 }
 
+impl SdfSamples {
+    /// The samples in `norm`'s normalised space: points in the unit sphere, distances over r
+    /// (what the domain network is trained and scored on).
+    pub fn normalised(&self, norm: &nif_core::Normalisation) -> (Vec<[f32; 3]>, Vec<f32>) {
+        let pts = self
+            .points
+            .iter()
+            .map(|p| norm.to_normalised((*p).into()).to_array())
+            .collect();
+        let r = norm.radius;
+        (pts, self.distances.iter().map(|d| d / r).collect())
+    }
+}
+
 /// How [`sample_sdf`] draws its samples.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SdfSampleOptions {

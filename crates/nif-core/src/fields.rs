@@ -1,7 +1,7 @@
 //! Analytic stand-ins for both networks, in **world** coordinates: value fields (the tangle-cube
-//! and a few test fields) and exact signed distance functions (sphere, box, torus) with union,
-//! intersection and difference, so test scenes such as a thin shell can be built. A [`crate::Scene`]
-//! maps them into normalised space once.
+//! and a few test fields) and exact signed distance functions (sphere, box, torus, cylinder,
+//! oriented box) with union, intersection and difference, so test scenes such as a thin shell can
+//! be built. A [`crate::Scene`] maps them into normalised space once.
 //!
 //! Every SDF here is 1-Lipschitz and never overestimates the distance (union is exact outside;
 //! intersection and difference are lower bounds), so sphere tracing with κ = 1 is safe on them.
@@ -158,6 +158,16 @@ pub enum AnalyticSdf {
         /// Half its length along the axis.
         half_length: f32,
     },
+    /// A box turned in space: its edges run along three orthonormal `axes` (rows) through
+    /// `centre`. `--domain auto` fits one along a boundary's principal axes.
+    OrientedBox {
+        /// Its centre.
+        centre: [f32; 3],
+        /// Its edge directions, orthonormal, one a row.
+        axes: [[f32; 3]; 3],
+        /// Half its size along each of `axes`.
+        half_extents: [f32; 3],
+    },
     /// Inside either.
     Union {
         /// One operand.
@@ -259,6 +269,16 @@ impl AnalyticSdf {
                 let ax = d[a].abs() - half_length;
                 rad.max(ax).min(0.0) + (rad.max(0.0).powi(2) + ax.max(0.0).powi(2)).sqrt()
             }
+            Self::OrientedBox {
+                centre,
+                axes,
+                half_extents,
+            } => {
+                let d = p - Vec3::from(*centre);
+                let local = Vec3::from(axes.map(|a| d.dot(Vec3::from(a))));
+                let q = local.abs() - Vec3::from(*half_extents);
+                q.max(Vec3::ZERO).length() + q.max_element().min(0.0)
+            }
             Self::Union { a, b } => a.eval(p).min(b.eval(p)),
             Self::Intersection { a, b } => a.eval(p).max(b.eval(p)),
             Self::Difference { a, b } => a.eval(p).max(-b.eval(p)),
@@ -297,6 +317,18 @@ impl AnalyticSdf {
                 let mut h = [*radius; 3];
                 h[usize::from(*axis).min(2)] = *half_length;
                 let (c, h) = (Vec3::from(*centre), Vec3::from(h));
+                (c - h, c + h)
+            }
+            Self::OrientedBox {
+                centre,
+                axes,
+                half_extents,
+            } => {
+                // Along world axis j the box reaches Σᵢ |axesᵢⱼ| hᵢ from its centre.
+                let h = Vec3::from(std::array::from_fn(|j| {
+                    (0..3).map(|i| axes[i][j].abs() * half_extents[i]).sum()
+                }));
+                let c = Vec3::from(*centre);
                 (c - h, c + h)
             }
             Self::Union { a, b } => {
@@ -346,6 +378,23 @@ impl AnalyticSdf {
                     && [*radius, *half_length]
                         .iter()
                         .all(|x| *x > 0.0 && x.is_finite())
+            }
+            Self::OrientedBox {
+                centre,
+                axes,
+                half_extents,
+            } => {
+                // Orthonormal to f32 rounding: the distance stays 1-Lipschitz to that tolerance.
+                let orthonormal = (0..3).all(|i| {
+                    (0..3).all(|j| {
+                        let dot = Vec3::from(axes[i]).dot(Vec3::from(axes[j]));
+                        (dot - if i == j { 1.0 } else { 0.0 }).abs() < 1e-4
+                    })
+                });
+                finite(centre)
+                    && axes.iter().all(|a| finite(a))
+                    && orthonormal
+                    && half_extents.iter().all(|h| *h > 0.0 && h.is_finite())
             }
             Self::Union { a, b } | Self::Intersection { a, b } | Self::Difference { a, b } => {
                 a.validate()?;
@@ -484,6 +533,50 @@ mod tests {
             half_length: 1.0,
         };
         assert!(bad.validate().is_err(), "an axis past z");
+    }
+
+    /// A box turned 30° about z is the axis-aligned box seen in turned coordinates.
+    #[test]
+    fn oriented_box() {
+        let (s, c) = (0.5f32, 3f32.sqrt() / 2.0);
+        let axes = [[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]];
+        let centre = [1.0, -0.5, 0.25];
+        let half_extents = [0.8, 0.3, 0.5];
+        let turned = AnalyticSdf::OrientedBox {
+            centre,
+            axes,
+            half_extents,
+        };
+        let upright = AnalyticSdf::Box {
+            centre: [0.0; 3],
+            half_extents,
+        };
+        assert!(turned.validate().is_ok());
+        let mut rng = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = || {
+            rng = rng.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+            (rng >> 40) as f32 / (1u64 << 24) as f32 * 4.0 - 2.0
+        };
+        for _ in 0..200 {
+            let local = Vec3::new(next(), next(), next());
+            let world = Vec3::from(centre)
+                + local.x * Vec3::from(axes[0])
+                + local.y * Vec3::from(axes[1])
+                + local.z * Vec3::from(axes[2]);
+            let (a, b) = (turned.eval(world), upright.eval(local));
+            assert!((a - b).abs() < 1e-5, "{local} {a} {b}");
+        }
+        // Its bounds hold its corners exactly.
+        let (lo, hi) = turned.bounds();
+        let hx = c * 0.8 + s * 0.3;
+        assert!((hi.x - (1.0 + hx)).abs() < 1e-6 && (lo.x - (1.0 - hx)).abs() < 1e-6);
+        assert!((hi.z - 0.75).abs() < 1e-6);
+        let sheared = AnalyticSdf::OrientedBox {
+            centre,
+            axes: [[1.0, 0.0, 0.0], [0.5, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            half_extents,
+        };
+        assert!(sheared.validate().is_err(), "axes that are not orthonormal");
     }
 
     #[test]

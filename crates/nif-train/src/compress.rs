@@ -418,6 +418,15 @@ fn compress_prepared(
                 );
                 obs.note(&n);
                 notes.push(n);
+            } else {
+                let n = format!(
+                    "the analytic domain nearest the boundary, the {}, scores sign accuracy \
+                     {:.4} within 0.01 r and volume IoU {:.4}: a domain network is trained and \
+                     kept where it scores higher",
+                    f.best.name, f.best.score.near_accuracy, f.best.score.iou
+                );
+                obs.note(&n);
+                notes.push(n);
             }
             fit = Some(f);
             // `Auto` with an exact fit: `build_domain` takes the fitted shape.
@@ -1812,7 +1821,8 @@ struct Candidate {
 
 /// `--domain auto` on a mesh: the boundary, its held-out points, and the analytic domain that
 /// fits it best: the data's bounding box or its minimal bounding sphere (as `--domain box|sphere`
-/// make them), or the capped cylinder along x, y or z that holds it ([`cylinder_of`]).
+/// make them), the capped cylinder along x, y or z that holds it ([`cylinder_of`]), or the box
+/// along axes fitted to it ([`oriented_box_of`]).
 struct AnalyticFit {
     mesh: TriMesh,
     held: HeldOut,
@@ -1842,16 +1852,18 @@ impl AnalyticFit {
                 candidates.push((name, c));
             }
         }
+        if let Some(b) = oriented_box_of(prep, &mesh) {
+            candidates.push(("oriented box", b));
+        }
+        // The first of equal scores: the shapes are listed simplest first.
+        let key = |c: &Candidate| c.score.near_accuracy.min(c.score.iou);
         let best = candidates
             .into_iter()
             .map(|(name, sdf)| {
                 let score = held.score_analytic(&sdf, r);
                 Candidate { name, sdf, score }
             })
-            .max_by(|a, b| {
-                let key = |c: &Candidate| c.score.near_accuracy.min(c.score.iou);
-                key(a).total_cmp(&key(b))
-            })
+            .reduce(|best, c| if key(&c) > key(&best) { c } else { best })
             .expect("the box and the sphere at least");
         Ok(Self { mesh, held, best })
     }
@@ -1889,6 +1901,19 @@ fn cylinder_of(prep: &Prepared, mesh: &TriMesh, axis: u8) -> Option<AnalyticSdf>
         half_length: (0.5 * (hi[a] - lo[a])).max(1e-6 * prep.norm.radius),
     };
     c.validate().is_ok().then_some(c)
+}
+
+/// The box of least volume around the boundary `mesh` along axes of its own (its principal axes,
+/// or a face's normal: [`crate::obb`]), as an analytic domain. `None` where that is degenerate.
+fn oriented_box_of(prep: &Prepared, mesh: &TriMesh) -> Option<AnalyticSdf> {
+    let b = crate::obb::oriented_box(mesh)?;
+    let floor = 1e-6 * prep.norm.radius;
+    let sdf = AnalyticSdf::OrientedBox {
+        centre: b.centre,
+        axes: b.axes,
+        half_extents: b.half_extents.map(|h| h.max(floor)),
+    };
+    sdf.validate().is_ok().then_some(sdf)
 }
 
 /// The data's axis-aligned bounding box as an analytic domain.
@@ -2363,6 +2388,40 @@ mod tests {
         let (_, neural) = compress_dataset(&ds, &opts, &mut Quiet).unwrap();
         assert_eq!(neural.domain, "neural");
         assert!(neural.domain_parameters > 0);
+    }
+
+    /// A mesh that fills a box turned out of the coordinate axes is that oriented box, and no
+    /// network is trained; the axis-aligned box around it is not the boundary.
+    #[test]
+    fn auto_domain_of_a_turned_box_is_the_oriented_box() {
+        let mut ds = hex_mesh(6, |_| false);
+        let r = crate::obb::tests::rotation(35.0, -20.0, 50.0);
+        for p in &mut ds.points {
+            let q = *p;
+            *p = std::array::from_fn(|j| (0..3).map(|i| q[i] * r[i][j]).sum::<f32>() + 0.1);
+        }
+        let opts = mesh_opts("nif-auto-turned-box-test.nif");
+        let (file, summary) = compress_dataset(&ds, &opts, &mut Quiet).unwrap();
+        assert_eq!(summary.domain, "oriented box", "{:?}", summary.notes);
+        assert_eq!(summary.domain_parameters, 0);
+        let DomainSdf::Analytic(AnalyticSdf::OrientedBox { half_extents, .. }) = file.scene.domain
+        else {
+            panic!("{:?}", file.scene.domain)
+        };
+        let mut h = half_extents;
+        h.sort_by(f32::total_cmp);
+        for (got, want) in h.iter().zip([0.25, 0.5, 1.0]) {
+            assert!((got - want).abs() < 1e-4, "{half_extents:?}");
+        }
+        assert!(summary.sdf_sign_accuracy.expect("scored") >= EXACT_FIT);
+        let prep = prepare(&ds, &opts.prepare).unwrap();
+        let fit = AnalyticFit::new(boundary_of(&ds, &prep).unwrap(), &prep, opts.seed).unwrap();
+        assert!(
+            fit.held
+                .score_analytic(&box_of(&prep), prep.norm.radius)
+                .iou
+                < 0.8
+        );
     }
 
     /// A closed cylinder of radius 0.4 along z (256 segments), from z = −1 to 1, around (0.2, 0, 0).

@@ -44,6 +44,7 @@ pub mod compress;
 pub mod dataset;
 mod error;
 mod memory;
+mod obb;
 pub mod preprocess;
 pub mod readers;
 pub mod sdf_sampling;

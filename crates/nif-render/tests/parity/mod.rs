@@ -625,7 +625,7 @@ macro_rules! parity_tests {
     };
 }
 
-/// The analytic stand-ins: a Gaussian bump in a torus minus a box, a radial field in a union
+/// The analytic stand-ins: a Gaussian bump in a torus minus a turned box, a radial field in a union
 /// of spheres cut by a slab, and the tangle in a pipe along x with a bore along z.
 pub fn analytic_scenes() -> [(&'static str, Scene); 3] {
     let torus = AnalyticSdf::Torus {
@@ -633,8 +633,11 @@ pub fn analytic_scenes() -> [(&'static str, Scene); 3] {
         major: 0.8,
         minor: 0.35,
     };
-    let cut = AnalyticSdf::Box {
+    // A box turned 30° about y.
+    let (sin, cos) = 30f32.to_radians().sin_cos();
+    let cut = AnalyticSdf::OrientedBox {
         centre: [0.6, 0.0, 0.6],
+        axes: [[cos, 0.0, -sin], [0.0, 1.0, 0.0], [sin, 0.0, cos]],
         half_extents: [0.4, 0.5, 0.4],
     };
     let gauss = AnalyticValue::Gaussian {

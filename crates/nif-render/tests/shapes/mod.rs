@@ -109,11 +109,17 @@ pub fn analytic_fields_and_trees() -> Vec<ShaderShape> {
     let leaves = [SdfShape::Sphere, SdfShape::Box, SdfShape::Torus];
     let mut trees: Vec<SdfShape> = leaves.to_vec();
     // The cylinder along each axis (each is its own swizzle), and one cut by another: its
-    // emitter in a tree, without a fourth leaf in every pair (NVRTC's time).
+    // emitter in a tree, without a fifth leaf in every pair (NVRTC's time).
     trees.extend((0..3).map(SdfShape::Cylinder));
     trees.push(SdfShape::Difference(
         Box::new(SdfShape::Cylinder(0)),
         Box::new(SdfShape::Cylinder(2)),
+    ));
+    // The oriented box likewise: alone, and cut from a sphere.
+    trees.push(SdfShape::OrientedBox);
+    trees.push(SdfShape::Difference(
+        Box::new(SdfShape::Sphere),
+        Box::new(SdfShape::OrientedBox),
     ));
     for a in &leaves {
         for b in &leaves {

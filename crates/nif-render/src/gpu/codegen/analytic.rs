@@ -52,6 +52,7 @@ impl SdfShape {
             AnalyticSdf::Box { .. } => Self::Box,
             AnalyticSdf::Torus { .. } => Self::Torus,
             AnalyticSdf::Cylinder { axis, .. } => Self::Cylinder(*axis),
+            AnalyticSdf::OrientedBox { .. } => Self::OrientedBox,
             AnalyticSdf::Union { a, b } => {
                 let (a, b) = pair(a, b);
                 Self::Union(a, b)
@@ -69,7 +70,7 @@ impl SdfShape {
 
     /// Appends the tree's numbers, depth first: sphere centre and radius, box centre and half
     /// extents, torus centre, major and minor radius, cylinder centre, radius and half length (its
-    /// axis is in the shape).
+    /// axis is in the shape), oriented box centre, axes (row by row) and half extents.
     pub(super) fn params(sdf: &AnalyticSdf, out: &mut Vec<f32>) {
         match sdf {
             AnalyticSdf::Sphere { centre, radius } => {
@@ -100,6 +101,15 @@ impl SdfShape {
                 out.extend_from_slice(centre);
                 out.extend_from_slice(&[*radius, *half_length]);
             }
+            AnalyticSdf::OrientedBox {
+                centre,
+                axes,
+                half_extents,
+            } => {
+                out.extend_from_slice(centre);
+                axes.iter().for_each(|a| out.extend_from_slice(a));
+                out.extend_from_slice(half_extents);
+            }
             AnalyticSdf::Union { a, b }
             | AnalyticSdf::Intersection { a, b }
             | AnalyticSdf::Difference { a, b } => {
@@ -115,6 +125,7 @@ impl SdfShape {
             Self::Sphere => 4,
             Self::Box => 6,
             Self::Torus | Self::Cylinder(_) => 5,
+            Self::OrientedBox => 15,
             Self::Union(a, b) | Self::Intersection(a, b) | Self::Difference(a, b) => {
                 a.param_count() + b.param_count()
             }
@@ -135,6 +146,7 @@ impl SdfShape {
             Self::Box => write!(f, "box"),
             Self::Torus => write!(f, "torus"),
             Self::Cylinder(axis) => write!(f, "cylinder_{}", axis_name(*axis)),
+            Self::OrientedBox => write!(f, "oriented_box"),
             Self::Union(a, b) => op("union", a, b),
             Self::Intersection(a, b) => op("intersection", a, b),
             Self::Difference(a, b) => op("difference", a, b),
@@ -249,16 +261,26 @@ impl Gen<'_> {
                     )
                 );
             }
-            SdfShape::Box => {
+            SdfShape::Box | SdfShape::OrientedBox => {
                 *next += node.param_count();
                 let q = format!("q{n}");
+                // The point in the box's frame: itself, or its dot with each of the axes.
+                let (local, h) = if *node == SdfShape::Box {
+                    (format!("x - {}", self.vec3_at(k)), k + 3)
+                } else {
+                    let dn = format!("d{n}");
+                    let _ = writeln!(
+                        body,
+                        "    {}",
+                        d.let_(&dn, &format!("x - {}", self.vec3_at(k)))
+                    );
+                    let dots = [3, 6, 9].map(|a| format!("dot3({dn}, {})", self.vec3_at(k + a)));
+                    (d.vec3(&[&dots[0], &dots[1], &dots[2]]), k + 12)
+                };
                 let _ = writeln!(
                     body,
                     "    {}\n    {}",
-                    d.let_(
-                        &q,
-                        &format!("abs(x - {}) - {}", self.vec3_at(k), self.vec3_at(k + 3))
-                    ),
+                    d.let_(&q, &format!("abs({local}) - {}", self.vec3_at(h))),
                     d.let_(
                         &name,
                         &format!(

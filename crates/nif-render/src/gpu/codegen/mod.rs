@@ -197,6 +197,8 @@ pub enum SdfShape {
     Torus,
     /// A capped cylinder along the coordinate axis it names (0 = x, 1 = y, 2 = z).
     Cylinder(u8),
+    /// A box along three orthonormal axes of its own.
+    OrientedBox,
     /// `a ∪ b`.
     Union(Box<SdfShape>, Box<SdfShape>),
     /// `a ∩ b`.

@@ -1,5 +1,5 @@
 //! Analytic stand-ins for both networks, in **world** coordinates: value fields (the tangle-cube
-//! and a few test fields) and exact signed distance functions (sphere, box, torus, cylinder,
+//! and a few test fields) and exact signed distance functions (sphere, box, torus, cylinders,
 //! oriented box) with union, intersection and difference, so test scenes such as a thin shell can
 //! be built. A [`crate::Scene`] maps them into normalised space once.
 //!
@@ -158,6 +158,18 @@ pub enum AnalyticSdf {
         /// Half its length along the axis.
         half_length: f32,
     },
+    /// A capped cylinder along any unit direction `axis` through `centre`. `--domain auto` fits
+    /// one along each of a boundary's fitted box axes.
+    OrientedCylinder {
+        /// The centre of its axis.
+        centre: [f32; 3],
+        /// The direction of its axis, a unit vector.
+        axis: [f32; 3],
+        /// Its radius.
+        radius: f32,
+        /// Half its length along the axis.
+        half_length: f32,
+    },
     /// A box turned in space: its edges run along three orthonormal `axes` (rows) through
     /// `centre`. `--domain auto` fits one along a boundary's principal axes.
     OrientedBox {
@@ -269,6 +281,18 @@ impl AnalyticSdf {
                 let ax = d[a].abs() - half_length;
                 rad.max(ax).min(0.0) + (rad.max(0.0).powi(2) + ax.max(0.0).powi(2)).sqrt()
             }
+            Self::OrientedCylinder {
+                centre,
+                axis,
+                radius,
+                half_length,
+            } => {
+                let d = p - Vec3::from(*centre);
+                let t = d.dot(Vec3::from(*axis));
+                let rad = (d.length_squared() - t * t).max(0.0).sqrt() - radius;
+                let ax = t.abs() - half_length;
+                rad.max(ax).min(0.0) + (rad.max(0.0).powi(2) + ax.max(0.0).powi(2)).sqrt()
+            }
             Self::OrientedBox {
                 centre,
                 axes,
@@ -317,6 +341,19 @@ impl AnalyticSdf {
                 let mut h = [*radius; 3];
                 h[usize::from(*axis).min(2)] = *half_length;
                 let (c, h) = (Vec3::from(*centre), Vec3::from(h));
+                (c - h, c + h)
+            }
+            Self::OrientedCylinder {
+                centre,
+                axis,
+                radius,
+                half_length,
+            } => {
+                // Along world axis j: the axis's reach and the rim's, r √(1 − aⱼ²).
+                let h = Vec3::from(
+                    axis.map(|a| half_length * a.abs() + radius * (1.0 - a * a).max(0.0).sqrt()),
+                );
+                let c = Vec3::from(*centre);
                 (c - h, c + h)
             }
             Self::OrientedBox {
@@ -375,6 +412,19 @@ impl AnalyticSdf {
             } => {
                 finite(centre)
                     && *axis < 3
+                    && [*radius, *half_length]
+                        .iter()
+                        .all(|x| *x > 0.0 && x.is_finite())
+            }
+            Self::OrientedCylinder {
+                centre,
+                axis,
+                radius,
+                half_length,
+            } => {
+                finite(centre)
+                    && finite(axis)
+                    && (Vec3::from(*axis).length() - 1.0).abs() < 1e-4
                     && [*radius, *half_length]
                         .iter()
                         .all(|x| *x > 0.0 && x.is_finite())
@@ -577,6 +627,56 @@ mod tests {
             half_extents,
         };
         assert!(sheared.validate().is_err(), "axes that are not orthonormal");
+    }
+
+    /// A cylinder along a turned axis is the cylinder along z seen in turned coordinates.
+    #[test]
+    fn oriented_cylinder() {
+        let (s, c) = 20f32.to_radians().sin_cos();
+        // A frame whose third row is the turned axis.
+        let frame = [[c, 0.0, -s], [0.0, 1.0, 0.0], [s, 0.0, c]];
+        let centre = [0.3, 0.1, -0.2];
+        let turned = AnalyticSdf::OrientedCylinder {
+            centre,
+            axis: frame[2],
+            radius: 0.4,
+            half_length: 0.7,
+        };
+        let upright = AnalyticSdf::Cylinder {
+            centre: [0.0; 3],
+            axis: 2,
+            radius: 0.4,
+            half_length: 0.7,
+        };
+        assert!(turned.validate().is_ok());
+        for i in 0..500 {
+            let t = i as f32 * 0.618;
+            let local = Vec3::new(
+                1.5 * (1.3 * t).sin(),
+                1.5 * (0.7 * t).cos(),
+                1.8 * (0.31 * t).sin(),
+            );
+            let world = Vec3::from(centre)
+                + local.x * Vec3::from(frame[0])
+                + local.y * Vec3::from(frame[1])
+                + local.z * Vec3::from(frame[2]);
+            let (a, b) = (turned.eval(world), upright.eval(local));
+            assert!((a - b).abs() < 1e-5, "{local} {a} {b}");
+        }
+        let (lo, hi) = turned.bounds();
+        let hx = 0.7 * s + 0.4 * c;
+        assert!((hi.x - (0.3 + hx)).abs() < 1e-6 && (lo.x - (0.3 - hx)).abs() < 1e-6);
+        assert!((hi.y - 0.5).abs() < 1e-6, "the rim along y");
+        let long = AnalyticSdf::OrientedCylinder {
+            centre,
+            axis: [0.0, 0.0, 2.0],
+            radius: 0.4,
+            half_length: 0.7,
+        };
+        assert!(
+            long.validate().is_err(),
+            "an axis that is not a unit vector"
+        );
     }
 
     #[test]

@@ -1821,8 +1821,9 @@ struct Candidate {
 
 /// `--domain auto` on a mesh: the boundary, its held-out points, and the analytic domain that
 /// fits it best: the data's bounding box or its minimal bounding sphere (as `--domain box|sphere`
-/// make them), the capped cylinder along x, y or z that holds it ([`cylinder_of`]), or the box
-/// along axes fitted to it ([`oriented_box_of`]).
+/// make them), the capped cylinder along x, y or z that holds it ([`cylinder_of`]), the box along
+/// axes fitted to it ([`oriented_box_of`]), or the cylinder along one of those axes
+/// ([`cylinder_along`]).
 struct AnalyticFit {
     mesh: TriMesh,
     held: HeldOut,
@@ -1852,8 +1853,13 @@ impl AnalyticFit {
                 candidates.push((name, c));
             }
         }
-        if let Some(b) = oriented_box_of(prep, &mesh) {
-            candidates.push(("oriented box", b));
+        if let Some(b) = crate::obb::oriented_box(&mesh) {
+            candidates.extend(oriented_box_of(prep, &b).map(|s| ("oriented box", s)));
+            candidates.extend(
+                (0..3)
+                    .filter_map(|i| cylinder_along(prep, &mesh, &b, i))
+                    .map(|s| ("cylinder along a fitted axis", s)),
+            );
         }
         // The first of equal scores: the shapes are listed simplest first.
         let key = |c: &Candidate| c.score.near_accuracy.min(c.score.iou);
@@ -1903,15 +1909,42 @@ fn cylinder_of(prep: &Prepared, mesh: &TriMesh, axis: u8) -> Option<AnalyticSdf>
     c.validate().is_ok().then_some(c)
 }
 
-/// The box of least volume around the boundary `mesh` along axes of its own (its principal axes,
-/// or a face's normal: [`crate::obb`]), as an analytic domain. `None` where that is degenerate.
-fn oriented_box_of(prep: &Prepared, mesh: &TriMesh) -> Option<AnalyticSdf> {
-    let b = crate::obb::oriented_box(mesh)?;
+/// The box of least volume around the boundary along axes of its own (its principal axes, or a
+/// face's normal: [`crate::obb`]), as an analytic domain. `None` where that is degenerate.
+fn oriented_box_of(prep: &Prepared, b: &crate::obb::OrientedBox) -> Option<AnalyticSdf> {
     let floor = 1e-6 * prep.norm.radius;
     let sdf = AnalyticSdf::OrientedBox {
         centre: b.centre,
         axes: b.axes,
         half_extents: b.half_extents.map(|h| h.max(floor)),
+    };
+    sdf.validate().is_ok().then_some(sdf)
+}
+
+/// The capped cylinder along axis `i` of the boundary's fitted box `b` that holds the boundary
+/// `mesh`: its axis through the box's centre, its caps at the box's faces, its radius the
+/// farthest vertex from the axis (a cylinder's box of least volume is square across its axis
+/// and centred on it). `None` where that is degenerate.
+fn cylinder_along(
+    prep: &Prepared,
+    mesh: &TriMesh,
+    b: &crate::obb::OrientedBox,
+    i: usize,
+) -> Option<AnalyticSdf> {
+    let (c, a) = (glam::Vec3::from(b.centre), glam::Vec3::from(b.axes[i]));
+    let radius = mesh
+        .vertices
+        .iter()
+        .map(|&p| {
+            let d = glam::Vec3::from(p) - c;
+            (d - d.dot(a) * a).length()
+        })
+        .fold(0.0f32, f32::max);
+    let sdf = AnalyticSdf::OrientedCylinder {
+        centre: b.centre,
+        axis: b.axes[i],
+        radius,
+        half_length: b.half_extents[i].max(1e-6 * prep.norm.radius),
     };
     sdf.validate().is_ok().then_some(sdf)
 }
@@ -2478,6 +2511,39 @@ mod tests {
         // The box around it is not the boundary.
         let r = prep.norm.radius;
         assert!(fit.held.score_analytic(&box_of(&prep), r).iou < 0.9);
+    }
+
+    /// A cylinder turned off the coordinate axes is found along its fitted box's axis.
+    #[test]
+    fn the_fit_finds_a_turned_cylinder() {
+        let mut mesh = cylinder_surface();
+        let r = crate::obb::tests::rotation(20.0, 35.0, -25.0);
+        for p in &mut mesh.vertices {
+            let q = *p;
+            *p = std::array::from_fn(|j| (0..3).map(|i| q[i] * r[i][j]).sum());
+        }
+        let ds = Dataset::of_surface(&mesh, Path::new("turned-cylinder.obj"));
+        let prep = prepare(&ds, &PrepareOptions::default()).unwrap();
+        let fit = AnalyticFit::new(mesh, &prep, 0).unwrap();
+        assert_eq!(
+            fit.best.name, "cylinder along a fitted axis",
+            "{:?}",
+            fit.best.score
+        );
+        assert!(fit.exact(), "{:?}", fit.best.score);
+        let AnalyticSdf::OrientedCylinder {
+            axis,
+            radius,
+            half_length,
+            ..
+        } = fit.best.sdf
+        else {
+            panic!("{:?}", fit.best.sdf)
+        };
+        // The cylinder's axis is z turned: the third row of the rotation, up to sign.
+        let along: f32 = (0..3).map(|k| axis[k] * r[2][k]).sum();
+        assert!(along.abs() > 1.0 - 1e-5, "{axis:?}");
+        assert!((radius - 0.4).abs() < 1e-4 && (half_length - 1.0).abs() < 1e-4);
     }
 
     /// A box with a cavity is not its box: the network is trained, and the box is kept only where

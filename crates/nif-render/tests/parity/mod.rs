@@ -626,7 +626,7 @@ macro_rules! parity_tests {
 }
 
 /// The analytic stand-ins: a Gaussian bump in a torus minus a turned box, a radial field in a union
-/// of spheres cut by a slab, and the tangle in a pipe along x with a bore along z.
+/// of spheres cut by a slab, and the tangle in a pipe along x with a bore turned 30° from z.
 pub fn analytic_scenes() -> [(&'static str, Scene); 3] {
     let torus = AnalyticSdf::Torus {
         centre: [0.0; 3],
@@ -673,9 +673,9 @@ pub fn analytic_scenes() -> [(&'static str, Scene); 3] {
         radius: 0.7,
         half_length: 0.9,
     }
-    .difference(AnalyticSdf::Cylinder {
+    .difference(AnalyticSdf::OrientedCylinder {
         centre: [0.1, 0.0, 0.0],
-        axis: 2,
+        axis: [sin, 0.0, cos],
         radius: 0.3,
         half_length: 1.0,
     });

@@ -115,10 +115,16 @@ pub fn analytic_fields_and_trees() -> Vec<ShaderShape> {
         Box::new(SdfShape::Cylinder(0)),
         Box::new(SdfShape::Cylinder(2)),
     ));
-    // The oriented box likewise: alone, and cut from a sphere.
+    // The oriented box and cylinder likewise: each alone, the box cut from a sphere, and the
+    // two together.
     trees.push(SdfShape::OrientedBox);
+    trees.push(SdfShape::OrientedCylinder);
     trees.push(SdfShape::Difference(
         Box::new(SdfShape::Sphere),
+        Box::new(SdfShape::OrientedBox),
+    ));
+    trees.push(SdfShape::Intersection(
+        Box::new(SdfShape::OrientedCylinder),
         Box::new(SdfShape::OrientedBox),
     ));
     for a in &leaves {

@@ -53,6 +53,7 @@ impl SdfShape {
             AnalyticSdf::Torus { .. } => Self::Torus,
             AnalyticSdf::Cylinder { axis, .. } => Self::Cylinder(*axis),
             AnalyticSdf::OrientedBox { .. } => Self::OrientedBox,
+            AnalyticSdf::OrientedCylinder { .. } => Self::OrientedCylinder,
             AnalyticSdf::Union { a, b } => {
                 let (a, b) = pair(a, b);
                 Self::Union(a, b)
@@ -70,7 +71,8 @@ impl SdfShape {
 
     /// Appends the tree's numbers, depth first: sphere centre and radius, box centre and half
     /// extents, torus centre, major and minor radius, cylinder centre, radius and half length (its
-    /// axis is in the shape), oriented box centre, axes (row by row) and half extents.
+    /// axis is in the shape), oriented box centre, axes (row by row) and half extents, oriented
+    /// cylinder centre, axis, radius and half length.
     pub(super) fn params(sdf: &AnalyticSdf, out: &mut Vec<f32>) {
         match sdf {
             AnalyticSdf::Sphere { centre, radius } => {
@@ -101,6 +103,16 @@ impl SdfShape {
                 out.extend_from_slice(centre);
                 out.extend_from_slice(&[*radius, *half_length]);
             }
+            AnalyticSdf::OrientedCylinder {
+                centre,
+                axis,
+                radius,
+                half_length,
+            } => {
+                out.extend_from_slice(centre);
+                out.extend_from_slice(axis);
+                out.extend_from_slice(&[*radius, *half_length]);
+            }
             AnalyticSdf::OrientedBox {
                 centre,
                 axes,
@@ -126,6 +138,7 @@ impl SdfShape {
             Self::Box => 6,
             Self::Torus | Self::Cylinder(_) => 5,
             Self::OrientedBox => 15,
+            Self::OrientedCylinder => 8,
             Self::Union(a, b) | Self::Intersection(a, b) | Self::Difference(a, b) => {
                 a.param_count() + b.param_count()
             }
@@ -147,6 +160,7 @@ impl SdfShape {
             Self::Torus => write!(f, "torus"),
             Self::Cylinder(axis) => write!(f, "cylinder_{}", axis_name(*axis)),
             Self::OrientedBox => write!(f, "oriented_box"),
+            Self::OrientedCylinder => write!(f, "oriented_cylinder"),
             Self::Union(a, b) => op("union", a, b),
             Self::Intersection(a, b) => op("intersection", a, b),
             Self::Difference(a, b) => op("difference", a, b),
@@ -314,33 +328,43 @@ impl Gen<'_> {
                     )
                 );
             }
-            SdfShape::Cylinder(axis) => {
+            SdfShape::Cylinder(_) | SdfShape::OrientedCylinder => {
                 *next += node.param_count();
-                let a = usize::from(*axis).min(2);
-                let c = |i: usize| ["x", "y", "z"][i];
-                let (u, v, w) = (c((a + 1) % 3), c((a + 2) % 3), c(a));
                 let (dn, rad, ax) = (format!("d{n}"), format!("rad{n}"), format!("ax{n}"));
                 let zero = d.float("0.0");
                 let _ = writeln!(
                     body,
-                    "    {}
-    {}
-    {}
-    {}",
-                    d.let_(&dn, &format!("x - {}", self.vec3_at(k))),
-                    d.let_(
-                        &rad,
-                        &format!(
-                            "sqrt({dn}.{u} * {dn}.{u} + {dn}.{v} * {dn}.{v}) - {}",
-                            d.weight_at(k + 3)
-                        )
-                    ),
+                    "    {}",
+                    d.let_(&dn, &format!("x - {}", self.vec3_at(k)))
+                );
+                // The coordinate along the axis, the distance from it, and the numbers' offset
+                // past the centre (and the axis).
+                let (t, radial, at) = match node {
+                    SdfShape::Cylinder(axis) => {
+                        let a = usize::from(*axis).min(2);
+                        let c = |i: usize| ["x", "y", "z"][i];
+                        let (u, v) = (c((a + 1) % 3), c((a + 2) % 3));
+                        let radial = format!("sqrt({dn}.{u} * {dn}.{u} + {dn}.{v} * {dn}.{v})");
+                        (format!("{dn}.{}", c(a)), radial, k + 3)
+                    }
+                    _ => {
+                        let t = format!("t{n}");
+                        let _ = writeln!(
+                            body,
+                            "    {}",
+                            d.let_(&t, &format!("dot3({dn}, {})", self.vec3_at(k + 3)))
+                        );
+                        let radial = format!("sqrt(max(dot3({dn}, {dn}) - {t} * {t}, {zero}))");
+                        (t, radial, k + 6)
+                    }
+                };
+                let _ = writeln!(
+                    body,
+                    "    {}\n    {}\n    {}",
+                    d.let_(&rad, &format!("{radial} - {}", d.weight_at(at))),
                     // `max(t, −t)`: the prelude's `abs` is on 3-vectors only (a scalar `abs`
                     // would be C's `int abs(int)` in the CUDA build).
-                    d.let_(
-                        &ax,
-                        &format!("max({dn}.{w}, -{dn}.{w}) - {}", d.weight_at(k + 4))
-                    ),
+                    d.let_(&ax, &format!("max({t}, -{t}) - {}", d.weight_at(at + 1))),
                     d.let_(
                         &name,
                         &format!(

@@ -199,6 +199,8 @@ pub enum SdfShape {
     Cylinder(u8),
     /// A box along three orthonormal axes of its own.
     OrientedBox,
+    /// A capped cylinder along a unit direction of its own.
+    OrientedCylinder,
     /// `a ∪ b`.
     Union(Box<SdfShape>, Box<SdfShape>),
     /// `a ∩ b`.

@@ -713,6 +713,21 @@ mod tests {
         let s = AnalyticSdf::shell([0.0, 1.0, 0.0], 1.0, 0.05);
         let j = serde_json::to_string(&s).unwrap();
         assert_eq!(serde_json::from_str::<AnalyticSdf>(&j).unwrap(), s);
+        // The fitted shapes, as `--domain auto` writes them into a file's scene.
+        let fitted = AnalyticSdf::OrientedBox {
+            centre: [0.1, 0.2, 0.3],
+            axes: [[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]],
+            half_extents: [0.5, 0.25, 0.125],
+        }
+        .union(AnalyticSdf::OrientedCylinder {
+            centre: [0.0; 3],
+            axis: [0.6, 0.0, 0.8],
+            radius: 0.2,
+            half_length: 0.9,
+        });
+        let j = serde_json::to_string(&fitted).unwrap();
+        assert!(j.contains("\"kind\":\"oriented_box\"") && j.contains("oriented_cylinder"));
+        assert_eq!(serde_json::from_str::<AnalyticSdf>(&j).unwrap(), fitted);
         assert!(
             AnalyticSdf::Sphere {
                 centre: [0.0; 3],

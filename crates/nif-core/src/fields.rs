@@ -287,9 +287,11 @@ impl AnalyticSdf {
                 radius,
                 half_length,
             } => {
-                let d = p - Vec3::from(*centre);
-                let t = d.dot(Vec3::from(*axis));
-                let rad = (d.length_squared() - t * t).max(0.0).sqrt() - radius;
+                let (d, a) = (p - Vec3::from(*centre), Vec3::from(*axis));
+                let t = d.dot(a);
+                // The distance from the axis as the length of the offset across it, not
+                // √(|d|² − t²), which loses f32 digits near the axis of a thin cylinder.
+                let rad = (d - a * t).length() - radius;
                 let ax = t.abs() - half_length;
                 rad.max(ax).min(0.0) + (rad.max(0.0).powi(2) + ax.max(0.0).powi(2)).sqrt()
             }
@@ -676,6 +678,20 @@ mod tests {
         assert!(
             long.validate().is_err(),
             "an axis that is not a unit vector"
+        );
+        // A thin wire: a point on its axis far from its centre is inside by its radius.
+        let axis = [0.6, 0.0, 0.8];
+        let wire = AnalyticSdf::OrientedCylinder {
+            centre: [0.0; 3],
+            axis,
+            radius: 1e-3,
+            half_length: 10.0,
+        };
+        let on_axis = Vec3::from(axis) * 9.0;
+        assert!(
+            (wire.eval(on_axis) + 1e-3).abs() < 1e-4,
+            "{}",
+            wire.eval(on_axis)
         );
     }
 

@@ -1748,6 +1748,10 @@ struct DomainScore {
     iou: f64,
 }
 
+/// A fitted shape listed later must beat an earlier one by more than this (2 of 20,000 held-out
+/// points).
+const TIE: f64 = 1e-4;
+
 /// Sign accuracy and IoU of an analytic domain at least this high take the place of a network
 /// without training one: the shape is the boundary up to the held-out sets' resolution.
 const EXACT_FIT: f64 = 0.995;
@@ -1854,14 +1858,16 @@ impl AnalyticFit {
             }
         }
         if let Some(b) = crate::obb::oriented_box(&mesh) {
-            candidates.extend(oriented_box_of(prep, &b).map(|s| ("oriented box", s)));
             candidates.extend(
                 (0..3)
                     .filter_map(|i| cylinder_along(prep, &mesh, &b, i))
                     .map(|s| ("cylinder along a fitted axis", s)),
             );
+            candidates.extend(oriented_box_of(prep, &b).map(|s| ("oriented box", s)));
         }
-        // The first of equal scores: the shapes are listed simplest first.
+        // The shapes are listed simplest first (fewest numbers within a kind), and a later one
+        // must score better by more than 2 of the 20,000 points of a held-out set: an oriented
+        // shape that is the axis-aligned one to rounding does not take its place.
         let key = |c: &Candidate| c.score.near_accuracy.min(c.score.iou);
         let best = candidates
             .into_iter()
@@ -1869,7 +1875,7 @@ impl AnalyticFit {
                 let score = held.score_analytic(&sdf, r);
                 Candidate { name, sdf, score }
             })
-            .reduce(|best, c| if key(&c) > key(&best) { c } else { best })
+            .reduce(|best, c| if key(&c) > key(&best) + TIE { c } else { best })
             .expect("the box and the sphere at least");
         Ok(Self { mesh, held, best })
     }

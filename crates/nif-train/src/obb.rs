@@ -89,9 +89,13 @@ fn extents(frame: &[V3; 3], points: &[V3]) -> (V3, V3) {
     (lo, hi)
 }
 
+/// The box's volume, each extent at least 10⁻⁶ of the largest: a flat boundary (zero volume at
+/// every angle) is still turned to its least area.
 fn volume(frame: &[V3; 3], points: &[V3]) -> f64 {
     let (lo, hi) = extents(frame, points);
-    (0..3).map(|i| hi[i] - lo[i]).product()
+    let size: V3 = std::array::from_fn(|i| hi[i] - lo[i]);
+    let floor = 1e-6 * size.iter().fold(0.0f64, |m, &s| m.max(s));
+    size.iter().map(|s| s.max(floor)).product()
 }
 
 /// `frame` with axes `u` and `v` turned by `theta` in their plane.

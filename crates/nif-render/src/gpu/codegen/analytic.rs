@@ -354,7 +354,8 @@ impl Gen<'_> {
                             "    {}",
                             d.let_(&t, &format!("dot3({dn}, {})", self.vec3_at(k + 3)))
                         );
-                        let radial = format!("sqrt(max(dot3({dn}, {dn}) - {t} * {t}, {zero}))");
+                        // As `AnalyticSdf::eval`: the length of the offset across the axis.
+                        let radial = format!("length3({dn} - {} * {t})", self.vec3_at(k + 3));
                         (t, radial, k + 6)
                     }
                 };

@@ -587,6 +587,30 @@ mod tests {
         assert!(bad.validate().is_err(), "an axis past z");
     }
 
+    /// `turned` at `centre + Σᵢ localᵢ frameᵢ` is `upright` at `local`, at 500 points of
+    /// [−2, 2]³.
+    fn assert_same_when_turned(
+        turned: &AnalyticSdf,
+        upright: &AnalyticSdf,
+        centre: [f32; 3],
+        frame: [[f32; 3]; 3],
+    ) {
+        let mut rng = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = || {
+            rng = rng.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+            (rng >> 40) as f32 / (1u64 << 24) as f32 * 4.0 - 2.0
+        };
+        for _ in 0..500 {
+            let local = Vec3::new(next(), next(), next());
+            let world = Vec3::from(centre)
+                + local.x * Vec3::from(frame[0])
+                + local.y * Vec3::from(frame[1])
+                + local.z * Vec3::from(frame[2]);
+            let (a, b) = (turned.eval(world), upright.eval(local));
+            assert!((a - b).abs() < 1e-5, "{local} {a} {b}");
+        }
+    }
+
     /// A box turned 30° about z is the axis-aligned box seen in turned coordinates.
     #[test]
     fn oriented_box() {
@@ -604,20 +628,7 @@ mod tests {
             half_extents,
         };
         assert!(turned.validate().is_ok());
-        let mut rng = 0x9e37_79b9_7f4a_7c15u64;
-        let mut next = || {
-            rng = rng.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
-            (rng >> 40) as f32 / (1u64 << 24) as f32 * 4.0 - 2.0
-        };
-        for _ in 0..200 {
-            let local = Vec3::new(next(), next(), next());
-            let world = Vec3::from(centre)
-                + local.x * Vec3::from(axes[0])
-                + local.y * Vec3::from(axes[1])
-                + local.z * Vec3::from(axes[2]);
-            let (a, b) = (turned.eval(world), upright.eval(local));
-            assert!((a - b).abs() < 1e-5, "{local} {a} {b}");
-        }
+        assert_same_when_turned(&turned, &upright, centre, axes);
         // Its bounds hold its corners exactly.
         let (lo, hi) = turned.bounds();
         let hx = c * 0.8 + s * 0.3;
@@ -651,20 +662,7 @@ mod tests {
             half_length: 0.7,
         };
         assert!(turned.validate().is_ok());
-        for i in 0..500 {
-            let t = i as f32 * 0.618;
-            let local = Vec3::new(
-                1.5 * (1.3 * t).sin(),
-                1.5 * (0.7 * t).cos(),
-                1.8 * (0.31 * t).sin(),
-            );
-            let world = Vec3::from(centre)
-                + local.x * Vec3::from(frame[0])
-                + local.y * Vec3::from(frame[1])
-                + local.z * Vec3::from(frame[2]);
-            let (a, b) = (turned.eval(world), upright.eval(local));
-            assert!((a - b).abs() < 1e-5, "{local} {a} {b}");
-        }
+        assert_same_when_turned(&turned, &upright, centre, frame);
         let (lo, hi) = turned.bounds();
         let hx = 0.7 * s + 0.4 * c;
         assert!((hi.x - (0.3 + hx)).abs() < 1e-6 && (lo.x - (0.3 - hx)).abs() < 1e-6);

@@ -2435,10 +2435,7 @@ mod tests {
     fn auto_domain_of_a_turned_box_is_the_oriented_box() {
         let mut ds = hex_mesh(6, |_| false);
         let r = crate::obb::tests::rotation(35.0, -20.0, 50.0);
-        for p in &mut ds.points {
-            let q = *p;
-            *p = std::array::from_fn(|j| (0..3).map(|i| q[i] * r[i][j]).sum::<f32>() + 0.1);
-        }
+        crate::obb::tests::turn(&mut ds.points, r, [0.1; 3]);
         let opts = mesh_opts("nif-auto-turned-box-test.nif");
         let (file, summary) = compress_dataset(&ds, &opts, &mut Quiet).unwrap();
         assert_eq!(summary.domain, "oriented box", "{:?}", summary.notes);
@@ -2524,10 +2521,7 @@ mod tests {
     fn the_fit_finds_a_turned_cylinder() {
         let mut mesh = cylinder_surface();
         let r = crate::obb::tests::rotation(20.0, 35.0, -25.0);
-        for p in &mut mesh.vertices {
-            let q = *p;
-            *p = std::array::from_fn(|j| (0..3).map(|i| q[i] * r[i][j]).sum());
-        }
+        crate::obb::tests::turn(&mut mesh.vertices, r, [0.0; 3]);
         let ds = Dataset::of_surface(&mesh, Path::new("turned-cylinder.obj"));
         let prep = prepare(&ds, &PrepareOptions::default()).unwrap();
         let fit = AnalyticFit::new(mesh, &prep, 0).unwrap();

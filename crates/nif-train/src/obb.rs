@@ -222,13 +222,18 @@ fn symmetric_eigenvectors(mut m: [V3; 3]) -> [V3; 3] {
 pub(crate) mod tests {
     use super::*;
 
-    /// A box of half extents `h` turned by the rotation with rows `r`, centred at `c`.
-    pub(crate) fn turned_box(h: [f32; 3], r: [[f32; 3]; 3], c: [f32; 3]) -> TriMesh {
-        let mut mesh = TriMesh::cuboid([-h[0], -h[1], -h[2]], h);
-        for p in &mut mesh.vertices {
+    /// `points` turned by the rotation with rows `r`, then moved by `c`: `c + Σᵢ pᵢ rᵢ`.
+    pub(crate) fn turn(points: &mut [[f32; 3]], r: [[f32; 3]; 3], c: [f32; 3]) {
+        for p in points {
             let q = *p;
             *p = std::array::from_fn(|j| c[j] + (0..3).map(|i| q[i] * r[i][j]).sum::<f32>());
         }
+    }
+
+    /// A box of half extents `h` turned by the rotation with rows `r`, centred at `c`.
+    fn turned_box(h: [f32; 3], r: [[f32; 3]; 3], c: [f32; 3]) -> TriMesh {
+        let mut mesh = TriMesh::cuboid([-h[0], -h[1], -h[2]], h);
+        turn(&mut mesh.vertices, r, c);
         mesh
     }
 

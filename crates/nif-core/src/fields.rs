@@ -120,6 +120,11 @@ impl AnalyticValue {
     }
 }
 
+/// A capped cylinder's distance from the distances `rad` to its side and `ax` to its caps' planes.
+fn capped(rad: f32, ax: f32) -> f32 {
+    rad.max(ax).min(0.0) + (rad.max(0.0).powi(2) + ax.max(0.0).powi(2)).sqrt()
+}
+
 /// An analytic signed distance function in world coordinates (negative inside).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
@@ -279,7 +284,7 @@ impl AnalyticSdf {
                 let (u, v) = ((a + 1) % 3, (a + 2) % 3);
                 let rad = (d[u] * d[u] + d[v] * d[v]).sqrt() - radius;
                 let ax = d[a].abs() - half_length;
-                rad.max(ax).min(0.0) + (rad.max(0.0).powi(2) + ax.max(0.0).powi(2)).sqrt()
+                capped(rad, ax)
             }
             Self::OrientedCylinder {
                 centre,
@@ -293,7 +298,7 @@ impl AnalyticSdf {
                 // √(|d|² − t²), which loses f32 digits near the axis of a thin cylinder.
                 let rad = (d - a * t).length() - radius;
                 let ax = t.abs() - half_length;
-                rad.max(ax).min(0.0) + (rad.max(0.0).powi(2) + ax.max(0.0).powi(2)).sqrt()
+                capped(rad, ax)
             }
             Self::OrientedBox {
                 centre,
@@ -395,12 +400,13 @@ impl AnalyticSdf {
     /// Checks every parameter is finite and positive where it must be.
     pub fn validate(&self) -> Result<()> {
         let finite = |v: &[f32]| v.iter().all(|x| x.is_finite());
+        let positive = |v: &[f32]| v.iter().all(|x| *x > 0.0 && x.is_finite());
         let ok = match self {
             Self::Sphere { centre, radius } => finite(centre) && *radius > 0.0,
             Self::Box {
                 centre,
                 half_extents,
-            } => finite(centre) && half_extents.iter().all(|h| *h > 0.0 && h.is_finite()),
+            } => finite(centre) && positive(half_extents),
             Self::Torus {
                 centre,
                 major,
@@ -411,13 +417,7 @@ impl AnalyticSdf {
                 axis,
                 radius,
                 half_length,
-            } => {
-                finite(centre)
-                    && *axis < 3
-                    && [*radius, *half_length]
-                        .iter()
-                        .all(|x| *x > 0.0 && x.is_finite())
-            }
+            } => finite(centre) && *axis < 3 && positive(&[*radius, *half_length]),
             Self::OrientedCylinder {
                 centre,
                 axis,
@@ -427,9 +427,7 @@ impl AnalyticSdf {
                 finite(centre)
                     && finite(axis)
                     && (Vec3::from(*axis).length() - 1.0).abs() < 1e-4
-                    && [*radius, *half_length]
-                        .iter()
-                        .all(|x| *x > 0.0 && x.is_finite())
+                    && positive(&[*radius, *half_length])
             }
             Self::OrientedBox {
                 centre,
@@ -446,7 +444,7 @@ impl AnalyticSdf {
                 finite(centre)
                     && axes.iter().all(|a| finite(a))
                     && orthonormal
-                    && half_extents.iter().all(|h| *h > 0.0 && h.is_finite())
+                    && positive(half_extents)
             }
             Self::Union { a, b } | Self::Intersection { a, b } | Self::Difference { a, b } => {
                 a.validate()?;

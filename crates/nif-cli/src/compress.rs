@@ -119,10 +119,10 @@ pub(crate) struct CompressArgs {
     /// Target ratio of the domain network (coordinates per parameter; default: --ratio).
     #[arg(long)]
     domain_ratio: Option<f64>,
-    /// Domain representation: auto (box for a complete grid; for a mesh its bounding box, sphere
-    /// or axis-aligned cylinder where that fits the boundary as well as a network would, else a
-    /// neural SDF), box, sphere, neural, or a boundary surface FILE.obj to train the neural SDF
-    /// on.
+    /// Domain representation: auto (box for a complete grid; for a mesh its bounding box,
+    /// sphere, a cylinder (along x, y, z or a fitted axis) or an oriented box where that fits the
+    /// boundary as well as a network would, else a neural SDF), box, sphere, neural, or a
+    /// boundary surface FILE.obj to train the neural SDF on.
     #[arg(long, default_value = "auto")]
     domain: String,
     /// SDF training samples.

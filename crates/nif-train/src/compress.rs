@@ -2488,15 +2488,20 @@ mod tests {
         }
     }
 
+    /// The fit of the boundary surface `mesh`, asserted to be the shape `name` and exact.
+    fn exact_fit_of(mesh: TriMesh, name: &str) -> (AnalyticFit, Prepared) {
+        let ds = Dataset::of_surface(&mesh, Path::new("surface.obj"));
+        let prep = prepare(&ds, &PrepareOptions::default()).unwrap();
+        let fit = AnalyticFit::new(mesh, &prep, 0).unwrap();
+        assert_eq!(fit.best.name, name, "{:?}", fit.best.score);
+        assert!(fit.exact(), "{:?}", fit.best.score);
+        (fit, prep)
+    }
+
     /// The fit finds a cylinder, on its axis, where the boundary is one.
     #[test]
     fn the_fit_finds_a_cylinder() {
-        let mesh = cylinder_surface();
-        let ds = Dataset::of_surface(&mesh, Path::new("cylinder.obj"));
-        let prep = prepare(&ds, &PrepareOptions::default()).unwrap();
-        let fit = AnalyticFit::new(mesh, &prep, 0).unwrap();
-        assert_eq!(fit.best.name, "cylinder along z", "{:?}", fit.best.score);
-        assert!(fit.exact(), "{:?}", fit.best.score);
+        let (fit, prep) = exact_fit_of(cylinder_surface(), "cylinder along z");
         let AnalyticSdf::Cylinder {
             centre,
             radius,
@@ -2522,15 +2527,7 @@ mod tests {
         let mut mesh = cylinder_surface();
         let r = crate::obb::tests::rotation(20.0, 35.0, -25.0);
         crate::obb::tests::turn(&mut mesh.vertices, r, [0.0; 3]);
-        let ds = Dataset::of_surface(&mesh, Path::new("turned-cylinder.obj"));
-        let prep = prepare(&ds, &PrepareOptions::default()).unwrap();
-        let fit = AnalyticFit::new(mesh, &prep, 0).unwrap();
-        assert_eq!(
-            fit.best.name, "cylinder along a fitted axis",
-            "{:?}",
-            fit.best.score
-        );
-        assert!(fit.exact(), "{:?}", fit.best.score);
+        let (fit, _) = exact_fit_of(mesh, "cylinder along a fitted axis");
         let AnalyticSdf::OrientedCylinder {
             axis,
             radius,

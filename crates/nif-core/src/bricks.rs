@@ -101,7 +101,10 @@ impl LipschitzBricks {
     #[inline]
     pub fn brick_of(&self, p: Vec3) -> usize {
         let n = self.per_axis as f32;
-        let cell = |x: f32| ((x + 1.0) * (0.5 * n)).floor().clamp(0.0, n - 1.0) as usize;
+        // Truncation is the floor here: the clamp leaves only [0, n − 1] (and NaN, which is 0
+        // either way). Neither a libm `floor` nor a float-to-u64 conversion, both slow on the
+        // baseline x86-64 target, and this runs once per value query on the CPU backend.
+        let cell = |x: f32| ((x + 1.0) * (0.5 * n)).clamp(0.0, n - 1.0) as u32 as usize;
         let n = self.per_axis as usize;
         cell(p.x) + n * (cell(p.y) + n * cell(p.z))
     }
@@ -169,6 +172,28 @@ mod tests {
         assert_eq!(b.brick_of(Vec3::new(-1.0, 0.01, -1.0)), 4 * 2);
         assert_eq!(b.brick_of(Vec3::new(-1.0, -1.0, 0.6)), 16 * 3);
         assert_eq!(b.max_bound(), 63.0);
+    }
+
+    /// The truncating cell index is the documented floor, clamped, on both sides of every face
+    /// and outside the cube (where a bare truncation would round −0.5 up to 0 too, but −1.5 to −1).
+    #[test]
+    fn brick_index_is_the_clamped_floor() {
+        for n in [1u32, 3, 8, 16] {
+            let b = LipschitzBricks::new(n, vec![0.0; (n * n * n) as usize]).unwrap();
+            let floor = |x: f32| {
+                let m = n as f32;
+                ((x + 1.0) * (0.5 * m)).floor().clamp(0.0, m - 1.0) as usize
+            };
+            for i in -2_000..=2_000 {
+                let x = i as f32 * 1.5e-3;
+                for x in [x, f32::from_bits(x.to_bits() + 1), -x - 1.0] {
+                    let p = Vec3::new(x, -x, 0.5 * x);
+                    let want = floor(p.x) + n as usize * (floor(p.y) + n as usize * floor(p.z));
+                    assert_eq!(b.brick_of(p), want, "n {n}, p {p}");
+                }
+            }
+            assert_eq!(b.brick_of(Vec3::NAN), 0);
+        }
     }
 
     /// The reach is the brute-force neighbourhood maximum, and one side from any point stays

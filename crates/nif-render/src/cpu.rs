@@ -10,6 +10,7 @@
 //! [`crate::march::RayState`]'s, so the result does not depend on tiling, batching, which thread
 //! took which tile, or thread count.
 
+use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
@@ -96,15 +97,12 @@ pub fn measure_peak() -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// Bytes the CPU backend holds at most for a frame with this cascade: for the largest pass, each
-/// thread's finished pixels (index and result), the pass's results, and the frame made of them
-/// (colour, depth, hit, three counts), plus the start depths handed down (two passes' worth).
+/// Bytes the CPU backend holds at most for a frame with this cascade: for the largest pass, its
+/// results, and the frame made of them (colour, depth, hit, three counts), plus the start depths
+/// handed down (two passes' worth). The threads' pools and unwritten pixels are a few kB each.
 pub fn frame_bytes(cascade: &LodCascade) -> u64 {
     let pass = cascade.last().pixels();
-    let per_pixel = size_of::<(usize, PixelResult)>()
-        + size_of::<PixelResult>()
-        + (4 + 4 + 1 + 3 * 4)
-        + 2 * size_of::<f32>();
+    let per_pixel = size_of::<PixelResult>() + (4 + 4 + 1 + 3 * 4) + 2 * size_of::<f32>();
     pass * per_pixel as u64
 }
 
@@ -162,6 +160,11 @@ pub const POOL: usize = CHUNK;
 /// central-difference samples fill about a chunk.
 const SHADE_BATCH: usize = POOL / SHADE_QUERIES as usize;
 
+/// Finished pixels a thread holds before it writes them into the pass's results (under its
+/// lock): a few tiles' worth, so the lock is taken rarely and no thread keeps a copy of its
+/// whole share of the pass (at 512² that copy was 27 MB of fresh pages per pass).
+const FLUSH: usize = 4 * (TILE * TILE) as usize;
+
 /// Where a pass's rays come from: its 8×8 tiles, handed out in order, one at a time, to whichever
 /// thread's pool has room. Which thread marches a pixel, and beside which others, changes nothing
 /// in its result.
@@ -172,6 +175,8 @@ struct PixelSource<'a> {
     tiles_x: u32,
     tiles: usize,
     next_tile: AtomicUsize,
+    /// The pass's results, one per pixel, each written once by the thread that marched it.
+    results: Mutex<Vec<PixelResult>>,
 }
 
 impl PixelSource<'_> {
@@ -212,7 +217,7 @@ struct PoolWorker<'s> {
     fresh: Vec<Lane>,
     /// Finished hits waiting for their shading batch.
     to_shade: Vec<Lane>,
-    /// Every finished pixel, with its result.
+    /// Finished pixels, with their results, not yet written into the pass's ([`FLUSH`]).
     done: Vec<(usize, PixelResult)>,
 }
 
@@ -224,12 +229,13 @@ impl<'s> PoolWorker<'s> {
             pool: Vec::with_capacity(POOL),
             fresh: Vec::with_capacity((TILE * TILE) as usize),
             to_shade: Vec::with_capacity(SHADE_BATCH),
-            done: Vec::new(),
+            done: Vec::with_capacity(FLUSH + SHADE_BATCH),
         }
     }
 
-    /// Marches rays from `source` until it has none left and every lane is finished.
-    fn run(mut self, params: &MarchParams, source: &PixelSource<'_>) -> Vec<(usize, PixelResult)> {
+    /// Marches rays from `source` until it has none left and every lane is finished, writing
+    /// each pixel's result into the source's.
+    fn run(mut self, params: &MarchParams, source: &PixelSource<'_>) {
         let shade = source.pass.shade;
         loop {
             while self.pool.len() < POOL {
@@ -258,9 +264,21 @@ impl<'s> PoolWorker<'s> {
                     self.finish(lane, params, shade);
                 }
             }
+            if self.done.len() >= FLUSH {
+                self.flush(source);
+            }
         }
         self.shade_held(params);
-        self.done
+        self.flush(source);
+    }
+
+    /// Writes the finished pixels held into the pass's results.
+    fn flush(&mut self, source: &PixelSource<'_>) {
+        // A poisoned lock means another thread panicked; its panic is the one rayon reports.
+        let mut results = source.results.lock().unwrap_or_else(|e| e.into_inner());
+        for (i, px) in self.done.drain(..) {
+            results[i] = px;
+        }
     }
 
     /// A finished lane: its result, or (a hit, when the pass shades) a place in the next
@@ -303,16 +321,18 @@ pub fn march_pass(
         tiles_x,
         tiles: (tiles_x * pass.height.div_ceil(TILE)) as usize,
         next_tile: AtomicUsize::new(0),
+        results: Mutex::new(vec![
+            PixelResult::missed();
+            (pass.width * pass.height) as usize
+        ]),
     };
-    let marched: Vec<Vec<(usize, PixelResult)>> = (0..rayon::current_num_threads())
+    (0..rayon::current_num_threads())
         .into_par_iter()
-        .map(|_| PoolWorker::new(scene).run(&pass_params, &source))
-        .collect();
-    let mut out = vec![PixelResult::missed(); (pass.width * pass.height) as usize];
-    for (i, px) in marched.into_iter().flatten() {
-        out[i] = px;
-    }
-    out
+        .for_each(|_| PoolWorker::new(scene).run(&pass_params, &source));
+    source
+        .results
+        .into_inner()
+        .unwrap_or_else(|e| e.into_inner())
 }
 
 impl CpuRenderer {

@@ -175,7 +175,7 @@ mod tests {
     }
 
     /// The truncating cell index is the documented floor, clamped, on both sides of every face
-    /// and outside the cube (where a bare truncation would round −0.5 up to 0 too, but −1.5 to −1).
+    /// and outside the cube (where a bare truncation would take −1.5 to −1, not −2).
     #[test]
     fn brick_index_is_the_clamped_floor() {
         for n in [1u32, 3, 8, 16] {

@@ -80,8 +80,13 @@
 //! (all codes are [`BRICK_ZERO`] when M = 0); loading checks both. The loaded scene holds the
 //! decoded bounds, so [`stored_bricks`] is what a scene written and read back carries.
 //!
-//! **Versions.** This build writes version 3 and reads versions 1, 2 and 3. Optional sections
-//! ([`OPTIONAL_SECTIONS`]) are top-level keys that may be absent (absent = none):
+//! **Versions.** This build reads versions 1 to 4 and writes the lowest of 3 and 4 that holds the
+//! scene ([`write_version`]): version 4 is version 3 whose analytic domain may use the shapes of
+//! [`SHAPES_SINCE`] (`cylinder`, `oriented_cylinder`, `oriented_box`), so a build that predates
+//! them refuses such a file by its version, with a message that a newer nif may read it, rather
+//! than on an unknown shape; every other file stays version 3 and loads in builds of format 3.
+//! (The build that added these shapes wrote them at version 3; such files still load.)
+//! Optional sections ([`OPTIONAL_SECTIONS`]) are top-level keys that may be absent (absent = none):
 //! `quantisation` exists from version 2 on, `lipschitz_bricks` from version 3 on; in an older
 //! document each is an unknown key. Version 1 is version 2 without optional sections, version
 //! 2 is version 3 without `lipschitz_bricks`, so files of versions 1 and 2 load as they always
@@ -117,11 +122,25 @@ use crate::nets::{
 use crate::scene::{DomainSdf, Normalisation, Scene, ValueField};
 use crate::{Error, Result};
 
-/// The version of the metadata document this build writes.
-pub const FORMAT_VERSION: u32 = 3;
+/// The newest version of the metadata document this build writes. A file is written at the
+/// lowest version from [`BASE_WRITE_VERSION`] up that holds its scene ([`write_version`]).
+pub const FORMAT_VERSION: u32 = 4;
+
+/// The version written for a scene that needs nothing newer.
+pub const BASE_WRITE_VERSION: u32 = 3;
 
 /// The versions of the metadata document this build reads.
-pub const READABLE_VERSIONS: [u32; 3] = [1, 2, 3];
+pub const READABLE_VERSIONS: [u32; 4] = [1, 2, 3, 4];
+
+/// The analytic domain shapes (their `"kind"` in the document) that need a later version than
+/// [`BASE_WRITE_VERSION`], and that version: a build that predates a shape then refuses the file
+/// by its version ("format_version 4 is not supported … a newer nif may read it") instead of
+/// failing on an unknown shape.
+pub const SHAPES_SINCE: [(&str, u32); 3] = [
+    ("cylinder", 4),
+    ("oriented_cylinder", 4),
+    ("oriented_box", 4),
+];
 
 /// The optional top-level sections of a document (absent = none) and the first format version
 /// that has each.
@@ -1124,6 +1143,36 @@ fn describe_container_error(bytes: &[u8], e: &SafeTensorError) -> String {
     }
 }
 
+/// The version a file of `scene` is written at: [`BASE_WRITE_VERSION`], or the version of the
+/// newest shape its analytic domain is made of ([`SHAPES_SINCE`]).
+pub fn write_version(scene: &Scene) -> u32 {
+    fn kinds(v: &serde_json::Value, out: &mut Vec<String>) {
+        match v {
+            serde_json::Value::Object(m) => {
+                if let Some(serde_json::Value::String(k)) = m.get("kind") {
+                    out.push(k.clone());
+                }
+                m.values().for_each(|v| kinds(v, out));
+            }
+            serde_json::Value::Array(a) => a.iter().for_each(|v| kinds(v, out)),
+            _ => {}
+        }
+    }
+    let DomainSdf::Analytic(sdf) = &scene.domain else {
+        return BASE_WRITE_VERSION;
+    };
+    let mut found = Vec::new();
+    // An analytic SDF always serialises (plain numbers and nested shapes).
+    if let Ok(doc) = serde_json::to_value(sdf) {
+        kinds(&doc, &mut found);
+    }
+    SHAPES_SINCE
+        .iter()
+        .filter(|(k, _)| found.iter().any(|f| f == k))
+        .map(|&(_, v)| v)
+        .fold(BASE_WRITE_VERSION, u32::max)
+}
+
 impl NifFile {
     /// A file for `scene` with default metadata at `precision`.
     pub fn new(scene: Scene, precision: Precision) -> Self {
@@ -1204,7 +1253,7 @@ impl NifFile {
             doc
         });
         let header = Header {
-            format_version: FORMAT_VERSION,
+            format_version: write_version(scene),
             value,
             domain,
             normalisation: scene.norm,
@@ -1779,6 +1828,69 @@ mod tests {
         assert_eq!(g, f);
     }
 
+    /// A domain made of a shape newer than format 3 (alone or inside a CSG tree) is written at
+    /// version 4, so that a build that predates the shape refuses the file by its version; other
+    /// scenes stay at version 3; a version-3 document holding such a shape (as the build that
+    /// added them wrote) still loads.
+    #[test]
+    fn newer_shapes_are_written_at_the_version_that_has_them() {
+        let obox = AnalyticSdf::OrientedBox {
+            centre: [0.0; 3],
+            axes: [[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]],
+            half_extents: [0.5, 0.7, 0.9],
+        };
+        let ocyl = AnalyticSdf::OrientedCylinder {
+            centre: [0.0; 3],
+            axis: [0.0, 0.6, 0.8],
+            radius: 0.4,
+            half_length: 0.8,
+        };
+        let cyl = AnalyticSdf::Cylinder {
+            centre: [0.0; 3],
+            axis: 2,
+            radius: 0.5,
+            half_length: 0.9,
+        };
+        let nested = AnalyticSdf::Difference {
+            a: Box::new(AnalyticSdf::unit_cube()),
+            b: Box::new(AnalyticSdf::Union {
+                a: Box::new(AnalyticSdf::Sphere {
+                    centre: [0.0; 3],
+                    radius: 0.2,
+                }),
+                b: Box::new(ocyl.clone()),
+            }),
+        };
+        let old = AnalyticSdf::Difference {
+            a: Box::new(AnalyticSdf::unit_cube()),
+            b: Box::new(AnalyticSdf::Sphere {
+                centre: [0.0; 3],
+                radius: 0.2,
+            }),
+        };
+        let file = |sdf: AnalyticSdf| {
+            let mut scene = neural_scene();
+            scene.domain = DomainSdf::Analytic(sdf);
+            NifFile::new(scene, Precision::F32)
+        };
+        let version = |bytes: &[u8]| {
+            let (_, meta) = explode(bytes);
+            let doc: serde_json::Value = serde_json::from_str(&meta[METADATA_KEY]).unwrap();
+            doc["format_version"].as_u64().unwrap()
+        };
+        for (sdf, want) in [(obox, 4), (ocyl, 4), (cyl, 4), (nested, 4), (old, 3)] {
+            let f = file(sdf);
+            let bytes = f.to_bytes().unwrap();
+            assert_eq!(version(&bytes), want, "{:?}", f.scene.domain);
+            assert_eq!(NifFile::from_bytes(&bytes, mem()).unwrap(), f);
+            let as_v3 = edited_bytes(&bytes, |_| {}, |d| d["format_version"] = 3.into());
+            assert_eq!(NifFile::from_bytes(&as_v3, mem()).unwrap(), f);
+        }
+        assert_eq!(version(&neural_file(Precision::F32).to_bytes().unwrap()), 3);
+        assert_eq!(write_version(&Scene::tangle()), BASE_WRITE_VERSION);
+        assert!(SHAPES_SINCE.iter().all(|&(_, v)| v <= FORMAT_VERSION));
+    }
+
     #[test]
     fn mixed_neural_value_analytic_domain_round_trips() {
         let mut scene = neural_scene();
@@ -1970,10 +2082,10 @@ mod tests {
 
     #[test]
     fn unknown_format_version_is_rejected() {
-        let bytes = edited(|_| {}, |d| d["format_version"] = 4.into());
+        let bytes = edited(|_| {}, |d| d["format_version"] = 5.into());
         let p = problem(NifFile::from_bytes(&bytes, mem()));
         assert!(
-            p.contains("format_version 4") && p.contains("[1, 2, 3]"),
+            p.contains("format_version 5") && p.contains("[1, 2, 3, 4]"),
             "{p}"
         );
         let bytes = edited(|_| {}, |d| d["format_version"] = "one".into());

@@ -45,14 +45,23 @@ pub struct SceneFields<'a> {
     pub scene: &'a Scene,
     /// Working memory of its networks.
     pub scratch: QueryScratch,
+    /// Each brick's [`LocalBound::relative`] and the bricks' side, when the scene has bricks:
+    /// [`LocalBound::of`] once per brick, not once per value query.
+    bounds: Option<(Vec<f32>, f32)>,
 }
 
 impl<'a> SceneFields<'a> {
     /// The scene's fields with fresh scratch sized for its networks.
     pub fn new(scene: &'a Scene) -> Self {
+        let bounds = scene.bricks.as_ref().map(|b| {
+            let relative = b.reach().iter();
+            let relative = relative.map(|&r| LocalBound::relative_reach(r, scene.lipschitz));
+            (relative.collect(), b.side())
+        });
         Self {
             scene,
             scratch: QueryScratch::new(scene),
+            bounds,
         }
     }
 }
@@ -66,8 +75,15 @@ impl FieldEval for SceneFields<'_> {
         self.scene.values(points, out, &mut self.scratch);
     }
 
+    #[inline]
     fn local_bound(&self, p: Vec3) -> LocalBound {
-        LocalBound::of(self.scene, p)
+        match (&self.bounds, &self.scene.bricks) {
+            (Some((relative, side)), Some(b)) => LocalBound {
+                relative: relative[b.brick_of(p)],
+                side: *side,
+            },
+            _ => LocalBound::NONE,
+        }
     }
 }
 

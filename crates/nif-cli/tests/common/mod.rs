@@ -70,9 +70,16 @@ pub(crate) fn num(v: &Value, k: &str) -> f64 {
         .unwrap_or_else(|| panic!("{k} is not a number in {v}"))
 }
 
-/// A dataset of `../shared/data`.
+/// A dataset of `../shared/data`; a missing one fails the test with the layout the tests expect,
+/// not a bare "no such file" from the command under test.
 pub(crate) fn data(name: &str) -> String {
-    format!("{}/../../../shared/data/{name}", env!("CARGO_MANIFEST_DIR"))
+    let path = format!("{}/../../../shared/data/{name}", env!("CARGO_MANIFEST_DIR"));
+    assert!(
+        Path::new(&path).is_file(),
+        "the test dataset {path} is missing: the tests read `../shared/data` beside the \
+         repository's checkout (clone the repository next to the `shared` folder)"
+    );
+    path
 }
 
 /// `nif compress disk_out_ref.vtu --field Temp --ratio 50 --domain neural` at test size (300

@@ -15,8 +15,16 @@ mod bad_inputs;
 
 const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data/");
 
+/// A dataset of `../shared/data`; a missing one fails with the layout the tests expect.
 fn data(name: &str) -> PathBuf {
-    PathBuf::from(DATA).join(name)
+    let path = PathBuf::from(DATA).join(name);
+    assert!(
+        path.is_file(),
+        "the test dataset {} is missing: the tests read `../shared/data` beside the \
+         repository's checkout (clone the repository next to the `shared` folder)",
+        path.display()
+    );
+    path
 }
 
 fn field(name: &str) -> ReadOptions {

@@ -73,7 +73,9 @@ pub(crate) struct TrainArgs {
     /// bound on the value's slope (the data's and the trained network's, the larger times a
     /// safety factor of 2.5), one byte each; 0 stores none. Where a brick's bound is below the
     /// global L, the adaptive step goes further. Default: 32, or 16, 8 or 4 where 32³ (16³, 8³)
-    /// bytes would be more than half the value network's bytes. Most 64.
+    /// bytes would be more than half the value network's bytes, and none where they would save
+    /// under 2 % of the queries (a note says so; with --byte-ratio, whose sizing set their
+    /// bytes aside, they are kept). Most 64.
     #[arg(long, value_name = "N")]
     lipschitz_bricks: Option<u32>,
     /// Print nothing but errors (and the JSON with --json).
@@ -474,9 +476,14 @@ pub(crate) fn demo(a: &DemoArgs) -> Result<()> {
         );
     }
     let mut obs = Bar::new(quiet);
-    let (mut file, summary) = compress_dataset(&ds, &opts, &mut obs)?;
+    let (mut file, mut summary) = compress_dataset(&ds, &opts, &mut obs)?;
     obs.finish();
     file.scene.iso = Scene::tangle().iso;
+    // The isovalue is in the header, so the size printed is taken again (the header's padding
+    // can move by a few bytes with its digits).
+    let bytes = file.to_bytes()?.len();
+    summary.byte_ratio *= summary.file_bytes as f64 / bytes.max(1) as f64;
+    summary.file_bytes = bytes;
     file.write(&ensure_parent(&a.output)?)?;
     report(&summary, &a.output, a.train.json, a.train.quiet)?;
 

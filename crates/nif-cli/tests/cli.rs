@@ -214,6 +214,37 @@ fn info_and_render_read_a_weight_file() {
     );
 }
 
+/// `nif demo --json` reports the size of the file it wrote, to the byte (it sets the tangle's
+/// isovalue after compressing, which moves the header), and the byte ratio of that size.
+#[test]
+fn demo_reports_the_file_it_wrote() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = nif_ok(
+        dir.path(),
+        &[
+            "demo",
+            "--json",
+            "--backend",
+            "cpu",
+            "--size",
+            "64x64",
+            "-o",
+            "d.nif",
+            "--image",
+            "d.png",
+        ],
+    );
+    let j = stdout_json(&o);
+    let bytes = std::fs::metadata(dir.path().join("d.nif")).unwrap().len();
+    assert_eq!(j["file_bytes"].as_u64(), Some(bytes), "{j}");
+    let samples = 64f64.powi(3);
+    let ratio = j["byte_ratio"].as_f64().unwrap();
+    assert!(
+        (ratio - 4.0 * samples / bytes as f64).abs() < 1e-6 * ratio,
+        "{ratio} for {bytes} bytes"
+    );
+}
+
 /// `nif info f.nif | head -1`: output into a pipe whose reader has gone ends the process
 /// quietly (SIGPIPE, as `cat` does), never with a "failed printing to stdout" panic.
 #[cfg(unix)]

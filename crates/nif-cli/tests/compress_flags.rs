@@ -22,7 +22,25 @@ fn bits_store_quantised_weights_that_load_and_render() {
     let f32s = compress(d, &["--ratio", "100", "--steps", "300"]);
     assert_eq!(f32s["bits"], 32, "{f32s}");
     // Quantised at 6 bits: smaller, fine-tuned, and the file says so.
-    let s = compress(d, &["--ratio", "100", "--steps", "300", "--bits", "6"]);
+    // The default stores its bricks only where they save queries, and says when it does not.
+    let noted = f32s["notes"].as_array().is_some_and(|n| {
+        n.iter()
+            .any(|n| n.to_string().contains("bricks not stored"))
+    });
+    assert_eq!(f32s["lipschitz_bricks"].is_null(), noted, "{f32s}");
+    let s = compress(
+        d,
+        &[
+            "--ratio",
+            "100",
+            "--steps",
+            "300",
+            "--bits",
+            "6",
+            "--lipschitz-bricks",
+            "8",
+        ],
+    );
     assert_eq!(s["bits"], 6, "{s}");
     assert_eq!(s["value_parameters"], f32s["value_parameters"], "{s}");
     assert!(s["fine_tune_steps"].as_u64().unwrap() > 0, "{s}");
@@ -44,7 +62,7 @@ fn bits_store_quantised_weights_that_load_and_render() {
         "{}",
         text(&o)
     );
-    // The file carries its local Lipschitz bricks (on by default), and `info` shows them.
+    // The file carries the local Lipschitz bricks asked for, and `info` shows them.
     assert!(
         text(&o).contains("local Lipschitz bricks: ") && text(&o).contains("³ (about "),
         "{}",

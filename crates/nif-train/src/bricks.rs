@@ -58,6 +58,28 @@ pub const DEFAULT_BYTES_SHARE: f64 = 0.5;
 /// domain and its reach the whole of it.
 pub const FEWEST_PER_AXIS: u32 = 4;
 
+/// Bricks chosen by default are stored only where [`query_ratio_proxy`] is below this, i.e.
+/// where they promise to save at least 2 % of the inside queries. Measured (BENCHMARKS.md,
+/// "Local Lipschitz bounds"): a proxy of 0.864 went with −11 % queries, 0.935 with −6 %, 0.954
+/// with −3.3 %, 0.997 with −0.3 % and 1.000 (the demo, disk_out_ref, a turbulence-like grid)
+/// with none; where the trained network is steeper than the data's L the bricks never lengthen
+/// a step, and at 32³ they were up to 28 % of a file for nothing.
+pub const KEEP_BELOW_PROXY: f64 = 0.98;
+
+/// Points [`keep_if_useful`] scores the bricks at.
+pub const PROXY_POINTS: usize = 20_000;
+
+/// Whether the bricks of `scene` promise to save queries ([`query_ratio_proxy`] at
+/// [`PROXY_POINTS`] points below [`KEEP_BELOW_PROXY`]); if not, they are taken out of the
+/// scene. Returns the proxy (1 without bricks).
+pub fn keep_if_useful(scene: &mut Scene) -> f64 {
+    let proxy = query_ratio_proxy(scene, PROXY_POINTS);
+    if proxy >= KEEP_BELOW_PROXY {
+        scene.bricks = None;
+    }
+    proxy
+}
+
 /// Network samples per brick, where [`NETWORK_SAMPLES`] allows: where the safety factor was
 /// measured.
 pub const SAMPLES_PER_BRICK: usize = 256;
@@ -601,7 +623,9 @@ mod tests {
         );
     }
 
-    /// `--lipschitz-bricks 0` stores none; the default stores a size that fits the byte cap.
+    /// `--lipschitz-bricks 0` stores none; the default's size fits the byte cap, and is stored
+    /// only where it promises to save queries (on this small tangle grid it does not: the note
+    /// says so), while the same size asked for is stored anyway.
     #[test]
     fn zero_stores_no_bricks_and_the_default_fits_the_cap() {
         let grid = tangle_grid(10);
@@ -611,9 +635,24 @@ mod tests {
         let bytes = file.to_bytes().unwrap();
         let back = NifFile::from_bytes(&bytes, std::path::Path::new("<m>")).unwrap();
         assert_eq!(back.scene.bricks, None);
-        let (file, summary) = compress_dataset(&grid, &opts(None), &mut Quiet).unwrap();
-        let n = file.scene.bricks.as_ref().unwrap().per_axis();
-        assert_eq!(n, default_per_axis(summary.value_bytes));
+        let (default, summary) = compress_dataset(&grid, &opts(None), &mut Quiet).unwrap();
+        let n = default_per_axis(summary.value_bytes);
+        let (file, asked) = compress_dataset(&grid, &opts(Some(n)), &mut Quiet).unwrap();
+        assert_eq!(file.scene.bricks.as_ref().unwrap().per_axis(), n);
+        assert!(asked.lipschitz_bricks.is_some());
+        let proxy = query_ratio_proxy(&file.scene, PROXY_POINTS);
+        let kept = default.scene.bricks.is_some();
+        assert_eq!(kept, proxy < KEEP_BELOW_PROXY, "proxy {proxy}");
+        assert_eq!(kept, summary.lipschitz_bricks.is_some());
+        let noted = summary
+            .notes
+            .iter()
+            .any(|n| n.contains("bricks not stored"));
+        assert_eq!(noted, !kept, "{:?}", summary.notes);
+        assert!(
+            !kept,
+            "the tangle grid's bricks save nothing: proxy {proxy}"
+        );
         assert!(n >= FEWEST_PER_AXIS);
         assert_eq!(default_per_axis(2500), 8);
         assert_eq!(default_per_axis(10_000), 16);
@@ -629,6 +668,25 @@ mod tests {
             )
             .is_err()
         );
+    }
+
+    /// Bricks far below the global L lengthen the adaptive step and are kept; bricks above it
+    /// never lengthen a step and are taken out.
+    #[test]
+    fn only_bricks_that_save_queries_are_kept() {
+        let mut scene = nif_core::Scene::tangle();
+        let l = scene.lipschitz;
+        let n = 8u32;
+        let with = |bound: f32| LipschitzBricks::new(n, vec![bound; (n * n * n) as usize]).unwrap();
+        scene.bricks = Some(with(0.05 * l));
+        let proxy = keep_if_useful(&mut scene);
+        assert!(proxy < KEEP_BELOW_PROXY, "{proxy}");
+        assert!(scene.bricks.is_some());
+        scene.bricks = Some(with(10.0 * l));
+        let proxy = keep_if_useful(&mut scene);
+        assert_eq!(proxy, 1.0);
+        assert_eq!(scene.bricks, None);
+        assert_eq!(keep_if_useful(&mut scene), 1.0);
     }
 
     /// Bricks with no data inside the domain get the global L; bricks outside keep the

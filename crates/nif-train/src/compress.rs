@@ -713,7 +713,22 @@ fn compress_prepared(
         bricks_per_axis,
         crate::bricks::per_axis_for(opts.lipschitz_bricks, value_bytes)
     );
-    let bricks = crate::bricks::attach(&mut file.scene, bricks_per_axis, brick_data)?;
+    let mut bricks = crate::bricks::attach(&mut file.scene, bricks_per_axis, brick_data)?;
+    // The default's bricks are bytes for speed: kept only where they promise some. Under
+    // `--byte-ratio` their bytes were set aside before the network was sized, so they stay.
+    if opts.lipschitz_bricks.is_none() && opts.byte_ratio.is_none() && bricks.is_some() {
+        let proxy = crate::bricks::keep_if_useful(&mut file.scene);
+        if file.scene.bricks.is_none() {
+            bricks = None;
+            let n = format!(
+                "local Lipschitz bricks not stored: {bricks_per_axis}³ would save under 2 % of \
+                 the queries here (query proxy {proxy:.3}, 1 = none saved); \
+                 --lipschitz-bricks {bricks_per_axis} stores them anyway"
+            );
+            obs.note(&n);
+            notes.push(n);
+        }
+    }
     let target_met = goal.zip(opts.target).map(|(g, t)| t.score(&vm) >= g - 1e-9);
     let mut summary = Summary {
         samples,

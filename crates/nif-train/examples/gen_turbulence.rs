@@ -63,15 +63,21 @@ fn modes(count: usize, k_max: f64, seed: u64) -> Vec<Mode> {
 
 fn main() -> AnyResult<()> {
     let flags = Flags::from_args();
-    let n: usize = flags.get("n", "160").parse()?;
-    let count: usize = flags.get("modes", "2000").parse()?;
-    let seed: u64 = flags.get("seed", "0").parse()?;
+    let number = |k: &str, d: &str| -> AnyResult<u64> {
+        let v = flags.get(k, d);
+        v.parse()
+            .map_err(|_| format!("--{k} {v}: expected a whole number").into())
+    };
+    let n = number("n", "160")? as usize;
+    let count = number("modes", "2000")? as usize;
+    let seed = number("seed", "0")?;
     let out = flags
         .opt("out")
         .ok_or("--out FILE.npy is required")?
         .clone();
-    if n < 2 {
-        return Err("--n must be at least 2".into());
+    // The grid is built in memory (4 n³ bytes, and n² f64 a thread): 1024³ is 4 GiB.
+    if !(2..=1024).contains(&n) {
+        return Err(format!("--n {n}: must lie in 2..=1024 (the grid is held in memory)").into());
     }
     let modes = modes(count, (n as f64 / 4.0).max(1.0), seed);
     let h = 1.0 / n as f64;

@@ -15,8 +15,9 @@
 //!
 //! Inference works on *feature-major* activations: a chunk of `n` points is stored as `features × n`
 //! (rows padded to a multiple of [`PAD`] points), so every layer is one product `W · X` with the
-//! points as columns, run by `nif-kernels`' register-tiled kernel, and every activation a loop over
-//! a row; both are picked at run time for the CPU's SIMD extensions (AVX-512, AVX2, NEON), not by
+//! points as columns, run by `nif-kernels`' register-tiled kernel, the value network's sines and
+//! residual merges applied to each tile in registers (`gemm::dense_then`) and the domain
+//! network's ReLU a loop over a row; all are picked at run time for the CPU's SIMD extensions (AVX-512, AVX2, NEON), not by
 //! `-C target-cpu`. Summation order is fixed (bias first, then inputs in ascending order, each a
 //! fused multiply-add) and does not depend on the batch size, the SIMD variant or a point's place in
 //! its chunk, so the single-point and batch paths return the same bits; the WGSL kernels sum in
@@ -28,7 +29,7 @@ use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 
-use nif_kernels::gemm::{Mat, MatMut, dense};
+use nif_kernels::gemm::{End, Mat, MatMut, dense_then};
 use nif_kernels::simd;
 
 use crate::{Error, Result};
@@ -87,11 +88,23 @@ impl Dense {
     /// # Panics
     /// If `x` holds fewer than `inputs × n` values or `y` fewer than `outputs × n`.
     pub fn forward(&self, x: &[f32], y: &mut [f32], n: usize) {
-        dense(
+        self.forward_then(x, y, n, End::Linear);
+    }
+
+    /// [`Self::forward`] with the layer's activation applied to each sum in the kernel, before
+    /// it is stored ([`End`]): `y ← sin z` or `y ← ½ (y + sin z)` (`y` holding the residual
+    /// block's input on entry), with the bits of the product followed by the matching
+    /// element-wise kernel of `nif_kernels::simd`.
+    ///
+    /// # Panics
+    /// As [`Self::forward`].
+    pub fn forward_then(&self, x: &[f32], y: &mut [f32], n: usize, end: End) {
+        dense_then(
             Mat::rm(&self.weight, self.outputs, self.inputs),
             &self.bias,
             Mat::rm(&x[..self.inputs * n], self.inputs, n),
             MatMut::rm(&mut y[..self.outputs * n], self.outputs, n),
+            end,
         );
     }
 }
@@ -501,7 +514,6 @@ pub struct NetScratch {
     input: Vec<f32>,
     a: Vec<f32>,
     b: Vec<f32>,
-    c: Vec<f32>,
 }
 
 /// The row stride of a chunk of `n` points: `n` padded to a multiple of [`PAD`].
@@ -527,13 +539,12 @@ impl NetScratch {
             input: vec![0.0; len],
             a: vec![0.0; len],
             b: vec![0.0; len],
-            c: vec![0.0; len],
         }
     }
 
     fn ensure(&mut self, features: usize) {
         let len = features.max(3) * CHUNK;
-        for v in [&mut self.input, &mut self.a, &mut self.b, &mut self.c] {
+        for v in [&mut self.input, &mut self.a, &mut self.b] {
             if v.len() < len {
                 v.resize(len, 0.0);
             }
@@ -715,20 +726,17 @@ impl ValueNet {
     pub fn eval_batch(&self, points: &[[f32; 3]], out: &mut [f32], scratch: &mut NetScratch) {
         assert_eq!(points.len(), out.len(), "one output per point");
         scratch.ensure(self.max_features());
-        let m = self.spec.width;
         for (pts, o) in points.chunks(CHUNK).zip(out.chunks_mut(CHUNK)) {
             let ld = padded(pts.len());
-            let NetScratch { input, a, b, c } = scratch;
-            // `a` holds the coordinates until the first layer overwrites it.
+            let NetScratch { input, a, b } = scratch;
+            // `a` holds the coordinates until the first layer overwrites it. Each sine is
+            // applied in the layer's kernel (`End`), the residual merge into `a` in place.
             coordinate_rows(pts, a, ld);
             self.encode_rows(a, input, ld);
-            self.first.forward(input, a, ld);
-            simd::sin_in_place(&mut a[..m * ld]);
+            self.first.forward_then(input, a, ld, End::Sine);
             for block in &self.blocks {
-                block.a.forward(a, b, ld);
-                simd::sin_in_place(&mut b[..m * ld]);
-                block.b.forward(b, c, ld);
-                simd::sin_half_sum(&mut a[..m * ld], &c[..m * ld]);
+                block.a.forward_then(a, b, ld, End::Sine);
+                block.b.forward_then(b, a, ld, End::HalfSumSine);
             }
             self.out.forward(a, b, ld);
             o.copy_from_slice(&b[..pts.len()]);

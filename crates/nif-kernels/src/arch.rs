@@ -40,6 +40,37 @@ pub(crate) trait Simd: Copy {
     fn store(self, v: Self::V, s: &mut [f32]);
     /// `a · b + c` per lane, rounded once (as `f32::mul_add`).
     fn mul_add(self, a: Self::V, b: Self::V, c: Self::V) -> Self::V;
+    /// `c − a · b` per lane, rounded once (as `(-a).mul_add(b, c)`).
+    fn neg_mul_add(self, a: Self::V, b: Self::V, c: Self::V) -> Self::V;
+    /// `a · b` per lane.
+    fn mul(self, a: Self::V, b: Self::V) -> Self::V;
+    /// `a + b` per lane.
+    fn add(self, a: Self::V, b: Self::V) -> Self::V;
+    /// `a − b` per lane.
+    fn sub(self, a: Self::V, b: Self::V) -> Self::V;
+    /// `v` with its sign flipped in the lanes where the lowest bit of `y`'s bits is set.
+    fn flip_by_parity(self, v: Self::V, y: Self::V) -> Self::V;
+    /// Whether some lane is NaN or beyond `limit` in magnitude.
+    fn any_beyond(self, v: Self::V, limit: f32) -> bool;
+
+    /// `crate::simd::sin` in every lane, operation for operation (the same bits), for
+    /// arguments within `crate::simd::REDUCTION_LIMIT` (check with [`Self::any_beyond`]).
+    #[inline(always)]
+    fn sin(self, x: Self::V) -> Self::V {
+        use crate::simd::{SIN_MAGIC, SIN_PI, SIN_POLY};
+        let magic = self.splat(SIN_MAGIC);
+        let y = self.mul_add(x, self.splat(std::f32::consts::FRAC_1_PI), magic);
+        let k = self.sub(y, magic);
+        let r = self.neg_mul_add(k, self.splat(SIN_PI[0]), x);
+        let r = self.neg_mul_add(k, self.splat(SIN_PI[1]), r);
+        let r = self.neg_mul_add(k, self.splat(SIN_PI[2]), r);
+        let s = self.mul(r, r);
+        let u = self.mul_add(self.splat(SIN_POLY[0]), s, self.splat(SIN_POLY[1]));
+        let u = self.mul_add(u, s, self.splat(SIN_POLY[2]));
+        let u = self.mul_add(u, s, self.splat(SIN_POLY[3]));
+        let v = self.mul_add(self.mul(r, s), u, r);
+        self.flip_by_parity(v, y)
+    }
 
     /// [`Self::LANES`] elements from `p` on.
     ///
@@ -130,6 +161,36 @@ impl Simd for Scalar {
     }
 
     #[inline(always)]
+    fn neg_mul_add(self, a: f32, b: f32, c: f32) -> f32 {
+        (-a).mul_add(b, c)
+    }
+
+    #[inline(always)]
+    fn mul(self, a: f32, b: f32) -> f32 {
+        a * b
+    }
+
+    #[inline(always)]
+    fn add(self, a: f32, b: f32) -> f32 {
+        a + b
+    }
+
+    #[inline(always)]
+    fn sub(self, a: f32, b: f32) -> f32 {
+        a - b
+    }
+
+    #[inline(always)]
+    fn flip_by_parity(self, v: f32, y: f32) -> f32 {
+        f32::from_bits(v.to_bits() ^ (y.to_bits() << 31))
+    }
+
+    #[inline(always)]
+    fn any_beyond(self, v: f32, limit: f32) -> bool {
+        v.is_nan() || v.abs() > limit
+    }
+
+    #[inline(always)]
     unsafe fn load_ptr(self, p: *const f32) -> f32 {
         // SAFETY: the caller keeps `p` readable.
         unsafe { p.read_unaligned() }
@@ -166,6 +227,37 @@ impl Simd for Portable {
     }
 
     #[inline(always)]
+    fn neg_mul_add(self, a: [f32; 4], b: [f32; 4], c: [f32; 4]) -> [f32; 4] {
+        std::array::from_fn(|l| (-a[l]).mul_add(b[l], c[l]))
+    }
+
+    #[inline(always)]
+    fn mul(self, a: [f32; 4], b: [f32; 4]) -> [f32; 4] {
+        std::array::from_fn(|l| a[l] * b[l])
+    }
+
+    #[inline(always)]
+    fn add(self, a: [f32; 4], b: [f32; 4]) -> [f32; 4] {
+        std::array::from_fn(|l| a[l] + b[l])
+    }
+
+    #[inline(always)]
+    fn sub(self, a: [f32; 4], b: [f32; 4]) -> [f32; 4] {
+        std::array::from_fn(|l| a[l] - b[l])
+    }
+
+    #[inline(always)]
+    fn flip_by_parity(self, v: [f32; 4], y: [f32; 4]) -> [f32; 4] {
+        std::array::from_fn(|l| Scalar.flip_by_parity(v[l], y[l]))
+    }
+
+    #[inline(always)]
+    fn any_beyond(self, v: [f32; 4], limit: f32) -> bool {
+        v.iter()
+            .fold(false, |acc, &x| acc | Scalar.any_beyond(x, limit))
+    }
+
+    #[inline(always)]
     unsafe fn load_ptr(self, p: *const f32) -> [f32; 4] {
         // SAFETY: the caller keeps the 4 elements from `p` readable.
         unsafe { p.cast::<[f32; 4]>().read_unaligned() }
@@ -178,8 +270,13 @@ pub(crate) use x86::{Avx2, Avx512};
 #[cfg(target_arch = "x86_64")]
 mod x86 {
     use std::arch::x86_64::{
-        __m256, __m512, _mm256_fmadd_ps, _mm256_loadu_ps, _mm256_set1_ps, _mm256_storeu_ps,
-        _mm512_fmadd_ps, _mm512_loadu_ps, _mm512_set1_ps, _mm512_storeu_ps,
+        __m256, __m512, _CMP_NLE_UQ, _mm256_add_ps, _mm256_and_ps, _mm256_castps_si256,
+        _mm256_castsi256_ps, _mm256_cmp_ps, _mm256_fmadd_ps, _mm256_fnmadd_ps, _mm256_loadu_ps,
+        _mm256_movemask_ps, _mm256_mul_ps, _mm256_set1_epi32, _mm256_set1_ps, _mm256_slli_epi32,
+        _mm256_storeu_ps, _mm256_sub_ps, _mm256_xor_si256, _mm512_abs_ps, _mm512_add_ps,
+        _mm512_castps_si512, _mm512_castsi512_ps, _mm512_cmp_ps_mask, _mm512_fmadd_ps,
+        _mm512_fnmadd_ps, _mm512_loadu_ps, _mm512_mul_ps, _mm512_set1_ps, _mm512_slli_epi32,
+        _mm512_storeu_ps, _mm512_sub_ps, _mm512_xor_si512,
     };
 
     use super::Simd;
@@ -227,6 +324,45 @@ mod x86 {
         fn mul_add(self, a: __m512, b: __m512, c: __m512) -> __m512 {
             // SAFETY: AVX-512F is present (`detect`).
             unsafe { _mm512_fmadd_ps(a, b, c) }
+        }
+
+        #[inline(always)]
+        fn neg_mul_add(self, a: __m512, b: __m512, c: __m512) -> __m512 {
+            // SAFETY: AVX-512F is present (`detect`).
+            unsafe { _mm512_fnmadd_ps(a, b, c) }
+        }
+
+        #[inline(always)]
+        fn mul(self, a: __m512, b: __m512) -> __m512 {
+            // SAFETY: AVX-512F is present (`detect`).
+            unsafe { _mm512_mul_ps(a, b) }
+        }
+
+        #[inline(always)]
+        fn add(self, a: __m512, b: __m512) -> __m512 {
+            // SAFETY: AVX-512F is present (`detect`).
+            unsafe { _mm512_add_ps(a, b) }
+        }
+
+        #[inline(always)]
+        fn sub(self, a: __m512, b: __m512) -> __m512 {
+            // SAFETY: AVX-512F is present (`detect`).
+            unsafe { _mm512_sub_ps(a, b) }
+        }
+
+        #[inline(always)]
+        fn flip_by_parity(self, v: __m512, y: __m512) -> __m512 {
+            // SAFETY: AVX-512F is present (`detect`); the casts reinterpret bits.
+            unsafe {
+                let sign = _mm512_slli_epi32::<31>(_mm512_castps_si512(y));
+                _mm512_castsi512_ps(_mm512_xor_si512(_mm512_castps_si512(v), sign))
+            }
+        }
+
+        #[inline(always)]
+        fn any_beyond(self, v: __m512, limit: f32) -> bool {
+            // SAFETY: AVX-512F is present (`detect`). "Not ≤, unordered" is true for NaN.
+            unsafe { _mm512_cmp_ps_mask::<_CMP_NLE_UQ>(_mm512_abs_ps(v), self.splat(limit)) != 0 }
         }
 
         #[inline(always)]
@@ -278,6 +414,49 @@ mod x86 {
         fn mul_add(self, a: __m256, b: __m256, c: __m256) -> __m256 {
             // SAFETY: FMA is present (`detect`).
             unsafe { _mm256_fmadd_ps(a, b, c) }
+        }
+
+        #[inline(always)]
+        fn neg_mul_add(self, a: __m256, b: __m256, c: __m256) -> __m256 {
+            // SAFETY: FMA is present (`detect`).
+            unsafe { _mm256_fnmadd_ps(a, b, c) }
+        }
+
+        #[inline(always)]
+        fn mul(self, a: __m256, b: __m256) -> __m256 {
+            // SAFETY: AVX is present (`detect`).
+            unsafe { _mm256_mul_ps(a, b) }
+        }
+
+        #[inline(always)]
+        fn add(self, a: __m256, b: __m256) -> __m256 {
+            // SAFETY: AVX is present (`detect`).
+            unsafe { _mm256_add_ps(a, b) }
+        }
+
+        #[inline(always)]
+        fn sub(self, a: __m256, b: __m256) -> __m256 {
+            // SAFETY: AVX is present (`detect`).
+            unsafe { _mm256_sub_ps(a, b) }
+        }
+
+        #[inline(always)]
+        fn flip_by_parity(self, v: __m256, y: __m256) -> __m256 {
+            // SAFETY: AVX2 is present (`detect`); the casts reinterpret bits.
+            unsafe {
+                let sign = _mm256_slli_epi32::<31>(_mm256_castps_si256(y));
+                _mm256_castsi256_ps(_mm256_xor_si256(_mm256_castps_si256(v), sign))
+            }
+        }
+
+        #[inline(always)]
+        fn any_beyond(self, v: __m256, limit: f32) -> bool {
+            // SAFETY: AVX is present (`detect`). "Not ≤, unordered" is true for NaN; the mask
+            // clears the sign bits (|v|).
+            unsafe {
+                let abs = _mm256_and_ps(v, _mm256_castsi256_ps(_mm256_set1_epi32(i32::MAX)));
+                _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_NLE_UQ>(abs, self.splat(limit))) != 0
+            }
         }
 
         #[inline(always)]

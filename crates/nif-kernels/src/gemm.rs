@@ -1,6 +1,7 @@
 //! Matrix products: a register-tiled fused multiply-add kernel for the products that dominate
 //! both inference and training, `Z = start + W · X` with a small `W` and a wide, row-contiguous
-//! `X` (the layers, `features × points`, and the trainer's input gradients), a reduction kernel
+//! `X` (the layers, `features × points`, and the trainer's input gradients; for inference, with
+//! the layer's sine applied to the tile in registers, [`dense_then`]), a reduction kernel
 //! for the weight gradients `dZ · Xᵀ`, and a bounds-checked front to `matrixmultiply::sgemm` for
 //! the rest.
 //!
@@ -22,6 +23,7 @@ use multiversion::multiversion;
 use multiversion::target::match_target;
 
 use crate::arch::{Portable, Scalar, Simd};
+use crate::simd;
 
 /// A read-only strided matrix view.
 #[derive(Clone, Copy, Debug)]
@@ -127,7 +129,7 @@ pub fn gemm(alpha: f32, a: Mat<'_>, b: Mat<'_>, beta: f32, c: MatMut<'_>) {
     }
     if alpha == 1.0 && has_fma() {
         if b.cs == 1 && b.cols >= LANES && a.cols <= PANEL_MAX_K {
-            return panel(a, b, Start::Scaled(beta), c);
+            return panel(a, b, Start::Scaled(beta), End::Linear, c);
         }
         if a.cs == 1 && b.rs == 1 && a.cols >= PANEL_NT_MIN_K {
             return panel_nt(a, b, beta, c);
@@ -145,6 +147,31 @@ pub fn gemm(alpha: f32, a: Mat<'_>, b: Mat<'_>, beta: f32, c: MatMut<'_>) {
 /// If the shapes do not agree, `x` is not row-contiguous, or a view reaches past its slice: bugs
 /// of the caller, which sizes every buffer from the network's shape.
 pub fn dense(w: Mat<'_>, bias: &[f32], x: Mat<'_>, y: MatMut<'_>) {
+    dense_then(w, bias, x, y, End::Linear);
+}
+
+/// What [`dense_then`] applies to each sum `z` of a layer before it stores it in `y`: the
+/// activation, fused into the panel kernel's tile so that the sums are finished while they are
+/// in registers (one pass over the layer's outputs instead of three: the store, the check for
+/// huge arguments, and the activation's own load and store).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum End {
+    /// `y ← z`.
+    Linear,
+    /// `y ← sin z`, with the bits of [`simd::sin_in_place`].
+    Sine,
+    /// `y ← ½ (y + sin z)`, with the bits of [`simd::sin_half_sum`]: `y` holds the residual
+    /// block's input on entry.
+    HalfSumSine,
+}
+
+/// `y ← end(bias + w · x)`: [`dense`] with the layer's activation applied in the kernel
+/// ([`End`]). Every element gets the bits that [`dense`] followed by the matching element-wise
+/// kernel gives it.
+///
+/// # Panics
+/// As [`dense`].
+pub fn dense_then(w: Mat<'_>, bias: &[f32], x: Mat<'_>, y: MatMut<'_>, end: End) {
     assert!(
         w.cols == x.rows && w.rows == y.rows && x.cols == y.cols && bias.len() == w.rows,
         "dense shapes {}×{} (+{} biases) · {}×{} → {}×{}",
@@ -163,13 +190,33 @@ pub fn dense(w: Mat<'_>, bias: &[f32], x: Mat<'_>, y: MatMut<'_>) {
     if y.rows == 0 || y.cols == 0 {
         return;
     }
+    if end != End::Linear && w.cs != 1 && w.cols > 0 {
+        // The fused ends read the weights where they lie (a layer's are row-major): a strided
+        // view is copied first.
+        let rows = (0..w.rows).flat_map(|r| (0..w.cols).map(move |i| w.data[r * w.rs + i * w.cs]));
+        let copy: Vec<f32> = rows.collect();
+        return dense_then(Mat::rm(&copy, w.rows, w.cols), bias, x, y, end);
+    }
     if w.cols == 0 {
-        for (row, &b) in y.data.chunks_mut(y.cols).zip(bias) {
-            row.fill(b);
+        let n = y.cols;
+        for (row, &b) in y.data.chunks_mut(n).zip(bias) {
+            let z = vec![b; n];
+            match end {
+                End::Linear => row.copy_from_slice(&z),
+                End::Sine => {
+                    row.copy_from_slice(&z);
+                    simd::sin_tile(row);
+                }
+                End::HalfSumSine => {
+                    let mut z = z;
+                    simd::sin_tile(&mut z);
+                    simd::half_sum_tile(row, &z);
+                }
+            }
         }
         return;
     }
-    panel(w, x, Start::RowBias(bias), y);
+    panel(w, x, Start::RowBias(bias), end, y);
 }
 
 /// Narrowest product the trainer sends to the panel kernel: one AVX-512 vector of points.
@@ -186,6 +233,8 @@ pub const PANEL_MAX_K: usize = 256;
 const PIECE: usize = 64;
 /// Most rows of a register tile in any variant.
 const MAX_ROWS: usize = 8;
+/// Most columns of a register tile in any variant (AVX-512: 2 vectors of 16).
+const TILE_WIDTH: usize = 32;
 
 /// Whether the CPU fuses multiply-adds in hardware (the panel kernel's `mul_add` would otherwise
 /// call a slow software routine).
@@ -224,22 +273,48 @@ enum Start<'a> {
     "x86_64+avx2+fma",
     "aarch64+neon"
 ))]
-fn panel<'a>(a: Mat<'a>, b: Mat<'a>, start: Start<'a>, c: MatMut<'a>) {
+fn panel<'a>(a: Mat<'a>, b: Mat<'a>, start: Start<'a>, end: End, c: MatMut<'a>) {
     match_target! {
         "x86_64+avx512f" => {
             if let Some(s) = crate::arch::Avx512::detect() {
-                return row_blocks::<_, 8, 2>(s, a, b, start, c);
+                return with_end!(end, s, 8, 2, (a, b, start, c));
             }
         }
         "x86_64+avx2" => {
             if let Some(s) = crate::arch::Avx2::detect() {
-                return row_blocks::<_, 6, 2>(s, a, b, start, c);
+                return with_end!(end, s, 6, 2, (a, b, start, c));
             }
         }
         _ => {}
     }
-    row_blocks::<_, 4, 4>(Portable, a, b, start, c);
+    panel_portable(a, b, start, end, c);
 }
+
+/// Each end is its own instantiation of the tile (a constant, not a branch in it).
+macro_rules! with_end {
+    ($end:expr, $s:expr, $r:literal, $v:literal, ($a:expr, $b:expr, $start:expr, $c:expr)) => {
+        match $end {
+            End::Linear => row_blocks::<_, $r, $v, LINEAR>($s, $a, $b, $start, $c),
+            End::Sine => row_blocks::<_, $r, $v, SINE>($s, $a, $b, $start, $c),
+            End::HalfSumSine => row_blocks::<_, $r, $v, HALF_SUM_SINE>($s, $a, $b, $start, $c),
+        }
+    };
+}
+use with_end;
+
+/// The panel kernel in portable lanes: one copy for every variant of [`panel`] (those with
+/// vector extensions reach it only where detection fails), which keeps the crate's build short.
+#[inline(never)]
+fn panel_portable<'a>(a: Mat<'a>, b: Mat<'a>, start: Start<'a>, end: End, c: MatMut<'a>) {
+    with_end!(end, Portable, 4, 4, (a, b, start, c));
+}
+
+/// [`End`] as the panel kernel's constant parameter.
+const LINEAR: u8 = 0;
+/// [`End::Sine`].
+const SINE: u8 = 1;
+/// [`End::HalfSumSine`].
+const HALF_SUM_SINE: u8 = 2;
 
 /// The panel kernel in `S`'s vectors, blocks of up to `R ≤ 8` rows, tiles of `V` vectors.
 ///
@@ -248,7 +323,7 @@ fn panel<'a>(a: Mat<'a>, b: Mat<'a>, start: Start<'a>, c: MatMut<'a>) {
 /// multiply-add chains in flight, and a block short of chains waits on the FMA latency (a
 /// one-row block costs as long as a full one), so even blocks cost the least.
 #[inline(always)]
-fn row_blocks<S: Simd, const R: usize, const V: usize>(
+fn row_blocks<S: Simd, const R: usize, const V: usize, const E: u8>(
     s: S,
     a: Mat<'_>,
     b: Mat<'_>,
@@ -271,14 +346,14 @@ fn row_blocks<S: Simd, const R: usize, const V: usize>(
         rest = tail;
         let p = &mut packed;
         match rows {
-            1 => row_block::<S, 1, V>(s, a, o, cols, start, z, p),
-            2 => row_block::<S, 2, V>(s, a, o, cols, start, z, p),
-            3 => row_block::<S, 3, V>(s, a, o, cols, start, z, p),
-            4 => row_block::<S, 4, V>(s, a, o, cols, start, z, p),
-            5 => row_block::<S, 5, V>(s, a, o, cols, start, z, p),
-            6 => row_block::<S, 6, V>(s, a, o, cols, start, z, p),
-            7 => row_block::<S, 7, V>(s, a, o, cols, start, z, p),
-            _ => row_block::<S, MAX_ROWS, V>(s, a, o, cols, start, z, p),
+            1 => row_block::<S, 1, V, E>(s, a, o, cols, start, z, p),
+            2 => row_block::<S, 2, V, E>(s, a, o, cols, start, z, p),
+            3 => row_block::<S, 3, V, E>(s, a, o, cols, start, z, p),
+            4 => row_block::<S, 4, V, E>(s, a, o, cols, start, z, p),
+            5 => row_block::<S, 5, V, E>(s, a, o, cols, start, z, p),
+            6 => row_block::<S, 6, V, E>(s, a, o, cols, start, z, p),
+            7 => row_block::<S, 7, V, E>(s, a, o, cols, start, z, p),
+            _ => row_block::<S, MAX_ROWS, V, E>(s, a, o, cols, start, z, p),
         }
         o += rows;
     }
@@ -297,7 +372,7 @@ struct Cols<'a> {
 /// copied row-major to `packed` on the stack in pieces of at most [`PIECE`] inner terms, a piece
 /// after the first starting from the sums the previous one stored, which changes no bit.
 #[inline(always)]
-fn row_block<S: Simd, const R: usize, const V: usize>(
+fn row_block<S: Simd, const R: usize, const V: usize, const E: u8>(
     s: S,
     a: Mat<'_>,
     o: usize,
@@ -311,13 +386,16 @@ fn row_block<S: Simd, const R: usize, const V: usize>(
         Start::RowBias(bias) => Start::RowBias(&bias[o..o + R]),
         other => other,
     };
-    if a.cs == 1 {
+    // The fused ends come with row-major weights only ([`dense_then`] copies a strided view),
+    // so only the plain product has the packing path.
+    if a.cs == 1 || E != LINEAR {
+        assert_eq!(a.cs, 1, "panel: a fused end needs row-major weights");
         let w = Weights {
             w: &a.data[o * a.rs..],
             rs: a.rs,
             k,
         };
-        return sweep::<S, R, V>(s, w, cols, start, z);
+        return sweep::<S, R, V, E>(s, w, cols, start, z);
     }
     let packed = packed.as_flattened_mut();
     for kb in (0..k).step_by(PIECE) {
@@ -338,7 +416,7 @@ fn row_block<S: Simd, const R: usize, const V: usize>(
             ..cols
         };
         let start = if kb > 0 { Start::Partial } else { start };
-        sweep::<S, R, V>(s, w, piece, start, z);
+        sweep::<S, R, V, LINEAR>(s, w, piece, start, z);
     }
 }
 
@@ -352,7 +430,7 @@ struct Weights<'a> {
 
 /// Every column of a row block: tiles of `V` vectors, then of one, then one column at a time.
 #[inline(always)]
-fn sweep<S: Simd, const R: usize, const V: usize>(
+fn sweep<S: Simd, const R: usize, const V: usize, const E: u8>(
     s: S,
     w: Weights<'_>,
     cols: Cols<'_>,
@@ -361,15 +439,15 @@ fn sweep<S: Simd, const R: usize, const V: usize>(
 ) {
     let mut j = 0;
     while j + V * S::LANES <= cols.n {
-        tile::<S, R, V>(s, w, cols, j, start, z);
+        tile::<S, R, V, E>(s, w, cols, j, start, z);
         j += V * S::LANES;
     }
     while V > 1 && j + S::LANES <= cols.n {
-        tile::<S, R, 1>(s, w, cols, j, start, z);
+        tile::<S, R, 1, E>(s, w, cols, j, start, z);
         j += S::LANES;
     }
     while j < cols.n {
-        tile::<Scalar, R, 1>(Scalar, w, cols, j, start, z);
+        tile::<Scalar, R, 1, E>(Scalar, w, cols, j, start, z);
         j += 1;
     }
 }
@@ -382,7 +460,7 @@ fn sweep<S: Simd, const R: usize, const V: usize>(
     clippy::needless_range_loop,
     reason = "indexed loops over the tile's registers"
 )]
-fn tile<S: Simd, const R: usize, const V: usize>(
+fn tile<S: Simd, const R: usize, const V: usize, const E: u8>(
     s: S,
     w: Weights<'_>,
     cols: Cols<'_>,
@@ -423,10 +501,75 @@ fn tile<S: Simd, const R: usize, const V: usize>(
         Start::Scaled(_) => {}
     }
     s.fma_rows(&mut acc, w.w, w.rs, w.k, &x[j..], rs);
+    if E == LINEAR {
+        for r in 0..R {
+            for v in 0..V {
+                let at = r * n + j + v * lanes;
+                s.store(acc[r][v], &mut z[at..at + lanes]);
+            }
+        }
+        return;
+    }
+    // The activation on the tile's vectors, in registers: the sines of its R·V vectors are
+    // independent chains that interleave. A tile holding a huge or NaN sum takes the exact
+    // path for all of its elements (each element's bits depend on that element alone).
+    let mut large = false;
+    for r in 0..R {
+        for v in 0..V {
+            large |= s.any_beyond(acc[r][v], simd::REDUCTION_LIMIT);
+        }
+    }
+    if large {
+        return tile_end_exact::<S, R, V, E>(s, &acc, n, j, z);
+    }
+    let half = s.splat(0.5);
     for r in 0..R {
         for v in 0..V {
             let at = r * n + j + v * lanes;
-            s.store(acc[r][v], &mut z[at..at + lanes]);
+            let out = &mut z[at..at + lanes];
+            let sine = s.sin(acc[r][v]);
+            let y = if E == HALF_SUM_SINE {
+                s.mul(half, s.add(s.load(out), sine))
+            } else {
+                sine
+            };
+            s.store(y, out);
+        }
+    }
+}
+
+/// The end of a tile holding a sum beyond the sine's reduction range (or NaN): through the
+/// stack and libm, element by element, as the element-wise kernels' slow path.
+#[cold]
+#[inline(never)]
+#[expect(
+    clippy::needless_range_loop,
+    reason = "indexed loops over the tile's registers"
+)]
+fn tile_end_exact<S: Simd, const R: usize, const V: usize, const E: u8>(
+    s: S,
+    acc: &[[S::V; V]; R],
+    n: usize,
+    j: usize,
+    z: &mut [f32],
+) {
+    let lanes = S::LANES;
+    let width = V * lanes;
+    let mut t = [0.0f32; MAX_ROWS * TILE_WIDTH];
+    let t = &mut t[..R * width];
+    for r in 0..R {
+        for v in 0..V {
+            let at = r * width + v * lanes;
+            s.store(acc[r][v], &mut t[at..at + lanes]);
+        }
+    }
+    simd::sin_tile(t);
+    for (r, tr) in t.chunks_exact(width).enumerate() {
+        let out = &mut z[r * n + j..r * n + j + width];
+        if E == HALF_SUM_SINE {
+            simd::half_sum_tile(out, tr);
+        } else {
+            out.copy_from_slice(tr);
         }
     }
 }
@@ -572,6 +715,7 @@ mod tests {
                 Mat::rm(&a, k, m).t(),
                 Mat::rm(&b, k, n),
                 Start::Scaled(beta),
+                End::Linear,
                 MatMut::rm(&mut c, m, n),
             );
             assert_product(
@@ -620,20 +764,20 @@ mod tests {
             let mut other = vec![0.0; m * n];
             let (a, b) = (Mat::rm(&w, m, k), Mat::rm(&x, k, n));
             let start = Start::RowBias(&bias);
-            row_blocks::<_, 4, 4>(Portable, a, b, start, MatMut::rm(&mut other, m, n));
+            row_blocks::<_, 4, 4, LINEAR>(Portable, a, b, start, MatMut::rm(&mut other, m, n));
             assert!(same(&other), "portable {m}×{k}×{n}");
-            row_blocks::<_, 3, 1>(Scalar, a, b, start, MatMut::rm(&mut other, m, n));
+            row_blocks::<_, 3, 1, LINEAR>(Scalar, a, b, start, MatMut::rm(&mut other, m, n));
             assert!(same(&other), "scalar {m}×{k}×{n}");
             #[cfg(target_arch = "x86_64")]
             {
                 if let Some(s) = crate::arch::Avx2::detect() {
-                    row_blocks::<_, 6, 2>(s, a, b, start, MatMut::rm(&mut other, m, n));
+                    row_blocks::<_, 6, 2, LINEAR>(s, a, b, start, MatMut::rm(&mut other, m, n));
                     assert!(same(&other), "avx2 {m}×{k}×{n}");
-                    row_blocks::<_, 4, 2>(s, a, b, start, MatMut::rm(&mut other, m, n));
+                    row_blocks::<_, 4, 2, LINEAR>(s, a, b, start, MatMut::rm(&mut other, m, n));
                     assert!(same(&other), "avx2 4-row tiles {m}×{k}×{n}");
                 }
                 if let Some(s) = crate::arch::Avx512::detect() {
-                    row_blocks::<_, 8, 2>(s, a, b, start, MatMut::rm(&mut other, m, n));
+                    row_blocks::<_, 8, 2, LINEAR>(s, a, b, start, MatMut::rm(&mut other, m, n));
                     assert!(same(&other), "avx512 {m}×{k}×{n}");
                 }
             }
@@ -645,9 +789,90 @@ mod tests {
                     Mat::rm(&wt, k, m).t(),
                     Mat::rm(&x, k, n),
                     Start::Scaled(1.0),
+                    End::Linear,
                     MatMut::rm(&mut z, m, n),
                 );
                 assert!(y.iter().zip(&z).all(|(p, q)| p.to_bits() == q.to_bits()));
+            }
+        }
+    }
+
+    #[test]
+    fn fused_ends_give_the_bits_of_the_product_then_the_elementwise_kernel() {
+        // Row blocks of 1–8, column tiles of 32, 16 and single columns; scales where every sum
+        // is within the sine's reduction range, where some are beyond it (a tile takes the
+        // exact path), and a NaN in one input column.
+        for (m, k, n) in [
+            (28, 28, 256),
+            (6, 60, 50),
+            (31, 39, 48),
+            (9, 3, 33),
+            (1, 7, 17),
+        ] {
+            for (scale, nan) in [(0.3f32, false), (1e5, false), (0.3, true)] {
+                let w: Vec<f32> = (0..m * k)
+                    .map(|i| (i as f32 * 0.37).sin() * scale)
+                    .collect();
+                let bias: Vec<f32> = (0..m).map(|i| (i as f32 * 0.7).cos()).collect();
+                let mut x: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.11).cos()).collect();
+                if nan {
+                    x[n / 2] = f32::NAN;
+                }
+                let h: Vec<f32> = (0..m * n).map(|i| (i as f32 * 0.05).sin()).collect();
+                let (a, b) = (Mat::rm(&w, m, k), Mat::rm(&x, k, n));
+                let mut z = vec![0.0; m * n];
+                dense(a, &bias, b, MatMut::rm(&mut z, m, n));
+                let mut sine = z.clone();
+                simd::sin_in_place(&mut sine);
+                let mut merged = h.clone();
+                simd::sin_half_sum(&mut merged, &z);
+                if scale > 1.0 {
+                    assert!(z.iter().any(|v| v.abs() > simd::REDUCTION_LIMIT));
+                }
+                let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                let check = |end: End, want: &[f32], run: &dyn Fn(&mut [f32])| {
+                    let mut y = if end == End::HalfSumSine {
+                        h.clone()
+                    } else {
+                        vec![f32::NAN; m * n]
+                    };
+                    run(&mut y);
+                    assert_eq!(bits(&y), bits(want), "{end:?} {m}×{k}×{n} scale {scale}");
+                };
+                for (end, want) in [(End::Sine, &sine), (End::HalfSumSine, &merged)] {
+                    check(end, want, &|y| {
+                        dense_then(a, &bias, b, MatMut::rm(y, m, n), end);
+                    });
+                    // The same weights as a transposed (strided) view.
+                    let wt: Vec<f32> = (0..k * m).map(|i| w[(i % m) * k + i / m]).collect();
+                    check(end, want, &|y| {
+                        let at = Mat::rm(&wt, k, m).t();
+                        dense_then(at, &bias, b, MatMut::rm(y, m, n), end);
+                    });
+                    let start = Start::RowBias(&bias);
+                    let with = |y: &mut [f32], f: &dyn Fn(MatMut<'_>)| f(MatMut::rm(y, m, n));
+                    macro_rules! variant {
+                        ($s:expr, $r:literal, $v:literal) => {
+                            check(end, want, &|y| {
+                                with(y, &|c| match end {
+                                    End::Sine => row_blocks::<_, $r, $v, SINE>($s, a, b, start, c),
+                                    _ => row_blocks::<_, $r, $v, HALF_SUM_SINE>($s, a, b, start, c),
+                                })
+                            })
+                        };
+                    }
+                    variant!(Portable, 4, 4);
+                    variant!(Scalar, 3, 1);
+                    #[cfg(target_arch = "x86_64")]
+                    {
+                        if let Some(s) = crate::arch::Avx2::detect() {
+                            variant!(s, 6, 2);
+                        }
+                        if let Some(s) = crate::arch::Avx512::detect() {
+                            variant!(s, 8, 2);
+                        }
+                    }
+                }
             }
         }
     }

@@ -17,7 +17,7 @@ use multiversion::multiversion;
 
 /// Beyond this magnitude the three-part Cody–Waite reduction loses accuracy; such arguments (a
 /// diverging network) are recomputed with `f32::sin_cos`.
-const REDUCTION_LIMIT: f32 = 8192.0;
+pub(crate) const REDUCTION_LIMIT: f32 = 8192.0;
 
 /// `(sin x, cos x)` for |x| ≤ `REDUCTION_LIMIT`: reduction by multiples of π/2 (round-to-nearest
 /// through the 1.5·2²³ trick, which also leaves the quadrant in the low mantissa bits), then the
@@ -55,25 +55,27 @@ pub fn sincos(x: f32) -> (f32, f32) {
 /// step is an explicit `mul_add` (one rounding each, in every SIMD variant).
 #[inline(always)]
 pub fn sin(x: f32) -> f32 {
-    const MAGIC: f32 = 12_582_912.0;
-    // π = P1 + P2 + P3, P1 and P2 with few enough mantissa bits that k·P1 and k·P2 are exact.
-    const P1: f32 = 3.140_625;
-    const P2: f32 = 9.675_026e-4;
-    const P3: f32 = 1.509_958e-7;
-    let y = x.mul_add(std::f32::consts::FRAC_1_PI, MAGIC);
-    let k = y - MAGIC;
-    let r = (-k).mul_add(P1, x);
-    let r = (-k).mul_add(P2, r);
-    let r = (-k).mul_add(P3, r);
+    let y = x.mul_add(std::f32::consts::FRAC_1_PI, SIN_MAGIC);
+    let k = y - SIN_MAGIC;
+    let r = (-k).mul_add(SIN_PI[0], x);
+    let r = (-k).mul_add(SIN_PI[1], r);
+    let r = (-k).mul_add(SIN_PI[2], r);
     let s = r * r;
-    let u = 2.608_316e-6f32
-        .mul_add(s, -1.981_069e-4)
-        .mul_add(s, 8.333_079e-3)
-        .mul_add(s, -1.666_666e-1);
+    let u = SIN_POLY[0]
+        .mul_add(s, SIN_POLY[1])
+        .mul_add(s, SIN_POLY[2])
+        .mul_add(s, SIN_POLY[3]);
     let v = (r * s).mul_add(u, r);
     // sin(x) = (−1)^k sin(x − kπ): the parity of k is the low bit of y's mantissa.
     f32::from_bits(v.to_bits() ^ (y.to_bits() << 31))
 }
+
+/// [`sin`]'s rounding constant, 1.5·2²³: `x/π + MAGIC` rounds `x/π` to an integer.
+pub(crate) const SIN_MAGIC: f32 = 12_582_912.0;
+/// π = P1 + P2 + P3, P1 and P2 with few enough mantissa bits that k·P1 and k·P2 are exact.
+pub(crate) const SIN_PI: [f32; 3] = [3.140_625, 9.675_026e-4, 1.509_958e-7];
+/// [`sin`]'s odd polynomial in r² (SLEEF's `sinf_u35`), highest degree first.
+pub(crate) const SIN_POLY: [f32; 4] = [2.608_316e-6, -1.981_069e-4, 8.333_079e-3, -1.666_666e-1];
 
 /// `z ← sin z`, `cos_out ← cos z`, element by element.
 #[multiversion(targets(
@@ -126,6 +128,31 @@ pub fn sin_in_place(z: &mut [f32]) {
     }
     for v in z {
         *v = sin(*v);
+    }
+}
+
+/// `t ← sin t`, element by element, with [`sin_in_place`]'s bits: the panel kernel's fused
+/// sine (`gemm::End`), over one finished register tile, inlined into each of the kernel's
+/// variants and vectorised there.
+#[inline(always)]
+pub(crate) fn sin_tile(t: &mut [f32]) {
+    if any_large(t) {
+        return sin_slow(t);
+    }
+    for v in t {
+        *v = sin(*v);
+    }
+}
+
+/// `h ← ½ (h + s)`, element by element: the residual merge after [`sin_tile`], with
+/// [`sin_half_sum`]'s bits (the same two roundings).
+///
+/// # Panics
+/// If `h` is shorter than `s`.
+#[inline(always)]
+pub(crate) fn half_sum_tile(h: &mut [f32], s: &[f32]) {
+    for (v, &x) in h[..s.len()].iter_mut().zip(s) {
+        *v = 0.5 * (*v + x);
     }
 }
 

@@ -13,17 +13,18 @@
 //! (`nif-train`) and the shader generator (`nif-render`'s `gpu::codegen`), which adds the base of
 //! the network in its parameter buffer.
 //!
-//! Inference works on *feature-major* activations: a chunk of `n` points is stored as `features × n`
-//! (rows padded to a multiple of [`PAD`] points), so every layer is one product `W · X` with the
-//! points as columns, run by `nif-kernels`' register-tiled kernel, the value network's sines and
-//! residual merges applied to each tile in registers (`gemm::dense_then`) and the domain
-//! network's ReLU a loop over a row; all are picked at run time for the CPU's SIMD extensions (AVX-512, AVX2, NEON), not by
-//! `-C target-cpu`. Summation order is fixed (bias first, then inputs in ascending order, each a
-//! fused multiply-add) and does not depend on the batch size, the SIMD variant or a point's place in
-//! its chunk, so the single-point and batch paths return the same bits; the WGSL kernels sum in
-//! the same order. Sines are `nif-kernels`' vectorised polynomial (`nif_kernels::simd::sin`, within
-//! about an ulp of the exact sine), and the Fourier features come from one sine and cosine per
-//! coordinate (the trainer's `sincos`) by the double-angle recurrence ([`encode_coordinate`]).
+//! Inference works on *feature-major* activations: a chunk of `n` points is stored as
+//! `features × n` (rows padded to a multiple of [`PAD`] points), so every layer is one product
+//! `W · X` with the points as columns, run by `nif-kernels`' register-tiled kernel, with the value
+//! network's sines and residual merges applied to each tile in registers (`gemm::dense_then`) and
+//! the domain network's ReLU a loop over a row; all are picked at run time for the CPU's SIMD
+//! extensions (AVX-512, AVX2, NEON), not by `-C target-cpu`. Summation order is fixed (bias first,
+//! then inputs in ascending order, each a fused multiply-add) and does not depend on the batch
+//! size, the SIMD variant or a point's place in its chunk, so the single-point and batch paths
+//! return the same bits; the WGSL kernels sum in the same order. Sines are `nif-kernels`'
+//! vectorised polynomial (`nif_kernels::simd::sin`, within about an ulp of the exact sine), and the
+//! Fourier features come from one sine and cosine per coordinate (the trainer's `sincos`) by the
+//! double-angle recurrence ([`encode_coordinate`]).
 
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;

@@ -200,18 +200,13 @@ pub fn dense_then(w: Mat<'_>, bias: &[f32], x: Mat<'_>, y: MatMut<'_>, end: End)
     if w.cols == 0 {
         let n = y.cols;
         for (row, &b) in y.data.chunks_mut(n).zip(bias) {
-            let z = vec![b; n];
             match end {
-                End::Linear => row.copy_from_slice(&z),
+                End::Linear => row.fill(b),
                 End::Sine => {
-                    row.copy_from_slice(&z);
-                    simd::sin_tile(row);
+                    row.fill(b);
+                    simd::sin_in_place(row);
                 }
-                End::HalfSumSine => {
-                    let mut z = z;
-                    simd::sin_tile(&mut z);
-                    simd::half_sum_tile(row, &z);
-                }
+                End::HalfSumSine => simd::sin_half_sum(row, &vec![b; n]),
             }
         }
         return;
@@ -538,8 +533,8 @@ fn tile<S: Simd, const R: usize, const V: usize, const E: u8>(
     }
 }
 
-/// The end of a tile holding a sum beyond the sine's reduction range (or NaN): through the
-/// stack and libm, element by element, as the element-wise kernels' slow path.
+/// The end of a tile holding a sum beyond the sine's reduction range (or NaN): stored to the
+/// stack, then through the element-wise kernels, whose slow path is exact (libm).
 #[cold]
 #[inline(never)]
 #[expect(
@@ -563,12 +558,12 @@ fn tile_end_exact<S: Simd, const R: usize, const V: usize, const E: u8>(
             s.store(acc[r][v], &mut t[at..at + lanes]);
         }
     }
-    simd::sin_tile(t);
-    for (r, tr) in t.chunks_exact(width).enumerate() {
+    for (r, tr) in t.chunks_exact_mut(width).enumerate() {
         let out = &mut z[r * n + j..r * n + j + width];
         if E == HALF_SUM_SINE {
-            simd::half_sum_tile(out, tr);
+            simd::sin_half_sum(out, tr);
         } else {
+            simd::sin_in_place(tr);
             out.copy_from_slice(tr);
         }
     }

@@ -131,31 +131,6 @@ pub fn sin_in_place(z: &mut [f32]) {
     }
 }
 
-/// `t ← sin t`, element by element, with [`sin_in_place`]'s bits: the panel kernel's fused
-/// sine (`gemm::End`), over one finished register tile, inlined into each of the kernel's
-/// variants and vectorised there.
-#[inline(always)]
-pub(crate) fn sin_tile(t: &mut [f32]) {
-    if any_large(t) {
-        return sin_slow(t);
-    }
-    for v in t {
-        *v = sin(*v);
-    }
-}
-
-/// `h ← ½ (h + s)`, element by element: the residual merge after [`sin_tile`], with
-/// [`sin_half_sum`]'s bits (the same two roundings).
-///
-/// # Panics
-/// If `h` is shorter than `s`.
-#[inline(always)]
-pub(crate) fn half_sum_tile(h: &mut [f32], s: &[f32]) {
-    for (v, &x) in h[..s.len()].iter_mut().zip(s) {
-        *v = 0.5 * (*v + x);
-    }
-}
-
 /// The slow path of [`sin_in_place`].
 #[cold]
 fn sin_slow(z: &mut [f32]) {

@@ -125,6 +125,13 @@ fn capped(rad: f32, ax: f32) -> f32 {
     rad.max(ax).min(0.0) + (rad.max(0.0).powi(2) + ax.max(0.0).powi(2)).sqrt()
 }
 
+/// A box's distance at offset `d` from its centre, with half extents `h`.
+#[inline(always)]
+fn box_sdf(d: Vec3, h: Vec3) -> f32 {
+    let q = d.abs() - h;
+    q.max(Vec3::ZERO).length() + q.max_element().min(0.0)
+}
+
 /// An analytic signed distance function in world coordinates (negative inside).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
@@ -260,10 +267,7 @@ impl AnalyticSdf {
             Self::Box {
                 centre,
                 half_extents,
-            } => {
-                let q = (p - Vec3::from(*centre)).abs() - Vec3::from(*half_extents);
-                q.max(Vec3::ZERO).length() + q.max_element().min(0.0)
-            }
+            } => box_sdf(p - Vec3::from(*centre), Vec3::from(*half_extents)),
             Self::Torus {
                 centre,
                 major,
@@ -307,12 +311,39 @@ impl AnalyticSdf {
             } => {
                 let d = p - Vec3::from(*centre);
                 let local = Vec3::from(axes.map(|a| d.dot(Vec3::from(a))));
-                let q = local.abs() - Vec3::from(*half_extents);
-                q.max(Vec3::ZERO).length() + q.max_element().min(0.0)
+                box_sdf(local, Vec3::from(*half_extents))
             }
             Self::Union { a, b } => a.eval(p).min(b.eval(p)),
             Self::Intersection { a, b } => a.eval(p).max(b.eval(p)),
             Self::Difference { a, b } => a.eval(p).max(-b.eval(p)),
+        }
+    }
+
+    /// [`Self::eval`] at many points, `out[i] = self.eval(at(points[i]))` bit for bit. The box
+    /// and the ball (the domains of grids and spheres) run as one loop with no dispatch a point;
+    /// the other shapes call [`Self::eval`] a point.
+    pub fn eval_each<F: Fn([f32; 3]) -> Vec3>(&self, points: &[[f32; 3]], at: F, out: &mut [f32]) {
+        match self {
+            Self::Sphere { centre, radius } => {
+                let (c, r) = (Vec3::from(*centre), *radius);
+                for (o, &p) in out.iter_mut().zip(points) {
+                    *o = (at(p) - c).length() - r;
+                }
+            }
+            Self::Box {
+                centre,
+                half_extents,
+            } => {
+                let (c, h) = (Vec3::from(*centre), Vec3::from(*half_extents));
+                for (o, &p) in out.iter_mut().zip(points) {
+                    *o = box_sdf(at(p) - c, h);
+                }
+            }
+            _ => {
+                for (o, &p) in out.iter_mut().zip(points) {
+                    *o = self.eval(at(p));
+                }
+            }
         }
     }
 
@@ -711,6 +742,42 @@ mod tests {
         assert!(i.eval(Vec3::ZERO) < 0.0);
         let (lo, hi) = u.bounds();
         assert_eq!((lo.x, hi.x), (-1.1, 1.1));
+    }
+
+    /// The batch path is the point path, bit for bit, for the shapes it runs in one loop and for
+    /// those it hands to `eval`, through a map from the batch's points.
+    #[test]
+    fn eval_each_is_eval_at_every_point() {
+        let shapes = [
+            AnalyticSdf::Sphere {
+                centre: [0.1, -0.2, 0.3],
+                radius: 0.7,
+            },
+            AnalyticSdf::Box {
+                centre: [0.2, 0.0, -0.1],
+                half_extents: [0.5, 0.25, 0.8],
+            },
+            AnalyticSdf::Torus {
+                centre: [0.0; 3],
+                major: 0.6,
+                minor: 0.2,
+            },
+            AnalyticSdf::shell([0.0, 0.1, 0.0], 0.9, 0.1),
+        ];
+        let points: Vec<[f32; 3]> = (0..500)
+            .map(|i| {
+                let a = i as f32 * 0.731;
+                [a.sin() * 1.3, (a * 1.7).cos(), (a * 0.37).sin() * 0.9]
+            })
+            .collect();
+        let at = |p: [f32; 3]| Vec3::new(0.5, -1.0, 2.0) + Vec3::from(p) * 1.7;
+        for shape in &shapes {
+            let mut out = vec![f32::NAN; points.len()];
+            shape.eval_each(&points, at, &mut out);
+            for (p, o) in points.iter().zip(&out) {
+                assert_eq!(o.to_bits(), shape.eval(at(*p)).to_bits(), "{shape:?} at {p:?}");
+            }
+        }
     }
 
     #[test]

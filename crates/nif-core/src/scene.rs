@@ -401,9 +401,11 @@ impl Scene {
     /// Normalised signed distances at many normalised points; allocates nothing.
     pub fn sdfs(&self, points: &[[f32; 3]], out: &mut [f32], scratch: &mut QueryScratch) {
         match &self.domain {
-            DomainSdf::Analytic(_) => {
-                for (o, p) in out.iter_mut().zip(points) {
-                    *o = self.sdf_at(Vec3::from(*p));
+            DomainSdf::Analytic(f) => {
+                // `sdf_at` a point, bit for bit, with the shape's dispatch out of the loop.
+                f.eval_each(points, |p| self.norm.to_world(Vec3::from(p)), out);
+                for o in out.iter_mut().take(points.len()) {
+                    *o /= self.norm.radius;
                 }
             }
             DomainSdf::Net(n) => n.eval_batch(points, out, &mut scratch.net),

@@ -775,7 +775,11 @@ mod tests {
             let mut out = vec![f32::NAN; points.len()];
             shape.eval_each(&points, at, &mut out);
             for (p, o) in points.iter().zip(&out) {
-                assert_eq!(o.to_bits(), shape.eval(at(*p)).to_bits(), "{shape:?} at {p:?}");
+                assert_eq!(
+                    o.to_bits(),
+                    shape.eval(at(*p)).to_bits(),
+                    "{shape:?} at {p:?}"
+                );
             }
         }
     }

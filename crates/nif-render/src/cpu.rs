@@ -180,8 +180,9 @@ struct PixelSource<'a> {
 }
 
 impl PixelSource<'_> {
-    /// Appends the rays of the next tile not yet taken to `lanes`; false when none is left.
-    fn take_tile(&self, lanes: &mut Vec<Lane>) -> bool {
+    /// Appends the pixels `(x, y)` of the next tile not yet taken to `pixels`, last pixel first;
+    /// false when none is left.
+    fn take_tile(&self, pixels: &mut Vec<(u32, u32)>) -> bool {
         let tile = self.next_tile.fetch_add(1, Ordering::Relaxed);
         if tile >= self.tiles {
             return false;
@@ -190,17 +191,24 @@ impl PixelSource<'_> {
         let pass = self.pass;
         for y in (ty * TILE..((ty + 1) * TILE).min(pass.height)).rev() {
             for x in (tx * TILE..((tx + 1) * TILE).min(pass.width)).rev() {
-                let i = (y * pass.width + x) as usize;
-                let dir = self.camera.ray_dir(
-                    &self.basis,
-                    (x as f32 + 0.5) * pass.scale,
-                    (y as f32 + 0.5) * pass.scale,
-                );
-                let handed = pass.start.map_or(f32::NEG_INFINITY, |s| s[i]);
-                lanes.push(Lane::new(i, self.camera.eye, dir, handed));
+                pixels.push((x, y));
             }
         }
         true
+    }
+
+    /// The ray of pass pixel `(x, y)`, from its sphere entry or the depth handed down to it.
+    #[inline]
+    fn lane(&self, (x, y): (u32, u32)) -> Lane {
+        let pass = self.pass;
+        let i = (y * pass.width + x) as usize;
+        let dir = self.camera.ray_dir(
+            &self.basis,
+            (x as f32 + 0.5) * pass.scale,
+            (y as f32 + 0.5) * pass.scale,
+        );
+        let handed = pass.start.map_or(f32::NEG_INFINITY, |s| s[i]);
+        Lane::new(i, self.camera.eye, dir, handed)
     }
 }
 
@@ -213,8 +221,8 @@ struct PoolWorker<'s> {
     ray_loop: RayLoop,
     /// The lanes marching.
     pool: Vec<Lane>,
-    /// Rays of the last tile taken, not yet in the pool (last pixel first).
-    fresh: Vec<Lane>,
+    /// Pixels of the last tile taken whose rays are not in the pool yet (last pixel first).
+    fresh: Vec<(u32, u32)>,
     /// Finished hits waiting for their shading batch.
     to_shade: Vec<Lane>,
     /// Finished pixels, with their results, not yet written into the pass's ([`FLUSH`]).
@@ -234,34 +242,34 @@ impl<'s> PoolWorker<'s> {
     }
 
     /// Marches rays from `source` until it has none left and every lane is finished, writing
-    /// each pixel's result into the source's.
+    /// each pixel's result into the source's. A finished lane's slot takes the next pixel's ray
+    /// at once, in place (which lanes share a batch changes no ray's result).
     fn run(mut self, params: &MarchParams, source: &PixelSource<'_>) {
         let shade = source.pass.shade;
-        loop {
-            while self.pool.len() < POOL {
-                if self.fresh.is_empty() && !source.take_tile(&mut self.fresh) {
-                    break;
-                }
-                if let Some(lane) = self.fresh.pop() {
-                    if lane.ray.status == RayStatus::Marching {
-                        self.pool.push(lane);
-                    } else {
-                        // Missed the sphere: finished before it starts.
-                        self.finish(lane, params, shade);
-                    }
-                }
+        while self.pool.len() < POOL {
+            match self.next_lane(params, source) {
+                Some(lane) => self.pool.push(lane),
+                None => break,
             }
-            if self.pool.is_empty() {
-                break;
-            }
+        }
+        while !self.pool.is_empty() {
             self.ray_loop.step(&mut self.fields, params, &mut self.pool);
             let mut k = 0;
             while k < self.pool.len() {
                 if self.pool[k].ray.status == RayStatus::Marching {
                     k += 1;
-                } else {
-                    let lane = self.pool.swap_remove(k);
-                    self.finish(lane, params, shade);
+                    continue;
+                }
+                let lane = self.pool[k];
+                self.finish(lane, params, shade);
+                match self.next_lane(params, source) {
+                    Some(next) => {
+                        self.pool[k] = next;
+                        k += 1;
+                    }
+                    None => {
+                        self.pool.swap_remove(k);
+                    }
                 }
             }
             if self.done.len() >= FLUSH {
@@ -270,6 +278,22 @@ impl<'s> PoolWorker<'s> {
         }
         self.shade_held(params);
         self.flush(source);
+    }
+
+    /// The next pixel's ray that needs marching, taking tiles from `source` as needed (rays
+    /// that miss the sphere are finished on the way); `None` when the pass has no pixel left.
+    fn next_lane(&mut self, params: &MarchParams, source: &PixelSource<'_>) -> Option<Lane> {
+        loop {
+            if self.fresh.is_empty() && !source.take_tile(&mut self.fresh) {
+                return None;
+            }
+            let lane = source.lane(self.fresh.pop()?);
+            if lane.ray.status == RayStatus::Marching {
+                return Some(lane);
+            }
+            // Missed the sphere: finished before it starts.
+            self.finish(lane, params, source.pass.shade);
+        }
     }
 
     /// Writes the finished pixels held into the pass's results.
@@ -422,6 +446,67 @@ impl Renderer for CpuRenderer {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The pools (lanes refilled in place as rays finish, many rays a batch) march every pixel
+    /// of a pass exactly as one ray marched alone would, from its sphere entry or from the depth
+    /// handed down to it.
+    #[test]
+    fn pooled_rays_march_as_rays_alone() {
+        let scene = Scene::tangle();
+        let camera = Camera::orbit(40.0, 25.0, 3.0, 80, 60);
+        let settings = RenderSettings::mode(crate::MarchMode::Adaptive);
+        let params = MarchParams::new(&scene, &settings).unwrap();
+        let (w, h) = (camera.width, camera.height);
+        assert!((w * h) as usize > 4 * POOL, "the pools must refill");
+        // Handed-down starts on half the pixels: a checkerboard of a depth past some entries.
+        let start: Vec<f32> = (0..w * h)
+            .map(|i| {
+                if (i + i / w) % 2 == 0 {
+                    2.4
+                } else {
+                    f32::NEG_INFINITY
+                }
+            })
+            .collect();
+        for start in [None, Some(&start[..])] {
+            let pass = PassSpec {
+                width: w,
+                height: h,
+                scale: 1.0,
+                start,
+                shade: false,
+            };
+            let results = march_pass(&scene, &camera, &params, &pass);
+            let basis = camera.basis();
+            let mut marched = 0;
+            for y in 0..h {
+                for x in 0..w {
+                    let i = (y * w + x) as usize;
+                    let dir = camera.ray_dir(&basis, x as f32 + 0.5, y as f32 + 0.5);
+                    let handed = start.map_or(f32::NEG_INFINITY, |s| s[i]);
+                    let alone = match march::sphere_interval(camera.eye, dir) {
+                        None => march::RayState::missed(),
+                        Some((t0, _)) => {
+                            marched += 1;
+                            let mut lane = [crate::ray_loop::Lane::new(i, camera.eye, dir, handed)];
+                            let mut fields = crate::ray_loop::SceneFields::new(&scene);
+                            crate::ray_loop::RayLoop::new().march(
+                                &mut fields,
+                                &params,
+                                &mut lane,
+                                false,
+                            );
+                            assert!(lane[0].ray.t >= t0);
+                            lane[0].ray
+                        }
+                    };
+                    let handed_down = start.is_some();
+                    assert_eq!(results[i].ray, alone, "pixel ({x}, {y}), {handed_down}");
+                }
+            }
+            assert!(marched > (w * h) as usize / 4);
+        }
+    }
 
     /// Every pass kept is the pass its totals describe, and the last is the frame's image.
     #[test]

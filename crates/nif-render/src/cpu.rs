@@ -213,9 +213,9 @@ impl PixelSource<'_> {
 }
 
 /// One thread's share of a pass: a pool of up to [`POOL`] lanes advanced together by one
-/// [`RayLoop`], each ray that finishes replaced at once by a new pixel's, so every step's
-/// batches stay full until the pass runs out of pixels (a tile's rays marched alone shrink
-/// their batches as they finish: the slowest ray of a tile marched by itself).
+/// [`RayLoop`], each ray that finishes replaced at once, in its slot, by a new pixel's, so every
+/// step's batches stay full until the pass runs out of pixels (a tile's rays marched alone
+/// shrink their batches as they finish: the slowest ray of a tile marched by itself).
 struct PoolWorker<'s> {
     fields: SceneFields<'s>,
     ray_loop: RayLoop,

@@ -125,6 +125,12 @@ fn capped(rad: f32, ax: f32) -> f32 {
     rad.max(ax).min(0.0) + (rad.max(0.0).powi(2) + ax.max(0.0).powi(2)).sqrt()
 }
 
+/// A ball's distance at offset `d` from its centre, with radius `r`.
+#[inline(always)]
+fn sphere_sdf(d: Vec3, r: f32) -> f32 {
+    d.length() - r
+}
+
 /// A box's distance at offset `d` from its centre, with half extents `h`.
 #[inline(always)]
 fn box_sdf(d: Vec3, h: Vec3) -> f32 {
@@ -263,7 +269,7 @@ impl AnalyticSdf {
     /// The signed distance at a world point.
     pub fn eval(&self, p: Vec3) -> f32 {
         match self {
-            Self::Sphere { centre, radius } => (p - Vec3::from(*centre)).length() - radius,
+            Self::Sphere { centre, radius } => sphere_sdf(p - Vec3::from(*centre), *radius),
             Self::Box {
                 centre,
                 half_extents,
@@ -327,7 +333,7 @@ impl AnalyticSdf {
             Self::Sphere { centre, radius } => {
                 let (c, r) = (Vec3::from(*centre), *radius);
                 for (o, &p) in out.iter_mut().zip(points) {
-                    *o = (at(p) - c).length() - r;
+                    *o = sphere_sdf(at(p) - c, r);
                 }
             }
             Self::Box {

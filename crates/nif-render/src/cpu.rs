@@ -406,13 +406,10 @@ impl CpuRenderer {
             results
         });
         stats.fell_back = fell_back;
-        stats.seconds = started.elapsed().as_secs_f64();
-        Ok(Frame::from_results(
-            camera.width,
-            camera.height,
-            &last,
-            stats,
-        ))
+        // The clock stops once the image is collected from the last pass: a user waits for it.
+        let mut frame = Frame::from_results(camera.width, camera.height, &last, stats);
+        frame.stats.seconds = started.elapsed().as_secs_f64();
+        Ok(frame)
     }
 }
 

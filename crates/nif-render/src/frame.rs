@@ -214,23 +214,35 @@ impl Frame {
         results: &[PixelResult],
         mut stats: FrameStats,
     ) -> Self {
-        let hit: Vec<bool> = results
-            .iter()
-            .map(|p| p.ray.status == RayStatus::Hit)
-            .collect();
-        stats.pixels = u64::from(width) * u64::from(height);
-        stats.hits = hit.iter().filter(|h| **h).count() as u64;
-        Self {
+        // One walk over the results (92 bytes a pixel at 512² is 24 MB): a walk per field read
+        // the whole array once for each of them.
+        let n = results.len();
+        let mut frame = Self {
             width,
             height,
-            color: results.iter().map(|p| p.color).collect(),
-            depth: results.iter().map(PixelResult::depth).collect(),
-            hit,
-            steps: results.iter().map(|p| p.ray.steps).collect(),
-            sdf_queries: results.iter().map(|p| p.ray.steps).collect(),
-            value_queries: results.iter().map(PixelResult::value_queries).collect(),
-            stats,
+            color: Vec::with_capacity(n),
+            depth: Vec::with_capacity(n),
+            hit: Vec::with_capacity(n),
+            steps: Vec::with_capacity(n),
+            sdf_queries: Vec::with_capacity(n),
+            value_queries: Vec::with_capacity(n),
+            stats: FrameStats::default(),
+        };
+        let mut hits = 0;
+        for p in results {
+            let hit = p.ray.status == RayStatus::Hit;
+            hits += u64::from(hit);
+            frame.color.push(p.color);
+            frame.depth.push(p.depth());
+            frame.hit.push(hit);
+            frame.steps.push(p.ray.steps);
+            frame.sdf_queries.push(p.ray.steps);
+            frame.value_queries.push(p.value_queries());
         }
+        stats.pixels = u64::from(width) * u64::from(height);
+        stats.hits = hits;
+        frame.stats = stats;
+        frame
     }
 
     /// The fraction of pixels whose hit flag agrees with `other`'s (1 when sizes differ is never

@@ -33,11 +33,11 @@ struct Params {
     infinity: f32,
     neg_infinity: f32,
     // `MarchParams` again: steps per ray, adaptive (0/1), refine (0/1); the retraction
-    // (0 derived, 1 literal).
+    // (0 derived, 1 literal, 2 history).
     max_steps: u32,
     adaptive: u32,
     refine: u32,
-    literal_retraction: u32,
+    retraction: u32,
     // The pass: its size, the index of its first record (`CascadePass::first_pixel`), whether
     // it has start depths handed down (0/1).
     pass_width: u32,

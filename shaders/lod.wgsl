@@ -19,7 +19,7 @@ fn retract_depth(d: f32, slope: f32) -> f32 {
     let delta = P.delta;
     let lipschitz = P.lipschitz;
     var back: f32;
-    if P.literal_retraction == 0u {
+    if P.retraction == 0u {
         back = lipschitz * d * pixel_angle / (2.0 * g);
     } else {
         back = d * pixel_angle * lipschitz * delta / (2.0 * g);
@@ -27,9 +27,13 @@ fn retract_depth(d: f32, slope: f32) -> f32 {
     return d - delta - back;
 }
 
-// `LodCascade::handed_depth` for coarse pixel (cx, cy): `max(retract(reached, slope), handed)`.
+// `LodCascade::handed_depth` for coarse pixel (cx, cy): `max(retract(reached, slope), handed)`,
+// or under `Retraction::History` what the march left (`hand_down_base` in march.wgsl).
 fn retracted(cx: u32, cy: u32) -> f32 {
     let s = lod_state[P.first_record + cy * P.pass_width + cx];
+    if P.retraction == 2u {
+        return s.z;
+    }
     return max(retract_depth(s.x, s.y), s.z);
 }
 

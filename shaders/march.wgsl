@@ -68,17 +68,20 @@ struct RayState {
     out_s: f32,
     prev_s: f32,
     cur_s: f32,
+    covered: f32,
+    covering: bool,
 }
 
 // `RayState::new`.
 fn ray_new(t_start: f32, t_exit: f32) -> RayState {
-    return RayState(t_start, t_exit, MARCHING, 0u, 0u, false, 0.0, t_start, 0.0, inf(), neg_inf(), 0u, t_start, 0.0, WALL_NONE, 0u, t_start, 0.0, t_start, 0.0, 0.0, 0.0);
+    return RayState(t_start, t_exit, MARCHING, 0u, 0u, false, 0.0, t_start, 0.0, inf(), neg_inf(), 0u, t_start, 0.0, WALL_NONE, 0u, t_start, 0.0, t_start, 0.0, 0.0, 0.0, t_start, true);
 }
 
 // `RayState::missed`.
 fn ray_missed() -> RayState {
     var ray = ray_new(inf(), neg_inf());
     ray.status = MISS;
+    ray.covered = neg_inf();
     return ray;
 }
 
@@ -98,14 +101,32 @@ fn inside_step(r: f32, p: vec3<f32>) -> f32 {
     } else {
         global = delta;
     }
+    return max(global, local_step(r, p));
+}
+
+// `MarchParams::local_step` at sample point `p`, with the local bound the generated
+// `brick_relative` / `brick_side` give (a brick side of 0: none, −1).
+fn local_step(r: f32, p: vec3<f32>) -> f32 {
     let side = brick_side();
     if side > 0.0 {
-        let l = brick_relative(p) * lipschitz;
-        var step = side;
+        let l = brick_relative(p) * P.lipschitz;
         if l > 0.0 {
-            step = min(abs(r) / l, side);
+            return min(abs(r) / l, side);
         }
-        return max(global, step);
+        return side;
+    }
+    return -1.0;
+}
+
+// `MarchParams::safe_radius` at sample point `p`.
+fn safe_radius(r: f32, p: vec3<f32>) -> f32 {
+    let lipschitz = P.lipschitz;
+    if !(lipschitz > 0.0) {
+        return 0.0;
+    }
+    let global = abs(r) / lipschitz;
+    if P.adaptive != 0u {
+        return max(global, local_step(r, p));
     }
     return global;
 }
@@ -138,10 +159,31 @@ fn begin_step(ray: ptr<function, RayState>) -> bool {
     return true;
 }
 
+// `RayState::cover`: under `Retraction::History` (`P.retraction` 2) in a pass that hands its
+// depths down (one that does not shade), the ball of radius `radius` around the current sample
+// extends the depth the ray covers.
+fn cover(ray: ptr<function, RayState>, radius: f32) {
+    if P.retraction != 2u || P.shade_hits != 0u || !(*ray).covering || !(radius > 0.0) {
+        return;
+    }
+    let rho = ((*ray).t + radius) * (P.pixel_angle / 2.0);
+    let c2 = (radius - rho) * (radius + rho);
+    if !(c2 > 0.0) {
+        return;
+    }
+    let c = sqrt(c2);
+    if (*ray).t - c <= (*ray).covered {
+        (*ray).covered = max((*ray).covered, (*ray).t + c);
+    } else {
+        (*ray).covering = false;
+    }
+}
+
 // `RayState::on_sdf`: whether the value is needed (inside the domain).
 fn on_sdf(ray: ptr<function, RayState>, s: f32) -> bool {
     (*ray).cur_s = s;
     if s > 0.0 {
+        cover(ray, P.kappa * s);
         (*ray).out_t = (*ray).t;
         (*ray).out_s = s;
         if (*ray).wall == WALL_ENTRY || (*ray).wall == WALL_EXIT {
@@ -208,6 +250,7 @@ fn on_value(ray: ptr<function, RayState>, v: f32, p: vec3<f32>) {
             (*ray).slope = (r - (*ray).prev_r) / dt;
         }
         if ((*ray).prev_r <= 0.0) != (r <= 0.0) {
+            (*ray).covering = false;
             if (P.refine & 0xffffu) == 0u {
                 (*ray).status = HIT;
                 (*ray).t_hit = (*ray).t;
@@ -225,6 +268,7 @@ fn on_value(ray: ptr<function, RayState>, v: f32, p: vec3<f32>) {
             return;
         }
     }
+    cover(ray, safe_radius(r, p));
     if exit_sample {
         leave(ray);
         return;
@@ -267,6 +311,15 @@ fn reached(ray: RayState) -> f32 {
     return min(ray.t, ray.t_exit);
 }
 
+// What `lod_state`'s third entry holds: the depth the ray was handed, or under
+// `Retraction::History` what it hands down (`LodCascade::handed_depth`).
+fn hand_down_base(ray: RayState) -> f32 {
+    if P.retraction == 2u {
+        return max(min(ray.covered, reached(ray) - P.delta), ray.handed);
+    }
+    return ray.handed;
+}
+
 // The unit direction of this pass's pixel `i` (`Lane::new`'s ray through its centre).
 fn pixel_dir(i: u32) -> vec3<f32> {
     let x = i % P.pass_width;
@@ -293,7 +346,7 @@ fn ray_start(i: u32, dir: vec3<f32>) -> RayState {
 // Pixel `i`'s record and cascade state: what `cpu::march_pass` keeps of its lane.
 fn ray_record(i: u32, ray: RayState, shade_queries: u32, color: u32) {
     let o = P.first_record + i;
-    lod_state[o] = vec4<f32>(reached(ray), ray.slope, ray.handed, ray.prev_t);
+    lod_state[o] = vec4<f32>(reached(ray), ray.slope, hand_down_base(ray), ray.prev_t);
     var depth = inf();
     var hit = 0u;
     if ray.status == HIT {

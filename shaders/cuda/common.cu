@@ -34,7 +34,7 @@ struct Params {
     unsigned max_steps;
     unsigned adaptive;
     unsigned refine;
-    unsigned literal_retraction;
+    unsigned retraction;
     unsigned pass_width;
     unsigned pass_height;
     unsigned first_record;

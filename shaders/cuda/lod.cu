@@ -19,7 +19,7 @@ __device__ __forceinline__ float retract_depth(const Params& P, float d, float s
     const float delta = P.delta;
     const float lipschitz = P.lipschitz;
     float back;
-    if (P.literal_retraction == 0u) {
+    if (P.retraction == 0u) {
         back = lipschitz * d * pixel_angle / (2.0f * g);
     } else {
         back = d * pixel_angle * lipschitz * delta / (2.0f * g);
@@ -31,6 +31,10 @@ __device__ __forceinline__ float retract_depth(const Params& P, float d, float s
 __device__ __forceinline__ float retracted(const Params& P, const float4* lod_state, unsigned cx,
                                            unsigned cy) {
     const float4 s = lod_state[P.first_record + cy * P.pass_width + cx];
+    // Under `Retraction::History`, what the march left (`hand_down_base` in march.cu).
+    if (P.retraction == 2u) {
+        return s.z;
+    }
     return fmaxf(retract_depth(P, s.x, s.y), s.z);
 }
 

@@ -57,6 +57,8 @@ struct RayState {
     float out_s;
     float prev_s;
     float cur_s;
+    float covered;
+    bool covering;
 };
 
 // `RayState::new`.
@@ -84,6 +86,8 @@ __device__ __forceinline__ RayState ray_new(float t_start, float t_exit) {
     ray.out_s = 0.0f;
     ray.prev_s = 0.0f;
     ray.cur_s = 0.0f;
+    ray.covered = t_start;
+    ray.covering = true;
     return ray;
 }
 
@@ -91,7 +95,22 @@ __device__ __forceinline__ RayState ray_new(float t_start, float t_exit) {
 __device__ __forceinline__ RayState ray_missed() {
     RayState ray = ray_new(inf(), neg_inf());
     ray.status = MISS;
+    ray.covered = neg_inf();
     return ray;
+}
+
+// `MarchParams::local_step` at sample point `p`, with the local bound the generated
+// `brick_relative` / `brick_side` give (a brick side of 0: none, −1).
+__device__ __forceinline__ float local_step(const Params& P, float r, float3 p) {
+    const float side = brick_side();
+    if (side > 0.0f) {
+        const float l = brick_relative(p) * P.lipschitz;
+        if (l > 0.0f) {
+            return fminf(fabsf(r) / l, side);
+        }
+        return side;
+    }
+    return -1.0f;
 }
 
 // `MarchParams::inside_step` at sample point `p`, with the local bound the generated
@@ -110,17 +129,22 @@ __device__ __forceinline__ float inside_step(const Params& P, float r, float3 p)
     } else {
         global = delta;
     }
-    const float side = brick_side();
-    if (side > 0.0f) {
-        const float l = brick_relative(p) * lipschitz;
-        float step = side;
-        if (l > 0.0f) {
-            step = fminf(fabsf(r) / l, side);
-        }
-        return fmaxf(global, step);
+    return fmaxf(global, local_step(P, r, p));
+}
+
+// `MarchParams::safe_radius` at sample point `p`.
+__device__ __forceinline__ float safe_radius(const Params& P, float r, float3 p) {
+    const float lipschitz = P.lipschitz;
+    if (!(lipschitz > 0.0f)) {
+        return 0.0f;
+    }
+    const float global = fabsf(r) / lipschitz;
+    if (P.adaptive != 0u) {
+        return fmaxf(global, local_step(P, r, p));
     }
     return global;
 }
+
 
 // `MarchParams::refine_iterations` of this pass (`MarchParams::for_pass`): `P.refine` is 0
 // (no refinement), or 1 + the iterations; only the pass that shades its hits refines them.
@@ -162,10 +186,31 @@ __device__ __forceinline__ bool begin_step(const Params& P, RayState& ray) {
     return true;
 }
 
+// `RayState::cover`: under `Retraction::History` (`P.retraction` 2) in a pass that hands its
+// depths down (one that does not shade), the ball of radius `radius` around the current sample
+// extends the depth the ray covers.
+__device__ __forceinline__ void cover(const Params& P, RayState& ray, float radius) {
+    if (P.retraction != 2u || P.shade_hits != 0u || !ray.covering || !(radius > 0.0f)) {
+        return;
+    }
+    const float rho = (ray.t + radius) * (P.pixel_angle / 2.0f);
+    const float c2 = (radius - rho) * (radius + rho);
+    if (!(c2 > 0.0f)) {
+        return;
+    }
+    const float c = sqrtf(c2);
+    if (ray.t - c <= ray.covered) {
+        ray.covered = fmaxf(ray.covered, ray.t + c);
+    } else {
+        ray.covering = false;
+    }
+}
+
 // `RayState::on_sdf`: whether the value is needed (inside the domain).
 __device__ __forceinline__ bool on_sdf(const Params& P, RayState& ray, float s) {
     ray.cur_s = s;
     if (s > 0.0f) {
+        cover(P, ray, P.kappa * s);
         ray.out_t = ray.t;
         ray.out_s = s;
         if (ray.wall == WALL_ENTRY || ray.wall == WALL_EXIT) {
@@ -225,6 +270,7 @@ __device__ __forceinline__ void on_value(const Params& P, RayState& ray, float v
             ray.slope = (r - ray.prev_r) / dt;
         }
         if ((ray.prev_r <= 0.0f) != (r <= 0.0f)) {
+            ray.covering = false;
             if ((P.refine & 0xffffu) == 0u) {
                 ray.status = HIT;
                 ray.t_hit = ray.t;
@@ -242,6 +288,7 @@ __device__ __forceinline__ void on_value(const Params& P, RayState& ray, float v
             return;
         }
     }
+    cover(P, ray, safe_radius(P, r, p));
     if (exit_sample) {
         leave(P, ray);
         return;
@@ -277,6 +324,15 @@ __device__ __forceinline__ float reached(const RayState& ray) {
         return ray.t;
     }
     return fminf(ray.t, ray.t_exit);
+}
+
+// What `lod_state`'s third entry holds: the depth the ray was handed, or under
+// `Retraction::History` what it hands down (`LodCascade::handed_depth`).
+__device__ __forceinline__ float hand_down_base(const Params& P, const RayState& ray) {
+    if (P.retraction == 2u) {
+        return fmaxf(fminf(ray.covered, reached(ray) - P.delta), ray.handed);
+    }
+    return ray.handed;
 }
 
 // One pass (or one band of rows of it): `cpu::march_pass` for one pixel, i.e. its `Lane::new`
@@ -352,7 +408,7 @@ march(const __grid_constant__ Params P, uint4* __restrict__ records,
         color = shade(samples, dir);
     }
     const unsigned o = P.first_record + i;
-    lod_state[o] = make_float4(reached(ray), ray.slope, ray.handed, ray.prev_t);
+    lod_state[o] = make_float4(reached(ray), ray.slope, hand_down_base(P, ray), ray.prev_t);
     float depth = inf();
     unsigned hit = 0u;
     if (ray.status == HIT) {

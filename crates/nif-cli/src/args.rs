@@ -6,7 +6,7 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use nif_core::weights::NifFile;
 use nif_core::{Camera, Scene, Vec3};
-use nif_render::{BackendChoice, MarchMode, RenderSettings};
+use nif_render::{BackendChoice, MarchMode, RenderSettings, Retraction};
 
 /// Which scene to render.
 #[derive(Args, Debug, Clone)]
@@ -134,6 +134,12 @@ pub(crate) struct MarchArgs {
     /// leaves it, so a surface that meets the wall is not lost (0: off).
     #[arg(long, default_value_t = nif_render::settings::DEFAULT_WALL_SEARCH)]
     pub wall_search: u32,
+    /// What a coarse pass of the cascade hands down to the next: derived (its reached depth
+    /// pulled back by L·d·p / (2|slope|)), history (the depth the Lipschitz balls of its
+    /// samples cover around the finer rays: fewer queries on grids and meshes and fewer lost
+    /// hits, more queries on smooth analytic scenes) or literal (Eq. 4 as printed).
+    #[arg(long, default_value = "derived", value_parser = parse_retraction)]
+    pub retraction: Retraction,
 }
 
 impl MarchArgs {
@@ -147,10 +153,22 @@ impl MarchArgs {
             lipschitz_safety: self.lipschitz_safety,
             refine_iterations: self.refine_iterations,
             wall_search: self.wall_search,
+            retraction: self.retraction,
             ..RenderSettings::default()
         };
         s.validate().context("bad render settings")?;
         Ok(s)
+    }
+}
+
+fn parse_retraction(s: &str) -> Result<Retraction, String> {
+    match s {
+        "derived" => Ok(Retraction::Derived),
+        "history" => Ok(Retraction::History),
+        "literal" => Ok(Retraction::Literal),
+        _ => Err(format!(
+            "{s:?} is not a hand-down: derived, history or literal"
+        )),
     }
 }
 

@@ -205,7 +205,7 @@ impl LodCascade {
             handed.extend(
                 coarse
                     .iter()
-                    .map(|r| self.handed_depth(r, from.pixel_angle, params)),
+                    .map(|r| self.predicted_handed(r, from.pixel_angle, params)),
             );
             // A finer ray starts at the earliest hand-down of its cross: near an edge of the
             // depth image that is a neighbour's. Pass 0's neighbours lie 2^level of pass
@@ -223,6 +223,21 @@ impl LodCascade {
             with += per_ray * to.pixels() as f64;
         }
         Some(with / (without * self.last().pixels() as f64).max(f64::MIN_POSITIVE))
+    }
+
+    /// What [`Self::predicted_ratio`] takes a pass-0 ray `ray` to hand down to the pass after
+    /// one with pixels `pixel_angle` wide: [`Self::handed_depth`], which a retraction computes
+    /// at any angle. A history was covered at pass 0's angle only; a finer pass's thinner tube
+    /// is covered further, so the pull-back from the ray's last sample is taken to shrink with
+    /// the angle, as a retraction's does.
+    fn predicted_handed(&self, ray: &RayState, pixel_angle: f32, params: &MarchParams) -> f32 {
+        let own = self.handed_depth(ray, self.passes[0].pixel_angle, params);
+        if self.retraction != Retraction::History || !own.is_finite() {
+            return self.handed_depth(ray, pixel_angle, params);
+        }
+        let last = ray.reached() - params.delta;
+        let scale = pixel_angle / self.passes[0].pixel_angle;
+        (last - (last - own).max(0.0) * scale).max(ray.handed)
     }
 
     /// The inside steps a ray takes over `gap` δ before a crossing where f's slope along it
@@ -288,7 +303,11 @@ impl LodCascade {
             return f32::NEG_INFINITY;
         }
         let back = match kind {
-            Retraction::Derived => params.lipschitz * d * pixel_angle / (2.0 * g),
+            // A history hands down what it covered ([`Self::handed_depth`]); asked to retract,
+            // it retracts as the derived form.
+            Retraction::Derived | Retraction::History => {
+                params.lipschitz * d * pixel_angle / (2.0 * g)
+            }
             Retraction::Literal => d * pixel_angle * params.lipschitz * params.delta / (2.0 * g),
         };
         d - params.delta - back
@@ -301,7 +320,13 @@ impl LodCascade {
     /// was handed, still a safe start.
     #[inline]
     pub fn handed_depth(&self, ray: &RayState, pixel_angle: f32, params: &MarchParams) -> f32 {
-        let own = if ray.status == RayStatus::Hit || self.miss == MissHandDown::Contract {
+        let own = if ray.status != RayStatus::Hit && self.miss != MissHandDown::Contract {
+            f32::NEG_INFINITY
+        } else if self.retraction == Retraction::History {
+            // Never past the ray's last sample: an outside ball's reach beyond it is the
+            // domain network's κ·s, trusted along the ray, not across it.
+            ray.covered.min(ray.reached() - params.delta)
+        } else {
             Self::retract_depth(
                 ray.reached(),
                 ray.slope,
@@ -309,8 +334,6 @@ impl LodCascade {
                 params,
                 self.retraction,
             )
-        } else {
-            f32::NEG_INFINITY
         };
         own.max(ray.handed)
     }
@@ -426,6 +449,57 @@ mod tests {
     use super::*;
     use nif_core::Scene;
 
+    /// The default settings with the derived retraction, named.
+    fn derived() -> RenderSettings {
+        RenderSettings {
+            retraction: Retraction::Derived,
+            ..RenderSettings::default()
+        }
+    }
+
+    /// A history hands down what its ray covered, never past its last sample, never below
+    /// what it was handed; a ray that missed the sphere hands down nothing, and a miss under
+    /// `MissHandDown::Handed` only what it was handed. Its decision estimate pulls back less at
+    /// a finer pass's thinner tube, never past the last sample.
+    #[test]
+    fn a_history_hands_down_what_it_covered() {
+        let settings = RenderSettings {
+            retraction: Retraction::History,
+            ..RenderSettings::default()
+        };
+        let p = MarchParams::new(&Scene::tangle(), &settings).unwrap();
+        let cam = Camera::orbit(30.0, 20.0, 3.0, 64, 64);
+        let lod = LodCascade::new(&cam, &settings);
+        let mut ray = RayState::new(2.0, 3.0).with_handed(1.5);
+        ray.t = 2.6;
+        ray.status = RayStatus::Hit;
+        ray.covered = 2.3;
+        assert_eq!(lod.handed_depth(&ray, 0.01, &p), 2.3);
+        // The pixel angle does not enter: the ray covered at its own pass's angle.
+        assert_eq!(lod.handed_depth(&ray, 0.5, &p), 2.3);
+        ray.covered = 2.7;
+        assert_eq!(lod.handed_depth(&ray, 0.01, &p), 2.6 - p.delta);
+        ray.covered = 1.2;
+        assert_eq!(lod.handed_depth(&ray, 0.01, &p), 1.5);
+        let mut miss = ray;
+        miss.status = RayStatus::Miss;
+        miss.covered = 2.4;
+        assert_eq!(lod.handed_depth(&miss, 0.01, &p), 2.4);
+        let handed = lod.clone().with_miss_hand_down(MissHandDown::Handed);
+        assert_eq!(handed.handed_depth(&miss, 0.01, &p), 1.5);
+        assert_eq!(
+            lod.handed_depth(&RayState::missed(), 0.01, &p),
+            f32::NEG_INFINITY
+        );
+        let mut first = ray;
+        first.handed = f32::NEG_INFINITY;
+        first.covered = 2.3;
+        let p0 = lod.passes()[0].pixel_angle;
+        assert_eq!(lod.predicted_handed(&first, p0, &p), 2.3);
+        let finer = lod.predicted_handed(&first, p0 / 2.0, &p);
+        assert!(finer > 2.3 && finer < 2.6 - p.delta, "{finer}");
+    }
+
     #[test]
     fn retraction_pulls_back_and_handles_flat_slopes() {
         let p = MarchParams::new(&Scene::tangle(), &RenderSettings::default()).unwrap();
@@ -448,9 +522,9 @@ mod tests {
     /// that learnt no slope (a start from the sphere entry) predict one that cannot pay.
     #[test]
     fn the_cascade_falls_back_where_it_cannot_pay() {
-        let p = MarchParams::new(&Scene::tangle(), &RenderSettings::default()).unwrap();
+        let p = MarchParams::new(&Scene::tangle(), &derived()).unwrap();
         let cam = Camera::orbit(30.0, 20.0, 3.0, 128, 128);
-        let lod = LodCascade::new(&cam, &RenderSettings::default());
+        let lod = LodCascade::new(&cam, &derived());
         assert_eq!(lod.decision_level(), Some(0));
         let mut hit = RayState::new(2.0, 3.0);
         hit.t = 2.5;
@@ -550,9 +624,9 @@ mod tests {
 
     #[test]
     fn a_miss_hands_down_per_policy() {
-        let p = MarchParams::new(&Scene::tangle(), &RenderSettings::default()).unwrap();
+        let p = MarchParams::new(&Scene::tangle(), &derived()).unwrap();
         let cam = Camera::orbit(30.0, 20.0, 3.0, 8, 8);
-        let contract = LodCascade::new(&cam, &RenderSettings::default());
+        let contract = LodCascade::new(&cam, &derived());
         let handed = contract.clone().with_miss_hand_down(MissHandDown::Handed);
         let mut miss = RayState::new(2.0, 3.0).with_handed(1.5);
         miss.t = 3.1;

@@ -132,6 +132,8 @@ pub struct PassSpec<'a> {
     pub height: u32,
     /// Full-resolution pixels per pass pixel (2^(K−1−level)).
     pub scale: f32,
+    /// The angular size of one pass pixel ([`CascadePass::pixel_angle`]).
+    pub pixel_angle: f32,
     /// Start depth per pixel handed down by the cascade (−∞: the sphere entry).
     pub start: Option<&'a [f32]>,
     /// Shade hits (only the last pass needs colour).
@@ -146,6 +148,7 @@ impl<'a> PassSpec<'a> {
             width: pass.width,
             height: pass.height,
             scale: pass.scale,
+            pixel_angle: pass.pixel_angle,
             start,
             shade: pass.last,
         }
@@ -336,7 +339,7 @@ pub fn march_pass(
     pass: &PassSpec<'_>,
 ) -> Vec<PixelResult> {
     // Only a pass whose hits are shown refines them.
-    let pass_params = params.for_pass(pass.shade);
+    let pass_params = params.for_pass(pass.shade, pass.pixel_angle);
     let tiles_x = pass.width.div_ceil(TILE);
     let source = PixelSource {
         camera,
@@ -451,7 +454,11 @@ mod tests {
     fn pooled_rays_march_as_rays_alone() {
         let scene = Scene::tangle();
         let camera = Camera::orbit(40.0, 25.0, 3.0, 80, 60);
-        let settings = RenderSettings::mode(crate::MarchMode::Adaptive);
+        // The step history: an unshaded pass's rays also track what they cover.
+        let settings = RenderSettings {
+            retraction: crate::Retraction::History,
+            ..RenderSettings::mode(crate::MarchMode::Adaptive)
+        };
         let params = MarchParams::new(&scene, &settings).unwrap();
         let (w, h) = (camera.width, camera.height);
         assert!((w * h) as usize > 4 * POOL, "the pools must refill");
@@ -470,10 +477,13 @@ mod tests {
                 width: w,
                 height: h,
                 scale: 1.0,
+                pixel_angle: camera.pixel_angle(),
                 start,
                 shade: false,
             };
             let results = march_pass(&scene, &camera, &params, &pass);
+            let alone_params = params.for_pass(false, pass.pixel_angle);
+            assert!(alone_params.cover_half_angle > 0.0);
             let basis = camera.basis();
             let mut marched = 0;
             for y in 0..h {
@@ -489,7 +499,7 @@ mod tests {
                             let mut fields = crate::ray_loop::SceneFields::new(&scene);
                             crate::ray_loop::RayLoop::new().march(
                                 &mut fields,
-                                &params,
+                                &alone_params,
                                 &mut lane,
                                 false,
                             );
@@ -502,6 +512,65 @@ mod tests {
                 }
             }
             assert!(marched > (w * h) as usize / 4);
+        }
+    }
+
+    /// The step history never hands a finer ray a start past its surface where the scene's L
+    /// bounds its field (the analytic tangle-cube): every hit of a pass marched from the sphere
+    /// entry at twice the resolution lies past what its parent pixel of the coarse pass hands
+    /// down (before the min-pool, which only lowers it), and the hand-down skips a good part of
+    /// the finer rays' way.
+    #[test]
+    fn a_history_never_hands_down_past_a_finer_rays_surface() {
+        let scene = Scene::tangle();
+        let settings = RenderSettings {
+            lod_levels: 2,
+            retraction: crate::Retraction::History,
+            ..RenderSettings::default()
+        };
+        let params = MarchParams::new(&scene, &settings).unwrap();
+        for (az, el) in [(30.0, 20.0), (135.0, -30.0)] {
+            let camera = Camera::orbit(az, el, 3.0, 96, 80);
+            let cascade = LodCascade::new(&camera, &settings);
+            let (coarse, fine) = (&cascade.passes()[0], cascade.last());
+            assert_eq!(coarse.scale, 2.0);
+            let rays = march_pass(&scene, &camera, &params, &PassSpec::of(coarse, None));
+            // The finer pass from the sphere entry: its rays' own surfaces.
+            let spec = PassSpec {
+                shade: false,
+                ..PassSpec::of(fine, None)
+            };
+            let finer = march_pass(&scene, &camera, &params, &spec);
+            let (mut hits, mut skipped) = (0, 0.0);
+            for y in 0..fine.height {
+                for x in 0..fine.width {
+                    let f = &finer[(y * fine.width + x) as usize];
+                    let parent = &rays[(y / 2 * coarse.width + x / 2) as usize];
+                    let handed = cascade.handed_depth(&parent.ray, coarse.pixel_angle, &params);
+                    if f.ray.status == RayStatus::Hit {
+                        hits += 1;
+                        // `t`: the first sample past the crossing.
+                        assert!(
+                            f.ray.t >= handed,
+                            "pixel ({x}, {y}): surface sample at {}, handed {handed}",
+                            f.ray.t
+                        );
+                        let entry = march::sphere_interval(
+                            camera.eye,
+                            camera.ray_dir(&camera.basis(), x as f32 + 0.5, y as f32 + 0.5),
+                        )
+                        .unwrap()
+                        .0;
+                        skipped += f64::from((handed - entry).max(0.0) / (f.ray.t - entry));
+                    }
+                }
+            }
+            assert!(hits > 500, "{hits}");
+            assert!(
+                skipped / f64::from(hits) > 0.5,
+                "{}",
+                skipped / f64::from(hits)
+            );
         }
     }
 

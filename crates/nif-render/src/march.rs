@@ -43,7 +43,7 @@ use glam::Vec3;
 use nif_core::{Camera, Scene};
 
 use crate::ray_loop::{Lane, PointFields, RayLoop};
-use crate::settings::RenderSettings;
+use crate::settings::{RenderSettings, Retraction};
 use crate::{Error, Result};
 
 /// The numbers one pass of the march needs, resolved from the scene and the settings. The WGSL
@@ -72,6 +72,12 @@ pub struct MarchParams {
     /// SDF queries at most spent placing a sample on the domain's wall where a ray enters or
     /// leaves it (0: none, a ray's first inside sample is wherever its step lands).
     pub wall_search: u32,
+    /// The cascade hands down step histories ([`Retraction::History`]).
+    pub history: bool,
+    /// Half the pass pixel's angle, in a pass whose rays track the depth their samples cover
+    /// ([`RayState::covered`]): a coarse pass under [`Retraction::History`] ([`Self::for_pass`]);
+    /// 0: not tracked.
+    pub cover_half_angle: f32,
 }
 
 impl MarchParams {
@@ -94,16 +100,41 @@ impl MarchParams {
                 0
             },
             wall_search: settings.wall_search,
+            history: settings.retraction == Retraction::History,
+            cover_half_angle: 0.0,
         })
     }
 
-    /// These numbers for a pass that shows its hits (`shown`: the last pass of the cascade) or
-    /// only hands depths down: a coarse pass hands down its last sample, not the refined hit,
-    /// so it spends no query refining.
-    pub fn for_pass(&self, shown: bool) -> Self {
+    /// These numbers for a pass with pixels `pixel_angle` wide that shows its hits (`shown`:
+    /// the last pass of the cascade) or only hands depths down: a coarse pass hands down its
+    /// last sample, not the refined hit, so it spends no query refining, and under
+    /// [`Retraction::History`] its rays track the depth their samples cover.
+    pub fn for_pass(&self, shown: bool, pixel_angle: f32) -> Self {
         Self {
             refine_iterations: if shown { self.refine_iterations } else { 0 },
+            cover_half_angle: if self.history && !shown {
+                pixel_angle / 2.0
+            } else {
+                0.0
+            },
             ..*self
+        }
+    }
+
+    /// The radius around a sample of residual `r` (local slope bound `local`) within which no
+    /// crossing lies, for [`RayState::cover`]: `|r|/L`, or with local bounds the longer of that
+    /// and `min(|r|/L_local, side)`: the adaptive step ([`Self::inside_step`]) without its δ
+    /// floor (the fixed-step modes ignore local bounds here too); 0 without a bound.
+    #[inline]
+    pub fn safe_radius(&self, r: f32, local: LocalBound) -> f32 {
+        if self.lipschitz.is_nan() || self.lipschitz <= 0.0 {
+            return 0.0;
+        }
+        let global = r.abs() / self.lipschitz;
+        if self.adaptive {
+            global.max(self.local_step(r, local))
+        } else {
+            global
         }
     }
 
@@ -126,16 +157,23 @@ impl MarchParams {
         } else {
             self.delta
         };
+        global.max(self.local_step(r, local))
+    }
+
+    /// The local bound's step for residual `r`, `min(|r|/L_local, side)` (the side when
+    /// `L_local` = 0); −1 without local bounds, so that the max with a step or radius (≥ 0)
+    /// leaves that unchanged.
+    #[inline]
+    fn local_step(&self, r: f32, local: LocalBound) -> f32 {
         if local.side > 0.0 {
             let l = local.relative * self.lipschitz;
-            let step = if l > 0.0 {
+            if l > 0.0 {
                 (r.abs() / l).min(local.side)
             } else {
                 local.side
-            };
-            global.max(step)
+            }
         } else {
-            global
+            -1.0
         }
     }
 }
@@ -281,6 +319,13 @@ pub struct RayState {
     pub prev_s: f32,
     /// The SDF of the current step's sample.
     pub cur_s: f32,
+    /// Under [`Retraction::History`], in a coarse pass: the furthest depth to which the balls
+    /// of this ray's samples (each holding no hit) cover, without a gap from its start, every
+    /// finer ray through its pixel ([`Self::cover`]); what the cascade hands down. The start
+    /// itself otherwise (−∞ for a ray that misses the sphere).
+    pub covered: f32,
+    /// Whether [`Self::covered`] may still grow: false after a gap or a crossing.
+    pub covering: bool,
 }
 
 impl RayState {
@@ -309,6 +354,8 @@ impl RayState {
             out_s: 0.0,
             prev_s: 0.0,
             cur_s: 0.0,
+            covered: t_start,
+            covering: true,
         }
     }
 
@@ -322,6 +369,7 @@ impl RayState {
     pub fn missed() -> Self {
         Self {
             status: RayStatus::Miss,
+            covered: f32::NEG_INFINITY,
             ..Self::new(f32::INFINITY, f32::NEG_INFINITY)
         }
     }
@@ -346,6 +394,8 @@ impl RayState {
     pub fn on_sdf(&mut self, s: f32, params: &MarchParams) -> bool {
         self.cur_s = s;
         if s > 0.0 {
+            // No domain within κ·s, as the sphere tracing trusts.
+            self.cover(params.kappa * s, params);
             // Outside: the bracket's (new) outside end.
             self.out_t = self.t;
             self.out_s = s;
@@ -400,6 +450,31 @@ impl RayState {
         true
     }
 
+    /// Under [`Retraction::History`] in a coarse pass (`cover_half_angle` > 0): extends
+    /// [`Self::covered`] by the ball of radius `radius` around the current sample, which holds
+    /// no hit. A finer ray through the pixel runs within `ρ = (t + radius)·p/2` of this ray over
+    /// the ball, so the ball covers it over `t ± √(radius² − ρ²)`; a ball that starts past
+    /// `covered` leaves a gap, and nothing beyond it is covered. Balls too small to reach the
+    /// finer ray are passed over.
+    #[inline]
+    fn cover(&mut self, radius: f32, params: &MarchParams) {
+        if params.cover_half_angle <= 0.0 || !self.covering || radius.is_nan() || radius <= 0.0 {
+            return;
+        }
+        let rho = (self.t + radius) * params.cover_half_angle;
+        // A product of sums: no multiply-add that a shader compiler could fuse differently.
+        let c2 = (radius - rho) * (radius + rho);
+        if c2.is_nan() || c2 <= 0.0 {
+            return;
+        }
+        let c = c2.sqrt();
+        if self.t - c <= self.covered {
+            self.covered = self.covered.max(self.t + c);
+        } else {
+            self.covering = false;
+        }
+    }
+
     /// Sphere-traces on from the last outside sample: `t = out_t + max(κ·s, ε)`.
     #[inline]
     fn leave(&mut self, params: &MarchParams) {
@@ -430,6 +505,8 @@ impl RayState {
                 self.slope = (r - self.prev_r) / dt;
             }
             if (self.prev_r <= 0.0) != (r <= 0.0) {
+                // The crossing lies between the last two samples: nothing past them is covered.
+                self.covering = false;
                 if !params.refine {
                     self.status = RayStatus::Hit;
                     self.t_hit = self.t;
@@ -446,6 +523,8 @@ impl RayState {
                 return;
             }
         }
+        // No crossing within |f − iso| / L (or the local bound's reach).
+        self.cover(params.safe_radius(r, local), params);
         if exit_sample {
             // The wall where the ray left held no crossing: on from the outside end.
             self.leave(params);
@@ -718,6 +797,79 @@ mod tests {
         assert_eq!(old.status, RayStatus::Miss, "{old:?}");
         assert_eq!(new.status, RayStatus::Hit, "{new:?}");
         assert!((new.t_hit - crossing).abs() < delta / 4.0, "{new:?}");
+    }
+
+    /// Under the step history each ball extends the covered depth by its reach across the
+    /// finer rays' tube; a ball that starts past it leaves a gap that ends the cover, and so
+    /// does a crossing; a pass that does not track (the last) leaves the start.
+    #[test]
+    fn a_ray_covers_its_samples_balls_until_a_gap() {
+        let scene = Scene::tangle();
+        let history = RenderSettings {
+            retraction: Retraction::History,
+            ..RenderSettings::default()
+        };
+        let mut params = MarchParams::new(&scene, &history).unwrap();
+        assert!(params.history);
+        // Inside samples take their value at once (no search for the wall).
+        params.wall_search = 0;
+        let coarse = params.for_pass(false, 0.02);
+        assert_eq!(coarse.cover_half_angle, 0.01);
+        assert_eq!(params.for_pass(true, 0.02).cover_half_angle, 0.0);
+        let mut ray = RayState::new(2.0, 4.0);
+        // Outside, s = 0.5: the ball covers 2 ± √(0.25 − (2.5 · 0.01)²).
+        assert!(!ray.on_sdf(0.5, &coarse));
+        let c = ((0.5f32 - 0.025) * (0.5 + 0.025)).sqrt();
+        assert_eq!(ray.covered, 2.0 + c);
+        assert_eq!(ray.t, 2.5);
+        // Inside, a residual of L · 0.3: the ball reaches back past the cover and extends it.
+        assert!(ray.on_sdf(-0.1, &coarse));
+        ray.on_value(
+            coarse.iso + 0.3 * coarse.lipschitz,
+            LocalBound::NONE,
+            &coarse,
+        );
+        assert!(ray.covered > 2.7 && ray.covering, "{ray:?}");
+        // A ball too small to reach the finer rays is passed over; one that starts past the
+        // cover ends it.
+        let covered = ray.covered;
+        ray.t = covered + 0.05;
+        assert!(ray.on_sdf(-0.1, &coarse));
+        ray.on_value(
+            coarse.iso + 0.01 * coarse.lipschitz,
+            LocalBound::NONE,
+            &coarse,
+        );
+        assert_eq!((ray.covered, ray.covering), (covered, true), "{ray:?}");
+        ray.t = covered + 0.05;
+        assert!(ray.on_sdf(-0.1, &coarse));
+        ray.on_value(
+            coarse.iso + 0.04 * coarse.lipschitz,
+            LocalBound::NONE,
+            &coarse,
+        );
+        assert_eq!((ray.covered, ray.covering), (covered, false), "{ray:?}");
+        // A crossing ends it too.
+        let mut ray = RayState::new(2.0, 4.0);
+        assert!(ray.on_sdf(-0.1, &coarse));
+        ray.on_value(
+            coarse.iso + 0.3 * coarse.lipschitz,
+            LocalBound::NONE,
+            &coarse,
+        );
+        assert!(ray.covering);
+        assert!(ray.on_sdf(-0.1, &coarse));
+        ray.on_value(
+            coarse.iso - 0.3 * coarse.lipschitz,
+            LocalBound::NONE,
+            &coarse,
+        );
+        assert_eq!(ray.status, RayStatus::Hit);
+        assert!(!ray.covering);
+        // Not tracked: the start.
+        let mut ray = RayState::new(2.0, 4.0);
+        assert!(!ray.on_sdf(0.5, &params));
+        assert_eq!((ray.covered, ray.covering), (2.0, true));
     }
 
     #[test]

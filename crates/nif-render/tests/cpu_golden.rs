@@ -159,11 +159,13 @@ fn lines() -> Vec<String> {
     for (name, scene, cam) in &scenes {
         let cam = cam.with_size(W, H);
         for mode in MarchMode::ALL {
-            let st = RenderSettings::mode(mode);
+            let st = derived(mode);
             let f = cpu.render(scene, &cam, &st).unwrap();
             out.push(format!("{name} {}: {}", mode.name(), frame_line(&f)));
         }
         let variants = [
+            ("lod history", history(MarchMode::Lod)),
+            ("combined history", history(MarchMode::Combined)),
             (
                 "lod literal",
                 RenderSettings {
@@ -176,14 +178,14 @@ fn lines() -> Vec<String> {
                 RenderSettings {
                     lod_levels: 3,
                     refine_hits: false,
-                    ..RenderSettings::mode(MarchMode::Combined)
+                    ..derived(MarchMode::Combined)
                 },
             ),
             (
                 "combined kappa 0.5",
                 RenderSettings {
                     kappa: Some(0.5),
-                    ..RenderSettings::mode(MarchMode::Combined)
+                    ..derived(MarchMode::Combined)
                 },
             ),
         ];
@@ -193,7 +195,7 @@ fn lines() -> Vec<String> {
         }
         // The stability suite's cascade, with both hand-down policies.
         for miss in [MissHandDown::Contract, MissHandDown::Handed] {
-            let st = RenderSettings::mode(MarchMode::Combined);
+            let st = derived(MarchMode::Combined);
             let f = render_cascade(scene, &cam, &st, miss).unwrap();
             out.push(format!("{name} cascade {miss:?}: {}", frame_line(&f)));
         }
@@ -222,6 +224,22 @@ fn lines() -> Vec<String> {
     out
 }
 
+/// The settings of `mode` with the derived retraction (the default), named.
+fn derived(mode: MarchMode) -> RenderSettings {
+    RenderSettings {
+        retraction: Retraction::Derived,
+        ..RenderSettings::mode(mode)
+    }
+}
+
+/// The settings of `mode` with the step history.
+fn history(mode: MarchMode) -> RenderSettings {
+    RenderSettings {
+        retraction: Retraction::History,
+        ..RenderSettings::mode(mode)
+    }
+}
+
 /// What the code produced before step 6 (commit 6fc51e0). One change since, on purpose: the
 /// stability suite's cascade (`render_cascade`) used to be a second copy of the CPU's that left
 /// [`nif_render::FrameStats::passes`] empty; it is now the CPU renderer's one cascade with a
@@ -248,11 +266,17 @@ fn lines() -> Vec<String> {
 /// frames that fall back show the one-pass mode's picture at the coarsest pass's cost more
 /// (`tangle lod` 39,154 SDF queries against `baseline`'s 38,492, 47,812 before either change;
 /// `wall lod` 1,443 against 1,420).
+///
+/// Step 8 (issue 12, item 2) added the step history (`Retraction::History`, not the default):
+/// every line above is unchanged; the `lod history` and `combined history` lines are new,
+/// recorded from `--nocapture`.
 const EXPECTED: &str = "\
 tangle baseline: hits 459 sdf 38492 value 32330 | color f506b439a26dfd17 depth eff7710088cef490 hit 2d9d100ee505e184 steps f37ac0cba5b432aa sdf f37ac0cba5b432aa value 40f5b6caf27b0847 totals e5011ec4086d8aa0 passes e167d443b42b9a55
 tangle adaptive: hits 459 sdf 19587 value 13614 | color 516a8cb53773fe85 depth 0567ce430b91b9a9 hit 2d9d100ee505e184 steps be0601db49ba33ee sdf be0601db49ba33ee value f1da3f5ff2f51bff totals dc1c700a85e38c4d passes 40efbc4158789470
 tangle lod: hits 459 sdf 39154 value 32846 | color f506b439a26dfd17 depth eff7710088cef490 hit 2d9d100ee505e184 steps f37ac0cba5b432aa sdf f37ac0cba5b432aa value 40f5b6caf27b0847 totals f3a3c55b02c04066 passes e96e8c552d26de69
 tangle combined: hits 459 sdf 19927 value 13809 | color 516a8cb53773fe85 depth 0567ce430b91b9a9 hit 2d9d100ee505e184 steps be0601db49ba33ee sdf be0601db49ba33ee value f1da3f5ff2f51bff totals 317dcb7cf40162ba passes e0f4f77c55e9ce69
+tangle lod history: hits 459 sdf 49755 value 41898 | color f506b439a26dfd17 depth e823eec1327c19a0 hit 2d9d100ee505e184 steps 5ebea4481556ab63 sdf 5ebea4481556ab63 value 40f5b6caf27b0847 totals f0bd3131fceac31b passes 0e9c010f986a7ba5
+tangle combined history: hits 459 sdf 24616 value 17005 | color 516a8cb53773fe85 depth ebd56c0afdc7e940 hit 2d9d100ee505e184 steps ddc4b282ab219e3d sdf ddc4b282ab219e3d value fad3c1e0cf7ace1e totals 01856a2f2d68070f passes e938e50c0b8916cf
 tangle lod literal: hits 440 sdf 40689 value 35393 | color 6b8a49a01f52a69a depth 1af1395a859fb1ea hit d38dedef2bdb0725 steps 196465c9b1d206fb sdf 196465c9b1d206fb value 57ddda314adb57d7 totals 78fc816cb3eceab0 passes 55af100ee5e2921d
 tangle combined K=3 unrefined: hits 458 sdf 24665 value 16433 | color 24c97d4c3b183544 depth 338370c9949b40aa hit 8f9fd27fd94c8c65 steps f5d71a3612f1b749 sdf f5d71a3612f1b749 value 30b766f1c9b0f245 totals b040b1e37d1697cc passes 2e8125e992376850
 tangle combined kappa 0.5: hits 459 sdf 27332 value 13812 | color 516a8cb53773fe85 depth 8e31ae3df2155851 hit 2d9d100ee505e184 steps b1c3521246997675 sdf b1c3521246997675 value e22c2ef237b1736f totals ec75c3fc53eac4e3 passes 0de9d2ef8652d8e0
@@ -263,6 +287,8 @@ tangle-inside baseline: hits 1822 sdf 95009 value 94082 | color e82312e75ca75c18
 tangle-inside adaptive: hits 1822 sdf 48251 value 47574 | color 2700315e75f84cc1 depth 4c9880460de607fb hit 0add1718d0180225 steps d894a804ca33224a sdf d894a804ca33224a value 0d73acc2c23df82d totals f8c43459e5bb3a1e passes 357d2883711f9cc7
 tangle-inside lod: hits 1815 sdf 51720 value 60755 | color 3d8a0bf909af7de0 depth 8183b03ace46058c hit 9fd1396fb08e7c44 steps 0f98879adf4f8417 sdf 0f98879adf4f8417 value e80106a5f73276c2 totals 2dd83bc5d13c872e passes af2e7cdcdd0f469e
 tangle-inside combined: hits 1815 sdf 31663 value 40858 | color 85c7523d165eefae depth c94396e46007955f hit 9fd1396fb08e7c44 steps 10570739025770ba sdf 10570739025770ba value e7e326b4acf9a244 totals bc187411c2a803e5 passes 8b8a706d13b87fbf
+tangle-inside lod history: hits 1822 sdf 75970 value 84584 | color bf60b2a81e6d2f10 depth 1e4fca4c3a7c7c45 hit 0add1718d0180225 steps af63a80e6e973fcb sdf af63a80e6e973fcb value de2d6d879b2b8bf0 totals 1761be6b4699b6b4 passes 5394260d29221ce7
+tangle-inside combined history: hits 1822 sdf 41901 value 50877 | color 1c71b1f7c36d7701 depth 4c5cb06da7b221ed hit 0add1718d0180225 steps 4956d7fab8c0c9ec sdf 4956d7fab8c0c9ec value 33a966b751eeb23b totals 4b89d51b153f46b8 passes 4034ccc07ebb78a8
 tangle-inside lod literal: hits 1807 sdf 28952 value 39093 | color db94410e41a5c1ee depth b0ff61694925ec8d hit 0b7d63954bc00974 steps 392943a75b6709d4 sdf 392943a75b6709d4 value aa844975398fa93e totals 7b20059b4928247b passes 73f85a171169acae
 tangle-inside combined K=3 unrefined: hits 1820 sdf 32525 value 41522 | color 7af611e7cf74af71 depth 53ba02d68659578e hit 0e838a6aed6fb6a5 steps 714695478b307875 sdf 714695478b307875 value 237625fb73eab0b3 totals 4018a39be551ac11 passes 17859ad8bb14b0f1
 tangle-inside combined kappa 0.5: hits 1815 sdf 32541 value 40858 | color 57ac1b06e7b33c1d depth d6d908b052a6e87d hit 9fd1396fb08e7c44 steps 8385037c07845642 sdf 8385037c07845642 value ab94cf668c690764 totals 69f90fe4113c7a59 passes b67c6116866da4e3
@@ -273,6 +299,8 @@ random-nets baseline: hits 1055 sdf 20087 value 22012 | color 93aca2868dc37574 d
 random-nets adaptive: hits 1053 sdf 11525 value 13438 | color 6b1b1d92f556a375 depth 2553a0db8891a386 hit 91f5600fa13768d4 steps 1e807d1383539b10 sdf 1e807d1383539b10 value 363ab565c6346e39 totals 5641e53164fdc907 passes 651592cbcb8f30e2
 random-nets lod: hits 1055 sdf 22168 value 25043 | color db9cd81817571db1 depth 2097581b0e511494 hit 17315ff4a1dba984 steps 44cf4f6f1fabe1bd sdf 44cf4f6f1fabe1bd value 40c6185bd62f3b5b totals bc81bcb6b7262493 passes ea0406982fb814f7
 random-nets combined: hits 1052 sdf 12380 value 15145 | color 244652acdc42f471 depth 4b25df7754bff603 hit b73f73845e1d93a5 steps 21690c21be4aac7b sdf 21690c21be4aac7b value 8ed966a89433a53b totals 3940a65a13b07cb8 passes fdb17151229947d7
+random-nets lod history: hits 1055 sdf 23489 value 26290 | color 618cd5999112bb8f depth e57f30eb979bfead hit 8bf89b0c2159ec44 steps 7ff9cdb916bb3c34 sdf 7ff9cdb916bb3c34 value 5f59cfcafb1a799e totals c26d49017c1996b7 passes c60bdf245a931a31
+random-nets combined history: hits 1049 sdf 12898 value 15651 | color 4ce5a071a699518c depth f7afd7f398307c63 hit 6d500681787f5a14 steps 886ee40c86fecc93 sdf 886ee40c86fecc93 value 3bccc400b1a806c7 totals bedc03db04d4970d passes b3e71986d9f0a15d
 random-nets lod literal: hits 1028 sdf 18374 value 22624 | color 9043b1b74c1ef4e9 depth 3175cc1cdcc45ad3 hit 527863302c6907d5 steps 6eb4724f4f3ea2eb sdf 6eb4724f4f3ea2eb value 49e23121a8a5d50f totals c7705e7e975bbb14 passes 83224d66b3758c4c
 random-nets combined K=3 unrefined: hits 1052 sdf 12136 value 15024 | color 9fbfbb5964d69da2 depth 37753421b21b7dcb hit b73f73845e1d93a5 steps ef4f3d9b12b5a6dc sdf ef4f3d9b12b5a6dc value 48969111a52e0faa totals 9c5168c095539d16 passes 7f5375ba5a640a76
 random-nets combined kappa 0.5: hits 1054 sdf 13998 value 15192 | color 7046f1702bd43a5f depth 9a0df8325fa24f26 hit 1ec7c10c77ce8e25 steps 5181d4c0943379f9 sdf 5181d4c0943379f9 value b8eb30c86ba85b99 totals 16a213b11e2ec42f passes 71549d9e52f41f5c
@@ -283,6 +311,8 @@ bars baseline: hits 184 sdf 23464 value 14552 | color 1a0329386870b05d depth 2c1
 bars adaptive: hits 184 sdf 11152 value 2720 | color 1a0329386870b05d depth 07d0bbe3cecc9f67 hit 8b927c6f29133765 steps 9ffefebffe3a9825 sdf 9ffefebffe3a9825 value ced61152e09a1c65 totals aea228edc5d51d3e passes c38d088752788877
 bars lod: hits 172 sdf 20818 value 15948 | color 08be15ff1ad68ced depth 1fddcd8cac57f039 hit b3622c67255b62c5 steps d8e51cb3176f6065 sdf d8e51cb3176f6065 value 4629f4b5e63fd1a5 totals 86022c0d49902946 passes 901c9702a6ec1617
 bars combined: hits 172 sdf 8180 value 2934 | color 08be15ff1ad68ced depth e13e8f045776168d hit b3622c67255b62c5 steps 2180d0505116d625 sdf 2180d0505116d625 value 7b048814a9095a45 totals bdcb42e50d51d24f passes 5028bdcbf953ff14
+bars lod history: hits 184 sdf 23758 value 14752 | color 1a0329386870b05d depth 2c15a1fb0bd9c953 hit 8b927c6f29133765 steps ae5ae332e7994fa5 sdf ae5ae332e7994fa5 value 1c3b01607ddf1b65 totals e74d4df0362b2edb passes 869f1340e2f994e8
+bars combined history: hits 184 sdf 11696 value 3146 | color 1a0329386870b05d depth 0190de0628e4f3a0 hit 8b927c6f29133765 steps edcf2dadc05eef05 sdf edcf2dadc05eef05 value 65b2c487e6026625 totals b766706404fdec36 passes dff62f05ea99c839
 bars lod literal: hits 140 sdf 14994 value 11828 | color faaf50d8e83f7375 depth a78a9045abb00e93 hit d69bc0db2f1eabc5 steps b9866d102a159565 sdf b9866d102a159565 value b9c7192d12fa6365 totals 52406b3f61149392 passes 0fc058e8a40989c0
 bars combined K=3 unrefined: hits 172 sdf 8068 value 2916 | color ccca62d597f5621d depth b48256d6428b2c56 hit b3622c67255b62c5 steps 2180d0505116d625 sdf 2180d0505116d625 value 7b048814a9095a45 totals 24b0a496c8a7aec9 passes 94696120a6faf47f
 bars combined kappa 0.5: hits 172 sdf 14062 value 2934 | color 08be15ff1ad68ced depth 03a30b125e4e74dd hit b3622c67255b62c5 steps ad2e7ce9f24741a5 sdf ad2e7ce9f24741a5 value 7b048814a9095a45 totals 6cdd019707bbab17 passes 7c18a9caec6c2f34
@@ -293,6 +323,8 @@ wall baseline: hits 0 sdf 1420 value 0 | color c16b6f8b784d0925 depth bb34cf3a51
 wall adaptive: hits 0 sdf 1420 value 0 | color c16b6f8b784d0925 depth bb34cf3a5148cf25 hit 282e145144b17b25 steps 42eab29dfcbaa0b5 sdf 42eab29dfcbaa0b5 value 282e145144b17b25 totals 68f707aa349b91d8 passes 51cea5e30017b015
 wall lod: hits 0 sdf 1443 value 0 | color c16b6f8b784d0925 depth bb34cf3a5148cf25 hit 282e145144b17b25 steps 42eab29dfcbaa0b5 sdf 42eab29dfcbaa0b5 value 282e145144b17b25 totals 3b708e34e3bbde18 passes 6c30ca265eb79b96
 wall combined: hits 0 sdf 1443 value 0 | color c16b6f8b784d0925 depth bb34cf3a5148cf25 hit 282e145144b17b25 steps 42eab29dfcbaa0b5 sdf 42eab29dfcbaa0b5 value 282e145144b17b25 totals 3b708e34e3bbde18 passes 6c30ca265eb79b96
+wall lod history: hits 0 sdf 1443 value 0 | color c16b6f8b784d0925 depth bb34cf3a5148cf25 hit 282e145144b17b25 steps 42eab29dfcbaa0b5 sdf 42eab29dfcbaa0b5 value 282e145144b17b25 totals 3b708e34e3bbde18 passes 6c30ca265eb79b96
+wall combined history: hits 0 sdf 1443 value 0 | color c16b6f8b784d0925 depth bb34cf3a5148cf25 hit 282e145144b17b25 steps 42eab29dfcbaa0b5 sdf 42eab29dfcbaa0b5 value 282e145144b17b25 totals 3b708e34e3bbde18 passes 6c30ca265eb79b96
 wall lod literal: hits 0 sdf 1443 value 0 | color c16b6f8b784d0925 depth bb34cf3a5148cf25 hit 282e145144b17b25 steps 42eab29dfcbaa0b5 sdf 42eab29dfcbaa0b5 value 282e145144b17b25 totals 3b708e34e3bbde18 passes 6c30ca265eb79b96
 wall combined K=3 unrefined: hits 0 sdf 1501 value 0 | color c16b6f8b784d0925 depth bb34cf3a5148cf25 hit 282e145144b17b25 steps 42eab29dfcbaa0b5 sdf 42eab29dfcbaa0b5 value 282e145144b17b25 totals 84d7cecc41fb8ea4 passes b6d016e4d51b7a0b
 wall combined kappa 0.5: hits 783 sdf 6787 value 7822 | color dd5a27ea4fcffdf8 depth 4aa08fb68c08973b hit 02c5e7598c6cd774 steps 0d13826be080a49c sdf 0d13826be080a49c value c0723097672109ee totals 634dcfba849fb98a passes 7f89a915804c0193

@@ -10,7 +10,7 @@ use common::{cameras, queries, render};
 use nif_core::{Camera, Scene, Vec3};
 use nif_render::cpu::CpuRenderer;
 use nif_render::march::{MarchParams, march_ray, sphere_interval};
-use nif_render::{MarchMode, RenderSettings, Renderer};
+use nif_render::{MarchMode, RenderSettings, Renderer, Retraction};
 
 /// The tangle and a narrow Gaussian bump (steep in one place, flat elsewhere: where one global
 /// L wastes the most), each with closed-form bounds on 16³ bricks.
@@ -128,16 +128,23 @@ fn a_network_scene_has_no_closed_form_bricks() {
     assert_eq!(own(Vec3::splat(0.9)), 0.0);
 }
 
-/// Step 8, item 3: where the cascade cannot pay (the Gaussian bump with adaptive steps, +26 %
-/// queries before) it falls back after pass 0 and costs at most that pass more than no
-/// cascade, with the same picture; where it pays (the tangle with fixed steps) it runs every
-/// pass.
+/// Step 8, item 3: where the cascade cannot pay (the Gaussian bump with adaptive steps and the
+/// derived retraction, +26 % queries before) it falls back after pass 0 and costs at most that
+/// pass more than no cascade, with the same picture; where it pays (the tangle with fixed
+/// steps) it runs every pass. The step history pays on the bump: fewer queries than one pass,
+/// the same hits on all but a few pixels in a thousand.
 #[test]
 fn the_cascade_is_never_much_worse_than_none() {
     let (_, gauss, _) = scenes().remove(1);
+    let derived = |mode| RenderSettings {
+        retraction: Retraction::Derived,
+        ..RenderSettings::mode(mode)
+    };
     for cam in cameras(128) {
         let adaptive = render(&gauss, &cam, MarchMode::Adaptive);
-        let combined = render(&gauss, &cam, MarchMode::Combined);
+        let combined = CpuRenderer::new()
+            .render(&gauss, &cam, &derived(MarchMode::Combined))
+            .unwrap();
         assert!(combined.stats.fell_back, "from {:?}", cam.eye);
         assert_eq!(combined.stats.passes.len(), 2);
         // Pass 0 is 1/64 of the frame's rays.
@@ -151,7 +158,32 @@ fn the_cascade_is_never_much_worse_than_none() {
         );
         assert_eq!(combined.depth, adaptive.depth);
         assert_eq!(combined.color, adaptive.color);
-        let lod = render(&Scene::tangle(), &cam, MarchMode::Lod);
+        let lod = CpuRenderer::new()
+            .render(&Scene::tangle(), &cam, &derived(MarchMode::Lod))
+            .unwrap();
         assert!(!lod.stats.fell_back && lod.stats.passes.len() == 4);
+        let history = CpuRenderer::new()
+            .render(
+                &gauss,
+                &cam,
+                &RenderSettings {
+                    retraction: Retraction::History,
+                    ..RenderSettings::mode(MarchMode::Combined)
+                },
+            )
+            .unwrap();
+        assert!(
+            queries(&history) < queries(&adaptive),
+            "from {:?}: history {} vs adaptive {}",
+            cam.eye,
+            queries(&history),
+            queries(&adaptive)
+        );
+        assert!(
+            history.hit_agreement(&adaptive) >= 0.999,
+            "from {:?}: {}",
+            cam.eye,
+            history.hit_agreement(&adaptive)
+        );
     }
 }

@@ -207,9 +207,13 @@ fn cascade_hands_sub_pixel_bars_a_start_behind_them() {
     let cam = bars_camera(SIZE);
     let reference = reference_frame(&scene, &cam).unwrap();
     let m = |st: RenderSettings| measure(&scene, &scene, &reference, &cam, &st).unwrap();
-    let combined = mode(MarchMode::Combined);
-    // (a) Four levels: the coarse rays between the bars hit the surface behind and hand that
-    // depth (minus the retraction) to the fine rays on the bars, which then see the back.
+    let combined = RenderSettings {
+        retraction: Retraction::Derived,
+        ..mode(MarchMode::Combined)
+    };
+    // (a) Four levels and the derived retraction: the coarse rays between the bars hit the
+    // surface behind and hand that depth (minus the retraction) to the fine rays on the bars,
+    // which then see the back.
     let bad = m(combined);
     assert!(bad.reference_hits > 300, "{bad:?}");
     assert!(
@@ -242,6 +246,22 @@ fn cascade_hands_sub_pixel_bars_a_start_behind_them() {
     assert!(
         one.queries_per_pixel > bad.queries_per_pixel,
         "the cascade's saving is the price"
+    );
+    // (c) The step history hands down only what the coarse samples' balls cover around the
+    // finer rays: none starts behind a bar, for at most the coarsest pass (1/64 of the rays)
+    // more than one pass (measured at 64²: +0.6 %).
+    let history = m(RenderSettings {
+        retraction: Retraction::History,
+        ..mode(MarchMode::Combined)
+    });
+    assert_eq!(history.reference_hits, bad.reference_hits);
+    assert!(
+        history.wrong_fraction() <= one.wrong_fraction() && history.depth_far == 0,
+        "{history:?} vs one pass {one:?}"
+    );
+    assert!(
+        history.queries_per_pixel <= one.queries_per_pixel * (1.0 + 1.0 / 64.0),
+        "{history:?} vs {one:?}"
     );
 }
 
@@ -309,8 +329,10 @@ fn the_default_wall_search_keeps_grazing_seams_in_every_mode() {
     let reference = reference_frame(&scene, &cam).unwrap();
     let m = |st: RenderSettings| measure(&scene, &scene, &reference, &cam, &st).unwrap();
     for mm in MarchMode::ALL {
+        // Without the search, as STABILITY.md row 4 measured it (the derived retraction).
         let old = m(RenderSettings {
             wall_search: 0,
+            retraction: Retraction::Derived,
             ..mode(mm)
         });
         let new = m(mode(mm));

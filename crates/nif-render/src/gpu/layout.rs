@@ -60,8 +60,8 @@ pub(crate) struct GpuParams {
     /// the pass that shades). Bits 16–31: the wall search's SDF queries
     /// (`MarchParams::wall_search`).
     pub(crate) refine: u32,
-    /// The retraction: 0 derived, 1 literal (`Retraction`).
-    pub(crate) literal_retraction: u32,
+    /// The retraction: 0 derived, 1 literal, 2 history (`Retraction`).
+    pub(crate) retraction: u32,
     /// This pass's width.
     pub(crate) pass_width: u32,
     /// This pass's height.
@@ -118,7 +118,11 @@ impl GpuParams {
             } else {
                 0
             }) | (params.wall_search << 16),
-            literal_retraction: u32::from(settings.retraction == Retraction::Literal),
+            retraction: match settings.retraction {
+                Retraction::Derived => 0,
+                Retraction::Literal => 1,
+                Retraction::History => 2,
+            },
             // Its steps, its refinement, its shading, and the iteration that ends it.
             ray_iterations: params
                 .max_steps
@@ -207,7 +211,13 @@ pub(crate) fn falls_back_on(
             ray.steps = r[1];
             ray.value_queries = r[2] & !HIT_BIT;
             ray.slope = s[1];
-            ray.handed = s[2];
+            // Under `Retraction::History` the march left what the ray hands down (pass 0's
+            // rays were handed nothing); `handed_depth` then returns it.
+            if cascade.retraction() == Retraction::History {
+                ray.covered = s[2];
+            } else {
+                ray.handed = s[2];
+            }
             ray.prev_t = s[3];
             ray
         })
@@ -310,7 +320,7 @@ pub(crate) mod tests {
         let rust = fields!(GpuParams;
             eye, tan_half_fov, right, full_width, up, full_height, forward, iso,
             delta, lipschitz, kappa, epsilon, pass_scale, pixel_angle, infinity, neg_infinity,
-            max_steps, adaptive, refine, literal_retraction,
+            max_steps, adaptive, refine, retraction,
             pass_width, pass_height, first_record, has_start,
             band_start, band_rows, shade_hits, pool_slot, fine_width, fine_height, ray_budget, ray_iterations,
         );

@@ -92,20 +92,25 @@ impl<'a> Case<'a> {
         });
     }
 
-    /// The rows of `scene` in `mode` with 4 levels and either retraction, each also with
-    /// [`MissHandDown::Handed`]; the derived retraction's row is guarded when `derived_guards`.
+    /// The rows of `scene` in `mode` with 4 levels and each hand-down (the step history and the
+    /// derived and literal retractions), each also with [`MissHandDown::Handed`]; the default's
+    /// row is guarded when `default_guards`.
     fn retraction_rows(
         &mut self,
         scene: &Scene,
         mode: MarchMode,
-        derived_guards: bool,
+        default_guards: bool,
     ) -> Result<()> {
-        for retraction in [Retraction::Derived, Retraction::Literal] {
+        for retraction in [
+            Retraction::History,
+            Retraction::Derived,
+            Retraction::Literal,
+        ] {
             let s = RenderSettings {
                 retraction,
                 ..settings(mode)
             };
-            let guarded = derived_guards && retraction == Retraction::Derived;
+            let guarded = default_guards && retraction == RenderSettings::default().retraction;
             let setting = format!("{}, K = 4, {retraction:?}", mode.name());
             self.row(scene, setting.clone(), guarded, &s)?;
             self.row_handed(scene, format!("{setting}, misses hand down nothing"), &s)?;
@@ -208,9 +213,10 @@ pub fn kappa_rows(size: u32) -> Result<Vec<StabilityRow>> {
     Ok(case.rows)
 }
 
-/// Failure 3 rows: the sub-pixel bars in the combined and LoD modes with 4 levels (derived and
-/// literal retraction, each also with [`MissHandDown::Handed`]), 2 levels, safety ×8 in the
-/// retraction, and one level (no cascade); the tangle with either retraction.
+/// Failure 3 rows: the sub-pixel bars in the combined and LoD modes with 4 levels (the step
+/// history and the derived and literal retractions, each also with [`MissHandDown::Handed`]),
+/// and with the derived retraction 2 levels and safety ×8, and one level (no cascade); the
+/// tangle with each hand-down.
 pub fn cascade_rows(size: u32) -> Result<Vec<StabilityRow>> {
     let scene = sub_pixel_bars_scene()?;
     let cam = bars_camera(size);
@@ -218,16 +224,26 @@ pub fn cascade_rows(size: u32) -> Result<Vec<StabilityRow>> {
     let mut case = Case::new("3. cascade skips sub-pixel features", name, &scene, &cam)?;
     for mode in [MarchMode::Lod, MarchMode::Combined] {
         case.retraction_rows(&scene, mode, false)?;
+        // The retraction's own remedies.
+        let derived = RenderSettings {
+            retraction: Retraction::Derived,
+            ..settings(mode)
+        };
         let s = RenderSettings {
             lod_levels: 2,
-            ..settings(mode)
+            ..derived
         };
-        case.row(&scene, format!("{}, K = 2", mode.name()), false, &s)?;
+        case.row(
+            &scene,
+            format!("{}, K = 2, Derived", mode.name()),
+            false,
+            &s,
+        )?;
         let s = RenderSettings {
             lipschitz_safety: 8.0,
-            ..settings(mode)
+            ..derived
         };
-        let setting = format!("{}, K = 4, lipschitz_safety 8", mode.name());
+        let setting = format!("{}, K = 4, Derived, lipschitz_safety 8", mode.name());
         case.row(&scene, setting, false, &s)?;
     }
     let adaptive = settings(MarchMode::Adaptive);

@@ -28,7 +28,7 @@ use std::sync::{Mutex, MutexGuard, PoisonError};
 
 use nif_render::cpu::CpuRenderer;
 use nif_render::gpu::{WgpuOptions, WgpuRenderer};
-use nif_render::{Error, Frame, MarchMode, PassPixels, RenderSettings, Renderer};
+use nif_render::{Error, Frame, MarchMode, PassPixels, RenderSettings, Renderer, Retraction};
 
 /// The parity tests' cameras.
 pub fn cameras(size: u32) -> Vec<Camera> {
@@ -360,12 +360,16 @@ pub fn check_parity(gpu: &mut dyn Renderer, case: &Case, color_max: u8) {
         ref scene,
         size,
         min_hits: min_hit_fraction,
+        retraction,
     } = case;
     let mut cpu = CpuRenderer::new();
     let mut failures = Vec::new();
     for (c, camera) in cameras(size).iter().enumerate() {
         for mode in MarchMode::ALL {
-            let settings = RenderSettings::mode(mode);
+            let settings = RenderSettings {
+                retraction,
+                ..RenderSettings::mode(mode)
+            };
             let t = std::time::Instant::now();
             let (want, want_passes) = cpu
                 .render_passes(scene, camera, &settings)
@@ -541,6 +545,8 @@ pub struct Case {
     pub scene: Scene,
     pub size: u32,
     pub min_hits: f64,
+    /// The cascade's hand-down in every mode.
+    pub retraction: Retraction,
 }
 
 /// The parity scene `name`: the tangle, a value network in the cube, one with Fourier L = 10 in
@@ -552,6 +558,7 @@ pub fn cases(name: &str) -> Vec<Case> {
         scene,
         size: 128,
         min_hits: 0.05,
+        retraction: Retraction::Derived,
     };
     match name {
         "tangle" => vec![case("tangle", Scene::tangle())],
@@ -588,6 +595,25 @@ pub fn cases(name: &str) -> Vec<Case> {
                     scene: gauss.with_analytic_bricks(5).expect("bricks"),
                     size: 96,
                     min_hits: 0.02,
+                    retraction: Retraction::Derived,
+                },
+            ]
+        }
+        // The step history (`Retraction::History`): the tangle and the Gaussian stand-in with
+        // bricks (the history's inside balls are the adaptive step's there).
+        "step_history" => {
+            let [(_, gauss), ..] = analytic_scenes();
+            vec![
+                Case {
+                    retraction: Retraction::History,
+                    ..case("tangle_step_history", Scene::tangle())
+                },
+                Case {
+                    name: "gaussian_step_history_with_bricks",
+                    scene: gauss.with_analytic_bricks(5).expect("bricks"),
+                    size: 96,
+                    min_hits: 0.02,
+                    retraction: Retraction::History,
                 },
             ]
         }
@@ -598,6 +624,7 @@ pub fn cases(name: &str) -> Vec<Case> {
                 scene,
                 size: 96,
                 min_hits: 0.02,
+                retraction: Retraction::Derived,
             })
             .collect(),
     }
@@ -621,7 +648,7 @@ macro_rules! parity_tests {
     ($device:expr, $start:expr) => {
         parity_tests!($device, $start; tangle, value_net_in_the_cube,
             fourier_value_net_in_a_neural_octahedron, analytic_stand_ins_match_the_cpu,
-            local_lipschitz_bricks);
+            local_lipschitz_bricks, step_history);
     };
 }
 

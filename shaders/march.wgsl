@@ -159,11 +159,16 @@ fn begin_step(ray: ptr<function, RayState>) -> bool {
     return true;
 }
 
+// `MarchParams::cover_half_angle` > 0: this pass's rays track what they cover.
+fn tracks_cover() -> bool {
+    return P.retraction == 2u && P.shade_hits == 0u;
+}
+
 // `RayState::cover`: under `Retraction::History` (`P.retraction` 2) in a pass that hands its
 // depths down (one that does not shade), the ball of radius `radius` around the current sample
 // extends the depth the ray covers.
 fn cover(ray: ptr<function, RayState>, radius: f32) {
-    if P.retraction != 2u || P.shade_hits != 0u || !(*ray).covering || !(radius > 0.0) {
+    if !tracks_cover() || !(*ray).covering || !(radius > 0.0) {
         return;
     }
     let rho = ((*ray).t + radius) * (P.pixel_angle / 2.0);
@@ -268,7 +273,9 @@ fn on_value(ray: ptr<function, RayState>, v: f32, p: vec3<f32>) {
             return;
         }
     }
-    cover(ray, safe_radius(r, p));
+    if tracks_cover() {
+        cover(ray, safe_radius(r, p));
+    }
     if exit_sample {
         leave(ray);
         return;

@@ -186,11 +186,16 @@ __device__ __forceinline__ bool begin_step(const Params& P, RayState& ray) {
     return true;
 }
 
+// `MarchParams::cover_half_angle` > 0: this pass's rays track what they cover.
+__device__ __forceinline__ bool tracks_cover(const Params& P) {
+    return P.retraction == 2u && P.shade_hits == 0u;
+}
+
 // `RayState::cover`: under `Retraction::History` (`P.retraction` 2) in a pass that hands its
 // depths down (one that does not shade), the ball of radius `radius` around the current sample
 // extends the depth the ray covers.
 __device__ __forceinline__ void cover(const Params& P, RayState& ray, float radius) {
-    if (P.retraction != 2u || P.shade_hits != 0u || !ray.covering || !(radius > 0.0f)) {
+    if (!tracks_cover(P) || !ray.covering || !(radius > 0.0f)) {
         return;
     }
     const float rho = (ray.t + radius) * (P.pixel_angle / 2.0f);
@@ -288,7 +293,9 @@ __device__ __forceinline__ void on_value(const Params& P, RayState& ray, float v
             return;
         }
     }
-    cover(P, ray, safe_radius(P, r, p));
+    if (tracks_cover(P)) {
+        cover(P, ray, safe_radius(P, r, p));
+    }
     if (exit_sample) {
         leave(P, ray);
         return;

@@ -231,9 +231,13 @@ impl LodCascade {
     /// is covered further, so the pull-back from the ray's last sample is taken to shrink with
     /// the angle, as a retraction's does.
     fn predicted_handed(&self, ray: &RayState, pixel_angle: f32, params: &MarchParams) -> f32 {
-        let own = self.handed_depth(ray, self.passes[0].pixel_angle, params);
-        if self.retraction != Retraction::History || !own.is_finite() {
+        if self.retraction != Retraction::History {
             return self.handed_depth(ray, pixel_angle, params);
+        }
+        // A history's hand-down does not depend on the angle asked.
+        let own = self.handed_depth(ray, pixel_angle, params);
+        if !own.is_finite() {
+            return own;
         }
         let last = ray.reached() - params.delta;
         let scale = pixel_angle / self.passes[0].pixel_angle;

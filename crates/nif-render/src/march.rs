@@ -523,8 +523,10 @@ impl RayState {
                 return;
             }
         }
-        // No crossing within |f − iso| / L (or the local bound's reach).
-        self.cover(params.safe_radius(r, local), params);
+        if params.cover_half_angle > 0.0 {
+            // No crossing within |f − iso| / L (or the local bound's reach).
+            self.cover(params.safe_radius(r, local), params);
+        }
         if exit_sample {
             // The wall where the ray left held no crossing: on from the outside end.
             self.leave(params);
@@ -816,6 +818,14 @@ mod tests {
         let coarse = params.for_pass(false, 0.02);
         assert_eq!(coarse.cover_half_angle, 0.01);
         assert_eq!(params.for_pass(true, 0.02).cover_half_angle, 0.0);
+        // An inside sample at depth `t` (the ray's own when None) with residual `k`·L.
+        let inside = |ray: &mut RayState, t: Option<f32>, k: f32| {
+            if let Some(t) = t {
+                ray.t = t;
+            }
+            assert!(ray.on_sdf(-0.1, &coarse));
+            ray.on_value(coarse.iso + k * coarse.lipschitz, LocalBound::NONE, &coarse);
+        };
         let mut ray = RayState::new(2.0, 4.0);
         // Outside, s = 0.5: the ball covers 2 ± √(0.25 − (2.5 · 0.01)²).
         assert!(!ray.on_sdf(0.5, &coarse));
@@ -823,47 +833,20 @@ mod tests {
         assert_eq!(ray.covered, 2.0 + c);
         assert_eq!(ray.t, 2.5);
         // Inside, a residual of L · 0.3: the ball reaches back past the cover and extends it.
-        assert!(ray.on_sdf(-0.1, &coarse));
-        ray.on_value(
-            coarse.iso + 0.3 * coarse.lipschitz,
-            LocalBound::NONE,
-            &coarse,
-        );
+        inside(&mut ray, None, 0.3);
         assert!(ray.covered > 2.7 && ray.covering, "{ray:?}");
         // A ball too small to reach the finer rays is passed over; one that starts past the
         // cover ends it.
         let covered = ray.covered;
-        ray.t = covered + 0.05;
-        assert!(ray.on_sdf(-0.1, &coarse));
-        ray.on_value(
-            coarse.iso + 0.01 * coarse.lipschitz,
-            LocalBound::NONE,
-            &coarse,
-        );
+        inside(&mut ray, Some(covered + 0.05), 0.01);
         assert_eq!((ray.covered, ray.covering), (covered, true), "{ray:?}");
-        ray.t = covered + 0.05;
-        assert!(ray.on_sdf(-0.1, &coarse));
-        ray.on_value(
-            coarse.iso + 0.04 * coarse.lipschitz,
-            LocalBound::NONE,
-            &coarse,
-        );
+        inside(&mut ray, Some(covered + 0.05), 0.04);
         assert_eq!((ray.covered, ray.covering), (covered, false), "{ray:?}");
         // A crossing ends it too.
         let mut ray = RayState::new(2.0, 4.0);
-        assert!(ray.on_sdf(-0.1, &coarse));
-        ray.on_value(
-            coarse.iso + 0.3 * coarse.lipschitz,
-            LocalBound::NONE,
-            &coarse,
-        );
+        inside(&mut ray, None, 0.3);
         assert!(ray.covering);
-        assert!(ray.on_sdf(-0.1, &coarse));
-        ray.on_value(
-            coarse.iso - 0.3 * coarse.lipschitz,
-            LocalBound::NONE,
-            &coarse,
-        );
+        inside(&mut ray, None, -0.3);
         assert_eq!(ray.status, RayStatus::Hit);
         assert!(!ray.covering);
         // Not tracked: the start.

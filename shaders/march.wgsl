@@ -70,11 +70,21 @@ struct RayState {
     cur_s: f32,
     covered: f32,
     covering: bool,
+    covered_at: u32,
+    probe0: Cover,
+    probe1: Cover,
+}
+
+// `CoverProbe`: a cover at another pixel angle than the ray's own.
+struct Cover {
+    covered: f32,
+    covering: bool,
+    covered_at: u32,
 }
 
 // `RayState::new`.
 fn ray_new(t_start: f32, t_exit: f32) -> RayState {
-    return RayState(t_start, t_exit, MARCHING, 0u, 0u, false, 0.0, t_start, 0.0, inf(), neg_inf(), 0u, t_start, 0.0, WALL_NONE, 0u, t_start, 0.0, t_start, 0.0, 0.0, 0.0, t_start, true);
+    return RayState(t_start, t_exit, MARCHING, 0u, 0u, false, 0.0, t_start, 0.0, inf(), neg_inf(), 0u, t_start, 0.0, WALL_NONE, 0u, t_start, 0.0, t_start, 0.0, 0.0, 0.0, t_start, true, 0u, Cover(t_start, true, 0u), Cover(t_start, true, 0u));
 }
 
 // `RayState::missed`.
@@ -164,23 +174,52 @@ fn tracks_cover() -> bool {
     return P.retraction == 2u && P.shade_hits == 0u;
 }
 
-// `RayState::cover`: under `Retraction::History` (`P.retraction` 2) in a pass that hands its
-// depths down (one that does not shade), the ball of radius `radius` around the current sample
-// extends the depth the ray covers.
-fn cover(ray: ptr<function, RayState>, radius: f32) {
-    if !tracks_cover() || !(*ray).covering || !(radius > 0.0) {
-        return;
+// `CoverProbe::extend`: the ball of radius `radius` around the sample at depth `t`, after
+// `queries` queries, extends the cover `c` of finer rays within `(t + radius)·half_angle`.
+fn extend_cover(c: Cover, t: f32, radius: f32, half_angle: f32, queries: u32) -> Cover {
+    var out = c;
+    if !(half_angle > 0.0) || !c.covering {
+        return out;
     }
-    let rho = ((*ray).t + radius) * (P.pixel_angle / 2.0);
+    let rho = (t + radius) * half_angle;
     let c2 = (radius - rho) * (radius + rho);
     if !(c2 > 0.0) {
+        return out;
+    }
+    let reach = sqrt(c2);
+    if t - reach <= c.covered {
+        if t + reach > c.covered {
+            out.covered = t + reach;
+            out.covered_at = queries;
+        }
+    } else {
+        out.covering = false;
+    }
+    return out;
+}
+
+// The coarsest pass (marched from the sphere entry) also probes the covers at half and a
+// quarter of its angle (`MarchParams::probe_half_angles`).
+fn probes_cover() -> bool {
+    return tracks_cover() && P.has_start == 0u;
+}
+
+// `RayState::cover`: under `Retraction::History` (`P.retraction` 2) in a pass that hands its
+// depths down (one that does not shade), the ball of radius `radius` around the current sample
+// extends the depth the ray covers, and in the coarsest pass its probes.
+fn cover(ray: ptr<function, RayState>, radius: f32) {
+    if !tracks_cover() || !(radius > 0.0) {
         return;
     }
-    let c = sqrt(c2);
-    if (*ray).t - c <= (*ray).covered {
-        (*ray).covered = max((*ray).covered, (*ray).t + c);
-    } else {
-        (*ray).covering = false;
+    let queries = (*ray).steps + (*ray).value_queries;
+    let half = P.pixel_angle / 2.0;
+    let own = extend_cover(Cover((*ray).covered, (*ray).covering, (*ray).covered_at), (*ray).t, radius, half, queries);
+    (*ray).covered = own.covered;
+    (*ray).covering = own.covering;
+    (*ray).covered_at = own.covered_at;
+    if probes_cover() {
+        (*ray).probe0 = extend_cover((*ray).probe0, (*ray).t, radius, half / 2.0, queries);
+        (*ray).probe1 = extend_cover((*ray).probe1, (*ray).t, radius, half / 4.0, queries);
     }
 }
 
@@ -256,6 +295,8 @@ fn on_value(ray: ptr<function, RayState>, v: f32, p: vec3<f32>) {
         }
         if ((*ray).prev_r <= 0.0) != (r <= 0.0) {
             (*ray).covering = false;
+            (*ray).probe0.covering = false;
+            (*ray).probe1.covering = false;
             if (P.refine & 0xffffu) == 0u {
                 (*ray).status = HIT;
                 (*ray).t_hit = (*ray).t;
@@ -353,7 +394,12 @@ fn ray_start(i: u32, dir: vec3<f32>) -> RayState {
 // Pixel `i`'s record and cascade state: what `cpu::march_pass` keeps of its lane.
 fn ray_record(i: u32, ray: RayState, shade_queries: u32, color: u32) {
     let o = P.first_record + i;
-    lod_state[o] = vec4<f32>(reached(ray), ray.slope, hand_down_base(ray), ray.prev_t);
+    if P.retraction == 2u {
+        // What the fall-back's history prediction reads (`gpu::layout::falls_back_on`).
+        lod_state[o] = vec4<f32>(f32(ray.covered_at), f32(ray.probe0.covered_at), hand_down_base(ray), f32(ray.probe1.covered_at));
+    } else {
+        lod_state[o] = vec4<f32>(reached(ray), ray.slope, hand_down_base(ray), ray.prev_t);
+    }
     var depth = inf();
     var hit = 0u;
     if ray.status == HIT {

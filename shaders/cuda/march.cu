@@ -33,6 +33,13 @@
 #define MARCH_BLOCK_X 8
 #define MARCH_BLOCK_Y 8
 
+// `march::CoverProbe`: a cover at another pixel angle than the ray's own.
+struct Cover {
+    float covered;
+    bool covering;
+    unsigned covered_at;
+};
+
 // `march::RayState`.
 struct RayState {
     float t;
@@ -59,6 +66,9 @@ struct RayState {
     float cur_s;
     float covered;
     bool covering;
+    unsigned covered_at;
+    Cover probe0;
+    Cover probe1;
 };
 
 // `RayState::new`.
@@ -88,6 +98,9 @@ __device__ __forceinline__ RayState ray_new(float t_start, float t_exit) {
     ray.cur_s = 0.0f;
     ray.covered = t_start;
     ray.covering = true;
+    ray.covered_at = 0u;
+    ray.probe0 = Cover{t_start, true, 0u};
+    ray.probe1 = Cover{t_start, true, 0u};
     return ray;
 }
 
@@ -191,23 +204,51 @@ __device__ __forceinline__ bool tracks_cover(const Params& P) {
     return P.retraction == 2u && P.shade_hits == 0u;
 }
 
-// `RayState::cover`: under `Retraction::History` (`P.retraction` 2) in a pass that hands its
-// depths down (one that does not shade), the ball of radius `radius` around the current sample
-// extends the depth the ray covers.
-__device__ __forceinline__ void cover(const Params& P, RayState& ray, float radius) {
-    if (!tracks_cover(P) || !ray.covering || !(radius > 0.0f)) {
+// `CoverProbe::extend`: the ball of radius `radius` around the sample at depth `t`, after
+// `queries` queries, extends the cover `c` of finer rays within `(t + radius)·half_angle`.
+__device__ __forceinline__ void extend_cover(Cover& c, float t, float radius, float half_angle, unsigned queries) {
+    if (!(half_angle > 0.0f) || !c.covering) {
         return;
     }
-    const float rho = (ray.t + radius) * (P.pixel_angle / 2.0f);
+    const float rho = (t + radius) * half_angle;
     const float c2 = (radius - rho) * (radius + rho);
     if (!(c2 > 0.0f)) {
         return;
     }
-    const float c = sqrtf(c2);
-    if (ray.t - c <= ray.covered) {
-        ray.covered = fmaxf(ray.covered, ray.t + c);
+    const float reach = sqrtf(c2);
+    if (t - reach <= c.covered) {
+        if (t + reach > c.covered) {
+            c.covered = t + reach;
+            c.covered_at = queries;
+        }
     } else {
-        ray.covering = false;
+        c.covering = false;
+    }
+}
+
+// The coarsest pass (marched from the sphere entry) also probes the covers at half and a
+// quarter of its angle (`MarchParams::probe_half_angles`).
+__device__ __forceinline__ bool probes_cover(const Params& P) {
+    return tracks_cover(P) && P.has_start == 0u;
+}
+
+// `RayState::cover`: under `Retraction::History` (`P.retraction` 2) in a pass that hands its
+// depths down (one that does not shade), the ball of radius `radius` around the current sample
+// extends the depth the ray covers, and in the coarsest pass its probes.
+__device__ __forceinline__ void cover(const Params& P, RayState& ray, float radius) {
+    if (!tracks_cover(P) || !(radius > 0.0f)) {
+        return;
+    }
+    const unsigned queries = ray.steps + ray.value_queries;
+    const float half = P.pixel_angle / 2.0f;
+    Cover own = Cover{ray.covered, ray.covering, ray.covered_at};
+    extend_cover(own, ray.t, radius, half, queries);
+    ray.covered = own.covered;
+    ray.covering = own.covering;
+    ray.covered_at = own.covered_at;
+    if (probes_cover(P)) {
+        extend_cover(ray.probe0, ray.t, radius, half / 2.0f, queries);
+        extend_cover(ray.probe1, ray.t, radius, half / 4.0f, queries);
     }
 }
 
@@ -276,6 +317,8 @@ __device__ __forceinline__ void on_value(const Params& P, RayState& ray, float v
         }
         if ((ray.prev_r <= 0.0f) != (r <= 0.0f)) {
             ray.covering = false;
+            ray.probe0.covering = false;
+            ray.probe1.covering = false;
             if ((P.refine & 0xffffu) == 0u) {
                 ray.status = HIT;
                 ray.t_hit = ray.t;
@@ -415,7 +458,12 @@ march(const __grid_constant__ Params P, uint4* __restrict__ records,
         color = shade(samples, dir);
     }
     const unsigned o = P.first_record + i;
-    lod_state[o] = make_float4(reached(ray), ray.slope, hand_down_base(P, ray), ray.prev_t);
+    if (P.retraction == 2u) {
+        // What the fall-back's history prediction reads (`gpu::layout::falls_back_on`).
+        lod_state[o] = make_float4(float(ray.covered_at), float(ray.probe0.covered_at), hand_down_base(P, ray), float(ray.probe1.covered_at));
+    } else {
+        lod_state[o] = make_float4(reached(ray), ray.slope, hand_down_base(P, ray), ray.prev_t);
+    }
     float depth = inf();
     unsigned hit = 0u;
     if (ray.status == HIT) {

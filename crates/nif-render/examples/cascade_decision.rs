@@ -3,14 +3,16 @@
 //! fall-back) against `LodCascade::predicted_ratio` from the coarsest pass, and whether the
 //! decision was right (a ratio above 1 should fall back).
 //!
-//! `cargo run --release -p nif-render --example cascade_decision -- [FILE.nif ...]`: the
-//! tangle, a narrow Gaussian bump, and each file given; four cameras each at 128² and 192×160,
-//! plus the tangle at 48×40 and 64².
+//! `cargo run --release -p nif-render --example cascade_decision -- [--retraction R] [FILE.nif
+//! ...]`: the tangle, a narrow Gaussian bump, and each file given; four cameras each at 128² and
+//! 192×160, plus the tangle at 48×40 and 64². `R` is the cascade's retraction (`derived`, the
+//! default; `literal`; `history`).
 
 use nif_core::{Camera, NifFile, Scene};
 use nif_render::cascade::{FALL_BACK_RATIO, LodCascade};
 use nif_render::cpu::{PassSpec, march_pass};
 use nif_render::march::MarchParams;
+use nif_render::settings::Retraction;
 use nif_render::{MarchMode, RenderSettings};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -18,7 +20,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ("tangle".to_string(), Scene::tangle()),
         ("gaussian".to_string(), Scene::gaussian_bump()?),
     ];
-    for path in std::env::args().skip(1) {
+    let mut args: Vec<String> = std::env::args().skip(1).collect();
+    let mut retraction = Retraction::Derived;
+    if let Some(i) = args.iter().position(|a| a == "--retraction") {
+        let name = args.get(i + 1).ok_or("--retraction needs a value")?;
+        retraction = match name.as_str() {
+            "derived" => Retraction::Derived,
+            "literal" => Retraction::Literal,
+            "history" => Retraction::History,
+            other => return Err(format!("unknown retraction {other:?}").into()),
+        };
+        args.drain(i..i + 2);
+    }
+    for path in args {
         scenes.push((
             path.clone(),
             NifFile::read(std::path::Path::new(&path))?.scene,
@@ -50,7 +64,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (mut right, mut wrong, mut lost) = (0, 0, 0.0f64);
     for (name, scene, cam) in &frames {
         for mode in [MarchMode::Lod, MarchMode::Combined] {
-            let settings = RenderSettings::mode(mode);
+            let mut settings = RenderSettings::mode(mode);
+            settings.retraction = retraction;
             let params = MarchParams::new(scene, &settings)?;
             let lod = LodCascade::new(cam, &settings);
             let (mut start, mut rest, mut first, mut coarse) = (None, 0.0, 0.0, Vec::new());

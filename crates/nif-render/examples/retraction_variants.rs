@@ -225,7 +225,7 @@ fn covered_depth(
     handed: f32,
     pass: &CascadePass,
 ) -> Option<(RayState, f32)> {
-    let pass_params = params.for_pass(pass.last, pass.pixel_angle);
+    let pass_params = params.for_pass(pass.last, pass.pixel_angle, pass.level == 0);
     let mut lane = [Lane::new(0, eye, dir, handed)];
     if lane[0].ray.status != RayStatus::Marching {
         return None;

@@ -24,6 +24,9 @@
 //! minimum, weighted 2^−j, for the min-pool), from where a finer ray marches to the crossing (a
 //! hit) or its last inside sample (a miss) at about two queries per step, `gap/δ` fixed steps or
 //! about `(L/|slope|)·ln(1 + gap/δ)` adaptive ones, never more than the ray took from the entry.
+//! Under [`Retraction::History`] a pass-j ray is predicted instead to walk what its pass-0
+//! ancestor walked after its cover at pass j − 1's angle last grew (the ray's own cover, then
+//! its probes: [`RayState::probes`]).
 //! If the finer passes would cost at least [`FALL_BACK_RATIO`] of the last pass at pass 0's rate,
 //! the coarse passes are skipped and the last pass marches from the sphere entry: the frame then
 //! costs at most pass 0 (1/64 of the rays at K = 4) more than no cascade. The prediction is
@@ -34,7 +37,7 @@
 use nif_core::Camera;
 use serde::Serialize;
 
-use crate::march::{MarchParams, RayState, RayStatus};
+use crate::march::{MarchParams, PROBES, RayState, RayStatus};
 use crate::settings::{RenderSettings, Retraction};
 
 /// What a coarse ray that missed hands down to the finer passes.
@@ -197,6 +200,34 @@ impl LodCascade {
             let gap = (end - start).max(0.0) / params.delta;
             q.min(2.0 * Self::steps_over(gap, r.slope, params) + 2.0)
         };
+        if self.retraction == Retraction::History {
+            // A history hands a finer ray the depth its parent covered, from where it walks
+            // what its parent walked after the cover last grew. The coarsest rays probed the
+            // covers of the finer passes' pixel angles too ([`RayState::probes`]); a pass
+            // after the third takes the finest probe, the cover of a wider tube than its
+            // parent's (it covers less: the estimate errs on the dear side). Measured, not
+            // modelled: the walk along a wall or a rough field is what a model of the steps
+            // to a crossing misses.
+            let with: f64 = self.passes[1..]
+                .iter()
+                .map(|to| {
+                    let at = |r: &RayState| match to.level {
+                        1 => r.covered_at,
+                        2 => r.probes[0].covered_at,
+                        _ => r.probes[PROBES - 1].covered_at,
+                    };
+                    let per_ray: f64 = coarse
+                        .iter()
+                        .map(|r| {
+                            let q = queries(r);
+                            q.min(q - f64::from(at(r).min(r.steps + r.value_queries)) + 2.0)
+                        })
+                        .sum();
+                    per_ray * to.pixels() as f64
+                })
+                .sum();
+            return Some(with / (without * self.last().pixels() as f64).max(f64::MIN_POSITIVE));
+        }
         let (mut handed, mut pooled) = (Vec::new(), Vec::new());
         let mut with = 0.0;
         for pair in self.passes.windows(2) {
@@ -205,7 +236,7 @@ impl LodCascade {
             handed.extend(
                 coarse
                     .iter()
-                    .map(|r| self.predicted_handed(r, from.pixel_angle, params)),
+                    .map(|r| self.handed_depth(r, from.pixel_angle, params)),
             );
             // A finer ray starts at the earliest hand-down of its cross: near an edge of the
             // depth image that is a neighbour's. Pass 0's neighbours lie 2^level of pass
@@ -223,25 +254,6 @@ impl LodCascade {
             with += per_ray * to.pixels() as f64;
         }
         Some(with / (without * self.last().pixels() as f64).max(f64::MIN_POSITIVE))
-    }
-
-    /// What [`Self::predicted_ratio`] takes a pass-0 ray `ray` to hand down to the pass after
-    /// one with pixels `pixel_angle` wide: [`Self::handed_depth`], which a retraction computes
-    /// at any angle. A history was covered at pass 0's angle only; a finer pass's thinner tube
-    /// is covered further, so the pull-back from the ray's last sample is taken to shrink with
-    /// the angle, as a retraction's does.
-    fn predicted_handed(&self, ray: &RayState, pixel_angle: f32, params: &MarchParams) -> f32 {
-        if self.retraction != Retraction::History {
-            return self.handed_depth(ray, pixel_angle, params);
-        }
-        // A history's hand-down does not depend on the angle asked.
-        let own = self.handed_depth(ray, pixel_angle, params);
-        if !own.is_finite() {
-            return own;
-        }
-        let last = ray.reached() - params.delta;
-        let scale = pixel_angle / self.passes[0].pixel_angle;
-        (last - (last - own).max(0.0) * scale).max(ray.handed)
     }
 
     /// The inside steps a ray takes over `gap` δ before a crossing where f's slope along it
@@ -495,13 +507,48 @@ mod tests {
             lod.handed_depth(&RayState::missed(), 0.01, &p),
             f32::NEG_INFINITY
         );
-        let mut first = ray;
-        first.handed = f32::NEG_INFINITY;
-        first.covered = 2.3;
-        let p0 = lod.passes()[0].pixel_angle;
-        assert_eq!(lod.predicted_handed(&first, p0, &p), 2.3);
-        let finer = lod.predicted_handed(&first, p0 / 2.0, &p);
-        assert!(finer > 2.3 && finer < 2.6 - p.delta, "{finer}");
+    }
+
+    /// Under the history the fall-back predicts each finer pass from what the coarsest rays
+    /// walked after their cover, at the angle of the pass that hands down to it, last grew:
+    /// rays that covered nothing predict the cascade's full price (the finer passes' rays
+    /// over the last pass's: ≥ 1, a fall-back), rays whose covers end a step before their
+    /// surfaces a cheap one; each pass reads its own probe.
+    #[test]
+    fn a_history_predicts_from_what_the_coarsest_rays_walked_after_their_covers() {
+        let settings = RenderSettings {
+            retraction: Retraction::History,
+            ..RenderSettings::default()
+        };
+        let p = MarchParams::new(&Scene::tangle(), &settings).unwrap();
+        let cam = Camera::orbit(30.0, 20.0, 3.0, 64, 64);
+        let lod = LodCascade::new(&cam, &settings);
+        assert_eq!(lod.passes().len(), 4);
+        let mut ray = RayState::new(2.0, 3.0);
+        ray.status = RayStatus::Hit;
+        (ray.steps, ray.value_queries) = (12, 8);
+        let ratio = |at: [u32; 3]| {
+            let mut r = ray;
+            r.covered_at = at[0];
+            r.probes[0].covered_at = at[1];
+            r.probes[1].covered_at = at[2];
+            let coarse = vec![r; lod.passes()[0].pixels() as usize];
+            lod.predicted_ratio(&coarse, &p).unwrap()
+        };
+        let pixels = |l: usize| lod.passes()[l].pixels() as f64;
+        let price = (pixels(1) + pixels(2) + pixels(3)) / pixels(3);
+        assert!((ratio([0; 3]) - price).abs() < 1e-9);
+        assert!(lod.falls_back(&vec![ray; pixels(0) as usize], &p));
+        // Covers that end 2 queries before the end: each finer ray walks 4 of 20.
+        let cheap = ratio([18; 3]);
+        assert!((cheap - 4.0 / 20.0 * price).abs() < 1e-9, "{cheap}");
+        // Pass j reads the cover of pass j − 1's angle: the own (pass 1), then the probes.
+        let want = |e: [f64; 3]| {
+            (e[0] * pixels(1) + e[1] * pixels(2) + e[2] * pixels(3)) / (20.0 * pixels(3))
+        };
+        assert!((ratio([18, 0, 0]) - want([4.0, 20.0, 20.0])).abs() < 1e-9);
+        assert!((ratio([0, 18, 0]) - want([20.0, 4.0, 20.0])).abs() < 1e-9);
+        assert!((ratio([0, 0, 18]) - want([20.0, 20.0, 4.0])).abs() < 1e-9);
     }
 
     #[test]

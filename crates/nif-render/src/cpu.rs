@@ -339,7 +339,7 @@ pub fn march_pass(
     pass: &PassSpec<'_>,
 ) -> Vec<PixelResult> {
     // Only a pass whose hits are shown refines them.
-    let pass_params = params.for_pass(pass.shade, pass.pixel_angle);
+    let pass_params = params.for_pass(pass.shade, pass.pixel_angle, pass.start.is_none());
     let tiles_x = pass.width.div_ceil(TILE);
     let source = PixelSource {
         camera,
@@ -482,8 +482,10 @@ mod tests {
                 shade: false,
             };
             let results = march_pass(&scene, &camera, &params, &pass);
-            let alone_params = params.for_pass(false, pass.pixel_angle);
+            let alone_params = params.for_pass(false, pass.pixel_angle, start.is_none());
             assert!(alone_params.cover_half_angle > 0.0);
+            // Only the coarsest pass, marched from the sphere entry, probes finer angles.
+            assert_eq!(alone_params.probe_half_angles[0] > 0.0, start.is_none());
             let basis = camera.basis();
             let mut marched = 0;
             for y in 0..h {

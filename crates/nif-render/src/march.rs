@@ -78,7 +78,15 @@ pub struct MarchParams {
     /// ([`RayState::covered`]): a coarse pass under [`Retraction::History`] ([`Self::for_pass`]);
     /// 0: not tracked.
     pub cover_half_angle: f32,
+    /// Half the pixel angles of the cascade's second and third passes, in its coarsest pass
+    /// under [`Retraction::History`]: its rays also track what they would cover at those
+    /// angles ([`RayState::probes`]), from which the fall-back predicts what the finer passes
+    /// will walk (`LodCascade::predicted_ratio`). 0: not tracked.
+    pub probe_half_angles: [f32; PROBES],
 }
+
+/// Finer pixel angles the coarsest pass's rays track a cover at ([`MarchParams::probe_half_angles`]).
+pub const PROBES: usize = 2;
 
 impl MarchParams {
     /// Resolves the scene's and the settings' numbers, checking both.
@@ -102,20 +110,26 @@ impl MarchParams {
             wall_search: settings.wall_search,
             history: settings.retraction == Retraction::History,
             cover_half_angle: 0.0,
+            probe_half_angles: [0.0; PROBES],
         })
     }
 
     /// These numbers for a pass with pixels `pixel_angle` wide that shows its hits (`shown`:
     /// the last pass of the cascade) or only hands depths down: a coarse pass hands down its
     /// last sample, not the refined hit, so it spends no query refining, and under
-    /// [`Retraction::History`] its rays track the depth their samples cover.
-    pub fn for_pass(&self, shown: bool, pixel_angle: f32) -> Self {
+    /// [`Retraction::History`] its rays track the depth their samples cover; the coarsest
+    /// (`coarsest`: the one marched from the sphere entry, where the cascade decides whether
+    /// to go on) also at half and a quarter of its angle.
+    pub fn for_pass(&self, shown: bool, pixel_angle: f32, coarsest: bool) -> Self {
+        let tracks = self.history && !shown;
+        let half = if tracks { pixel_angle / 2.0 } else { 0.0 };
         Self {
             refine_iterations: if shown { self.refine_iterations } else { 0 },
-            cover_half_angle: if self.history && !shown {
-                pixel_angle / 2.0
+            cover_half_angle: half,
+            probe_half_angles: if tracks && coarsest {
+                [half / 2.0, half / 4.0]
             } else {
-                0.0
+                [0.0; PROBES]
             },
             ..*self
         }
@@ -326,6 +340,51 @@ pub struct RayState {
     pub covered: f32,
     /// Whether [`Self::covered`] may still grow: false after a gap or a crossing.
     pub covering: bool,
+    /// The queries (steps and value queries) the ray had made when [`Self::covered`] last grew:
+    /// those after it are about the walk that a finer ray handed `covered` repeats, what the
+    /// cascade's fall-back predicts from under [`Retraction::History`].
+    pub covered_at: u32,
+    /// The same cover at [`MarchParams::probe_half_angles`] (the coarsest pass only).
+    pub probes: [CoverProbe; PROBES],
+}
+
+/// A ray's cover at another pixel angle than its own ([`RayState::probes`]): what
+/// [`RayState::covered`], [`RayState::covering`] and [`RayState::covered_at`] would be.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CoverProbe {
+    /// The depth covered.
+    pub covered: f32,
+    /// Whether it may still grow.
+    pub covering: bool,
+    /// The queries made when it last grew.
+    pub covered_at: u32,
+}
+
+impl CoverProbe {
+    /// Extends the cover `(covered, covering, covered_at)` of a ray at depth `t` after
+    /// `queries` queries by the ball of radius `radius` around its sample, for finer rays
+    /// within `(t + radius)·half_angle` of it ([`RayState::cover`]).
+    #[inline]
+    fn extend(&mut self, t: f32, radius: f32, half_angle: f32, queries: u32) {
+        if half_angle <= 0.0 || !self.covering {
+            return;
+        }
+        let rho = (t + radius) * half_angle;
+        // A product of sums: no multiply-add that a shader compiler could fuse differently.
+        let c2 = (radius - rho) * (radius + rho);
+        if c2.is_nan() || c2 <= 0.0 {
+            return;
+        }
+        let c = c2.sqrt();
+        if t - c <= self.covered {
+            if t + c > self.covered {
+                self.covered = t + c;
+                self.covered_at = queries;
+            }
+        } else {
+            self.covering = false;
+        }
+    }
 }
 
 impl RayState {
@@ -356,6 +415,12 @@ impl RayState {
             cur_s: 0.0,
             covered: t_start,
             covering: true,
+            covered_at: 0,
+            probes: [CoverProbe {
+                covered: t_start,
+                covering: true,
+                covered_at: 0,
+            }; PROBES],
         }
     }
 
@@ -456,22 +521,32 @@ impl RayState {
     /// the ball, so the ball covers it over `t ± √(radius² − ρ²)`; a ball that starts past
     /// `covered` leaves a gap, and nothing beyond it is covered. Balls too small to reach the
     /// finer ray are passed over.
+    /// The same at the probes' angles ([`Self::probes`]).
     #[inline]
     fn cover(&mut self, radius: f32, params: &MarchParams) {
-        if params.cover_half_angle <= 0.0 || !self.covering || radius.is_nan() || radius <= 0.0 {
+        if params.cover_half_angle <= 0.0 || radius.is_nan() || radius <= 0.0 {
             return;
         }
-        let rho = (self.t + radius) * params.cover_half_angle;
-        // A product of sums: no multiply-add that a shader compiler could fuse differently.
-        let c2 = (radius - rho) * (radius + rho);
-        if c2.is_nan() || c2 <= 0.0 {
-            return;
+        let queries = self.steps + self.value_queries;
+        let mut own = CoverProbe {
+            covered: self.covered,
+            covering: self.covering,
+            covered_at: self.covered_at,
+        };
+        own.extend(self.t, radius, params.cover_half_angle, queries);
+        (self.covered, self.covering, self.covered_at) =
+            (own.covered, own.covering, own.covered_at);
+        for (probe, &half) in self.probes.iter_mut().zip(&params.probe_half_angles) {
+            probe.extend(self.t, radius, half, queries);
         }
-        let c = c2.sqrt();
-        if self.t - c <= self.covered {
-            self.covered = self.covered.max(self.t + c);
-        } else {
-            self.covering = false;
+    }
+
+    /// Ends the cover, own and probed, at a crossing: nothing past it is covered.
+    #[inline]
+    fn end_cover(&mut self) {
+        self.covering = false;
+        for probe in &mut self.probes {
+            probe.covering = false;
         }
     }
 
@@ -506,7 +581,7 @@ impl RayState {
             }
             if (self.prev_r <= 0.0) != (r <= 0.0) {
                 // The crossing lies between the last two samples: nothing past them is covered.
-                self.covering = false;
+                self.end_cover();
                 if !params.refine {
                     self.status = RayStatus::Hit;
                     self.t_hit = self.t;
@@ -815,9 +890,18 @@ mod tests {
         assert!(params.history);
         // Inside samples take their value at once (no search for the wall).
         params.wall_search = 0;
-        let coarse = params.for_pass(false, 0.02);
+        let coarse = params.for_pass(false, 0.02, true);
         assert_eq!(coarse.cover_half_angle, 0.01);
-        assert_eq!(params.for_pass(true, 0.02).cover_half_angle, 0.0);
+        assert_eq!(coarse.probe_half_angles, [0.005, 0.0025]);
+        assert_eq!(params.for_pass(true, 0.02, true).cover_half_angle, 0.0);
+        assert_eq!(
+            params.for_pass(true, 0.02, true).probe_half_angles,
+            [0.0; PROBES]
+        );
+        assert_eq!(
+            params.for_pass(false, 0.02, false).probe_half_angles,
+            [0.0; PROBES]
+        );
         // An inside sample at depth `t` (the ray's own when None) with residual `k`·L.
         let inside = |ray: &mut RayState, t: Option<f32>, k: f32| {
             if let Some(t) = t {
@@ -831,17 +915,34 @@ mod tests {
         assert!(!ray.on_sdf(0.5, &coarse));
         let c = ((0.5f32 - 0.025) * (0.5 + 0.025)).sqrt();
         assert_eq!(ray.covered, 2.0 + c);
+        // Queries counted (no step begun here: only the value queries below count).
+        assert_eq!(ray.covered_at, 0);
         assert_eq!(ray.t, 2.5);
+        // The probes' thinner tubes are covered further by the same ball.
+        let c_probe = ((0.5f32 - 0.0125) * (0.5 + 0.0125)).sqrt();
+        assert_eq!(ray.probes[0].covered, 2.0 + c_probe);
+        assert!(ray.probes[1].covered > ray.probes[0].covered);
         // Inside, a residual of L · 0.3: the ball reaches back past the cover and extends it.
         inside(&mut ray, None, 0.3);
         assert!(ray.covered > 2.7 && ray.covering, "{ray:?}");
         // A ball too small to reach the finer rays is passed over; one that starts past the
         // cover ends it.
-        let covered = ray.covered;
-        inside(&mut ray, Some(covered + 0.05), 0.01);
+        let (covered, covered_at) = (ray.covered, ray.covered_at);
+        assert_eq!(covered_at, 1);
+        inside(&mut ray, Some(covered + 0.005), 0.01);
         assert_eq!((ray.covered, ray.covering), (covered, true), "{ray:?}");
+        // The finest probe's tube, 4 times thinner (ρ ≈ 0.007 < 0.01), is reached and covered.
+        assert!(ray.probes[1].covered > covered + 0.01, "{ray:?}");
         inside(&mut ray, Some(covered + 0.05), 0.04);
         assert_eq!((ray.covered, ray.covering), (covered, false), "{ray:?}");
+        // What the cover last grew at stays: the queries after it are a finer ray's walk.
+        assert_eq!(ray.covered_at, covered_at);
+        // The probe covers on past the gap (0.05 − 0.04 < its reach); the middle one, whose
+        // tube the small ball did not reach, leaves the same gap.
+        assert!(ray.probes[1].covering, "{ray:?}");
+        assert!(ray.probes[1].covered > covered + 0.08, "{ray:?}");
+        assert_eq!(ray.probes[1].covered_at, 3);
+        assert!(!ray.probes[0].covering, "{ray:?}");
         // A crossing ends it too.
         let mut ray = RayState::new(2.0, 4.0);
         inside(&mut ray, None, 0.3);
@@ -849,6 +950,7 @@ mod tests {
         inside(&mut ray, None, -0.3);
         assert_eq!(ray.status, RayStatus::Hit);
         assert!(!ray.covering);
+        assert!(ray.probes.iter().all(|p| !p.covering), "{ray:?}");
         // Not tracked: the start.
         let mut ray = RayState::new(2.0, 4.0);
         assert!(!ray.on_sdf(0.5, &params));

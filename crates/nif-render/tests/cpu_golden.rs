@@ -270,13 +270,19 @@ fn history(mode: MarchMode) -> RenderSettings {
 /// Step 8 (issue 12, item 2) added the step history (`Retraction::History`, not the default):
 /// every line above is unchanged; the `lod history` and `combined history` lines are new,
 /// recorded from `--nocapture`.
+///
+/// The fall-back's history prediction from the coarsest rays' probed covers (issue 12) changed
+/// the decision of five history lines on purpose, and only those: the tangle's now fall back
+/// (`tangle lod history` 39,154 SDF queries, the `tangle lod` line's, against 49,755 going on),
+/// the random nets' go on cheaper (20,413 against 23,489; 11,729 against 12,898), and
+/// `tangle-inside combined history` costs 4.9 % more queries in all (a wrong call at 48×40).
 const EXPECTED: &str = "\
 tangle baseline: hits 459 sdf 38492 value 32330 | color f506b439a26dfd17 depth eff7710088cef490 hit 2d9d100ee505e184 steps f37ac0cba5b432aa sdf f37ac0cba5b432aa value 40f5b6caf27b0847 totals e5011ec4086d8aa0 passes e167d443b42b9a55
 tangle adaptive: hits 459 sdf 19587 value 13614 | color 516a8cb53773fe85 depth 0567ce430b91b9a9 hit 2d9d100ee505e184 steps be0601db49ba33ee sdf be0601db49ba33ee value f1da3f5ff2f51bff totals dc1c700a85e38c4d passes 40efbc4158789470
 tangle lod: hits 459 sdf 39154 value 32846 | color f506b439a26dfd17 depth eff7710088cef490 hit 2d9d100ee505e184 steps f37ac0cba5b432aa sdf f37ac0cba5b432aa value 40f5b6caf27b0847 totals f3a3c55b02c04066 passes e96e8c552d26de69
 tangle combined: hits 459 sdf 19927 value 13809 | color 516a8cb53773fe85 depth 0567ce430b91b9a9 hit 2d9d100ee505e184 steps be0601db49ba33ee sdf be0601db49ba33ee value f1da3f5ff2f51bff totals 317dcb7cf40162ba passes e0f4f77c55e9ce69
-tangle lod history: hits 459 sdf 49755 value 41898 | color f506b439a26dfd17 depth e823eec1327c19a0 hit 2d9d100ee505e184 steps 5ebea4481556ab63 sdf 5ebea4481556ab63 value 40f5b6caf27b0847 totals f0bd3131fceac31b passes 0e9c010f986a7ba5
-tangle combined history: hits 459 sdf 24616 value 17005 | color 516a8cb53773fe85 depth ebd56c0afdc7e940 hit 2d9d100ee505e184 steps ddc4b282ab219e3d sdf ddc4b282ab219e3d value fad3c1e0cf7ace1e totals 01856a2f2d68070f passes e938e50c0b8916cf
+tangle lod history: hits 459 sdf 39154 value 32846 | color f506b439a26dfd17 depth eff7710088cef490 hit 2d9d100ee505e184 steps f37ac0cba5b432aa sdf f37ac0cba5b432aa value 40f5b6caf27b0847 totals f3a3c55b02c04066 passes e96e8c552d26de69
+tangle combined history: hits 459 sdf 19927 value 13809 | color 516a8cb53773fe85 depth 0567ce430b91b9a9 hit 2d9d100ee505e184 steps be0601db49ba33ee sdf be0601db49ba33ee value f1da3f5ff2f51bff totals 317dcb7cf40162ba passes e0f4f77c55e9ce69
 tangle lod literal: hits 440 sdf 40689 value 35393 | color 6b8a49a01f52a69a depth 1af1395a859fb1ea hit d38dedef2bdb0725 steps 196465c9b1d206fb sdf 196465c9b1d206fb value 57ddda314adb57d7 totals 78fc816cb3eceab0 passes 55af100ee5e2921d
 tangle combined K=3 unrefined: hits 458 sdf 24665 value 16433 | color 24c97d4c3b183544 depth 338370c9949b40aa hit 8f9fd27fd94c8c65 steps f5d71a3612f1b749 sdf f5d71a3612f1b749 value 30b766f1c9b0f245 totals b040b1e37d1697cc passes 2e8125e992376850
 tangle combined kappa 0.5: hits 459 sdf 27332 value 13812 | color 516a8cb53773fe85 depth 8e31ae3df2155851 hit 2d9d100ee505e184 steps b1c3521246997675 sdf b1c3521246997675 value e22c2ef237b1736f totals ec75c3fc53eac4e3 passes 0de9d2ef8652d8e0
@@ -288,7 +294,7 @@ tangle-inside adaptive: hits 1822 sdf 48251 value 47574 | color 2700315e75f84cc1
 tangle-inside lod: hits 1815 sdf 51720 value 60755 | color 3d8a0bf909af7de0 depth 8183b03ace46058c hit 9fd1396fb08e7c44 steps 0f98879adf4f8417 sdf 0f98879adf4f8417 value e80106a5f73276c2 totals 2dd83bc5d13c872e passes af2e7cdcdd0f469e
 tangle-inside combined: hits 1815 sdf 31663 value 40858 | color 85c7523d165eefae depth c94396e46007955f hit 9fd1396fb08e7c44 steps 10570739025770ba sdf 10570739025770ba value e7e326b4acf9a244 totals bc187411c2a803e5 passes 8b8a706d13b87fbf
 tangle-inside lod history: hits 1822 sdf 75970 value 84584 | color bf60b2a81e6d2f10 depth 1e4fca4c3a7c7c45 hit 0add1718d0180225 steps af63a80e6e973fcb sdf af63a80e6e973fcb value de2d6d879b2b8bf0 totals 1761be6b4699b6b4 passes 5394260d29221ce7
-tangle-inside combined history: hits 1822 sdf 41901 value 50877 | color 1c71b1f7c36d7701 depth 4c5cb06da7b221ed hit 0add1718d0180225 steps 4956d7fab8c0c9ec sdf 4956d7fab8c0c9ec value 33a966b751eeb23b totals 4b89d51b153f46b8 passes 4034ccc07ebb78a8
+tangle-inside combined history: hits 1822 sdf 49075 value 48215 | color 2700315e75f84cc1 depth 4c9880460de607fb hit 0add1718d0180225 steps d894a804ca33224a sdf d894a804ca33224a value 0d73acc2c23df82d totals 28f2f62ad9b340c0 passes e2e1220555aaed0b
 tangle-inside lod literal: hits 1807 sdf 28952 value 39093 | color db94410e41a5c1ee depth b0ff61694925ec8d hit 0b7d63954bc00974 steps 392943a75b6709d4 sdf 392943a75b6709d4 value aa844975398fa93e totals 7b20059b4928247b passes 73f85a171169acae
 tangle-inside combined K=3 unrefined: hits 1820 sdf 32525 value 41522 | color 7af611e7cf74af71 depth 53ba02d68659578e hit 0e838a6aed6fb6a5 steps 714695478b307875 sdf 714695478b307875 value 237625fb73eab0b3 totals 4018a39be551ac11 passes 17859ad8bb14b0f1
 tangle-inside combined kappa 0.5: hits 1815 sdf 32541 value 40858 | color 57ac1b06e7b33c1d depth d6d908b052a6e87d hit 9fd1396fb08e7c44 steps 8385037c07845642 sdf 8385037c07845642 value ab94cf668c690764 totals 69f90fe4113c7a59 passes b67c6116866da4e3
@@ -299,8 +305,8 @@ random-nets baseline: hits 1055 sdf 20087 value 22012 | color 93aca2868dc37574 d
 random-nets adaptive: hits 1053 sdf 11525 value 13438 | color 6b1b1d92f556a375 depth 2553a0db8891a386 hit 91f5600fa13768d4 steps 1e807d1383539b10 sdf 1e807d1383539b10 value 363ab565c6346e39 totals 5641e53164fdc907 passes 651592cbcb8f30e2
 random-nets lod: hits 1055 sdf 22168 value 25043 | color db9cd81817571db1 depth 2097581b0e511494 hit 17315ff4a1dba984 steps 44cf4f6f1fabe1bd sdf 44cf4f6f1fabe1bd value 40c6185bd62f3b5b totals bc81bcb6b7262493 passes ea0406982fb814f7
 random-nets combined: hits 1052 sdf 12380 value 15145 | color 244652acdc42f471 depth 4b25df7754bff603 hit b73f73845e1d93a5 steps 21690c21be4aac7b sdf 21690c21be4aac7b value 8ed966a89433a53b totals 3940a65a13b07cb8 passes fdb17151229947d7
-random-nets lod history: hits 1055 sdf 23489 value 26290 | color 618cd5999112bb8f depth e57f30eb979bfead hit 8bf89b0c2159ec44 steps 7ff9cdb916bb3c34 sdf 7ff9cdb916bb3c34 value 5f59cfcafb1a799e totals c26d49017c1996b7 passes c60bdf245a931a31
-random-nets combined history: hits 1049 sdf 12898 value 15651 | color 4ce5a071a699518c depth f7afd7f398307c63 hit 6d500681787f5a14 steps 886ee40c86fecc93 sdf 886ee40c86fecc93 value 3bccc400b1a806c7 totals bedc03db04d4970d passes b3e71986d9f0a15d
+random-nets lod history: hits 1055 sdf 20413 value 22259 | color 93aca2868dc37574 depth e78f184b950f62e2 hit 17315ff4a1dba984 steps 551fc0e28d1daa14 sdf 551fc0e28d1daa14 value f134c13914965229 totals d4e820364c830212 passes 02bf539fb61f40e8
+random-nets combined history: hits 1053 sdf 11729 value 13563 | color 6b1b1d92f556a375 depth 2553a0db8891a386 hit 91f5600fa13768d4 steps 1e807d1383539b10 sdf 1e807d1383539b10 value 363ab565c6346e39 totals c0e910ffcd0f5c0a passes 8834124a89e991ad
 random-nets lod literal: hits 1028 sdf 18374 value 22624 | color 9043b1b74c1ef4e9 depth 3175cc1cdcc45ad3 hit 527863302c6907d5 steps 6eb4724f4f3ea2eb sdf 6eb4724f4f3ea2eb value 49e23121a8a5d50f totals c7705e7e975bbb14 passes 83224d66b3758c4c
 random-nets combined K=3 unrefined: hits 1052 sdf 12136 value 15024 | color 9fbfbb5964d69da2 depth 37753421b21b7dcb hit b73f73845e1d93a5 steps ef4f3d9b12b5a6dc sdf ef4f3d9b12b5a6dc value 48969111a52e0faa totals 9c5168c095539d16 passes 7f5375ba5a640a76
 random-nets combined kappa 0.5: hits 1054 sdf 13998 value 15192 | color 7046f1702bd43a5f depth 9a0df8325fa24f26 hit 1ec7c10c77ce8e25 steps 5181d4c0943379f9 sdf 5181d4c0943379f9 value b8eb30c86ba85b99 totals 16a213b11e2ec42f passes 71549d9e52f41f5c

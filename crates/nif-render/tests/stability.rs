@@ -248,20 +248,28 @@ fn cascade_hands_sub_pixel_bars_a_start_behind_them() {
         "the cascade's saving is the price"
     );
     // (c) The step history hands down only what the coarse samples' balls cover around the
-    // finer rays: none starts behind a bar, for at most the coarsest pass (1/64 of the rays)
-    // more than one pass (measured at 64²: +0.6 %).
-    let history = m(RenderSettings {
+    // finer rays: none starts behind a bar, for at most the coarsest pass's queries more than
+    // one pass (at 64² its prediction falls back, measured +1.8 %: the coarsest pass's 64 rays
+    // cost more queries than the mean ray).
+    let history_settings = RenderSettings {
         retraction: Retraction::History,
         ..mode(MarchMode::Combined)
-    });
+    };
+    let history = m(history_settings);
     assert_eq!(history.reference_hits, bad.reference_hits);
     assert!(
         history.wrong_fraction() <= one.wrong_fraction() && history.depth_far == 0,
         "{history:?} vs one pass {one:?}"
     );
+    let frame = CpuRenderer::new()
+        .render(&scene, &cam, &history_settings)
+        .unwrap();
+    let coarsest = &frame.stats.passes[0];
+    let coarsest_qpp =
+        (coarsest.sdf_queries + coarsest.value_queries) as f64 / frame.stats.pixels as f64;
     assert!(
-        history.queries_per_pixel <= one.queries_per_pixel * (1.0 + 1.0 / 64.0),
-        "{history:?} vs {one:?}"
+        history.queries_per_pixel <= one.queries_per_pixel + coarsest_qpp + 1e-9,
+        "{history:?} vs {one:?} (+{coarsest_qpp})"
     );
 }
 

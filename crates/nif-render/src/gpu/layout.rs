@@ -187,7 +187,8 @@ pub(crate) fn pass_pixels(records: &[[u32; 4]], pass: &CascadePass) -> PassPixel
 /// that pass's `records` and `lod_state` entries (the first pixels of both buffers; false
 /// without a decision). The rays are rebuilt with what the decision reads: status, steps,
 /// value queries, reached depth, slope, handed depth and the depth of the last inside sample,
-/// as `RayState`s that reach the same depth.
+/// as `RayState`s that reach the same depth; under `Retraction::History` the hand-down and
+/// the query counts at which the covers last grew (`RayState::covered_at`, the probes').
 pub(crate) fn falls_back_on(
     records: &[[u32; 4]],
     lod_state: &[[f32; 4]],
@@ -210,15 +211,18 @@ pub(crate) fn falls_back_on(
             };
             ray.steps = r[1];
             ray.value_queries = r[2] & !HIT_BIT;
-            ray.slope = s[1];
-            // Under `Retraction::History` the march left what the ray hands down (pass 0's
-            // rays were handed nothing); `handed_depth` then returns it.
             if cascade.retraction() == Retraction::History {
+                // The march left what the ray hands down and the query counts at which its
+                // cover and its probes last grew, what the history's prediction reads.
                 ray.covered = s[2];
+                ray.covered_at = s[0] as u32;
+                ray.probes[0].covered_at = s[1] as u32;
+                ray.probes[1].covered_at = s[3] as u32;
             } else {
+                ray.slope = s[1];
                 ray.handed = s[2];
+                ray.prev_t = s[3];
             }
-            ray.prev_t = s[3];
             ray
         })
         .collect();

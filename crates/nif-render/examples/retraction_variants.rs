@@ -26,7 +26,8 @@
 //! queries per pixel over every pass, and the hits that the reference has and the frame lost, as
 //! a share of the reference's hits and of the pixels whose reference ray entered the domain.
 //!
-//! `cargo run --release -p nif-render --example retraction_variants -- [tangle | FILE.nif]…`
+//! `cargo run --release -p nif-render --example retraction_variants -- [--variants a,b]
+//! [tangle | FILE.nif]…` (`--variants`: only those, e.g. `contract,renderer`).
 
 use std::cell::RefCell;
 
@@ -68,7 +69,19 @@ const VARIANTS: [Variant; 6] = [
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut scenes: Vec<(String, Scene)> = Vec::new();
-    for arg in std::env::args().skip(1) {
+    let mut args: Vec<String> = std::env::args().skip(1).collect();
+    // `--variants a,b`: only those (by their lower-case names).
+    let mut variants = VARIANTS.to_vec();
+    if let Some(i) = args.iter().position(|a| a == "--variants") {
+        let names = args.get(i + 1).ok_or("--variants needs a list")?.clone();
+        variants.retain(|v| {
+            names
+                .split(',')
+                .any(|n| n == format!("{v:?}").to_lowercase())
+        });
+        args.drain(i..i + 2);
+    }
+    for arg in args {
         if arg == "tangle" {
             scenes.push((arg, Scene::tangle()));
         } else {
@@ -100,7 +113,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             // Pixels whose reference ray entered the domain (took a value query): the
             // denominator of issue 12's hit-mask goal.
             let entering = reference.value_queries.iter().filter(|&&q| q > 0).count();
-            for variant in VARIANTS {
+            for &variant in &variants {
                 let (q, hit) = render(scene, &camera, variant)?;
                 let lost = reference
                     .hit

@@ -220,6 +220,10 @@ impl LodCascade {
                         .iter()
                         .map(|r| {
                             let q = queries(r);
+                            if r.status != RayStatus::Hit && self.miss != MissHandDown::Contract {
+                                // A miss that hands down nothing: its finer rays walk it all.
+                                return q;
+                            }
                             q.min(q - f64::from(at(r).min(r.steps + r.value_queries)) + 2.0)
                         })
                         .sum();
@@ -549,6 +553,16 @@ mod tests {
         assert!((ratio([18, 0, 0]) - want([4.0, 20.0, 20.0])).abs() < 1e-9);
         assert!((ratio([0, 18, 0]) - want([20.0, 4.0, 20.0])).abs() < 1e-9);
         assert!((ratio([0, 0, 18]) - want([20.0, 20.0, 4.0])).abs() < 1e-9);
+        // Misses that hand down nothing (the stability suite's policy) are walked whole.
+        let mut miss = ray;
+        miss.status = RayStatus::Miss;
+        miss.covered_at = 18;
+        miss.probes[0].covered_at = 18;
+        miss.probes[1].covered_at = 18;
+        let coarse = vec![miss; pixels(0) as usize];
+        let handed = lod.clone().with_miss_hand_down(MissHandDown::Handed);
+        assert!((lod.predicted_ratio(&coarse, &p).unwrap() - cheap).abs() < 1e-9);
+        assert!((handed.predicted_ratio(&coarse, &p).unwrap() - price).abs() < 1e-9);
     }
 
     #[test]

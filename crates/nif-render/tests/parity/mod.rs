@@ -599,14 +599,32 @@ pub fn cases(name: &str) -> Vec<Case> {
                 },
             ]
         }
-        // The step history (`Retraction::History`): the tangle and the Gaussian stand-in with
-        // bricks (the history's inside balls are the adaptive step's there).
+        // The step history (`Retraction::History`): the tangle, a rough network and the
+        // Gaussian stand-in with bricks (the history's inside balls are the adaptive step's
+        // there).
         "step_history" => {
             let [(_, gauss), ..] = analytic_scenes();
             vec![
+                // At 256², where its coarsest pass predicts a saving and the cascade goes on
+                // (at 128² it falls back, and the hand-down would go untested).
                 Case {
                     retraction: Retraction::History,
+                    size: 256,
                     ..case("tangle_step_history", Scene::tangle())
+                },
+                // The rough network whose one pixel in 5,674 moved by 10/255 when its cascade
+                // went on under the history (a gap one backend's rounding opens): its coarsest
+                // pass now predicts no saving, so what is held here is the fall-back decision
+                // made from the device's probe counts (`gpu::layout::falls_back_on`).
+                Case {
+                    retraction: Retraction::History,
+                    ..case(
+                        "fourier_l10_step_history",
+                        net_scene(
+                            value_net(10, 8, 1, 14),
+                            DomainSdf::Analytic(AnalyticSdf::unit_cube()),
+                        ),
+                    )
                 },
                 Case {
                     name: "gaussian_step_history_with_bricks",

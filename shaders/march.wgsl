@@ -68,14 +68,12 @@ struct RayState {
     out_s: f32,
     prev_s: f32,
     cur_s: f32,
-    covered: f32,
-    covering: bool,
-    covered_at: u32,
+    cover: Cover,
     probe0: Cover,
     probe1: Cover,
 }
 
-// `CoverProbe`: a cover at another pixel angle than the ray's own.
+// `march::Cover`: what a ray's samples cover of the finer rays in a tube around it.
 struct Cover {
     covered: f32,
     covering: bool,
@@ -84,14 +82,14 @@ struct Cover {
 
 // `RayState::new`.
 fn ray_new(t_start: f32, t_exit: f32) -> RayState {
-    return RayState(t_start, t_exit, MARCHING, 0u, 0u, false, 0.0, t_start, 0.0, inf(), neg_inf(), 0u, t_start, 0.0, WALL_NONE, 0u, t_start, 0.0, t_start, 0.0, 0.0, 0.0, t_start, true, 0u, Cover(t_start, true, 0u), Cover(t_start, true, 0u));
+    return RayState(t_start, t_exit, MARCHING, 0u, 0u, false, 0.0, t_start, 0.0, inf(), neg_inf(), 0u, t_start, 0.0, WALL_NONE, 0u, t_start, 0.0, t_start, 0.0, 0.0, 0.0, Cover(t_start, true, 0u), Cover(t_start, true, 0u), Cover(t_start, true, 0u));
 }
 
 // `RayState::missed`.
 fn ray_missed() -> RayState {
     var ray = ray_new(inf(), neg_inf());
     ray.status = MISS;
-    ray.covered = neg_inf();
+    ray.cover.covered = neg_inf();
     return ray;
 }
 
@@ -174,7 +172,7 @@ fn tracks_cover() -> bool {
     return P.retraction == 2u && P.shade_hits == 0u;
 }
 
-// `CoverProbe::extend`: the ball of radius `radius` around the sample at depth `t`, after
+// `Cover::extend`: the ball of radius `radius` around the sample at depth `t`, after
 // `queries` queries, extends the cover `c` of finer rays within `(t + radius)·half_angle`.
 fn extend_cover(c: Cover, t: f32, radius: f32, half_angle: f32, queries: u32) -> Cover {
     var out = c;
@@ -204,7 +202,7 @@ fn probes_cover() -> bool {
     return tracks_cover() && P.has_start == 0u;
 }
 
-// `RayState::cover`: under `Retraction::History` (`P.retraction` 2) in a pass that hands its
+// `RayState::extend_covers`: under `Retraction::History` (`P.retraction` 2) in a pass that hands its
 // depths down (one that does not shade), the ball of radius `radius` around the current sample
 // extends the depth the ray covers, and in the coarsest pass its probes.
 fn cover(ray: ptr<function, RayState>, radius: f32) {
@@ -213,10 +211,7 @@ fn cover(ray: ptr<function, RayState>, radius: f32) {
     }
     let queries = (*ray).steps + (*ray).value_queries;
     let half = P.pixel_angle / 2.0;
-    let own = extend_cover(Cover((*ray).covered, (*ray).covering, (*ray).covered_at), (*ray).t, radius, half, queries);
-    (*ray).covered = own.covered;
-    (*ray).covering = own.covering;
-    (*ray).covered_at = own.covered_at;
+    (*ray).cover = extend_cover((*ray).cover, (*ray).t, radius, half, queries);
     if probes_cover() {
         (*ray).probe0 = extend_cover((*ray).probe0, (*ray).t, radius, half / 2.0, queries);
         (*ray).probe1 = extend_cover((*ray).probe1, (*ray).t, radius, half / 4.0, queries);
@@ -294,7 +289,7 @@ fn on_value(ray: ptr<function, RayState>, v: f32, p: vec3<f32>) {
             (*ray).slope = (r - (*ray).prev_r) / dt;
         }
         if ((*ray).prev_r <= 0.0) != (r <= 0.0) {
-            (*ray).covering = false;
+            (*ray).cover.covering = false;
             (*ray).probe0.covering = false;
             (*ray).probe1.covering = false;
             if (P.refine & 0xffffu) == 0u {
@@ -363,7 +358,7 @@ fn reached(ray: RayState) -> f32 {
 // `Retraction::History` what it hands down (`LodCascade::handed_depth`).
 fn hand_down_base(ray: RayState) -> f32 {
     if P.retraction == 2u {
-        return max(min(ray.covered, reached(ray) - P.delta), ray.handed);
+        return max(min(ray.cover.covered, reached(ray) - P.delta), ray.handed);
     }
     return ray.handed;
 }
@@ -396,7 +391,7 @@ fn ray_record(i: u32, ray: RayState, shade_queries: u32, color: u32) {
     let o = P.first_record + i;
     if P.retraction == 2u {
         // What the fall-back's history prediction reads (`gpu::layout::falls_back_on`).
-        lod_state[o] = vec4<f32>(f32(ray.covered_at), f32(ray.probe0.covered_at), hand_down_base(ray), f32(ray.probe1.covered_at));
+        lod_state[o] = vec4<f32>(f32(ray.cover.covered_at), f32(ray.probe0.covered_at), hand_down_base(ray), f32(ray.probe1.covered_at));
     } else {
         lod_state[o] = vec4<f32>(reached(ray), ray.slope, hand_down_base(ray), ray.prev_t);
     }

@@ -33,7 +33,7 @@
 #define MARCH_BLOCK_X 8
 #define MARCH_BLOCK_Y 8
 
-// `march::CoverProbe`: a cover at another pixel angle than the ray's own.
+// `march::Cover`: what a ray's samples cover of the finer rays in a tube around it.
 struct Cover {
     float covered;
     bool covering;
@@ -64,9 +64,7 @@ struct RayState {
     float out_s;
     float prev_s;
     float cur_s;
-    float covered;
-    bool covering;
-    unsigned covered_at;
+    Cover cover;
     Cover probe0;
     Cover probe1;
 };
@@ -96,9 +94,7 @@ __device__ __forceinline__ RayState ray_new(float t_start, float t_exit) {
     ray.out_s = 0.0f;
     ray.prev_s = 0.0f;
     ray.cur_s = 0.0f;
-    ray.covered = t_start;
-    ray.covering = true;
-    ray.covered_at = 0u;
+    ray.cover = Cover{t_start, true, 0u};
     ray.probe0 = Cover{t_start, true, 0u};
     ray.probe1 = Cover{t_start, true, 0u};
     return ray;
@@ -108,7 +104,7 @@ __device__ __forceinline__ RayState ray_new(float t_start, float t_exit) {
 __device__ __forceinline__ RayState ray_missed() {
     RayState ray = ray_new(inf(), neg_inf());
     ray.status = MISS;
-    ray.covered = neg_inf();
+    ray.cover.covered = neg_inf();
     return ray;
 }
 
@@ -204,7 +200,7 @@ __device__ __forceinline__ bool tracks_cover(const Params& P) {
     return P.retraction == 2u && P.shade_hits == 0u;
 }
 
-// `CoverProbe::extend`: the ball of radius `radius` around the sample at depth `t`, after
+// `Cover::extend`: the ball of radius `radius` around the sample at depth `t`, after
 // `queries` queries, extends the cover `c` of finer rays within `(t + radius)·half_angle`.
 __device__ __forceinline__ void extend_cover(Cover& c, float t, float radius, float half_angle, unsigned queries) {
     if (!(half_angle > 0.0f) || !c.covering) {
@@ -232,7 +228,7 @@ __device__ __forceinline__ bool probes_cover(const Params& P) {
     return tracks_cover(P) && P.has_start == 0u;
 }
 
-// `RayState::cover`: under `Retraction::History` (`P.retraction` 2) in a pass that hands its
+// `RayState::extend_covers`: under `Retraction::History` (`P.retraction` 2) in a pass that hands its
 // depths down (one that does not shade), the ball of radius `radius` around the current sample
 // extends the depth the ray covers, and in the coarsest pass its probes.
 __device__ __forceinline__ void cover(const Params& P, RayState& ray, float radius) {
@@ -241,11 +237,7 @@ __device__ __forceinline__ void cover(const Params& P, RayState& ray, float radi
     }
     const unsigned queries = ray.steps + ray.value_queries;
     const float half = P.pixel_angle / 2.0f;
-    Cover own = Cover{ray.covered, ray.covering, ray.covered_at};
-    extend_cover(own, ray.t, radius, half, queries);
-    ray.covered = own.covered;
-    ray.covering = own.covering;
-    ray.covered_at = own.covered_at;
+    extend_cover(ray.cover, ray.t, radius, half, queries);
     if (probes_cover(P)) {
         extend_cover(ray.probe0, ray.t, radius, half / 2.0f, queries);
         extend_cover(ray.probe1, ray.t, radius, half / 4.0f, queries);
@@ -316,7 +308,7 @@ __device__ __forceinline__ void on_value(const Params& P, RayState& ray, float v
             ray.slope = (r - ray.prev_r) / dt;
         }
         if ((ray.prev_r <= 0.0f) != (r <= 0.0f)) {
-            ray.covering = false;
+            ray.cover.covering = false;
             ray.probe0.covering = false;
             ray.probe1.covering = false;
             if ((P.refine & 0xffffu) == 0u) {
@@ -380,7 +372,7 @@ __device__ __forceinline__ float reached(const RayState& ray) {
 // `Retraction::History` what it hands down (`LodCascade::handed_depth`).
 __device__ __forceinline__ float hand_down_base(const Params& P, const RayState& ray) {
     if (P.retraction == 2u) {
-        return fmaxf(fminf(ray.covered, reached(ray) - P.delta), ray.handed);
+        return fmaxf(fminf(ray.cover.covered, reached(ray) - P.delta), ray.handed);
     }
     return ray.handed;
 }
@@ -460,7 +452,7 @@ march(const __grid_constant__ Params P, uint4* __restrict__ records,
     const unsigned o = P.first_record + i;
     if (P.retraction == 2u) {
         // What the fall-back's history prediction reads (`gpu::layout::falls_back_on`).
-        lod_state[o] = make_float4(float(ray.covered_at), float(ray.probe0.covered_at), hand_down_base(P, ray), float(ray.probe1.covered_at));
+        lod_state[o] = make_float4(float(ray.cover.covered_at), float(ray.probe0.covered_at), hand_down_base(P, ray), float(ray.probe1.covered_at));
     } else {
         lod_state[o] = make_float4(reached(ray), ray.slope, hand_down_base(P, ray), ray.prev_t);
     }

@@ -212,7 +212,7 @@ impl LodCascade {
                 .iter()
                 .map(|to| {
                     let at = |r: &RayState| match to.level {
-                        1 => r.covered_at,
+                        1 => r.cover.covered_at,
                         2 => r.probes[0].covered_at,
                         _ => r.probes[PROBES - 1].covered_at,
                     };
@@ -345,7 +345,7 @@ impl LodCascade {
         } else if self.retraction == Retraction::History {
             // Never past the ray's last sample: an outside ball's reach beyond it is the
             // domain network's κ·s, trusted along the ray, not across it.
-            ray.covered.min(ray.reached() - params.delta)
+            ray.cover.covered.min(ray.reached() - params.delta)
         } else {
             Self::retract_depth(
                 ray.reached(),
@@ -477,33 +477,37 @@ mod tests {
         }
     }
 
-    /// A history hands down what its ray covered, never past its last sample, never below
-    /// what it was handed; a ray that missed the sphere hands down nothing, and a miss under
-    /// `MissHandDown::Handed` only what it was handed. Its decision estimate pulls back less at
-    /// a finer pass's thinner tube, never past the last sample.
-    #[test]
-    fn a_history_hands_down_what_it_covered() {
+    /// The tangle's numbers and a 64² cascade of four passes, under the step history.
+    fn history_cascade() -> (MarchParams, LodCascade) {
         let settings = RenderSettings {
             retraction: Retraction::History,
             ..RenderSettings::default()
         };
         let p = MarchParams::new(&Scene::tangle(), &settings).unwrap();
         let cam = Camera::orbit(30.0, 20.0, 3.0, 64, 64);
-        let lod = LodCascade::new(&cam, &settings);
+        (p, LodCascade::new(&cam, &settings))
+    }
+
+    /// A history hands down what its ray covered, never past its last sample, never below
+    /// what it was handed; a ray that missed the sphere hands down nothing, and a miss under
+    /// `MissHandDown::Handed` only what it was handed.
+    #[test]
+    fn a_history_hands_down_what_it_covered() {
+        let (p, lod) = history_cascade();
         let mut ray = RayState::new(2.0, 3.0).with_handed(1.5);
         ray.t = 2.6;
         ray.status = RayStatus::Hit;
-        ray.covered = 2.3;
+        ray.cover.covered = 2.3;
         assert_eq!(lod.handed_depth(&ray, 0.01, &p), 2.3);
         // The pixel angle does not enter: the ray covered at its own pass's angle.
         assert_eq!(lod.handed_depth(&ray, 0.5, &p), 2.3);
-        ray.covered = 2.7;
+        ray.cover.covered = 2.7;
         assert_eq!(lod.handed_depth(&ray, 0.01, &p), 2.6 - p.delta);
-        ray.covered = 1.2;
+        ray.cover.covered = 1.2;
         assert_eq!(lod.handed_depth(&ray, 0.01, &p), 1.5);
         let mut miss = ray;
         miss.status = RayStatus::Miss;
-        miss.covered = 2.4;
+        miss.cover.covered = 2.4;
         assert_eq!(lod.handed_depth(&miss, 0.01, &p), 2.4);
         let handed = lod.clone().with_miss_hand_down(MissHandDown::Handed);
         assert_eq!(handed.handed_depth(&miss, 0.01, &p), 1.5);
@@ -520,20 +524,14 @@ mod tests {
     /// surfaces a cheap one; each pass reads its own probe.
     #[test]
     fn a_history_predicts_from_what_the_coarsest_rays_walked_after_their_covers() {
-        let settings = RenderSettings {
-            retraction: Retraction::History,
-            ..RenderSettings::default()
-        };
-        let p = MarchParams::new(&Scene::tangle(), &settings).unwrap();
-        let cam = Camera::orbit(30.0, 20.0, 3.0, 64, 64);
-        let lod = LodCascade::new(&cam, &settings);
+        let (p, lod) = history_cascade();
         assert_eq!(lod.passes().len(), 4);
         let mut ray = RayState::new(2.0, 3.0);
         ray.status = RayStatus::Hit;
         (ray.steps, ray.value_queries) = (12, 8);
         let ratio = |at: [u32; 3]| {
             let mut r = ray;
-            r.covered_at = at[0];
+            r.cover.covered_at = at[0];
             r.probes[0].covered_at = at[1];
             r.probes[1].covered_at = at[2];
             let coarse = vec![r; lod.passes()[0].pixels() as usize];
@@ -556,7 +554,7 @@ mod tests {
         // Misses that hand down nothing (the stability suite's policy) are walked whole.
         let mut miss = ray;
         miss.status = RayStatus::Miss;
-        miss.covered_at = 18;
+        miss.cover.covered_at = 18;
         miss.probes[0].covered_at = 18;
         miss.probes[1].covered_at = 18;
         let coarse = vec![miss; pixels(0) as usize];

@@ -75,7 +75,7 @@ pub struct MarchParams {
     /// The cascade hands down step histories ([`Retraction::History`]).
     pub history: bool,
     /// Half the pass pixel's angle, in a pass whose rays track the depth their samples cover
-    /// ([`RayState::covered`]): a coarse pass under [`Retraction::History`] ([`Self::for_pass`]);
+    /// ([`RayState::cover`]): a coarse pass under [`Retraction::History`] ([`Self::for_pass`]);
     /// 0: not tracked.
     pub cover_half_angle: f32,
     /// Half the pixel angles of the cascade's second and third passes, in its coarsest pass
@@ -136,7 +136,7 @@ impl MarchParams {
     }
 
     /// The radius around a sample of residual `r` (local slope bound `local`) within which no
-    /// crossing lies, for [`RayState::cover`]: `|r|/L`, or with local bounds the longer of that
+    /// crossing lies, for [`RayState::extend_covers`]: `|r|/L`, or with local bounds the longer of that
     /// and `min(|r|/L_local, side)`: the adaptive step ([`Self::inside_step`]) without its δ
     /// floor (the fixed-step modes ignore local bounds here too); 0 without a bound.
     #[inline]
@@ -333,10 +333,21 @@ pub struct RayState {
     pub prev_s: f32,
     /// The SDF of the current step's sample.
     pub cur_s: f32,
-    /// Under [`Retraction::History`], in a coarse pass: the furthest depth to which the balls
-    /// of this ray's samples (each holding no hit) cover, without a gap from its start, every
-    /// finer ray through its pixel ([`Self::cover`]); what the cascade hands down. The start
-    /// itself otherwise (−∞ for a ray that misses the sphere).
+    /// Under [`Retraction::History`], in a coarse pass: what the balls of this ray's samples
+    /// cover of every finer ray through its pixel ([`Self::extend_covers`]); its depth is
+    /// what the cascade hands down. The start itself otherwise (−∞ for a ray that misses the
+    /// sphere).
+    pub cover: Cover,
+    /// The same cover at [`MarchParams::probe_half_angles`] (the coarsest pass only).
+    pub probes: [Cover; PROBES],
+}
+
+/// What a ray's samples cover of the finer rays within a tube around it ([`RayState::cover`],
+/// [`RayState::probes`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Cover {
+    /// The furthest depth to which the balls of the ray's samples (each holding no hit) cover
+    /// the tube without a gap from the ray's start.
     pub covered: f32,
     /// Whether [`Self::covered`] may still grow: false after a gap or a crossing.
     pub covering: bool,
@@ -344,26 +355,23 @@ pub struct RayState {
     /// those after it are about the walk that a finer ray handed `covered` repeats, what the
     /// cascade's fall-back predicts from under [`Retraction::History`].
     pub covered_at: u32,
-    /// The same cover at [`MarchParams::probe_half_angles`] (the coarsest pass only).
-    pub probes: [CoverProbe; PROBES],
 }
 
-/// A ray's cover at another pixel angle than its own ([`RayState::probes`]): what
-/// [`RayState::covered`], [`RayState::covering`] and [`RayState::covered_at`] would be.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct CoverProbe {
-    /// The depth covered.
-    pub covered: f32,
-    /// Whether it may still grow.
-    pub covering: bool,
-    /// The queries made when it last grew.
-    pub covered_at: u32,
-}
+impl Cover {
+    /// From `t`, growing.
+    fn from(t: f32) -> Self {
+        Self {
+            covered: t,
+            covering: true,
+            covered_at: 0,
+        }
+    }
 
-impl CoverProbe {
-    /// Extends the cover `(covered, covering, covered_at)` of a ray at depth `t` after
-    /// `queries` queries by the ball of radius `radius` around its sample, for finer rays
-    /// within `(t + radius)·half_angle` of it ([`RayState::cover`]).
+    /// Extends the cover of a ray at depth `t` after `queries` queries by the ball of radius
+    /// `radius` around its sample, for finer rays within `ρ = (t + radius)·half_angle` of it:
+    /// the ball covers them over `t ± √(radius² − ρ²)`; a ball that starts past `covered`
+    /// leaves a gap, and nothing beyond it is covered. Balls too small to reach the finer rays
+    /// are passed over.
     #[inline]
     fn extend(&mut self, t: f32, radius: f32, half_angle: f32, queries: u32) {
         if half_angle <= 0.0 || !self.covering {
@@ -413,14 +421,8 @@ impl RayState {
             out_s: 0.0,
             prev_s: 0.0,
             cur_s: 0.0,
-            covered: t_start,
-            covering: true,
-            covered_at: 0,
-            probes: [CoverProbe {
-                covered: t_start,
-                covering: true,
-                covered_at: 0,
-            }; PROBES],
+            cover: Cover::from(t_start),
+            probes: [Cover::from(t_start); PROBES],
         }
     }
 
@@ -434,7 +436,7 @@ impl RayState {
     pub fn missed() -> Self {
         Self {
             status: RayStatus::Miss,
-            covered: f32::NEG_INFINITY,
+            cover: Cover::from(f32::NEG_INFINITY),
             ..Self::new(f32::INFINITY, f32::NEG_INFINITY)
         }
     }
@@ -460,7 +462,7 @@ impl RayState {
         self.cur_s = s;
         if s > 0.0 {
             // No domain within κ·s, as the sphere tracing trusts.
-            self.cover(params.kappa * s, params);
+            self.extend_covers(params.kappa * s, params);
             // Outside: the bracket's (new) outside end.
             self.out_t = self.t;
             self.out_s = s;
@@ -516,26 +518,16 @@ impl RayState {
     }
 
     /// Under [`Retraction::History`] in a coarse pass (`cover_half_angle` > 0): extends
-    /// [`Self::covered`] by the ball of radius `radius` around the current sample, which holds
-    /// no hit. A finer ray through the pixel runs within `ρ = (t + radius)·p/2` of this ray over
-    /// the ball, so the ball covers it over `t ± √(radius² − ρ²)`; a ball that starts past
-    /// `covered` leaves a gap, and nothing beyond it is covered. Balls too small to reach the
-    /// finer ray are passed over.
-    /// The same at the probes' angles ([`Self::probes`]).
+    /// [`Self::cover`] by the ball of radius `radius` around the current sample, which holds
+    /// no hit ([`Cover::extend`] at the pass's half pixel angle), and the probes at theirs.
     #[inline]
-    fn cover(&mut self, radius: f32, params: &MarchParams) {
+    fn extend_covers(&mut self, radius: f32, params: &MarchParams) {
         if params.cover_half_angle <= 0.0 || radius.is_nan() || radius <= 0.0 {
             return;
         }
         let queries = self.steps + self.value_queries;
-        let mut own = CoverProbe {
-            covered: self.covered,
-            covering: self.covering,
-            covered_at: self.covered_at,
-        };
-        own.extend(self.t, radius, params.cover_half_angle, queries);
-        (self.covered, self.covering, self.covered_at) =
-            (own.covered, own.covering, own.covered_at);
+        self.cover
+            .extend(self.t, radius, params.cover_half_angle, queries);
         for (probe, &half) in self.probes.iter_mut().zip(&params.probe_half_angles) {
             probe.extend(self.t, radius, half, queries);
         }
@@ -544,7 +536,7 @@ impl RayState {
     /// Ends the cover, own and probed, at a crossing: nothing past it is covered.
     #[inline]
     fn end_cover(&mut self) {
-        self.covering = false;
+        self.cover.covering = false;
         for probe in &mut self.probes {
             probe.covering = false;
         }
@@ -600,7 +592,7 @@ impl RayState {
         }
         if params.cover_half_angle > 0.0 {
             // No crossing within |f − iso| / L (or the local bound's reach).
-            self.cover(params.safe_radius(r, local), params);
+            self.extend_covers(params.safe_radius(r, local), params);
         }
         if exit_sample {
             // The wall where the ray left held no crossing: on from the outside end.
@@ -914,9 +906,9 @@ mod tests {
         // Outside, s = 0.5: the ball covers 2 ± √(0.25 − (2.5 · 0.01)²).
         assert!(!ray.on_sdf(0.5, &coarse));
         let c = ((0.5f32 - 0.025) * (0.5 + 0.025)).sqrt();
-        assert_eq!(ray.covered, 2.0 + c);
+        assert_eq!(ray.cover.covered, 2.0 + c);
         // Queries counted (no step begun here: only the value queries below count).
-        assert_eq!(ray.covered_at, 0);
+        assert_eq!(ray.cover.covered_at, 0);
         assert_eq!(ray.t, 2.5);
         // The probes' thinner tubes are covered further by the same ball.
         let c_probe = ((0.5f32 - 0.0125) * (0.5 + 0.0125)).sqrt();
@@ -924,19 +916,27 @@ mod tests {
         assert!(ray.probes[1].covered > ray.probes[0].covered);
         // Inside, a residual of L · 0.3: the ball reaches back past the cover and extends it.
         inside(&mut ray, None, 0.3);
-        assert!(ray.covered > 2.7 && ray.covering, "{ray:?}");
+        assert!(ray.cover.covered > 2.7 && ray.cover.covering, "{ray:?}");
         // A ball too small to reach the finer rays is passed over; one that starts past the
         // cover ends it.
-        let (covered, covered_at) = (ray.covered, ray.covered_at);
+        let (covered, covered_at) = (ray.cover.covered, ray.cover.covered_at);
         assert_eq!(covered_at, 1);
         inside(&mut ray, Some(covered + 0.005), 0.01);
-        assert_eq!((ray.covered, ray.covering), (covered, true), "{ray:?}");
+        assert_eq!(
+            (ray.cover.covered, ray.cover.covering),
+            (covered, true),
+            "{ray:?}"
+        );
         // The finest probe's tube, 4 times thinner (ρ ≈ 0.007 < 0.01), is reached and covered.
         assert!(ray.probes[1].covered > covered + 0.01, "{ray:?}");
         inside(&mut ray, Some(covered + 0.05), 0.04);
-        assert_eq!((ray.covered, ray.covering), (covered, false), "{ray:?}");
+        assert_eq!(
+            (ray.cover.covered, ray.cover.covering),
+            (covered, false),
+            "{ray:?}"
+        );
         // What the cover last grew at stays: the queries after it are a finer ray's walk.
-        assert_eq!(ray.covered_at, covered_at);
+        assert_eq!(ray.cover.covered_at, covered_at);
         // The probe covers on past the gap (0.05 − 0.04 < its reach); the middle one, whose
         // tube the small ball did not reach, leaves the same gap.
         assert!(ray.probes[1].covering, "{ray:?}");
@@ -946,15 +946,15 @@ mod tests {
         // A crossing ends it too.
         let mut ray = RayState::new(2.0, 4.0);
         inside(&mut ray, None, 0.3);
-        assert!(ray.covering);
+        assert!(ray.cover.covering);
         inside(&mut ray, None, -0.3);
         assert_eq!(ray.status, RayStatus::Hit);
-        assert!(!ray.covering);
+        assert!(!ray.cover.covering);
         assert!(ray.probes.iter().all(|p| !p.covering), "{ray:?}");
         // Not tracked: the start.
         let mut ray = RayState::new(2.0, 4.0);
         assert!(!ray.on_sdf(0.5, &params));
-        assert_eq!((ray.covered, ray.covering), (2.0, true));
+        assert_eq!((ray.cover.covered, ray.cover.covering), (2.0, true));
     }
 
     #[test]

@@ -67,7 +67,7 @@ pub enum Retraction {
     /// Eq. 4 as printed, `d̂ = d − δ − d·p·L·δ / (2‖∇f‖)`, kept so the stability suite can
     /// measure it.
     Literal,
-    /// No retraction: the coarse ray's step history ([`crate::march::RayState::covered`]). Each
+    /// No retraction: the coarse ray's step history ([`crate::march::RayState::cover`]). Each
     /// sample bounds a ball that holds no hit (`κ·s` outside the domain, `|f − iso| / L`
     /// inside); a finer ray through the coarse pixel runs within `τ·p/2` of the coarse ray, and
     /// the ray hands down the furthest depth to which those balls cover it without a gap.

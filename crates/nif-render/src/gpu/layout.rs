@@ -188,7 +188,7 @@ pub(crate) fn pass_pixels(records: &[[u32; 4]], pass: &CascadePass) -> PassPixel
 /// without a decision). The rays are rebuilt with what the decision reads: status, steps,
 /// value queries, reached depth, slope, handed depth and the depth of the last inside sample,
 /// as `RayState`s that reach the same depth; under `Retraction::History` the hand-down and
-/// the query counts at which the covers last grew (`RayState::covered_at`, the probes').
+/// the query counts at which the covers last grew (`Cover::covered_at`, own and probed).
 pub(crate) fn falls_back_on(
     records: &[[u32; 4]],
     lod_state: &[[f32; 4]],
@@ -214,8 +214,8 @@ pub(crate) fn falls_back_on(
             if cascade.retraction() == Retraction::History {
                 // The march left what the ray hands down and the query counts at which its
                 // cover and its probes last grew, what the history's prediction reads.
-                ray.covered = s[2];
-                ray.covered_at = s[0] as u32;
+                ray.cover.covered = s[2];
+                ray.cover.covered_at = s[0] as u32;
                 ray.probes[0].covered_at = s[1] as u32;
                 ray.probes[1].covered_at = s[3] as u32;
             } else {

@@ -74,11 +74,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut variants = VARIANTS.to_vec();
     if let Some(i) = args.iter().position(|a| a == "--variants") {
         let names = args.get(i + 1).ok_or("--variants needs a list")?.clone();
-        variants.retain(|v| {
-            names
-                .split(',')
-                .any(|n| n == format!("{v:?}").to_lowercase())
-        });
+        let name = |v: &Variant| format!("{v:?}").to_lowercase();
+        if let Some(bad) = names
+            .split(',')
+            .find(|n| !VARIANTS.iter().any(|v| name(v) == *n))
+        {
+            let known: Vec<String> = VARIANTS.iter().map(name).collect();
+            return Err(format!("unknown variant {bad:?}: one of {}", known.join(", ")).into());
+        }
+        variants.retain(|v| names.split(',').any(|n| n == name(v)));
         args.drain(i..i + 2);
     }
     for arg in args {

@@ -138,7 +138,7 @@ pub(crate) struct MarchArgs {
     /// pulled back by L·d·p / (2|slope|)), history (the depth the Lipschitz balls of its
     /// samples cover around the finer rays: fewer queries on grids and meshes and fewer lost
     /// hits, no saving on smooth analytic scenes) or literal (Eq. 4 as printed).
-    #[arg(long, default_value = "derived", value_parser = parse_retraction)]
+    #[arg(long, default_value = "history", value_parser = parse_retraction)]
     pub retraction: Retraction,
 }
 

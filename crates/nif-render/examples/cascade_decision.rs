@@ -5,8 +5,8 @@
 //!
 //! `cargo run --release -p nif-render --example cascade_decision -- [--retraction R] [FILE.nif
 //! ...]`: the tangle, a narrow Gaussian bump, and each file given; four cameras each at 128² and
-//! 192×160, plus the tangle at 48×40 and 64². `R` is the cascade's retraction (`derived`, the
-//! default; `literal`; `history`).
+//! 192×160, plus the tangle at 48×40 and 64². `R` is the cascade's retraction (`history`, the
+//! default; `derived`; `literal`).
 
 use nif_core::{Camera, NifFile, Scene};
 use nif_render::cascade::{FALL_BACK_RATIO, LodCascade};
@@ -21,7 +21,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ("gaussian".to_string(), Scene::gaussian_bump()?),
     ];
     let mut args: Vec<String> = std::env::args().skip(1).collect();
-    let mut retraction = Retraction::Derived;
+    let mut retraction = RenderSettings::default().retraction;
     if let Some(i) = args.iter().position(|a| a == "--retraction") {
         let name = args.get(i + 1).ok_or("--retraction needs a value")?;
         retraction = match name.as_str() {

@@ -128,7 +128,7 @@ impl Default for RenderSettings {
             epsilon_factor: 1.0,
             lipschitz_safety: 1.0,
             lod_levels: 4,
-            retraction: Retraction::Derived,
+            retraction: Retraction::History,
             refine_hits: true,
             refine_iterations: DEFAULT_REFINE_ITERATIONS,
             wall_search: DEFAULT_WALL_SEARCH,
@@ -204,13 +204,20 @@ mod tests {
     use super::*;
 
     /// Settings serialised before step 8 (no refinement iterations, no wall search) read with
-    /// today's defaults; out-of-range knobs are errors.
+    /// today's defaults, and keep the retraction they name (the derived one, the default until
+    /// the step history); out-of-range knobs are errors.
     #[test]
     fn old_settings_read_with_the_defaults_and_bad_knobs_are_refused() {
         let old = r#"{"mode":"combined","max_steps":null,"kappa":null,"epsilon_factor":1.0,
             "lipschitz_safety":1.0,"lod_levels":4,"retraction":"derived","refine_hits":true}"#;
         let s: RenderSettings = serde_json::from_str(old).expect("old settings");
-        assert_eq!(s, RenderSettings::default());
+        assert_eq!(
+            s,
+            RenderSettings {
+                retraction: Retraction::Derived,
+                ..RenderSettings::default()
+            }
+        );
         for bad in [
             RenderSettings {
                 refine_iterations: 17,

@@ -361,7 +361,9 @@ pub fn check_parity(gpu: &mut dyn Renderer, case: &Case, color_max: u8) {
         size,
         min_hits: min_hit_fraction,
         retraction,
+        cascade_goes_on,
     } = case;
+    let mut went_on = 0;
     let mut cpu = CpuRenderer::new();
     let mut failures = Vec::new();
     for (c, camera) in cameras(size).iter().enumerate() {
@@ -380,6 +382,9 @@ pub fn check_parity(gpu: &mut dyn Renderer, case: &Case, color_max: u8) {
                 .render_passes(scene, camera, &settings)
                 .expect("gpu render");
             let gpu_s = t.elapsed().as_secs_f64();
+            if mode.lod() && !want.stats.fell_back {
+                went_on += 1;
+            }
             let hits = want.stats.hits as f64 / want.stats.pixels as f64;
             assert!(
                 hits >= min_hit_fraction,
@@ -403,6 +408,10 @@ pub fn check_parity(gpu: &mut dyn Renderer, case: &Case, color_max: u8) {
             }
         }
     }
+    assert!(
+        !cascade_goes_on || went_on > 0,
+        "{name}: the cascade fell back in every frame, so its hand-down went untested"
+    );
     assert!(
         failures.is_empty(),
         "{} differs from the CPU:\n{}",
@@ -547,6 +556,9 @@ pub struct Case {
     pub min_hits: f64,
     /// The cascade's hand-down in every mode.
     pub retraction: Retraction,
+    /// Whether the cascade must go on (not fall back to one pass) in at least one of the
+    /// case's `lod` and `combined` frames on the CPU, so the hand-down itself is compared.
+    pub cascade_goes_on: bool,
 }
 
 /// The parity scene `name`: the tangle, a value network in the cube, one with Fourier L = 10 in
@@ -558,7 +570,8 @@ pub fn cases(name: &str) -> Vec<Case> {
         scene,
         size: 128,
         min_hits: 0.05,
-        retraction: Retraction::Derived,
+        retraction: RenderSettings::default().retraction,
+        cascade_goes_on: false,
     };
     match name {
         "tangle" => vec![case("tangle", Scene::tangle())],
@@ -595,7 +608,8 @@ pub fn cases(name: &str) -> Vec<Case> {
                     scene: gauss.with_analytic_bricks(5).expect("bricks"),
                     size: 96,
                     min_hits: 0.02,
-                    retraction: Retraction::Derived,
+                    retraction: RenderSettings::default().retraction,
+                    cascade_goes_on: false,
                 },
             ]
         }
@@ -610,6 +624,7 @@ pub fn cases(name: &str) -> Vec<Case> {
                 Case {
                     retraction: Retraction::History,
                     size: 256,
+                    cascade_goes_on: true,
                     ..case("tangle_step_history", Scene::tangle())
                 },
                 // The rough network whose one pixel in 5,674 moved by 10/255 when its cascade
@@ -626,15 +641,49 @@ pub fn cases(name: &str) -> Vec<Case> {
                         ),
                     )
                 },
+                // A trained network (hydrogen γ 50 of `bench/device-inputs`, Fourier L = 10,
+                // per-brick bounds): rough where the synthetic nets are smooth, and its cascade
+                // goes on, so the hand-down from the device's own covers is compared.
+                Case {
+                    retraction: Retraction::History,
+                    min_hits: 0.005,
+                    cascade_goes_on: true,
+                    ..case("hydrogen_g50_step_history", trained_scene("hydrogen-g50"))
+                },
                 Case {
                     name: "gaussian_step_history_with_bricks",
                     scene: gauss.with_analytic_bricks(5).expect("bricks"),
                     size: 96,
                     min_hits: 0.02,
                     retraction: Retraction::History,
+                    cascade_goes_on: false,
                 },
             ]
         }
+        // The derived retraction (no longer the default): the tangle, where its cascade goes
+        // on at 128², the rough network and the trained one.
+        "derived_retraction" => vec![
+            Case {
+                retraction: Retraction::Derived,
+                cascade_goes_on: true,
+                ..case("tangle_derived", Scene::tangle())
+            },
+            Case {
+                retraction: Retraction::Derived,
+                ..case(
+                    "fourier_l10_derived",
+                    net_scene(
+                        value_net(10, 8, 1, 14),
+                        DomainSdf::Analytic(AnalyticSdf::unit_cube()),
+                    ),
+                )
+            },
+            Case {
+                retraction: Retraction::Derived,
+                min_hits: 0.005,
+                ..case("hydrogen_g50_derived", trained_scene("hydrogen-g50"))
+            },
+        ],
         _ => analytic_scenes()
             .into_iter()
             .map(|(name, scene)| Case {
@@ -642,10 +691,21 @@ pub fn cases(name: &str) -> Vec<Case> {
                 scene,
                 size: 96,
                 min_hits: 0.02,
-                retraction: Retraction::Derived,
+                retraction: RenderSettings::default().retraction,
+                cascade_goes_on: false,
             })
             .collect(),
     }
+}
+
+/// The scene of the trained network `bench/device-inputs/{name}.nif`.
+pub fn trained_scene(name: &str) -> Scene {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../bench/device-inputs")
+        .join(format!("{name}.nif"));
+    nif_core::NifFile::read(&path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+        .scene
 }
 
 /// One `#[test]` per parity scene, each holding every case of it to the CPU on a renderer of
@@ -666,7 +726,7 @@ macro_rules! parity_tests {
     ($device:expr, $start:expr) => {
         parity_tests!($device, $start; tangle, value_net_in_the_cube,
             fourier_value_net_in_a_neural_octahedron, analytic_stand_ins_match_the_cpu,
-            local_lipschitz_bricks, step_history);
+            local_lipschitz_bricks, step_history, derived_retraction);
     };
 }
 

@@ -293,17 +293,21 @@ fn old_stats_json_reads_with_no_capped_rays() {
 fn refined_hits_cost_one_query_an_iteration_and_move_closer() {
     let scene = Scene::tangle();
     let cam = Camera::orbit(30.0, 20.0, 3.0, 48, 48);
-    for (mode, plain) in every_mode(&scene, &cam) {
-        let refined = CpuRenderer::new()
-            .render(
-                &scene,
-                &cam,
-                &RenderSettings {
-                    refine_iterations: 3,
-                    ..RenderSettings::mode(mode)
-                },
-            )
-            .unwrap();
+    for mode in MarchMode::ALL {
+        let with = |refine_iterations| {
+            CpuRenderer::new()
+                .render(
+                    &scene,
+                    &cam,
+                    &RenderSettings {
+                        refine_iterations,
+                        ..RenderSettings::mode(mode)
+                    },
+                )
+                .unwrap()
+        };
+        // The interpolation alone against three iterations.
+        let (plain, refined) = (with(0), with(3));
         assert_eq!(plain.hit, refined.hit, "{mode:?}");
         assert_eq!(plain.steps, refined.steps, "{mode:?}");
         assert_eq!(

@@ -224,7 +224,7 @@ fn lines() -> Vec<String> {
     out
 }
 
-/// The settings of `mode` with the derived retraction (the default), named.
+/// The settings of `mode` with the derived retraction (the default before the step history).
 fn derived(mode: MarchMode) -> RenderSettings {
     RenderSettings {
         retraction: Retraction::Derived,

@@ -505,3 +505,52 @@ fn the_rebuilt_cascade_matches_the_renderer_and_misses_that_hand_down_nothing_he
     let derived = m(Retraction::Derived, MissHandDown::Contract);
     assert!(m(Retraction::Derived, MissHandDown::Handed).wrong() < derived.wrong());
 }
+
+/// Row 6 (issue 12's goal: 99 % of hits within δ/4 of the reference). Found: under the step
+/// history a cascade's finer rays start where their parents' balls stopped covering them, so
+/// the last two samples around a steep hit lie anywhere within a step, and the interpolation
+/// alone (the default, no regula falsi) leaves the guarded thin bump under the goal in a cascade
+/// mode; one regula falsi iteration brings every mode over it, on the bump and on the tangle.
+/// (One iteration is not the default: on the parity suite's rough Fourier-L 10 network it moves
+/// a few pixels' colours by 5–7/255 between the CPU and lavapipe, over the bound of 4.)
+#[test]
+fn one_refinement_places_the_cascades_hits_within_a_quarter_delta() {
+    let bump = thin_bump_scene().unwrap();
+    let guarded = with_measured_lipschitz(&bump, 20_000, 1.25);
+    let size = 128;
+    let cases = [
+        ("thin bump", guarded, bump, thin_bump_camera(size)),
+        (
+            "tangle",
+            Scene::tangle(),
+            Scene::tangle(),
+            Camera::orbit(30.0, 20.0, 3.0, size, size),
+        ),
+    ];
+    let mut interpolation_short = false;
+    for (name, scene, truth, cam) in &cases {
+        let reference = reference_frame(truth, cam).unwrap();
+        for m in MarchMode::ALL {
+            let plain = mode(m);
+            assert_eq!(plain.retraction, Retraction::History);
+            let once = RenderSettings {
+                refine_iterations: 1,
+                ..plain
+            };
+            let c = measure(scene, truth, &reference, cam, &once).unwrap();
+            assert!(c.both_hit > 100, "{name} {m:?}: {c:?}");
+            assert!(c.close_fraction() >= 0.99, "{name} {m:?}: {c:?}");
+            let u = measure(scene, truth, &reference, cam, &plain).unwrap();
+            eprintln!(
+                "{name} {m:?}: within δ/4 {:.4} interpolated, {:.4} refined once",
+                u.close_fraction(),
+                c.close_fraction()
+            );
+            interpolation_short |= m.lod() && u.close_fraction() < 0.99;
+        }
+    }
+    assert!(
+        interpolation_short,
+        "the interpolation alone met the goal in every cascade frame"
+    );
+}

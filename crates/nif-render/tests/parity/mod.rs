@@ -585,10 +585,7 @@ pub fn cases(name: &str) -> Vec<Case> {
         // L = 10, the grids' default: frequencies up to 2⁹π, where the GPU's `sin` is least exact.
         "fourier_l10_value_net_in_the_cube" => vec![case(
             "fourier_l10_value_net_in_the_cube",
-            net_scene(
-                value_net(10, 8, 1, 14),
-                DomainSdf::Analytic(AnalyticSdf::unit_cube()),
-            ),
+            fourier_l10_scene(),
         )],
         "fourier_value_net_in_a_neural_octahedron" => vec![case(
             "fourier_value_net_in_a_neural_octahedron",
@@ -633,17 +630,12 @@ pub fn cases(name: &str) -> Vec<Case> {
                 // made from the device's probe counts (`gpu::layout::falls_back_on`).
                 Case {
                     retraction: Retraction::History,
-                    ..case(
-                        "fourier_l10_step_history",
-                        net_scene(
-                            value_net(10, 8, 1, 14),
-                            DomainSdf::Analytic(AnalyticSdf::unit_cube()),
-                        ),
-                    )
+                    ..case("fourier_l10_step_history", fourier_l10_scene())
                 },
-                // A trained network (hydrogen γ 50 of `bench/device-inputs`, Fourier L = 10,
-                // per-brick bounds): rough where the synthetic nets are smooth, and its cascade
-                // goes on, so the hand-down from the device's own covers is compared.
+                // A trained network (hydrogen γ 50 of `bench/device-inputs`: Fourier L = 10,
+                // 4,985 parameters, a box domain, no bricks): rough where the synthetic nets
+                // are smooth, and its cascade goes on, so the hand-down from the device's own
+                // covers is compared.
                 Case {
                     retraction: Retraction::History,
                     min_hits: 0.005,
@@ -670,13 +662,7 @@ pub fn cases(name: &str) -> Vec<Case> {
             },
             Case {
                 retraction: Retraction::Derived,
-                ..case(
-                    "fourier_l10_derived",
-                    net_scene(
-                        value_net(10, 8, 1, 14),
-                        DomainSdf::Analytic(AnalyticSdf::unit_cube()),
-                    ),
-                )
+                ..case("fourier_l10_derived", fourier_l10_scene())
             },
             Case {
                 retraction: Retraction::Derived,
@@ -696,6 +682,15 @@ pub fn cases(name: &str) -> Vec<Case> {
             })
             .collect(),
     }
+}
+
+/// A value network with Fourier L = 10 (the grids' default: frequencies up to 2⁹π, where the
+/// GPU's `sin` is least exact) in the unit cube: the parity suite's rough network.
+pub fn fourier_l10_scene() -> Scene {
+    net_scene(
+        value_net(10, 8, 1, 14),
+        DomainSdf::Analytic(AnalyticSdf::unit_cube()),
+    )
 }
 
 /// The scene of the trained network `bench/device-inputs/{name}.nif`.

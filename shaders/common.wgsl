@@ -57,6 +57,12 @@ struct Params {
     // most one ray takes (`max_steps` + shading + the iteration that takes the next pixel).
     ray_budget: u32,
     ray_iterations: u32,
+    // `MarchParams::wall_box`: the domain box's corners, normalised, and whether outside
+    // samples are rescued at it (0/1).
+    wall_min: vec3<f32>,
+    wall_rescue: u32,
+    wall_max: vec3<f32>,
+    pad: u32,
 }
 
 @group(0) @binding(0) var<uniform> P: Params;

@@ -71,6 +71,8 @@ struct RayState {
     cover: Cover,
     probe0: Cover,
     probe1: Cover,
+    rescue: bool,
+    rescue_gap: f32,
 }
 
 // `march::Cover`: what a ray's samples cover of the finer rays in a tube around it.
@@ -82,7 +84,7 @@ struct Cover {
 
 // `RayState::new`.
 fn ray_new(t_start: f32, t_exit: f32) -> RayState {
-    return RayState(t_start, t_exit, MARCHING, 0u, 0u, false, 0.0, t_start, 0.0, inf(), neg_inf(), 0u, t_start, 0.0, WALL_NONE, 0u, t_start, 0.0, t_start, 0.0, 0.0, 0.0, Cover(t_start, true, 0u), Cover(t_start, true, 0u), Cover(t_start, true, 0u));
+    return RayState(t_start, t_exit, MARCHING, 0u, 0u, false, 0.0, t_start, 0.0, inf(), neg_inf(), 0u, t_start, 0.0, WALL_NONE, 0u, t_start, 0.0, t_start, 0.0, 0.0, 0.0, Cover(t_start, true, 0u), Cover(t_start, true, 0u), Cover(t_start, true, 0u), false, 0.0);
 }
 
 // `RayState::missed`.
@@ -172,6 +174,18 @@ fn tracks_cover() -> bool {
     return P.retraction == 2u && P.shade_hits == 0u;
 }
 
+// `Cover::reach`: how far either side of `t` the ball of radius `radius` around the sample at
+// depth `t` reaches along the finer rays within `(t + radius)·half_angle`; −1 where it does not
+// reach them.
+fn cover_reach(t: f32, radius: f32, half_angle: f32) -> f32 {
+    let rho = (t + radius) * half_angle;
+    let c2 = (radius - rho) * (radius + rho);
+    if !(c2 > 0.0) {
+        return -1.0;
+    }
+    return sqrt(c2);
+}
+
 // `Cover::extend`: the ball of radius `radius` around the sample at depth `t`, after
 // `queries` queries, extends the cover `c` of finer rays within `(t + radius)·half_angle`.
 fn extend_cover(c: Cover, t: f32, radius: f32, half_angle: f32, queries: u32) -> Cover {
@@ -179,12 +193,10 @@ fn extend_cover(c: Cover, t: f32, radius: f32, half_angle: f32, queries: u32) ->
     if !(half_angle > 0.0) || !c.covering {
         return out;
     }
-    let rho = (t + radius) * half_angle;
-    let c2 = (radius - rho) * (radius + rho);
-    if !(c2 > 0.0) {
+    let reach = cover_reach(t, radius, half_angle);
+    if reach < 0.0 {
         return out;
     }
-    let reach = sqrt(c2);
     if t - reach <= c.covered {
         if t + reach > c.covered {
             out.covered = t + reach;
@@ -218,11 +230,76 @@ fn cover(ray: ptr<function, RayState>, radius: f32) {
     }
 }
 
-// `RayState::on_sdf`: whether the value is needed (inside the domain).
+// `Cover::extend_rescued`: by the value ball `big` where it joins the cover `c`, else by the
+// SDF ball `small`.
+fn extend_rescued(c: Cover, t: f32, small: f32, big: f32, half_angle: f32, queries: u32) -> Cover {
+    var radius = small;
+    if big > small {
+        let reach = cover_reach(t, big, half_angle);
+        if reach >= 0.0 && t - reach <= c.covered {
+            radius = big;
+        }
+    }
+    return extend_cover(c, t, radius, half_angle, queries);
+}
+
+// `RayState::extend_covers_rescued`: an outside sample's rescue extends each cover, own and
+// probed, by the value ball `big` where it joins that cover, else by the SDF ball `small`.
+fn cover_rescued(ray: ptr<function, RayState>, small: f32, big: f32) {
+    if !tracks_cover() {
+        return;
+    }
+    let queries = (*ray).steps + (*ray).value_queries;
+    let half = P.pixel_angle / 2.0;
+    (*ray).cover = extend_rescued((*ray).cover, (*ray).t, small, big, half, queries);
+    if probes_cover() {
+        (*ray).probe0 = extend_rescued((*ray).probe0, (*ray).t, small, big, half / 2.0, queries);
+        (*ray).probe1 = extend_rescued((*ray).probe1, (*ray).t, small, big, half / 4.0, queries);
+    }
+}
+
+// `RayState::would_gap`'s test of one cover `c` at `half_angle`.
+fn gaps(c: Cover, t: f32, radius: f32, half_angle: f32) -> bool {
+    if !(half_angle > 0.0) || !c.covering {
+        return false;
+    }
+    return t - max(cover_reach(t, radius, half_angle), 0.0) > c.covered;
+}
+
+// `RayState::would_gap`: whether the ball of radius `radius` around the current sample would
+// fail to extend a cover still growing, own or probed.
+fn would_gap(ray: RayState, radius: f32) -> bool {
+    if !tracks_cover() {
+        return false;
+    }
+    let half = P.pixel_angle / 2.0;
+    var gap = gaps(ray.cover, ray.t, radius, half);
+    if probes_cover() {
+        gap = gap || gaps(ray.probe0, ray.t, radius, half / 2.0) || gaps(ray.probe1, ray.t, radius, half / 4.0);
+    }
+    return gap;
+}
+
+// `RayState::on_sdf`: whether the value is needed (inside the domain, or at the domain box's
+// nearest point for an outside sample's rescue).
 fn on_sdf(ray: ptr<function, RayState>, s: f32) -> bool {
     (*ray).cur_s = s;
     if s > 0.0 {
+        if P.wall_rescue != 0u && would_gap(*ray, P.kappa * s) {
+            (*ray).rescue = true;
+            (*ray).value_queries += 1u;
+            return true;
+        }
         cover(ray, P.kappa * s);
+        outside(ray, s);
+        return false;
+    }
+    return inside_sdf(ray, s);
+}
+
+// `RayState::outside`: an outside sample.
+fn outside(ray: ptr<function, RayState>, s: f32) {
+    {
         (*ray).out_t = (*ray).t;
         (*ray).out_s = s;
         if (*ray).wall == WALL_ENTRY || (*ray).wall == WALL_EXIT {
@@ -237,7 +314,7 @@ fn on_sdf(ray: ptr<function, RayState>, s: f32) -> bool {
                 (*ray).wall = WALL_NONE;
                 leave(ray);
             }
-            return false;
+            return;
         }
         if (*ray).prev_inside && (*ray).prev_s < 0.0 && wall_search() > 0u {
             (*ray).in_t = (*ray).prev_t;
@@ -245,11 +322,14 @@ fn on_sdf(ray: ptr<function, RayState>, s: f32) -> bool {
             (*ray).wall = WALL_EXIT;
             (*ray).wall_left = wall_search();
             (*ray).t = wall_aim(*ray);
-            return false;
+            return;
         }
         leave(ray);
-        return false;
     }
+}
+
+// `RayState::inside_sdf`: an inside sample; whether its value is needed.
+fn inside_sdf(ray: ptr<function, RayState>, s: f32) -> bool {
     if (*ray).wall == WALL_ENTRY {
         (*ray).wall = WALL_NONE;
     } else if (*ray).wall == WALL_EXIT {
@@ -281,6 +361,14 @@ fn wall_aim(ray: RayState) -> f32 {
 // `RayState::on_value` for the value `v` sampled at `p`.
 fn on_value(ray: ptr<function, RayState>, v: f32, p: vec3<f32>) {
     let r = v - P.iso;
+    if (*ray).rescue {
+        // An outside sample's rescue: the value ball shrunk by the distance to the box.
+        (*ray).rescue = false;
+        let s = (*ray).cur_s;
+        cover_rescued(ray, P.kappa * s, safe_radius(r, p) - (*ray).rescue_gap);
+        outside(ray, s);
+        return;
+    }
     let exit_sample = (*ray).wall == WALL_EXIT_SAMPLE;
     (*ray).wall = WALL_NONE;
     if (*ray).prev_inside {
@@ -475,6 +563,13 @@ fn march() {
             var need_value = true;
             if marching {
                 need_value = on_sdf(&ray, scene_sdf(q));
+                if ray.rescue {
+                    // The rescue's value, at the domain box's nearest point (`WallBox::nearest`).
+                    let c = clamp(q, P.wall_min, P.wall_max);
+                    let d = abs(q - c);
+                    ray.rescue_gap = d.x + d.y + d.z;
+                    q = c;
+                }
             }
             if need_value {
                 let v = scene_value(q);

@@ -49,6 +49,12 @@ struct Params {
     unsigned fine_height;
     unsigned ray_budget;
     unsigned ray_iterations;
+    // `MarchParams::wall_box`: the domain box's corners, normalised, and whether outside
+    // samples are rescued at it (0/1).
+    float wall_min[3];
+    unsigned wall_rescue;
+    float wall_max[3];
+    unsigned pad;
 };
 
 // +∞ and −∞ (as the WGSL reads them from `P`: the same numbers).

@@ -67,6 +67,8 @@ struct RayState {
     Cover cover;
     Cover probe0;
     Cover probe1;
+    bool rescue;
+    float rescue_gap;
 };
 
 // `RayState::new`.
@@ -97,6 +99,8 @@ __device__ __forceinline__ RayState ray_new(float t_start, float t_exit) {
     ray.cover = Cover{t_start, true, 0u};
     ray.probe0 = Cover{t_start, true, 0u};
     ray.probe1 = Cover{t_start, true, 0u};
+    ray.rescue = false;
+    ray.rescue_gap = 0.0f;
     return ray;
 }
 
@@ -200,18 +204,28 @@ __device__ __forceinline__ bool tracks_cover(const Params& P) {
     return P.retraction == 2u && P.shade_hits == 0u;
 }
 
+// `Cover::reach`: how far either side of `t` the ball of radius `radius` around the sample at
+// depth `t` reaches along the finer rays within `(t + radius)·half_angle`; −1 where it does not
+// reach them.
+__device__ __forceinline__ float cover_reach(float t, float radius, float half_angle) {
+    const float rho = (t + radius) * half_angle;
+    const float c2 = (radius - rho) * (radius + rho);
+    if (!(c2 > 0.0f)) {
+        return -1.0f;
+    }
+    return sqrtf(c2);
+}
+
 // `Cover::extend`: the ball of radius `radius` around the sample at depth `t`, after
 // `queries` queries, extends the cover `c` of finer rays within `(t + radius)·half_angle`.
 __device__ __forceinline__ void extend_cover(Cover& c, float t, float radius, float half_angle, unsigned queries) {
     if (!(half_angle > 0.0f) || !c.covering) {
         return;
     }
-    const float rho = (t + radius) * half_angle;
-    const float c2 = (radius - rho) * (radius + rho);
-    if (!(c2 > 0.0f)) {
+    const float reach = cover_reach(t, radius, half_angle);
+    if (reach < 0.0f) {
         return;
     }
-    const float reach = sqrtf(c2);
     if (t - reach <= c.covered) {
         if (t + reach > c.covered) {
             c.covered = t + reach;
@@ -244,11 +258,59 @@ __device__ __forceinline__ void cover(const Params& P, RayState& ray, float radi
     }
 }
 
-// `RayState::on_sdf`: whether the value is needed (inside the domain).
-__device__ __forceinline__ bool on_sdf(const Params& P, RayState& ray, float s) {
-    ray.cur_s = s;
-    if (s > 0.0f) {
-        cover(P, ray, P.kappa * s);
+// `Cover::extend_rescued`: by the value ball `big` where it joins the cover `c`, else by the
+// SDF ball `small`.
+__device__ __forceinline__ void extend_rescued(Cover& c, float t, float small, float big, float half_angle, unsigned queries) {
+    float radius = small;
+    if (big > small) {
+        const float reach = cover_reach(t, big, half_angle);
+        if (reach >= 0.0f && t - reach <= c.covered) {
+            radius = big;
+        }
+    }
+    extend_cover(c, t, radius, half_angle, queries);
+}
+
+// `RayState::extend_covers_rescued`: an outside sample's rescue extends each cover, own and
+// probed, by the value ball `big` where it joins that cover, else by the SDF ball `small`.
+__device__ __forceinline__ void cover_rescued(const Params& P, RayState& ray, float small, float big) {
+    if (!tracks_cover(P)) {
+        return;
+    }
+    const unsigned queries = ray.steps + ray.value_queries;
+    const float half = P.pixel_angle / 2.0f;
+    extend_rescued(ray.cover, ray.t, small, big, half, queries);
+    if (probes_cover(P)) {
+        extend_rescued(ray.probe0, ray.t, small, big, half / 2.0f, queries);
+        extend_rescued(ray.probe1, ray.t, small, big, half / 4.0f, queries);
+    }
+}
+
+// `RayState::would_gap`'s test of one cover `c` at `half_angle`.
+__device__ __forceinline__ bool gaps(const Cover& c, float t, float radius, float half_angle) {
+    if (!(half_angle > 0.0f) || !c.covering) {
+        return false;
+    }
+    return t - fmaxf(cover_reach(t, radius, half_angle), 0.0f) > c.covered;
+}
+
+// `RayState::would_gap`: whether the ball of radius `radius` around the current sample would
+// fail to extend a cover still growing, own or probed.
+__device__ __forceinline__ bool would_gap(const Params& P, const RayState& ray, float radius) {
+    if (!tracks_cover(P)) {
+        return false;
+    }
+    const float half = P.pixel_angle / 2.0f;
+    bool gap = gaps(ray.cover, ray.t, radius, half);
+    if (probes_cover(P)) {
+        gap = gap || gaps(ray.probe0, ray.t, radius, half / 2.0f) || gaps(ray.probe1, ray.t, radius, half / 4.0f);
+    }
+    return gap;
+}
+
+// `RayState::outside`: an outside sample.
+__device__ __forceinline__ void outside(const Params& P, RayState& ray, float s) {
+    {
         ray.out_t = ray.t;
         ray.out_s = s;
         if (ray.wall == WALL_ENTRY || ray.wall == WALL_EXIT) {
@@ -263,7 +325,7 @@ __device__ __forceinline__ bool on_sdf(const Params& P, RayState& ray, float s) 
                 ray.wall = WALL_NONE;
                 leave(P, ray);
             }
-            return false;
+            return;
         }
         if (ray.prev_inside && ray.prev_s < 0.0f && wall_search(P) > 0u) {
             ray.in_t = ray.prev_t;
@@ -271,9 +333,24 @@ __device__ __forceinline__ bool on_sdf(const Params& P, RayState& ray, float s) 
             ray.wall = WALL_EXIT;
             ray.wall_left = wall_search(P);
             ray.t = wall_aim(ray);
-            return false;
+            return;
         }
         leave(P, ray);
+    }
+}
+
+// `RayState::on_sdf`: whether the value is needed (inside the domain, or at the domain box's
+// nearest point for an outside sample's rescue).
+__device__ __forceinline__ bool on_sdf(const Params& P, RayState& ray, float s) {
+    ray.cur_s = s;
+    if (s > 0.0f) {
+        if (P.wall_rescue != 0u && would_gap(P, ray, P.kappa * s)) {
+            ray.rescue = true;
+            ray.value_queries += 1u;
+            return true;
+        }
+        cover(P, ray, P.kappa * s);
+        outside(P, ray, s);
         return false;
     }
     if (ray.wall == WALL_ENTRY) {
@@ -300,6 +377,14 @@ __device__ __forceinline__ float secant(const RayState& ray) {
 // `RayState::on_value` for the value `v` sampled at `p`.
 __device__ __forceinline__ void on_value(const Params& P, RayState& ray, float v, float3 p) {
     const float r = v - P.iso;
+    if (ray.rescue) {
+        // An outside sample's rescue: the value ball shrunk by the distance to the box.
+        ray.rescue = false;
+        const float s = ray.cur_s;
+        cover_rescued(P, ray, P.kappa * s, safe_radius(P, r, p) - ray.rescue_gap);
+        outside(P, ray, s);
+        return;
+    }
     const bool exit_sample = ray.wall == WALL_EXIT_SAMPLE;
     ray.wall = WALL_NONE;
     if (ray.prev_inside) {
@@ -432,6 +517,14 @@ march(const __grid_constant__ Params P, uint4* __restrict__ records,
         bool need_value = true;
         if (marching) {
             need_value = on_sdf(P, ray, scene_sdf(q));
+            if (ray.rescue) {
+                // The rescue's value, at the domain box's nearest point (`WallBox::nearest`).
+                const float3 c = vec3(fminf(fmaxf(q.x, P.wall_min[0]), P.wall_max[0]),
+                                      fminf(fmaxf(q.y, P.wall_min[1]), P.wall_max[1]),
+                                      fminf(fmaxf(q.z, P.wall_min[2]), P.wall_max[2]));
+                ray.rescue_gap = fabsf(q.x - c.x) + fabsf(q.y - c.y) + fabsf(q.z - c.z);
+                q = c;
+            }
         }
         if (need_value) {
             const float v = scene_value(q);

@@ -141,6 +141,13 @@ pub(crate) struct MarchArgs {
     /// more on smooth scenes, loses hits at sub-pixel features) or literal (Eq. 4 as printed).
     #[arg(long, default_value = "history", value_parser = parse_retraction)]
     pub retraction: Retraction,
+    /// Under the history hand-down, in a domain that is an axis-aligned box (every grid's): an
+    /// outside sample whose distance ball is too thin to go on covering the finer rays takes
+    /// one value query at its nearest point of the box and covers with that value's ball, so
+    /// the cascade hands down deeper where the domain's wall grazes the view. Moves no coarse
+    /// ray; hits stay those of the full-resolution march (false: off, to compare).
+    #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
+    pub wall_rescue: bool,
 }
 
 impl MarchArgs {
@@ -155,6 +162,7 @@ impl MarchArgs {
             refine_iterations: self.refine_iterations,
             wall_search: self.wall_search,
             retraction: self.retraction,
+            wall_rescue: self.wall_rescue,
             ..RenderSettings::default()
         };
         s.validate().context("bad render settings")?;

@@ -40,6 +40,10 @@ pub(crate) struct BenchArgs {
     /// Passes of the level-of-detail cascade.
     #[arg(long, default_value_t = 4)]
     lod_levels: u32,
+    /// The wall rescue of the cascade's hand-down (`nif render --help`; false: off, to
+    /// measure what it saves).
+    #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
+    wall_rescue: bool,
     /// Write every report as JSON here.
     #[arg(long, value_name = "JSON")]
     json: Option<PathBuf>,
@@ -59,6 +63,7 @@ pub(crate) fn run(a: &BenchArgs) -> Result<()> {
     let cameras = Camera::fibonacci(a.cameras, a.distance, w, h);
     let settings = RenderSettings {
         lod_levels: a.lod_levels,
+        wall_rescue: a.wall_rescue,
         ..RenderSettings::default()
     };
     let mut reports = Vec::new();

@@ -20,6 +20,8 @@
 //!   what it covers while it marches, in query order, and stops at the first gap or crossing;
 //!   with local bounds its inside balls are the adaptive step's, and it hands down no further
 //!   than δ before its last sample.
+//! - `unrescued`: `renderer` without the wall rescue (`RenderSettings::wall_rescue`), which
+//!   `renderer` has, as the renderer's default does.
 //!
 //! Each variant's frame is compared with the one-pass `adaptive` frame of the same scene and
 //! camera (the cascade's reference: same steps, no hand-down):
@@ -56,15 +58,18 @@ enum Variant {
     History,
     /// The renderer's own [`Retraction::History`], tracked while the rays march.
     Renderer,
+    /// The same without the wall rescue (`RenderSettings::wall_rescue` off).
+    Unrescued,
 }
 
-const VARIANTS: [Variant; 6] = [
+const VARIANTS: [Variant; 7] = [
     Variant::Contract,
     Variant::Grad,
     Variant::Along,
     Variant::Plane,
     Variant::History,
     Variant::Renderer,
+    Variant::Unrescued,
 ];
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -152,11 +157,12 @@ fn render(
     // Every variant but the renderer's own history feeds the derived retraction (the contract
     // before step histories).
     let mut settings = RenderSettings::mode(MarchMode::Combined);
-    settings.retraction = if variant == Variant::Renderer {
+    settings.retraction = if matches!(variant, Variant::Renderer | Variant::Unrescued) {
         Retraction::History
     } else {
         Retraction::Derived
     };
+    settings.wall_rescue = variant == Variant::Renderer;
     let params = MarchParams::new(scene, &settings)?;
     let cascade = LodCascade::new(camera, &settings);
     let basis = camera.basis();
@@ -183,7 +189,12 @@ fn render(
                 assert_eq!(ray, r.ray, "the re-marched ray is the pass's");
                 r.ray.slope = slope_for(&r.ray, target, pass.pixel_angle, &params);
             }
-        } else if !pass.last && !matches!(variant, Variant::Contract | Variant::Renderer) {
+        } else if !pass.last
+            && !matches!(
+                variant,
+                Variant::Contract | Variant::Renderer | Variant::Unrescued
+            )
+        {
             let (mut points, mut hits) = (Vec::new(), Vec::new());
             for (i, r) in results.iter().enumerate() {
                 if r.ray.status == RayStatus::Hit {
@@ -211,7 +222,9 @@ fn render(
                 let along = g.dot(dir);
                 let across = (g - along * dir).length();
                 results[i].ray.slope = match variant {
-                    Variant::Contract | Variant::Renderer => results[i].ray.slope,
+                    Variant::Contract | Variant::Renderer | Variant::Unrescued => {
+                        results[i].ray.slope
+                    }
                     Variant::Grad => g.length(),
                     Variant::Along => along.abs(),
                     Variant::Plane if across > 0.0 => params.lipschitz * along.abs() / across,

@@ -576,6 +576,70 @@ mod tests {
         }
     }
 
+    /// The wall rescue on a trained grid network (hydrogen γ 50, a box domain): it hands down
+    /// at least as deep as the history without it, deeper for some rays, and never past the
+    /// surface of a finer ray through the pixel.
+    #[test]
+    fn a_wall_rescue_never_hands_down_past_a_finer_rays_surface() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../bench/device-inputs/hydrogen-g50.nif");
+        let scene = nif_core::NifFile::read(&path).unwrap().scene;
+        let on = RenderSettings {
+            lod_levels: 2,
+            ..RenderSettings::default()
+        };
+        let off = RenderSettings {
+            wall_rescue: false,
+            ..on
+        };
+        let (p_on, p_off) = (
+            MarchParams::new(&scene, &on).unwrap(),
+            MarchParams::new(&scene, &off).unwrap(),
+        );
+        assert!(p_on.wall_box.is_some() && p_off.wall_box.is_none());
+        let (mut deeper, mut hits) = (0, 0);
+        for (az, el) in [(30.0, 20.0), (135.0, -30.0)] {
+            let camera = Camera::orbit(az, el, 3.0, 128, 128);
+            let cascade = LodCascade::new(&camera, &on);
+            let (coarse, fine) = (&cascade.passes()[0], cascade.last());
+            let rays_on = march_pass(&scene, &camera, &p_on, &PassSpec::of(coarse, None));
+            let rays_off = march_pass(&scene, &camera, &p_off, &PassSpec::of(coarse, None));
+            let spec = PassSpec {
+                shade: false,
+                ..PassSpec::of(fine, None)
+            };
+            let finer = march_pass(&scene, &camera, &p_on, &spec);
+            for y in 0..fine.height {
+                for x in 0..fine.width {
+                    let k = (y / 2 * coarse.width + x / 2) as usize;
+                    let handed = cascade.handed_depth(&rays_on[k].ray, coarse.pixel_angle, &p_on);
+                    let without =
+                        cascade.handed_depth(&rays_off[k].ray, coarse.pixel_angle, &p_off);
+                    assert!(
+                        handed >= without,
+                        "pixel ({x}, {y}): {handed} < {without}\n{:?}\n{:?}",
+                        rays_on[k].ray,
+                        rays_off[k].ray
+                    );
+                    if x % 2 == 0 && y % 2 == 0 && handed > without {
+                        deeper += 1;
+                    }
+                    let f = &finer[(y * fine.width + x) as usize];
+                    if f.ray.status == RayStatus::Hit {
+                        hits += 1;
+                        assert!(
+                            f.ray.t >= handed,
+                            "pixel ({x}, {y}): surface sample at {}, handed {handed}",
+                            f.ray.t
+                        );
+                    }
+                }
+            }
+        }
+        assert!(hits > 100, "{hits}");
+        assert!(deeper > 100, "{deeper} coarse rays hand down deeper");
+    }
+
     /// Every pass kept is the pass its totals describe, and the last is the frame's image.
     #[test]
     fn kept_passes_are_the_frames_passes() {

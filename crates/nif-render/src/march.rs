@@ -83,6 +83,53 @@ pub struct MarchParams {
     /// angles ([`RayState::probes`]), from which the fall-back predicts what the finer passes
     /// will walk (`LodCascade::predicted_ratio`). 0: not tracked.
     pub probe_half_angles: [f32; PROBES],
+    /// The domain's box, normalised, where the domain is an analytic axis-aligned box and
+    /// [`RenderSettings::wall_rescue`] is on: an outside sample whose SDF ball would leave a
+    /// gap in a cover takes the value at its nearest point of the box, and covers with that
+    /// value's ball shrunk by the distance ([`RayState::on_value`]). `None`: no rescue.
+    pub wall_box: Option<WallBox>,
+}
+
+/// An axis-aligned box in normalised coordinates ([`MarchParams::wall_box`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WallBox {
+    /// Its least corner.
+    pub min: [f32; 3],
+    /// Its greatest corner.
+    pub max: [f32; 3],
+}
+
+impl WallBox {
+    /// The box of `scene`'s domain, normalised, when the domain is an analytic axis-aligned box.
+    pub fn of(scene: &Scene) -> Option<Self> {
+        let nif_core::DomainSdf::Analytic(nif_core::AnalyticSdf::Box {
+            centre,
+            half_extents,
+        }) = &scene.domain
+        else {
+            return None;
+        };
+        let c = scene.norm.to_normalised(glam::Vec3::from(*centre));
+        let h = glam::Vec3::from(*half_extents) / scene.norm.radius;
+        if !(c.is_finite() && h.is_finite() && h.min_element() >= 0.0) {
+            return None;
+        }
+        Some(Self {
+            min: (c - h).to_array(),
+            max: (c + h).to_array(),
+        })
+    }
+
+    /// The point of the box nearest `p`, and a bound on its distance from `p`: the sum of the
+    /// coordinates' distances, which is at least the Euclidean one (so the rescue stays
+    /// sound), equal to it off a face of the box, and computed bit for bit alike by every
+    /// backend (no product a compiler could fuse).
+    #[inline]
+    pub fn nearest(&self, p: [f32; 3]) -> ([f32; 3], f32) {
+        let q = [0, 1, 2].map(|a| p[a].clamp(self.min[a], self.max[a]));
+        let d = [0, 1, 2].map(|a| (p[a] - q[a]).abs());
+        (q, d[0] + d[1] + d[2])
+    }
 }
 
 /// Finer pixel angles the coarsest pass's rays track a cover at ([`MarchParams::probe_half_angles`]).
@@ -111,6 +158,11 @@ impl MarchParams {
             history: settings.retraction == Retraction::History,
             cover_half_angle: 0.0,
             probe_half_angles: [0.0; PROBES],
+            wall_box: if settings.wall_rescue {
+                WallBox::of(scene)
+            } else {
+                None
+            },
         })
     }
 
@@ -340,6 +392,11 @@ pub struct RayState {
     pub cover: Cover,
     /// The same cover at [`MarchParams::probe_half_angles`] (the coarsest pass only).
     pub probes: [Cover; PROBES],
+    /// The current sample is outside, and its value, taken at the nearest point of
+    /// [`MarchParams::wall_box`], is to cover for it ([`Self::on_sdf`]).
+    pub rescue: bool,
+    /// The distance from the current sample to where its rescue value is taken.
+    pub rescue_gap: f32,
 }
 
 /// What a ray's samples cover of the finer rays within a tube around it ([`RayState::cover`],
@@ -377,13 +434,9 @@ impl Cover {
         if half_angle <= 0.0 || !self.covering {
             return;
         }
-        let rho = (t + radius) * half_angle;
-        // A product of sums: no multiply-add that a shader compiler could fuse differently.
-        let c2 = (radius - rho) * (radius + rho);
-        if c2.is_nan() || c2 <= 0.0 {
+        let Some(c) = Self::reach(t, radius, half_angle) else {
             return;
-        }
-        let c = c2.sqrt();
+        };
         if t - c <= self.covered {
             if t + c > self.covered {
                 self.covered = t + c;
@@ -392,6 +445,32 @@ impl Cover {
         } else {
             self.covering = false;
         }
+    }
+}
+
+impl Cover {
+    /// [`Self::extend`] by an outside sample's rescue: by the value ball of radius `big` where
+    /// it joins the cover, else by the SDF ball of radius `small` ≤ `big`, so the rescue never
+    /// ends a cover that the SDF ball alone would have passed over.
+    #[inline]
+    fn extend_rescued(&mut self, t: f32, small: f32, big: f32, half_angle: f32, queries: u32) {
+        let joins =
+            big > small && Self::reach(t, big, half_angle).is_some_and(|c| t - c <= self.covered);
+        self.extend(t, if joins { big } else { small }, half_angle, queries);
+    }
+
+    /// How far along a finer ray within `(t + radius)·half_angle` of the sample at depth `t`
+    /// its ball of radius `radius` reaches either side of `t`: `√(radius² − ρ²)`; `None` where
+    /// the ball does not reach the finer rays.
+    #[inline]
+    fn reach(t: f32, radius: f32, half_angle: f32) -> Option<f32> {
+        let rho = (t + radius) * half_angle;
+        // A product of sums: no multiply-add that a shader compiler could fuse differently.
+        let c2 = (radius - rho) * (radius + rho);
+        if c2.is_nan() || c2 <= 0.0 {
+            return None;
+        }
+        Some(c2.sqrt())
     }
 }
 
@@ -423,6 +502,8 @@ impl RayState {
             cur_s: 0.0,
             cover: Cover::from(t_start),
             probes: [Cover::from(t_start); PROBES],
+            rescue: false,
+            rescue_gap: 0.0,
         }
     }
 
@@ -461,8 +542,46 @@ impl RayState {
     pub fn on_sdf(&mut self, s: f32, params: &MarchParams) -> bool {
         self.cur_s = s;
         if s > 0.0 {
+            if params.wall_box.is_some() && self.would_gap(params.kappa * s, params) {
+                // The SDF ball is too thin to go on covering: rescue it with a value ball
+                // (the caller queries the value at the box's nearest point, `rescue_gap`).
+                self.rescue = true;
+                self.value_queries += 1;
+                return true;
+            }
             // No domain within κ·s, as the sphere tracing trusts.
             self.extend_covers(params.kappa * s, params);
+            self.outside(s, params);
+            return false;
+        }
+        self.inside_sdf(s, params)
+    }
+
+    /// Whether the ball of radius `radius` around the current sample would fail to extend a
+    /// cover still growing, own or probed: a gap before it ([`Cover::extend`]), or no reach at
+    /// the cover's angle while the sample lies past the covered depth.
+    fn would_gap(&self, radius: f32, params: &MarchParams) -> bool {
+        if params.cover_half_angle <= 0.0 {
+            return false;
+        }
+        let gap = |c: &Cover, half: f32| {
+            if half <= 0.0 || !c.covering {
+                return false;
+            }
+            self.t - Cover::reach(self.t, radius, half).unwrap_or(0.0) > c.covered
+        };
+        gap(&self.cover, params.cover_half_angle)
+            || self
+                .probes
+                .iter()
+                .zip(&params.probe_half_angles)
+                .any(|(c, &h)| gap(c, h))
+    }
+
+    /// An outside sample (SDF `s` > 0): the wall search goes on, or starts where the ray
+    /// leaves the domain, or the ray sphere-traces on.
+    fn outside(&mut self, s: f32, params: &MarchParams) {
+        {
             // Outside: the bracket's (new) outside end.
             self.out_t = self.t;
             self.out_s = s;
@@ -481,7 +600,7 @@ impl RayState {
                         self.wall = Wall::None;
                         self.leave(params);
                     }
-                    return false;
+                    return;
                 }
                 Wall::None | Wall::ExitSample => {}
             }
@@ -492,11 +611,15 @@ impl RayState {
                 self.wall = Wall::Exit;
                 self.wall_left = params.wall_search;
                 self.t = self.wall_aim();
-                return false;
+                return;
             }
             self.leave(params);
-            return false;
         }
+    }
+
+    /// An inside sample (SDF `s` ≤ 0): whether its value is needed (not while the wall
+    /// search aims elsewhere).
+    fn inside_sdf(&mut self, s: f32, params: &MarchParams) -> bool {
         match self.wall {
             Wall::Entry => self.wall = Wall::None,
             Wall::Exit => self.wall = Wall::ExitSample,
@@ -533,6 +656,22 @@ impl RayState {
         }
     }
 
+    /// [`Self::extend_covers`] for an outside sample's rescue: each cover, own and probed, by
+    /// the value ball of radius `big` where it joins that cover, else by the SDF ball `small`
+    /// ([`Cover::extend_rescued`]).
+    #[inline]
+    fn extend_covers_rescued(&mut self, small: f32, big: f32, params: &MarchParams) {
+        if params.cover_half_angle <= 0.0 {
+            return;
+        }
+        let queries = self.steps + self.value_queries;
+        self.cover
+            .extend_rescued(self.t, small, big, params.cover_half_angle, queries);
+        for (probe, &half) in self.probes.iter_mut().zip(&params.probe_half_angles) {
+            probe.extend_rescued(self.t, small, big, half, queries);
+        }
+    }
+
     /// Ends the cover, own and probed, at a crossing: nothing past it is covered.
     #[inline]
     fn end_cover(&mut self) {
@@ -564,6 +703,19 @@ impl RayState {
     #[inline]
     pub fn on_value(&mut self, v: f32, local: LocalBound, params: &MarchParams) {
         let r = v - params.iso;
+        if self.rescue {
+            // An outside sample's rescue: the value ball around the box's nearest point,
+            // shrunk by the distance to it, holds no domain point where the value crosses
+            // (the segment between two points of the convex box lies in the domain, where L
+            // holds); the SDF ball holds no domain point at all. Each cover takes the value ball
+            // where it joins the cover, else the SDF ball (`Cover::extend_rescued`).
+            self.rescue = false;
+            let s = self.cur_s;
+            let value_ball = params.safe_radius(r, local) - self.rescue_gap;
+            self.extend_covers_rescued(params.kappa * s, value_ball, params);
+            self.outside(s, params);
+            return;
+        }
         let exit_sample = self.wall == Wall::ExitSample;
         self.wall = Wall::None;
         if self.prev_inside {

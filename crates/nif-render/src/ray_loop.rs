@@ -307,7 +307,14 @@ impl RayLoop {
         self.vwho.clear();
         for (j, &k) in self.who.iter().enumerate() {
             if lanes[k].ray.on_sdf(self.out[j], params) {
-                self.vpts.push(self.pts[j]);
+                let mut p = self.pts[j];
+                if lanes[k].ray.rescue
+                    && let Some(wall) = params.wall_box
+                {
+                    // An outside sample's rescue value, at the box's nearest point.
+                    (p, lanes[k].ray.rescue_gap) = wall.nearest(p);
+                }
+                self.vpts.push(p);
                 self.vwho.push(k);
             }
         }

@@ -103,6 +103,17 @@ pub struct RenderSettings {
     /// row 4 for the default and its cost).
     #[serde(default = "default_wall_search")]
     pub wall_search: u32,
+    /// Under [`Retraction::History`], in a domain that is an analytic axis-aligned box: an
+    /// outside sample whose SDF ball is too thin to go on covering the finer rays takes one
+    /// value query at its nearest point of the box, and covers with that value's ball shrunk
+    /// by the distance (`DESIGN.md`, "The wall rescue"). Moves no ray of the coarse passes; only
+    /// how deep the cascade hands down changes.
+    #[serde(default = "default_wall_rescue")]
+    pub wall_rescue: bool,
+}
+
+fn default_wall_rescue() -> bool {
+    true
 }
 
 /// [`RenderSettings::wall_search`]'s default, and what settings serialised without it read.
@@ -132,6 +143,7 @@ impl Default for RenderSettings {
             refine_hits: true,
             refine_iterations: DEFAULT_REFINE_ITERATIONS,
             wall_search: DEFAULT_WALL_SEARCH,
+            wall_rescue: true,
         }
     }
 }

@@ -331,3 +331,80 @@ fn refined_hits_cost_one_query_an_iteration_and_move_closer() {
         assert!(after <= before, "{mode:?}: {after} vs {before}");
     }
 }
+
+/// A trained network of `bench/device-inputs` (a grid's, whose domain is its box).
+fn trained_scene(name: &str) -> Scene {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../bench/device-inputs")
+        .join(format!("{name}.nif"));
+    nif_core::NifFile::read(&path).unwrap().scene
+}
+
+/// The wall rescue (`RenderSettings::wall_rescue`) spends value queries only on the cascade's
+/// coarse passes and never moves a ray of them: the coarsest pass takes the same steps and the
+/// same hits with it as without, and at least the same value queries. What it buys is a deeper
+/// hand-down, so the whole frame costs fewer queries where the domain's wall is near the
+/// isosurface (the hydrogen grid's: measured −28 % at 128², `BENCHMARKS.md`; on the tangle,
+/// whose box rarely thins the SDF ball, it costs about 0.1 % more), and the hits stay those of
+/// the full-resolution march as much as without it.
+#[test]
+fn the_wall_rescue_moves_no_coarse_ray_and_saves_queries() {
+    let mut cpu = CpuRenderer::new();
+    for (name, scene, least_saving) in [
+        ("tangle", Scene::tangle(), None),
+        ("hydrogen", trained_scene("hydrogen-g50"), Some(0.2)),
+    ] {
+        assert!(nif_render::march::WallBox::of(&scene).is_some(), "{name}");
+        let (mut on_q, mut off_q, mut lost, mut hits) = (0u64, 0u64, 0u64, 0u64);
+        let mut off_lost = 0u64;
+        for camera in cameras(128) {
+            let base = cpu
+                .render(&scene, &camera, &RenderSettings::mode(MarchMode::Baseline))
+                .unwrap();
+            for mode in [MarchMode::Lod, MarchMode::Combined] {
+                let on = RenderSettings::mode(mode);
+                assert!(on.wall_rescue, "on by default");
+                let off = RenderSettings {
+                    wall_rescue: false,
+                    ..on
+                };
+                let (on_frame, on_passes) = cpu.render_passes(&scene, &camera, &on).unwrap();
+                let (off_frame, off_passes) = cpu.render_passes(&scene, &camera, &off).unwrap();
+                assert_eq!(on_frame.stats.fell_back, off_frame.stats.fell_back);
+                let (a, b) = (&on_passes[0], &off_passes[0]);
+                assert_eq!(a.steps, b.steps, "{name}: the coarsest pass's steps");
+                assert_eq!(a.hit, b.hit, "{name}: the coarsest pass's hits");
+                assert!(
+                    a.value_queries
+                        .iter()
+                        .zip(&b.value_queries)
+                        .all(|(x, y)| x >= y)
+                );
+                on_q += queries(&on_frame);
+                off_q += queries(&off_frame);
+                hits += base.hit.iter().filter(|&&h| h).count() as u64;
+                let lost_in = |f: &nif_render::Frame| {
+                    base.hit
+                        .iter()
+                        .zip(&f.hit)
+                        .filter(|(b, o)| **b && !**o)
+                        .count() as u64
+                };
+                lost += lost_in(&on_frame);
+                off_lost += lost_in(&off_frame);
+            }
+        }
+        let saving = 1.0 - on_q as f64 / off_q as f64;
+        eprintln!(
+            "{name}: {off_q} → {on_q} queries ({saving:.3}), lost {lost} of {hits} hits ({off_lost} without)"
+        );
+        if let Some(least) = least_saving {
+            assert!(saving >= least, "{name}: saving {saving:.3}");
+        }
+        // The cascade's own losses (rays between the coarse samples) stay what they were.
+        assert!(
+            lost <= off_lost,
+            "{name}: {lost} of {hits} hits lost, {off_lost} without"
+        );
+    }
+}

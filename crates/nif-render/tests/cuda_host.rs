@@ -69,12 +69,14 @@ inline unsigned min(unsigned a, unsigned b) { return a < b ? a : b; }
 
 /// Reads the plan, runs its launches over the grid, writes the records.
 const DRIVER: &str = r#"
-static_assert(sizeof(Params) == 160, "Params must match GpuParams");
+static_assert(sizeof(Params) == 192, "Params must match GpuParams");
 static_assert(offsetof(Params, forward) == 48 && offsetof(Params, iso) == 60, "Params");
 static_assert(offsetof(Params, max_steps) == 96 && offsetof(Params, pass_width) == 112, "Params");
 static_assert(offsetof(Params, band_start) == 128 && offsetof(Params, fine_width) == 144, "P");
 static_assert(offsetof(Params, pool_slot) == 140 && offsetof(Params, ray_budget) == 152, "P");
 static_assert(offsetof(Params, ray_iterations) == 156, "Params must match GpuParams");
+static_assert(offsetof(Params, wall_min) == 160 && offsetof(Params, wall_rescue) == 172, "P");
+static_assert(offsetof(Params, wall_max) == 176 && offsetof(Params, pad) == 188, "P");
 template <size_t N> static void set_w(float (&dst)[N], const float* src, size_t n) {
     std::memcpy(dst, src, sizeof(float) * (n < N ? n : N));
 }

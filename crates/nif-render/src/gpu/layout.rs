@@ -14,7 +14,7 @@ use crate::{Error, Result};
 /// One dispatch's parameters: camera, march numbers, and which pass / band / hand-down it is.
 /// Must match `Params` in `shaders/common.wgsl`, field for field: the same names in the same
 /// order, each `[f32; 3]` a `vec3<f32>` that the scalar after it completes to 16 bytes, so the
-/// struct is 10 rows of 16 bytes (checked against naga's layout in this module's tests).
+/// struct is 12 rows of 16 bytes (checked against naga's layout in this module's tests).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub(crate) struct GpuParams {
@@ -88,6 +88,14 @@ pub(crate) struct GpuParams {
     pub(crate) ray_budget: u32,
     /// The most loop iterations one ray takes.
     pub(crate) ray_iterations: u32,
+    /// The domain box's least corner, normalised (`MarchParams::wall_box`).
+    pub(crate) wall_min: [f32; 3],
+    /// Whether outside samples are rescued at the domain box (0/1; `MarchParams::wall_box`).
+    pub(crate) wall_rescue: u32,
+    /// The domain box's greatest corner.
+    pub(crate) wall_max: [f32; 3],
+    /// Completes the last row.
+    pub(crate) pad: u32,
 }
 
 impl GpuParams {
@@ -129,6 +137,9 @@ impl GpuParams {
                 .saturating_add(params.refine_iterations)
                 .saturating_add(march::SHADE_QUERIES + 1),
             ray_budget: u32::MAX,
+            wall_min: params.wall_box.map_or([0.0; 3], |b| b.min),
+            wall_rescue: u32::from(params.wall_box.is_some()),
+            wall_max: params.wall_box.map_or([0.0; 3], |b| b.max),
             ..Self::default()
         }
     }
@@ -327,6 +338,7 @@ pub(crate) mod tests {
             max_steps, adaptive, refine, retraction,
             pass_width, pass_height, first_record, has_start,
             band_start, band_rows, shade_hits, pool_slot, fine_width, fine_height, ray_budget, ray_iterations,
+            wall_min, wall_rescue, wall_max, pad,
         );
         // Every byte of the struct is one of the fields listed.
         let covered: u32 = rust.iter().map(|f| f.2).sum();
@@ -334,6 +346,6 @@ pub(crate) mod tests {
         let (wgsl, span) = wgsl_layout(&super::super::codegen::lod_wgsl(), "Params");
         assert_eq!(wgsl, rust);
         assert_eq!(span as usize, size_of::<GpuParams>());
-        assert_eq!(size_of::<GpuParams>(), 160);
+        assert_eq!(size_of::<GpuParams>(), 192);
     }
 }

@@ -97,13 +97,20 @@ pub fn measure_peak() -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// Bytes the CPU backend holds at most for a frame with this cascade: for the largest pass, its
-/// results, and the frame made of them (colour, depth, hit, three counts), plus the start depths
-/// handed down (two passes' worth). The threads' pools and unwritten pixels are a few kB each.
+/// Bytes the CPU backend holds at most for a frame with this cascade: the frame the last pass
+/// is kept as (colour, depth, hit, three counts), the start depths handed down to it (two
+/// passes' worth), and the rays of the pass before it, which the cascade reads (a quarter of
+/// the pixels; with no cascade, none). The threads' pools and unwritten pixels are a few kB
+/// each.
 pub fn frame_bytes(cascade: &LodCascade) -> u64 {
     let pass = cascade.last().pixels();
-    let per_pixel = size_of::<PixelResult>() + (4 + 4 + 1 + 3 * 4) + 2 * size_of::<f32>();
-    pass * per_pixel as u64
+    let shown = (4 + 4 + 1 + 3 * 4) + 2 * size_of::<f32>();
+    let rays = if cascade.passes().len() > 1 {
+        cascade.passes()[cascade.passes().len() - 2].pixels()
+    } else {
+        0
+    };
+    pass * shown as u64 + rays * size_of::<PixelResult>() as u64
 }
 
 /// Refuses a frame whose [`frame_bytes`] exceed the memory `available` (bytes, when known),
@@ -179,7 +186,54 @@ struct PixelSource<'a> {
     tiles: usize,
     next_tile: AtomicUsize,
     /// The pass's results, one per pixel, each written once by the thread that marched it.
-    results: Mutex<Vec<PixelResult>>,
+    results: Mutex<PassOut>,
+}
+
+/// What a pass keeps of each pixel: the whole ray for a pass that hands depths down (the
+/// cascade reads its state), only what the image shows for the pass whose hits are shown —
+/// the frame's own fields, about 21 bytes a pixel where a ray's state is several times that.
+enum PassOut {
+    /// Every pixel's result.
+    Rays(Vec<PixelResult>),
+    /// The image's per-pixel fields ([`Frame`] without its totals).
+    Shown(Box<Frame>),
+}
+
+impl PassOut {
+    /// `pixels` pixels whose rays miss the sphere, kept as `shown` says.
+    fn missed(pixels: usize, width: u32, height: u32, shown: bool) -> Self {
+        if !shown {
+            return Self::Rays(vec![PixelResult::missed(); pixels]);
+        }
+        let missed = PixelResult::missed();
+        Self::Shown(Box::new(Frame {
+            width,
+            height,
+            color: vec![missed.color; pixels],
+            depth: vec![missed.depth(); pixels],
+            hit: vec![false; pixels],
+            steps: vec![0; pixels],
+            sdf_queries: vec![0; pixels],
+            value_queries: vec![0; pixels],
+            stats: FrameStats::default(),
+        }))
+    }
+
+    /// Pixel `i`'s result.
+    #[inline]
+    fn set(&mut self, i: usize, px: &PixelResult) {
+        match self {
+            Self::Rays(r) => r[i] = *px,
+            Self::Shown(f) => {
+                f.color[i] = px.color;
+                f.depth[i] = px.depth();
+                f.hit[i] = px.ray.status == RayStatus::Hit;
+                f.steps[i] = px.ray.steps;
+                f.sdf_queries[i] = px.ray.steps;
+                f.value_queries[i] = px.value_queries();
+            }
+        }
+    }
 }
 
 impl PixelSource<'_> {
@@ -304,7 +358,7 @@ impl<'s> PoolWorker<'s> {
         // A poisoned lock means another thread panicked; its panic is the one rayon reports.
         let mut results = source.results.lock().unwrap_or_else(|e| e.into_inner());
         for (i, px) in self.done.drain(..) {
-            results[i] = px;
+            results.set(i, &px);
         }
     }
 
@@ -338,9 +392,38 @@ pub fn march_pass(
     params: &MarchParams,
     pass: &PassSpec<'_>,
 ) -> Vec<PixelResult> {
+    match march_pass_into(scene, camera, params, pass, false) {
+        PassOut::Rays(r) => r,
+        PassOut::Shown(_) => unreachable!("asked for the rays"),
+    }
+}
+
+/// [`march_pass`] keeping only what the image shows of each pixel: the pass whose hits are
+/// shown, as a [`Frame`] whose totals are unset.
+fn march_shown_pass(
+    scene: &Scene,
+    camera: &Camera,
+    params: &MarchParams,
+    pass: &PassSpec<'_>,
+) -> Frame {
+    match march_pass_into(scene, camera, params, pass, true) {
+        PassOut::Shown(f) => *f,
+        PassOut::Rays(_) => unreachable!("asked for the image"),
+    }
+}
+
+/// One pass, its pixels kept as `shown` says ([`PassOut`]).
+fn march_pass_into(
+    scene: &Scene,
+    camera: &Camera,
+    params: &MarchParams,
+    pass: &PassSpec<'_>,
+    shown: bool,
+) -> PassOut {
     // Only a pass whose hits are shown refines them.
     let pass_params = params.for_pass(pass.shade, pass.pixel_angle, pass.start.is_none());
     let tiles_x = pass.width.div_ceil(TILE);
+    let pixels = (pass.width * pass.height) as usize;
     let source = PixelSource {
         camera,
         basis: camera.basis(),
@@ -348,10 +431,7 @@ pub fn march_pass(
         tiles_x,
         tiles: (tiles_x * pass.height.div_ceil(TILE)) as usize,
         next_tile: AtomicUsize::new(0),
-        results: Mutex::new(vec![
-            PixelResult::missed();
-            (pass.width * pass.height) as usize
-        ]),
+        results: Mutex::new(PassOut::missed(pixels, pass.width, pass.height, shown)),
     };
     (0..rayon::current_num_threads())
         .into_par_iter()
@@ -360,6 +440,23 @@ pub fn march_pass(
         .results
         .into_inner()
         .unwrap_or_else(|e| e.into_inner())
+}
+
+/// [`PassStats::of`] for a pass kept as its image (`march_shown_pass`).
+fn shown_pass_stats(image: &Frame, max_steps: u32) -> PassStats {
+    let mut p = PassStats {
+        width: image.width,
+        height: image.height,
+        ..PassStats::default()
+    };
+    for ((&hit, &steps), &values) in image.hit.iter().zip(&image.steps).zip(&image.value_queries) {
+        p.hits += u64::from(hit);
+        p.capped += u64::from(crate::frame::is_capped(steps, hit, max_steps));
+        p.steps += u64::from(steps);
+        p.sdf_queries += u64::from(steps);
+        p.value_queries += u64::from(values);
+    }
+    p
 }
 
 impl CpuRenderer {
@@ -395,8 +492,27 @@ impl CpuRenderer {
             mode: settings.mode.name().into(),
             ..Default::default()
         };
-        let (last, fell_back) = cascade.run(&params, |pass, start| {
-            let results = march_pass(scene, camera, &params, &PassSpec::of(pass, start));
+        // The last pass (marched once, or twice where the frame falls back) keeps only the
+        // image, here; the cascade reads the rays of the passes before it.
+        let mut shown: Option<Frame> = None;
+        let (_, fell_back) = cascade.run(&params, |pass, start| {
+            let spec = PassSpec::of(pass, start);
+            if pass.last {
+                let image = march_shown_pass(scene, camera, &params, &spec);
+                if let Some(keep) = keep.as_deref_mut() {
+                    keep.push(PassPixels {
+                        width: pass.width,
+                        height: pass.height,
+                        hit: image.hit.clone(),
+                        steps: image.steps.clone(),
+                        value_queries: image.value_queries.clone(),
+                    });
+                }
+                stats.push_pass(shown_pass_stats(&image, params.max_steps));
+                shown = Some(image);
+                return Vec::new();
+            }
+            let results = march_pass(scene, camera, &params, &spec);
             if let Some(keep) = keep.as_deref_mut() {
                 keep.push(PassPixels::from_results(pass.width, pass.height, &results));
             }
@@ -409,8 +525,11 @@ impl CpuRenderer {
             results
         });
         stats.fell_back = fell_back;
+        let mut frame = shown.expect("the cascade marches its last pass");
+        stats.pixels = u64::from(camera.width) * u64::from(camera.height);
+        stats.hits = frame.hit.iter().filter(|&&h| h).count() as u64;
+        frame.stats = stats;
         // The clock stops once the image is collected from the last pass: a user waits for it.
-        let mut frame = Frame::from_results(camera.width, camera.height, &last, stats);
         frame.stats.seconds = started.elapsed().as_secs_f64();
         Ok(frame)
     }
@@ -665,8 +784,9 @@ mod tests {
         assert_eq!((plain.hit, plain.steps), (frame.hit, frame.steps));
     }
 
-    /// The largest camera's frame does not fit the CI machine's 24 GiB and is refused with a
-    /// message; an ordinary one passes; without a reading nothing is refused.
+    /// The largest camera's frame (about 16 GB since the last pass keeps only its image) does
+    /// not fit an 8 GiB machine and is refused there with a message; an ordinary one passes;
+    /// without a reading nothing is refused.
     #[test]
     fn frames_beyond_the_memory_are_refused_early() {
         let big = LodCascade::new(
@@ -677,11 +797,11 @@ mod tests {
             &Camera::orbit(0.0, 20.0, 3.0, 128, 128),
             &RenderSettings::default(),
         );
-        assert!(frame_bytes(&big) > 24 << 30, "{}", frame_bytes(&big));
+        assert!(frame_bytes(&big) > 8 << 30, "{}", frame_bytes(&big));
         assert!(frame_bytes(&small) < 16 << 20, "{}", frame_bytes(&small));
-        let err = check_frame_memory(frame_bytes(&big), Some(24 << 30)).unwrap_err();
+        let err = check_frame_memory(frame_bytes(&big), Some(8 << 30)).unwrap_err();
         assert!(err.to_string().contains("render smaller"), "{err}");
-        assert!(check_frame_memory(frame_bytes(&small), Some(24 << 30)).is_ok());
+        assert!(check_frame_memory(frame_bytes(&small), Some(8 << 30)).is_ok());
         assert!(check_frame_memory(u64::MAX, None).is_ok());
         if cfg!(target_os = "linux") {
             assert!(available_memory().is_some_and(|b| b > 0));

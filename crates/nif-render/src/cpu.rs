@@ -304,7 +304,7 @@ impl<'s> PoolWorker<'s> {
     fn run(mut self, params: &MarchParams, source: &PixelSource<'_>) {
         let shade = source.pass.shade;
         while self.pool.len() < POOL {
-            match self.next_lane(params, source) {
+            match self.next_lane(source) {
                 Some(lane) => self.pool.push(lane),
                 None => break,
             }
@@ -319,7 +319,7 @@ impl<'s> PoolWorker<'s> {
                 }
                 let lane = self.pool[k];
                 self.finish(lane, params, shade);
-                match self.next_lane(params, source) {
+                match self.next_lane(source) {
                     Some(next) => {
                         self.pool[k] = next;
                         k += 1;
@@ -339,7 +339,7 @@ impl<'s> PoolWorker<'s> {
 
     /// The next pixel's ray that needs marching, taking tiles from `source` as needed (rays
     /// that miss the sphere are finished on the way); `None` when the pass has no pixel left.
-    fn next_lane(&mut self, params: &MarchParams, source: &PixelSource<'_>) -> Option<Lane> {
+    fn next_lane(&mut self, source: &PixelSource<'_>) -> Option<Lane> {
         loop {
             if self.fresh.is_empty() && !source.take_tile(&mut self.fresh) {
                 return None;
@@ -348,8 +348,8 @@ impl<'s> PoolWorker<'s> {
             if lane.ray.status == RayStatus::Marching {
                 return Some(lane);
             }
-            // Missed the sphere: finished before it starts.
-            self.finish(lane, params, source.pass.shade);
+            // Missed the sphere: finished before it starts, with the result the pass's results
+            // start from (`PixelResult::missed`, `PassOut::missed`), so nothing is written.
         }
     }
 
@@ -757,6 +757,30 @@ mod tests {
         }
         assert!(hits > 100, "{hits}");
         assert!(deeper > 100, "{deeper} coarse rays hand down deeper");
+    }
+
+    /// A ray that misses the bounding sphere leaves exactly the result a pass's results start
+    /// from, whatever it was handed, so the workers write nothing for it (`next_lane`).
+    #[test]
+    fn a_ray_that_misses_the_sphere_leaves_the_initial_result() {
+        let camera = Camera::orbit(30.0, 20.0, 3.0, 8, 8);
+        let away = camera.eye.normalize();
+        for handed in [f32::NEG_INFINITY, 0.0, 2.5, f32::INFINITY] {
+            let lane = Lane::new(3, camera.eye, away, handed);
+            assert_ne!(lane.ray.status, RayStatus::Marching);
+            assert_eq!(lane.result(), PixelResult::missed());
+        }
+        let PassOut::Shown(frame) = PassOut::missed(4, 2, 2, true) else {
+            panic!("asked for the image");
+        };
+        let mut expected = PassOut::missed(4, 2, 2, true);
+        for i in 0..4 {
+            expected.set(i, &PixelResult::missed());
+        }
+        let PassOut::Shown(expected) = expected else {
+            panic!("asked for the image");
+        };
+        assert_eq!(frame, expected);
     }
 
     /// Every pass kept is the pass its totals describe, and the last is the frame's image.

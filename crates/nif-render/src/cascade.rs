@@ -97,6 +97,16 @@ pub struct LodCascade {
     miss: MissHandDown,
 }
 
+/// What a pass of [`LodCascade::run_marched`] keeps of its pixels (row-major, one per pixel).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Marched<T> {
+    /// Every ray's result.
+    Rays(Vec<T>),
+    /// Only each ray's [`LodCascade::handed_depth`]: a pass before the last whose rays the
+    /// cascade does not read ([`LodCascade::needs_rays`]).
+    Handed(Vec<f32>),
+}
+
 impl LodCascade {
     /// The cascade of a `camera`-sized frame under `settings`: [`RenderSettings::passes`] passes
     /// (one without LoD), the retraction asked for, the contract's [`MissHandDown`].
@@ -416,22 +426,11 @@ impl LodCascade {
         params: &MarchParams,
         out: &mut Vec<f32>,
     ) {
-        let Some(fine) = self.finer(pass) else {
-            out.clear();
-            return;
-        };
         let retracted: Vec<f32> = rays
             .into_iter()
             .map(|ray| self.handed_depth(ray, pass.pixel_angle, params))
             .collect();
-        Self::upscale_min_pool(
-            &retracted,
-            pass.width,
-            pass.height,
-            fine.width,
-            fine.height,
-            out,
-        );
+        self.hand_down_depths(pass, &retracted, out);
     }
 
     /// Runs the cascade on the CPU: `march_pass(pass, start)` marches every ray of `pass`, row
@@ -444,23 +443,68 @@ impl LodCascade {
         params: &MarchParams,
         mut march_pass: impl FnMut(&CascadePass, Option<&[f32]>) -> Vec<T>,
     ) -> (Vec<T>, bool) {
+        let (last, fell_back) =
+            self.run_marched(params, |pass, start| Marched::Rays(march_pass(pass, start)));
+        match last {
+            Marched::Rays(r) => (r, fell_back),
+            Marched::Handed(_) => unreachable!("the marcher returned rays"),
+        }
+    }
+
+    /// [`Self::run`] with a marcher that may keep, of a pass that is neither the last nor the
+    /// one the cascade decides on ([`Self::needs_rays`]), only each ray's
+    /// [`Self::handed_depth`] ([`Marched::Handed`]) instead of its whole state.
+    pub fn run_marched<T: AsRef<RayState>>(
+        &self,
+        params: &MarchParams,
+        mut march_pass: impl FnMut(&CascadePass, Option<&[f32]>) -> Marched<T>,
+    ) -> (Marched<T>, bool) {
         let mut start: Option<Vec<f32>> = None;
         for pass in &self.passes {
             let results = march_pass(pass, start.as_deref());
             if pass.last {
                 return (results, false);
             }
-            if Some(pass.level) == self.decision_level() {
+            if Some(pass.level) == self.decision_level()
+                && let Marched::Rays(results) = &results
+            {
                 let coarse: Vec<RayState> = results.iter().map(|r| *r.as_ref()).collect();
                 if self.falls_back(&coarse, params) {
                     return (march_pass(self.last(), None), true);
                 }
             }
             let mut next = start.take().unwrap_or_default();
-            self.hand_down(pass, results.iter().map(AsRef::as_ref), params, &mut next);
+            match &results {
+                Marched::Rays(r) => {
+                    self.hand_down(pass, r.iter().map(AsRef::as_ref), params, &mut next);
+                }
+                Marched::Handed(depths) => self.hand_down_depths(pass, depths, &mut next),
+            }
             start = Some(next);
         }
-        (Vec::new(), false)
+        (Marched::Rays(Vec::new()), false)
+    }
+
+    /// Whether [`Self::run_marched`] reads the rays of `pass`, not only their hand-down depths:
+    /// the pass it decides on; the last pass is the marcher's own.
+    pub fn needs_rays(&self, pass: &CascadePass) -> bool {
+        Some(pass.level) == self.decision_level()
+    }
+
+    /// [`Self::hand_down`] from the rays' [`Self::handed_depth`]s (`depths`, row-major).
+    pub fn hand_down_depths(&self, pass: &CascadePass, depths: &[f32], out: &mut Vec<f32>) {
+        let Some(fine) = self.finer(pass) else {
+            out.clear();
+            return;
+        };
+        Self::upscale_min_pool(
+            depths,
+            pass.width,
+            pass.height,
+            fine.width,
+            fine.height,
+            out,
+        );
     }
 }
 

@@ -20,7 +20,7 @@ use nif_core::nets::CHUNK;
 use nif_core::{Camera, Scene};
 use rayon::prelude::*;
 
-use crate::cascade::{CascadePass, LodCascade, MissHandDown};
+use crate::cascade::{CascadePass, LodCascade, Marched, MissHandDown};
 use crate::frame::{Frame, FrameStats, PassPixels, PassStats};
 use crate::march::{self, MarchParams, RayStatus, SHADE_QUERIES};
 use crate::ray_loop::{Lane, PixelResult, RayLoop, SceneFields};
@@ -99,18 +99,19 @@ pub fn measure_peak() -> f64 {
 
 /// Bytes the CPU backend holds at most for a frame with this cascade: the frame the last pass
 /// is kept as (colour, depth, hit, three counts), the start depths handed down to it (two
-/// passes' worth), and the rays of the pass before it, which the cascade reads (a quarter of
-/// the pixels; with no cascade, none). The threads' pools and unwritten pixels are a few kB
-/// each.
+/// passes' worth), the hand-down depths of the pass before it (a quarter of the pixels), and
+/// the rays of the coarsest pass, which the cascade decides on (1/64 of them). The threads'
+/// pools and unwritten pixels are a few kB each.
 pub fn frame_bytes(cascade: &LodCascade) -> u64 {
     let pass = cascade.last().pixels();
     let shown = (4 + 4 + 1 + 3 * 4) + 2 * size_of::<f32>();
-    let rays = if cascade.passes().len() > 1 {
-        cascade.passes()[cascade.passes().len() - 2].pixels()
+    let passes = cascade.passes();
+    let (handed, rays) = if passes.len() > 1 {
+        (passes[passes.len() - 2].pixels(), passes[0].pixels())
     } else {
-        0
+        (0, 0)
     };
-    pass * shown as u64 + rays * size_of::<PixelResult>() as u64
+    pass * shown as u64 + handed * size_of::<f32>() as u64 + rays * size_of::<PixelResult>() as u64
 }
 
 /// Refuses a frame whose [`frame_bytes`] exceed the memory `available` (bytes, when known),
@@ -186,37 +187,92 @@ struct PixelSource<'a> {
     tiles: usize,
     next_tile: AtomicUsize,
     /// The pass's results, one per pixel, each written once by the thread that marched it.
-    results: Mutex<PassOut>,
+    results: Mutex<PassOut<'a>>,
 }
 
 /// What a pass keeps of each pixel: the whole ray for a pass that hands depths down (the
 /// cascade reads its state), only what the image shows for the pass whose hits are shown —
 /// the frame's own fields, about 21 bytes a pixel where a ray's state is several times that.
-enum PassOut {
+enum PassOut<'a> {
     /// Every pixel's result.
     Rays(Vec<PixelResult>),
     /// The image's per-pixel fields ([`Frame`] without its totals).
     Shown(Box<Frame>),
+    /// Each pixel's hand-down depth ([`LodCascade::handed_depth`]), and the pass's totals.
+    Handed {
+        depths: Vec<f32>,
+        stats: PassStats,
+        by: HandDown<'a>,
+    },
 }
 
-impl PassOut {
-    /// `pixels` pixels whose rays miss the sphere, kept as `shown` says.
-    fn missed(pixels: usize, width: u32, height: u32, shown: bool) -> Self {
-        if !shown {
-            return Self::Rays(vec![PixelResult::missed(); pixels]);
-        }
+/// What to keep of a pass's pixels ([`PassOut`]).
+#[derive(Clone, Copy)]
+enum Keep<'a> {
+    /// The rays.
+    Rays,
+    /// The image.
+    Shown,
+    /// The hand-down depths.
+    Handed(HandDown<'a>),
+}
+
+/// How a pass's rays hand down ([`LodCascade::handed_depth`] of the frame's numbers at the
+/// pass's pixel angle), and its step cap, for [`PassOut::Handed`].
+#[derive(Clone, Copy)]
+struct HandDown<'a> {
+    cascade: &'a LodCascade,
+    params: &'a MarchParams,
+    pixel_angle: f32,
+}
+
+impl HandDown<'_> {
+    fn depth(&self, ray: &march::RayState) -> f32 {
+        self.cascade
+            .handed_depth(ray, self.pixel_angle, self.params)
+    }
+
+    /// Whether a ray of `steps` steps counts as stopped at the cap.
+    fn capped(&self, steps: u32, hit: bool) -> bool {
+        crate::frame::is_capped(steps, hit, self.params.max_steps)
+    }
+}
+
+impl<'a> PassOut<'a> {
+    /// `pixels` pixels whose rays miss the sphere, kept as `keep` says.
+    fn missed(pixels: usize, width: u32, height: u32, keep: Keep<'a>) -> Self {
         let missed = PixelResult::missed();
-        Self::Shown(Box::new(Frame {
-            width,
-            height,
-            color: vec![missed.color; pixels],
-            depth: vec![missed.depth(); pixels],
-            hit: vec![false; pixels],
-            steps: vec![0; pixels],
-            sdf_queries: vec![0; pixels],
-            value_queries: vec![0; pixels],
-            stats: FrameStats::default(),
-        }))
+        let by = match keep {
+            Keep::Rays => return Self::Rays(vec![missed; pixels]),
+            Keep::Handed(by) => by,
+            Keep::Shown => {
+                return Self::Shown(Box::new(Frame {
+                    width,
+                    height,
+                    color: vec![missed.color; pixels],
+                    depth: vec![missed.depth(); pixels],
+                    hit: vec![false; pixels],
+                    steps: vec![0; pixels],
+                    sdf_queries: vec![0; pixels],
+                    value_queries: vec![0; pixels],
+                    stats: FrameStats::default(),
+                }));
+            }
+        };
+        Self::Handed {
+            depths: vec![by.depth(&missed.ray); pixels],
+            stats: PassStats {
+                width,
+                height,
+                capped: if by.capped(0, false) {
+                    pixels as u64
+                } else {
+                    0
+                },
+                ..PassStats::default()
+            },
+            by,
+        }
     }
 
     /// Pixel `i`'s result.
@@ -231,6 +287,17 @@ impl PassOut {
                 f.steps[i] = px.ray.steps;
                 f.sdf_queries[i] = px.ray.steps;
                 f.value_queries[i] = px.value_queries();
+            }
+            Self::Handed { depths, stats, by } => {
+                depths[i] = by.depth(&px.ray);
+                // Each pixel is set at most once, over the missed ray it started as.
+                let hit = px.ray.status == RayStatus::Hit;
+                stats.hits += u64::from(hit);
+                stats.capped -= u64::from(by.capped(0, false));
+                stats.capped += u64::from(by.capped(px.ray.steps, hit));
+                stats.steps += u64::from(px.ray.steps);
+                stats.sdf_queries += u64::from(px.ray.steps);
+                stats.value_queries += u64::from(px.value_queries());
             }
         }
     }
@@ -392,9 +459,9 @@ pub fn march_pass(
     params: &MarchParams,
     pass: &PassSpec<'_>,
 ) -> Vec<PixelResult> {
-    match march_pass_into(scene, camera, params, pass, false) {
+    match march_pass_into(scene, camera, params, pass, Keep::Rays) {
         PassOut::Rays(r) => r,
-        PassOut::Shown(_) => unreachable!("asked for the rays"),
+        _ => unreachable!("asked for the rays"),
     }
 }
 
@@ -406,20 +473,40 @@ fn march_shown_pass(
     params: &MarchParams,
     pass: &PassSpec<'_>,
 ) -> Frame {
-    match march_pass_into(scene, camera, params, pass, true) {
+    match march_pass_into(scene, camera, params, pass, Keep::Shown) {
         PassOut::Shown(f) => *f,
-        PassOut::Rays(_) => unreachable!("asked for the image"),
+        _ => unreachable!("asked for the image"),
     }
 }
 
-/// One pass, its pixels kept as `shown` says ([`PassOut`]).
-fn march_pass_into(
+/// [`march_pass`] keeping only each pixel's hand-down depth and the pass's totals: a pass
+/// whose rays the cascade does not read ([`LodCascade::needs_rays`]).
+fn march_handed_pass(
     scene: &Scene,
     camera: &Camera,
     params: &MarchParams,
     pass: &PassSpec<'_>,
-    shown: bool,
-) -> PassOut {
+    cascade: &LodCascade,
+) -> (Vec<f32>, PassStats) {
+    let by = HandDown {
+        cascade,
+        params,
+        pixel_angle: pass.pixel_angle,
+    };
+    match march_pass_into(scene, camera, params, pass, Keep::Handed(by)) {
+        PassOut::Handed { depths, stats, .. } => (depths, stats),
+        _ => unreachable!("asked for the depths"),
+    }
+}
+
+/// One pass, its pixels kept as `keep` says ([`PassOut`]).
+fn march_pass_into<'a>(
+    scene: &Scene,
+    camera: &'a Camera,
+    params: &MarchParams,
+    pass: &'a PassSpec<'a>,
+    keep: Keep<'a>,
+) -> PassOut<'a> {
     // Only a pass whose hits are shown refines them.
     let pass_params = params.for_pass(pass.shade, pass.pixel_angle, pass.start.is_none());
     let tiles_x = pass.width.div_ceil(TILE);
@@ -431,7 +518,7 @@ fn march_pass_into(
         tiles_x,
         tiles: (tiles_x * pass.height.div_ceil(TILE)) as usize,
         next_tile: AtomicUsize::new(0),
-        results: Mutex::new(PassOut::missed(pixels, pass.width, pass.height, shown)),
+        results: Mutex::new(PassOut::missed(pixels, pass.width, pass.height, keep)),
     };
     (0..rayon::current_num_threads())
         .into_par_iter()
@@ -495,7 +582,7 @@ impl CpuRenderer {
         // The last pass (marched once, or twice where the frame falls back) keeps only the
         // image, here; the cascade reads the rays of the passes before it.
         let mut shown: Option<Frame> = None;
-        let (_, fell_back) = cascade.run(&params, |pass, start| {
+        let (_, fell_back) = cascade.run_marched(&params, |pass, start| {
             let spec = PassSpec::of(pass, start);
             if pass.last {
                 let image = march_shown_pass(scene, camera, &params, &spec);
@@ -510,7 +597,13 @@ impl CpuRenderer {
                 }
                 stats.push_pass(shown_pass_stats(&image, params.max_steps));
                 shown = Some(image);
-                return Vec::new();
+                return Marched::Rays(Vec::new());
+            }
+            if keep.is_none() && !cascade.needs_rays(pass) {
+                let (depths, pass_stats) =
+                    march_handed_pass(scene, camera, &params, &spec, &cascade);
+                stats.push_pass(pass_stats);
+                return Marched::Handed(depths);
             }
             let results = march_pass(scene, camera, &params, &spec);
             if let Some(keep) = keep.as_deref_mut() {
@@ -522,7 +615,7 @@ impl CpuRenderer {
                 params.max_steps,
                 &results,
             ));
-            results
+            Marched::Rays(results)
         });
         stats.fell_back = fell_back;
         let mut frame = shown.expect("the cascade marches its last pass");
@@ -770,17 +863,79 @@ mod tests {
             assert_ne!(lane.ray.status, RayStatus::Marching);
             assert_eq!(lane.result(), PixelResult::missed());
         }
-        let PassOut::Shown(frame) = PassOut::missed(4, 2, 2, true) else {
-            panic!("asked for the image");
+        let scene = Scene::tangle();
+        let settings = RenderSettings::default();
+        let params = MarchParams::new(&scene, &settings).unwrap();
+        let cascade = LodCascade::new(&camera, &settings);
+        let by = HandDown {
+            cascade: &cascade,
+            params: &params,
+            pixel_angle: cascade.passes()[0].pixel_angle,
         };
-        let mut expected = PassOut::missed(4, 2, 2, true);
-        for i in 0..4 {
-            expected.set(i, &PixelResult::missed());
+        for keep in [Keep::Rays, Keep::Shown, Keep::Handed(by)] {
+            let start = PassOut::missed(4, 2, 2, keep);
+            let mut set = PassOut::missed(4, 2, 2, keep);
+            for i in 0..4 {
+                set.set(i, &PixelResult::missed());
+            }
+            match (start, set) {
+                (PassOut::Rays(a), PassOut::Rays(b)) => assert_eq!(a, b),
+                (PassOut::Shown(a), PassOut::Shown(b)) => assert_eq!(a, b),
+                (
+                    PassOut::Handed {
+                        depths: a,
+                        stats: sa,
+                        ..
+                    },
+                    PassOut::Handed {
+                        depths: b,
+                        stats: sb,
+                        ..
+                    },
+                ) => {
+                    assert_eq!(
+                        a.iter().map(|d| d.to_bits()).collect::<Vec<_>>(),
+                        b.iter().map(|d| d.to_bits()).collect::<Vec<_>>()
+                    );
+                    assert_eq!(sa, sb);
+                }
+                _ => panic!("the kept kinds differ"),
+            }
         }
-        let PassOut::Shown(expected) = expected else {
-            panic!("asked for the image");
-        };
-        assert_eq!(frame, expected);
+    }
+
+    /// A pass kept as its hand-down depths hands down what its rays would, with the same
+    /// totals: the cascade's depths from [`march_pass`]'s rays, bit for bit.
+    #[test]
+    fn handed_passes_hand_down_what_their_rays_would() {
+        let scene = Scene::tangle();
+        let settings = RenderSettings::default();
+        let params = MarchParams::new(&scene, &settings).unwrap();
+        let camera = Camera::orbit(30.0, 20.0, 3.0, 96, 80);
+        let cascade = LodCascade::new(&camera, &settings);
+        let first = &cascade.passes()[0];
+        let coarse = march_pass(&scene, &camera, &params, &PassSpec::of(first, None));
+        let mut start = Vec::new();
+        cascade.hand_down(first, coarse.iter().map(|r| &r.ray), &params, &mut start);
+        let pass = &cascade.passes()[1];
+        assert!(!cascade.needs_rays(pass) && !pass.last);
+        let spec = PassSpec::of(pass, Some(&start));
+        let rays = march_pass(&scene, &camera, &params, &spec);
+        let (depths, stats) = march_handed_pass(&scene, &camera, &params, &spec, &cascade);
+        let want: Vec<u32> = rays
+            .iter()
+            .map(|r| {
+                cascade
+                    .handed_depth(&r.ray, pass.pixel_angle, &params)
+                    .to_bits()
+            })
+            .collect();
+        assert_eq!(depths.iter().map(|d| d.to_bits()).collect::<Vec<_>>(), want);
+        assert_eq!(
+            stats,
+            PassStats::of(pass.width, pass.height, params.max_steps, &rays)
+        );
+        assert!(stats.hits > 0);
     }
 
     /// Every pass kept is the pass its totals describe, and the last is the frame's image.
@@ -808,8 +963,8 @@ mod tests {
         assert_eq!((plain.hit, plain.steps), (frame.hit, frame.steps));
     }
 
-    /// The largest camera's frame (about 16 GB since the last pass keeps only its image) does
-    /// not fit an 8 GiB machine and is refused there with a message; an ordinary one passes;
+    /// The largest camera's frame (8 GiB since the passes keep only what is read of them)
+    /// does not fit a 4 GiB machine and is refused there with a message; an ordinary one passes;
     /// without a reading nothing is refused.
     #[test]
     fn frames_beyond_the_memory_are_refused_early() {
@@ -821,11 +976,11 @@ mod tests {
             &Camera::orbit(0.0, 20.0, 3.0, 128, 128),
             &RenderSettings::default(),
         );
-        assert!(frame_bytes(&big) > 8 << 30, "{}", frame_bytes(&big));
+        assert!(frame_bytes(&big) > 4 << 30, "{}", frame_bytes(&big));
         assert!(frame_bytes(&small) < 16 << 20, "{}", frame_bytes(&small));
-        let err = check_frame_memory(frame_bytes(&big), Some(8 << 30)).unwrap_err();
+        let err = check_frame_memory(frame_bytes(&big), Some(4 << 30)).unwrap_err();
         assert!(err.to_string().contains("render smaller"), "{err}");
-        assert!(check_frame_memory(frame_bytes(&small), Some(8 << 30)).is_ok());
+        assert!(check_frame_memory(frame_bytes(&small), Some(4 << 30)).is_ok());
         assert!(check_frame_memory(u64::MAX, None).is_ok());
         if cfg!(target_os = "linux") {
             assert!(available_memory().is_some_and(|b| b > 0));

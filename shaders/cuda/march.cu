@@ -242,22 +242,6 @@ __device__ __forceinline__ bool probes_cover(const Params& P) {
     return tracks_cover(P) && P.has_start == 0u;
 }
 
-// `RayState::extend_covers`: under `Retraction::History` (`P.retraction` 2) in a pass that hands its
-// depths down (one that does not shade), the ball of radius `radius` around the current sample
-// extends the depth the ray covers, and in the coarsest pass its probes.
-__device__ __forceinline__ void cover(const Params& P, RayState& ray, float radius) {
-    if (!tracks_cover(P) || !(radius > 0.0f)) {
-        return;
-    }
-    const unsigned queries = ray.steps + ray.value_queries;
-    const float half = P.pixel_angle / 2.0f;
-    extend_cover(ray.cover, ray.t, radius, half, queries);
-    if (probes_cover(P)) {
-        extend_cover(ray.probe0, ray.t, radius, half / 2.0f, queries);
-        extend_cover(ray.probe1, ray.t, radius, half / 4.0f, queries);
-    }
-}
-
 // `Cover::extend_rescued`: by the value ball `big` where it joins the cover `c`, else by the
 // SDF ball `small`.
 __device__ __forceinline__ void extend_rescued(Cover& c, float t, float small, float big, float half_angle, unsigned queries) {
@@ -271,18 +255,30 @@ __device__ __forceinline__ void extend_rescued(Cover& c, float t, float small, f
     extend_cover(c, t, radius, half_angle, queries);
 }
 
-// `RayState::extend_covers_rescued`: an outside sample's rescue extends each cover, own and
-// probed, by the value ball `big` where it joins that cover, else by the SDF ball `small`.
-__device__ __forceinline__ void cover_rescued(const Params& P, RayState& ray, float small, float big) {
-    if (!tracks_cover(P)) {
+// The balls a step's sample covers with (`RayState::extend_covers`, and
+// `RayState::extend_covers_rescued` for an outside sample's rescue): the SDF or value ball
+// `small`, and the rescue's value ball `big` (`big` = `small` but in a rescue; `small` 0: none).
+// The kernel extends the covers once a step, after the step's queries (`cover_at`), so their
+// code appears once in it rather than at each of the step's three places that cover.
+struct Ball {
+    float small;
+    float big;
+};
+
+// `RayState::extend_covers` / `extend_covers_rescued`: under `Retraction::History`
+// (`P.retraction` 2) in a pass that hands its depths down (one that does not shade), the ball
+// around the step's sample at depth `t` extends the depth the ray covers, and in the coarsest
+// pass its probes (each by the rescue's value ball where it joins that cover, else by `small`).
+__device__ __forceinline__ void cover_at(const Params& P, RayState& ray, float t, Ball ball) {
+    if (!tracks_cover(P) || !(ball.small > 0.0f)) {
         return;
     }
     const unsigned queries = ray.steps + ray.value_queries;
     const float half = P.pixel_angle / 2.0f;
-    extend_rescued(ray.cover, ray.t, small, big, half, queries);
+    extend_rescued(ray.cover, t, ball.small, ball.big, half, queries);
     if (probes_cover(P)) {
-        extend_rescued(ray.probe0, ray.t, small, big, half / 2.0f, queries);
-        extend_rescued(ray.probe1, ray.t, small, big, half / 4.0f, queries);
+        extend_rescued(ray.probe0, t, ball.small, ball.big, half / 2.0f, queries);
+        extend_rescued(ray.probe1, t, ball.small, ball.big, half / 4.0f, queries);
     }
 }
 
@@ -341,7 +337,7 @@ __device__ __forceinline__ void outside(const Params& P, RayState& ray, float s)
 
 // `RayState::on_sdf`: whether the value is needed (inside the domain, or at the domain box's
 // nearest point for an outside sample's rescue).
-__device__ __forceinline__ bool on_sdf(const Params& P, RayState& ray, float s) {
+__device__ __forceinline__ bool on_sdf(const Params& P, RayState& ray, float s, Ball& ball) {
     ray.cur_s = s;
     if (s > 0.0f) {
         if (P.wall_rescue != 0u && would_gap(P, ray, P.kappa * s)) {
@@ -349,7 +345,7 @@ __device__ __forceinline__ bool on_sdf(const Params& P, RayState& ray, float s) 
             ray.value_queries += 1u;
             return true;
         }
-        cover(P, ray, P.kappa * s);
+        ball = Ball{P.kappa * s, P.kappa * s};
         outside(P, ray, s);
         return false;
     }
@@ -375,13 +371,13 @@ __device__ __forceinline__ float secant(const RayState& ray) {
 }
 
 // `RayState::on_value` for the value `v` sampled at `p`.
-__device__ __forceinline__ void on_value(const Params& P, RayState& ray, float v, float3 p) {
+__device__ __forceinline__ void on_value(const Params& P, RayState& ray, float v, float3 p, Ball& ball) {
     const float r = v - P.iso;
     if (ray.rescue) {
         // An outside sample's rescue: the value ball shrunk by the distance to the box.
         ray.rescue = false;
         const float s = ray.cur_s;
-        cover_rescued(P, ray, P.kappa * s, safe_radius(P, r, p) - ray.rescue_gap);
+        ball = Ball{P.kappa * s, safe_radius(P, r, p) - ray.rescue_gap};
         outside(P, ray, s);
         return;
     }
@@ -414,7 +410,8 @@ __device__ __forceinline__ void on_value(const Params& P, RayState& ray, float v
         }
     }
     if (tracks_cover(P)) {
-        cover(P, ray, safe_radius(P, r, p));
+        const float radius = safe_radius(P, r, p);
+        ball = Ball{radius, radius};
     }
     if (exit_sample) {
         leave(P, ray);
@@ -515,8 +512,11 @@ march(const __grid_constant__ Params P, uint4* __restrict__ records,
             break;
         }
         bool need_value = true;
+        // The step's depth, and the balls it covers with (`cover_at`, once the step is done).
+        const float t_step = ray.t;
+        Ball ball = Ball{0.0f, 0.0f};
         if (marching) {
-            need_value = on_sdf(P, ray, scene_sdf(q));
+            need_value = on_sdf(P, ray, scene_sdf(q), ball);
             if (ray.rescue) {
                 // The rescue's value, at the domain box's nearest point (`WallBox::nearest`).
                 const float3 c = vec3(fminf(fmaxf(q.x, P.wall_min[0]), P.wall_max[0]),
@@ -529,13 +529,16 @@ march(const __grid_constant__ Params P, uint4* __restrict__ records,
         if (need_value) {
             const float v = scene_value(q);
             if (marching) {
-                on_value(P, ray, v, q);
+                on_value(P, ray, v, q, ball);
             } else if (refining) {
                 on_refine_value(P, ray, v);
             } else {
                 samples[shade_k] = v;
                 shade_k += 1u;
             }
+        }
+        if (marching) {
+            cover_at(P, ray, t_step, ball);
         }
     }
     unsigned color = BACKGROUND;

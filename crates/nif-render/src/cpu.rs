@@ -465,40 +465,6 @@ pub fn march_pass(
     }
 }
 
-/// [`march_pass`] keeping only what the image shows of each pixel: the pass whose hits are
-/// shown, as a [`Frame`] whose totals are unset.
-fn march_shown_pass(
-    scene: &Scene,
-    camera: &Camera,
-    params: &MarchParams,
-    pass: &PassSpec<'_>,
-) -> Frame {
-    match march_pass_into(scene, camera, params, pass, Keep::Shown) {
-        PassOut::Shown(f) => *f,
-        _ => unreachable!("asked for the image"),
-    }
-}
-
-/// [`march_pass`] keeping only each pixel's hand-down depth and the pass's totals: a pass
-/// whose rays the cascade does not read ([`LodCascade::needs_rays`]).
-fn march_handed_pass(
-    scene: &Scene,
-    camera: &Camera,
-    params: &MarchParams,
-    pass: &PassSpec<'_>,
-    cascade: &LodCascade,
-) -> (Vec<f32>, PassStats) {
-    let by = HandDown {
-        cascade,
-        params,
-        pixel_angle: pass.pixel_angle,
-    };
-    match march_pass_into(scene, camera, params, pass, Keep::Handed(by)) {
-        PassOut::Handed { depths, stats, .. } => (depths, stats),
-        _ => unreachable!("asked for the depths"),
-    }
-}
-
 /// One pass, its pixels kept as `keep` says ([`PassOut`]).
 fn march_pass_into<'a>(
     scene: &Scene,
@@ -529,7 +495,7 @@ fn march_pass_into<'a>(
         .unwrap_or_else(|e| e.into_inner())
 }
 
-/// [`PassStats::of`] for a pass kept as its image (`march_shown_pass`).
+/// [`PassStats::of`] for a pass kept as its image (`Keep::Shown`).
 fn shown_pass_stats(image: &Frame, max_steps: u32) -> PassStats {
     let mut p = PassStats {
         width: image.width,
@@ -584,38 +550,55 @@ impl CpuRenderer {
         let mut shown: Option<Frame> = None;
         let (_, fell_back) = cascade.run_marched(&params, |pass, start| {
             let spec = PassSpec::of(pass, start);
-            if pass.last {
-                let image = march_shown_pass(scene, camera, &params, &spec);
-                if let Some(keep) = keep.as_deref_mut() {
-                    keep.push(PassPixels {
-                        width: pass.width,
-                        height: pass.height,
-                        hit: image.hit.clone(),
-                        steps: image.steps.clone(),
-                        value_queries: image.value_queries.clone(),
-                    });
+            // What is read of the pass: the image of the last, the rays of the one the
+            // cascade decides on (or of every pass when they are kept), else the depths.
+            let kind = if pass.last {
+                Keep::Shown
+            } else if keep.is_none() && !cascade.needs_rays(pass) {
+                Keep::Handed(HandDown {
+                    cascade: &cascade,
+                    params: &params,
+                    pixel_angle: pass.pixel_angle,
+                })
+            } else {
+                Keep::Rays
+            };
+            match march_pass_into(scene, camera, &params, &spec, kind) {
+                PassOut::Shown(image) => {
+                    if let Some(keep) = keep.as_deref_mut() {
+                        keep.push(PassPixels {
+                            width: pass.width,
+                            height: pass.height,
+                            hit: image.hit.clone(),
+                            steps: image.steps.clone(),
+                            value_queries: image.value_queries.clone(),
+                        });
+                    }
+                    stats.push_pass(shown_pass_stats(&image, params.max_steps));
+                    shown = Some(*image);
+                    Marched::Rays(Vec::new())
                 }
-                stats.push_pass(shown_pass_stats(&image, params.max_steps));
-                shown = Some(image);
-                return Marched::Rays(Vec::new());
+                PassOut::Handed {
+                    depths,
+                    stats: pass_stats,
+                    ..
+                } => {
+                    stats.push_pass(pass_stats);
+                    Marched::Handed(depths)
+                }
+                PassOut::Rays(results) => {
+                    if let Some(keep) = keep.as_deref_mut() {
+                        keep.push(PassPixels::from_results(pass.width, pass.height, &results));
+                    }
+                    stats.push_pass(PassStats::of(
+                        pass.width,
+                        pass.height,
+                        params.max_steps,
+                        &results,
+                    ));
+                    Marched::Rays(results)
+                }
             }
-            if keep.is_none() && !cascade.needs_rays(pass) {
-                let (depths, pass_stats) =
-                    march_handed_pass(scene, camera, &params, &spec, &cascade);
-                stats.push_pass(pass_stats);
-                return Marched::Handed(depths);
-            }
-            let results = march_pass(scene, camera, &params, &spec);
-            if let Some(keep) = keep.as_deref_mut() {
-                keep.push(PassPixels::from_results(pass.width, pass.height, &results));
-            }
-            stats.push_pass(PassStats::of(
-                pass.width,
-                pass.height,
-                params.max_steps,
-                &results,
-            ));
-            Marched::Rays(results)
         });
         stats.fell_back = fell_back;
         let mut frame = shown.expect("the cascade marches its last pass");
@@ -921,7 +904,16 @@ mod tests {
         assert!(!cascade.needs_rays(pass) && !pass.last);
         let spec = PassSpec::of(pass, Some(&start));
         let rays = march_pass(&scene, &camera, &params, &spec);
-        let (depths, stats) = march_handed_pass(&scene, &camera, &params, &spec, &cascade);
+        let by = HandDown {
+            cascade: &cascade,
+            params: &params,
+            pixel_angle: pass.pixel_angle,
+        };
+        let PassOut::Handed { depths, stats, .. } =
+            march_pass_into(&scene, &camera, &params, &spec, Keep::Handed(by))
+        else {
+            panic!("asked for the depths");
+        };
         let want: Vec<u32> = rays
             .iter()
             .map(|r| {

@@ -14,6 +14,7 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
+use glam::Vec3;
 use nif_core::camera::CameraBasis;
 use nif_core::memory::gib;
 use nif_core::nets::CHUNK;
@@ -22,7 +23,7 @@ use rayon::prelude::*;
 
 use crate::cascade::{CascadePass, LodCascade, Marched, MissHandDown};
 use crate::frame::{Frame, FrameStats, PassPixels, PassStats};
-use crate::march::{self, MarchParams, RayStatus, SHADE_QUERIES};
+use crate::march::{self, MarchParams, RayState, RayStatus, SHADE_QUERIES};
 use crate::ray_loop::{Lane, PixelResult, RayLoop, SceneFields};
 use crate::settings::RenderSettings;
 use crate::{BackendKind, FrameRequest, Renderer, Result};
@@ -303,36 +304,64 @@ impl<'a> PassOut<'a> {
     }
 }
 
+/// A pixel's ray, set up when its tile is taken ([`PixelSource::take_tile`]): a ray that enters
+/// the unit sphere, its direction and its interval, and the depth handed down to it.
+#[derive(Clone, Copy, Debug)]
+struct Fresh {
+    pixel: usize,
+    dir: Vec3,
+    /// Where it enters and leaves the sphere ([`march::sphere_interval`]).
+    t0: f32,
+    t1: f32,
+    /// The depth the cascade handed down (−∞: none).
+    handed: f32,
+}
+
 impl PixelSource<'_> {
-    /// Appends the pixels `(x, y)` of the next tile not yet taken to `pixels`, last pixel first;
-    /// false when none is left.
-    fn take_tile(&self, pixels: &mut Vec<(u32, u32)>) -> bool {
+    /// Appends the rays of the next tile not yet taken that enter the bounding sphere to
+    /// `rays`, last pixel first; false when no tile is left. A ray that misses the sphere is
+    /// finished before it starts, with the result the pass's results start from
+    /// (`PixelResult::missed`, `PassOut::missed`), so it is not appended and nothing is written.
+    /// A whole tile's directions and intervals at once: each pixel's are independent of the
+    /// others', so their divisions and square roots overlap (one ray at a time, each waited on
+    /// the last's: 17 % of a 2048² frame of the demo before this).
+    fn take_tile(&self, rays: &mut Vec<Fresh>) -> bool {
         let tile = self.next_tile.fetch_add(1, Ordering::Relaxed);
         if tile >= self.tiles {
             return false;
         }
         let (tx, ty) = (tile as u32 % self.tiles_x, tile as u32 / self.tiles_x);
         let pass = self.pass;
+        let eye = self.camera.eye;
         for y in (ty * TILE..((ty + 1) * TILE).min(pass.height)).rev() {
             for x in (tx * TILE..((tx + 1) * TILE).min(pass.width)).rev() {
-                pixels.push((x, y));
+                let pixel = (y * pass.width + x) as usize;
+                let dir = self.camera.ray_dir(
+                    &self.basis,
+                    (x as f32 + 0.5) * pass.scale,
+                    (y as f32 + 0.5) * pass.scale,
+                );
+                if let Some((t0, t1)) = march::sphere_interval(eye, dir) {
+                    let handed = pass.start.map_or(f32::NEG_INFINITY, |s| s[pixel]);
+                    rays.push(Fresh {
+                        pixel,
+                        dir,
+                        t0,
+                        t1,
+                        handed,
+                    });
+                }
             }
         }
         true
     }
 
-    /// The ray of pass pixel `(x, y)`, from its sphere entry or the depth handed down to it.
+    /// The lane of a ray set up by [`Self::take_tile`]: from its sphere entry or the depth
+    /// handed down to it, whichever is further ([`Lane::new`] without the sphere test).
     #[inline]
-    fn lane(&self, (x, y): (u32, u32)) -> Lane {
-        let pass = self.pass;
-        let i = (y * pass.width + x) as usize;
-        let dir = self.camera.ray_dir(
-            &self.basis,
-            (x as f32 + 0.5) * pass.scale,
-            (y as f32 + 0.5) * pass.scale,
-        );
-        let handed = pass.start.map_or(f32::NEG_INFINITY, |s| s[i]);
-        Lane::new(i, self.camera.eye, dir, handed)
+    fn lane(&self, f: Fresh) -> Lane {
+        let ray = RayState::new(f.t0.max(f.handed), f.t1).with_handed(f.handed);
+        Lane::with_ray(f.pixel, self.camera.eye, f.dir, ray)
     }
 }
 
@@ -345,8 +374,8 @@ struct PoolWorker<'s> {
     ray_loop: RayLoop,
     /// The lanes marching.
     pool: Vec<Lane>,
-    /// Pixels of the last tile taken whose rays are not in the pool yet (last pixel first).
-    fresh: Vec<(u32, u32)>,
+    /// Rays of the last tile taken not in the pool yet (last pixel first).
+    fresh: Vec<Fresh>,
     /// Finished hits waiting for their shading batch.
     to_shade: Vec<Lane>,
     /// Finished pixels, with their results, not yet written into the pass's ([`FLUSH`]).
@@ -405,18 +434,16 @@ impl<'s> PoolWorker<'s> {
     }
 
     /// The next pixel's ray that needs marching, taking tiles from `source` as needed (rays
-    /// that miss the sphere are finished on the way); `None` when the pass has no pixel left.
+    /// that miss the sphere were left out when their tile was taken); `None` when the pass has
+    /// no pixel left.
     fn next_lane(&mut self, source: &PixelSource<'_>) -> Option<Lane> {
         loop {
-            if self.fresh.is_empty() && !source.take_tile(&mut self.fresh) {
+            if let Some(f) = self.fresh.pop() {
+                return Some(source.lane(f));
+            }
+            if !source.take_tile(&mut self.fresh) {
                 return None;
             }
-            let lane = source.lane(self.fresh.pop()?);
-            if lane.ray.status == RayStatus::Marching {
-                return Some(lane);
-            }
-            // Missed the sphere: finished before it starts, with the result the pass's results
-            // start from (`PixelResult::missed`, `PassOut::missed`), so nothing is written.
         }
     }
 
@@ -885,6 +912,65 @@ mod tests {
                 _ => panic!("the kept kinds differ"),
             }
         }
+    }
+
+    /// The rays a tile sets up are [`Lane::new`]'s for every pixel whose ray enters the sphere,
+    /// bit for bit, last pixel first, and none for a pixel whose ray misses it; the tiles cover
+    /// every pixel once, at sizes that are not a multiple of [`TILE`].
+    #[test]
+    fn a_tile_sets_up_the_lanes_of_its_entering_rays() {
+        let camera = Camera::orbit(30.0, 20.0, 2.2, 37, 21);
+        let basis = camera.basis();
+        let (w, h) = (19u32, 11u32);
+        let start: Vec<f32> = (0..w * h).map(|i| 0.5 + (i % 7) as f32 * 0.4).collect();
+        let pass = PassSpec {
+            width: w,
+            height: h,
+            scale: 2.0,
+            pixel_angle: 0.01,
+            start: Some(&start),
+            shade: false,
+        };
+        let tiles_x = w.div_ceil(TILE);
+        let source = PixelSource {
+            camera: &camera,
+            basis,
+            pass: &pass,
+            tiles_x,
+            tiles: (tiles_x * h.div_ceil(TILE)) as usize,
+            next_tile: AtomicUsize::new(0),
+            results: Mutex::new(PassOut::missed(0, 0, 0, Keep::Rays)),
+        };
+        let mut seen = vec![0u32; (w * h) as usize];
+        let mut rays = Vec::new();
+        while source.take_tile(&mut rays) {
+            let mut last = usize::MAX;
+            for f in rays.drain(..) {
+                assert!(f.pixel < last, "last pixel first");
+                last = f.pixel;
+                seen[f.pixel] += 1;
+                let (x, y) = (f.pixel as u32 % w, f.pixel as u32 / w);
+                let dir = camera.ray_dir(&basis, (x as f32 + 0.5) * 2.0, (y as f32 + 0.5) * 2.0);
+                let want = Lane::new(f.pixel, camera.eye, dir, start[f.pixel]);
+                assert_eq!(source.lane(f), want, "pixel ({x}, {y})");
+            }
+        }
+        let (mut entering, mut missing) = (0, 0);
+        for (i, &n) in seen.iter().enumerate() {
+            let (x, y) = (i as u32 % w, i as u32 / w);
+            let dir = camera.ray_dir(&basis, (x as f32 + 0.5) * 2.0, (y as f32 + 0.5) * 2.0);
+            let enters = Lane::new(i, camera.eye, dir, start[i]).ray.status == RayStatus::Marching;
+            assert_eq!(n, u32::from(enters), "pixel ({x}, {y})");
+            if enters {
+                entering += 1;
+            } else {
+                missing += 1;
+            }
+        }
+        assert!(
+            entering > 20 && missing > 20,
+            "{entering} enter, {missing} miss"
+        );
     }
 
     /// A pass kept as its hand-down depths hands down what its rays would, with the same

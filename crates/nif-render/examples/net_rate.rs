@@ -6,7 +6,9 @@
 //! ([`nif_render::cpu::measure_peak`]), in the units `nif bench` prints (value queries × the
 //! network's flops a query / seconds).
 //!
-//! `cargo run --release -p nif-render --example net_rate -- FILE.nif [FILE.nif …]`
+//! `cargo run --release -p nif-render --example net_rate -- FILE.nif [FILE.nif …]`; with
+//! `NIF_BATCH=40,256` the points per call are those (one row each; default one chunk,
+//! [`CHUNK`]): a frame's value batches are often far smaller than a chunk.
 //!
 //! Comparing it with `nif bench --backends cpu` of the same file tells how much of a frame the
 //! network takes and how much the ray loop, the SDF and the shading take around it.
@@ -31,43 +33,62 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "{:<28} {:>10} {:>14} {:>10} {:>9}",
         "file", "flops/query", "queries/s", "GFLOP/s", "of peak"
     );
+    let batches: Vec<usize> = match std::env::var("NIF_BATCH") {
+        Ok(b) => b
+            .split(',')
+            .map(|n| {
+                n.trim()
+                    .parse::<usize>()
+                    .map_err(|e| format!("NIF_BATCH {n:?}: {e}"))
+            })
+            .collect::<Result<_, _>>()?,
+        Err(_) => vec![CHUNK],
+    };
     for path in &files {
-        let file = NifFile::read(path.as_ref())?;
-        let scene = &file.scene;
-        let (value_flops, _) = scene.flops_per_query();
-        if value_flops == 0 {
-            println!("{path}: an analytic value field, no network to time");
-            continue;
-        }
-        let points = ball_points(CHUNK, 0x5eed);
-        let run = || {
-            let mut scratch = QueryScratch::new(scene);
-            let mut out = vec![0.0f32; points.len()];
-            // One untimed chunk warms the scratch and the caches.
-            scene.values(&points, &mut out, &mut scratch);
-            let (started, mut queries) = (Instant::now(), 0u64);
-            while started.elapsed().as_secs_f64() < SECONDS {
-                for _ in 0..16 {
-                    scene.values(&points, &mut out, &mut scratch);
-                }
-                queries += 16 * points.len() as u64;
+        for &batch in &batches {
+            let file = NifFile::read(path.as_ref())?;
+            let scene = &file.scene;
+            let (value_flops, _) = scene.flops_per_query();
+            if value_flops == 0 {
+                println!("{path}: an analytic value field, no network to time");
+                continue;
             }
-            std::hint::black_box(&out);
-            queries as f64 / started.elapsed().as_secs_f64()
-        };
-        let rate: f64 = rayon::broadcast(|_| run()).into_iter().sum();
-        let gflops = rate * value_flops as f64 / 1e9;
-        let name = std::path::Path::new(path)
-            .file_name()
-            .map_or_else(|| path.clone(), |n| n.to_string_lossy().into_owned());
-        println!(
-            "{:<28} {:>10} {:>14.4e} {:>10.2} {:>8.1}%",
-            name,
-            value_flops,
-            rate,
-            gflops,
-            100.0 * gflops / peak
-        );
+            let points = ball_points(batch.max(1), 0x5eed);
+            let run = || {
+                let mut scratch = QueryScratch::new(scene);
+                let mut out = vec![0.0f32; points.len()];
+                // One untimed chunk warms the scratch and the caches.
+                scene.values(&points, &mut out, &mut scratch);
+                let (started, mut queries) = (Instant::now(), 0u64);
+                while started.elapsed().as_secs_f64() < SECONDS {
+                    let reps = (4096 / points.len()).max(1);
+                    for _ in 0..reps {
+                        scene.values(&points, &mut out, &mut scratch);
+                    }
+                    queries += (reps * points.len()) as u64;
+                }
+                std::hint::black_box(&out);
+                queries as f64 / started.elapsed().as_secs_f64()
+            };
+            let rate: f64 = rayon::broadcast(|_| run()).into_iter().sum();
+            let gflops = rate * value_flops as f64 / 1e9;
+            let name = std::path::Path::new(path)
+                .file_name()
+                .map_or_else(|| path.clone(), |n| n.to_string_lossy().into_owned());
+            let name = if batches.len() > 1 || batch != CHUNK {
+                format!("{name} ×{batch}")
+            } else {
+                name
+            };
+            println!(
+                "{:<28} {:>10} {:>14.4e} {:>10.2} {:>8.1}%",
+                name,
+                value_flops,
+                rate,
+                gflops,
+                100.0 * gflops / peak
+            );
+        }
     }
     Ok(())
 }

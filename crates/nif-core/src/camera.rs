@@ -160,6 +160,37 @@ impl Camera {
         (basis.forward + u * basis.right + v * basis.up).normalize()
     }
 
+    /// [`Self::ray_dir`] of the pixel positions `(xs[k], y)`, into `out[k]`, bit for bit (the
+    /// same operations in the same order), written as independent lanes so a compiler can run
+    /// several rays' divisions and square roots at once. `out` is at least as long as `xs`.
+    pub fn ray_dirs(&self, basis: &CameraBasis, xs: &[f32], y: f32, out: &mut [Vec3]) {
+        const LANES: usize = 8;
+        let (w, h) = (self.width as f32, self.height as f32);
+        let (t, aspect) = (basis.tan_half_fov, w / h);
+        let v = (1.0 - 2.0 * y / h) * t;
+        let (f, r, up) = (basis.forward, basis.right, basis.up);
+        let out = &mut out[..xs.len()];
+        for (xs, out) in xs.chunks(LANES).zip(out.chunks_mut(LANES)) {
+            let mut x = [0.0f32; LANES];
+            x[..xs.len()].copy_from_slice(xs);
+            let (mut dx, mut dy, mut dz) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
+            for k in 0..LANES {
+                let u = (2.0 * x[k] / w - 1.0) * t * aspect;
+                // `forward + u·right + v·up`, then `normalize`: `d · (1 / √(d·d))`.
+                let (x, y, z) = (
+                    f.x + u * r.x + v * up.x,
+                    f.y + u * r.y + v * up.y,
+                    f.z + u * r.z + v * up.z,
+                );
+                let inv = 1.0 / (x * x + y * y + z * z).sqrt();
+                (dx[k], dy[k], dz[k]) = (x * inv, y * inv, z * inv);
+            }
+            for (k, o) in out.iter_mut().enumerate() {
+                *o = Vec3::new(dx[k], dy[k], dz[k]);
+            }
+        }
+    }
+
     /// Angular size of one full-resolution pixel, `2 tan(fov/2) / height`: the pixel footprint
     /// at unit distance.
     pub fn pixel_angle(&self) -> f32 {
@@ -170,6 +201,31 @@ impl Camera {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The lane-wise directions are [`Camera::ray_dir`]'s to the bit, for rows longer and
+    /// shorter than a chunk of lanes, odd sizes and an off-centre camera.
+    #[test]
+    fn ray_dirs_are_ray_dir_bit_for_bit() {
+        let mut c = Camera::orbit(37.0, -23.0, 2.7, 61, 29);
+        c.fov_y_deg = 63.0;
+        let b = c.basis();
+        for n in [1usize, 7, 8, 9, 61] {
+            let xs: Vec<f32> = (0..n).map(|i| (i as f32 + 0.5) * 1.0).rev().collect();
+            for y in [0.5f32, 13.5, 28.5] {
+                let mut out = vec![Vec3::ZERO; n + 3];
+                c.ray_dirs(&b, &xs, y, &mut out);
+                for (k, &x) in xs.iter().enumerate() {
+                    let want = c.ray_dir(&b, x, y);
+                    assert_eq!(
+                        out[k].to_array().map(f32::to_bits),
+                        want.to_array().map(f32::to_bits),
+                        "x {x} y {y}"
+                    );
+                }
+                assert_eq!(out[n], Vec3::ZERO, "nothing written past xs");
+            }
+        }
+    }
 
     #[test]
     fn centre_ray_looks_at_the_target() {

@@ -333,14 +333,18 @@ impl PixelSource<'_> {
         let (tx, ty) = (tile as u32 % self.tiles_x, tile as u32 / self.tiles_x);
         let pass = self.pass;
         let eye = self.camera.eye;
+        let (x0, x1) = (tx * TILE, ((tx + 1) * TILE).min(pass.width));
+        let mut xs = [0.0f32; TILE as usize];
+        for (k, x) in (x0..x1).rev().enumerate() {
+            xs[k] = (x as f32 + 0.5) * pass.scale;
+        }
+        let xs = &xs[..(x1 - x0) as usize];
+        let mut dirs = [Vec3::ZERO; TILE as usize];
         for y in (ty * TILE..((ty + 1) * TILE).min(pass.height)).rev() {
-            for x in (tx * TILE..((tx + 1) * TILE).min(pass.width)).rev() {
+            self.camera
+                .ray_dirs(&self.basis, xs, (y as f32 + 0.5) * pass.scale, &mut dirs);
+            for (x, &dir) in (x0..x1).rev().zip(&dirs) {
                 let pixel = (y * pass.width + x) as usize;
-                let dir = self.camera.ray_dir(
-                    &self.basis,
-                    (x as f32 + 0.5) * pass.scale,
-                    (y as f32 + 0.5) * pass.scale,
-                );
                 if let Some((t0, t1)) = march::sphere_interval(eye, dir) {
                     let handed = pass.start.map_or(f32::NEG_INFINITY, |s| s[pixel]);
                     rays.push(Fresh {

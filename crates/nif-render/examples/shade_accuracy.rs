@@ -50,33 +50,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 }
             }
         }
+        if points.is_empty() {
+            println!("| {name} | — | no hits from the four cameras: nothing to measure | | | | |");
+            continue;
+        }
         let delta = scene.step_delta;
         let mut scratch = QueryScratch::new(scene);
-        let mut eval = |pts: &[Vec3]| {
-            let p: Vec<[f32; 3]> = pts.iter().map(|v| v.to_array()).collect();
-            let mut out = vec![0.0; p.len()];
-            scene.values(&p, &mut out, &mut scratch);
-            out
-        };
-        let central = |eval: &mut dyn FnMut(&[Vec3]) -> Vec<f32>, h: f32| -> Vec<DVec3> {
-            let mut pts = Vec::new();
-            for p in &points {
-                for e in [Vec3::X, Vec3::Y, Vec3::Z] {
-                    pts.push(*p + e * h);
-                    pts.push(*p - e * h);
-                }
-            }
-            let v = eval(&pts);
-            v.chunks(6)
-                .map(|s| {
-                    DVec3::new(
-                        s[0] as f64 - s[1] as f64,
-                        s[2] as f64 - s[3] as f64,
-                        s[4] as f64 - s[5] as f64,
-                    )
-                })
-                .collect()
-        };
+        let mut eval = |pts: &[Vec3]| values(scene, &mut scratch, pts);
         let tetra = |eval: &mut dyn FnMut(&[Vec3]) -> Vec<f32>, h: f32| -> Vec<DVec3> {
             let pts: Vec<Vec3> = points
                 .iter()
@@ -91,47 +71,36 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 })
                 .collect()
         };
-        let own = central(&mut eval, delta / 64.0);
+        let own = central(&points, delta / 64.0, &mut eval);
         // The analytic tangle's gradient at the same world points (both normalisations are a
         // shift and a positive scale, so directions agree).
         let data = truth.then(|| {
             let mut ts = QueryScratch::new(&tangle);
-            let h = tangle.step_delta / 64.0;
-            let pts: Vec<[f32; 3]> = points
+            let at: Vec<Vec3> = points
                 .iter()
-                .flat_map(|p| {
-                    let q = tangle.norm.to_normalised(scene.norm.to_world(*p));
-                    [Vec3::X, Vec3::Y, Vec3::Z]
-                        .into_iter()
-                        .flat_map(move |e| [(q + e * h).to_array(), (q - e * h).to_array()])
-                })
+                .map(|p| tangle.norm.to_normalised(scene.norm.to_world(*p)))
                 .collect();
-            let mut out = vec![0.0; pts.len()];
-            tangle.values(&pts, &mut out, &mut ts);
-            out.chunks(6)
-                .map(|s| {
-                    DVec3::new(
-                        s[0] as f64 - s[1] as f64,
-                        s[2] as f64 - s[3] as f64,
-                        s[4] as f64 - s[5] as f64,
-                    )
-                })
-                .collect::<Vec<_>>()
+            central(&at, tangle.step_delta / 64.0, &mut |pts| {
+                values(&tangle, &mut ts, pts)
+            })
         });
-        let stencils: Vec<(String, u32, Vec<DVec3>)> =
-            std::iter::once(("central, h = δ".to_string(), 6, central(&mut eval, delta)))
-                .chain(
-                    [("1", 1.0), ("1/2", 0.5), ("1/4", 0.25), ("1/8", 0.125)]
-                        .into_iter()
-                        .map(|(label, f)| {
-                            (
-                                format!("tetrahedron, h = δ·{label}"),
-                                4,
-                                tetra(&mut eval, delta * f),
-                            )
-                        }),
-                )
-                .collect();
+        let stencils: Vec<(String, u32, Vec<DVec3>)> = std::iter::once((
+            "central, h = δ".to_string(),
+            6,
+            central(&points, delta, &mut eval),
+        ))
+        .chain(
+            [("1", 1.0), ("1/2", 0.5), ("1/4", 0.25), ("1/8", 0.125)]
+                .into_iter()
+                .map(|(label, f)| {
+                    (
+                        format!("tetrahedron, h = δ·{label}"),
+                        4,
+                        tetra(&mut eval, delta * f),
+                    )
+                }),
+        )
+        .collect();
         let shade = |g: DVec3, d: Vec3| g.normalize_or_zero().dot(d.as_dvec3()).abs();
         let refs = std::iter::once(("own gradient (δ/64)", &own))
             .chain(data.as_ref().map(|d| ("analytic tangle", d)));
@@ -161,4 +130,35 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
     }
     Ok(())
+}
+
+/// The scene's values at `points` (normalised), in one batch.
+fn values(scene: &Scene, scratch: &mut QueryScratch, points: &[Vec3]) -> Vec<f32> {
+    let p: Vec<[f32; 3]> = points.iter().map(|v| v.to_array()).collect();
+    let mut out = vec![0.0; p.len()];
+    scene.values(&p, &mut out, scratch);
+    out
+}
+
+/// Six central differences at step `h` around each point (unscaled, f64 differences of the f32
+/// values), the samples taken by `eval` in one batch.
+fn central(points: &[Vec3], h: f32, eval: &mut dyn FnMut(&[Vec3]) -> Vec<f32>) -> Vec<DVec3> {
+    let pts: Vec<Vec3> = points
+        .iter()
+        .flat_map(|p| {
+            [Vec3::X, Vec3::Y, Vec3::Z]
+                .into_iter()
+                .flat_map(move |e| [*p + e * h, *p - e * h])
+        })
+        .collect();
+    eval(&pts)
+        .chunks(6)
+        .map(|s| {
+            DVec3::new(
+                s[0] as f64 - s[1] as f64,
+                s[2] as f64 - s[3] as f64,
+                s[4] as f64 - s[5] as f64,
+            )
+        })
+        .collect()
 }

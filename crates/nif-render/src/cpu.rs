@@ -23,7 +23,7 @@ use rayon::prelude::*;
 
 use crate::cascade::{CascadePass, LodCascade, Marched, MissHandDown};
 use crate::frame::{Frame, FrameStats, PassPixels, PassStats};
-use crate::march::{self, MarchParams, RayState, RayStatus, SHADE_QUERIES};
+use crate::march::{self, MarchParams, RayStatus, SHADE_QUERIES};
 use crate::ray_loop::{Lane, PixelResult, RayLoop, SceneFields};
 use crate::settings::RenderSettings;
 use crate::{BackendKind, FrameRequest, Renderer, Result};
@@ -311,8 +311,7 @@ struct Fresh {
     pixel: usize,
     dir: Vec3,
     /// Where it enters and leaves the sphere ([`march::sphere_interval`]).
-    t0: f32,
-    t1: f32,
+    interval: (f32, f32),
     /// The depth the cascade handed down (−∞: none).
     handed: f32,
 }
@@ -345,13 +344,12 @@ impl PixelSource<'_> {
                 .ray_dirs(&self.basis, xs, (y as f32 + 0.5) * pass.scale, &mut dirs);
             for (x, &dir) in (x0..x1).rev().zip(&dirs) {
                 let pixel = (y * pass.width + x) as usize;
-                if let Some((t0, t1)) = march::sphere_interval(eye, dir) {
+                if let Some(interval) = march::sphere_interval(eye, dir) {
                     let handed = pass.start.map_or(f32::NEG_INFINITY, |s| s[pixel]);
                     rays.push(Fresh {
                         pixel,
                         dir,
-                        t0,
-                        t1,
+                        interval,
                         handed,
                     });
                 }
@@ -360,12 +358,10 @@ impl PixelSource<'_> {
         true
     }
 
-    /// The lane of a ray set up by [`Self::take_tile`]: from its sphere entry or the depth
-    /// handed down to it, whichever is further ([`Lane::new`] without the sphere test).
+    /// The lane of a ray set up by [`Self::take_tile`] ([`Lane::entering`]).
     #[inline]
     fn lane(&self, f: Fresh) -> Lane {
-        let ray = RayState::new(f.t0.max(f.handed), f.t1).with_handed(f.handed);
-        Lane::with_ray(f.pixel, self.camera.eye, f.dir, ray)
+        Lane::entering(f.pixel, self.camera.eye, f.dir, f.interval, f.handed)
     }
 }
 

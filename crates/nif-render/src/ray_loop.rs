@@ -214,10 +214,22 @@ impl Lane {
     /// `handed` down by the cascade, whichever is further (−∞: none); a ray that misses the unit
     /// sphere is finished before it starts.
     pub fn new(pixel: usize, origin: Vec3, dir: Vec3, handed: f32) -> Self {
-        let ray = match sphere_interval(origin, dir) {
-            None => RayState::missed(),
-            Some((t0, t1)) => RayState::new(t0.max(handed), t1).with_handed(handed),
-        };
+        match sphere_interval(origin, dir) {
+            None => Self::with_ray(pixel, origin, dir, RayState::missed()),
+            Some(interval) => Self::entering(pixel, origin, dir, interval, handed),
+        }
+    }
+
+    /// [`Self::new`] for a ray already known to enter the sphere over `(t0, t1)`
+    /// ([`sphere_interval`]'s `Some`).
+    pub fn entering(
+        pixel: usize,
+        origin: Vec3,
+        dir: Vec3,
+        (t0, t1): (f32, f32),
+        handed: f32,
+    ) -> Self {
+        let ray = RayState::new(t0.max(handed), t1).with_handed(handed);
         Self::with_ray(pixel, origin, dir, ray)
     }
 

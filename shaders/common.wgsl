@@ -54,7 +54,8 @@ struct Params {
     fine_width: u32,
     fine_height: u32,
     // Iterations a march invocation may run (lavapipe's loop limit, see march.wgsl), and the
-    // most one ray takes (`max_steps` + shading + the iteration that takes the next pixel).
+    // most one ray takes (`max_steps`, as many again skipped by the inside skip, refinement,
+    // shading and the iteration that takes the next pixel: `GpuParams::frame`).
     ray_budget: u32,
     ray_iterations: u32,
     // `MarchParams::wall_box`: the domain box's corners, normalised, and whether outside
@@ -62,7 +63,8 @@ struct Params {
     wall_min: vec3<f32>,
     wall_rescue: u32,
     wall_max: vec3<f32>,
-    pad: u32,
+    // `MarchParams::inside_skip` (0/1): samples inside an inside sample's ball take no SDF query.
+    inside_skip: u32,
 }
 
 @group(0) @binding(0) var<uniform> P: Params;

@@ -5,9 +5,11 @@
 //   t = start; prev_inside = false
 //   loop:
 //     if t > t_exit or steps == max_steps: miss
-//     s = sdf(o + t·d); steps += 1
+//     if inside and t < inside_to: s = t − inside_to   (no query: `RayState::begin_step`)
+//     else: s = sdf(o + t·d); steps += 1
 //     if s > 0:  prev_inside = false; t += max(κ·s, ε)
-//     else:      r = f(o + t·d) − iso; … hit on a sign change; t += δ or max(δ, |r|/L)
+//     else:      inside_to = t + κ·|s| (a queried s); r = f(o + t·d) − iso; … hit on a sign
+//                change; t += δ or max(δ, |r|/L)
 //   a hit is interpolated in its bracket, then refined by `refine_iterations` regula falsi value
 //   queries in the pass whose hits are shown (`RayState::on_refine_value`); where a ray enters
 //   or leaves the domain it first places a sample on the wall (`RayState::on_sdf`'s wall search).
@@ -41,6 +43,7 @@ const WALL_NONE: u32 = 0u;
 const WALL_ENTRY: u32 = 1u;
 const WALL_EXIT: u32 = 2u;
 const WALL_EXIT_SAMPLE: u32 = 3u;
+const WALL_EXIT_END: u32 = 4u;
 // `march::WALL_AIM`.
 const WALL_AIM: f32 = 0.015625;
 
@@ -50,6 +53,8 @@ struct RayState {
     t_exit: f32,
     status: u32,
     steps: u32,
+    skipped: u32,
+    inside_to: f32,
     value_queries: u32,
     prev_inside: bool,
     prev_r: f32,
@@ -68,6 +73,8 @@ struct RayState {
     out_s: f32,
     prev_s: f32,
     cur_s: f32,
+    cur_skipped: bool,
+    prev_skipped: bool,
     cover: Cover,
     probe0: Cover,
     probe1: Cover,
@@ -84,7 +91,7 @@ struct Cover {
 
 // `RayState::new`.
 fn ray_new(t_start: f32, t_exit: f32) -> RayState {
-    return RayState(t_start, t_exit, MARCHING, 0u, 0u, false, 0.0, t_start, 0.0, inf(), neg_inf(), 0u, t_start, 0.0, WALL_NONE, 0u, t_start, 0.0, t_start, 0.0, 0.0, 0.0, Cover(t_start, true, 0u), Cover(t_start, true, 0u), Cover(t_start, true, 0u), false, 0.0);
+    return RayState(t_start, t_exit, MARCHING, 0u, 0u, neg_inf(), 0u, false, 0.0, t_start, 0.0, inf(), neg_inf(), 0u, t_start, 0.0, WALL_NONE, 0u, t_start, 0.0, t_start, 0.0, 0.0, 0.0, false, false, Cover(t_start, true, 0u), Cover(t_start, true, 0u), Cover(t_start, true, 0u), false, 0.0);
 }
 
 // `RayState::missed`.
@@ -156,17 +163,30 @@ fn wall_search() -> u32 {
     return P.refine >> 16u;
 }
 
-// `RayState::begin_step`: whether the ray takes another step (the caller queries at `ray.t`).
-fn begin_step(ray: ptr<function, RayState>) -> bool {
+// `march::Step`: what `begin_step` returns.
+const STEP_NONE: u32 = 0u;
+const STEP_SDF: u32 = 1u;
+const STEP_INSIDE: u32 = 2u;
+
+// `RayState::begin_step`: whether the ray takes another step (the caller queries at `ray.t`),
+// with an SDF query (`STEP_SDF`) or, known inside, without (`STEP_INSIDE`).
+fn begin_step(ray: ptr<function, RayState>) -> u32 {
     if (*ray).status != MARCHING || (*ray).refine_left > 0u {
-        return false;
+        return STEP_NONE;
     }
     if (*ray).t > (*ray).t_exit || (*ray).steps >= P.max_steps {
         (*ray).status = MISS;
-        return false;
+        return STEP_NONE;
     }
+    if P.inside_skip != 0u && (*ray).prev_inside && (*ray).wall == WALL_NONE && (*ray).t < (*ray).inside_to && (*ray).skipped < P.max_steps {
+        (*ray).skipped += 1u;
+        (*ray).cur_skipped = true;
+        (*ray).value_queries += 1u;
+        return STEP_INSIDE;
+    }
+    (*ray).cur_skipped = false;
     (*ray).steps += 1u;
-    return true;
+    return STEP_SDF;
 }
 
 // `MarchParams::cover_half_angle` > 0: this pass's rays track what they cover.
@@ -284,6 +304,10 @@ fn would_gap(ray: RayState, radius: f32) -> bool {
 // nearest point for an outside sample's rescue).
 fn on_sdf(ray: ptr<function, RayState>, s: f32) -> bool {
     (*ray).cur_s = s;
+    if (*ray).wall == WALL_EXIT_END {
+        exit_end(ray, s);
+        return false;
+    }
     if s > 0.0 {
         if P.wall_rescue != 0u && would_gap(*ray, P.kappa * s) {
             (*ray).rescue = true;
@@ -318,12 +342,31 @@ fn outside(ray: ptr<function, RayState>, s: f32) {
         }
         if (*ray).prev_inside && (*ray).prev_s < 0.0 && wall_search() > 0u {
             (*ray).in_t = (*ray).prev_t;
+            if (*ray).prev_skipped {
+                // Its inside end skipped its SDF query: take it first.
+                (*ray).wall = WALL_EXIT_END;
+                (*ray).t = (*ray).in_t;
+                return;
+            }
             (*ray).in_s = (*ray).prev_s;
             (*ray).wall = WALL_EXIT;
             (*ray).wall_left = wall_search();
             (*ray).t = wall_aim(*ray);
             return;
         }
+        leave(ray);
+    }
+}
+
+// `RayState::exit_end`: the SDF at the exit bracket's inside end.
+fn exit_end(ray: ptr<function, RayState>, s: f32) {
+    if s < 0.0 {
+        (*ray).in_s = s;
+        (*ray).wall = WALL_EXIT;
+        (*ray).wall_left = wall_search();
+        (*ray).t = wall_aim(*ray);
+    } else {
+        (*ray).wall = WALL_NONE;
         leave(ray);
     }
 }
@@ -342,6 +385,9 @@ fn inside_sdf(ray: ptr<function, RayState>, s: f32) -> bool {
         (*ray).t = wall_aim(*ray);
         return false;
     }
+    // The ball of radius κ·|s| holds no point outside the domain (the max keeps the product
+    // out of a multiply-add).
+    (*ray).inside_to = (*ray).t + max(P.kappa * -s, 0.0);
     (*ray).value_queries += 1u;
     return true;
 }
@@ -408,6 +454,7 @@ fn on_value(ray: ptr<function, RayState>, v: f32, p: vec3<f32>) {
     (*ray).prev_r = r;
     (*ray).prev_t = (*ray).t;
     (*ray).prev_s = (*ray).cur_s;
+    (*ray).prev_skipped = (*ray).cur_skipped;
     (*ray).t += inside_step(r, p);
 }
 
@@ -522,7 +569,8 @@ fn march() {
     var iterations = 0u;
     loop {
         iterations += 1u;
-        var marching = begin_step(&ray);
+        var step = begin_step(&ray);
+        var marching = step != STEP_NONE;
         // A ray refining its hit queries the value at `t_hit` (`RayLoop::step`'s refining lanes).
         let refining = !marching && ray.refine_left > 0u;
         var shading_now = !marching && shading && ray.status == HIT && shade_k < SHADE_QUERIES;
@@ -549,7 +597,8 @@ fn march() {
             have_ray = true;
             shade_k = 0u;
             // A ray that misses the sphere has no step; it is recorded in the next iteration.
-            marching = begin_step(&ray);
+            step = begin_step(&ray);
+            marching = step != STEP_NONE;
         }
         if marching || refining || shading_now {
             var q: vec3<f32>;
@@ -561,7 +610,7 @@ fn march() {
                 q = gradient_point(eye + ray.t_hit * dir, shade_k);
             }
             var need_value = true;
-            if marching {
+            if step == STEP_SDF {
                 need_value = on_sdf(&ray, scene_sdf(q));
                 if ray.rescue {
                     // The rescue's value, at the domain box's nearest point (`WallBox::nearest`).

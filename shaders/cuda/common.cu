@@ -54,7 +54,8 @@ struct Params {
     float wall_min[3];
     unsigned wall_rescue;
     float wall_max[3];
-    unsigned pad;
+    // `MarchParams::inside_skip` (0/1): samples inside an inside sample's ball take no SDF query.
+    unsigned inside_skip;
 };
 
 // +∞ and −∞ (as the WGSL reads them from `P`: the same numbers).

@@ -6,9 +6,11 @@
 //   t = start; prev_inside = false
 //   loop:
 //     if t > t_exit or steps == max_steps: miss
-//     s = sdf(o + t·d); steps += 1
+//     if inside and t < inside_to: s = t − inside_to   (no query: `RayState::begin_step`)
+//     else: s = sdf(o + t·d); steps += 1
 //     if s > 0:  prev_inside = false; t += max(κ·s, ε)
-//     else:      r = f(o + t·d) − iso; … hit on a sign change; t += δ or max(δ, |r|/L)
+//     else:      inside_to = t + κ·|s| (a queried s); r = f(o + t·d) − iso; … hit on a sign
+//                change; t += δ or max(δ, |r|/L)
 //   a hit is interpolated in its bracket, then refined by `refine_iterations` regula falsi value
 //   queries in the pass whose hits are shown (`RayState::on_refine_value`); where a ray enters
 //   or leaves the domain it first places a sample on the wall (`RayState::on_sdf`'s wall search).
@@ -25,8 +27,14 @@
 #define WALL_ENTRY 1u
 #define WALL_EXIT 2u
 #define WALL_EXIT_SAMPLE 3u
+#define WALL_EXIT_END 4u
 // `march::WALL_AIM`.
 #define WALL_AIM 0.015625f
+
+// `march::Step`: what `begin_step` returns.
+#define STEP_NONE 0u
+#define STEP_SDF 1u
+#define STEP_INSIDE 2u
 
 // Threads per block of the march kernel, 8×8 as the WGSL workgroup: a warp is an 8×4 tile of
 // neighbouring rays, which take similar paths through the loop.
@@ -46,6 +54,8 @@ struct RayState {
     float t_exit;
     unsigned status;
     unsigned steps;
+    unsigned skipped;
+    float inside_to;
     unsigned value_queries;
     bool prev_inside;
     float prev_r;
@@ -64,6 +74,8 @@ struct RayState {
     float out_s;
     float prev_s;
     float cur_s;
+    bool cur_skipped;
+    bool prev_skipped;
     Cover cover;
     Cover probe0;
     Cover probe1;
@@ -78,6 +90,8 @@ __device__ __forceinline__ RayState ray_new(float t_start, float t_exit) {
     ray.t_exit = t_exit;
     ray.status = MARCHING;
     ray.steps = 0u;
+    ray.skipped = 0u;
+    ray.inside_to = neg_inf();
     ray.value_queries = 0u;
     ray.prev_inside = false;
     ray.prev_r = 0.0f;
@@ -96,6 +110,8 @@ __device__ __forceinline__ RayState ray_new(float t_start, float t_exit) {
     ray.out_s = 0.0f;
     ray.prev_s = 0.0f;
     ray.cur_s = 0.0f;
+    ray.cur_skipped = false;
+    ray.prev_skipped = false;
     ray.cover = Cover{t_start, true, 0u};
     ray.probe0 = Cover{t_start, true, 0u};
     ray.probe1 = Cover{t_start, true, 0u};
@@ -186,17 +202,26 @@ __device__ __forceinline__ float wall_aim(const RayState& ray) {
     return ray.in_t + (ray.out_t - ray.in_t) * ((aim - ray.in_s) / (ray.out_s - ray.in_s));
 }
 
-// `RayState::begin_step`: whether the ray takes another step (the caller queries at `ray.t`).
-__device__ __forceinline__ bool begin_step(const Params& P, RayState& ray) {
+// `RayState::begin_step`: whether the ray takes another step (the caller queries at `ray.t`),
+// with an SDF query (`STEP_SDF`) or, known inside, without (`STEP_INSIDE`).
+__device__ __forceinline__ unsigned begin_step(const Params& P, RayState& ray) {
     if (ray.status != MARCHING || ray.refine_left > 0u) {
-        return false;
+        return STEP_NONE;
     }
     if (ray.t > ray.t_exit || ray.steps >= P.max_steps) {
         ray.status = MISS;
-        return false;
+        return STEP_NONE;
     }
+    if (P.inside_skip != 0u && ray.prev_inside && ray.wall == WALL_NONE && ray.t < ray.inside_to &&
+        ray.skipped < P.max_steps) {
+        ray.skipped += 1u;
+        ray.cur_skipped = true;
+        ray.value_queries += 1u;
+        return STEP_INSIDE;
+    }
+    ray.cur_skipped = false;
     ray.steps += 1u;
-    return true;
+    return STEP_SDF;
 }
 
 // `MarchParams::cover_half_angle` > 0: this pass's rays track what they cover.
@@ -325,6 +350,12 @@ __device__ __forceinline__ void outside(const Params& P, RayState& ray, float s)
         }
         if (ray.prev_inside && ray.prev_s < 0.0f && wall_search(P) > 0u) {
             ray.in_t = ray.prev_t;
+            if (ray.prev_skipped) {
+                // Its inside end skipped its SDF query: take it first.
+                ray.wall = WALL_EXIT_END;
+                ray.t = ray.in_t;
+                return;
+            }
             ray.in_s = ray.prev_s;
             ray.wall = WALL_EXIT;
             ray.wall_left = wall_search(P);
@@ -335,10 +366,27 @@ __device__ __forceinline__ void outside(const Params& P, RayState& ray, float s)
     }
 }
 
+// `RayState::exit_end`: the SDF at the exit bracket's inside end.
+__device__ __forceinline__ void exit_end(const Params& P, RayState& ray, float s) {
+    if (s < 0.0f) {
+        ray.in_s = s;
+        ray.wall = WALL_EXIT;
+        ray.wall_left = wall_search(P);
+        ray.t = wall_aim(ray);
+    } else {
+        ray.wall = WALL_NONE;
+        leave(P, ray);
+    }
+}
+
 // `RayState::on_sdf`: whether the value is needed (inside the domain, or at the domain box's
 // nearest point for an outside sample's rescue).
 __device__ __forceinline__ bool on_sdf(const Params& P, RayState& ray, float s, Ball& ball) {
     ray.cur_s = s;
+    if (ray.wall == WALL_EXIT_END) {
+        exit_end(P, ray, s);
+        return false;
+    }
     if (s > 0.0f) {
         if (P.wall_rescue != 0u && would_gap(P, ray, P.kappa * s)) {
             ray.rescue = true;
@@ -361,6 +409,9 @@ __device__ __forceinline__ bool on_sdf(const Params& P, RayState& ray, float s, 
         ray.t = wall_aim(ray);
         return false;
     }
+    // The ball of radius κ·|s| holds no point outside the domain (the max keeps the product
+    // out of a multiply-add).
+    ray.inside_to = ray.t + fmaxf(P.kappa * -s, 0.0f);
     ray.value_queries += 1u;
     return true;
 }
@@ -421,6 +472,7 @@ __device__ __forceinline__ void on_value(const Params& P, RayState& ray, float v
     ray.prev_r = r;
     ray.prev_t = ray.t;
     ray.prev_s = ray.cur_s;
+    ray.prev_skipped = ray.cur_skipped;
     ray.t += inside_step(P, r, p);
 }
 
@@ -499,7 +551,8 @@ march(const __grid_constant__ Params P, uint4* __restrict__ records,
     unsigned shade_k = 0u;
     for (;;) {
         float3 q;
-        const bool marching = begin_step(P, ray);
+        const unsigned step = begin_step(P, ray);
+        const bool marching = step != STEP_NONE;
         // A ray refining its hit queries the value at `t_hit` (`RayLoop::step`'s refining lanes).
         const bool refining = !marching && ray.refine_left > 0u;
         if (marching) {
@@ -515,7 +568,7 @@ march(const __grid_constant__ Params P, uint4* __restrict__ records,
         // The step's depth, and the balls it covers with (`cover_at`, once the step is done).
         const float t_step = ray.t;
         Ball ball = Ball{0.0f, 0.0f};
-        if (marching) {
+        if (step == STEP_SDF) {
             need_value = on_sdf(P, ray, scene_sdf(q), ball);
             if (ray.rescue) {
                 // The rescue's value, at the domain box's nearest point (`WallBox::nearest`).

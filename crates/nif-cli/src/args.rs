@@ -113,8 +113,8 @@ pub(crate) struct MarchArgs {
     /// Backend: auto (a GPU if there is one, else the CPU), cpu, wgpu or cuda.
     #[arg(long, default_value = "auto", value_parser = parse_backend)]
     pub backend: BackendChoice,
-    /// Steps per ray per pass before giving up (default: enough for a baseline ray across the
-    /// bounding sphere).
+    /// Steps per ray per pass before giving up, counted in SDF queries (default: enough for a
+    /// baseline ray across the bounding sphere).
     #[arg(long)]
     pub max_steps: Option<u32>,
     /// Sphere-tracing factor κ in (0, 1] (default 1 for analytic SDFs, 0.9 for neural ones).
@@ -148,6 +148,11 @@ pub(crate) struct MarchArgs {
     /// ray; hits stay those of the full-resolution march (false: off, to compare).
     #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
     pub wall_rescue: bool,
+    /// Inside the domain, a sample within the distance ball of the last inside sample (radius
+    /// κ·|SDF|) queries the value only, not the SDF again: the trust the sphere tracing puts
+    /// in the SDF outside the domain, used inside it (false: query the SDF at every sample).
+    #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
+    pub inside_skip: bool,
 }
 
 impl MarchArgs {
@@ -163,6 +168,7 @@ impl MarchArgs {
             wall_search: self.wall_search,
             retraction: self.retraction,
             wall_rescue: self.wall_rescue,
+            inside_skip: self.inside_skip,
             ..RenderSettings::default()
         };
         s.validate().context("bad render settings")?;

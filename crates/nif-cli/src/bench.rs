@@ -44,6 +44,9 @@ pub(crate) struct BenchArgs {
     /// measure what it saves).
     #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
     wall_rescue: bool,
+    /// The inside skip (`nif render --help`; false: off, to measure what it saves).
+    #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
+    inside_skip: bool,
     /// Write every report as JSON here.
     #[arg(long, value_name = "JSON")]
     json: Option<PathBuf>,
@@ -64,6 +67,7 @@ pub(crate) fn run(a: &BenchArgs) -> Result<()> {
     let settings = RenderSettings {
         lod_levels: a.lod_levels,
         wall_rescue: a.wall_rescue,
+        inside_skip: a.inside_skip,
         ..RenderSettings::default()
     };
     let mut reports = Vec::new();

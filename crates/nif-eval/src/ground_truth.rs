@@ -103,6 +103,7 @@ impl GroundTruth {
                 params.epsilon = params.delta;
                 params.kappa = 1.0;
                 params.adaptive = false;
+                params.inside_skip = false;
                 params.max_steps = (2.0 / params.delta).ceil().min(4.0e6) as u32 + 1024;
                 let norm = scene.norm;
                 march_reference(

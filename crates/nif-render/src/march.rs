@@ -88,6 +88,9 @@ pub struct MarchParams {
     /// gap in a cover takes the value at its nearest point of the box, and covers with that
     /// value's ball shrunk by the distance ([`RayState::on_value`]). `None`: no rescue.
     pub wall_box: Option<WallBox>,
+    /// Samples within an inside sample's ball of radius `κ·|s|` take no SDF query
+    /// ([`RenderSettings::inside_skip`], [`RayState::begin_step`]).
+    pub inside_skip: bool,
 }
 
 /// An axis-aligned box in normalised coordinates ([`MarchParams::wall_box`]).
@@ -163,6 +166,7 @@ impl MarchParams {
             } else {
                 None
             },
+            inside_skip: settings.inside_skip,
         })
     }
 
@@ -329,6 +333,18 @@ pub enum Wall {
     Exit,
     /// The exit search found a point inside: its value is the current query.
     ExitSample,
+    /// The exit search queries the SDF at its inside end first, a sample that skipped it
+    /// ([`Step::Inside`]).
+    ExitEnd,
+}
+
+/// What the next step of a ray samples ([`RayState::begin_step`]): the depth of its sample.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Step {
+    /// A sample whose SDF is queried first.
+    Sdf(f32),
+    /// A sample known to lie inside the domain: its value alone is queried.
+    Inside(f32),
 }
 
 /// Where [`RayState::wall_aim`] aims: this fraction of the inside sample's SDF, just inside the
@@ -345,8 +361,16 @@ pub struct RayState {
     pub t_exit: f32,
     /// How the ray stands.
     pub status: RayStatus,
-    /// Steps taken (one SDF query each).
+    /// Steps taken with an SDF query: what [`MarchParams::max_steps`] caps.
     pub steps: u32,
+    /// Samples taken without an SDF query, inside an inside sample's ball
+    /// ([`Self::inside_to`]); at most [`MarchParams::max_steps`] of them too.
+    pub skipped: u32,
+    /// The depth up to which the ray is known to lie inside the domain: the far end of the
+    /// ball of radius `κ·|s|` around the last inside sample that queried the SDF (−∞: none).
+    /// The sphere tracing trusts `κ·s` as a distance to the domain outside it; the same trust
+    /// inside lets the samples short of this depth skip their SDF query.
+    pub inside_to: f32,
     /// Value queries made while marching.
     pub value_queries: u32,
     /// The previous sample was inside the domain.
@@ -381,10 +405,16 @@ pub struct RayState {
     pub out_t: f32,
     /// Its SDF (> 0; 0: there is none to search from).
     pub out_s: f32,
-    /// The SDF at the previous inside sample.
+    /// The SDF at the previous inside sample, or at the last one before it that queried the
+    /// SDF, when it took none ([`Step::Inside`]).
     pub prev_s: f32,
-    /// The SDF of the current step's sample.
+    /// The SDF of the current step's sample, or of the last sample that queried it.
     pub cur_s: f32,
+    /// The current step took no SDF query ([`Step::Inside`]).
+    pub cur_skipped: bool,
+    /// The previous inside sample took none: where the ray leaves the domain after it, the
+    /// wall search first queries the SDF there ([`Wall::ExitEnd`]).
+    pub prev_skipped: bool,
     /// Under [`Retraction::History`], in a coarse pass: what the balls of this ray's samples
     /// cover of every finer ray through its pixel ([`Self::extend_covers`]); its depth is
     /// what the cascade hands down. The start itself otherwise (−∞ for a ray that misses the
@@ -482,6 +512,8 @@ impl RayState {
             t_exit,
             status: RayStatus::Marching,
             steps: 0,
+            skipped: 0,
+            inside_to: f32::NEG_INFINITY,
             value_queries: 0,
             prev_inside: false,
             prev_r: 0.0,
@@ -500,6 +532,8 @@ impl RayState {
             out_s: 0.0,
             prev_s: 0.0,
             cur_s: 0.0,
+            cur_skipped: false,
+            prev_skipped: false,
             cover: Cover::from(t_start),
             probes: [Cover::from(t_start); PROBES],
             rescue: false,
@@ -522,10 +556,20 @@ impl RayState {
         }
     }
 
-    /// Starts the next step: returns the depth at which to query the SDF, or `None` when the ray
-    /// is finished (it becomes a miss if it left the sphere or ran out of steps).
+    /// Starts the next step: returns the depth of its sample and whether it needs an SDF query
+    /// first ([`Step::Sdf`]: the caller queries it and calls [`Self::on_sdf`]) or lies inside
+    /// the domain already ([`Step::Inside`]: the caller queries the value and calls
+    /// [`Self::on_value`]); `None` when the ray is finished (it becomes a miss if it left the
+    /// sphere or ran out of steps).
+    ///
+    /// A sample is known inside, with [`MarchParams::inside_skip`], when the ray marches inside
+    /// (the previous sample was inside, no wall search under way) short of [`Self::inside_to`],
+    /// while it has skipped fewer than `max_steps` queries (so a ray that makes no progress
+    /// still reaches the cap). Should the ray leave the domain at its next sample, the wall
+    /// search first queries the SDF it skipped ([`Wall::ExitEnd`]), so the search aims from
+    /// where it would have without the skip.
     #[inline]
-    pub fn begin_step(&mut self, params: &MarchParams) -> Option<f32> {
+    pub fn begin_step(&mut self, params: &MarchParams) -> Option<Step> {
         if self.status != RayStatus::Marching || self.refining() {
             return None;
         }
@@ -533,14 +577,30 @@ impl RayState {
             self.status = RayStatus::Miss;
             return None;
         }
+        if params.inside_skip
+            && self.prev_inside
+            && self.wall == Wall::None
+            && self.t < self.inside_to
+            && self.skipped < params.max_steps
+        {
+            self.skipped += 1;
+            self.cur_skipped = true;
+            self.value_queries += 1;
+            return Some(Step::Inside(self.t));
+        }
+        self.cur_skipped = false;
         self.steps += 1;
-        Some(self.t)
+        Some(Step::Sdf(self.t))
     }
 
     /// Takes the SDF sample of the current step; returns whether the value is needed (inside).
     #[inline]
     pub fn on_sdf(&mut self, s: f32, params: &MarchParams) -> bool {
         self.cur_s = s;
+        if self.wall == Wall::ExitEnd {
+            self.exit_end(s, params);
+            return false;
+        }
         if s > 0.0 {
             if params.wall_box.is_some() && self.would_gap(params.kappa * s, params) {
                 // The SDF ball is too thin to go on covering: rescue it with a value ball
@@ -602,11 +662,17 @@ impl RayState {
                     }
                     return;
                 }
-                Wall::None | Wall::ExitSample => {}
+                Wall::None | Wall::ExitSample | Wall::ExitEnd => {}
             }
             if self.prev_inside && self.prev_s < 0.0 && params.wall_search > 0 {
                 // Leaving the domain: search the wall between the last inside sample and here.
                 self.in_t = self.prev_t;
+                if self.prev_skipped {
+                    // Its inside end skipped its SDF query: take it first.
+                    self.wall = Wall::ExitEnd;
+                    self.t = self.in_t;
+                    return;
+                }
                 self.in_s = self.prev_s;
                 self.wall = Wall::Exit;
                 self.wall_left = params.wall_search;
@@ -617,13 +683,29 @@ impl RayState {
         }
     }
 
+    /// The SDF `s` at the exit bracket's inside end ([`Wall::ExitEnd`]): the wall search goes
+    /// on from it as from a queried inside sample; should it lie outside after all (an SDF
+    /// that broke the ball's trust), the ray sphere-traces on from the outside sample, as
+    /// when there is no bracket to search.
+    fn exit_end(&mut self, s: f32, params: &MarchParams) {
+        if s < 0.0 {
+            self.in_s = s;
+            self.wall = Wall::Exit;
+            self.wall_left = params.wall_search;
+            self.t = self.wall_aim();
+        } else {
+            self.wall = Wall::None;
+            self.leave(params);
+        }
+    }
+
     /// An inside sample (SDF `s` ≤ 0): whether its value is needed (not while the wall
     /// search aims elsewhere).
     fn inside_sdf(&mut self, s: f32, params: &MarchParams) -> bool {
         match self.wall {
             Wall::Entry => self.wall = Wall::None,
             Wall::Exit => self.wall = Wall::ExitSample,
-            Wall::None | Wall::ExitSample => {
+            Wall::None | Wall::ExitSample | Wall::ExitEnd => {
                 if !self.prev_inside && self.out_s > 0.0 && s < 0.0 && params.wall_search > 0 {
                     // Entering the domain: search the wall between the last outside sample and
                     // here before taking a value.
@@ -636,6 +718,9 @@ impl RayState {
                 }
             }
         }
+        // The ball of radius κ·|s| holds no point outside the domain. (The max, a no-op for
+        // s ≤ 0, keeps a shader compiler from fusing the product into a multiply-add.)
+        self.inside_to = self.t + (params.kappa * -s).max(0.0);
         self.value_queries += 1;
         true
     }
@@ -755,6 +840,7 @@ impl RayState {
         self.prev_r = r;
         self.prev_t = self.t;
         self.prev_s = self.cur_s;
+        self.prev_skipped = self.cur_skipped;
         self.t += params.inside_step(r, local);
     }
 
@@ -1127,5 +1213,82 @@ mod tests {
         let (t0, t1) = sphere_interval(o, -Vec3::Z).unwrap();
         let ray = march_ray(&scene, &params, o, -Vec3::Z, t0, t1);
         assert_eq!(ray.status, RayStatus::Miss);
+    }
+
+    /// Steps a ray once: its SDF `s` if the step queries it, else none; then its value residual
+    /// `r` if the value is needed. Returns whether the step queried the SDF.
+    fn step(ray: &mut RayState, params: &MarchParams, s: f32, r: f32) -> Option<bool> {
+        let queried = match ray.begin_step(params)? {
+            Step::Sdf(_) => {
+                if !ray.on_sdf(s, params) {
+                    return Some(true);
+                }
+                true
+            }
+            Step::Inside(_) => false,
+        };
+        ray.on_value(params.iso + r, LocalBound::NONE, params);
+        Some(queried)
+    }
+
+    #[test]
+    fn a_sample_inside_the_last_inside_ball_skips_its_sdf_query() {
+        let scene = Scene::tangle();
+        let on = MarchParams::new(&scene, &RenderSettings::mode(MarchMode::Baseline)).unwrap();
+        let off = MarchParams {
+            inside_skip: false,
+            ..on
+        };
+        let d = on.delta;
+        assert_eq!(on.kappa, 1.0);
+        // Inside at 0 with SDF −1.5δ: the sample at δ lies in its ball, the one at 2δ does not.
+        let mut a = RayState::new(0.0, 1.0);
+        let mut b = a;
+        assert_eq!(step(&mut a, &on, -1.5 * d, 0.5), Some(true));
+        assert_eq!(a.inside_to, 1.5 * d);
+        assert_eq!(step(&mut b, &off, -1.5 * d, 0.5), Some(true));
+        assert_eq!(step(&mut a, &on, f32::NAN, 0.5), Some(false));
+        assert_eq!(step(&mut b, &off, -0.5 * d, 0.5), Some(true));
+        assert_eq!((a.steps, a.skipped, a.value_queries), (1, 1, 2));
+        assert_eq!((b.steps, b.skipped, b.value_queries), (2, 0, 2));
+        assert!(a.prev_skipped && !b.prev_skipped);
+        // Outside at 2δ: the skipped sample's SDF is queried first, then the wall search aims
+        // from it exactly as the ray that queried it does.
+        assert_eq!(step(&mut a, &on, 0.3, f32::NAN), Some(true));
+        assert_eq!((a.wall, a.t), (Wall::ExitEnd, d));
+        assert_eq!(step(&mut b, &off, 0.3, f32::NAN), Some(true));
+        assert_eq!(b.wall, Wall::Exit);
+        assert_eq!(step(&mut a, &on, -0.5 * d, f32::NAN), Some(true));
+        assert_eq!((a.wall, a.in_t, a.in_s), (Wall::Exit, b.in_t, b.in_s));
+        assert_eq!(a.t, b.t);
+        assert!(a.t > d && a.t < 2.0 * d, "{a:?}");
+        // One SDF query fewer for the skipped sample, one more at the wall: the same queries.
+        assert_eq!(a.steps + a.value_queries, b.steps + b.value_queries);
+        // Where the queried SDF says the skipped sample was outside after all, the ray
+        // sphere-traces on from the outside sample as it would with nothing to search.
+        let mut c = RayState::new(0.0, 1.0);
+        step(&mut c, &on, -1.5 * d, 0.5);
+        step(&mut c, &on, f32::NAN, 0.5);
+        step(&mut c, &on, 0.3, f32::NAN);
+        assert_eq!(step(&mut c, &on, 0.01, f32::NAN), Some(true));
+        assert_eq!((c.wall, c.prev_inside), (Wall::None, false));
+        assert_eq!(c.t, 2.0 * d + 0.3);
+    }
+
+    #[test]
+    fn a_ray_that_skips_its_sdf_queries_still_reaches_the_cap() {
+        let scene = Scene::tangle();
+        let mut params =
+            MarchParams::new(&scene, &RenderSettings::mode(MarchMode::Baseline)).unwrap();
+        params.max_steps = 3;
+        // A ball that holds the whole ray, and a value that never crosses.
+        let mut ray = RayState::new(0.0, 1.0);
+        let mut iterations = 0;
+        while step(&mut ray, &params, -100.0, 0.5).is_some() {
+            iterations += 1;
+        }
+        assert_eq!((ray.steps, ray.skipped, iterations), (3, 3, 6));
+        assert_eq!(ray.status, RayStatus::Miss);
+        assert!(crate::frame::is_capped(ray.steps, false, params.max_steps));
     }
 }

@@ -1,7 +1,8 @@
 //! The ray loop of the renderer contract, written once: many rays ([`Lane`]s) advanced in
 //! lock-step by [`RayLoop`], as a GPU wavefront would, over any evaluator of the two fields
 //! ([`FieldEval`]). Every step gathers the points of the lanes still marching into one SDF batch,
-//! then those that landed inside into one value batch; a finished hit is shaded from its six
+//! then those that landed inside, with those already known to lie inside ([`Step::Inside`]),
+//! into one value batch; a finished hit is shaded from its six
 //! central-difference value samples, again as one batch. Per lane the logic is exactly
 //! [`RayState`]'s, so a ray's result does not depend on which other rays share its batches.
 //!
@@ -18,7 +19,7 @@ use glam::Vec3;
 use nif_core::{QueryScratch, Scene};
 
 use crate::march::{
-    BACKGROUND, LocalBound, MarchParams, RayState, RayStatus, SHADE_QUERIES, gradient_points,
+    BACKGROUND, LocalBound, MarchParams, RayState, RayStatus, SHADE_QUERIES, Step, gradient_points,
     shade, sphere_interval,
 };
 
@@ -286,8 +287,9 @@ impl RayLoop {
         Self::default()
     }
 
-    /// One step of every lane still marching: one SDF batch over their current points, then one
-    /// value batch over those that landed inside the domain and those refining a hit
+    /// One step of every lane still marching: one SDF batch over their current points (those
+    /// not known to lie inside, [`Step::Sdf`]), then one value batch over those inside the
+    /// domain and those refining a hit
     /// ([`RayState::refining`]). Returns how many lanes took the step or refined
     /// (0: every lane is finished; a lane that just left the sphere or ran out of steps becomes a
     /// miss here without a query).
@@ -300,23 +302,31 @@ impl RayLoop {
         self.pts.clear();
         self.who.clear();
         self.rwho.clear();
+        self.vpts.clear();
+        self.vwho.clear();
         for (k, lane) in lanes.iter_mut().enumerate() {
-            if let Some(t) = lane.ray.begin_step(params) {
-                self.pts.push(lane.at(t).to_array());
-                self.who.push(k);
-            } else if lane.ray.refining() {
-                self.rwho.push(k);
+            match lane.ray.begin_step(params) {
+                Some(Step::Sdf(t)) => {
+                    self.pts.push(lane.at(t).to_array());
+                    self.who.push(k);
+                }
+                // Known inside: straight to the value batch.
+                Some(Step::Inside(t)) => {
+                    self.vpts.push(lane.at(t).to_array());
+                    self.vwho.push(k);
+                }
+                None if lane.ray.refining() => self.rwho.push(k),
+                None => {}
             }
         }
-        if self.pts.is_empty() && self.rwho.is_empty() {
+        let stepped = self.who.len() + self.vwho.len();
+        if stepped == 0 && self.rwho.is_empty() {
             return 0;
         }
         self.out.resize(self.pts.len(), 0.0);
         if !self.pts.is_empty() {
             fields.sdfs(&self.pts, &mut self.out);
         }
-        self.vpts.clear();
-        self.vwho.clear();
         for (j, &k) in self.who.iter().enumerate() {
             if lanes[k].ray.on_sdf(self.out[j], params) {
                 let mut p = self.pts[j];
@@ -347,7 +357,7 @@ impl RayLoop {
                 .ray
                 .on_refine_value(self.vout[marching + j], params);
         }
-        self.who.len() + self.rwho.len()
+        stepped + self.rwho.len()
     }
 
     /// Shades every hit lane not shaded yet: [`SHADE_QUERIES`] central-difference value samples
@@ -458,5 +468,65 @@ mod tests {
         let before = lanes.clone();
         rl.shade(&mut fields, &params, &mut lanes);
         assert_eq!(lanes, before);
+    }
+
+    /// On an exact SDF (the tangle's cube) the inside skip moves no sample: every lane takes
+    /// the same value queries at the same points, in the same order, and ends the same, while
+    /// it queries the SDF less (from outside the cube and from a camera inside it).
+    #[test]
+    fn the_inside_skip_moves_no_value_sample_of_an_exact_sdf() {
+        let scene = Scene::tangle();
+        let mut exits = 0;
+        for (eye_angle, distance) in [(30.0, 3.0), (-40.0, 0.9)] {
+            let cam = nif_core::Camera::orbit(eye_angle, 20.0, distance, 24, 24);
+            let basis = cam.basis();
+            for mode in [MarchMode::Baseline, MarchMode::Adaptive] {
+                let on = MarchParams::new(&scene, &RenderSettings::mode(mode)).unwrap();
+                let off = MarchParams {
+                    inside_skip: false,
+                    ..on
+                };
+                let (mut sdf_on, mut sdf_off, mut skipped) = (0, 0, 0);
+                for i in 0..24 * 24 {
+                    let dir = cam.ray_dir(&basis, (i % 24) as f32 + 0.5, (i / 24) as f32 + 0.5);
+                    let lane = Lane::new(i, cam.eye, dir, f32::NEG_INFINITY);
+                    let run = |params: &MarchParams| {
+                        let (mut values, mut sdfs) = (Vec::new(), 0);
+                        let mut fields = PointFields {
+                            sdf: |p: Vec3| {
+                                sdfs += 1;
+                                scene.sdf_at(p)
+                            },
+                            value: |p: Vec3| {
+                                values.push(p);
+                                scene.value_at(p)
+                            },
+                        };
+                        let mut lanes = [lane];
+                        RayLoop::new().march(&mut fields, params, &mut lanes, true);
+                        (lanes[0], values, sdfs)
+                    };
+                    let (a, va, sa) = run(&on);
+                    let (b, vb, sb) = run(&off);
+                    assert_eq!(va, vb, "pixel {i}");
+                    assert_eq!(
+                        (a.ray.status, a.ray.t_hit, a.color, a.ray.value_queries),
+                        (b.ray.status, b.ray.t_hit, b.color, b.ray.value_queries),
+                        "pixel {i}"
+                    );
+                    assert_eq!(a.ray.steps, sa);
+                    assert!(sa <= sb, "pixel {i}: {sa} SDF queries against {sb}");
+                    (sdf_on, sdf_off, skipped) =
+                        (sdf_on + sa, sdf_off + sb, skipped + a.ray.skipped);
+                    exits += u32::from(a.ray.steps + a.ray.skipped > b.ray.steps);
+                }
+                assert!(
+                    skipped > 0 && sdf_on < sdf_off,
+                    "{mode:?}: {sdf_on} against {sdf_off}"
+                );
+            }
+        }
+        // Rays that left the cube after a skipped sample queried it at the wall first.
+        assert!(exits > 0);
     }
 }

@@ -79,7 +79,9 @@ pub enum Retraction {
 pub struct RenderSettings {
     /// Marching mode.
     pub mode: MarchMode,
-    /// Steps per ray per pass before it gives up (a miss); `None`: the scene's default.
+    /// Steps per ray per pass before it gives up (a miss), counted in SDF queries (the samples
+    /// that [`Self::inside_skip`] spares one are capped at as many again); `None`: the scene's
+    /// default.
     pub max_steps: Option<u32>,
     /// Sphere-tracing factor κ ∈ (0, 1]; `None`: the scene's default (1 analytic, 0.9 neural).
     pub kappa: Option<f32>,
@@ -110,9 +112,19 @@ pub struct RenderSettings {
     /// how deep the cascade hands down changes.
     #[serde(default = "default_wall_rescue")]
     pub wall_rescue: bool,
+    /// A sample within the ball of radius `κ·|s|` around the ray's last inside sample (SDF `s`),
+    /// marching inside, takes its value query only: the sphere tracing's trust in `κ·s` as a
+    /// distance, used inside the domain too (`DESIGN.md`, "The inside skip"). Changes no hit of
+    /// an exact SDF; `false` queries the SDF at every sample, as the exhaustive references do.
+    #[serde(default = "default_inside_skip")]
+    pub inside_skip: bool,
 }
 
 fn default_wall_rescue() -> bool {
+    true
+}
+
+fn default_inside_skip() -> bool {
     true
 }
 
@@ -144,6 +156,7 @@ impl Default for RenderSettings {
             refine_iterations: DEFAULT_REFINE_ITERATIONS,
             wall_search: DEFAULT_WALL_SEARCH,
             wall_rescue: true,
+            inside_skip: true,
         }
     }
 }

@@ -94,8 +94,9 @@ pub(crate) struct GpuParams {
     pub(crate) wall_rescue: u32,
     /// The domain box's greatest corner.
     pub(crate) wall_max: [f32; 3],
-    /// Completes the last row.
-    pub(crate) pad: u32,
+    /// Samples inside an inside sample's ball take no SDF query (0/1;
+    /// `MarchParams::inside_skip`).
+    pub(crate) inside_skip: u32,
 }
 
 impl GpuParams {
@@ -131,15 +132,18 @@ impl GpuParams {
                 Retraction::Literal => 1,
                 Retraction::History => 2,
             },
-            // Its steps, its refinement, its shading, and the iteration that ends it.
+            // Its steps, the samples the inside skip spares an SDF query (as many again at
+            // most), its refinement, its shading, and the iteration that ends it.
             ray_iterations: params
                 .max_steps
+                .saturating_mul(1 + u32::from(params.inside_skip))
                 .saturating_add(params.refine_iterations)
                 .saturating_add(march::SHADE_QUERIES + 1),
             ray_budget: u32::MAX,
             wall_min: params.wall_box.map_or([0.0; 3], |b| b.min),
             wall_rescue: u32::from(params.wall_box.is_some()),
             wall_max: params.wall_box.map_or([0.0; 3], |b| b.max),
+            inside_skip: u32::from(params.inside_skip),
             ..Self::default()
         }
     }
@@ -338,7 +342,7 @@ pub(crate) mod tests {
             max_steps, adaptive, refine, retraction,
             pass_width, pass_height, first_record, has_start,
             band_start, band_rows, shade_hits, pool_slot, fine_width, fine_height, ray_budget, ray_iterations,
-            wall_min, wall_rescue, wall_max, pad,
+            wall_min, wall_rescue, wall_max, inside_skip,
         );
         // Every byte of the struct is one of the fields listed.
         let covered: u32 = rust.iter().map(|f| f.2).sum();

@@ -74,7 +74,8 @@ impl Comparison {
 }
 
 /// The trusted reference: a baseline march of `truth` at δ/10, ε = δ/100, κ = 1 unless the domain
-/// is a network (then its default), and four times the fine scene's default step budget.
+/// is a network (then its default), four times the fine scene's default step budget, and an SDF
+/// query at every sample (no [`RenderSettings::inside_skip`]).
 pub fn reference_frame(truth: &Scene, camera: &Camera) -> Result<Frame> {
     let mut fine = truth.clone();
     fine.step_delta /= REFERENCE_REFINEMENT;
@@ -82,6 +83,7 @@ pub fn reference_frame(truth: &Scene, camera: &Camera) -> Result<Frame> {
         max_steps: Some(fine.default_max_steps().saturating_mul(4)),
         epsilon_factor: 0.1,
         refine_hits: true,
+        inside_skip: false,
         ..RenderSettings::mode(MarchMode::Baseline)
     };
     CpuRenderer::new().render(&fine, camera, &settings)

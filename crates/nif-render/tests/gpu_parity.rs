@@ -244,6 +244,38 @@ fn capped_rays_match_the_cpu() {
     });
 }
 
+/// The inside skip on and off (`RenderSettings::inside_skip`): the wgpu backend is the CPU's
+/// either way, in every mode, and with it takes fewer SDF queries and the same value queries,
+/// from a camera inside the tangle's cube (whose SDF is exact, so no sample moves).
+#[test]
+fn the_inside_skip_on_and_off_match_the_cpu() {
+    let scene = Scene::tangle();
+    let cam = Camera::orbit(-40.0, 10.0, 0.9, 48, 40);
+    let off = |mode| RenderSettings {
+        inside_skip: false,
+        ..RenderSettings::mode(mode)
+    };
+    let mut without = Vec::new();
+    every_mode_against_the_cpu(&scene, &cam, off, |_, want, _| {
+        without.push(want.stats.clone())
+    });
+    let mut k = 0;
+    every_mode_against_the_cpu(&scene, &cam, RenderSettings::mode, |mode, _, got| {
+        let before = &without[k];
+        k += 1;
+        assert!(
+            got.stats.sdf_queries < before.sdf_queries,
+            "{mode:?}: {} against {}",
+            got.stats.sdf_queries,
+            before.sdf_queries
+        );
+        if !mode.lod() {
+            assert_eq!(got.stats.value_queries, before.value_queries, "{mode:?}");
+            assert_eq!(got.stats.hits, before.hits, "{mode:?}");
+        }
+    });
+}
+
 /// Regula falsi refinement (two iterations, one value query each, last pass only) on the wgpu
 /// backend is the CPU's, in every mode.
 #[test]

@@ -5,7 +5,8 @@
 //   t = start; prev_inside = false
 //   loop:
 //     if t > t_exit or steps == max_steps: miss
-//     if inside and t < inside_to: s = t − inside_to   (no query: `RayState::begin_step`)
+//     if inside and t < inside_to: no SDF query, the last queried s kept (`RayState::begin_step`;
+//                leaving after such a sample, the wall search queries its SDF first)
 //     else: s = sdf(o + t·d); steps += 1
 //     if s > 0:  prev_inside = false; t += max(κ·s, ε)
 //     else:      inside_to = t + κ·|s| (a queried s); r = f(o + t·d) − iso; … hit on a sign

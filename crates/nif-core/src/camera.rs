@@ -162,31 +162,26 @@ impl Camera {
 
     /// [`Self::ray_dir`] of the pixel positions `(xs[k], y)`, into `out[k]`, bit for bit (the
     /// same operations in the same order), written as independent lanes so a compiler can run
-    /// several rays' divisions and square roots at once. `out` is at least as long as `xs`.
+    /// several rays' divisions and square roots at once (in vectors of the widest instruction
+    /// set the CPU has: [`ray_dirs_lanes`]). `out` is at least as long as `xs`.
     pub fn ray_dirs(&self, basis: &CameraBasis, xs: &[f32], y: f32, out: &mut [Vec3]) {
-        const LANES: usize = 8;
         let (w, h) = (self.width as f32, self.height as f32);
         let (t, aspect) = (basis.tan_half_fov, w / h);
-        let v = (1.0 - 2.0 * y / h) * t;
-        let (f, r, up) = (basis.forward, basis.right, basis.up);
+        let row = Row {
+            w,
+            t_aspect: [t, aspect],
+            v: (1.0 - 2.0 * y / h) * t,
+            f: basis.forward.to_array(),
+            r: basis.right.to_array(),
+            up: basis.up.to_array(),
+        };
         let out = &mut out[..xs.len()];
         for (xs, out) in xs.chunks(LANES).zip(out.chunks_mut(LANES)) {
             let mut x = [0.0f32; LANES];
             x[..xs.len()].copy_from_slice(xs);
-            let (mut dx, mut dy, mut dz) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
-            for k in 0..LANES {
-                let u = (2.0 * x[k] / w - 1.0) * t * aspect;
-                // `forward + u·right + v·up`, then `normalize`: `d · (1 / √(d·d))`.
-                let (x, y, z) = (
-                    f.x + u * r.x + v * up.x,
-                    f.y + u * r.y + v * up.y,
-                    f.z + u * r.z + v * up.z,
-                );
-                let inv = 1.0 / (x * x + y * y + z * z).sqrt();
-                (dx[k], dy[k], dz[k]) = (x * inv, y * inv, z * inv);
-            }
+            let d = ray_dirs_lanes(&row, &x);
             for (k, o) in out.iter_mut().enumerate() {
-                *o = Vec3::new(dx[k], dy[k], dz[k]);
+                *o = Vec3::new(d[0][k], d[1][k], d[2][k]);
             }
         }
     }
@@ -196,6 +191,44 @@ impl Camera {
     pub fn pixel_angle(&self) -> f32 {
         2.0 * (self.fov_y_deg.to_radians() * 0.5).tan() / self.height as f32
     }
+}
+
+/// Rays [`Camera::ray_dirs`] computes at once.
+const LANES: usize = 8;
+
+/// What a row of [`Camera::ray_dirs`] shares: the width, `tan(fov/2)` and the aspect, the
+/// row's `v`, and the basis.
+struct Row {
+    w: f32,
+    t_aspect: [f32; 2],
+    v: f32,
+    f: [f32; 3],
+    r: [f32; 3],
+    up: [f32; 3],
+}
+
+/// [`Camera::ray_dir`] of [`LANES`] pixel positions `x` of one row, as x, y and z lanes: for
+/// each, `u = (2x/w − 1)·t·aspect`, `d = forward + u·right + v·up`, then `d · (1 / √(d·d))`,
+/// glam's `normalize`. Multiversioned: the baseline build (SSE2) ran these one ray at a time
+/// (7 % of a 2048² frame of hydrogen); Rust fuses no product into a multiply-add, so every
+/// version is bit for bit the scalar form.
+#[multiversion::multiversion(targets(
+    "x86_64+avx512f+avx512bw+avx512cd+avx512dq+avx512vl+avx2+fma",
+    "x86_64+avx2+fma",
+))]
+fn ray_dirs_lanes(row: &Row, x: &[f32; LANES]) -> [[f32; LANES]; 3] {
+    let [t, aspect] = row.t_aspect;
+    let (v, f, r, up) = (row.v, row.f, row.r, row.up);
+    let mut d = [[0.0f32; LANES]; 3];
+    for k in 0..LANES {
+        let u = (2.0 * x[k] / row.w - 1.0) * t * aspect;
+        let c = [0, 1, 2].map(|a| f[a] + u * r[a] + v * up[a]);
+        let inv = 1.0 / (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
+        for a in 0..3 {
+            d[a][k] = c[a] * inv;
+        }
+    }
+    d
 }
 
 #[cfg(test)]

@@ -187,6 +187,8 @@ struct PixelSource<'a> {
     tiles_x: u32,
     tiles: usize,
     next_tile: AtomicUsize,
+    /// What the pass keeps of its pixels.
+    keep: Keep<'a>,
     /// The pass's results, one per pixel, each written once by the thread that marched it.
     results: Mutex<PassOut<'a>>,
 }
@@ -276,30 +278,79 @@ impl<'a> PassOut<'a> {
         }
     }
 
-    /// Pixel `i`'s result.
-    #[inline]
+    /// Pixel `i`'s result, as a worker keeps it ([`PoolWorker::hold`]).
+    #[cfg(test)]
     fn set(&mut self, i: usize, px: &PixelResult) {
+        let lane = Lane {
+            color: px.color,
+            shade_queries: px.shade_queries,
+            ..Lane::with_ray(i, Vec3::ZERO, Vec3::ZERO, px.ray)
+        };
+        let keep = match self {
+            Self::Rays(r) => {
+                r[i] = *px;
+                return;
+            }
+            Self::Shown(_) => Keep::Shown,
+            Self::Handed { by, .. } => Keep::Handed(*by),
+        };
+        self.set_kept(i, &Kept::of(&lane, keep));
+    }
+
+    /// Pixel `i`'s kept fields, in a pass that keeps its image or its hand-down depths.
+    #[inline]
+    fn set_kept(&mut self, i: usize, k: &Kept) {
         match self {
-            Self::Rays(r) => r[i] = *px,
+            Self::Rays(_) => unreachable!("a pass that keeps its rays keeps whole results"),
             Self::Shown(f) => {
-                f.color[i] = px.color;
-                f.depth[i] = px.depth();
-                f.hit[i] = px.ray.status == RayStatus::Hit;
-                f.steps[i] = px.ray.steps;
-                f.sdf_queries[i] = px.ray.steps;
-                f.value_queries[i] = px.value_queries();
+                f.color[i] = k.color;
+                f.depth[i] = k.depth;
+                f.hit[i] = k.hit;
+                f.steps[i] = k.steps;
+                f.sdf_queries[i] = k.steps;
+                f.value_queries[i] = k.value_queries;
             }
             Self::Handed { depths, stats, by } => {
-                depths[i] = by.depth(&px.ray);
+                depths[i] = k.depth;
                 // Each pixel is set at most once, over the missed ray it started as.
-                let hit = px.ray.status == RayStatus::Hit;
-                stats.hits += u64::from(hit);
+                stats.hits += u64::from(k.hit);
                 stats.capped -= u64::from(by.capped(0, false));
-                stats.capped += u64::from(by.capped(px.ray.steps, hit));
-                stats.steps += u64::from(px.ray.steps);
-                stats.sdf_queries += u64::from(px.ray.steps);
-                stats.value_queries += u64::from(px.value_queries());
+                stats.capped += u64::from(by.capped(k.steps, k.hit));
+                stats.steps += u64::from(k.steps);
+                stats.sdf_queries += u64::from(k.steps);
+                stats.value_queries += u64::from(k.value_queries);
             }
+        }
+    }
+}
+
+/// What a pass that keeps its image or its hand-down depths keeps of a finished pixel
+/// ([`PassOut::set_kept`]): 20 bytes, where a whole [`PixelResult`] is several times that
+/// and was copied three times on its way to the results (`memmove` and `flush` were 9 % of a
+/// 2048² hydrogen frame).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Kept {
+    color: [u8; 4],
+    /// The hit depth (`Keep::Shown`) or the hand-down depth (`Keep::Handed`).
+    depth: f32,
+    hit: bool,
+    steps: u32,
+    value_queries: u32,
+}
+
+impl Kept {
+    /// What `keep` keeps of a finished `lane` (not `Keep::Rays`).
+    #[inline]
+    fn of(lane: &Lane, keep: Keep<'_>) -> Self {
+        Self {
+            color: lane.color,
+            depth: match keep {
+                Keep::Handed(by) => by.depth(&lane.ray),
+                Keep::Shown | Keep::Rays => lane.depth(),
+            },
+            hit: lane.ray.status == RayStatus::Hit,
+            steps: lane.ray.steps,
+            value_queries: lane.value_queries(),
         }
     }
 }
@@ -378,8 +429,11 @@ struct PoolWorker<'s> {
     fresh: Vec<Fresh>,
     /// Finished hits waiting for their shading batch.
     to_shade: Vec<Lane>,
-    /// Finished pixels, with their results, not yet written into the pass's ([`FLUSH`]).
-    done: Vec<(usize, PixelResult)>,
+    /// Finished pixels, with their results, not yet written into the pass's ([`FLUSH`]), in
+    /// a pass that keeps its rays ([`Keep::Rays`]) ...
+    done_rays: Vec<(usize, PixelResult)>,
+    /// ... or with what it keeps of them ([`Kept`]) in the others.
+    done: Vec<(usize, Kept)>,
 }
 
 impl<'s> PoolWorker<'s> {
@@ -390,7 +444,8 @@ impl<'s> PoolWorker<'s> {
             pool: Vec::with_capacity(POOL),
             fresh: Vec::with_capacity((TILE * TILE) as usize),
             to_shade: Vec::with_capacity(SHADE_BATCH),
-            done: Vec::with_capacity(FLUSH + SHADE_BATCH),
+            done_rays: Vec::new(),
+            done: Vec::new(),
         }
     }
 
@@ -399,6 +454,11 @@ impl<'s> PoolWorker<'s> {
     /// at once, in place (which lanes share a batch changes no ray's result).
     fn run(mut self, params: &MarchParams, source: &PixelSource<'_>) {
         let shade = source.pass.shade;
+        let keep = source.keep;
+        match keep {
+            Keep::Rays => self.done_rays.reserve(FLUSH + SHADE_BATCH),
+            Keep::Shown | Keep::Handed(_) => self.done.reserve(FLUSH + SHADE_BATCH),
+        }
         while self.pool.len() < POOL {
             match self.next_lane(source) {
                 Some(lane) => self.pool.push(lane),
@@ -414,7 +474,7 @@ impl<'s> PoolWorker<'s> {
                     continue;
                 }
                 let lane = self.pool[k];
-                self.finish(lane, params, shade);
+                self.finish(lane, params, shade, keep);
                 match self.next_lane(source) {
                     Some(next) => {
                         self.pool[k] = next;
@@ -425,11 +485,11 @@ impl<'s> PoolWorker<'s> {
                     }
                 }
             }
-            if self.done.len() >= FLUSH {
+            if self.done.len() + self.done_rays.len() >= FLUSH {
                 self.flush(source);
             }
         }
-        self.shade_held(params);
+        self.shade_held(params, keep);
         self.flush(source);
     }
 
@@ -451,30 +511,47 @@ impl<'s> PoolWorker<'s> {
     fn flush(&mut self, source: &PixelSource<'_>) {
         // A poisoned lock means another thread panicked; its panic is the one rayon reports.
         let mut results = source.results.lock().unwrap_or_else(|e| e.into_inner());
-        for (i, px) in self.done.drain(..) {
-            results.set(i, &px);
+        if let PassOut::Rays(r) = &mut *results {
+            for (i, px) in self.done_rays.drain(..) {
+                r[i] = px;
+            }
+        }
+        for (i, k) in self.done.drain(..) {
+            results.set_kept(i, &k);
         }
     }
 
     /// A finished lane: its result, or (a hit, when the pass shades) a place in the next
     /// shading batch.
-    fn finish(&mut self, lane: Lane, params: &MarchParams, shade: bool) {
+    fn finish(&mut self, lane: Lane, params: &MarchParams, shade: bool, keep: Keep<'_>) {
         if shade && lane.ray.status == RayStatus::Hit {
             self.to_shade.push(lane);
             if self.to_shade.len() >= SHADE_BATCH {
-                self.shade_held(params);
+                self.shade_held(params, keep);
             }
         } else {
-            self.done.push((lane.pixel, lane.result()));
+            self.hold(&lane, keep);
+        }
+    }
+
+    /// Holds what the pass keeps of a finished lane until the next [`Self::flush`].
+    #[inline]
+    fn hold(&mut self, lane: &Lane, keep: Keep<'_>) {
+        match keep {
+            Keep::Rays => self.done_rays.push((lane.pixel, lane.result())),
+            Keep::Shown | Keep::Handed(_) => self.done.push((lane.pixel, Kept::of(lane, keep))),
         }
     }
 
     /// Shades the hits held back, in one batch, and records them.
-    fn shade_held(&mut self, params: &MarchParams) {
+    fn shade_held(&mut self, params: &MarchParams, keep: Keep<'_>) {
         self.ray_loop
             .shade(&mut self.fields, params, &mut self.to_shade);
-        self.done
-            .extend(self.to_shade.drain(..).map(|l| (l.pixel, l.result())));
+        let mut shaded = std::mem::take(&mut self.to_shade);
+        for lane in shaded.drain(..) {
+            self.hold(&lane, keep);
+        }
+        self.to_shade = shaded;
     }
 }
 
@@ -511,6 +588,7 @@ fn march_pass_into<'a>(
         tiles_x,
         tiles: (tiles_x * pass.height.div_ceil(TILE)) as usize,
         next_tile: AtomicUsize::new(0),
+        keep,
         results: Mutex::new(PassOut::missed(pixels, pass.width, pass.height, keep)),
     };
     (0..rayon::current_num_threads())
@@ -939,6 +1017,7 @@ mod tests {
             tiles_x,
             tiles: (tiles_x * h.div_ceil(TILE)) as usize,
             next_tile: AtomicUsize::new(0),
+            keep: Keep::Rays,
             results: Mutex::new(PassOut::missed(0, 0, 0, Keep::Rays)),
         };
         let mut seen = vec![0u32; (w * h) as usize];

@@ -174,16 +174,22 @@ impl PixelResult {
 
     /// The hit depth, +∞ for a miss: what [`crate::Frame::depth`] holds.
     pub fn depth(&self) -> f32 {
-        if self.ray.status == RayStatus::Hit {
-            self.ray.t_hit
-        } else {
-            f32::INFINITY
-        }
+        shown_depth(&self.ray)
     }
 
     /// Value queries of the pixel: marching plus shading.
     pub fn value_queries(&self) -> u32 {
         self.ray.value_queries + self.shade_queries
+    }
+}
+
+/// A ray's hit depth, +∞ for a miss ([`PixelResult::depth`], [`Lane::depth`]).
+#[inline]
+fn shown_depth(ray: &RayState) -> f32 {
+    if ray.status == RayStatus::Hit {
+        ray.t_hit
+    } else {
+        f32::INFINITY
     }
 }
 
@@ -256,6 +262,18 @@ impl Lane {
     #[inline]
     fn needs_shading(&self) -> bool {
         self.ray.status == RayStatus::Hit && self.shade_queries == 0
+    }
+
+    /// The hit depth, +∞ for a miss ([`PixelResult::depth`] of [`Self::result`]).
+    #[inline]
+    pub fn depth(&self) -> f32 {
+        shown_depth(&self.ray)
+    }
+
+    /// Value queries of the lane: marching plus shading ([`PixelResult::value_queries`]).
+    #[inline]
+    pub fn value_queries(&self) -> u32 {
+        self.ray.value_queries + self.shade_queries
     }
 
     /// What the lane leaves for its pixel.

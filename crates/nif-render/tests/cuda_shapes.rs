@@ -6,7 +6,11 @@
 //! [`CUDA_UNROLL_MAX_MACS`] is looped, because NVRTC takes minutes over such straight-line code
 //! (see the constant) and the backend never asks it to; every emitter still appears unrolled in
 //! the smaller shapes. PTX only (`compute_80`, `compute_90`, as the backend compiles at run time),
-//! so ptxas does not run.
+//! so ptxas does not run. The whole corpus is compiled for `compute_90` (the H100's), and the
+//! shapes of real scenes for `compute_80` too: the generated source has no architecture-dependent
+//! code (no `__CUDA_ARCH__`, no intrinsic newer than sm_80; `the_source_is_the_same_for_every_arch`
+//! holds the generator to it), so a second architecture over the whole corpus ran the same front
+//! end and optimiser again, half of this file's time (BENCHMARKS.md, "The test suite and CI").
 //! Needs NVRTC and no GPU (`pip install nvidia-cuda-nvrtc-cu12`; `.ci/run` installs it): without
 //! it every test prints a loud SKIP, and with `NIF_REQUIRE_NVRTC=1` it fails instead.
 
@@ -20,8 +24,11 @@ use nif_core::nets::{DomainNetSpec, ValueNetSpec};
 use nif_render::cuda::{CUDA_UNROLL_MAX_MACS, Nvrtc};
 use nif_render::gpu::codegen::{DomainShape, Layout, ShaderShape, ValueShape};
 
-/// The architectures every shape is compiled for: PTX for sm_80 and sm_90.
-const ARCHS: [&str; 2] = ["compute_80", "compute_90"];
+/// The architecture the whole corpus is compiled for: PTX for sm_90 (H100).
+const CORPUS_ARCHS: &[&str] = &["compute_90"];
+
+/// The architectures the shapes of real scenes are compiled for: PTX for sm_80 (A100) and sm_90.
+const EVERY_ARCH: &[&str] = &["compute_80", "compute_90"];
 
 /// `shape` as the CUDA backend writes it: networks above [`CUDA_UNROLL_MAX_MACS`] looped.
 fn as_cuda_writes_it(mut shape: ShaderShape) -> ShaderShape {
@@ -125,9 +132,9 @@ fn compile_batch(nvrtc: &Nvrtc, shapes: &[ShaderShape], arch: &str) -> Result<us
     }
 }
 
-/// Compiles every shape for every architecture on all cores; fails naming each shape that does
-/// not compile, with NVRTC's log.
-fn compile_all(what: &str, shapes: Vec<ShaderShape>) {
+/// Compiles every shape for each of `archs` on all cores; fails naming each shape that does not
+/// compile, with NVRTC's log.
+fn compile_all(what: &str, shapes: Vec<ShaderShape>, archs: &[&'static str]) {
     let Some(nvrtc) = nvrtc() else {
         return;
     };
@@ -142,7 +149,7 @@ fn compile_all(what: &str, shapes: Vec<ShaderShape>) {
     let t = Instant::now();
     let jobs: Vec<(&[ShaderShape], &str)> = shapes
         .chunks(BATCH)
-        .flat_map(|c| ARCHS.iter().map(move |a| (c, *a)))
+        .flat_map(|c| archs.iter().map(move |a| (c, *a)))
         .collect();
     let next = Mutex::new(0usize);
     let failures = Mutex::new(Vec::new());
@@ -173,7 +180,7 @@ fn compile_all(what: &str, shapes: Vec<ShaderShape>) {
     eprintln!(
         "{what}: {} shapes × {} archs compiled with NVRTC {:?} ({}) in {:.1} s, {} MB of PTX",
         shapes.len(),
-        ARCHS.len(),
+        archs.len(),
         nvrtc.version(),
         nvrtc.path(),
         t.elapsed().as_secs_f64(),
@@ -183,27 +190,31 @@ fn compile_all(what: &str, shapes: Vec<ShaderShape>) {
 
 #[test]
 fn value_networks_of_every_width_depth_and_encoding() {
-    compile_all("value networks", shapes::value_networks());
+    compile_all("value networks", shapes::value_networks(), CORPUS_ARCHS);
 }
 
 #[test]
 fn the_largest_unrolled_networks() {
-    compile_all("largest unrolled", shapes::largest_unrolled());
+    compile_all("largest unrolled", shapes::largest_unrolled(), CORPUS_ARCHS);
 }
 
 #[test]
 fn domain_networks_of_every_depth() {
-    compile_all("domain networks", shapes::domain_networks());
+    compile_all("domain networks", shapes::domain_networks(), CORPUS_ARCHS);
 }
 
 #[test]
 fn analytic_fields_and_sdf_trees() {
-    compile_all("analytic", shapes::analytic_fields_and_trees());
+    compile_all(
+        "analytic",
+        shapes::analytic_fields_and_trees(),
+        CORPUS_ARCHS,
+    );
 }
 
 #[test]
 fn shapes_of_real_scenes() {
-    compile_all("real scenes", shapes::real_scene_shapes());
+    compile_all("real scenes", shapes::real_scene_shapes(), EVERY_ARCH);
 }
 
 /// A source that does not compile is an error naming the shape, with NVRTC's log, never a panic.
@@ -221,4 +232,41 @@ fn a_broken_kernel_names_its_shape() {
         "{err}"
     );
     assert!(nvrtc.archs().contains(&80) && nvrtc.archs().contains(&90));
+}
+
+/// What lets the corpus be compiled for one architecture ([`CORPUS_ARCHS`]): no generated
+/// translation unit asks which architecture it is built for or uses what only some have (inline
+/// PTX, warp reductions of sm_80, clusters of sm_90, `__nanosleep`), so every architecture's
+/// compile sees the same source through the same front end. A generator change that adds one
+/// fails here and must compile the corpus for [`EVERY_ARCH`] again.
+#[test]
+fn the_source_is_the_same_for_every_arch() {
+    const ARCH_DEPENDENT: [&str; 7] = [
+        "__CUDA_ARCH__",
+        "asm(",
+        "asm volatile",
+        "__reduce_",
+        "cluster",
+        "__nanosleep",
+        "cp.async",
+    ];
+    let corpus = [
+        shapes::value_networks(),
+        shapes::largest_unrolled(),
+        shapes::domain_networks(),
+        shapes::analytic_fields_and_trees(),
+        shapes::real_scene_shapes(),
+    ];
+    let mut seen = 0;
+    for shape in corpus.into_iter().flatten().map(as_cuda_writes_it) {
+        let src = shape.march_cuda();
+        for token in ARCH_DEPENDENT {
+            assert!(
+                !src.contains(token),
+                "{shape}: the CUDA source holds {token:?}; compile the corpus for EVERY_ARCH"
+            );
+        }
+        seen += 1;
+    }
+    assert!(seen > 600, "the corpus shrank to {seen} shapes");
 }

@@ -167,12 +167,34 @@ pub fn per_axis_for(requested: Option<u32>, value_bytes: usize) -> u32 {
     requested.unwrap_or_else(|| default_per_axis(value_bytes))
 }
 
-/// The bytes to keep free for the bricks in a file whose value network may have `value_bytes`.
-pub fn reserve(requested: Option<u32>, value_bytes: usize) -> usize {
-    match per_axis_for(requested, value_bytes) {
-        0 => 0,
-        n => nif_core::weights::bricks_bytes(n),
+/// The value network's bytes in a file of `total` bytes that also holds `header` bytes of header
+/// and the bricks, the network taking `share` of what is left (`--byte-ratio`), and the bricks
+/// per axis to store beside it (0: none). By default the bricks follow the network's bytes
+/// ([`default_per_axis`]), so the reserve is the most bricks whose network, sized from what
+/// they leave, asks for at least as many; the file then stores exactly those. Reserving for the
+/// whole file instead (16³, 4 kB, in a 10 kB file whose 5 kB network then got 8³) left a third
+/// of the file unused.
+pub fn value_budget(
+    requested: Option<u32>,
+    total: usize,
+    header: usize,
+    share: f64,
+) -> (usize, u32) {
+    let budget = |n: u32| {
+        let reserve = match n {
+            0 => 0,
+            n => nif_core::weights::bricks_bytes(n),
+        };
+        (total.saturating_sub(header + reserve) as f64 * share) as usize
+    };
+    if let Some(n) = requested {
+        return (budget(n), n);
     }
+    let mut n = DEFAULT_PER_AXIS;
+    while n > FEWEST_PER_AXIS && default_per_axis(budget(n)) < n {
+        n /= 2;
+    }
+    (budget(n), n)
 }
 
 /// The brick coordinates `(i, j, k)` of a normalised point (clamped into the cube), as
@@ -456,6 +478,46 @@ mod tests {
             output: std::env::temp_dir().join("nif-bricks-test.nif"),
             ..CompressOptions::default()
         }
+    }
+
+    /// `--byte-ratio`'s budget: the file holds the header, the bricks it stores and the
+    /// network's share; the network asks for at least those bricks, and one size up would leave
+    /// a network that asks for fewer; a requested count is reserved as asked.
+    #[test]
+    fn a_byte_budget_leaves_room_for_exactly_the_bricks_it_stores() {
+        use nif_core::weights::{HEADER_ESTIMATE, bricks_bytes};
+        let h = HEADER_ESTIMATE;
+        for total in [
+            1_500, 2_600, 5_000, 10_486, 20_000, 45_000, 100_000, 10_000_000,
+        ] {
+            for share in [1.0, 0.25] {
+                let (bytes, n) = value_budget(None, total, h, share);
+                let file = h + bricks_bytes(n) + (bytes as f64 / share) as usize;
+                assert!(
+                    file <= total + 4,
+                    "{total} {share}: {file} bytes ({n}³ bricks)"
+                );
+                assert!((FEWEST_PER_AXIS..=DEFAULT_PER_AXIS).contains(&n));
+                assert!(
+                    n == FEWEST_PER_AXIS || default_per_axis(bytes) >= n,
+                    "{total}: {n}"
+                );
+                if n < DEFAULT_PER_AXIS {
+                    let (up, _) = value_budget(Some(2 * n), total, h, share);
+                    assert!(default_per_axis(up) < 2 * n, "{total} {share}: {n}");
+                }
+            }
+        }
+        // A 10 kB file (neghip at ×100): the old reserve of 16³ (4 kB) left the network 5.2 kB,
+        // which then stored 8³; now the network gets what 8³ leaves.
+        let (bytes, n) = value_budget(None, 10_486, h, 1.0);
+        assert_eq!(n, 8);
+        assert_eq!(bytes, 10_486 - h - bricks_bytes(8));
+        assert_eq!(value_budget(Some(0), 10_486, h, 1.0), (10_486 - h, 0));
+        assert_eq!(
+            value_budget(Some(16), 10_486, h, 0.25).0,
+            ((10_486 - h - bricks_bytes(16)) as f64 * 0.25) as usize
+        );
     }
 
     /// Every brick a data pair's segment passes through: sampled densely along the segment.

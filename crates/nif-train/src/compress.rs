@@ -450,16 +450,17 @@ fn compress_prepared(
     // The value network's size: parameters for `ratio`, or bytes for `byte_ratio`. Of a file
     // that also holds a domain network, the value network gets the share of the bytes that the
     // values have of the source (4 of 16 per point).
+    // Under `--byte-ratio`, the bricks per axis whose bytes were set aside.
+    let mut reserved_bricks = None;
     let budget = match opts.byte_ratio {
         None => Budget::Params(nif_core::nets::budget_for_ratio(samples, 1, opts.ratio)?),
         Some(r) => {
             let total = (source_bytes as f64 / r) as usize;
             let share = if neural_domain { 0.25 } else { 1.0 };
-            let bricks =
-                crate::bricks::reserve(opts.lipschitz_bricks, (total as f64 * share) as usize);
-            Budget::Bytes(
-                ((total.saturating_sub(HEADER_ESTIMATE + bricks)) as f64 * share) as usize,
-            )
+            let (bytes, bricks) =
+                crate::bricks::value_budget(opts.lipschitz_bricks, total, HEADER_ESTIMATE, share);
+            reserved_bricks = Some(bricks);
+            Budget::Bytes(bytes)
         }
     };
     let between = between_samples(ds, &prep, opts.seed);
@@ -684,10 +685,15 @@ fn compress_prepared(
         opts,
     )?;
     // The bricks' data side now, while the cells exist: they go once the boundary is out.
-    let bricks_per_axis = crate::bricks::per_axis_for(
-        opts.lipschitz_bricks,
-        value_tensor_bytes(&value, &prep, storage)?,
-    );
+    // Under `--byte-ratio`, the bricks whose bytes were set aside; otherwise as the network's
+    // bytes ask.
+    let bricks_per_axis = match reserved_bricks {
+        Some(n) => n,
+        None => crate::bricks::per_axis_for(
+            opts.lipschitz_bricks,
+            value_tensor_bytes(&value, &prep, storage)?,
+        ),
+    };
     let brick_data = crate::bricks::data_side(ds, &prep, bricks_per_axis)?;
     let (domain, domain_name, sdf_metrics_out) = build_domain(
         ds,
@@ -711,7 +717,8 @@ fn compress_prepared(
     obs.stage("measuring local Lipschitz bounds");
     debug_assert_eq!(
         bricks_per_axis,
-        crate::bricks::per_axis_for(opts.lipschitz_bricks, value_bytes)
+        reserved_bricks
+            .unwrap_or_else(|| crate::bricks::per_axis_for(opts.lipschitz_bricks, value_bytes))
     );
     let mut bricks = crate::bricks::attach(&mut file.scene, bricks_per_axis, brick_data)?;
     // The default's bricks are bytes for speed: kept only where they promise some. Under

@@ -203,12 +203,15 @@ pub(crate) fn ensure_parent(path: &Path) -> Result<PathBuf> {
     Ok(path.to_path_buf())
 }
 
-/// Refuses a run that would write over one of its own inputs, or write two outputs to one file:
+/// Refuses, before any work, a run that would write over one of its own inputs, write two
+/// outputs to one file, or end unable to write an output (a folder, a folder it cannot write in):
 /// `outputs` are (flag, path) pairs, `inputs` likewise. Inputs and existing outputs are compared
 /// as files (through links and other spellings of a path); outputs that do not exist yet by their
 /// absolute, normalised paths.
 pub(crate) fn check_outputs(inputs: &[(&str, &Path)], outputs: &[(&str, &Path)]) -> Result<()> {
     for (i, &(out_flag, out)) in outputs.iter().enumerate() {
+        nif_core::files::check_writable(out)
+            .map_err(|e| anyhow::anyhow!("{out_flag} {} cannot be written: {e}", out.display()))?;
         for &(in_flag, input) in inputs {
             if nif_core::files::same_file(out, input) || same_spelling(out, input) {
                 bail!(

@@ -11,7 +11,7 @@ use nif_render::bench::{BenchReport, bench};
 use nif_render::frame::step_cap_warning;
 use nif_render::{BackendChoice, BackendKind, MarchMode, RenderSettings, create_renderer};
 
-use crate::args::{SceneArgs, ensure_parent, parse_size};
+use crate::args::{SceneArgs, check_outputs, ensure_parent, parse_size};
 
 /// Arguments of `nif bench`.
 #[derive(Args, Debug)]
@@ -53,7 +53,6 @@ pub(crate) struct BenchArgs {
 }
 
 pub(crate) fn run(a: &BenchArgs) -> Result<()> {
-    let scene = a.scene.load()?;
     if a.cameras == 0 {
         bail!("--cameras must be at least 1");
     }
@@ -62,6 +61,22 @@ pub(crate) fn run(a: &BenchArgs) -> Result<()> {
         .iter()
         .map(|m| m.parse())
         .collect::<Result<_, _>>()?;
+    // Every backend name and the output, before any frame is measured.
+    let choices: Vec<BackendChoice> = a
+        .backends
+        .iter()
+        .map(|b| b.parse())
+        .collect::<Result<_, _>>()?;
+    if let Some(p) = &a.json {
+        let scene_file = std::path::Path::new(&a.scene.scene);
+        let inputs: &[(&str, &std::path::Path)] = if a.scene.scene == "tangle" {
+            &[]
+        } else {
+            &[("--scene", scene_file)]
+        };
+        check_outputs(inputs, &[("--json", p.as_path())])?;
+    }
+    let scene = a.scene.load()?;
     let (w, h) = a.size;
     let cameras = Camera::fibonacci(a.cameras, a.distance, w, h);
     let settings = RenderSettings {
@@ -71,8 +86,7 @@ pub(crate) fn run(a: &BenchArgs) -> Result<()> {
         ..RenderSettings::default()
     };
     let mut reports = Vec::new();
-    for b in &a.backends {
-        let choice: BackendChoice = b.parse()?;
+    for (b, &choice) in a.backends.iter().zip(&choices) {
         let (mut renderer, note) = match create_renderer(choice) {
             Ok(c) => (c.renderer, c.reason),
             Err(e) if a.backends.len() > 1 => {

@@ -106,13 +106,13 @@ pub(crate) struct CompressArgs {
     /// Find the smallest network and bit width whose value PSNR (dB, on the range mapped to
     /// [−1, 1]) is at least this: short trials, then a full training (again larger after a miss,
     /// and once smaller after a run more than 0.5 dB over; the smallest that meets it is kept).
-    #[arg(long, value_name = "DB", group = "target")]
+    #[arg(long, value_name = "DB", group = "target", conflicts_with_all = ["ratio", "byte_ratio"])]
     psnr: Option<f64>,
     /// As --psnr, for a largest |error| over the samples of at most E, in data units.
-    #[arg(long, value_name = "E", group = "target")]
+    #[arg(long, value_name = "E", group = "target", conflicts_with_all = ["ratio", "byte_ratio"])]
     max_error: Option<f64>,
     /// As --max-error, with E a fraction of the value range (SZ3's relative error bound).
-    #[arg(long, value_name = "E", group = "target")]
+    #[arg(long, value_name = "E", group = "target", conflicts_with_all = ["ratio", "byte_ratio"])]
     rel_error: Option<f64>,
     /// Find the smallest domain network whose SDF sign accuracy within 0.01 r of the boundary
     /// is at least this fraction (e.g. 0.97).
@@ -243,12 +243,26 @@ pub(crate) fn run(a: &CompressArgs) -> Result<()> {
         ratio: a.ratio,
         byte_ratio: a.byte_ratio,
         target: match (a.psnr, a.max_error, a.rel_error) {
+            (Some(p), _, _) if !(p.is_finite() && p > 0.0) => {
+                bail!("--psnr {p} must be a positive number of dB")
+            }
+            (_, Some(e), _) if !(e.is_finite() && e > 0.0) => {
+                bail!("--max-error {e} must be a positive number, in data units")
+            }
+            (_, _, Some(e)) if !(e.is_finite() && e > 0.0 && e < 1.0) => {
+                bail!("--rel-error {e} must lie between 0 and 1 (a fraction of the value range)")
+            }
             (Some(p), _, _) => Some(Target::Psnr(p)),
             (_, Some(e), _) => Some(Target::MaxError(e)),
             (_, _, Some(e)) => Some(Target::RelError(e)),
             _ => None,
         },
-        sdf_accuracy: a.sdf_accuracy,
+        sdf_accuracy: match a.sdf_accuracy {
+            Some(f) if !(f.is_finite() && f > 0.0 && f <= 1.0) => {
+                bail!("--sdf-accuracy {f} must be a fraction above 0 and at most 1 (e.g. 0.97)")
+            }
+            f => f,
+        },
         domain_ratio: a.domain_ratio,
         domain: a.domain.parse::<DomainChoice>()?,
         sdf_samples: a.sdf_samples,
@@ -295,7 +309,21 @@ pub(crate) fn run(a: &CompressArgs) -> Result<()> {
 
 fn report(s: &Summary, out: &Path, json: bool, quiet: bool) -> Result<()> {
     if json {
-        println!("{}", serde_json::to_string_pretty(s)?);
+        let mut v = serde_json::to_value(s)?;
+        // A file with no value network (a surface's) has no value error to report: null, not 0.
+        if s.value_parameters == 0 {
+            for k in [
+                "psnr_db",
+                "max_abs_error",
+                "max_abs_error_data",
+                "mean_abs_error",
+            ] {
+                if let Some(x) = v.get_mut(k) {
+                    *x = serde_json::Value::Null;
+                }
+            }
+        }
+        println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
     if quiet {

@@ -36,9 +36,10 @@ pub(crate) struct EvalArgs {
     /// each gets its own entry in `modes` (queries per pixel, frame time, image error).
     #[arg(long, default_value = "combined", value_delimiter = ',', value_parser = parse_mode)]
     modes: Vec<MarchMode>,
-    /// Lattice points per axis for the domain IoU and the level set of the Chamfer distance.
-    #[arg(long, default_value_t = 64)]
-    grid: usize,
+    /// Lattice points per axis for the domain IoU and the level set of the Chamfer distance
+    /// (2–256).
+    #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u16).range(2..=256))]
+    grid: u16,
     /// Seed of the sample points.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -68,7 +69,7 @@ pub(crate) fn run(a: &EvalArgs) -> Result<()> {
     let opts = ReportOptions {
         sampling: EvalOptions {
             seed: a.seed,
-            grid: a.grid,
+            grid: usize::from(a.grid),
             ..EvalOptions::default()
         },
         field: a.field.clone(),

@@ -108,9 +108,25 @@ fn an_output_may_not_be_an_input_or_another_output() {
 
     let o = compress(dir.path(), "grid.npy", "g.nif");
     assert!(o.status.success(), "{}", text(&o));
-    let cases: [(&[&str], &str); 3] = [
+    let cases: [(&[&str], &str); 4] = [
         (
             &["render", "--scene", "g.nif", "-o", "g.nif"],
+            "is the input",
+        ),
+        (
+            &[
+                "bench",
+                "--scene",
+                "g.nif",
+                "--backends",
+                "cpu",
+                "--size",
+                "8x8",
+                "--cameras",
+                "1",
+                "--json",
+                "g.nif",
+            ],
             "is the input",
         ),
         (
@@ -138,4 +154,79 @@ fn an_output_may_not_be_an_input_or_another_output() {
         assert!(t.contains(want), "{args:?}: {t}");
     }
     assert_eq!(std::fs::read(dir.path().join("g.nif")).unwrap(), nif_before);
+}
+
+/// An output that cannot be written is refused before any work, never after a run: a folder, a
+/// path under a file, and (render) a side output that cannot be written leaves no main image.
+#[test]
+fn an_output_that_cannot_be_written_is_refused_before_any_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write_grid(&d.join("grid.npy"));
+    std::fs::create_dir(d.join("folder")).unwrap();
+    std::fs::write(d.join("plain"), b"x").unwrap();
+    let o = compress(d, "grid.npy", "folder");
+    assert!(!o.status.success());
+    assert!(
+        text(&o).contains("--output folder cannot be written: it is a folder"),
+        "{}",
+        text(&o)
+    );
+    let o = compress(d, "grid.npy", "plain/g.nif");
+    let t = text(&o);
+    assert!(!o.status.success());
+    assert!(
+        t.contains("--output plain/g.nif cannot be written: no file can be made in plain"),
+        "{t}"
+    );
+    // Refused before training: no progress, no training report, no temporary file left.
+    assert!(!t.contains("PSNR"), "{t}");
+    let o = nif(
+        d,
+        &[
+            "render",
+            "--size",
+            "8x8",
+            "-o",
+            "main.png",
+            "--stats-json",
+            "plain/s.json",
+        ],
+    );
+    assert!(!o.status.success());
+    assert!(
+        text(&o).contains("--stats-json plain/s.json cannot be written"),
+        "{}",
+        text(&o)
+    );
+    assert!(
+        !d.join("main.png").exists(),
+        "the main image was written before the refusal"
+    );
+    let o = nif(
+        d,
+        &[
+            "bench",
+            "--size",
+            "8x8",
+            "--cameras",
+            "1",
+            "--backends",
+            "cpu,nonesuch",
+        ],
+    );
+    assert!(!o.status.success());
+    let t = text(&o);
+    assert!(t.contains("unknown backend \"nonesuch\""), "{t}");
+    assert!(
+        !t.contains("queries/px"),
+        "benchmarked before refusing: {t}"
+    );
+    let left: Vec<_> = std::fs::read_dir(d)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".tmp"))
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
 }

@@ -16,15 +16,7 @@ use std::path::{Path, PathBuf};
 /// Writes `bytes` to `path` atomically, with the permissions described in the module docs. A
 /// failure at any point leaves `path` as it was (absent, or the old file) and no temporary file.
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    // Write through a symbolic link rather than replacing it.
-    let target = match std::fs::symlink_metadata(path) {
-        Ok(m) if m.file_type().is_symlink() => std::fs::canonicalize(path)?,
-        _ => path.to_path_buf(),
-    };
-    let dir = match target.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
+    let (target, dir) = destination(path)?;
     let existing = std::fs::metadata(&target).ok().map(|m| m.permissions());
     let mut builder = tempfile::Builder::new();
     builder.prefix(".nif-").suffix(".tmp");
@@ -50,6 +42,52 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     Ok(())
 }
 
+/// The file [`write_atomically`] replaces for `path` (a symbolic link's target: written through,
+/// not replaced) and the folder its temporary file goes in.
+fn destination(path: &Path) -> std::io::Result<(PathBuf, PathBuf)> {
+    let target = match std::fs::symlink_metadata(path) {
+        Ok(m) if m.file_type().is_symlink() => std::fs::canonicalize(path)?,
+        _ => path.to_path_buf(),
+    };
+    let dir = match target.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    Ok((target, dir))
+}
+
+/// Checks, before any work, that [`write_atomically`] can write `path` later: the path is not a
+/// folder, and a temporary file can be made in its folder (created if missing, as the write
+/// would). Leaves no file behind; a file already at `path` is not touched. So a long run is never
+/// lost to an output that cannot be written at its end.
+pub fn check_writable(path: &Path) -> std::io::Result<()> {
+    let (target, dir) = destination(path)?;
+    if target.is_dir() {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::IsADirectory,
+            "it is a folder; give a file name",
+        ));
+    }
+    // The error names the folder, not the probe's own temporary name.
+    let in_dir = |e: std::io::Error| {
+        let why = e.raw_os_error().map_or_else(
+            || e.kind().to_string(),
+            |c| std::io::Error::from_raw_os_error(c).to_string(),
+        );
+        std::io::Error::new(
+            e.kind(),
+            format!("no file can be made in {}: {why}", dir.display()),
+        )
+    };
+    std::fs::create_dir_all(&dir).map_err(in_dir)?;
+    tempfile::Builder::new()
+        .prefix(".nif-")
+        .suffix(".tmp")
+        .tempfile_in(&dir)
+        .map(drop)
+        .map_err(in_dir)
+}
+
 /// Whether `a` and `b` name the same existing file (through links, `..` or another spelling).
 /// An output path that does not exist yet is no input's path.
 pub fn same_file(a: &Path, b: &Path) -> bool {
@@ -73,6 +111,33 @@ pub fn same_file(a: &Path, b: &Path) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A writable path passes and is left as it was (a missing folder is made, as the write
+    /// would); a folder and a path under a plain file are errors that name the folder.
+    #[test]
+    fn check_writable_finds_an_output_that_cannot_be_written() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        check_writable(&d.join("a.nif")).unwrap();
+        assert!(!d.join("a.nif").exists());
+        check_writable(&d.join("new/sub/a.nif")).unwrap();
+        assert!(d.join("new/sub").is_dir());
+        std::fs::write(d.join("old.nif"), b"old").unwrap();
+        check_writable(&d.join("old.nif")).unwrap();
+        assert_eq!(std::fs::read(d.join("old.nif")).unwrap(), b"old");
+        let e = check_writable(d).unwrap_err().to_string();
+        assert!(e.contains("it is a folder"), "{e}");
+        let e = check_writable(&d.join("old.nif/x.nif"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("no file can be made in") && e.contains("old.nif"),
+            "{e}"
+        );
+        assert!(!e.contains(".nif-"), "the probe's own name: {e}");
+        let left = std::fs::read_dir(d).unwrap().count();
+        assert_eq!(left, 2, "the probe left a file");
+    }
 
     /// The process's umask, from `/proc/self/status` (Linux ≥ 4.7).
     #[cfg(target_os = "linux")]

@@ -207,6 +207,21 @@ fn read_source(
         source: e,
     };
     if is_obj {
+        // A surface holds no values: only a file whose values are analytic (what `nif compress`
+        // makes of an .obj) has value metrics to report against one.
+        if matches!(scene.value, nif_core::ValueField::Net(_)) {
+            let from = file
+                .meta
+                .provenance
+                .get("source")
+                .and_then(Value::as_str)
+                .map_or_else(String::new, |s| format!(" (compressed from {s})"));
+            return Err(Error::BadInput(format!(
+                "{}: a surface holds no values, and this file's values are a trained network\
+                 {from}: evaluate it against the dataset it was compressed from",
+                source.display()
+            )));
+        }
         let mesh = read_obj(source).map_err(failed)?;
         let values = mesh
             .vertices

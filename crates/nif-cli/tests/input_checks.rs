@@ -1,0 +1,132 @@
+//! Inputs that make no sense are refused with a message that says why, before any work: value
+//! metrics against a surface that holds no values, lattices too small or too large to measure
+//! on, a size flag beside a target that sizes the file itself, targets out of their range; and a
+//! file with no value network reports no value error.
+
+mod common;
+
+use common::{nif, nif_fails, nif_ok, stdout_json, text, write_grid};
+
+/// A closed cube surface of side 1.2 about the origin, as OBJ.
+fn cube_obj() -> String {
+    let mut s = String::new();
+    for k in 0..8 {
+        let c = |b: usize| if k >> b & 1 == 1 { 0.6 } else { -0.6 };
+        s += &format!("v {} {} {}\n", c(0), c(1), c(2));
+    }
+    // Two triangles per face, wound outwards.
+    for f in [
+        [1, 3, 4, 2],
+        [5, 6, 8, 7],
+        [1, 2, 6, 5],
+        [3, 7, 8, 4],
+        [1, 5, 7, 3],
+        [2, 4, 8, 6],
+    ] {
+        s += &format!(
+            "f {} {} {}\nf {} {} {}\n",
+            f[0], f[1], f[2], f[0], f[2], f[3]
+        );
+    }
+    s
+}
+
+#[test]
+fn a_trained_file_is_not_measured_against_a_surface() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write_grid(&d.join("grid.npy"));
+    std::fs::write(d.join("cube.obj"), cube_obj()).unwrap();
+    nif_ok(
+        d,
+        &[
+            "compress", "grid.npy", "-o", "g.nif", "--ratio", "20", "--steps", "30", "-q",
+        ],
+    );
+    nif_fails(
+        d,
+        &["eval", "g.nif", "--source", "cube.obj", "--cameras", "0"],
+        "a surface holds no values, and this file's values are a trained network (compressed \
+         from grid.npy)",
+    );
+    for bad in ["0", "1", "100000"] {
+        nif_fails(
+            d,
+            &[
+                "eval",
+                "g.nif",
+                "--source",
+                "grid.npy",
+                "--cameras",
+                "0",
+                "--grid",
+                bad,
+            ],
+            "is not in 2..=256",
+        );
+    }
+    // A surface's own file: no value network, so no value error (null, not 0 dB).
+    let o = nif(
+        d,
+        &[
+            "compress",
+            "cube.obj",
+            "-o",
+            "c.nif",
+            "--steps",
+            "200",
+            "--ratio",
+            "0.1",
+            "--sdf-samples",
+            "20000",
+            "--threads",
+            "1",
+            "--json",
+        ],
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    let j = stdout_json(&o);
+    assert_eq!(j["value_parameters"], 0, "{j}");
+    for k in [
+        "psnr_db",
+        "max_abs_error",
+        "mean_abs_error",
+        "max_abs_error_data",
+    ] {
+        assert!(j[k].is_null(), "{k}: {j}");
+    }
+    assert!(j["sdf_sign_accuracy"].is_number(), "{j}");
+}
+
+#[test]
+fn a_target_takes_no_size_flag_and_must_be_in_range() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write_grid(&d.join("grid.npy"));
+    let run = |extra: &[&str], want: &str| {
+        let args = [&["compress", "grid.npy", "-o", "g.nif"][..], extra].concat();
+        nif_fails(d, &args, want);
+        assert!(!d.join("g.nif").exists());
+    };
+    run(
+        &["--psnr", "40", "--ratio", "20"],
+        "cannot be used with '--ratio",
+    );
+    run(
+        &["--max-error", "0.1", "--byte-ratio", "100"],
+        "cannot be used with '--byte-ratio",
+    );
+    run(&["--psnr=-5"], "--psnr -5 must be a positive number of dB");
+    run(
+        &["--rel-error", "2"],
+        "--rel-error 2 must lie between 0 and 1",
+    );
+    run(
+        &["--max-error=-1"],
+        "--max-error -1 must be a positive number",
+    );
+    run(
+        &["--sdf-accuracy", "1.5"],
+        "--sdf-accuracy 1.5 must be a fraction above 0 and at most 1",
+    );
+}

@@ -295,6 +295,18 @@ fn prepare_samples(
              precision (rescale the field)"
         )));
     }
+    // Legal, but nothing a user would want without being told.
+    if vmin == vmax {
+        notes.push(format!(
+            "the field is constant ({vmin}): any network fits it, so its PSNR measures nothing,              and a constant field has no isosurface to render"
+        ));
+    }
+    if let Some(flat) = grid.map(|g| g.dims).filter(|d| d.contains(&1)) {
+        notes.push(format!(
+            "the grid is {}×{}×{}: one sample thick along an axis, its domain is flat and any              isosurface in it has no volume behind it (most rays miss it)",
+            flat[0], flat[1], flat[2]
+        ));
+    }
     let norm = Normalisation {
         centre,
         radius,
@@ -1424,6 +1436,19 @@ mod tests {
         assert_eq!(p.lipschitz, 0.0);
         assert!(p.values.iter().all(|&v| v == 0.0));
         assert_eq!((p.norm.vmin, p.norm.vmax), (2.5, 2.5));
+        assert!(
+            p.notes.iter().any(|n| n.contains("the field is constant (2.5)")),
+            "{:?}",
+            p.notes
+        );
+        let flat = grid([4, 1, 3], [1.0; 3], |p| p[0]);
+        let q = prepare(&flat, &PrepareOptions::default()).unwrap();
+        assert!(
+            q.notes.iter().any(|n| n.contains("the grid is 4×1×3")),
+            "{:?}",
+            q.notes
+        );
+        assert!(!q.notes.iter().any(|n| n.contains("constant")), "{:?}", q.notes);
         let mut cloud = ds.clone();
         cloud.grid = None;
         assert_eq!(

@@ -130,3 +130,47 @@ fn a_target_takes_no_size_flag_and_must_be_in_range() {
         "--sdf-accuracy 1.5 must be a fraction above 0 and at most 1",
     );
 }
+
+/// Counts that would train nothing or divide by zero, and options no file can hold, are refused
+/// before the dataset is read (never after a training run).
+#[test]
+fn impossible_training_options_are_refused_before_any_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write_grid(&d.join("grid.npy"));
+    for (flag, value, want) in [
+        ("--steps", "0", "--steps must be at least 1"),
+        ("--epochs", "0", "--epochs must be at least 1"),
+        ("--batch", "0", "--batch must be at least 1"),
+        ("--width", "0", "--width must be at least 1"),
+        (
+            "--checkpoint-every",
+            "0",
+            "--checkpoint-every must be at least 1",
+        ),
+        ("--sdf-samples", "0", "--sdf-samples must be at least 1"),
+        (
+            "--time",
+            "0",
+            "--time 0 must be a positive number of seconds",
+        ),
+        (
+            "--domain-ratio",
+            "0",
+            "--domain-ratio 0 must be a positive number",
+        ),
+        ("--lipschitz-bricks", "1000", "bricks per axis must lie in"),
+        (
+            "--domain",
+            "missing.obj",
+            "--domain missing.obj: no such file",
+        ),
+    ] {
+        nif_fails(
+            d,
+            &["compress", "grid.npy", "-o", "g.nif", flag, value],
+            want,
+        );
+        assert!(!d.join("g.nif").exists(), "{flag} {value}");
+    }
+}

@@ -336,7 +336,8 @@ pub fn measure(
     measure_with(data_slopes(ds, prep, opts.per_axis), scene, opts)
 }
 
-fn check_per_axis(n: u32) -> Result<()> {
+/// Refuses a brick count no file can hold.
+pub(crate) fn check_per_axis(n: u32) -> Result<()> {
     if !(MIN_PER_AXIS..=MAX_PER_AXIS).contains(&n) {
         return Err(Error::BadInput(format!(
             "--lipschitz-bricks {n}: bricks per axis must lie in {MIN_PER_AXIS}..={MAX_PER_AXIS} \

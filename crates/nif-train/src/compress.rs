@@ -324,6 +324,7 @@ pub fn compress(
     opts: &CompressOptions,
     obs: &mut dyn CompressObserver,
 ) -> Result<(NifFile, Summary)> {
+    let storage = check_options(opts)?;
     obs.stage("reading");
     let (mut ds, report) = read_with_report(input, &opts.read)?;
     let mut notes = report.messages();
@@ -332,7 +333,6 @@ pub fn compress(
     }
     // The dataset is ours: prepare it in place, so that its samples exist once, not twice.
     let started = Instant::now();
-    let storage = check_options(opts)?;
     ensure_working_memory(&ds)?;
     obs.stage("preparing");
     let prep = prepare_in_place(&mut ds, &opts.prepare)?;
@@ -378,6 +378,40 @@ fn check_options(opts: &CompressOptions) -> Result<Storage> {
     if let Some(r) = opts.byte_ratio.filter(|r| !(r.is_finite() && *r > 0.0)) {
         return Err(Error::BadInput(format!(
             "--byte-ratio {r} must be a positive number"
+        )));
+    }
+    if let Some(r) = opts.domain_ratio.filter(|r| !(r.is_finite() && *r > 0.0)) {
+        return Err(Error::BadInput(format!(
+            "--domain-ratio {r} must be a positive number"
+        )));
+    }
+    if let Some(t) = opts.time.filter(|t| !(t.is_finite() && *t > 0.0)) {
+        return Err(Error::BadInput(format!(
+            "--time {t} must be a positive number of seconds"
+        )));
+    }
+    // Counts that must be at least 1: zero would train nothing, or divide by zero later.
+    for (flag, v) in [
+        ("--steps", opts.steps),
+        ("--epochs", opts.epochs),
+        ("--batch", opts.batch),
+        ("--width", opts.width),
+        ("--checkpoint-every", opts.checkpoint_every),
+        ("--sdf-samples", Some(opts.sdf_samples)),
+    ] {
+        if v == Some(0) {
+            return Err(Error::BadInput(format!("{flag} must be at least 1")));
+        }
+    }
+    if let Some(n) = opts.lipschitz_bricks.filter(|&n| n != 0) {
+        crate::bricks::check_per_axis(n)?;
+    }
+    if let DomainChoice::Obj(surface) = &opts.domain
+        && !surface.is_file()
+    {
+        return Err(Error::BadInput(format!(
+            "--domain {}: no such file",
+            surface.display()
         )));
     }
     Storage::from_bits(opts.bits.unwrap_or(32))
@@ -2196,7 +2230,7 @@ pub fn compress_surface(
     obs: &mut dyn CompressObserver,
 ) -> Result<(NifFile, Summary)> {
     let started = Instant::now();
-    let storage = Storage::from_bits(opts.bits.unwrap_or(32))?;
+    let storage = check_options(opts)?;
     obs.stage("reading");
     let mesh = read_obj(input)?;
     let ds = Dataset::of_surface(&mesh, input);

@@ -83,7 +83,8 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
     // An empty picture is never silent (the isovalue out of range was said above).
     if s.hits == 0 && scene.iso_in_range() {
         eprintln!(
-            "warning: no ray hit the isosurface at {} (data range [{}, {}]): the image is only              background; try another --iso, or another camera",
+            "warning: no ray hit the isosurface at {} (data range [{}, {}]): the image is only \
+             background; try another --iso, or another camera",
             scene.iso, scene.norm.vmin, scene.norm.vmax
         );
     }

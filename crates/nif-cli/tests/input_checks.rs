@@ -174,3 +174,95 @@ fn impossible_training_options_are_refused_before_any_work() {
         assert!(!d.join("g.nif").exists(), "{flag} {value}");
     }
 }
+
+/// A constant field is compressed with a note that its PSNR means nothing; its picture is empty
+/// and `render` says so; `eval`'s perfect image scores come with a note that they compare two
+/// empty pictures.
+#[test]
+fn a_constant_field_is_never_silently_perfect() {
+    use npyz::WriterBuilder as _;
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let mut out = Vec::new();
+    let mut writer = npyz::WriteOptions::new()
+        .default_dtype()
+        .shape(&[8u64; 3])
+        .writer(&mut out)
+        .begin_nd()
+        .expect("an npy writer");
+    writer.extend((0..512).map(|_| 0.0f32)).expect("values");
+    writer.finish().expect("finish");
+    std::fs::write(d.join("zeros.npy"), out).unwrap();
+    let o = nif_ok(
+        d,
+        &[
+            "compress",
+            "zeros.npy",
+            "-o",
+            "z.nif",
+            "--steps",
+            "30",
+            "--fourier",
+            "0",
+        ],
+    );
+    assert!(
+        text(&o).contains("the field is constant (0)"),
+        "{}",
+        text(&o)
+    );
+    let o = nif_ok(
+        d,
+        &[
+            "render",
+            "--scene",
+            "z.nif",
+            "--backend",
+            "cpu",
+            "--size",
+            "16x16",
+            "-o",
+            "z.png",
+        ],
+    );
+    assert!(
+        text(&o).contains("warning: no ray hit the isosurface"),
+        "{}",
+        text(&o)
+    );
+    let o = nif_ok(
+        d,
+        &[
+            "eval",
+            "z.nif",
+            "--source",
+            "zeros.npy",
+            "--cameras",
+            "1",
+            "--size",
+            "16x16",
+            "--json",
+        ],
+    );
+    let j = stdout_json(&o);
+    assert!(
+        j["notes"]
+            .to_string()
+            .contains("compare two empty pictures"),
+        "{j}"
+    );
+    // Another dataset than the file's own is measured, with a note that says so.
+    write_grid(&d.join("grid.npy"));
+    let o = nif_ok(
+        d,
+        &["eval", "z.nif", "--source", "grid.npy", "--cameras", "0"],
+    );
+    assert!(
+        text(&o).contains(
+            "the file was compressed from 512 samples (zeros.npy, field zeros); this source \
+             has 4096: is it the same dataset?"
+        ),
+        "{}",
+        text(&o)
+    );
+}

@@ -327,6 +327,20 @@ pub fn evaluate_file(
         );
     }
     let recorded = |key: &str| file.meta.metrics.get(key);
+    // Another dataset than the file's own gives numbers that mean nothing: say so.
+    let provenance = |key: &str| file.meta.provenance.get(key);
+    if let (None, Some(n)) = (&obj, provenance("samples").and_then(Value::as_u64))
+        && n != ds.values.len() as u64
+    {
+        let from = |key: &str| provenance(key).and_then(Value::as_str);
+        notes.push(format!(
+            "the file was compressed from {n} samples ({}, field {}); this source has {}: is it \
+             the same dataset?",
+            from("source").unwrap_or("its source"),
+            from("field").unwrap_or("?"),
+            ds.values.len()
+        ));
+    }
     // The file's size is its length on disk (or, for a file not read from disk, what it
     // serialises to); the byte ratio divides the source's recorded bytes by it. Files written
     // before the source's bytes were stored recorded their own size and ratio instead.
@@ -355,6 +369,18 @@ pub fn evaluate_file(
                 // A step cap that stopped rays is never silent: `nif eval` prints these as
                 // warnings.
                 notes.extend(modes.iter().filter_map(ModeMetrics::step_cap_warning));
+                // IoU 1 with no pixel that both hit: no camera saw the surface in either image.
+                if modes
+                    .iter()
+                    .any(|m| m.image_iou == 1.0 && m.depth_error.is_none())
+                {
+                    notes.push(
+                        "no camera shows the isosurface in the ground truth or the render: the \
+                         image IoU of 1 and colour PSNR of 100 dB compare two empty pictures and \
+                         say nothing (is the isovalue inside the data's range?)"
+                            .into(),
+                    );
+                }
             }
         }
     }

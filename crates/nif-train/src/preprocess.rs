@@ -298,12 +298,14 @@ fn prepare_samples(
     // Legal, but nothing a user would want without being told.
     if vmin == vmax {
         notes.push(format!(
-            "the field is constant ({vmin}): any network fits it, so its PSNR measures nothing,              and a constant field has no isosurface to render"
+            "the field is constant ({vmin}): any network fits it, so its PSNR measures nothing, \
+             and a constant field has no isosurface to render"
         ));
     }
     if let Some(flat) = grid.map(|g| g.dims).filter(|d| d.contains(&1)) {
         notes.push(format!(
-            "the grid is {}×{}×{}: one sample thick along an axis, its domain is flat and any              isosurface in it has no volume behind it (most rays miss it)",
+            "the grid is {}×{}×{}: one sample thick along an axis, its domain is flat and any \
+             isosurface in it has no volume behind it (most rays miss it)",
             flat[0], flat[1], flat[2]
         ));
     }

@@ -327,7 +327,8 @@ pub fn compare_passes(cpu: &[PassPixels], gpu: &[PassPixels]) -> Result<String, 
                 .find(|&i| a.hit[i] != b.hit[i] || a.steps[i] != b.steps[i])
                 .unwrap_or(0);
             return Err(format!(
-                "pass {j} ({}×{}): hits agree on {:.3} %, steps on {:.3} % of {} entered pixels                  (≥ {} %, ≥ {} %); first at pixel {:?}: cpu hit {} steps {}, gpu hit {} steps {}",
+                "pass {j} ({}×{}): hits agree on {:.3} %, steps on {:.3} % of {} entered pixels \
+                 (≥ {} %, ≥ {} %); first at pixel {:?}: cpu hit {} steps {}, gpu hit {} steps {}",
                 a.width,
                 a.height,
                 100.0 * hit,

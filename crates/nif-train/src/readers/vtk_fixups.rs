@@ -336,7 +336,8 @@ impl Layout {
         let name = &array.name;
         if np > nu {
             return Err(format!(
-                "array {name:?}: its compression header declares a last block of {np} bytes,                  larger than the block size {nu}"
+                "array {name:?}: its compression header declares a last block of {np} bytes, \
+                 larger than the block size {nu}"
             ));
         }
         let last = if np == 0 { nu } else { np };
@@ -353,13 +354,15 @@ impl Layout {
         }
         if packed > present {
             return Err(format!(
-                "array {name:?}: its compression header declares {packed} compressed bytes,                  but only {present} follow"
+                "array {name:?}: its compression header declares {packed} compressed bytes, \
+                 but only {present} follow"
             ));
         }
         if let Some(expected) = array.bytes {
             if declared != expected {
                 return Err(format!(
-                    "array {name:?}: its compression header declares {declared} bytes, but                      {} × {} × {} ({}) makes {expected}",
+                    "array {name:?}: its compression header declares {declared} bytes, but \
+                     {} × {} × {} ({}) makes {expected}",
                     array.tuples.unwrap_or_default(),
                     array.components,
                     array.type_size.unwrap_or_default(),
@@ -373,7 +376,8 @@ impl Layout {
         {
             // No declared length (a cell connectivity): zlib expands at most 1032-fold.
             return Err(format!(
-                "array {name:?}: its compression header declares {declared} bytes from                  {packed} compressed bytes, more than zlib can expand to"
+                "array {name:?}: its compression header declares {declared} bytes from \
+                 {packed} compressed bytes, more than zlib can expand to"
             ));
         }
         Ok(())

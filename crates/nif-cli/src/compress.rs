@@ -280,7 +280,7 @@ pub(crate) fn run(a: &CompressArgs) -> Result<()> {
     if !a.input.exists() {
         bail!("{}: no such file", a.input.display());
     }
-    let mut inputs = vec![("the dataset", a.input.as_path())];
+    let mut inputs = vec![("dataset", a.input.as_path())];
     if let DomainChoice::Obj(surface) = &opts.domain {
         inputs.push(("--domain", surface.as_path()));
     }

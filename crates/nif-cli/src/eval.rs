@@ -63,6 +63,9 @@ fn parse_mode(s: &str) -> Result<MarchMode, String> {
 
 pub(crate) fn run(a: &EvalArgs) -> Result<()> {
     let file = load_file(&a.input)?;
+    if !a.source.exists() {
+        bail!("--source {}: no such file", a.source.display());
+    }
     if a.modes.is_empty() {
         bail!("--modes needs at least one mode");
     }
@@ -123,7 +126,8 @@ fn print_text(r: &EvalReport) {
         r.file, r.source, fm.samples, fm.boundary
     );
     println!(
-        "  value:  psnr_db {}  max_abs_error {}  mean_abs_error {}",
+        "  value:  psnr_db {}  max_abs_error {}  mean_abs_error {} (errors in normalised units: \
+         the range maps to [-1, 1])",
         metric(Some(fm.psnr_db)),
         metric(Some(fm.max_abs_error)),
         metric(Some(fm.mean_abs_error))

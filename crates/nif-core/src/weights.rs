@@ -1110,6 +1110,25 @@ fn read_bricks(
 
 /// Turns a safetensors parse error into a message that says what is wrong with the file.
 fn describe_container_error(bytes: &[u8], e: &SafeTensorError) -> String {
+    // A file of another kind given as a .nif: say what it looks like.
+    let looks_like = [
+        (&b"\x89PNG"[..], "a PNG image"),
+        (b"v/1\x01", "an OpenEXR image"),
+        (b"\x93NUMPY", "a NumPy .npy array"),
+        (b"<?xml", "an XML file (a VTK dataset?)"),
+        (b"<VTKFile", "a VTK XML dataset"),
+        (b"# vtk", "a legacy VTK file"),
+        (b"NIFCKPT", "a nif training checkpoint"),
+    ]
+    .into_iter()
+    .find(|(magic, _)| bytes.starts_with(magic));
+    if let Some((_, kind)) = looks_like {
+        return format!("not a .nif file: it looks like {kind}");
+    }
+    // (A .nif's first 8 bytes are its header's length, whose high bytes are 0: text has none.)
+    if matches!(bytes.first(), Some(b'{' | b'[')) && !bytes.iter().take(8).any(|&b| b == 0) {
+        return "not a .nif file: it looks like JSON text".into();
+    }
     let header_len = bytes
         .get(..8)
         .and_then(|b| b.try_into().ok())
@@ -2035,7 +2054,15 @@ mod tests {
         let mut png = b"\x89PNG\r\n\x1a\n\0\0\0\rIHDR".to_vec();
         png.resize(200, 0);
         let p = problem(NifFile::from_bytes(&png, mem()));
-        assert!(p.contains("not a safetensors file"), "{p}");
+        assert!(
+            p.contains("not a .nif file: it looks like a PNG image"),
+            "{p}"
+        );
+        let p = problem(NifFile::from_bytes(b"{\"method\": \"nif\"}", mem()));
+        assert!(
+            p.contains("not a .nif file: it looks like JSON text"),
+            "{p}"
+        );
         // A plausible length, then garbage instead of JSON.
         let mut junk = 16u64.to_le_bytes().to_vec();
         junk.extend_from_slice(b"\xff\xfe not json!!!!!");

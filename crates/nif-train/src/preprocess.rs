@@ -1439,7 +1439,9 @@ mod tests {
         assert!(p.values.iter().all(|&v| v == 0.0));
         assert_eq!((p.norm.vmin, p.norm.vmax), (2.5, 2.5));
         assert!(
-            p.notes.iter().any(|n| n.contains("the field is constant (2.5)")),
+            p.notes
+                .iter()
+                .any(|n| n.contains("the field is constant (2.5)")),
             "{:?}",
             p.notes
         );
@@ -1450,7 +1452,11 @@ mod tests {
             "{:?}",
             q.notes
         );
-        assert!(!q.notes.iter().any(|n| n.contains("constant")), "{:?}", q.notes);
+        assert!(
+            !q.notes.iter().any(|n| n.contains("constant")),
+            "{:?}",
+            q.notes
+        );
         let mut cloud = ds.clone();
         cloud.grid = None;
         assert_eq!(

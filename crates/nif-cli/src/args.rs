@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use nif_core::weights::NifFile;
-use nif_core::{Camera, Scene, Vec3};
+use nif_core::{Camera, Scene};
 use nif_render::{BackendChoice, MarchMode, RenderSettings, Retraction};
 
 /// Which scene to render.
@@ -72,6 +72,19 @@ impl CameraArgs {
     /// The camera these arguments describe.
     pub(crate) fn camera(&self) -> Result<Camera> {
         let (w, h) = self.size;
+        if !(self.elevation.abs() < 90.0) {
+            bail!(
+                "--elevation {}: must lie strictly between -90 and 90 degrees (straight above \
+                 or below, the picture's up direction is undefined)",
+                self.elevation
+            );
+        }
+        if !(self.distance > 0.0 && self.distance <= 1e6) {
+            bail!(
+                "--distance {}: must be above 0 and at most 1e6 bounding-sphere radii",
+                self.distance
+            );
+        }
         let mut cam = Camera::orbit(self.azimuth, self.elevation, self.distance, w, h);
         cam.fov_y_deg = self.fov;
         cam.validate()?;
@@ -81,7 +94,6 @@ impl CameraArgs {
                 self.distance
             );
         }
-        let _ = Vec3::ZERO;
         Ok(cam)
     }
 }
@@ -172,6 +184,13 @@ impl MarchArgs {
             ..RenderSettings::default()
         };
         s.validate().context("bad render settings")?;
+        if s.lipschitz_safety < 1.0 {
+            eprintln!(
+                "warning: --lipschitz-safety {} < 1 lowers L below the measured bound: steps may \
+                 pass over the surface (holes, missed thin features)",
+                s.lipschitz_safety
+            );
+        }
         Ok(s)
     }
 }

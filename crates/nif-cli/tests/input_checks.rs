@@ -266,3 +266,46 @@ fn a_constant_field_is_never_silently_perfect() {
         text(&o)
     );
 }
+
+/// Camera placements with no picture are refused with the flag's range; a Lipschitz safety
+/// below 1 renders, with a warning that it may step over the surface.
+#[test]
+fn camera_and_march_flags_out_of_range() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let render = |extra: &[&str]| {
+        let args = [
+            &["render", "--backend", "cpu", "--size", "8x8", "-o", "r.png"][..],
+            extra,
+        ]
+        .concat();
+        nif(d, &args)
+    };
+    for (extra, want) in [
+        (
+            &["--elevation", "90"][..],
+            "--elevation 90: must lie strictly between -90 and 90",
+        ),
+        (
+            &["--elevation=-100"][..],
+            "--elevation -100: must lie strictly between",
+        ),
+        (
+            &["--distance", "1e30"][..],
+            "must be above 0 and at most 1e6 bounding-sphere radii",
+        ),
+        (&["--distance=-3"][..], "--distance -3: must be above 0"),
+    ] {
+        let o = render(extra);
+        assert!(!o.status.success(), "{extra:?}");
+        assert!(text(&o).contains(want), "{extra:?}: {}", text(&o));
+        assert!(!d.join("r.png").exists());
+    }
+    let o = render(&["--lipschitz-safety", "0.5", "--elevation", "89.5"]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains("warning: --lipschitz-safety 0.5 < 1 lowers L"),
+        "{}",
+        text(&o)
+    );
+}

@@ -72,7 +72,7 @@ impl CameraArgs {
     /// The camera these arguments describe.
     pub(crate) fn camera(&self) -> Result<Camera> {
         let (w, h) = self.size;
-        if !(self.elevation.abs() < 90.0) {
+        if self.elevation.is_nan() || self.elevation.abs() >= 90.0 {
             bail!(
                 "--elevation {}: must lie strictly between -90 and 90 degrees (straight above \
                  or below, the picture's up direction is undefined)",

@@ -288,6 +288,15 @@ pub(crate) fn run(a: &CompressArgs) -> Result<()> {
     let mut outputs = vec![("--output", a.output.as_path())];
     outputs.extend(checkpoints.iter().map(|c| ("its checkpoint", c.as_path())));
     check_outputs(&inputs, &outputs)?;
+    if a.resume && !checkpoints.iter().any(|c| c.exists()) {
+        eprintln!(
+            "note: --resume: no checkpoint beside {} (such as {}): training from the start",
+            a.output.display(),
+            checkpoints
+                .first()
+                .map_or_else(String::new, |c| c.display().to_string())
+        );
+    }
     let mut obs = Bar::new(a.train.quiet());
     let is_obj = a
         .input

@@ -1625,7 +1625,13 @@ fn load_checkpoint(opts: &CompressOptions, role: &str) -> Result<Option<Checkpoi
 
 fn load_checkpoint_at(opts: &CompressOptions, path: &Path) -> Result<Option<Checkpoint>> {
     if opts.resume && path.exists() {
-        return Ok(Some(Checkpoint::load(path)?));
+        return Checkpoint::load(path).map(Some).map_err(|e| {
+            Error::BadInput(format!(
+                "--resume: the checkpoint {} cannot be used: {e}; delete it to train from the \
+                 start, or run without --resume",
+                path.display()
+            ))
+        });
     }
     Ok(None)
 }

@@ -523,6 +523,20 @@ pub(crate) fn chunk_len(batch: usize, widest: usize) -> usize {
     quarter.min(256).min(cap).max(16)
 }
 
+/// A network shape in the words of the flags that set it.
+fn describe_shape(shape: &NetShape) -> String {
+    match shape {
+        NetShape::Value(v) => format!(
+            "a value network of width {}, {} blocks, Fourier L = {}",
+            v.width, v.blocks, v.fourier
+        ),
+        NetShape::Domain(d) => format!(
+            "a domain network of {} hidden layers of width {}",
+            d.hidden_layers, d.width
+        ),
+    }
+}
+
 /// Reads a run's state from a checkpoint after checking it belongs to this run.
 fn check_resume(
     ck: &Checkpoint,
@@ -534,14 +548,48 @@ fn check_resume(
 ) -> Result<()> {
     if &ck.shape != shape {
         return Err(Error::Training(format!(
-            "the checkpoint is of network {:?}, not {shape:?}",
-            ck.shape
+            "the checkpoint beside the output (--resume) holds {}, this run trains {} (another \
+             --ratio, --byte-ratio, --width, --blocks, --fourier or --bits than the run that \
+             wrote it): resume with that run's flags, or delete the checkpoint",
+            describe_shape(&ck.shape),
+            describe_shape(shape)
         )));
     }
     if !ck.config.same_run(cfg) {
+        let (a, b) = (&ck.config, cfg);
+        let mut differ = Vec::new();
+        let mut cmp = |what: &str, x: String, y: String| {
+            if x != y {
+                differ.push(format!("{what} {x} (this run: {y})"));
+            }
+        };
+        cmp(
+            "steps",
+            format!("{:?}", a.max_steps),
+            format!("{:?}", b.max_steps),
+        );
+        cmp("epochs", a.epochs.to_string(), b.epochs.to_string());
+        cmp("batch", a.batch.to_string(), b.batch.to_string());
+        cmp("learning rate", a.lr.to_string(), b.lr.to_string());
+        cmp("seed", a.seed.to_string(), b.seed.to_string());
+        cmp(
+            "schedule",
+            format!("{:?}", a.schedule),
+            format!("{:?}", b.schedule),
+        );
+        cmp(
+            "SDF clamp",
+            format!("{:?}", a.sdf_clamp),
+            format!("{:?}", b.sdf_clamp),
+        );
+        if differ.is_empty() {
+            differ.push(format!("optimiser {:?} (this run: {:?})", a.adam, b.adam));
+        }
         return Err(Error::Training(format!(
-            "the checkpoint was taken with other settings ({:?}); resume with the same ones",
-            ck.config
+            "the checkpoint beside the output (--resume) was taken with other training \
+             settings: {}; resume with the flags of that run (--steps, --epochs, --batch, \
+             --seed, --time), or delete the checkpoint",
+            differ.join(", ")
         )));
     }
     if ck.samples != samples || ck.data_fingerprint != fingerprint {

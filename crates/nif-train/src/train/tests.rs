@@ -538,7 +538,28 @@ fn resuming_from_a_checkpoint_ends_bit_for_bit_like_an_uninterrupted_run() {
         Some(&ck),
         &mut Silent,
     );
-    assert!(matches!(e, Err(Error::Training(m)) if m.contains("settings")));
+    assert!(
+        matches!(&e, Err(Error::Training(m)) if m.contains("other training settings: learning rate")),
+        "{e:?}"
+    );
+    let wider = ValueNetSpec {
+        width: spec.width + 1,
+        ..spec
+    };
+    let e = train_value(
+        &mut ValueNet::zeros(wider),
+        &pts,
+        &t,
+        &cfg,
+        Some(&ck),
+        &mut Silent,
+    );
+    assert!(
+        matches!(&e, Err(Error::Training(m)) if m.contains(&format!(
+            "holds a value network of width {}, {} blocks", spec.width, spec.blocks
+        ))),
+        "{e:?}"
+    );
     let mut t2 = t.clone();
     t2[0] += 0.5;
     let e = train_value(

@@ -153,6 +153,13 @@ pub(super) fn read_npy(
                 Order::C => [c, b, a],
                 Order::Fortran => [a, b, c],
             };
+            if order == Order::Fortran {
+                report.warnings.push(format!(
+                    "a Fortran-order array of shape ({a}, {b}, {c}): its first axis is x \
+                     (a[x, y, z], as a Fortran code writes u(i, j, k)); `np.asfortranarray` of a \
+                     C-order a[z, y, x] is read transposed (save it with np.ascontiguousarray)"
+                ));
+            }
             if data.is_empty() {
                 return Err(Error::BadInput(format!(
                     "{}: the array {shape:?} is empty",

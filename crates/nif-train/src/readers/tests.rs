@@ -942,6 +942,16 @@ fn npy_3d_arrays_map_the_fastest_axis_to_x() {
     for (&[i, j, k], &v) in ds.points.iter().zip(&ds.values) {
         assert_eq!(v, 100.0 * k + 10.0 * j + i);
     }
+    // ... and says so, since NumPy's own asfortranarray of a C-order array reads transposed.
+    let (_, report) = super::read_with_report(&p, &field("density")).unwrap();
+    assert!(
+        report
+            .messages()
+            .iter()
+            .any(|m| m.contains("a Fortran-order array of shape (4, 3, 2): its first axis is x")),
+        "{:?}",
+        report.messages()
+    );
 }
 
 #[test]

@@ -194,6 +194,13 @@ fn read_source(src: Source<'_>, opts: &ReadOptions) -> Result<(Dataset, ReadRepo
     let path = src.path();
     let ext = extension(path).unwrap_or_default();
     let mut report = ReadReport::default();
+    if opts.raw.is_some() && !matches!(ext.as_str(), "raw" | "bin") {
+        report.warnings.push(format!(
+            "--dims and --dtype are for headerless .raw and .bin files: ignored, {} says its own \
+             shape and type",
+            path.display()
+        ));
+    }
     let ds = match ext.as_str() {
         "vti" | "vtu" | "vtk" => vtk::read_vtk(src, opts.field.as_deref(), &mut report)?,
         "npy" => npy::read_npy(src, opts.field.as_deref(), &mut report)?,

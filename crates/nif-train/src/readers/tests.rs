@@ -952,6 +952,19 @@ fn npy_3d_arrays_map_the_fastest_axis_to_x() {
         "{:?}",
         report.messages()
     );
+    // Raw dimensions given for a file with a header are ignored, with a note.
+    let mut with_dims = field("density");
+    with_dims.raw = Some(([2, 3, 4], "f32".parse().unwrap()));
+    let (ds, report) = super::read_with_report(&p, &with_dims).unwrap();
+    assert_eq!(ds.grid.unwrap().dims, [4, 3, 2]);
+    assert!(
+        report
+            .messages()
+            .iter()
+            .any(|m| m.contains("--dims and --dtype are for headerless")),
+        "{:?}",
+        report.messages()
+    );
 }
 
 #[test]

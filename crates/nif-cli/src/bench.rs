@@ -77,6 +77,13 @@ pub(crate) fn run(a: &BenchArgs) -> Result<()> {
         check_outputs(inputs, &[("--json", p.as_path())])?;
     }
     let scene = a.scene.load()?;
+    if !scene.iso_in_range() {
+        eprintln!(
+            "warning: isovalue {} lies outside the data range [{}, {}]: every ray misses, so \
+             every frame measures only empty space",
+            scene.iso, scene.norm.vmin, scene.norm.vmax
+        );
+    }
     let (w, h) = a.size;
     let cameras = Camera::fibonacci(a.cameras, a.distance, w, h);
     let settings = RenderSettings {

@@ -301,6 +301,28 @@ fn camera_and_march_flags_out_of_range() {
         assert!(text(&o).contains(want), "{extra:?}: {}", text(&o));
         assert!(!d.join("r.png").exists());
     }
+    let o = nif(
+        d,
+        &[
+            "bench",
+            "--iso",
+            "1e6",
+            "--backends",
+            "cpu",
+            "--cameras",
+            "1",
+            "--size",
+            "8x8",
+            "--modes",
+            "combined",
+        ],
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains("warning: isovalue 1000000 lies outside the data range"),
+        "{}",
+        text(&o)
+    );
     let o = render(&["--lipschitz-safety", "0.5", "--elevation", "89.5"]);
     assert!(o.status.success(), "{}", text(&o));
     assert!(

@@ -133,7 +133,8 @@ pub(super) fn read_raw_source(
         .filter(|&n| n > 0)
         .ok_or_else(|| {
             Error::BadInput(format!(
-                "{}: bad raw dimensions {dims:?} (each must be at least 1)",
+                "{}: bad raw dimensions {dims:?} (each must be at least 1, and their product \
+                 must be a number of samples this machine can address)",
                 path.display()
             ))
         })?;

@@ -20,6 +20,16 @@ pub(crate) struct SceneArgs {
 }
 
 impl SceneArgs {
+    /// The file this scene is read from, as a (flag, path) input for [`check_outputs`]: none for
+    /// the built-in tangle-cube.
+    pub(crate) fn inputs(&self) -> Vec<(&'static str, &Path)> {
+        if self.scene == "tangle" {
+            Vec::new()
+        } else {
+            vec![("--scene", Path::new(&self.scene))]
+        }
+    }
+
     /// Loads the scene, applying `--iso`.
     pub(crate) fn load(&self) -> Result<Scene> {
         let mut scene = if self.scene == "tangle" {

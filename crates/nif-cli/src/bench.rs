@@ -68,13 +68,7 @@ pub(crate) fn run(a: &BenchArgs) -> Result<()> {
         .map(|b| b.parse())
         .collect::<Result<_, _>>()?;
     if let Some(p) = &a.json {
-        let scene_file = std::path::Path::new(&a.scene.scene);
-        let inputs: &[(&str, &std::path::Path)] = if a.scene.scene == "tangle" {
-            &[]
-        } else {
-            &[("--scene", scene_file)]
-        };
-        check_outputs(inputs, &[("--json", p.as_path())])?;
+        check_outputs(&a.scene.inputs(), &[("--json", p.as_path())])?;
     }
     let scene = a.scene.load()?;
     if !scene.iso_in_range() {

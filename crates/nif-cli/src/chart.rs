@@ -758,13 +758,8 @@ fn cost(a: &CostArgs) -> Result<()> {
 }
 
 fn heatmap(a: &HeatmapArgs) -> Result<()> {
-    let scene_file = Path::new(&a.scene.scene);
-    let inputs: &[(&str, &Path)] = if a.scene.scene == "tangle" {
-        &[]
-    } else {
-        &[("--scene", scene_file)]
-    };
-    checked_outputs(std::slice::from_ref(&a.output), inputs, &[Format::Png])?;
+    let inputs = a.scene.inputs();
+    checked_outputs(std::slice::from_ref(&a.output), &inputs, &[Format::Png])?;
     let scene = a.scene.load()?;
     let camera = a.camera.camera()?;
     let mut cpu = CpuRenderer::new();

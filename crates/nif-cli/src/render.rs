@@ -1,6 +1,6 @@
 //! `nif render`: one frame of a scene to PNG, heat map, EXR and stats JSON.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Args;
@@ -37,12 +37,7 @@ pub(crate) struct RenderArgs {
 }
 
 pub(crate) fn run(a: &RenderArgs) -> Result<()> {
-    let scene_file = Path::new(&a.scene.scene);
-    let inputs: &[(&str, &Path)] = if a.scene.scene == "tangle" {
-        &[]
-    } else {
-        &[("--scene", scene_file)]
-    };
+    let inputs = a.scene.inputs();
     let mut outputs = vec![("--output", a.output.as_path())];
     for (flag, p) in [
         ("--heatmap", &a.heatmap),
@@ -53,7 +48,7 @@ pub(crate) fn run(a: &RenderArgs) -> Result<()> {
             outputs.push((flag, p.as_path()));
         }
     }
-    check_outputs(inputs, &outputs)?;
+    check_outputs(&inputs, &outputs)?;
     let scene = a.scene.load()?;
     let camera = a.camera.camera()?;
     let settings = a.march.settings()?;

@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{nif, nif_fails, nif_ok, stdout_json, text, write_grid};
+use common::{nif, nif_fails, nif_ok, stdout_json, text, write_grid, write_npy_grid};
 
 /// A closed cube surface of side 1.2 about the origin, as OBJ.
 fn cube_obj() -> String {
@@ -180,19 +180,9 @@ fn impossible_training_options_are_refused_before_any_work() {
 /// empty pictures.
 #[test]
 fn a_constant_field_is_never_silently_perfect() {
-    use npyz::WriterBuilder as _;
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let mut out = Vec::new();
-    let mut writer = npyz::WriteOptions::new()
-        .default_dtype()
-        .shape(&[8u64; 3])
-        .writer(&mut out)
-        .begin_nd()
-        .expect("an npy writer");
-    writer.extend((0..512).map(|_| 0.0f32)).expect("values");
-    writer.finish().expect("finish");
-    std::fs::write(d.join("zeros.npy"), out).unwrap();
+    write_npy_grid(&d.join("zeros.npy"), 8, |_, _, _| 0.0);
     let o = nif_ok(
         d,
         &[

@@ -37,12 +37,13 @@ pub enum Error {
         problem: String,
     },
     /// An I/O error, with the path it happened on.
-    #[error("{path}: {source}")]
+    #[error("{path}: {error}")]
     Io {
         /// The file that was being read or written.
         path: PathBuf,
-        /// The underlying error.
-        source: std::io::Error,
+        /// The underlying error (in the message, so not also its `source`: an error chain
+        /// printed whole would say it twice).
+        error: std::io::Error,
     },
 }
 

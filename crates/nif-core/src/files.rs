@@ -70,10 +70,14 @@ pub fn check_writable(path: &Path) -> std::io::Result<()> {
     }
     // The error names the folder, not the probe's own temporary name.
     let in_dir = |e: std::io::Error| {
-        let why = e.raw_os_error().map_or_else(
-            || e.kind().to_string(),
-            |c| std::io::Error::from_raw_os_error(c).to_string(),
-        );
+        // tempfile's errors carry the probe's path ("… at path /dir/.nif-x.tmp"): drop it.
+        let why = match e.raw_os_error() {
+            Some(c) => std::io::Error::from_raw_os_error(c).to_string(),
+            None => {
+                let text = e.to_string();
+                text.split(" at path ").next().unwrap_or(&text).to_string()
+            }
+        };
         std::io::Error::new(
             e.kind(),
             format!("no file can be made in {}: {why}", dir.display()),

@@ -1465,7 +1465,7 @@ impl NifFile {
         let bytes = self.to_bytes()?;
         crate::files::write_atomically(path, &bytes).map_err(|source| Error::Io {
             path: path.to_path_buf(),
-            source,
+            error: source,
         })
     }
 
@@ -1473,7 +1473,7 @@ impl NifFile {
     pub fn read(path: &Path) -> Result<Self> {
         let bytes = std::fs::read(path).map_err(|source| Error::Io {
             path: path.to_path_buf(),
-            source,
+            error: source,
         })?;
         Self::from_bytes(&bytes, path)
     }

@@ -20,12 +20,13 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 pub enum OutputError {
     /// The file could not be created or written.
-    #[error("{path}: {source}")]
+    #[error("{path}: {error}")]
     Io {
         /// The file being written.
         path: PathBuf,
-        /// The underlying error.
-        source: std::io::Error,
+        /// The underlying error (in the message, so not also its `source`: an error chain
+        /// printed whole would say it twice).
+        error: std::io::Error,
     },
     /// The encoder refused the image (e.g. a zero-sized image).
     #[error("{path}: cannot encode the image: {problem}")]
@@ -111,7 +112,7 @@ pub fn write_png(path: &Path, width: u32, height: u32, rgba: &[[u8; 4]]) -> Resu
 fn write_encoded(path: &Path, bytes: &[u8]) -> Result<()> {
     nif_core::files::write_atomically(path, bytes).map_err(|source| OutputError::Io {
         path: path.to_path_buf(),
-        source,
+        error: source,
     })
 }
 

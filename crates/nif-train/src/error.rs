@@ -7,12 +7,13 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
     /// An I/O error, with the path it happened on.
-    #[error("{path}: {source}")]
+    #[error("{path}: {error}")]
     Io {
         /// The file.
         path: PathBuf,
-        /// The underlying error.
-        source: std::io::Error,
+        /// The underlying error (in the message, so not also its `source`: an error chain
+        /// printed whole would say it twice).
+        error: std::io::Error,
     },
     /// A file whose format nif does not read.
     #[error("{path}: unknown format ({hint})")]

@@ -120,8 +120,14 @@ pub(crate) fn disk_in_tempdir() -> (tempfile::TempDir, String, Value) {
 /// A 16³ float32 grid (a smooth, non-constant field) as an `.npy` file at `path` (C order, x
 /// fastest).
 pub(crate) fn write_grid(path: &Path) {
+    write_npy_grid(path, 16, |x, y, z| {
+        (x as f32 * 0.4).sin() + (y as f32 * 0.3).cos() + z as f32 * 0.05
+    });
+}
+
+/// An `n³` float32 grid of `f(x, y, z)` as an `.npy` file at `path` (C order, x fastest).
+pub(crate) fn write_npy_grid(path: &Path, n: usize, f: impl Fn(usize, usize, usize) -> f32) {
     use npyz::WriterBuilder as _;
-    let n = 16usize;
     let mut out = Vec::new();
     let mut writer = npyz::WriteOptions::new()
         .default_dtype()
@@ -130,10 +136,7 @@ pub(crate) fn write_grid(path: &Path) {
         .begin_nd()
         .expect("an npy writer");
     writer
-        .extend((0..n * n * n).map(|i| {
-            let (x, y, z) = (i % n, (i / n) % n, i / (n * n));
-            (x as f32 * 0.4).sin() + (y as f32 * 0.3).cos() + z as f32 * 0.05
-        }))
+        .extend((0..n * n * n).map(|i| f(i % n, (i / n) % n, i / (n * n))))
         .expect("write the grid's values");
     writer.finish().expect("finish the grid");
     std::fs::write(path, out).expect("write the grid");

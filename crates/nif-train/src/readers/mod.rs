@@ -146,7 +146,7 @@ impl<'a> Source<'a> {
     fn io(&self, source: std::io::Error) -> Error {
         Error::Io {
             path: self.path().to_path_buf(),
-            source,
+            error: source,
         }
     }
 

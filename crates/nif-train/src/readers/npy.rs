@@ -124,7 +124,7 @@ pub(super) fn read_npy(
     )?;
     let io = |source| Error::Io {
         path: path.to_path_buf(),
-        source,
+        error: source,
     };
     let data: Vec<f32> = match (ts.type_char(), ts.size_field()) {
         (TypeChar::Float, 4) => decode(npy, count, |v: f32| v).map_err(io)?,

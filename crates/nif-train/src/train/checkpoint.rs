@@ -154,7 +154,10 @@ impl Checkpoint {
         let tmp = std::path::PathBuf::from(tmp);
         let io = |p: &Path| {
             let p = p.to_path_buf();
-            move |source| Error::Io { path: p, source }
+            move |source| Error::Io {
+                path: p,
+                error: source,
+            }
         };
         std::fs::write(&tmp, self.to_bytes()).map_err(io(&tmp))?;
         std::fs::rename(&tmp, path).map_err(io(path))
@@ -164,7 +167,7 @@ impl Checkpoint {
     pub fn load(path: &Path) -> Result<Self> {
         let bytes = std::fs::read(path).map_err(|source| Error::Io {
             path: path.to_path_buf(),
-            source,
+            error: source,
         })?;
         Self::from_bytes(&bytes)
     }

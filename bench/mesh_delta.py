@@ -7,7 +7,10 @@
 A .nif is a safetensors file: an 8-byte little-endian header length, a JSON header whose
 `__metadata__.nif` is the scene's JSON document, then the tensor bytes (offsets relative to the
 end of the header, so the header may change length). The networks are untouched: only the
-marching step changes, so two renders differ by δ alone.
+marching step changes, so two renders differ by δ alone. A file with a checksum (metadata key
+`nif.crc32`: the CRC-32 of the document, then of each tensor in name order, its name and its
+bytes; `nif_core::weights::CHECKSUM_KEY`) gets it recomputed, as nif refuses a file whose
+checksum does not match.
 
 A hit pixel is one whose red channel is not 255: the background is white and the surface colour
 (`nif_render::march::SURFACE`, red 0.32 plus at most 0.3 of specular) never reaches 255.
@@ -15,6 +18,7 @@ A hit pixel is one whose red channel is not 255: the background is white and the
 import json
 import struct
 import sys
+import zlib
 
 from nif_png import read_png
 
@@ -26,10 +30,23 @@ def set_delta(src, dst, delta):
     scene = json.loads(header["__metadata__"]["nif"])
     scene["step_delta"] = float(delta)
     header["__metadata__"]["nif"] = json.dumps(scene)
+    if "nif.crc32" in header["__metadata__"]:
+        header["__metadata__"]["nif.crc32"] = checksum(header, data[8 + n:])
     raw = json.dumps(header, separators=(",", ":")).encode()
     raw += b" " * (-len(raw) % 8)  # safetensors pads the header to 8 bytes
     with open(dst, "wb") as f:
         f.write(struct.pack("<Q", len(raw)) + raw + data[8 + n:])
+
+
+def checksum(header, tensor_bytes):
+    """The file's `nif.crc32`: eight hex digits of the CRC-32 of the nif document, then of each
+    tensor in name order, its name and its data."""
+    crc = zlib.crc32(header["__metadata__"]["nif"].encode())
+    for name in sorted(k for k in header if k != "__metadata__"):
+        start, end = header[name]["data_offsets"]
+        crc = zlib.crc32(name.encode(), crc)
+        crc = zlib.crc32(tensor_bytes[start:end], crc)
+    return f"{crc:08x}"
 
 
 def hit_mask(path):

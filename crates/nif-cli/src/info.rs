@@ -22,6 +22,10 @@ pub(crate) fn run(a: &InfoArgs) -> Result<()> {
     let file = load_file(&a.file)?;
     let s = &file.scene;
     let bytes = std::fs::metadata(&a.file)?.len();
+    // `load_file` verified it, where the file has one.
+    let checksum = std::fs::read(&a.file)
+        .ok()
+        .and_then(|b| nif_core::weights::stored_checksum(&b));
     // Files record their source's bytes (older ones their own size and byte ratio, which may be
     // a few bytes off): the byte ratio is against the length on disk.
     let byte_ratio = file.meta.metrics["source_bytes"]
@@ -34,6 +38,7 @@ pub(crate) fn run(a: &InfoArgs) -> Result<()> {
             "file": a.file.display().to_string(),
             "bytes": bytes,
             "byte_ratio": byte_ratio,
+            "checksum": checksum,
             "value_parameters": vp,
             "domain_parameters": dp,
             "normalisation": s.norm,
@@ -99,6 +104,10 @@ pub(crate) fn run(a: &InfoArgs) -> Result<()> {
             b.max_bound() / s.lipschitz.max(f32::MIN_POSITIVE),
             n = b.per_axis(),
         );
+    }
+    match &checksum {
+        Some(c) => println!("checksum: CRC-32 {c}, verified"),
+        None => println!("checksum: none (written by a nif that stored none; loaded unchecked)"),
     }
     println!("precision: {:?}", file.meta.precision);
     if let Some(q) = &file.meta.quantisation {

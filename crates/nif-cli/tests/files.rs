@@ -230,3 +230,41 @@ fn an_output_that_cannot_be_written_is_refused_before_any_work() {
         .collect();
     assert!(left.is_empty(), "{left:?}");
 }
+
+/// A `.nif` changed after it was written (one bit of one weight) is refused as damaged by every
+/// command that reads it, never rendered as another picture; `nif info` names the checksum of
+/// a sound file.
+#[test]
+fn a_damaged_file_is_refused_by_its_checksum() {
+    let dir = tempfile::tempdir().unwrap();
+    write_grid(&dir.path().join("grid.npy"));
+    let o = compress(dir.path(), "grid.npy", "g.nif");
+    assert!(o.status.success(), "{}", text(&o));
+    let path = dir.path().join("g.nif");
+    let good = std::fs::read(&path).unwrap();
+    let sum = nif_core::weights::stored_checksum(&good).expect("a checksum");
+    let o = nif(dir.path(), &["info", "g.nif"]);
+    assert!(
+        o.status.success() && text(&o).contains(&format!("checksum: CRC-32 {sum}, verified")),
+        "{}",
+        text(&o)
+    );
+    // The last byte is tensor data (the header comes first).
+    let mut bad = good.clone();
+    *bad.last_mut().unwrap() ^= 0x10;
+    std::fs::write(&path, &bad).unwrap();
+    for args in [
+        &["info", "g.nif"][..],
+        &[
+            "render", "--scene", "g.nif", "-o", "g.png", "--size", "16x16",
+        ],
+    ] {
+        let o = nif(dir.path(), args);
+        assert!(
+            !o.status.success() && text(&o).contains("damaged: its contents do not match"),
+            "{args:?}: {}",
+            text(&o)
+        );
+    }
+    assert!(!dir.path().join("g.png").exists());
+}

@@ -100,8 +100,14 @@
 //!   the architecture does not name, an unknown top-level metadata key (a misspelt key must not be
 //!   silently ignored), or a float tensor whose dtype disagrees with `"precision"` is an error.
 //!   Free-form data belongs in `provenance`, `training` and `metrics`, which must be JSON objects.
-//! - Extra keys in the safetensors metadata map besides `"nif"` are ignored, so other tools may
-//!   annotate the file.
+//! - Extra keys in the safetensors metadata map besides `"nif"` and [`CHECKSUM_KEY`] are
+//!   ignored, so other tools may annotate the file.
+//! - The file's checksum ([`CHECKSUM_KEY`], a CRC-32 of the document and the tensors) is its own
+//!   metadata key, not a document field: builds before it ignore it and still read new files,
+//!   and files without it (older builds') load unchecked. Loading checks it before anything else
+//!   is parsed, so a damaged file is named as such; the writer sorts the header's JSON objects
+//!   (safetensors writes its metadata map in a `HashMap`'s order), so a scene is always the same
+//!   bytes.
 //! - Writing validates the scene first and refuses to write a file it could not read back (a NaN
 //!   weight, an f32 weight that overflows f16, a quantised layer with more distinct values than
 //!   its codebook holds).
@@ -158,6 +164,14 @@ pub const BRICK_ZERO: u8 = 255;
 
 /// The key of the safetensors metadata map that holds the nif JSON document.
 pub const METADATA_KEY: &str = "nif";
+
+/// The key of the safetensors metadata map that holds the file's checksum: eight lowercase hex
+/// digits of the CRC-32 (IEEE, as zlib's `crc32`) of the [`METADATA_KEY`] document's bytes, then
+/// of each tensor, in name order, its name's bytes and its data bytes ([`checksum`]). Files of
+/// builds before it have none and load unchecked; a file whose checksum does not match is
+/// refused as damaged. The header's shapes, dtypes and offsets are not hashed: loading checks
+/// each against the document, and an offset that moves changes the data hashed.
+pub const CHECKSUM_KEY: &str = "nif.crc32";
 
 /// The file extension of weight files.
 pub const EXTENSION: &str = "nif";
@@ -1192,6 +1206,91 @@ pub fn write_version(scene: &Scene) -> u32 {
         .fold(BASE_WRITE_VERSION, u32::max)
 }
 
+/// `bytes`, a safetensors file, with its header's JSON objects in key order. safetensors writes
+/// the metadata map in a `HashMap`'s order, which differs from run to run once it holds two keys
+/// ([`METADATA_KEY`] and [`CHECKSUM_KEY`]); sorted, the same scene is always the same bytes. The
+/// header holds strings and integers only, so nothing changes but the order (and the padding,
+/// spaces to a multiple of 8 bytes, as safetensors pads).
+fn canonical_header(bytes: Vec<u8>) -> Result<Vec<u8>> {
+    let fail =
+        |what: &str| Error::InvalidNetwork(format!("cannot lay out the file's header: {what}"));
+    let n = bytes
+        .get(..8)
+        .and_then(|b| <[u8; 8]>::try_from(b).ok())
+        .map(u64::from_le_bytes)
+        .and_then(|n| usize::try_from(n).ok())
+        .filter(|&n| bytes.len() >= 8 + n)
+        .ok_or_else(|| fail("no header"))?;
+    let mut header: serde_json::Value =
+        serde_json::from_slice(&bytes[8..8 + n]).map_err(|e| fail(&e.to_string()))?;
+    header.sort_all_objects();
+    let mut json = serde_json::to_vec(&header).map_err(|e| fail(&e.to_string()))?;
+    json.resize(json.len().next_multiple_of(8), b' ');
+    let mut out = Vec::with_capacity(8 + json.len() + bytes.len() - 8 - n);
+    out.extend_from_slice(&(json.len() as u64).to_le_bytes());
+    out.extend_from_slice(&json);
+    out.extend_from_slice(&bytes[8 + n..]);
+    Ok(out)
+}
+
+/// The checksum of [`CHECKSUM_KEY`]: the CRC-32 of the document `json`, then of each tensor
+/// in name order, its name, then its data. `tensors` may come in any order.
+pub fn checksum<'a>(json: &str, tensors: impl IntoIterator<Item = (&'a str, &'a [u8])>) -> u32 {
+    let mut tensors: Vec<(&str, &[u8])> = tensors.into_iter().collect();
+    tensors.sort_unstable_by_key(|(name, _)| *name);
+    let mut hasher = crc32fast::Hasher::new();
+    hasher.update(json.as_bytes());
+    for (name, data) in tensors {
+        hasher.update(name.as_bytes());
+        hasher.update(data);
+    }
+    hasher.finalize()
+}
+
+/// The checksum a weight file stores ([`CHECKSUM_KEY`]), as stored: `None` for a file written
+/// before nif stored one, or bytes that are not a safetensors file. Loading the file
+/// ([`NifFile::from_bytes`]) is what verifies it.
+pub fn stored_checksum(bytes: &[u8]) -> Option<String> {
+    let (_, meta) = SafeTensors::read_metadata(bytes).ok()?;
+    meta.metadata().as_ref()?.get(CHECKSUM_KEY).cloned()
+}
+
+/// Checks a file's [`CHECKSUM_KEY`], when it has one, against its document and tensors.
+fn verify_checksum(
+    stored: Option<&String>,
+    json: &str,
+    tensors: &SafeTensors<'_>,
+    bad: &Problem<'_>,
+) -> Result<()> {
+    let Some(stored) = stored else {
+        return Ok(());
+    };
+    let parsed = (stored.len() == 8 && stored.bytes().all(|b| b.is_ascii_hexdigit()))
+        .then(|| u32::from_str_radix(stored, 16).ok())
+        .flatten();
+    let Some(stored_sum) = parsed else {
+        return Err(bad.err(format!(
+            "damaged: its \"{CHECKSUM_KEY}\" metadata is {stored:?}, not eight hex digits"
+        )));
+    };
+    let views = tensors.tensors();
+    let computed = checksum(
+        json,
+        views
+            .iter()
+            .map(|(name, view)| (name.as_str(), view.data())),
+    );
+    if computed != stored_sum {
+        return Err(bad.err(format!(
+            "damaged: its contents do not match the checksum nif stored when it wrote the file \
+             (stored {stored_sum:08x}, computed {computed:08x}), so it was changed since; restore \
+             a copy or compress the data again (a file edited on purpose loads once its \
+             \"{CHECKSUM_KEY}\" metadata key is removed or recomputed)"
+        )));
+    }
+    Ok(())
+}
+
 impl NifFile {
     /// A file for `scene` with default metadata at `precision`.
     pub fn new(scene: Scene, precision: Precision) -> Self {
@@ -1299,9 +1398,17 @@ impl NifFile {
             })
             .collect::<std::result::Result<Vec<_>, _>>()
             .map_err(|e| Error::InvalidNetwork(format!("cannot lay out tensors: {e}")))?;
-        let info = HashMap::from([(METADATA_KEY.to_string(), json)]);
-        safetensors::serialize(views, Some(info))
-            .map_err(|e| Error::InvalidNetwork(format!("cannot serialise tensors: {e}")))
+        let sum = checksum(
+            &json,
+            tensors.iter().map(|t| (t.name.as_str(), t.data.as_slice())),
+        );
+        let info = HashMap::from([
+            (METADATA_KEY.to_string(), json),
+            (CHECKSUM_KEY.to_string(), format!("{sum:08x}")),
+        ]);
+        let bytes = safetensors::serialize(views, Some(info))
+            .map_err(|e| Error::InvalidNetwork(format!("cannot serialise tensors: {e}")))?;
+        canonical_header(bytes)
     }
 
     /// Parses and validates a weight file held in memory. `path` is used only in error messages
@@ -1328,6 +1435,12 @@ impl NifFile {
                      \"{METADATA_KEY}\" key (keys found: {keys:?})"
                 ))
             })?;
+        // A damaged file is named as such before any of its parts is parsed.
+        let stored = st_meta
+            .metadata()
+            .as_ref()
+            .and_then(|m| m.get(CHECKSUM_KEY));
+        verify_checksum(stored, json, &tensors, &bad)?;
         let doc: serde_json::Value = serde_json::from_str(json).map_err(|e| {
             bad.err(format!(
                 "the \"{METADATA_KEY}\" metadata is not valid JSON: {e}"
@@ -1698,8 +1811,17 @@ mod tests {
 
     type RawTensor = (String, Dtype, Vec<usize>, Vec<u8>);
 
-    /// Decomposes a safetensors file into its tensors and metadata map.
+    /// Decomposes a safetensors file into its tensors and metadata map, less its checksum
+    /// ([`CHECKSUM_KEY`]): what these tests edit and [`assemble`] again is a file edited by
+    /// hand whose checksum was removed, which loads unchecked, as files written before it do.
     fn explode(bytes: &[u8]) -> (Vec<RawTensor>, HashMap<String, String>) {
+        let (tensors, mut meta) = explode_checked(bytes);
+        meta.remove(CHECKSUM_KEY);
+        (tensors, meta)
+    }
+
+    /// [`explode`], keeping the checksum.
+    fn explode_checked(bytes: &[u8]) -> (Vec<RawTensor>, HashMap<String, String>) {
         let st = SafeTensors::deserialize(bytes).unwrap();
         let (_, meta) = SafeTensors::read_metadata(bytes).unwrap();
         let tensors = st
@@ -2036,6 +2158,107 @@ mod tests {
             rejected += usize::from(NifFile::from_bytes(&bytes, mem()).is_err());
         }
         assert!(rejected > 0);
+    }
+
+    /// Every single-byte change of a file, anywhere (header, document, tensors), is refused or
+    /// loads the very scene it was: none renders a different picture. Without the checksum a
+    /// changed weight byte loads as another network.
+    #[test]
+    fn no_changed_byte_loads_as_another_scene() {
+        for f in [neural_file(Precision::F16), quantised_file(3, 8)] {
+            let good = f.to_bytes().unwrap();
+            // The scene as stored (its weights rounded to f16).
+            let f = NifFile::from_bytes(&good, mem()).unwrap();
+            for i in 0..good.len() {
+                for flip in [0x01_u8, 0x80] {
+                    let mut bytes = good.clone();
+                    bytes[i] ^= flip;
+                    if let Ok(g) = NifFile::from_bytes(&bytes, mem()) {
+                        assert_eq!(g, f, "byte {i} ^ {flip:#x} loaded as another file");
+                    }
+                }
+            }
+            // A changed weight byte names the file as damaged.
+            let (tensors, _) = explode(&good);
+            let weights = &tensors
+                .iter()
+                .find(|t| t.0.starts_with("value."))
+                .unwrap()
+                .3;
+            let at = good
+                .windows(weights.len())
+                .position(|w| w == weights.as_slice())
+                .unwrap();
+            let mut bytes = good.clone();
+            bytes[at] ^= 0x04;
+            let p = problem(NifFile::from_bytes(&bytes, mem()));
+            assert!(p.contains("damaged") && p.contains(CHECKSUM_KEY), "{p}");
+        }
+    }
+
+    /// The checksum is the CRC-32 the module documents, in eight hex digits; the same scene is
+    /// the same bytes however often it is written (the metadata map holds two keys, which
+    /// safetensors writes in a `HashMap`'s order); a file without one loads, a malformed one is
+    /// named.
+    #[test]
+    fn the_checksum_is_the_documented_crc32() {
+        let f = quantised_file(3, 8);
+        let bytes = f.to_bytes().unwrap();
+        let (tensors, meta) = explode_checked(&bytes);
+        let mut sorted: Vec<&RawTensor> = tensors.iter().collect();
+        sorted.sort_by(|a, b| a.0.cmp(&b.0));
+        let mut by_hand = meta[METADATA_KEY].as_bytes().to_vec();
+        for t in sorted {
+            by_hand.extend_from_slice(t.0.as_bytes());
+            by_hand.extend_from_slice(&t.3);
+        }
+        assert_eq!(
+            meta[CHECKSUM_KEY],
+            format!("{:08x}", crc32fast::hash(&by_hand))
+        );
+        for _ in 0..16 {
+            assert_eq!(f.to_bytes().unwrap(), bytes);
+        }
+        // Without the key: loads unchecked, as a file of an older build.
+        let mut unchecked = meta.clone();
+        unchecked.remove(CHECKSUM_KEY);
+        assert_eq!(
+            NifFile::from_bytes(&assemble(&tensors, unchecked), mem()).unwrap(),
+            f
+        );
+        // Recomputed after an edit on purpose: loads the edit.
+        let mut doc: serde_json::Value = serde_json::from_str(&meta[METADATA_KEY]).unwrap();
+        doc["iso"] = 0.25.into();
+        let json = doc.to_string();
+        let mut edited = meta.clone();
+        edited.insert(
+            CHECKSUM_KEY.into(),
+            format!(
+                "{:08x}",
+                checksum(
+                    &json,
+                    tensors.iter().map(|t| (t.0.as_str(), t.3.as_slice()))
+                )
+            ),
+        );
+        edited.insert(METADATA_KEY.into(), json.clone());
+        let g = NifFile::from_bytes(&assemble(&tensors, edited.clone()), mem()).unwrap();
+        assert_eq!(g.scene.iso, 0.25);
+        // Not recomputed: damaged.
+        edited.insert(CHECKSUM_KEY.into(), meta[CHECKSUM_KEY].clone());
+        let p = problem(NifFile::from_bytes(
+            &assemble(&tensors, edited.clone()),
+            mem(),
+        ));
+        assert!(p.contains("damaged: its contents do not match"), "{p}");
+        for bad in ["", "1234567", "123456789", "zzzzzzzz", "+1234567"] {
+            edited.insert(CHECKSUM_KEY.into(), bad.into());
+            let p = problem(NifFile::from_bytes(
+                &assemble(&tensors, edited.clone()),
+                mem(),
+            ));
+            assert!(p.contains("not eight hex digits"), "{bad:?}: {p}");
+        }
     }
 
     #[test]

@@ -47,6 +47,44 @@ impl SceneArgs {
     }
 }
 
+/// The layout of a headerless raw dataset (`.raw`, `.bin`), for the commands that read one.
+#[derive(Args, Debug, Clone, Default)]
+pub(crate) struct RawArgs {
+    /// Grid dimensions of a raw file, `X,Y,Z` (x fastest).
+    #[arg(long, value_parser = parse_dims, value_name = "X,Y,Z")]
+    pub dims: Option<[usize; 3]>,
+    /// Sample type of a raw file (little-endian): f32, f64, u8, u16, i16, i32.
+    #[arg(long)]
+    pub dtype: Option<String>,
+}
+
+impl RawArgs {
+    /// The layout given, `None` when neither flag is: both or neither.
+    pub(crate) fn layout(&self) -> Result<Option<([usize; 3], nif_train::readers::RawType)>> {
+        match (&self.dims, &self.dtype) {
+            (Some(d), Some(t)) => Ok(Some((
+                *d,
+                t.parse().map_err(|e| anyhow::anyhow!("--dtype: {e}"))?,
+            ))),
+            (None, None) => Ok(None),
+            _ => bail!("a raw file needs both --dims X,Y,Z and --dtype"),
+        }
+    }
+}
+
+/// `--dims X,Y,Z`: three positive sizes.
+fn parse_dims(s: &str) -> Result<[usize; 3], String> {
+    let v: Vec<usize> = s
+        .split(',')
+        .map(|p| p.trim().parse::<usize>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("{s:?} is not X,Y,Z"))?;
+    match v[..] {
+        [x, y, z] if x > 0 && y > 0 && z > 0 => Ok([x, y, z]),
+        _ => Err(format!("{s:?}: give three positive sizes, X,Y,Z")),
+    }
+}
+
 /// Reads a `.nif` file, saying which file failed.
 pub(crate) fn load_file(path: &Path) -> Result<NifFile> {
     if !path.exists() {

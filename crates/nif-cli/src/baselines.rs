@@ -11,12 +11,15 @@ use clap::Args;
 /// Arguments of `nif baselines`.
 #[derive(Args, Debug)]
 pub(crate) struct BaselinesArgs {
-    /// The dataset (.vti, .vtu, .vtk, .npy): a grid is compressed as its 3-D array, unstructured
-    /// data as its value array in file order (coordinates counted in `byte_ratio`).
+    /// The dataset (.vti, .vtu, .vtk, .npy, .raw/.bin with --dims and --dtype): a grid is
+    /// compressed as its 3-D array, unstructured data as its value array in file order
+    /// (coordinates counted in `byte_ratio`).
     input: PathBuf,
     /// Point array (default: the first, as `nif compress`).
     #[arg(long)]
     field: Option<String>,
+    #[command(flatten)]
+    raw: crate::args::RawArgs,
     /// Ratios γ (samples per f32 parameter, as `nif compress --ratio`): the values get 4 n / γ
     /// bytes.
     #[arg(long, default_value = "25,50,100,200", value_delimiter = ',')]
@@ -49,7 +52,11 @@ pub(crate) fn run(a: &BaselinesArgs) -> Result<()> {
         .iter()
         .map(|m| m.parse::<Method>())
         .collect::<Result<Vec<_>, _>>()?;
-    let ds = baselines::read_dataset(&a.input, a.field.clone())?;
+    let read = nif_train::readers::ReadOptions {
+        field: a.field.clone(),
+        raw: a.raw.layout()?,
+    };
+    let ds = baselines::read_dataset(&a.input, &read)?;
     let bar = (!a.json).then(|| {
         let b = indicatif::ProgressBar::new_spinner();
         b.set_message(format!(

@@ -14,10 +14,10 @@ use nif_train::compress::{
     compress_surface, tangle_grid,
 };
 use nif_train::preprocess::PrepareOptions;
-use nif_train::readers::{RawType, ReadOptions};
+use nif_train::readers::ReadOptions;
 use nif_train::train::{Control, Progress, Role, TrainPreset};
 
-use crate::args::{MarchArgs, check_outputs, ensure_parent};
+use crate::args::{MarchArgs, RawArgs, check_outputs, ensure_parent};
 
 /// Training knobs shared by `compress` and `demo`.
 #[derive(Args, Debug, Clone)]
@@ -135,12 +135,8 @@ pub(crate) struct CompressArgs {
     /// plain squared error everywhere.
     #[arg(long, default_value_t = nif_train::compress::DEFAULT_SDF_CLAMP)]
     sdf_clamp: f32,
-    /// Grid dimensions of a raw file, `X,Y,Z`.
-    #[arg(long, value_parser = parse_dims)]
-    dims: Option<[usize; 3]>,
-    /// Sample type of a raw file: f32, f64, u8, u16, i16, i32.
-    #[arg(long)]
-    dtype: Option<String>,
+    #[command(flatten)]
+    raw: RawArgs,
     /// Drop NaN/Inf samples instead of refusing them.
     #[arg(long)]
     drop_nonfinite: bool,
@@ -178,18 +174,6 @@ fn parse_fourier(s: &str) -> Result<Fourier, String> {
         .map_err(|_| format!("{s:?}: expected auto or a number of frequencies"))
 }
 
-fn parse_dims(s: &str) -> Result<[usize; 3], String> {
-    let v: Vec<usize> = s
-        .split(',')
-        .map(|p| p.trim().parse::<usize>())
-        .collect::<Result<_, _>>()
-        .map_err(|_| format!("{s:?} is not X,Y,Z"))?;
-    match v[..] {
-        [x, y, z] if x > 0 && y > 0 && z > 0 => Ok([x, y, z]),
-        _ => Err(format!("{s:?}: give three positive sizes, X,Y,Z")),
-    }
-}
-
 impl TrainArgs {
     fn apply(&self, o: &mut CompressOptions) {
         o.preset = self.preset;
@@ -223,15 +207,7 @@ pub(crate) fn set_threads(threads: usize) {
 
 pub(crate) fn run(a: &CompressArgs) -> Result<()> {
     set_threads(a.train.threads);
-    let raw = match (&a.dims, &a.dtype) {
-        (Some(d), Some(t)) => Some((
-            *d,
-            t.parse::<RawType>()
-                .map_err(|e| anyhow::anyhow!("--dtype: {e}"))?,
-        )),
-        (None, None) => None,
-        _ => bail!("a raw file needs both --dims X,Y,Z and --dtype"),
-    };
+    let raw = a.raw.layout()?;
     let mut opts = CompressOptions {
         read: ReadOptions {
             field: a.field.clone(),

@@ -16,12 +16,17 @@ use crate::args::{load_file, parse_backend, parse_size};
 pub(crate) struct EvalArgs {
     /// The compressed scene (.nif).
     input: PathBuf,
-    /// The dataset it was compressed from (.vti, .vtu, .vtk, .npy).
+    /// The dataset it was compressed from (.vti, .vtu, .vtk, .npy, .raw/.bin, or the .obj of a
+    /// surface-only file).
     #[arg(long)]
     source: PathBuf,
     /// Point array of the source (default: the field recorded in the .nif file).
     #[arg(long)]
     field: Option<String>,
+    /// The layout of a raw source (default: the one recorded in the .nif file, which `nif
+    /// compress` keeps for a raw input).
+    #[command(flatten)]
+    raw: crate::args::RawArgs,
     /// Print the metrics as one JSON object (keys psnr_db, max_abs_error, mean_abs_error,
     /// sign_accuracy, iou, chamfer, image_iou, depth_error, color_psnr, modes, …).
     #[arg(long)]
@@ -76,6 +81,7 @@ pub(crate) fn run(a: &EvalArgs) -> Result<()> {
             ..EvalOptions::default()
         },
         field: a.field.clone(),
+        raw: a.raw.layout()?,
         cameras: a.cameras,
         width: a.size.0,
         height: a.size.1,

@@ -101,3 +101,40 @@ fn bad_arguments_are_explained() {
         nif_fails(dir.path(), args, want);
     }
 }
+
+/// A headerless raw grid is read by `--dims` and `--dtype`, as `nif compress` reads it: the
+/// baselines see the same 3-D array as from an `.npy` of the same values.
+#[cfg(feature = "baselines")]
+#[test]
+fn a_raw_grid_is_read_by_its_layout() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let n = 16;
+    let f = |x: usize, y: usize, z: usize| {
+        (x as f32 * 0.3).sin() * (y as f32 * 0.2).cos() + z as f32 * 0.05
+    };
+    let bytes: Vec<u8> = (0..n * n * n)
+        .flat_map(|i| f(i % n, (i / n) % n, i / (n * n)).to_le_bytes())
+        .collect();
+    std::fs::write(d.join("g.raw"), bytes).unwrap();
+    common::write_npy_grid(&d.join("g.npy"), n, f);
+    let args = ["--ratios", "25", "--methods", "zfp"];
+    let raw = rows(
+        d,
+        &[
+            &["g.raw", "--dims", "16,16,16", "--dtype", "f32"][..],
+            &args,
+        ]
+        .concat(),
+    );
+    let npy = rows(d, &[&["g.npy"][..], &args].concat());
+    assert_eq!(raw.len(), 1);
+    for k in ["bytes", "psnr_db", "max_abs_error"] {
+        assert_eq!(raw[0][k], npy[0][k], "{k}: {} against {}", raw[0], npy[0]);
+    }
+    nif_fails(
+        d,
+        &["baselines", "g.raw"],
+        "give its dimensions and sample type",
+    );
+}

@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{nif, nif_fails, nif_ok, stdout_json, text, write_grid, write_npy_grid};
+use common::{eval, nif, nif_fails, nif_ok, num, stdout_json, text, write_grid, write_npy_grid};
 
 /// A closed cube surface of side 1.2 about the origin, as OBJ.
 fn cube_obj() -> String {
@@ -319,5 +319,73 @@ fn camera_and_march_flags_out_of_range() {
         text(&o).contains("warning: --lipschitz-safety 0.5 < 1 lowers L"),
         "{}",
         text(&o)
+    );
+}
+
+/// A headerless raw source: `compress` records its layout, so `eval` reads it back without
+/// `--dims`; the flags still override it, come in pairs, and a file without a recorded layout
+/// is told to give one. (Before, `eval` could not read a raw source at all.)
+#[test]
+fn eval_reads_a_raw_source_by_the_layout_compress_recorded() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let n = 12;
+    let bytes: Vec<u8> = (0..n * n * n)
+        .flat_map(|i| {
+            let (x, y, z) = (i % n, (i / n) % n, i / (n * n));
+            let v = (x as f32 * 0.5).sin() + (y as f32 * 0.4).cos() + z as f32 * 0.1;
+            v.to_le_bytes()
+        })
+        .collect();
+    std::fs::write(d.join("g.raw"), bytes).unwrap();
+    let compress = |src: &str, out: &str, extra: &[&str]| {
+        let args = [
+            &["compress", src, "-o", out, "--ratio", "20", "--steps", "40"][..],
+            &["--threads", "1", "-q"],
+            extra,
+        ]
+        .concat();
+        nif_ok(d, &args);
+    };
+    compress("g.raw", "g.nif", &["--dims", "12,12,12", "--dtype", "f32"]);
+    let file = nif_core::weights::NifFile::read(&d.join("g.nif")).unwrap();
+    assert_eq!(
+        file.meta.provenance["raw"],
+        serde_json::json!({"dims": [12, 12, 12], "dtype": "f32"})
+    );
+    let recorded = stdout_json(&eval(d, "g.nif", "g.raw", &["--json", "--cameras", "0"]));
+    assert_eq!(recorded["samples"], 1728, "{recorded}");
+    assert!(num(&recorded, "psnr_db") > 10.0, "{recorded}");
+    let given = stdout_json(&eval(
+        d,
+        "g.nif",
+        "g.raw",
+        &[
+            "--json",
+            "--cameras",
+            "0",
+            "--dims",
+            "12,12,12",
+            "--dtype",
+            "f32",
+        ],
+    ));
+    for k in ["samples", "psnr_db", "max_abs_error", "sign_accuracy"] {
+        assert_eq!(given[k], recorded[k], "{k}");
+    }
+    nif_fails(
+        d,
+        &["eval", "g.nif", "--source", "g.raw", "--dims", "12,12,12"],
+        "a raw file needs both --dims X,Y,Z and --dtype",
+    );
+    // A file compressed from another format records no layout: the raw source needs the flags.
+    write_npy_grid(&d.join("g.npy"), 12, |x, y, z| {
+        x as f32 + y as f32 * 0.5 - z as f32
+    });
+    compress("g.npy", "h.nif", &[]);
+    nif_fails(
+        d,
+        &["eval", "h.nif", "--source", "g.raw", "--cameras", "0"],
+        "give its dimensions and sample type",
     );
 }

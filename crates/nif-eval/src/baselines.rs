@@ -104,14 +104,15 @@ pub struct BaselineRow {
     pub error: Option<String>,
 }
 
-/// Reads the dataset whose values the baselines compress (`.vti`, `.vtu`, `.vtk`, `.npy`);
-/// `field` names its point array (`None`: the first, as `nif compress`).
+/// Reads the dataset whose values the baselines compress (`.vti`, `.vtu`, `.vtk`, `.npy`, or a
+/// headerless `.raw`/`.bin` by `opts.raw`); `opts.field` names its point array (`None`: the
+/// first, as `nif compress`).
 ///
 /// # Errors
 /// [`Error::BadInput`] for a file that is not there, or an OBJ surface (it has no values; its
 /// domain is measured by `nif eval --domain-baselines`); [`Error::Read`] for a file that cannot
 /// be read.
-pub fn read_dataset(input: &Path, field: Option<String>) -> Result<Dataset> {
+pub fn read_dataset(input: &Path, opts: &ReadOptions) -> Result<Dataset> {
     if !input.exists() {
         return Err(Error::BadInput(format!(
             "{}: no such file",
@@ -129,7 +130,7 @@ pub fn read_dataset(input: &Path, field: Option<String>) -> Result<Dataset> {
             input.display()
         )));
     }
-    read(input, &ReadOptions { field, raw: None }).map_err(|source| Error::Read {
+    read(input, opts).map_err(|source| Error::Read {
         path: input.to_path_buf(),
         source,
     })

@@ -13,7 +13,7 @@ use nif_core::weights::NifFile;
 use nif_core::{Camera, Scene, Vec3};
 use nif_render::output::write_png;
 use nif_render::{BackendChoice, BackendKind, Frame, MarchMode, RenderSettings, create_renderer};
-use nif_train::readers::{ReadOptions, read, read_obj};
+use nif_train::readers::{RawType, ReadOptions, read, read_obj};
 use nif_train::{Dataset, TriMesh};
 use serde::Serialize;
 use serde_json::Value;
@@ -33,6 +33,9 @@ pub struct ReportOptions {
     pub sampling: EvalOptions,
     /// Point array of the source (`None`: the field recorded in the file's provenance).
     pub field: Option<String>,
+    /// Grid dimensions and sample type of a headerless raw source (`None`: the layout recorded
+    /// in the file's provenance, which `nif compress` keeps for a raw source).
+    pub raw: Option<([usize; 3], RawType)>,
     /// Cameras on a Fibonacci sphere for the image metrics (0: no images).
     pub cameras: usize,
     /// Width of each camera's image, pixels.
@@ -54,6 +57,7 @@ impl Default for ReportOptions {
         Self {
             sampling: EvalOptions::default(),
             field: None,
+            raw: None,
             cameras: 4,
             width: 128,
             height: 128,
@@ -191,12 +195,23 @@ impl ModeTotals {
     }
 }
 
+/// The raw layout a file's provenance records (`"raw": {"dims": [x, y, z], "dtype": "f32"}`,
+/// written by `nif compress` for a headerless source); `None` if it records none or one that
+/// does not parse.
+fn recorded_raw(provenance: &Value) -> Option<([usize; 3], RawType)> {
+    let raw = provenance.get("raw")?;
+    let dims: [usize; 3] = serde_json::from_value(raw.get("dims")?.clone()).ok()?;
+    let dtype = raw.get("dtype")?.as_str()?.parse().ok()?;
+    dims.iter().all(|&d| d > 0).then_some((dims, dtype))
+}
+
 /// Reads the source: a dataset, or an OBJ surface with the scene's values at its vertices (and
 /// the surface itself, its boundary).
 fn read_source(
     file: &NifFile,
     source: &Path,
     field: Option<String>,
+    raw: Option<([usize; 3], RawType)>,
 ) -> Result<(Dataset, Option<TriMesh>)> {
     let scene = &file.scene;
     let is_obj = source
@@ -247,7 +262,8 @@ fn read_source(
             .and_then(Value::as_str)
             .map(str::to_string)
     });
-    let ds = read(source, &ReadOptions { field, raw: None }).map_err(failed)?;
+    let raw = raw.or_else(|| recorded_raw(&file.meta.provenance));
+    let ds = read(source, &ReadOptions { field, raw }).map_err(failed)?;
     Ok((ds, None))
 }
 
@@ -309,7 +325,7 @@ pub fn evaluate_file(
 ) -> Result<EvalReport> {
     let started = Instant::now();
     let scene = &file.scene;
-    let (ds, obj) = read_source(file, source, opts.field.clone())?;
+    let (ds, obj) = read_source(file, source, opts.field.clone(), opts.raw)?;
     let Some(&first_mode) = opts.modes.first() else {
         return Err(Error::BadInput(
             "at least one marching mode is needed".into(),

@@ -417,6 +417,14 @@ fn check_options(opts: &CompressOptions) -> Result<Storage> {
     Storage::from_bits(opts.bits.unwrap_or(32))
 }
 
+/// Whether `path` names a headerless raw file (`.raw`, `.bin`), which the readers read by a
+/// layout given with it.
+fn is_raw(path: &Path) -> bool {
+    path.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("raw") || e.eq_ignore_ascii_case("bin"))
+}
+
 /// The pipeline after [`prepare`]. `ds` may have had its samples moved into `prep`
 /// ([`prepare_in_place`]): only its grid, cells, source and field are read here.
 fn compress_prepared(
@@ -815,6 +823,10 @@ fn compress_prepared(
         "structured": ds.grid.is_some(),
         "created_by": nif_core::weights::created_by(),
     });
+    if let Some((dims, dtype)) = opts.read.raw.filter(|_| is_raw(&ds.source)) {
+        // A raw source has no header: `nif eval` and `nif baselines` read it by this layout.
+        file.meta.provenance["raw"] = serde_json::json!({ "dims": dims, "dtype": dtype.name() });
+    }
     file.meta.training = serde_json::json!({
         "preset": format!("{:?}", opts.preset).to_lowercase(),
         "seed": opts.seed,

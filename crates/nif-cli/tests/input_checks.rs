@@ -131,6 +131,76 @@ fn a_target_takes_no_size_flag_and_must_be_in_range() {
     );
 }
 
+/// A target no network up to the data's own size could meet is refused after the first trials,
+/// with what they reached, instead of trials doubling up to the data's size and a full training
+/// there (`--psnr 200` on a 64³ grid took over ten minutes that way before saying it missed).
+#[test]
+fn a_target_far_out_of_reach_is_refused_after_the_first_trials() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write_grid(&d.join("grid.npy"));
+    let o = nif(
+        d,
+        &[
+            "compress",
+            "grid.npy",
+            "-o",
+            "g.nif",
+            "--psnr",
+            "300",
+            "--threads",
+            "1",
+            "--fourier",
+            "4",
+        ],
+    );
+    let t = text(&o);
+    assert!(!o.status.success(), "{t}");
+    assert!(
+        t.contains("--psnr 300 is out of reach") && t.contains("Its best trial"),
+        "{t}"
+    );
+    // Only the first size was tried (at three lengths).
+    assert_eq!(t.matches("trial: value network").count(), 3, "{t}");
+    assert!(!d.join("g.nif").exists());
+    // The same for the domain: a sign accuracy no network as large as the boundary could hold.
+    let bunny = common::data("bunny.obj");
+    nif_fails(
+        d,
+        &[
+            "compress",
+            &bunny,
+            "-o",
+            "b.nif",
+            "--sdf-accuracy",
+            "0.99999",
+            "--threads",
+            "1",
+        ],
+        "--sdf-accuracy 0.99999 is out of reach",
+    );
+    assert!(!d.join("b.nif").exists());
+    // A target within reach of the same grid still compresses.
+    nif_ok(
+        d,
+        &[
+            "compress",
+            "grid.npy",
+            "-o",
+            "g.nif",
+            "--psnr",
+            "20",
+            "--threads",
+            "1",
+            "--fourier",
+            "4",
+            "--steps",
+            "200",
+            "-q",
+        ],
+    );
+}
+
 /// Counts that would train nothing or divide by zero, and options no file can hold, are refused
 /// before the dataset is read (never after a training run).
 #[test]

@@ -19,7 +19,7 @@ use crate::preprocess::{PrepareOptions, Prepared, grid_hexahedra, prepare, prepa
 use crate::readers::{ReadOptions, read_obj, read_with_report};
 use crate::sdf_sampling::{SdfSampleOptions, SdfSamples, held_out_near_surface, sample_sdf};
 use crate::train::quantise::{self, Storage};
-use crate::train::search::{TrialScore, search_bytes};
+use crate::train::search::{OPTIMISTIC_DB_PER_DOUBLING, TrialScore, search_bytes};
 use crate::train::{
     Checkpoint, Control, Observer, Progress, Role, Silent, TrainConfig, TrainPreset, ValueMetrics,
     domain_spec_for, sdf_metrics, train_domain, train_value, value_metrics, value_spec_for,
@@ -196,6 +196,26 @@ impl Target {
             Self::RelError(e) if e.is_finite() && e > 0.0 => peak_db(2.0 * e),
             Self::RelError(e) => return bad("--rel-error", e),
         })
+    }
+
+    /// The flag that asked for it, with its value (`--psnr 45`).
+    fn flag(self) -> String {
+        match self {
+            Self::Psnr(p) => format!("--psnr {p}"),
+            Self::MaxError(e) => format!("--max-error {e}"),
+            Self::RelError(e) => format!("--rel-error {e}"),
+        }
+    }
+
+    /// A score on this target's scale ([`Self::goal_db`]) in the target's own terms: dB of
+    /// PSNR, or the largest error it stands for (in data units, or as a fraction of the range).
+    fn in_own_terms(self, score: f64, range: f64) -> String {
+        let e = 2.0 / 10f64.powf(score / 20.0);
+        match self {
+            Self::Psnr(_) => format!("{score:.1} dB"),
+            Self::MaxError(_) => format!("a largest error of {:.3e}", e * range / 2.0),
+            Self::RelError(_) => format!("a largest error of {:.3e} of the range", e / 2.0),
+        }
     }
 
     /// The score of `m` on this target's scale (see [`Self::goal_db`]).
@@ -1143,6 +1163,34 @@ fn search_value_size(
         Ok(Some(trial.record(search)))
     };
     let choice = search_bytes(goal, start, 4 * n, full, MIN_TRIAL_STEPS, &mut trial)?;
+    if choice.out_of_reach {
+        let range = f64::from(prep.norm.vmax - prep.norm.vmin);
+        // The best of the shortest trials, which the gap is measured against.
+        let value = || search.iter().filter(|t| t.role == "value");
+        let shortest = value().map(|t| t.steps).min().unwrap_or(0);
+        let best = value()
+            .filter(|t| t.steps == shortest)
+            .max_by(|a, b| a.score.total_cmp(&b.score));
+        let tried = best.map_or_else(String::new, |t| {
+            format!(
+                " Its best trial ({} bytes, {} steps) scored {}, and a full run adds about \
+                 {:.1} dB to a trial.",
+                t.bytes,
+                t.steps,
+                target.in_own_terms(t.score, range),
+                choice.gap
+            )
+        });
+        return Err(Error::BadInput(format!(
+            "{} is out of reach: even gaining {OPTIMISTIC_DB_PER_DOUBLING} dB for every doubling \
+             of its bytes, more than any dataset measured here, a network as large as the data \
+             itself ({} bytes, 4 a sample) would reach about {}.{tried} Ask for less, or size the file with \
+             --ratio or --byte-ratio.",
+            target.flag(),
+            4 * n,
+            target.in_own_terms(choice.predicted, range)
+        )));
+    }
     let spec = value_spec(opts, Budget::Bytes(choice.bytes), fourier, storage)?;
     let larger = choice
         .larger
@@ -2204,6 +2252,16 @@ fn train_sdf(
             let max = 12 * (mesh.vertices.len() + mesh.triangles.len());
             let goal = accuracy_db(acc);
             let c = search_bytes(goal, start, max, full, MIN_TRIAL_STEPS, &mut trial)?;
+            if c.out_of_reach {
+                return Err(Error::BadInput(format!(
+                    "--sdf-accuracy {acc} is out of reach: even gaining \
+                     {OPTIMISTIC_DB_PER_DOUBLING} dB (of −10·log10(1 − accuracy)) for every \
+                     doubling of its bytes, a domain network as large as the boundary mesh it \
+                     replaces ({max} bytes) would reach a sign accuracy of about 1 − {:.1e}. \
+                     Ask for less, or let the domain be sized by --ratio.",
+                    10f64.powf(-c.predicted / 10.0)
+                )));
+            }
             let spec = plan.spec(Budget::Bytes(c.bytes))?;
             obs.note(&format!(
                 "domain sized for sign accuracy {acc}: {} parameters, {} bytes at {} bits",

@@ -36,7 +36,19 @@ pub struct SizeChoice {
     /// The smallest size a trial predicted to meet the goal, where that is larger than `bytes`:
     /// the size to retrain at should the full run miss.
     pub larger: Option<usize>,
+    /// The goal is out of reach of any size up to `max_bytes`: even at
+    /// [`OPTIMISTIC_DB_PER_DOUBLING`] (or the walk's steepest slope, if steeper) from its best
+    /// trial, the predicted score at `max_bytes` falls short. `predicted` is then that optimistic
+    /// ceiling, and the walk stopped before trying the sizes between. (A walk that reaches
+    /// `max_bytes` and misses returns it to be trained, as a goal just out of reach.)
+    pub out_of_reach: bool,
 }
+
+/// What the search assumes a doubling of the bytes adds at most, dB, when it asks whether a goal
+/// can be reached at all below its largest size: twice the 6 dB a doubling that the retries
+/// assume (`nif_train::compress`), above every slope measured here (1–6 dB), so only a goal out
+/// of reach by a wide margin (`--psnr 200`) stops the walk early.
+pub const OPTIMISTIC_DB_PER_DOUBLING: f64 = 12.0;
 
 /// Doublings of the size the search walks at most, each way.
 const MAX_WALK: usize = 10;
@@ -94,6 +106,7 @@ pub fn search_bytes<E>(
                 predicted: f64::NEG_INFINITY,
                 gap: 0.0,
                 larger: None,
+                out_of_reach: false,
             });
         }
         start = (2 * start).min(max_bytes);
@@ -132,9 +145,28 @@ pub fn search_bytes<E>(
     } else {
         lo = Some(first);
         let mut bytes = first.bytes;
+        // The steepest gain a doubling over the walk's trials, at least the optimistic bound.
+        let mut slope = OPTIMISTIC_DB_PER_DOUBLING;
+        let mut best = first;
         for _ in 0..MAX_WALK {
             if bytes >= max_bytes {
                 break;
+            }
+            // Before a larger trial: could any size up to the largest meet the goal? (Once the
+            // largest is tried, it is what the full run trains, as before.)
+            let ceiling = predicted(&best)
+                + slope
+                    * (max_bytes as f64 / best.bytes.max(1) as f64)
+                        .log2()
+                        .max(0.0);
+            if ceiling < goal {
+                return Ok(SizeChoice {
+                    bytes: max_bytes.max(best.bytes),
+                    predicted: ceiling,
+                    gap,
+                    larger: None,
+                    out_of_reach: true,
+                });
             }
             bytes = (2 * bytes).min(max_bytes);
             match trial(bytes, t)? {
@@ -142,7 +174,17 @@ pub fn search_bytes<E>(
                     hi = Some(s);
                     break;
                 }
-                Some(s) => lo = Some(s),
+                Some(s) => {
+                    let prev = lo.unwrap_or(first);
+                    let doublings = (s.bytes as f64 / prev.bytes.max(1) as f64).log2();
+                    if doublings > 0.0 {
+                        slope = slope.max((s.score - prev.score) / doublings);
+                    }
+                    if s.score > best.score {
+                        best = s;
+                    }
+                    lo = Some(s);
+                }
                 None => break,
             }
         }
@@ -162,6 +204,7 @@ pub fn search_bytes<E>(
                 predicted: goal,
                 gap,
                 larger: (h.bytes > bytes).then_some(h.bytes),
+                out_of_reach: false,
             }
         }
         // Even the smallest network meets the goal.
@@ -170,6 +213,7 @@ pub fn search_bytes<E>(
             predicted: predicted(&h),
             gap,
             larger: None,
+            out_of_reach: false,
         },
         // Even the largest allowed misses it: the largest.
         (Some(l), None) => SizeChoice {
@@ -177,12 +221,14 @@ pub fn search_bytes<E>(
             predicted: predicted(&l),
             gap,
             larger: None,
+            out_of_reach: false,
         },
         (None, None) => SizeChoice {
             bytes: first.bytes,
             predicted: predicted(&first),
             gap,
             larger: None,
+            out_of_reach: false,
         },
     })
 }
@@ -240,14 +286,49 @@ mod tests {
 
     #[test]
     fn unreachable_goals_take_the_largest_size() {
+        // Just out of reach: the model's full run at 64,000 bytes reaches 30 + 36 + 19.1 ≈ 85
+        // dB, so 90 dB is walked to the largest size, which is trained (and misses).
+        let mut trials = Vec::new();
         let mut trial = |bytes: usize, steps: usize| -> Result<Option<TrialScore>, ()> {
+            trials.push(bytes);
+            Ok(Some(TrialScore {
+                bytes,
+                score: model(bytes, steps),
+            }))
+        };
+        let c = search_bytes(90.0, 4000, 64_000, 40_000, 1000, &mut trial).unwrap();
+        assert_eq!(c.bytes, 64_000);
+        assert!(c.predicted < 90.0);
+        assert!(!c.out_of_reach);
+        assert_eq!(trials.iter().max(), Some(&64_000));
+    }
+
+    /// A goal out of reach by a wide margin stops the walk at once: no trial larger than the
+    /// first, and the ceiling it reports is what the optimistic slope allows.
+    #[test]
+    fn a_goal_far_out_of_reach_stops_the_walk() {
+        let mut trials = Vec::new();
+        let mut trial = |bytes: usize, steps: usize| -> Result<Option<TrialScore>, ()> {
+            trials.push(bytes);
             Ok(Some(TrialScore {
                 bytes,
                 score: model(bytes, steps),
             }))
         };
         let c = search_bytes(500.0, 4000, 64_000, 40_000, 1000, &mut trial).unwrap();
-        assert_eq!(c.bytes, 64_000);
-        assert!(c.predicted < 500.0);
+        assert!(c.out_of_reach);
+        assert_eq!(trials.iter().max(), Some(&4000), "{trials:?}");
+        // The first trial's prediction plus 12 dB for each of the 4 doublings to 64,000 bytes.
+        let first = model(4000, trial_steps(40_000, 1000)) + c.gap;
+        assert!((c.predicted - (first + 48.0)).abs() < 1e-9, "{c:?}");
+        // A goal within that ceiling is walked to.
+        let mut trial = |bytes: usize, steps: usize| -> Result<Option<TrialScore>, ()> {
+            Ok(Some(TrialScore {
+                bytes,
+                score: model(bytes, steps),
+            }))
+        };
+        let c = search_bytes(80.0, 4000, 64_000, 40_000, 1000, &mut trial).unwrap();
+        assert!(!c.out_of_reach, "{c:?}");
     }
 }

@@ -29,6 +29,7 @@
 //! than the memory available is refused from its declared sizes before it is read (`.npy`, raw,
 //! streamed `.vtu`).
 
+mod cell_data;
 mod fields;
 mod npy;
 mod obj;

@@ -516,8 +516,18 @@ fn image_data_loads_in_every_encoding() {
                 assert_eq!(b1.values[3], -3.0, "{what}");
                 let bm = read(&p, &field("b:mag")).unwrap();
                 assert!((bm.values[2] - 2.0 * 6f32.sqrt()).abs() < 1e-5, "{what}");
-                let e = read(&p, &field("c")).unwrap_err().to_string();
-                assert!(e.contains("cell data"), "{what}: {e}");
+                // Cell data, averaged to the points: the 3 cells along x hold 7, 8, 9, so the
+                // points along x take 7, 7.5, 8.5, 9 on every row.
+                let (c, rep) = read_with_report(&p, &field("c")).unwrap();
+                for (i, v) in c.values.iter().enumerate() {
+                    assert_eq!(*v, [7.0, 7.5, 8.5, 9.0][i % 4], "{what} point {i}");
+                }
+                assert!(
+                    rep.warnings
+                        .iter()
+                        .any(|w| w.contains("\"c\" is cell data")),
+                    "{what}: {rep:?}"
+                );
                 tried += 1;
             }
         }
@@ -706,8 +716,20 @@ fn unstructured_cells_are_kept_converted_or_skipped() {
                 .any(|m| m.contains("skipped 1 Triangle"))
         );
         assert!(rep.warnings.iter().any(|w| w.contains("voxel")));
-        let e = read(&p, &field("cd")).unwrap_err().to_string();
-        assert!(e.contains("cell data"), "{e}");
+        // Cell data, averaged over every cell that uses a point (the skipped triangle (0, 1,
+        // 2) and line (5, 6) included): cells hold their index 0 … 5.
+        let (cd, rep) = read_with_report(&p, &field("cd")).unwrap();
+        for (point, want) in [(0, 2.0), (3, 0.0), (5, 3.0), (7, 1.0), (12, 2.0), (20, 3.0)] {
+            assert_eq!(cd.values[point], want, "{what} point {point}");
+        }
+        assert!(
+            rep.warnings.iter().any(|w| w.contains("is cell data")),
+            "{what}"
+        );
+        assert_eq!(
+            cd.cells.as_ref().map(|c| c.len()),
+            ds.cells.as_ref().map(|c| c.len())
+        );
         assert_eq!(read(&p, &field("U:0")).unwrap().values[7], 7.0);
     }
 }
@@ -840,7 +862,7 @@ fn a_mesh_without_3d_cells_is_a_point_cloud() {
 }
 
 #[test]
-fn cell_data_only_files_say_so() {
+fn cell_data_only_files_are_averaged_to_the_points() {
     let dir = tempfile::tempdir().unwrap();
     let f = r#"<?xml version="1.0"?>
 <VTKFile type="ImageData" version="1.0" byte_order="LittleEndian">
@@ -849,8 +871,37 @@ fn cell_data_only_files_say_so() {
 </ImageData></VTKFile>
 "#;
     let p = write(dir.path(), "cells.vti", f.as_bytes());
-    let e = read(&p, &ReadOptions::default()).unwrap_err().to_string();
-    assert!(e.contains("only cell data") && e.contains("rho"), "{e}");
+    let (ds, rep) = read_with_report(&p, &ReadOptions::default()).unwrap();
+    assert_eq!(ds.field, "rho");
+    assert_eq!(ds.values, vec![5.0; 8]);
+    assert!(
+        rep.warnings
+            .iter()
+            .any(|w| w.contains("\"rho\" is cell data")),
+        "{rep:?}"
+    );
+    // A mesh point no cell uses has no value: NaN, which `prepare` refuses by name.
+    let f = r#"<?xml version="1.0"?>
+<VTKFile type="UnstructuredGrid" version="1.0" byte_order="LittleEndian">
+<UnstructuredGrid><Piece NumberOfPoints="5" NumberOfCells="1">
+<CellData><DataArray type="Float32" Name="p" format="ascii">2</DataArray></CellData>
+<Points><DataArray type="Float32" NumberOfComponents="3" format="ascii">0 0 0 1 0 0 0 1 0 0 0 1 5 5 5</DataArray></Points>
+<Cells>
+<DataArray type="Int32" Name="connectivity" format="ascii">0 1 2 3</DataArray>
+<DataArray type="Int32" Name="offsets" format="ascii">4</DataArray>
+<DataArray type="UInt8" Name="types" format="ascii">10</DataArray>
+</Cells></Piece></UnstructuredGrid></VTKFile>
+"#;
+    let p = write(dir.path(), "orphan.vtu", f.as_bytes());
+    let (ds, rep) = read_with_report(&p, &ReadOptions::default()).unwrap();
+    assert_eq!(&ds.values[..4], &[2.0; 4]);
+    assert!(ds.values[4].is_nan());
+    assert!(
+        rep.warnings
+            .iter()
+            .any(|w| w.contains("1 point(s) belong to no cell")),
+        "{rep:?}"
+    );
 }
 
 #[test]
@@ -883,6 +934,22 @@ fn legacy_vtk_grid_and_mesh_load() {
     assert_eq!(c.cell(0), &[0, 1, 2, 3, 4, 5, 6, 7]);
     assert_eq!(ds.values[6], 6.0);
     assert_eq!(ds.field, "t");
+
+    // Legacy CELL_DATA, two hexahedra sharing a face: the shared points take the mean.
+    let mesh = "# vtk DataFile Version 3.0\nhexes\nASCII\nDATASET UNSTRUCTURED_GRID\nPOINTS 12 float\n\
+                0 0 0 1 0 0 1 1 0 0 1 0 0 0 1 1 0 1 1 1 1 0 1 1 2 0 0 2 1 0 2 0 1 2 1 1\n\
+                CELLS 2 18\n8 0 1 2 3 4 5 6 7\n8 1 8 9 2 5 10 11 6\nCELL_TYPES 2\n12\n12\n\
+                CELL_DATA 2\nSCALARS rho float 1\nLOOKUP_TABLE default\n1 3\n";
+    let p = write(dir.path(), "hexes.vtk", mesh.as_bytes());
+    let (ds, rep) = read_with_report(&p, &ReadOptions::default()).unwrap();
+    assert_eq!(ds.field, "rho");
+    assert_eq!(ds.values[0], 1.0);
+    assert_eq!(ds.values[1], 2.0);
+    assert_eq!(ds.values[8], 3.0);
+    assert!(
+        rep.warnings.iter().any(|w| w.contains("is cell data")),
+        "{rep:?}"
+    );
 }
 
 // ------------------------------------------------------------------------------ npy

@@ -57,9 +57,10 @@ pub(super) fn read_with_vtkio(
             pieces,
             ..
         } => {
-            let pieces = load_pieces(path, pieces)?;
+            let mut pieces = load_pieces(path, pieces)?;
             let first = pieces.first().map(|p| &p.data);
             check_decoded(path, first, &declared.point_arrays, field, report)?;
+            super::cell_data::promote_image(path, &mut pieces, field, report)?;
             if let Some(d) = declared.direction.filter(|d| *d != IDENTITY) {
                 report.warnings.push(format!(
                     "{}: the grid's Direction matrix {d:?} is ignored: the grid is read \
@@ -73,9 +74,10 @@ pub(super) fn read_with_vtkio(
             )
         }
         DataSet::UnstructuredGrid { pieces, .. } => {
-            let pieces = load_pieces(path, pieces)?;
+            let mut pieces = load_pieces(path, pieces)?;
             let first = pieces.first().map(|p| &p.data);
             check_decoded(path, first, &declared.point_arrays, field, report)?;
+            super::cell_data::promote_unstructured(path, &mut pieces, field, report)?;
             (
                 "UnstructuredGrid",
                 unstructured(path, &pieces, field, report)?,
@@ -301,7 +303,7 @@ fn values(path: &Path, data: &Attributes, choice: &Choice, n: usize) -> Result<V
 }
 
 /// `(start, dims)` of an extent.
-fn extent_dims(path: &Path, extent: &Extent) -> Result<([i64; 3], [usize; 3])> {
+pub(super) fn extent_dims(path: &Path, extent: &Extent) -> Result<([i64; 3], [usize; 3])> {
     let bad = |what: String| Error::Parse {
         path: path.to_path_buf(),
         problem: what,
@@ -624,7 +626,7 @@ fn type_name(t: CellType) -> String {
 }
 
 /// `(offsets with a leading 0, connectivity)` of a piece's cells.
-fn cell_lists<'a>(
+pub(super) fn cell_lists<'a>(
     path: &Path,
     verts: &'a VertexNumbers,
     n_cells: usize,

@@ -159,6 +159,19 @@ pub(super) fn read(
 
     // The field is chosen from the first piece's point arrays, as the vtkio reader does.
     let first = &pieces[0];
+    // A field held as cell data is averaged to the points by the vtkio reader
+    // (`cell_data`), which reads the whole file: this reader declines it.
+    let is_point = |n: &str| first.point_data.iter().any(|a| a.name == n);
+    let cell_field = match field {
+        None => first.point_data.is_empty() && !first.cell_data.is_empty(),
+        Some(s) => {
+            let base = s.rsplit_once(':').map_or(s, |(b, _)| b);
+            !is_point(s) && !is_point(base) && first.cell_data.iter().any(|c| c == s || c == base)
+        }
+    };
+    if cell_field {
+        return Ok(None);
+    }
     let empty = IOBuffer::F32(Vec::new());
     let listed: Vec<Array<'_>> = first
         .point_data

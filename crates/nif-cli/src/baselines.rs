@@ -11,7 +11,7 @@ use clap::Args;
 /// Arguments of `nif baselines`.
 #[derive(Args, Debug)]
 pub(crate) struct BaselinesArgs {
-    /// The dataset (.vti, .vtu, .vtk, .npy, .raw/.bin with --dims and --dtype): a grid is
+    /// The dataset (.vti, .vtu, .vts, .vtr, .vtk, .npy, .raw/.bin with --dims and --dtype): a grid is
     /// compressed as its 3-D array, unstructured data as its value array in file order
     /// (coordinates counted in `byte_ratio`).
     input: PathBuf,

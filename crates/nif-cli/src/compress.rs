@@ -90,8 +90,8 @@ pub(crate) struct TrainArgs {
 /// Arguments of `nif compress`.
 #[derive(Args, Debug)]
 pub(crate) struct CompressArgs {
-    /// The dataset: .vti, .vtu, .vtk, .npy, .raw/.bin (with --dims and --dtype), or an .obj
-    /// surface (trains the domain network alone).
+    /// The dataset: .vti, .vtu, .vts, .vtr, .vtk, .npy, .raw/.bin (with --dims and --dtype), or
+    /// an .obj surface (trains the domain network alone).
     input: PathBuf,
     /// Point array to compress: a name (`Temp`), a vector component (`V:0`) or magnitude (`V:mag`).
     #[arg(long)]

@@ -16,8 +16,8 @@ use crate::args::{load_file, parse_backend, parse_size};
 pub(crate) struct EvalArgs {
     /// The compressed scene (.nif).
     input: PathBuf,
-    /// The dataset it was compressed from (.vti, .vtu, .vtk, .npy, .raw/.bin, or the .obj of a
-    /// surface-only file).
+    /// The dataset it was compressed from (.vti, .vtu, .vts, .vtr, .vtk, .npy, .raw/.bin, or the
+    /// .obj of a surface-only file).
     #[arg(long)]
     source: PathBuf,
     /// Point array of the source (default: the field recorded in the .nif file).

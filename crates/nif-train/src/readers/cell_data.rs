@@ -9,7 +9,7 @@
 use std::path::Path;
 
 use vtkio::model::{
-    Attribute, Attributes, DataArray, ElementType, IOBuffer, ImageDataPiece, UnstructuredGridPiece,
+    Attribute, Attributes, DataArray, ElementType, IOBuffer, UnstructuredGridPiece,
 };
 
 use super::fields::{self, Pick};
@@ -130,46 +130,45 @@ fn note(path: &Path, name: &str, orphans: usize, report: &mut ReadReport) {
     report.warnings.push(n);
 }
 
-/// Averages the cell array the field `spec` asks for to the points of every image piece
-/// ([`wanted`]); nothing when the field is point data.
-pub(super) fn promote_image(
+/// Averages the cell array the field `spec` asks for to the points of every piece of a lattice
+/// (an image, a structured or a rectilinear grid: `pieces` gives each piece's point dimensions
+/// and its arrays), whose cells are implicit ([`wanted`]); nothing when the field is point data.
+pub(super) fn promote_lattice(
     path: &Path,
-    pieces: &mut [ImageDataPiece],
+    mut pieces: Vec<([usize; 3], &mut Attributes)>,
     spec: Option<&str>,
     report: &mut ReadReport,
 ) -> Result<()> {
-    let Some(name) = pieces.first().and_then(|p| wanted(&p.data, spec)) else {
+    let Some(name) = pieces.first().and_then(|(_, d)| wanted(d, spec)) else {
         return Ok(());
     };
     let mut orphans = 0;
-    for piece in pieces.iter_mut() {
-        let (_, dims) = vtk::extent_dims(path, &piece.extent)?;
-        // VTK's cells of an image: one fewer than the points along each axis, one along a flat
+    for (dims, data) in &mut pieces {
+        let dims = *dims;
+        // VTK's cells of a lattice: one fewer than the points along each axis, one along a flat
         // axis.
         let cells = dims.map(|d| d.saturating_sub(1).max(1));
         let n_points = checked_product(path, dims)?;
         let n_cells = checked_product(path, cells)?;
-        let (components, values, o) =
-            average(path, &piece.data, &name, n_cells, n_points, |visit| {
-                for k in 0..dims[2] {
-                    for j in 0..dims[1] {
-                        for i in 0..dims[0] {
-                            let p = i + dims[0] * (j + dims[1] * k);
-                            let around =
-                                |q: usize, a: usize| q.saturating_sub(1)..=q.min(cells[a] - 1);
-                            for ck in around(k, 2) {
-                                for cj in around(j, 1) {
-                                    for ci in around(i, 0) {
-                                        visit(ci + cells[0] * (cj + cells[1] * ck), p);
-                                    }
+        let (components, values, o) = average(path, data, &name, n_cells, n_points, |visit| {
+            for k in 0..dims[2] {
+                for j in 0..dims[1] {
+                    for i in 0..dims[0] {
+                        let p = i + dims[0] * (j + dims[1] * k);
+                        let around = |q: usize, a: usize| q.saturating_sub(1)..=q.min(cells[a] - 1);
+                        for ck in around(k, 2) {
+                            for cj in around(j, 1) {
+                                for ci in around(i, 0) {
+                                    visit(ci + cells[0] * (cj + cells[1] * ck), p);
                                 }
                             }
                         }
                     }
                 }
-            })?;
+            }
+        })?;
         orphans += o;
-        push(&mut piece.data, &name, components, values);
+        push(data, &name, components, values);
     }
     note(path, &name, orphans, report);
     Ok(())

@@ -49,8 +49,9 @@ use crate::dataset::{Dataset, GridInfo};
 use crate::{Error, Result};
 
 /// What [`read`] accepts, for error messages and `--help`.
-pub const SUPPORTED_FORMATS: &str = ".vti (VTK ImageData), .vtu (VTK UnstructuredGrid), .vtk \
-     (legacy VTK structured points / unstructured grid), .npy (NumPy 3-D array, or N×4 table of \
+pub const SUPPORTED_FORMATS: &str = ".vti (VTK ImageData), .vtu (VTK UnstructuredGrid), .vts \
+     (VTK StructuredGrid), .vtr (VTK RectilinearGrid), .vtk (legacy VTK structured points, \
+     structured, rectilinear or unstructured grid), .npy (NumPy 3-D array, or N×4 table of \
      x, y, z, value), .raw / .bin (little-endian samples, x fastest: give dims and dtype)";
 
 /// How to read a dataset.
@@ -203,7 +204,9 @@ fn read_source(src: Source<'_>, opts: &ReadOptions) -> Result<(Dataset, ReadRepo
         ));
     }
     let ds = match ext.as_str() {
-        "vti" | "vtu" | "vtk" => vtk::read_vtk(src, opts.field.as_deref(), &mut report)?,
+        "vti" | "vtu" | "vts" | "vtr" | "vtk" => {
+            vtk::read_vtk(src, opts.field.as_deref(), &mut report)?
+        }
         "npy" => npy::read_npy(src, opts.field.as_deref(), &mut report)?,
         "raw" | "bin" => {
             let Some((dims, dtype)) = opts.raw else {

@@ -1538,3 +1538,148 @@ fn write_fuzz_seeds() {
     raw.extend((0..6u16).flat_map(|x| (x * 1000).to_le_bytes()));
     put("raw", "small-u16.raw", &raw);
 }
+
+// -------------------------------------------------------------- structured and rectilinear
+
+/// A 3×2×2 StructuredGrid (`.vts`, its points sheared in x by z) and the same lattice as a
+/// RectilinearGrid (`.vtr`, uneven x spacing) and as legacy STRUCTURED_GRID: each is the
+/// unstructured mesh of its two hexahedra, point data as stored, cell data averaged.
+#[test]
+fn structured_and_rectilinear_grids_are_read_as_hexahedral_meshes() {
+    let dir = tempfile::tempdir().unwrap();
+    let lattice = |f: &dyn Fn(usize, usize, usize) -> [f32; 3]| {
+        let mut out = Vec::new();
+        for k in 0..2 {
+            for j in 0..2 {
+                for i in 0..3 {
+                    out.push(f(i, j, k));
+                }
+            }
+        }
+        out
+    };
+    let sheared = lattice(&|i, j, k| [i as f32 + 0.5 * k as f32, j as f32, k as f32]);
+    let flat = |p: &[[f32; 3]]| {
+        p.iter()
+            .flat_map(|q| q.iter().map(|v| v.to_string()))
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    let s: Vec<String> = (0..12).map(|i| (10 * i).to_string()).collect();
+    let s = s.join(" ");
+    let vts = format!(
+        r#"<?xml version="1.0"?>
+<VTKFile type="StructuredGrid" version="1.0" byte_order="LittleEndian">
+<StructuredGrid WholeExtent="0 2 0 1 0 1"><Piece Extent="0 2 0 1 0 1">
+<PointData><DataArray type="Float32" Name="s" format="ascii">{s}</DataArray></PointData>
+<CellData><DataArray type="Float32" Name="c" format="ascii">1 3</DataArray></CellData>
+<Points><DataArray type="Float32" NumberOfComponents="3" format="ascii">{}</DataArray></Points>
+</Piece></StructuredGrid></VTKFile>
+"#,
+        flat(&sheared)
+    );
+    let vtr = format!(
+        r#"<?xml version="1.0"?>
+<VTKFile type="RectilinearGrid" version="1.0" byte_order="LittleEndian">
+<RectilinearGrid WholeExtent="0 2 0 1 0 1"><Piece Extent="0 2 0 1 0 1">
+<PointData><DataArray type="Float32" Name="s" format="ascii">{s}</DataArray></PointData>
+<CellData><DataArray type="Float32" Name="c" format="ascii">1 3</DataArray></CellData>
+<Coordinates>
+<DataArray type="Float32" format="ascii">0 1 3</DataArray>
+<DataArray type="Float32" format="ascii">0 1</DataArray>
+<DataArray type="Float32" format="ascii">0 2</DataArray>
+</Coordinates>
+</Piece></RectilinearGrid></VTKFile>
+"#
+    );
+    let legacy = format!(
+        "# vtk DataFile Version 3.0\nsg\nASCII\nDATASET STRUCTURED_GRID\nDIMENSIONS 3 2 2\n\
+         POINTS 12 float\n{}\nPOINT_DATA 12\nSCALARS s float 1\nLOOKUP_TABLE default\n{s}\n\
+         CELL_DATA 2\nSCALARS c float 1\nLOOKUP_TABLE default\n1 3\n",
+        flat(&sheared)
+    );
+    let uneven = lattice(&|i, j, k| [[0.0, 1.0, 3.0][i], j as f32, 2.0 * k as f32]);
+    for (name, text, points) in [
+        ("g.vts", vts, &sheared),
+        ("g.vtr", vtr, &uneven),
+        ("g.vtk", legacy, &sheared),
+    ] {
+        let p = write(dir.path(), name, text.as_bytes());
+        let (ds, rep) =
+            read_with_report(&p, &ReadOptions::default()).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert!(ds.grid.is_none(), "{name}");
+        assert_eq!(&ds.points, points, "{name}");
+        assert_eq!(ds.values[5], 50.0, "{name}");
+        assert_eq!(ds.field, "s", "{name}");
+        assert!(
+            !rep.warnings.iter().any(|w| w.contains("extension")),
+            "{name}: {rep:?}"
+        );
+        let c = ds.cells.as_ref().unwrap();
+        assert_eq!(
+            c.kinds().collect::<Vec<_>>(),
+            vec![CellKind::Hexahedron; 2],
+            "{name}"
+        );
+        assert_eq!(c.len(), 2, "{name}");
+        assert_eq!(c.cell(0), &[0, 1, 4, 3, 6, 7, 10, 9], "{name}");
+        assert_eq!(c.cell(1), &[1, 2, 5, 4, 7, 8, 11, 10], "{name}");
+        // Cell data: the middle column of points shares both cells.
+        let cd = read(&p, &field("c")).unwrap();
+        assert_eq!(&cd.values[..3], &[1.0, 2.0, 3.0], "{name}");
+    }
+}
+
+/// An O-grid (an annulus whose last layer of angles repeats its first, exactly, as solvers
+/// write a periodic seam): the repeated points are welded in the cells, so the boundary is the
+/// annulus's four walls and no wall runs through the seam.
+#[test]
+fn an_o_grid_seam_is_welded() {
+    let dir = tempfile::tempdir().unwrap();
+    let (nr, nt, nz) = (2, 9, 2);
+    let mut pts = Vec::new();
+    for k in 0..nz {
+        for j in 0..nt {
+            // The last angle is the first again, bit for bit.
+            let t = (j % (nt - 1)) as f32 * std::f32::consts::TAU / (nt - 1) as f32;
+            for i in 0..nr {
+                let r = 0.5 + 0.5 * i as f32;
+                pts.push(format!("{} {} {}", r * t.cos(), r * t.sin(), k as f32));
+            }
+        }
+    }
+    let n = nr * nt * nz;
+    let s: Vec<String> = (0..n).map(|i| i.to_string()).collect();
+    let vts = format!(
+        r#"<?xml version="1.0"?>
+<VTKFile type="StructuredGrid" version="1.0" byte_order="LittleEndian">
+<StructuredGrid WholeExtent="0 {} 0 {} 0 {}"><Piece Extent="0 {} 0 {} 0 {}">
+<PointData><DataArray type="Float32" Name="s" format="ascii">{}</DataArray></PointData>
+<Points><DataArray type="Float32" NumberOfComponents="3" format="ascii">{}</DataArray></Points>
+</Piece></StructuredGrid></VTKFile>
+"#,
+        nr - 1,
+        nt - 1,
+        nz - 1,
+        nr - 1,
+        nt - 1,
+        nz - 1,
+        s.join(" "),
+        pts.join(" ")
+    );
+    let p = write(dir.path(), "ogrid.vts", vts.as_bytes());
+    let (ds, rep) = read_with_report(&p, &ReadOptions::default()).unwrap();
+    assert_eq!(ds.points.len(), n);
+    assert!(
+        rep.warnings
+            .iter()
+            .any(|w| w.contains("4 point(s) on the grid's outer faces")),
+        "{rep:?}"
+    );
+    let cells = ds.cells.as_ref().unwrap();
+    assert_eq!(cells.len(), 8);
+    let surface = crate::boundary::extract_boundary(&ds.points, cells).unwrap();
+    // Inner, outer, bottom and top walls: 8 quads each, 2 triangles a quad; a seam would add 4.
+    assert_eq!(surface.triangles.len(), 64);
+    assert!(crate::boundary::surface_report(&surface).closed);
+}

@@ -60,7 +60,11 @@ pub(super) fn read_with_vtkio(
             let mut pieces = load_pieces(path, pieces)?;
             let first = pieces.first().map(|p| &p.data);
             check_decoded(path, first, &declared.point_arrays, field, report)?;
-            super::cell_data::promote_image(path, &mut pieces, field, report)?;
+            let lattice = pieces
+                .iter_mut()
+                .map(|p| Ok((extent_dims(path, &p.extent)?.1, &mut p.data)))
+                .collect::<Result<Vec<_>>>()?;
+            super::cell_data::promote_lattice(path, lattice, field, report)?;
             if let Some(d) = declared.direction.filter(|d| *d != IDENTITY) {
                 report.warnings.push(format!(
                     "{}: the grid's Direction matrix {d:?} is ignored: the grid is read \
@@ -83,22 +87,66 @@ pub(super) fn read_with_vtkio(
                 unstructured(path, &pieces, field, report)?,
             )
         }
+        DataSet::StructuredGrid { pieces, .. } => {
+            let mut pieces = load_pieces(path, pieces)?;
+            let first = pieces.first().map(|p| &p.data);
+            check_decoded(path, first, &declared.point_arrays, field, report)?;
+            let lattice = pieces
+                .iter_mut()
+                .map(|p| Ok((extent_dims(path, &p.extent)?.1, &mut p.data)))
+                .collect::<Result<Vec<_>>>()?;
+            super::cell_data::promote_lattice(path, lattice, field, report)?;
+            let pieces = pieces
+                .iter()
+                .map(|p| {
+                    let dims = extent_dims(path, &p.extent)?.1;
+                    let coords = fields::to_f32(path, "Points", &p.points)?;
+                    Ok((dims, coords, &p.data))
+                })
+                .collect::<Result<Vec<_>>>()?;
+            (
+                "StructuredGrid",
+                lattice_mesh(path, &pieces, field, report)?,
+            )
+        }
+        DataSet::RectilinearGrid { pieces, .. } => {
+            let mut pieces = load_pieces(path, pieces)?;
+            let first = pieces.first().map(|p| &p.data);
+            check_decoded(path, first, &declared.point_arrays, field, report)?;
+            let lattice = pieces
+                .iter_mut()
+                .map(|p| Ok((extent_dims(path, &p.extent)?.1, &mut p.data)))
+                .collect::<Result<Vec<_>>>()?;
+            super::cell_data::promote_lattice(path, lattice, field, report)?;
+            let pieces = pieces
+                .iter()
+                .map(|p| {
+                    let dims = extent_dims(path, &p.extent)?.1;
+                    Ok((dims, rectilinear_points(path, dims, &p.coords)?, &p.data))
+                })
+                .collect::<Result<Vec<_>>>()?;
+            (
+                "RectilinearGrid",
+                lattice_mesh(path, &pieces, field, report)?,
+            )
+        }
         other => {
             let kind = match other {
                 DataSet::PolyData { .. } => "PolyData",
-                DataSet::StructuredGrid { .. } => "StructuredGrid",
-                DataSet::RectilinearGrid { .. } => "RectilinearGrid",
                 _ => "a field-only data set",
             };
             return Err(Error::BadInput(format!(
-                "{}: the file holds VTK {kind}; nif reads ImageData (.vti) and UnstructuredGrid \
-                 (.vtu) volumes (in ParaView, resample to an image or save as an unstructured grid)",
+                "{}: the file holds VTK {kind}; nif reads volumes: ImageData (.vti), \
+                 UnstructuredGrid (.vtu), StructuredGrid (.vts) and RectilinearGrid (.vtr)",
                 path.display()
             )));
         }
     };
     let matches = match (expected.as_deref(), kind) {
-        (Some("vti"), "ImageData") | (Some("vtu"), "UnstructuredGrid") => true,
+        (Some("vti"), "ImageData")
+        | (Some("vtu"), "UnstructuredGrid")
+        | (Some("vts"), "StructuredGrid")
+        | (Some("vtr"), "RectilinearGrid") => true,
         _ => legacy,
     };
     if !matches {
@@ -732,6 +780,148 @@ fn unstructured(
         }
     }
     tally.finish(path, report)?;
+    Ok(mesh_dataset(
+        path,
+        points,
+        values,
+        cells,
+        choice.label,
+        report,
+    ))
+}
+
+/// The points of a rectilinear piece of `dims` points, x fastest, from its axes' coordinates.
+fn rectilinear_points(
+    path: &Path,
+    dims: [usize; 3],
+    coords: &vtkio::model::Coordinates,
+) -> Result<Vec<f32>> {
+    let axes = [("x", &coords.x), ("y", &coords.y), ("z", &coords.z)];
+    let mut c: [Vec<f32>; 3] = Default::default();
+    for (a, (name, buffer)) in axes.into_iter().enumerate() {
+        c[a] = fields::to_f32(path, &format!("{name} coordinates"), buffer)?;
+        if c[a].len() != dims[a] {
+            return Err(Error::Parse {
+                path: path.to_path_buf(),
+                problem: format!(
+                    "{} {name} coordinates for an extent of {} points along {name}",
+                    c[a].len(),
+                    dims[a]
+                ),
+            });
+        }
+    }
+    let n = dims.iter().product::<usize>();
+    let mut out = Vec::with_capacity(3 * n);
+    for &z in &c[2] {
+        for &y in &c[1] {
+            for &x in &c[0] {
+                out.extend_from_slice(&[x, y, z]);
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// A structured or rectilinear grid as the unstructured mesh it is: its points (`coords`, three
+/// per point, x fastest, `dims` of them a piece) and one hexahedron per lattice cell, in VTK's
+/// node order. A flat lattice has no 3-D cells and is read as a point cloud.
+///
+/// Points on a piece's outer faces that coincide exactly with an earlier one (the seam of an
+/// O-grid, whose last layer repeats its first; the faces two pieces share) are welded in the
+/// cells' connectivity, so the boundary does not run through the seam; every point stays a
+/// sample. Only outer-face points can repeat a lattice's own, so only they are hashed.
+fn lattice_mesh(
+    path: &Path,
+    pieces: &[([usize; 3], Vec<f32>, &Attributes)],
+    field: Option<&str>,
+    report: &mut ReadReport,
+) -> Result<Dataset> {
+    let (_, _, first) = pieces.first().ok_or_else(|| Error::Parse {
+        path: path.to_path_buf(),
+        problem: "no pieces".into(),
+    })?;
+    let choice = choose(path, first, field, report)?;
+    let mut points: Vec<[f32; 3]> = Vec::new();
+    let mut values = Vec::new();
+    let mut cells = Cells::default();
+    let mut seam: std::collections::HashMap<[u32; 3], u32> = std::collections::HashMap::new();
+    let mut welded = 0usize;
+    for (dims, coords, data) in pieces {
+        let n = dims
+            .iter()
+            .try_fold(1usize, |acc, &d| acc.checked_mul(d))
+            .filter(|&n| 3 * n == coords.len())
+            .ok_or_else(|| Error::Parse {
+                path: path.to_path_buf(),
+                problem: format!(
+                    "{} point coordinates for a piece of {dims:?} points",
+                    coords.len()
+                ),
+            })?;
+        let base = points.len();
+        if base + n > u32::MAX as usize {
+            return Err(Error::BadInput(format!(
+                "{}: more than {} points",
+                path.display(),
+                u32::MAX
+            )));
+        }
+        points.extend(coords.chunks_exact(3).map(|c| [c[0], c[1], c[2]]));
+        values.extend(self::values(path, data, &choice, n)?);
+        // Outer-face points: the first of each coordinate keeps its id, a repeat takes it.
+        let mut weld: std::collections::HashMap<u32, u32> = std::collections::HashMap::new();
+        for k in 0..dims[2] {
+            for j in 0..dims[1] {
+                for i in 0..dims[0] {
+                    let outer = [(i, 0), (j, 1), (k, 2)]
+                        .iter()
+                        .any(|&(q, a)| q == 0 || q + 1 == dims[a]);
+                    if !outer {
+                        continue;
+                    }
+                    let p = (base + i + dims[0] * (j + dims[1] * k)) as u32;
+                    let key = points[p as usize].map(|c| (c + 0.0).to_bits());
+                    let first = *seam.entry(key).or_insert(p);
+                    if first != p {
+                        weld.insert(p, first);
+                        welded += 1;
+                    }
+                }
+            }
+        }
+        let id = |i: usize, j: usize, k: usize| {
+            let p = (base + i + dims[0] * (j + dims[1] * k)) as u32;
+            weld.get(&p).copied().unwrap_or(p)
+        };
+        for k in 0..dims[2].saturating_sub(1) {
+            for j in 0..dims[1].saturating_sub(1) {
+                for i in 0..dims[0].saturating_sub(1) {
+                    cells.push(
+                        CellKind::Hexahedron,
+                        &[
+                            id(i, j, k),
+                            id(i + 1, j, k),
+                            id(i + 1, j + 1, k),
+                            id(i, j + 1, k),
+                            id(i, j, k + 1),
+                            id(i + 1, j, k + 1),
+                            id(i + 1, j + 1, k + 1),
+                            id(i, j + 1, k + 1),
+                        ],
+                    );
+                }
+            }
+        }
+    }
+    if welded > 0 {
+        report.warnings.push(format!(
+            "{}: {welded} point(s) on the grid's outer faces coincide with others (a seam or the \
+             faces of two pieces): joined in the cells, so the domain's boundary does not run \
+             through them",
+            path.display()
+        ));
+    }
     Ok(mesh_dataset(
         path,
         points,

@@ -220,9 +220,57 @@ fn validate(points: &[[f32; 3]], cells: &Cells) -> Result<()> {
 /// of range, non-finite points, a face shared by more than two cells (non-manifold), or a mesh
 /// with no boundary face at all.
 pub fn extract_boundary(points: &[[f32; 3]], cells: &Cells) -> Result<TriMesh> {
-    validate(points, cells)?;
+    extract_boundary_welded(points, cells).map(|(mesh, _)| mesh)
+}
 
-    boundary_from(points, cells, FACES_PER_PASS)
+/// [`extract_boundary`], also returning how many points were welded: a point whose position
+/// repeats an earlier point's exactly stands for that point in the cells, so faces that two cells
+/// share through copies of their nodes (the seam of an O-grid, the faces between the pieces of a
+/// parallel file, a discontinuous-Galerkin mesh that writes every cell's own nodes) are matched
+/// and are not taken for boundary. Only exact repeats (the same f32 bits, −0 as 0): a tolerance
+/// would also join the wall layers of a boundary-layer mesh, whose spacing in f32 can be as fine
+/// as a seam's rounding. The cells are copied, welded, only where some points coincide; finding
+/// out costs a sort of one `u32` a point.
+///
+/// # Errors
+/// As [`extract_boundary`].
+pub fn extract_boundary_welded(points: &[[f32; 3]], cells: &Cells) -> Result<(TriMesh, usize)> {
+    validate(points, cells)?;
+    match welded(points, cells) {
+        Some((cells, n)) => Ok((boundary_from(points, &cells, FACES_PER_PASS)?, n)),
+        None => Ok((boundary_from(points, cells, FACES_PER_PASS)?, 0)),
+    }
+}
+
+/// The cells with every node replaced by the first point at its position, and the number of
+/// points so replaced; `None` where no two points coincide.
+fn welded(points: &[[f32; 3]], cells: &Cells) -> Option<(Cells, usize)> {
+    let key = |i: u32| points[i as usize].map(|c| (c + 0.0).to_bits());
+    let mut order: Vec<u32> = (0..points.len() as u32).collect();
+    order.sort_unstable_by_key(|&i| (key(i), i));
+    if !order.windows(2).any(|w| key(w[0]) == key(w[1])) {
+        return None;
+    }
+    let mut canonical: Vec<u32> = (0..points.len() as u32).collect();
+    let mut repeats = 0;
+    let mut first = order[0];
+    for &i in &order[1..] {
+        if key(i) == key(first) {
+            canonical[i as usize] = first;
+            repeats += 1;
+        } else {
+            first = i;
+        }
+    }
+    drop(order);
+    let mut out = Cells::default();
+    let mut nodes = Vec::with_capacity(8);
+    for c in 0..cells.len() {
+        nodes.clear();
+        nodes.extend(cells.cell(c).iter().map(|&v| canonical[v as usize]));
+        out.push(cells.kind(c), &nodes);
+    }
+    Some((out, repeats))
 }
 
 /// [`extract_boundary`] with at most `per_pass` face uses per pass (tests use tiny ones).
@@ -582,6 +630,36 @@ mod tests {
             let on_plane = t.iter().all(|&i| mesh.vertices[i as usize][0] == 1.0);
             assert!(!on_plane, "shared face kept: {t:?}");
         }
+    }
+
+    /// A mesh that writes every cell's own nodes (a discontinuous-Galerkin export): the copies
+    /// of the shared face's nodes are welded, so the face is dropped as when the nodes are shared;
+    /// points that merely lie close are not.
+    #[test]
+    fn nodes_written_per_cell_are_welded() {
+        let (points, cells) = hex_block([2, 1, 1], 1.0, |_| false);
+        let (_, none) = extract_boundary_welded(&points, &cells).unwrap();
+        assert_eq!(none, 0);
+        let mut own_points = Vec::new();
+        let mut own = Cells::default();
+        for c in 0..cells.len() {
+            let base = own_points.len() as u32;
+            own_points.extend(cells.cell(c).iter().map(|&v| points[v as usize]));
+            let nodes: Vec<u32> = (base..base + 8).collect();
+            own.push(cells.kind(c), &nodes);
+        }
+        let (mesh, welded) = extract_boundary_welded(&own_points, &own).unwrap();
+        assert_eq!(welded, 4);
+        assert_closed_outward(&mesh, 2.0, 20);
+        // Unwelded (a copy one ulp away), the shared face is two walls.
+        let nudged = f32::from_bits(1.0f32.to_bits() + 1);
+        for p in own_points.iter_mut().skip(8) {
+            if p[0] == 1.0 {
+                p[0] = nudged;
+            }
+        }
+        let (mesh, welded) = extract_boundary_welded(&own_points, &own).unwrap();
+        assert_eq!((welded, mesh.triangles.len()), (0, 24));
     }
 
     #[test]

@@ -468,7 +468,7 @@ fn compress_prepared(
     let choice = match opts.domain {
         DomainChoice::Auto if !prep.complete_grid && prep.cells.is_some() => {
             obs.stage("extracting boundary");
-            let mesh = boundary_of(ds, &prep)?;
+            let mesh = boundary_of(ds, &prep, obs)?;
             let f = AnalyticFit::new(mesh, &prep, opts.seed)?;
             let exact = f.exact();
             if exact {
@@ -1781,7 +1781,7 @@ fn build_domain(
                 (_, Some(f)) => (f.mesh, f.held, Some(f.best)),
                 (_, None) => {
                     obs.stage("extracting boundary");
-                    let mesh = boundary_of(ds, prep)?;
+                    let mesh = boundary_of(ds, prep, obs)?;
                     let held = HeldOut::new(&mesh, prep, opts.seed)?;
                     (mesh, held, None)
                 }
@@ -1829,10 +1829,19 @@ fn unreachable_auto() -> Result<(DomainSdf, String, SdfScore)> {
     ))
 }
 
-/// The boundary surface of the data's cells (a grid's cells are its hexahedra).
-fn boundary_of(ds: &Dataset, prep: &Prepared) -> Result<TriMesh> {
+/// The boundary surface of the data's cells (a grid's cells are its hexahedra), with a note when
+/// coincident points were welded ([`crate::boundary::extract_boundary_welded`]).
+fn boundary_of(ds: &Dataset, prep: &Prepared, obs: &mut dyn CompressObserver) -> Result<TriMesh> {
     if let Some(cells) = &prep.cells {
-        return crate::boundary::extract_boundary(&prep.world_points(), cells);
+        let (mesh, welded) = crate::boundary::extract_boundary_welded(&prep.world_points(), cells)?;
+        if welded > 0 {
+            obs.note(&format!(
+                "{welded} point(s) repeat another's position exactly (a seam, the faces between \
+                 pieces, or nodes written per cell): joined for the boundary, so it does not \
+                 run between the cells that share them"
+            ));
+        }
+        return Ok(mesh);
     }
     match (&ds.grid, &ds.cells) {
         (Some(g), _) => {
@@ -2583,7 +2592,12 @@ mod tests {
         }
         assert!(summary.sdf_sign_accuracy.expect("scored") >= EXACT_FIT);
         let prep = prepare(&ds, &opts.prepare).unwrap();
-        let fit = AnalyticFit::new(boundary_of(&ds, &prep).unwrap(), &prep, opts.seed).unwrap();
+        let fit = AnalyticFit::new(
+            boundary_of(&ds, &prep, &mut Quiet).unwrap(),
+            &prep,
+            opts.seed,
+        )
+        .unwrap();
         assert!(
             fit.held
                 .score_analytic(&box_of(&prep), prep.norm.radius)
@@ -2682,7 +2696,12 @@ mod tests {
         let ds = hex_mesh(8, |c| c.iter().all(|&x| (2..5).contains(&x)));
         let opts = mesh_opts("nif-auto-hollow-test.nif");
         let prep = prepare(&ds, &opts.prepare).unwrap();
-        let fit = AnalyticFit::new(boundary_of(&ds, &prep).unwrap(), &prep, opts.seed).unwrap();
+        let fit = AnalyticFit::new(
+            boundary_of(&ds, &prep, &mut Quiet).unwrap(),
+            &prep,
+            opts.seed,
+        )
+        .unwrap();
         assert!(!fit.exact(), "{:?}", fit.best.score);
         assert!(fit.best.score.near_accuracy < 0.95, "{:?}", fit.best.score);
         let (file, summary) = compress_dataset(&ds, &opts, &mut Quiet).unwrap();

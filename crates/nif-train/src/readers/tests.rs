@@ -1631,8 +1631,8 @@ fn structured_and_rectilinear_grids_are_read_as_hexahedral_meshes() {
 }
 
 /// An O-grid (an annulus whose last layer of angles repeats its first, exactly, as solvers
-/// write a periodic seam): the repeated points are welded in the cells, so the boundary is the
-/// annulus's four walls and no wall runs through the seam.
+/// write a periodic seam): the repeated points are welded where the boundary is extracted, so
+/// it is the annulus's four walls and no wall runs through the seam.
 #[test]
 fn an_o_grid_seam_is_welded() {
     let dir = tempfile::tempdir().unwrap();
@@ -1668,17 +1668,12 @@ fn an_o_grid_seam_is_welded() {
         pts.join(" ")
     );
     let p = write(dir.path(), "ogrid.vts", vts.as_bytes());
-    let (ds, rep) = read_with_report(&p, &ReadOptions::default()).unwrap();
+    let ds = read(&p, &ReadOptions::default()).unwrap();
     assert_eq!(ds.points.len(), n);
-    assert!(
-        rep.warnings
-            .iter()
-            .any(|w| w.contains("4 point(s) on the grid's outer faces")),
-        "{rep:?}"
-    );
     let cells = ds.cells.as_ref().unwrap();
     assert_eq!(cells.len(), 8);
-    let surface = crate::boundary::extract_boundary(&ds.points, cells).unwrap();
+    let (surface, welded) = crate::boundary::extract_boundary_welded(&ds.points, cells).unwrap();
+    assert_eq!(welded, 4);
     // Inner, outer, bottom and top walls: 8 quads each, 2 triangles a quad; a seam would add 4.
     assert_eq!(surface.triangles.len(), 64);
     assert!(crate::boundary::surface_report(&surface).closed);

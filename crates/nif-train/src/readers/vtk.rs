@@ -825,12 +825,9 @@ fn rectilinear_points(
 
 /// A structured or rectilinear grid as the unstructured mesh it is: its points (`coords`, three
 /// per point, x fastest, `dims` of them a piece) and one hexahedron per lattice cell, in VTK's
-/// node order. A flat lattice has no 3-D cells and is read as a point cloud.
-///
-/// Points on a piece's outer faces that coincide exactly with an earlier one (the seam of an
-/// O-grid, whose last layer repeats its first; the faces two pieces share) are welded in the
-/// cells' connectivity, so the boundary does not run through the seam; every point stays a
-/// sample. Only outer-face points can repeat a lattice's own, so only they are hashed.
+/// node order. A flat lattice has no 3-D cells and is read as a point cloud. (An O-grid's seam,
+/// whose last layer repeats its first, is joined where the boundary is extracted:
+/// [`crate::boundary::extract_boundary_welded`].)
 fn lattice_mesh(
     path: &Path,
     pieces: &[([usize; 3], Vec<f32>, &Attributes)],
@@ -845,8 +842,6 @@ fn lattice_mesh(
     let mut points: Vec<[f32; 3]> = Vec::new();
     let mut values = Vec::new();
     let mut cells = Cells::default();
-    let mut seam: std::collections::HashMap<[u32; 3], u32> = std::collections::HashMap::new();
-    let mut welded = 0usize;
     for (dims, coords, data) in pieces {
         let n = dims
             .iter()
@@ -869,31 +864,7 @@ fn lattice_mesh(
         }
         points.extend(coords.chunks_exact(3).map(|c| [c[0], c[1], c[2]]));
         values.extend(self::values(path, data, &choice, n)?);
-        // Outer-face points: the first of each coordinate keeps its id, a repeat takes it.
-        let mut weld: std::collections::HashMap<u32, u32> = std::collections::HashMap::new();
-        for k in 0..dims[2] {
-            for j in 0..dims[1] {
-                for i in 0..dims[0] {
-                    let outer = [(i, 0), (j, 1), (k, 2)]
-                        .iter()
-                        .any(|&(q, a)| q == 0 || q + 1 == dims[a]);
-                    if !outer {
-                        continue;
-                    }
-                    let p = (base + i + dims[0] * (j + dims[1] * k)) as u32;
-                    let key = points[p as usize].map(|c| (c + 0.0).to_bits());
-                    let first = *seam.entry(key).or_insert(p);
-                    if first != p {
-                        weld.insert(p, first);
-                        welded += 1;
-                    }
-                }
-            }
-        }
-        let id = |i: usize, j: usize, k: usize| {
-            let p = (base + i + dims[0] * (j + dims[1] * k)) as u32;
-            weld.get(&p).copied().unwrap_or(p)
-        };
+        let id = |i: usize, j: usize, k: usize| (base + i + dims[0] * (j + dims[1] * k)) as u32;
         for k in 0..dims[2].saturating_sub(1) {
             for j in 0..dims[1].saturating_sub(1) {
                 for i in 0..dims[0].saturating_sub(1) {
@@ -913,14 +884,6 @@ fn lattice_mesh(
                 }
             }
         }
-    }
-    if welded > 0 {
-        report.warnings.push(format!(
-            "{}: {welded} point(s) on the grid's outer faces coincide with others (a seam or the \
-             faces of two pieces): joined in the cells, so the domain's boundary does not run \
-             through them",
-            path.display()
-        ));
     }
     Ok(mesh_dataset(
         path,

@@ -7,7 +7,11 @@
 /// system's figure does not show) and its address-space limit's room (`ulimit -v`: the limit of
 /// `/proc/self/limits` less `VmSize`). `None` elsewhere or when none can be read.
 pub fn available_memory() -> Option<u64> {
-    let read = |p: &str| std::fs::read_to_string(p).ok();
+    least_room(|p| std::fs::read_to_string(p).ok())
+}
+
+/// [`available_memory`] from the files as `read` gives them (a path to its text).
+fn least_room(read: impl Fn(&str) -> Option<String>) -> Option<u64> {
     let system = read("/proc/meminfo").and_then(|s| mem_available(&s));
     let cgroup = room(
         read("/sys/fs/cgroup/memory.max"),
@@ -91,14 +95,30 @@ mod tests {
         let unlimited =
             "Max address space         unlimited            unlimited            bytes\n";
         assert_eq!(address_space_room(unlimited, "VmSize: 1 kB\n"), None);
-        // The process's own figure is at most the system's.
-        if let (Some(all), Some(sys)) = (
-            available_memory(),
-            std::fs::read_to_string("/proc/meminfo")
-                .ok()
-                .and_then(|s| mem_available(&s)),
-        ) {
-            assert!(all <= sys);
-        }
+        // The least of the three, from one snapshot of the files (the live files change between
+        // two reads, so comparing `available_memory` with a second read of them is a race).
+        let files = |meminfo: &'static str, cgroup: bool, limits: &'static str| {
+            move |path: &str| -> Option<String> {
+                Some(
+                    match path {
+                        "/proc/meminfo" => meminfo,
+                        "/sys/fs/cgroup/memory.max" if cgroup => "2147483648\n",
+                        "/sys/fs/cgroup/memory.current" if cgroup => "536870912\n",
+                        "/proc/self/limits" => limits,
+                        "/proc/self/status" => "VmSize:\t 1048576 kB\n",
+                        _ => return None,
+                    }
+                    .to_string(),
+                )
+            }
+        };
+        let meminfo = "MemTotal: 16777216 kB\nMemAvailable: 8388608 kB\n";
+        let capped = "Max address space         4294967296           unlimited            bytes\n";
+        assert_eq!(least_room(files(meminfo, false, unlimited)), Some(8 << 30));
+        assert_eq!(least_room(files(meminfo, true, unlimited)), Some(3 << 29));
+        assert_eq!(least_room(files(meminfo, false, capped)), Some(3 << 30));
+        assert_eq!(least_room(files(meminfo, true, capped)), Some(3 << 29));
+        assert_eq!(least_room(files("", false, unlimited)), None);
+        assert!(available_memory().is_some() || !cfg!(target_os = "linux"));
     }
 }

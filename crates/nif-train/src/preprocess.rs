@@ -437,12 +437,19 @@ fn grid_corner_indices(dims: [usize; 3]) -> Vec<usize> {
 /// The cells of a grid of `dims` points as hexahedra (VTK node order), point indices x fastest.
 /// Empty when the grid is flat along some axis.
 pub fn grid_hexahedra(dims: [usize; 3]) -> Cells {
-    let [nx, ny, nz] = dims;
     let mut cells = Cells::default();
+    push_lattice_hexahedra(&mut cells, dims, 0);
+    cells
+}
+
+/// Appends the hexahedra of a lattice of `dims` points whose point indices start at `base`, x
+/// fastest ([`grid_hexahedra`] with an offset: one piece of a structured file among several).
+pub fn push_lattice_hexahedra(cells: &mut Cells, dims: [usize; 3], base: u32) {
+    let [nx, ny, nz] = dims;
     if nx < 2 || ny < 2 || nz < 2 {
-        return cells;
+        return;
     }
-    let id = |i: usize, j: usize, k: usize| (i + nx * (j + ny * k)) as u32;
+    let id = |i: usize, j: usize, k: usize| base + (i + nx * (j + ny * k)) as u32;
     let count = (nx - 1) * (ny - 1) * (nz - 1);
     cells.reserve(count, 8);
     for k in 0..nz - 1 {
@@ -462,7 +469,6 @@ pub fn grid_hexahedra(dims: [usize; 3]) -> Cells {
             }
         }
     }
-    cells
 }
 
 /// The cells whose nodes are all kept, renumbered (`remap[old]`, `u32::MAX` = dropped).

@@ -1627,6 +1627,15 @@ fn structured_and_rectilinear_grids_are_read_as_hexahedral_meshes() {
         // Cell data: the middle column of points shares both cells.
         let cd = read(&p, &field("c")).unwrap();
         assert_eq!(&cd.values[..3], &[1.0, 2.0, 3.0], "{name}");
+        // Damaged: a cell value or a point too few is an error, never a panic or a guess.
+        let short_cells = text.replace(">1 3<", ">1<").replace("\n1 3\n", "\n1\n");
+        let q = write(dir.path(), name, short_cells.as_bytes());
+        assert!(read(&q, &field("c")).is_err(), "{name}");
+        let short_points =
+            text.replacen(">0 1 3<", ">0 1<", 1)
+                .replacen(&flat(points), &flat(&points[1..]), 1);
+        let q = write(dir.path(), name, short_points.as_bytes());
+        assert!(read(&q, &ReadOptions::default()).is_err(), "{name}");
     }
 }
 

@@ -57,14 +57,14 @@ pub(super) fn read_with_vtkio(
             pieces,
             ..
         } => {
-            let mut pieces = load_pieces(path, pieces)?;
-            let first = pieces.first().map(|p| &p.data);
-            check_decoded(path, first, &declared.point_arrays, field, report)?;
-            let lattice = pieces
-                .iter_mut()
-                .map(|p| Ok((extent_dims(path, &p.extent)?.1, &mut p.data)))
-                .collect::<Result<Vec<_>>>()?;
-            super::cell_data::promote_lattice(path, lattice, field, report)?;
+            let mut pieces = load_checked(path, pieces, |p| &p.data, &declared, field, report)?;
+            promote_lattice(
+                path,
+                &mut pieces,
+                |p| (&p.extent, &mut p.data),
+                field,
+                report,
+            )?;
             if let Some(d) = declared.direction.filter(|d| *d != IDENTITY) {
                 report.warnings.push(format!(
                     "{}: the grid's Direction matrix {d:?} is ignored: the grid is read \
@@ -78,9 +78,7 @@ pub(super) fn read_with_vtkio(
             )
         }
         DataSet::UnstructuredGrid { pieces, .. } => {
-            let mut pieces = load_pieces(path, pieces)?;
-            let first = pieces.first().map(|p| &p.data);
-            check_decoded(path, first, &declared.point_arrays, field, report)?;
+            let mut pieces = load_checked(path, pieces, |p| &p.data, &declared, field, report)?;
             super::cell_data::promote_unstructured(path, &mut pieces, field, report)?;
             (
                 "UnstructuredGrid",
@@ -88,14 +86,14 @@ pub(super) fn read_with_vtkio(
             )
         }
         DataSet::StructuredGrid { pieces, .. } => {
-            let mut pieces = load_pieces(path, pieces)?;
-            let first = pieces.first().map(|p| &p.data);
-            check_decoded(path, first, &declared.point_arrays, field, report)?;
-            let lattice = pieces
-                .iter_mut()
-                .map(|p| Ok((extent_dims(path, &p.extent)?.1, &mut p.data)))
-                .collect::<Result<Vec<_>>>()?;
-            super::cell_data::promote_lattice(path, lattice, field, report)?;
+            let mut pieces = load_checked(path, pieces, |p| &p.data, &declared, field, report)?;
+            promote_lattice(
+                path,
+                &mut pieces,
+                |p| (&p.extent, &mut p.data),
+                field,
+                report,
+            )?;
             let pieces = pieces
                 .iter()
                 .map(|p| {
@@ -110,14 +108,14 @@ pub(super) fn read_with_vtkio(
             )
         }
         DataSet::RectilinearGrid { pieces, .. } => {
-            let mut pieces = load_pieces(path, pieces)?;
-            let first = pieces.first().map(|p| &p.data);
-            check_decoded(path, first, &declared.point_arrays, field, report)?;
-            let lattice = pieces
-                .iter_mut()
-                .map(|p| Ok((extent_dims(path, &p.extent)?.1, &mut p.data)))
-                .collect::<Result<Vec<_>>>()?;
-            super::cell_data::promote_lattice(path, lattice, field, report)?;
+            let mut pieces = load_checked(path, pieces, |p| &p.data, &declared, field, report)?;
+            promote_lattice(
+                path,
+                &mut pieces,
+                |p| (&p.extent, &mut p.data),
+                field,
+                report,
+            )?;
             let pieces = pieces
                 .iter()
                 .map(|p| {
@@ -263,6 +261,41 @@ fn panic_error(path: &Path, panic: &(dyn std::any::Any + Send)) -> Error {
         path: path.to_path_buf(),
         problem: format!("malformed VTK file (the parser gave up: {msg})"),
     }
+}
+
+/// [`load_pieces`], then [`check_decoded`] on the first piece's arrays (`data` finds them).
+fn load_checked<P: vtkio::model::PieceData>(
+    path: &Path,
+    pieces: Vec<vtkio::model::Piece<P>>,
+    data: fn(&P) -> &Attributes,
+    declared: &super::vtk_fixups::Declared,
+    field: Option<&str>,
+    report: &mut ReadReport,
+) -> Result<Vec<P>> {
+    let pieces = load_pieces(path, pieces)?;
+    let first = pieces.first().map(data);
+    check_decoded(path, first, &declared.point_arrays, field, report)?;
+    Ok(pieces)
+}
+
+/// Averages a cell field to the points of a lattice's pieces (an image, a structured or a
+/// rectilinear grid: `parts` gives a piece's extent and arrays), where the field asks for one
+/// ([`super::cell_data::promote_lattice`]).
+fn promote_lattice<P>(
+    path: &Path,
+    pieces: &mut [P],
+    parts: fn(&mut P) -> (&Extent, &mut Attributes),
+    field: Option<&str>,
+    report: &mut ReadReport,
+) -> Result<()> {
+    let lattice = pieces
+        .iter_mut()
+        .map(|p| {
+            let (extent, data) = parts(p);
+            Ok((extent_dims(path, extent)?.1, data))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    super::cell_data::promote_lattice(path, lattice, field, report)
 }
 
 /// Loads every piece (inline, or stored in a separate file for parallel formats).
@@ -864,26 +897,7 @@ fn lattice_mesh(
         }
         points.extend(coords.chunks_exact(3).map(|c| [c[0], c[1], c[2]]));
         values.extend(self::values(path, data, &choice, n)?);
-        let id = |i: usize, j: usize, k: usize| (base + i + dims[0] * (j + dims[1] * k)) as u32;
-        for k in 0..dims[2].saturating_sub(1) {
-            for j in 0..dims[1].saturating_sub(1) {
-                for i in 0..dims[0].saturating_sub(1) {
-                    cells.push(
-                        CellKind::Hexahedron,
-                        &[
-                            id(i, j, k),
-                            id(i + 1, j, k),
-                            id(i + 1, j + 1, k),
-                            id(i, j + 1, k),
-                            id(i, j, k + 1),
-                            id(i + 1, j, k + 1),
-                            id(i + 1, j + 1, k + 1),
-                            id(i, j + 1, k + 1),
-                        ],
-                    );
-                }
-            }
-        }
+        crate::preprocess::push_lattice_hexahedra(&mut cells, *dims, base as u32);
     }
     Ok(mesh_dataset(
         path,

@@ -284,10 +284,9 @@ mod tests {
         assert_eq!(extrapolated_gain([50.0, 54.0, 56.0], 1000, 4000), 0.0);
     }
 
-    #[test]
-    fn unreachable_goals_take_the_largest_size() {
-        // Just out of reach: the model's full run at 64,000 bytes reaches 30 + 36 + 19.1 ≈ 85
-        // dB, so 90 dB is walked to the largest size, which is trained (and misses).
+    /// Searches for `goal` between 4,000 and 64,000 bytes with full runs of 40,000 steps on the
+    /// model; also returns the sizes the trials ran at.
+    fn search_model(goal: f64) -> (SizeChoice, Vec<usize>) {
         let mut trials = Vec::new();
         let mut trial = |bytes: usize, steps: usize| -> Result<Option<TrialScore>, ()> {
             trials.push(bytes);
@@ -296,7 +295,15 @@ mod tests {
                 score: model(bytes, steps),
             }))
         };
-        let c = search_bytes(90.0, 4000, 64_000, 40_000, 1000, &mut trial).unwrap();
+        let c = search_bytes(goal, 4000, 64_000, 40_000, 1000, &mut trial).unwrap();
+        (c, trials)
+    }
+
+    #[test]
+    fn unreachable_goals_take_the_largest_size() {
+        // Just out of reach: the model's full run at 64,000 bytes reaches 30 + 36 + 19.1 ≈ 85
+        // dB, so 90 dB is walked to the largest size, which is trained (and misses).
+        let (c, trials) = search_model(90.0);
         assert_eq!(c.bytes, 64_000);
         assert!(c.predicted < 90.0);
         assert!(!c.out_of_reach);
@@ -307,28 +314,14 @@ mod tests {
     /// first, and the ceiling it reports is what the optimistic slope allows.
     #[test]
     fn a_goal_far_out_of_reach_stops_the_walk() {
-        let mut trials = Vec::new();
-        let mut trial = |bytes: usize, steps: usize| -> Result<Option<TrialScore>, ()> {
-            trials.push(bytes);
-            Ok(Some(TrialScore {
-                bytes,
-                score: model(bytes, steps),
-            }))
-        };
-        let c = search_bytes(500.0, 4000, 64_000, 40_000, 1000, &mut trial).unwrap();
+        let (c, trials) = search_model(500.0);
         assert!(c.out_of_reach);
         assert_eq!(trials.iter().max(), Some(&4000), "{trials:?}");
         // The first trial's prediction plus 12 dB for each of the 4 doublings to 64,000 bytes.
         let first = model(4000, trial_steps(40_000, 1000)) + c.gap;
         assert!((c.predicted - (first + 48.0)).abs() < 1e-9, "{c:?}");
         // A goal within that ceiling is walked to.
-        let mut trial = |bytes: usize, steps: usize| -> Result<Option<TrialScore>, ()> {
-            Ok(Some(TrialScore {
-                bytes,
-                score: model(bytes, steps),
-            }))
-        };
-        let c = search_bytes(80.0, 4000, 64_000, 40_000, 1000, &mut trial).unwrap();
+        let (c, _) = search_model(80.0);
         assert!(!c.out_of_reach, "{c:?}");
     }
 }

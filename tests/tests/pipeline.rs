@@ -137,7 +137,7 @@ fn the_readme_demo_runs_end_to_end() {
         (400..=700).contains(&params.0) && params.1 == 0,
         "about 700 value parameters and no domain network: {params:?}"
     );
-    for p in [png.clone(), dir.path().join("demo-steps.png")] {
+    for p in [png.clone(), dir.path().join("demo-queries.png")] {
         let img = image::open(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
         assert!(img.width() >= 512 && img.height() >= 512, "{}", p.display());
     }

@@ -19,7 +19,7 @@
 //!   error (`median_frame_seconds` stands in for `frame_seconds`). `--error iou` (default) plots
 //!   1 − image_iou, `--error depth` the depth error, `--error psnr` the colour PSNR. A report
 //!   with no modes (`nif eval --cameras 0`) is refused.
-//! - `nif chart heatmap --scene tangle|FILE -o fig9.png`: steps per pixel of the `baseline` and
+//! - `nif chart heatmap --scene tangle|FILE -o fig9.png`: queries per pixel of the `baseline` and
 //!   `combined` modes side by side (CPU backend), on one shared colour scale, each with its
 //!   colour bar. Counts are those of the final pass (the cascade's coarse passes are in the
 //!   totals of `nif render --stats-json`). The output must be a `.png`: the maps are raster
@@ -765,17 +765,11 @@ fn heatmap(a: &HeatmapArgs) -> Result<()> {
     let mut cpu = CpuRenderer::new();
     let base = cpu.render(&scene, &camera, &RenderSettings::mode(MarchMode::Baseline))?;
     let comb = cpu.render(&scene, &camera, &RenderSettings::mode(MarchMode::Combined))?;
-    let max = base
-        .steps
-        .iter()
-        .chain(&comb.steps)
-        .copied()
-        .max()
-        .unwrap_or(1)
-        .max(1);
+    let (bq, cq) = (base.queries(), comb.queries());
+    let max = bq.iter().chain(&cq).copied().max().unwrap_or(1).max(1);
     let (w, h) = (camera.width, camera.height);
-    let (l, lw, lh, _) = heatmap_rgba(&base.steps, w, h, Some(max))?;
-    let (r, rw, rh, _) = heatmap_rgba(&comb.steps, w, h, Some(max))?;
+    let (l, lw, lh, _) = heatmap_rgba(&bq, w, h, Some(max))?;
+    let (r, rw, rh, _) = heatmap_rgba(&cq, w, h, Some(max))?;
     let gap = 12u32;
     let (ow, oh) = (lw + gap + rw, lh.max(rh));
     let mut px = vec![[255u8; 4]; (ow * oh) as usize];

@@ -511,13 +511,13 @@ pub(crate) fn demo(a: &DemoArgs) -> Result<()> {
     let frame = renderer.render(&file.scene, &camera, &settings)?;
     write_png(&ensure_parent(&a.image)?, w, h, &frame.color)?;
     let heat = a.image.with_file_name(format!(
-        "{}-steps.png",
+        "{}-queries.png",
         a.image
             .file_stem()
             .and_then(|s| s.to_str())
             .unwrap_or("demo")
     ));
-    write_heatmap_png(&heat, w, h, &frame.steps, None, "steps per pixel")?;
+    write_heatmap_png(&heat, w, h, &frame.queries(), None, "queries per pixel")?;
     // How true is the picture? The same view of the exact analytic scene.
     let exact = renderer.render(
         &Scene::tangle(),

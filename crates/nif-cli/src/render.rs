@@ -22,7 +22,7 @@ pub(crate) struct RenderArgs {
     /// Where to write the colour image (PNG).
     #[arg(short, long, default_value = "nif.png")]
     output: PathBuf,
-    /// Also write a heat map of steps per pixel, with its colour bar (PNG).
+    /// Also write a heat map of queries per pixel (distance and value), with its colour bar (PNG).
     #[arg(long, value_name = "PNG")]
     heatmap: Option<PathBuf>,
     /// Also write depth and per-pixel step and query counts as float channels (OpenEXR).
@@ -117,9 +117,9 @@ fn write_outputs(a: &RenderArgs, frame: &Frame) -> Result<()> {
             &ensure_parent(p)?,
             w,
             h,
-            &frame.steps,
+            &frame.queries(),
             None,
-            "steps per pixel",
+            "queries per pixel",
         )?;
     }
     if let Some(p) = &a.exr {

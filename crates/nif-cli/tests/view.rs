@@ -279,7 +279,7 @@ fn the_window_stays_responsive_while_a_frame_takes_long() {
 fn heatmap_toggle_and_reset() {
     let mut h = harness(viewer());
     refine(&mut h);
-    h.get_by_label("heat map of steps per pixel").click();
+    h.get_by_label("heat map of queries per pixel").click();
     h.step();
     assert!(h.state().controls().heatmap);
     assert!(
@@ -456,7 +456,7 @@ fn zero_copy_path_on_a_shared_device() {
     assert_eq!(stats.total_steps, want.stats.total_steps);
 
     // The heat map is painted on the device: toggling it renders again.
-    h.get_by_label("heat map of steps per pixel").click();
+    h.get_by_label("heat map of queries per pixel").click();
     refine(&mut h);
     assert!(h.state().controls().heatmap);
     let heat = dir.path().join("heat.png");
@@ -467,12 +467,13 @@ fn zero_copy_path_on_a_shared_device() {
         (64, 64),
         "the texture holds the image only"
     );
-    let max = *want.steps.iter().max().expect("steps");
+    let queries = want.queries();
+    let max = *queries.iter().max().expect("queries");
     let top = nif_render::output::viridis(1.0);
-    let at_max = want.steps.iter().position(|&s| s == max).expect("a max");
+    let at_max = queries.iter().position(|&s| s == max).expect("a max");
     let px = img.get_pixel(at_max as u32 % 64, at_max as u32 / 64).0;
     assert!(
         (0..3).all(|c| px[c].abs_diff(top[c]) <= 1),
-        "the pixel with the most steps is the top of the scale: {px:?} vs {top:?}"
+        "the pixel with the most queries is the top of the scale: {px:?} vs {top:?}"
     );
 }

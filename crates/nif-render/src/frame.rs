@@ -245,6 +245,16 @@ impl Frame {
         frame
     }
 
+    /// Queries per pixel, SDF and value together: what a heat map shows (a ray clipped to a box
+    /// domain takes no step, so its steps alone would show nothing).
+    pub fn queries(&self) -> Vec<u32> {
+        self.sdf_queries
+            .iter()
+            .zip(&self.value_queries)
+            .map(|(&s, &v)| s.saturating_add(v))
+            .collect()
+    }
+
     /// The fraction of pixels whose hit flag agrees with `other`'s (1 when sizes differ is never
     /// returned: different sizes agree on nothing).
     pub fn hit_agreement(&self, other: &Frame) -> f64 {

@@ -250,7 +250,7 @@ fn text_width(chars: usize, scale: u32) -> u32 {
     }
 }
 
-/// The heat map of `values` (e.g. steps per pixel) with a colour bar appended on the right, as
+/// The heat map of `values` (e.g. queries per pixel) with a colour bar appended on the right, as
 /// `(pixels, out width, out height, scale max)`. `max` = `None` scales to the largest value (at
 /// least 1). The image keeps its pixels at the top left; the output is wider by the colour-bar
 /// panel and, for images shorter than the bar needs, taller (padded with the background).

@@ -133,7 +133,7 @@ fn the_heat_map_is_painted_on_the_device() {
     ] {
         let (frame, tf, px) = both(&mut r, &scene, &camera, &settings, Picture::Heatmap { max });
         let (want, out_w, _, want_max) =
-            heatmap_rgba(&frame.steps, frame.width, frame.height, max).expect("cpu heat map");
+            heatmap_rgba(&frame.queries(), frame.width, frame.height, max).expect("cpu heat map");
         assert_eq!(tf.heatmap_max, Some(want_max), "the scale's top");
         let (w, h) = (frame.width as usize, frame.height as usize);
         let (mut exact, mut worst) = (0usize, 0u8);

@@ -39,7 +39,7 @@ pub struct Controls {
     pub levels: u32,
     /// Steps per ray per pass; `None`: the scene's default.
     pub max_steps: Option<u32>,
-    /// Show the heat map of steps per pixel instead of the shaded image.
+    /// Show the heat map of queries per pixel instead of the shaded image.
     pub heatmap: bool,
 }
 

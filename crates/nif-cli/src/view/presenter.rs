@@ -204,7 +204,7 @@ impl Shown {
     }
 }
 
-/// The pixels the upload path shows for `frame`: its colours, or with `heatmap` its steps per
+/// The pixels the upload path shows for `frame`: its colours, or with `heatmap` its queries per
 /// pixel as a heat map with a colour bar (and the bar's top).
 pub(crate) fn upload_image(
     frame: &Frame,
@@ -212,7 +212,7 @@ pub(crate) fn upload_image(
 ) -> Result<(ColorImage, Option<u32>), String> {
     let (w, h) = (frame.width as usize, frame.height as usize);
     if heatmap {
-        let (px, hw, hh, max) = heatmap_rgba(&frame.steps, frame.width, frame.height, None)
+        let (px, hw, hh, max) = heatmap_rgba(&frame.queries(), frame.width, frame.height, None)
             .map_err(|e| format!("heat map: {e}"))?;
         Ok((rgba_image(hw as usize, hh as usize, &px), Some(max)))
     } else {

@@ -85,7 +85,7 @@ impl ViewerApp {
             );
             c.max_steps = Some(n);
         }
-        ui.checkbox(&mut c.heatmap, "heat map of steps per pixel");
+        ui.checkbox(&mut c.heatmap, "heat map of queries per pixel");
         let heatmap_changed = c.heatmap != self.controls.heatmap;
         if heatmap_changed {
             // Only the picture changes: redraw what is shown, no new render.
@@ -147,7 +147,7 @@ impl ViewerApp {
                 ui.label(format!("mode: {}, hits: {}", st.mode, st.hits));
                 if let Some(max) = s.heatmap_max {
                     ui.label(format!(
-                        "heat map: 0 … {max} steps per pixel (bar on the right)"
+                        "heat map: 0 … {max} queries per pixel (bar on the right)"
                     ));
                 }
                 ui.label(format!(

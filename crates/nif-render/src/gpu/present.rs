@@ -1,5 +1,5 @@
 //! Presenting a frame on the device: the kernels that turn the last pass's records into a
-//! caller's RGBA8 texture (shaded colours, or the heat map of steps per pixel) and count the
+//! caller's RGBA8 texture (shaded colours, or the heat map of queries per pixel) and count the
 //! per-pass totals with atomics, so a frame can be shown without its pixels leaving the device.
 //!
 //! Counters (`u32` words, cleared per frame): word 0 is the largest step count of the last pass
@@ -40,7 +40,7 @@ pub(crate) struct PresentParams {
     pub(crate) width: u32,
     /// Its height.
     pub(crate) height: u32,
-    /// Paint the heat map of steps (1) or the shaded colours (0).
+    /// Paint the heat map of queries (1) or the shaded colours (0).
     pub(crate) heatmap: u32,
     /// The heat map's fixed maximum (0: the frame's own largest count).
     pub(crate) heatmap_max: u32,
@@ -126,7 +126,8 @@ fn count(
         capped += select(0u, 1u, !hit && r.y >= pr.max_steps);
         steps = add64(steps, vec2<u32>(r.y, 0u));
         vq = add64(vq, vec2<u32>(r.z & ~HIT_BIT, 0u));
-        mx = max(mx, r.y);
+        // The heat map's scale: queries (steps and value queries), as `Frame::queries`.
+        mx = max(mx, r.y + (r.z & ~HIT_BIT));
     }
     wg_hits[li] = hits;
     wg_steps[li] = steps;
@@ -186,7 +187,7 @@ fn paint(@builtin(global_invocation_id) g: vec3<u32>) {
             m = atomicLoad(&counters[0]);
         }
         m = max(m, 1u);
-        c = heat(min(r.y, m), m);
+        c = heat(min(r.y + (r.z & ~HIT_BIT), m), m);
     }
     textureStore(target_tex, vec2<i32>(g.xy), c);
 }

@@ -1,6 +1,6 @@
 //! The texture path: a frame rendered into a caller's RGBA8 texture without its pixels leaving
 //! the device ([`WgpuRenderer::render_to_texture`]): the cascade, then the counting kernel (every
-//! pass's totals, with atomics) and the painting kernel (shaded colours or the heat map of steps)
+//! pass's totals, with atomics) and the painting kernel (shaded colours or the heat map of queries)
 //! of `present`, in one submission or in several of bounded size
 //! ([`WgpuRenderer::set_submission_steps`]).
 
@@ -94,7 +94,7 @@ impl WgpuRenderer {
     /// reading its pixels back: the cascade, the counting kernel and the painting kernel run in
     /// one submission. Only the counters come back (a few words per pass), so the totals are
     /// exact and equal to [`Renderer::render`](crate::Renderer::render)'s. The texture holds the
-    /// shaded colours, or the heat map of steps per pixel ([`Picture`]). Returns when the frame
+    /// shaded colours, or the heat map of queries per pixel ([`Picture`]). Returns when the frame
     /// is done on the device.
     pub fn render_to_texture(
         &mut self,

@@ -58,10 +58,11 @@ struct Params {
     // shading and the iteration that takes the next pixel: `GpuParams::frame`).
     ray_budget: u32,
     ray_iterations: u32,
-    // `MarchParams::wall_box`: the domain box's corners, normalised, and whether outside
-    // samples are rescued at it (0/1).
+    // The domain box's corners, normalised, and what the march does with it (`wall_mode`, bits):
+    // 1 rescue outside samples at it (`MarchParams::wall_box`), 2 clip the rays of the pass
+    // whose hits are shown to it, 4 clip every pass's (`MarchParams::clip_box`, `clip_all`).
     wall_min: vec3<f32>,
-    wall_rescue: u32,
+    wall_mode: u32,
     wall_max: vec3<f32>,
     // `MarchParams::inside_skip` (0/1): samples inside an inside sample's ball take no SDF query.
     inside_skip: u32,

@@ -88,11 +88,12 @@ struct Cover {
     covered: f32,
     covering: bool,
     covered_at: u32,
+    clear_from: f32,
 }
 
 // `RayState::new`.
 fn ray_new(t_start: f32, t_exit: f32) -> RayState {
-    return RayState(t_start, t_exit, MARCHING, 0u, 0u, neg_inf(), 0u, false, 0.0, t_start, 0.0, inf(), neg_inf(), 0u, t_start, 0.0, WALL_NONE, 0u, t_start, 0.0, t_start, 0.0, 0.0, 0.0, false, false, Cover(t_start, true, 0u), Cover(t_start, true, 0u), Cover(t_start, true, 0u), false, 0.0);
+    return RayState(t_start, t_exit, MARCHING, 0u, 0u, neg_inf(), 0u, false, 0.0, t_start, 0.0, inf(), neg_inf(), 0u, t_start, 0.0, WALL_NONE, 0u, t_start, 0.0, t_start, 0.0, 0.0, 0.0, false, false, Cover(t_start, true, 0u, inf()), Cover(t_start, true, 0u, inf()), Cover(t_start, true, 0u, inf()), false, 0.0);
 }
 
 // `RayState::missed`.
@@ -175,6 +176,9 @@ fn begin_step(ray: ptr<function, RayState>) -> u32 {
     if (*ray).status != MARCHING || (*ray).refine_left > 0u {
         return STEP_NONE;
     }
+    if clipped() {
+        return begin_clipped_step(ray);
+    }
     if (*ray).t > (*ray).t_exit || (*ray).steps >= P.max_steps {
         (*ray).status = MISS;
         return STEP_NONE;
@@ -188,6 +192,34 @@ fn begin_step(ray: ptr<function, RayState>) -> u32 {
     (*ray).cur_skipped = false;
     (*ray).steps += 1u;
     return STEP_SDF;
+}
+
+// Whether this pass's rays are clipped to the domain's box (`MarchParams::clip_box` after
+// `MarchParams::for_pass`): `P.wall_mode` bit 2 in the pass whose hits are shown (it shades),
+// bit 4 in every pass.
+fn clipped() -> bool {
+    return (P.wall_mode & 4u) != 0u || ((P.wall_mode & 2u) != 0u && P.shade_hits != 0u);
+}
+
+// `RayState::begin_clipped_step`: a ray clipped to the domain's box samples inside it only,
+// with no SDF query; a step past the far wall lands on it once (not an infinite one).
+fn begin_clipped_step(ray: ptr<function, RayState>) -> u32 {
+    if (*ray).t > (*ray).t_exit {
+        if !((*ray).prev_inside && (*ray).prev_t < (*ray).t_exit && (*ray).t < inf()) {
+            (*ray).status = MISS;
+            return STEP_NONE;
+        }
+        (*ray).t = (*ray).t_exit;
+    }
+    if (*ray).skipped >= P.max_steps {
+        (*ray).steps = P.max_steps;
+        (*ray).status = MISS;
+        return STEP_NONE;
+    }
+    (*ray).skipped += 1u;
+    (*ray).cur_skipped = true;
+    (*ray).value_queries += 1u;
+    return STEP_INSIDE;
 }
 
 // `MarchParams::cover_half_angle` > 0: this pass's rays track what they cover.
@@ -220,7 +252,7 @@ fn extend_cover(c: Cover, t: f32, radius: f32, half_angle: f32, queries: u32) ->
     }
     if t - reach <= c.covered {
         if t + reach > c.covered {
-            out.covered = t + reach;
+            out.covered = select(t + reach, inf(), t + reach >= c.clear_from);
             out.covered_at = queries;
         }
     } else {
@@ -310,7 +342,7 @@ fn on_sdf(ray: ptr<function, RayState>, s: f32) -> bool {
         return false;
     }
     if s > 0.0 {
-        if P.wall_rescue != 0u && would_gap(*ray, P.kappa * s) {
+        if (P.wall_mode & 1u) != 0u && would_gap(*ray, P.kappa * s) {
             (*ray).rescue = true;
             (*ray).value_queries += 1u;
             return true;
@@ -494,6 +526,10 @@ fn reached(ray: RayState) -> f32 {
 // `Retraction::History` what it hands down (`LodCascade::handed_depth`).
 fn hand_down_base(ray: RayState) -> f32 {
     if P.retraction == 2u {
+        if ray.cover.covered == inf() {
+            // A clipped ray's cover crossed the far wall of its tube's box.
+            return inf();
+        }
         return max(min(ray.cover.covered, reached(ray) - P.delta), ray.handed);
     }
     return ray.handed;
@@ -517,9 +553,120 @@ fn ray_start(i: u32, dir: vec3<f32>) -> RayState {
     if P.has_start != 0u {
         handed = start[i];
     }
+    if clipped() {
+        return clipped_start(dir, interval.xy, handed);
+    }
     var ray = ray_new(max(interval.x, handed), interval.y);
     ray.handed = handed;
     return ray;
+}
+
+// `RayState::start` of a ray clipped to the domain's box (`clipped`).
+fn clipped_start(dir: vec3<f32>, sphere: vec2<f32>, handed: f32) -> RayState {
+    let b = box_interval(P.eye, dir, 0.0);
+    let c0 = max(sphere.x, b.x);
+    let c1 = min(sphere.y, b.y);
+    if b.z == 0.0 || c0 > c1 {
+        return ray_missed();
+    }
+    var ray = ray_new(max(c0, handed), c1);
+    ray.handed = handed;
+    if tracks_cover() {
+        let half = P.pixel_angle / 2.0;
+        ray.cover = tube_cover(dir, half, c0, c1, handed);
+        if probes_cover() {
+            ray.probe0 = tube_cover(dir, half / 2.0, c0, c1, handed);
+            ray.probe1 = tube_cover(dir, half / 4.0, c0, c1, handed);
+        }
+    }
+    return ray;
+}
+
+// `RayState::tube_cover`, from `handed` where that is further (`Cover::or_handed`).
+fn tube_cover(dir: vec3<f32>, half_angle: f32, c0: f32, c1: f32, handed: f32) -> Cover {
+    let cone = cone_interval(P.eye, dir, half_angle);
+    return Cover(max(min(max(cone.x, 0.0), c0), handed), true, 0u, max(cone.y, c1));
+}
+
+// `WallBox::cone_interval` of the domain box: no ray within `phi` of `d` lies in it before
+// the first depth or past the second. Its axes one after the other, not a loop: lavapipe ends
+// every loop of a SIMD vector after 65 535 iterations of all its loops together, which the
+// march's budget counts per step (`WgpuRenderer::march_budget`), not per ray.
+fn cone_interval(o: vec3<f32>, d: vec3<f32>, phi: f32) -> vec2<f32> {
+    var acc = vec2<f32>(neg_inf(), inf());
+    acc = cone_axis(acc, o.x, d.x, P.wall_min.x, P.wall_max.x, phi);
+    acc = cone_axis(acc, o.y, d.y, P.wall_min.y, P.wall_max.y, phi);
+    acc = cone_axis(acc, o.z, d.z, P.wall_min.z, P.wall_max.z, phi);
+    return acc;
+}
+
+// One axis of `cone_interval` (the loop body of `WallBox::cone_interval`): (enter, leave)
+// so far, or (+∞, −∞) once no ray of the cone moves towards a slab it lies outside.
+fn cone_axis(acc: vec2<f32>, o: f32, d: f32, lo: f32, hi: f32, phi: f32) -> vec2<f32> {
+    if acc.x > acc.y && acc.x == inf() {
+        return acc;
+    }
+    var enter = acc.x;
+    var leave = acc.y;
+    let shrink = 1.0 - max(phi * phi, 0.0) / 2.0;
+    let c = abs(d);
+    let sn = sqrt(max((1.0 - c) * (1.0 + c), 0.0));
+    var dist = 0.0;
+    var towards = 0.0;
+    if o < lo {
+        dist = lo - o;
+        towards = d;
+    } else if o > hi {
+        dist = o - hi;
+        towards = -d;
+    }
+    if dist > 0.0 {
+        let most = min(towards + max(sn * phi, 0.0), 1.0);
+        if !(most > 0.0) {
+            return vec2<f32>(inf(), neg_inf());
+        }
+        enter = max(enter, dist / most);
+    }
+    let least = max(c * shrink, 0.0) - max(sn * phi, 0.0);
+    if least > 0.0 {
+        var to_far = o - lo;
+        if d > 0.0 {
+            to_far = hi - o;
+        }
+        leave = min(leave, max(to_far, 0.0) / least);
+    }
+    return vec2<f32>(enter, leave);
+}
+
+// `WallBox::ray_interval` of the domain box (`P.wall_min`, `P.wall_max`) grown by `grow`:
+// (t0, t1, 1), or (0, 0, 0) where the ray misses it. Its axes one after the other, not a loop
+// (`cone_interval`).
+fn box_interval(o: vec3<f32>, d: vec3<f32>, grow: f32) -> vec3<f32> {
+    var acc = vec3<f32>(neg_inf(), inf(), 1.0);
+    acc = slab(acc, o.x, d.x, P.wall_min.x - grow, P.wall_max.x + grow);
+    acc = slab(acc, o.y, d.y, P.wall_min.y - grow, P.wall_max.y + grow);
+    acc = slab(acc, o.z, d.z, P.wall_min.z - grow, P.wall_max.z + grow);
+    if acc.z == 0.0 || !(acc.x <= acc.y) {
+        return vec3<f32>(0.0, 0.0, 0.0);
+    }
+    return acc;
+}
+
+// One slab of `box_interval` (the loop body of `WallBox::ray_interval`): (t0, t1, 1) so far,
+// its third entry 0 once the ray misses.
+fn slab(acc: vec3<f32>, o: f32, d: f32, lo: f32, hi: f32) -> vec3<f32> {
+    if acc.z == 0.0 {
+        return acc;
+    }
+    if d == 0.0 {
+        if o < lo || o > hi {
+            return vec3<f32>(0.0, 0.0, 0.0);
+        }
+        return acc;
+    }
+    let u = (lo - o) / d;
+    let v = (hi - o) / d;
+    return vec3<f32>(max(acc.x, min(u, v)), min(acc.y, max(u, v)), 1.0);
 }
 
 // Pixel `i`'s record and cascade state: what `cpu::march_pass` keeps of its lane.

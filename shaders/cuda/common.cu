@@ -49,10 +49,11 @@ struct Params {
     unsigned fine_height;
     unsigned ray_budget;
     unsigned ray_iterations;
-    // `MarchParams::wall_box`: the domain box's corners, normalised, and whether outside
-    // samples are rescued at it (0/1).
+    // The domain box's corners, normalised, and what the march does with it (`wall_mode`, bits):
+    // 1 rescue outside samples at it (`MarchParams::wall_box`), 2 clip the rays of the pass
+    // whose hits are shown to it, 4 clip every pass's (`MarchParams::clip_box`, `clip_all`).
     float wall_min[3];
-    unsigned wall_rescue;
+    unsigned wall_mode;
     float wall_max[3];
     // `MarchParams::inside_skip` (0/1): samples inside an inside sample's ball take no SDF query.
     unsigned inside_skip;

@@ -47,6 +47,7 @@ struct Cover {
     float covered;
     bool covering;
     unsigned covered_at;
+    float clear_from;
 };
 
 // `march::RayState`.
@@ -113,9 +114,9 @@ __device__ __forceinline__ RayState ray_new(float t_start, float t_exit) {
     ray.cur_s = 0.0f;
     ray.cur_skipped = false;
     ray.prev_skipped = false;
-    ray.cover = Cover{t_start, true, 0u};
-    ray.probe0 = Cover{t_start, true, 0u};
-    ray.probe1 = Cover{t_start, true, 0u};
+    ray.cover = Cover{t_start, true, 0u, inf()};
+    ray.probe0 = Cover{t_start, true, 0u, inf()};
+    ray.probe1 = Cover{t_start, true, 0u, inf()};
     ray.rescue = false;
     ray.rescue_gap = 0.0f;
     return ray;
@@ -175,7 +176,6 @@ __device__ __forceinline__ float safe_radius(const Params& P, float r, float3 p)
     return global;
 }
 
-
 // `MarchParams::refine_iterations` of this pass (`MarchParams::for_pass`): `P.refine` is 0
 // (no refinement), or 1 + the iterations; only the pass that shades its hits refines them.
 __device__ __forceinline__ unsigned refine_iterations(const Params& P) {
@@ -203,11 +203,42 @@ __device__ __forceinline__ float wall_aim(const RayState& ray) {
     return ray.in_t + (ray.out_t - ray.in_t) * ((aim - ray.in_s) / (ray.out_s - ray.in_s));
 }
 
+// Whether this pass's rays are clipped to the domain's box (`MarchParams::clip_box` after
+// `MarchParams::for_pass`): `P.wall_mode` bit 2 in the pass whose hits are shown (it shades),
+// bit 4 in every pass.
+__device__ __forceinline__ bool clipped(const Params& P) {
+    return (P.wall_mode & 4u) != 0u || ((P.wall_mode & 2u) != 0u && P.shade_hits != 0u);
+}
+
+// `RayState::begin_clipped_step`: a ray clipped to the domain's box samples inside it only,
+// with no SDF query; a step past the far wall lands on it once (not an infinite one).
+__device__ __forceinline__ unsigned begin_clipped_step(const Params& P, RayState& ray) {
+    if (ray.t > ray.t_exit) {
+        if (!(ray.prev_inside && ray.prev_t < ray.t_exit && ray.t < inf())) {
+            ray.status = MISS;
+            return STEP_NONE;
+        }
+        ray.t = ray.t_exit;
+    }
+    if (ray.skipped >= P.max_steps) {
+        ray.steps = P.max_steps;
+        ray.status = MISS;
+        return STEP_NONE;
+    }
+    ray.skipped += 1u;
+    ray.cur_skipped = true;
+    ray.value_queries += 1u;
+    return STEP_INSIDE;
+}
+
 // `RayState::begin_step`: whether the ray takes another step (the caller queries at `ray.t`),
 // with an SDF query (`STEP_SDF`) or, known inside, without (`STEP_INSIDE`).
 __device__ __forceinline__ unsigned begin_step(const Params& P, RayState& ray) {
     if (ray.status != MARCHING || ray.refine_left > 0u) {
         return STEP_NONE;
+    }
+    if (clipped(P)) {
+        return begin_clipped_step(P, ray);
     }
     if (ray.t > ray.t_exit || ray.steps >= P.max_steps) {
         ray.status = MISS;
@@ -254,7 +285,7 @@ __device__ __forceinline__ void extend_cover(Cover& c, float t, float radius, fl
     }
     if (t - reach <= c.covered) {
         if (t + reach > c.covered) {
-            c.covered = t + reach;
+            c.covered = t + reach >= c.clear_from ? inf() : t + reach;
             c.covered_at = queries;
         }
     } else {
@@ -389,7 +420,7 @@ __device__ __forceinline__ bool on_sdf(const Params& P, RayState& ray, float s, 
         return false;
     }
     if (s > 0.0f) {
-        if (P.wall_rescue != 0u && would_gap(P, ray, P.kappa * s)) {
+        if ((P.wall_mode & 1u) != 0u && would_gap(P, ray, P.kappa * s)) {
             ray.rescue = true;
             ray.value_queries += 1u;
             return true;
@@ -507,9 +538,107 @@ __device__ __forceinline__ float reached(const RayState& ray) {
 // `Retraction::History` what it hands down (`LodCascade::handed_depth`).
 __device__ __forceinline__ float hand_down_base(const Params& P, const RayState& ray) {
     if (P.retraction == 2u) {
+        if (ray.cover.covered == inf()) {
+            // A clipped ray's cover crossed the far wall of its tube's box.
+            return inf();
+        }
         return fmaxf(fminf(ray.cover.covered, reached(ray) - P.delta), ray.handed);
     }
     return ray.handed;
+}
+
+// `WallBox::ray_interval` of the domain box (`P.wall_min`, `P.wall_max`) grown by `grow`:
+// (t0, t1, 1), or (0, 0, 0) where the ray misses it.
+__device__ __forceinline__ float3 box_interval(const Params& P, float3 o, float3 d, float grow) {
+    const float os[3] = {o.x, o.y, o.z};
+    const float ds[3] = {d.x, d.y, d.z};
+    float t0 = neg_inf();
+    float t1 = inf();
+    for (unsigned a = 0u; a < 3u; ++a) {
+        const float lo = P.wall_min[a] - grow;
+        const float hi = P.wall_max[a] + grow;
+        if (ds[a] == 0.0f) {
+            if (os[a] < lo || os[a] > hi) {
+                return vec3(0.0f, 0.0f, 0.0f);
+            }
+            continue;
+        }
+        const float u = (lo - os[a]) / ds[a];
+        const float v = (hi - os[a]) / ds[a];
+        t0 = fmaxf(t0, fminf(u, v));
+        t1 = fminf(t1, fmaxf(u, v));
+    }
+    if (!(t0 <= t1)) {
+        return vec3(0.0f, 0.0f, 0.0f);
+    }
+    return vec3(t0, t1, 1.0f);
+}
+
+// `WallBox::cone_interval` of the domain box: no ray within `phi` of `d` lies in it before
+// the first depth (x) or past the second (y; z unused).
+__device__ __forceinline__ float3 cone_interval(const Params& P, float3 o, float3 d, float phi) {
+    const float os[3] = {o.x, o.y, o.z};
+    const float ds[3] = {d.x, d.y, d.z};
+    float enter = neg_inf();
+    float leave = inf();
+    const float shrink = 1.0f - fmaxf(phi * phi, 0.0f) / 2.0f;
+    for (unsigned a = 0u; a < 3u; ++a) {
+        const float lo = P.wall_min[a];
+        const float hi = P.wall_max[a];
+        const float c = fabsf(ds[a]);
+        const float sn = sqrtf(fmaxf((1.0f - c) * (1.0f + c), 0.0f));
+        float dist = 0.0f;
+        float towards = 0.0f;
+        if (os[a] < lo) {
+            dist = lo - os[a];
+            towards = ds[a];
+        } else if (os[a] > hi) {
+            dist = os[a] - hi;
+            towards = -ds[a];
+        }
+        if (dist > 0.0f) {
+            const float most = fminf(towards + fmaxf(sn * phi, 0.0f), 1.0f);
+            if (!(most > 0.0f)) {
+                return vec3(inf(), neg_inf(), 0.0f);
+            }
+            enter = fmaxf(enter, dist / most);
+        }
+        const float least = fmaxf(c * shrink, 0.0f) - fmaxf(sn * phi, 0.0f);
+        if (least > 0.0f) {
+            const float to_far = ds[a] > 0.0f ? hi - os[a] : os[a] - lo;
+            leave = fminf(leave, fmaxf(to_far, 0.0f) / least);
+        }
+    }
+    return vec3(enter, leave, 0.0f);
+}
+
+// `RayState::tube_cover`, from `handed` where that is further (`Cover::or_handed`).
+__device__ __forceinline__ Cover tube_cover(const Params& P, float3 eye, float3 dir, float half_angle, float c0,
+                                            float c1, float handed) {
+    const float3 cone = cone_interval(P, eye, dir, half_angle);
+    return Cover{fmaxf(fminf(fmaxf(cone.x, 0.0f), c0), handed), true, 0u, fmaxf(cone.y, c1)};
+}
+
+// `RayState::start` of a ray clipped to the domain's box (`clipped`).
+__device__ __forceinline__ RayState clipped_start(const Params& P, float3 eye, float3 dir, float3 sphere,
+                                                  float handed) {
+    const float3 b = box_interval(P, eye, dir, 0.0f);
+    const float c0 = fmaxf(sphere.x, b.x);
+    const float c1 = fminf(sphere.y, b.y);
+    if (b.z == 0.0f || c0 > c1) {
+        return ray_missed();
+    }
+    RayState ray = ray_new(fmaxf(c0, handed), c1);
+    ray.handed = handed;
+    if (tracks_cover(P)) {
+        const float half = P.pixel_angle / 2.0f;
+        ray.cover = tube_cover(P, eye, dir, half, c0, c1, handed);
+        if (probes_cover(P)) {
+            ray.probe0 = tube_cover(P, eye, dir, half / 2.0f, c0, c1, handed);
+            ray.probe1 = tube_cover(P, eye, dir, half / 4.0f, c0, c1, handed);
+        }
+    }
+    return ray;
 }
 
 // One pass (or one band of rows of it): `cpu::march_pass` for one pixel, i.e. its `Lane::new`
@@ -543,8 +672,12 @@ march(const __grid_constant__ Params P, uint4* __restrict__ records,
         if (P.has_start != 0u) {
             handed = start[i];
         }
-        ray = ray_new(fmaxf(interval.x, handed), interval.y);
-        ray.handed = handed;
+        if (clipped(P)) {
+            ray = clipped_start(P, eye, dir, interval, handed);
+        } else {
+            ray = ray_new(fmaxf(interval.x, handed), interval.y);
+            ray.handed = handed;
+        }
     }
     // `RayLoop::step` until the ray ends, then `RayLoop::shade` (for a hit, when shading).
     const bool shading = P.shade_hits != 0u;

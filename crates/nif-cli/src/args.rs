@@ -6,6 +6,7 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use nif_core::weights::NifFile;
 use nif_core::{Camera, Scene};
+use nif_render::settings::BoxClip;
 use nif_render::{BackendChoice, MarchMode, RenderSettings, Retraction};
 
 /// Which scene to render.
@@ -213,6 +214,15 @@ pub(crate) struct MarchArgs {
     /// in the SDF outside the domain, used inside it (false: query the SDF at every sample).
     #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
     pub inside_skip: bool,
+    /// In a domain that is an axis-aligned box (every grid's): clip each ray to the box where
+    /// it starts and march only inside it, with no distance query and its last sample on the
+    /// box's far wall, instead of sphere tracing the box's distance. all: every pass (no
+    /// distance query at all, the fewest queries, but more value queries in the cascade's
+    /// finer passes); shown: only the pass whose hits are shown (a one-pass mode's only pass,
+    /// the cascade's last), whose coarse passes still trace the box and rescue at its wall to
+    /// hand down as deep as without the clip; off: none.
+    #[arg(long, default_value = "all", value_parser = parse_box_clip)]
+    pub box_clip: BoxClip,
 }
 
 impl MarchArgs {
@@ -229,6 +239,7 @@ impl MarchArgs {
             retraction: self.retraction,
             wall_rescue: self.wall_rescue,
             inside_skip: self.inside_skip,
+            box_clip: self.box_clip,
             ..RenderSettings::default()
         };
         s.validate().context("bad render settings")?;
@@ -241,6 +252,10 @@ impl MarchArgs {
         }
         Ok(s)
     }
+}
+
+pub(crate) fn parse_box_clip(s: &str) -> Result<BoxClip, String> {
+    s.parse().map_err(|e: nif_render::Error| e.to_string())
 }
 
 fn parse_retraction(s: &str) -> Result<Retraction, String> {

@@ -47,6 +47,9 @@ pub(crate) struct BenchArgs {
     /// The inside skip (`nif render --help`; false: off, to measure what it saves).
     #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
     inside_skip: bool,
+    /// The box clip (`nif render --help`: all, shown or off, to measure what it saves).
+    #[arg(long, default_value = "all", value_parser = crate::args::parse_box_clip)]
+    box_clip: nif_render::settings::BoxClip,
     /// Write every report as JSON here.
     #[arg(long, value_name = "JSON")]
     json: Option<PathBuf>,
@@ -84,6 +87,7 @@ pub(crate) fn run(a: &BenchArgs) -> Result<()> {
         lod_levels: a.lod_levels,
         wall_rescue: a.wall_rescue,
         inside_skip: a.inside_skip,
+        box_clip: a.box_clip,
         ..RenderSettings::default()
     };
     let mut reports = Vec::new();

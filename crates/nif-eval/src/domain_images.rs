@@ -96,7 +96,9 @@ pub(crate) fn image_counts(
     cameras: &[Camera],
     mode: MarchMode,
 ) -> Result<Vec<Option<ImageCounts>>> {
-    let params = MarchParams::new(scene, &RenderSettings::mode(mode))?;
+    let mut params = MarchParams::new(scene, &RenderSettings::mode(mode))?;
+    // Each render's domain is its model's SDF, not the scene's: no clip to the scene's box.
+    params.clip_box = None;
     let Some(truth) = baselines.first().and_then(|b| b.model.as_ref()) else {
         return Err(Error::BadInput(
             "the domain baselines start with the exact boundary".into(),

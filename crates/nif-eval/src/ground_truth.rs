@@ -105,6 +105,9 @@ impl GroundTruth {
                 params.adaptive = false;
                 params.inside_skip = false;
                 params.max_steps = (2.0 / params.delta).ceil().min(4.0e6) as u32 + 1024;
+                // The data's own box bounds the truth exactly, as the renders' box clip.
+                params.clip_box = nif_render::march::WallBox::of_analytic(domain, &scene.norm);
+                params.wall_box = None;
                 let norm = scene.norm;
                 march_reference(
                     camera,

@@ -158,7 +158,8 @@ impl MeshTracer {
 
 /// Renders by the contract's march with `sdf` and `value` closures over normalised points
 /// (normalised distance and value), one pass, with `params` as given (set a fine `delta` and
-/// `adaptive = false` for a reference). Shading is the renderers': central differences of
+/// `adaptive = false` for a reference). A `params.clip_box` clips the rays to that box instead
+/// of querying `sdf`: set it only to the box `sdf` is, or to `None`. Shading is the renderers': central differences of
 /// `value` at step `params.delta`.
 pub(crate) fn march_reference(
     camera: &Camera,
@@ -174,7 +175,13 @@ pub(crate) fn march_reference(
         .into_par_iter()
         .map_init(RayLoop::new, |ray_loop, i| {
             let dir = camera.ray_dir(&basis, (i % w) as f32 + 0.5, (i / w) as f32 + 0.5);
-            let mut lane = [Lane::new(i as usize, camera.eye, dir, f32::NEG_INFINITY)];
+            let mut lane = [Lane::new(
+                params,
+                i as usize,
+                camera.eye,
+                dir,
+                f32::NEG_INFINITY,
+            )];
             let mut fields = PointFields {
                 sdf: &sdf,
                 value: &value,
@@ -341,6 +348,7 @@ mod tests {
         params.iso = 0.0;
         params.delta = 0.002;
         params.max_steps = 5000;
+        params.clip_box = None;
         // Domain: a ball a little larger than the cube; value: the box SDF.
         let marched = march_reference(&cam, &params, |p| p.length() - 0.95, boxsdf).unwrap();
         let m = compare_frames(&marched, &traced).unwrap();

@@ -256,7 +256,7 @@ fn covered_depth(
     pass: &CascadePass,
 ) -> Option<(RayState, f32)> {
     let pass_params = params.for_pass(pass.last, pass.pixel_angle, pass.level == 0);
-    let mut lane = [Lane::new(0, eye, dir, handed)];
+    let mut lane = [Lane::new(&pass_params, 0, eye, dir, handed)];
     if lane[0].ray.status != RayStatus::Marching {
         return None;
     }

@@ -192,7 +192,20 @@ impl LodCascade {
             return None;
         }
         let queries = |r: &RayState| f64::from(r.steps) + f64::from(r.value_queries);
-        let without: f64 = coarse.iter().map(queries).sum();
+        // Under `BoxClip::Shown` the last pass is clipped to the box: its rays take about the
+        // value queries that the coarsest pass's sphere-traced rays took, and none of their SDF
+        // queries. So the last pass's share of a ray's estimate, and the price without the
+        // cascade, count the value share only.
+        let clip_last = params.clip_box.is_some() && !params.clip_all;
+        let share = |r: &RayState, to_last: bool| {
+            let q = queries(r);
+            if clip_last && to_last && q > 0.0 {
+                f64::from(r.value_queries) / q
+            } else {
+                1.0
+            }
+        };
+        let without: f64 = coarse.iter().map(|r| queries(r) * share(r, true)).sum();
         let first = &self.passes[0];
         let estimate = |r: &RayState, start: f32| -> f64 {
             let q = queries(r);
@@ -235,6 +248,7 @@ impl LodCascade {
                                 return q;
                             }
                             q.min(q - f64::from(at(r).min(r.steps + r.value_queries)) + 2.0)
+                                * share(r, to.last)
                         })
                         .sum();
                     per_ray * to.pixels() as f64
@@ -262,7 +276,7 @@ impl LodCascade {
                 .zip(handed.iter().zip(&pooled))
                 .map(|(r, (&own, &pool))| {
                     let e = estimate(r, own);
-                    e + w * (estimate(r, pool) - e)
+                    (e + w * (estimate(r, pool) - e)) * share(r, to.last)
                 })
                 .sum();
             with += per_ray * to.pixels() as f64;
@@ -355,7 +369,13 @@ impl LodCascade {
         } else if self.retraction == Retraction::History {
             // Never past the ray's last sample: an outside ball's reach beyond it is the
             // domain network's κ·s, trusted along the ray, not across it.
-            ray.cover.covered.min(ray.reached() - params.delta)
+            if ray.cover.covered == f32::INFINITY {
+                // A clipped ray's cover crossed the far wall of its tube's box: no finer
+                // ray through it meets the domain again.
+                f32::INFINITY
+            } else {
+                ray.cover.covered.min(ray.reached() - params.delta)
+            }
         } else {
             Self::retract_depth(
                 ray.reached(),
@@ -523,9 +543,10 @@ mod tests {
 
     /// The tangle's numbers and a 64² cascade of four passes, under the step history.
     fn history_cascade() -> (MarchParams, LodCascade) {
+        // The tangle's box sphere traced in every pass (the clipped last pass has its own test).
         let settings = RenderSettings {
             retraction: Retraction::History,
-            ..RenderSettings::default()
+            ..RenderSettings::default().unclipped()
         };
         let p = MarchParams::new(&Scene::tangle(), &settings).unwrap();
         let cam = Camera::orbit(30.0, 20.0, 3.0, 64, 64);
@@ -559,6 +580,51 @@ mod tests {
             lod.handed_depth(&RayState::missed(), 0.01, &p),
             f32::NEG_INFINITY
         );
+    }
+
+    /// With the last pass clipped to the box (`BoxClip::Shown`), the one-pass frame the cascade
+    /// must beat takes only the value queries of the coarsest rays' walks, and so does the
+    /// cascade's last pass: the same rays predict a dearer cascade, relative to it, than with
+    /// the box traced, by the SDF share of their queries; with every pass clipped (`All`, no
+    /// SDF query in any) the prediction is the traced one.
+    #[test]
+    fn a_clipped_last_pass_prices_the_cascade_by_its_value_queries() {
+        let cam = Camera::orbit(30.0, 20.0, 3.0, 64, 64);
+        let mut ray = RayState::new(2.0, 3.0);
+        ray.status = RayStatus::Hit;
+        (ray.steps, ray.value_queries) = (12, 8);
+        ray.cover.covered_at = 14;
+        ray.probes[0].covered_at = 14;
+        ray.probes[1].covered_at = 14;
+        let ratio = |clip: crate::settings::BoxClip| {
+            let settings = RenderSettings {
+                box_clip: clip,
+                ..RenderSettings::default()
+            };
+            let p = MarchParams::new(&Scene::tangle(), &settings).unwrap();
+            let lod = LodCascade::new(&cam, &settings);
+            let n = lod.passes()[0].pixels() as usize;
+            lod.predicted_ratio(&vec![ray; n], &p).unwrap()
+        };
+        use crate::settings::BoxClip;
+        let (off, shown, all) = (
+            ratio(BoxClip::Off),
+            ratio(BoxClip::Shown),
+            ratio(BoxClip::All),
+        );
+        assert!(shown > off, "{shown} vs {off}");
+        assert!((all - off).abs() < 1e-12, "{all} vs {off}");
+        // Each ray walks 8 queries after its covers, 2 of them handed on: the finer passes
+        // cost 8 a ray traced, and the last (4× the rays of the one before) 8·8/20 clipped.
+        let (q, left) = (20.0, 8.0);
+        let passes = LodCascade::new(&cam, &RenderSettings::default());
+        let px: Vec<f64> = passes.passes().iter().map(|p| p.pixels() as f64).collect();
+        let last = *px.last().unwrap();
+        let traced = left * px[1..].iter().sum::<f64>() / (q * last);
+        assert!((off - traced).abs() < 1e-9, "{off} vs {traced}");
+        let clipped =
+            (left * px[1..px.len() - 1].iter().sum::<f64>() + left * 8.0 / q * last) / (8.0 * last);
+        assert!((shown - clipped).abs() < 1e-9, "{shown} vs {clipped}");
     }
 
     /// Under the history the fall-back predicts each finer pass from what the coarsest rays

@@ -182,6 +182,8 @@ const FLUSH: usize = 4 * (TILE * TILE) as usize;
 /// in its result.
 struct PixelSource<'a> {
     camera: &'a Camera,
+    /// The pass's numbers: where its rays are clipped ([`MarchParams::clip_box`]).
+    params: MarchParams,
     basis: CameraBasis,
     pass: &'a PassSpec<'a>,
     tiles_x: u32,
@@ -396,6 +398,12 @@ impl PixelSource<'_> {
             for (x, &dir) in (x0..x1).rev().zip(&dirs) {
                 let pixel = (y * pass.width + x) as usize;
                 if let Some(interval) = march::sphere_interval(eye, dir) {
+                    if let Some(b) = &self.params.clip_box
+                        && b.clip(eye, dir, interval).is_none()
+                    {
+                        // It misses the domain's box: `RayState::start` would end it at once.
+                        continue;
+                    }
                     let handed = pass.start.map_or(f32::NEG_INFINITY, |s| s[pixel]);
                     rays.push(Fresh {
                         pixel,
@@ -412,7 +420,14 @@ impl PixelSource<'_> {
     /// The lane of a ray set up by [`Self::take_tile`] ([`Lane::entering`]).
     #[inline]
     fn lane(&self, f: Fresh) -> Lane {
-        Lane::entering(f.pixel, self.camera.eye, f.dir, f.interval, f.handed)
+        Lane::entering(
+            &self.params,
+            f.pixel,
+            self.camera.eye,
+            f.dir,
+            f.interval,
+            f.handed,
+        )
     }
 }
 
@@ -583,6 +598,7 @@ fn march_pass_into<'a>(
     let pixels = (pass.width * pass.height) as usize;
     let source = PixelSource {
         camera,
+        params: pass_params,
         basis: camera.basis(),
         pass,
         tiles_x,
@@ -797,7 +813,13 @@ mod tests {
                         None => march::RayState::missed(),
                         Some((t0, _)) => {
                             marched += 1;
-                            let mut lane = [crate::ray_loop::Lane::new(i, camera.eye, dir, handed)];
+                            let mut lane = [crate::ray_loop::Lane::new(
+                                &alone_params,
+                                i,
+                                camera.eye,
+                                dir,
+                                handed,
+                            )];
                             let mut fields = crate::ray_loop::SceneFields::new(&scene);
                             crate::ray_loop::RayLoop::new().march(
                                 &mut fields,
@@ -884,8 +906,10 @@ mod tests {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("../../bench/device-inputs/hydrogen-g50.nif");
         let scene = nif_core::NifFile::read(&path).unwrap().scene;
+        // The rescue is of the sphere-traced box, not the clipped one.
         let on = RenderSettings {
             lod_levels: 2,
+            box_clip: crate::settings::BoxClip::Off,
             ..RenderSettings::default()
         };
         let off = RenderSettings {
@@ -946,14 +970,14 @@ mod tests {
     fn a_ray_that_misses_the_sphere_leaves_the_initial_result() {
         let camera = Camera::orbit(30.0, 20.0, 3.0, 8, 8);
         let away = camera.eye.normalize();
-        for handed in [f32::NEG_INFINITY, 0.0, 2.5, f32::INFINITY] {
-            let lane = Lane::new(3, camera.eye, away, handed);
-            assert_ne!(lane.ray.status, RayStatus::Marching);
-            assert_eq!(lane.result(), PixelResult::missed());
-        }
         let scene = Scene::tangle();
         let settings = RenderSettings::default();
         let params = MarchParams::new(&scene, &settings).unwrap();
+        for handed in [f32::NEG_INFINITY, 0.0, 2.5, f32::INFINITY] {
+            let lane = Lane::new(&params, 3, camera.eye, away, handed);
+            assert_ne!(lane.ray.status, RayStatus::Marching);
+            assert_eq!(lane.result(), PixelResult::missed());
+        }
         let cascade = LodCascade::new(&camera, &settings);
         let by = HandDown {
             cascade: &cascade,
@@ -1010,8 +1034,20 @@ mod tests {
             shade: false,
         };
         let tiles_x = w.div_ceil(TILE);
+        // The tangle's box clips the rays: some enter the sphere and miss the box.
+        let all = RenderSettings {
+            box_clip: crate::settings::BoxClip::All,
+            ..RenderSettings::default()
+        };
+        let params = MarchParams::new(&Scene::tangle(), &all).unwrap().for_pass(
+            false,
+            pass.pixel_angle,
+            false,
+        );
+        assert!(params.clip_box.is_some());
         let source = PixelSource {
             camera: &camera,
+            params,
             basis,
             pass: &pass,
             tiles_x,
@@ -1030,7 +1066,7 @@ mod tests {
                 seen[f.pixel] += 1;
                 let (x, y) = (f.pixel as u32 % w, f.pixel as u32 / w);
                 let dir = camera.ray_dir(&basis, (x as f32 + 0.5) * 2.0, (y as f32 + 0.5) * 2.0);
-                let want = Lane::new(f.pixel, camera.eye, dir, start[f.pixel]);
+                let want = Lane::new(&params, f.pixel, camera.eye, dir, start[f.pixel]);
                 assert_eq!(source.lane(f), want, "pixel ({x}, {y})");
             }
         }
@@ -1038,7 +1074,8 @@ mod tests {
         for (i, &n) in seen.iter().enumerate() {
             let (x, y) = (i as u32 % w, i as u32 / w);
             let dir = camera.ray_dir(&basis, (x as f32 + 0.5) * 2.0, (y as f32 + 0.5) * 2.0);
-            let enters = Lane::new(i, camera.eye, dir, start[i]).ray.status == RayStatus::Marching;
+            let enters =
+                Lane::new(&params, i, camera.eye, dir, start[i]).ray.status == RayStatus::Marching;
             assert_eq!(n, u32::from(enters), "pixel ({x}, {y})");
             if enters {
                 entering += 1;

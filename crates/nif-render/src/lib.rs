@@ -66,4 +66,4 @@ pub use cuda::CudaRenderer;
 pub use error::{Error, Result};
 pub use frame::{Frame, FrameStats, PassPixels, PassStats};
 pub use gpu::WgpuRenderer;
-pub use settings::{MarchMode, RenderSettings, Retraction};
+pub use settings::{BoxClip, MarchMode, RenderSettings, Retraction};

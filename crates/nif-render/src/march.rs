@@ -43,7 +43,7 @@ use glam::Vec3;
 use nif_core::{Camera, Scene};
 
 use crate::ray_loop::{Lane, PointFields, RayLoop};
-use crate::settings::{RenderSettings, Retraction};
+use crate::settings::{BoxClip, RenderSettings, Retraction};
 use crate::{Error, Result};
 
 /// The numbers one pass of the march needs, resolved from the scene and the settings. The WGSL
@@ -91,6 +91,15 @@ pub struct MarchParams {
     /// Samples within an inside sample's ball of radius `κ·|s|` take no SDF query
     /// ([`RenderSettings::inside_skip`], [`RayState::begin_step`]).
     pub inside_skip: bool,
+    /// The domain's box, normalised, where the domain is an analytic axis-aligned box and
+    /// [`RenderSettings::box_clip`] clips this pass: each ray is clipped to the box at its
+    /// start ([`RayState::start`]) and marches only inside it, with no SDF query at all, its
+    /// last sample on the box's far wall ([`RayState::begin_step`]); no sample lies outside,
+    /// so none is rescued. `None`: the SDF decides. [`Self::for_pass`] keeps it for the pass
+    /// whose hits are shown, and for the others under [`BoxClip::All`] only.
+    pub clip_box: Option<WallBox>,
+    /// The coarse passes clip too ([`BoxClip::All`]).
+    pub clip_all: bool,
 }
 
 /// An axis-aligned box in normalised coordinates ([`MarchParams::wall_box`]).
@@ -105,15 +114,27 @@ pub struct WallBox {
 impl WallBox {
     /// The box of `scene`'s domain, normalised, when the domain is an analytic axis-aligned box.
     pub fn of(scene: &Scene) -> Option<Self> {
-        let nif_core::DomainSdf::Analytic(nif_core::AnalyticSdf::Box {
+        match &scene.domain {
+            nif_core::DomainSdf::Analytic(sdf) => Self::of_analytic(sdf, &scene.norm),
+            _ => None,
+        }
+    }
+
+    /// The box of an analytic domain in world units, normalised by `norm`, when it is an
+    /// axis-aligned box.
+    pub fn of_analytic(
+        sdf: &nif_core::AnalyticSdf,
+        norm: &nif_core::Normalisation,
+    ) -> Option<Self> {
+        let nif_core::AnalyticSdf::Box {
             centre,
             half_extents,
-        }) = &scene.domain
+        } = sdf
         else {
             return None;
         };
-        let c = scene.norm.to_normalised(glam::Vec3::from(*centre));
-        let h = glam::Vec3::from(*half_extents) / scene.norm.radius;
+        let c = norm.to_normalised(glam::Vec3::from(*centre));
+        let h = glam::Vec3::from(*half_extents) / norm.radius;
         if !(c.is_finite() && h.is_finite() && h.min_element() >= 0.0) {
             return None;
         }
@@ -132,6 +153,87 @@ impl WallBox {
         let q = [0, 1, 2].map(|a| p[a].clamp(self.min[a], self.max[a]));
         let d = [0, 1, 2].map(|a| (p[a] - q[a]).abs());
         (q, d[0] + d[1] + d[2])
+    }
+
+    /// Where the ray `o + t·d` lies in the box grown by `grow` on every side: `[t0, t1]` by the
+    /// slabs, or `None` if it misses it. An axis the ray runs parallel to (`d` = 0 there)
+    /// bounds nothing when the origin lies within that slab and empties the interval when it
+    /// does not, so nothing divides by zero. Each bound is one subtraction and one division, no
+    /// product a compiler could fuse: every backend computes it bit for bit alike.
+    #[inline]
+    pub fn ray_interval(&self, o: Vec3, d: Vec3, grow: f32) -> Option<(f32, f32)> {
+        let (o, d) = (o.to_array(), d.to_array());
+        let (mut t0, mut t1) = (f32::NEG_INFINITY, f32::INFINITY);
+        for a in 0..3 {
+            let (lo, hi) = (self.min[a] - grow, self.max[a] + grow);
+            if d[a] == 0.0 {
+                if o[a] < lo || o[a] > hi {
+                    return None;
+                }
+                continue;
+            }
+            let (u, v) = ((lo - o[a]) / d[a], (hi - o[a]) / d[a]);
+            t0 = t0.max(u.min(v));
+            t1 = t1.min(u.max(v));
+        }
+        (t0 <= t1).then_some((t0, t1))
+    }
+
+    /// Bounds on where the rays from `o` within the angle `phi` of the unit direction `d` lie in
+    /// the box: none of them before the first depth, none past the second (+∞: no bound). A ray
+    /// `d'` enters the slab of axis `a` that `o` lies outside at depth `dist_a / d'_a` (`dist_a`
+    /// the distance to the slab's near plane, `d'_a` its component towards it), no sooner than
+    /// at `dist_a` over the largest such component in the cone, `cos(β − φ)` for `cos β = d_a`
+    /// (1 once β ≤ φ), which is at most `d_a + sin β·φ` (`cos φ ≤ 1`, `sin φ ≤ φ`); it enters
+    /// the box no sooner than the latest of those. It leaves the slab of axis `a` no later than
+    /// `dist_a` (to the far plane) over the least component, `cos(β + φ)`, at least
+    /// `d_a·(1 − φ²/2) − sin β·φ`, where that is positive (else the cone holds rays that never
+    /// leave that slab); and the box no later than the first of those. No trigonometry, so
+    /// every backend computes it alike; the products stand alone (`max(0)` of a non-negative
+    /// number), so no compiler fuses them into multiply-adds.
+    #[inline]
+    pub fn cone_interval(&self, o: Vec3, d: Vec3, phi: f32) -> (f32, f32) {
+        let (o, d) = (o.to_array(), d.to_array());
+        let (mut enter, mut leave) = (f32::NEG_INFINITY, f32::INFINITY);
+        let shrink = 1.0 - (phi * phi).max(0.0) / 2.0;
+        for a in 0..3 {
+            let (lo, hi) = (self.min[a], self.max[a]);
+            let c = d[a].abs();
+            // sin β, from (1 − c)(1 + c): a product of sums, nothing to fuse.
+            let sin = ((1.0 - c) * (1.0 + c)).max(0.0).sqrt();
+            let near = if o[a] < lo {
+                (lo - o[a], d[a])
+            } else if o[a] > hi {
+                (o[a] - hi, -d[a])
+            } else {
+                (0.0, 0.0)
+            };
+            if near.0 > 0.0 {
+                let towards = near.1;
+                let most = (towards + (sin * phi).max(0.0)).min(1.0);
+                if most > 0.0 {
+                    enter = enter.max(near.0 / most);
+                } else {
+                    // No ray of the cone moves towards the slab: none meets the box.
+                    return (f32::INFINITY, f32::NEG_INFINITY);
+                }
+            }
+            let least = (c * shrink).max(0.0) - (sin * phi).max(0.0);
+            if least > 0.0 {
+                let to_far = if d[a] > 0.0 { hi - o[a] } else { o[a] - lo };
+                leave = leave.min(to_far.max(0.0) / least);
+            }
+        }
+        (enter, leave)
+    }
+
+    /// The part of a ray's sphere interval `(t0, t1)` inside the box, or `None` if there is none
+    /// ([`RayState::start`]).
+    #[inline]
+    pub fn clip(&self, o: Vec3, d: Vec3, (t0, t1): (f32, f32)) -> Option<(f32, f32)> {
+        let (b0, b1) = self.ray_interval(o, d, 0.0)?;
+        let (c0, c1) = (t0.max(b0), t1.min(b1));
+        (c0 <= c1).then_some((c0, c1))
     }
 }
 
@@ -167,6 +269,12 @@ impl MarchParams {
                 None
             },
             inside_skip: settings.inside_skip,
+            clip_box: if settings.box_clip == BoxClip::Off {
+                None
+            } else {
+                WallBox::of(scene)
+            },
+            clip_all: settings.box_clip == BoxClip::All,
         })
     }
 
@@ -181,6 +289,11 @@ impl MarchParams {
         let half = if tracks { pixel_angle / 2.0 } else { 0.0 };
         Self {
             refine_iterations: if shown { self.refine_iterations } else { 0 },
+            clip_box: if shown || self.clip_all {
+                self.clip_box
+            } else {
+                None
+            },
             cover_half_angle: half,
             probe_half_angles: if tracks && coarsest {
                 [half / 2.0, half / 4.0]
@@ -442,6 +555,10 @@ pub struct Cover {
     /// those after it are about the walk that a finer ray handed `covered` repeats, what the
     /// cascade's fall-back predicts from under [`Retraction::History`].
     pub covered_at: u32,
+    /// The depth past which the tube holds no point of the domain (+∞ unless the ray is
+    /// clipped to the domain's box: [`RayState::start`]): a cover that reaches it covers the
+    /// rest of the tube, and [`Self::covered`] becomes +∞.
+    pub clear_from: f32,
 }
 
 impl Cover {
@@ -451,7 +568,16 @@ impl Cover {
             covered: t,
             covering: true,
             covered_at: 0,
+            clear_from: f32::INFINITY,
         }
+    }
+
+    /// The cover starting at `handed` where that is further: what a finer ray was handed is
+    /// covered already.
+    #[inline]
+    fn or_handed(mut self, handed: f32) -> Self {
+        self.covered = self.covered.max(handed);
+        self
     }
 
     /// Extends the cover of a ray at depth `t` after `queries` queries by the ball of radius
@@ -469,7 +595,11 @@ impl Cover {
         };
         if t - c <= self.covered {
             if t + c > self.covered {
-                self.covered = t + c;
+                self.covered = if t + c >= self.clear_from {
+                    f32::INFINITY
+                } else {
+                    t + c
+                };
                 self.covered_at = queries;
             }
         } else {
@@ -541,6 +671,59 @@ impl RayState {
         }
     }
 
+    /// A ray that enters the unit sphere over `(t0, t1)` ([`sphere_interval`]) and was handed
+    /// `handed` by the cascade (−∞: none), at the start of a pass: it starts at its sphere
+    /// entry or `handed`, whichever is further. Clipped to the domain's box
+    /// ([`MarchParams::clip_box`]), it starts at the box's near wall instead (or `handed`) and
+    /// leaves at its far wall; a ray that misses the box is [`Self::missed`]. A clipped ray's
+    /// covers ([`Self::cover`], [`Self::probes`]) start where the tube they stand for first
+    /// meets the box ([`Self::tube_entry`]), or at `handed` if that is further: the finer rays
+    /// have no domain to cover before it.
+    pub fn start(
+        params: &MarchParams,
+        origin: Vec3,
+        dir: Vec3,
+        (t0, t1): (f32, f32),
+        handed: f32,
+    ) -> Self {
+        let Some(b) = params.clip_box else {
+            return Self::new(t0.max(handed), t1).with_handed(handed);
+        };
+        let Some((c0, c1)) = b.clip(origin, dir, (t0, t1)) else {
+            return Self::missed();
+        };
+        let mut ray = Self::new(c0.max(handed), c1).with_handed(handed);
+        if params.cover_half_angle > 0.0 {
+            let half = params.cover_half_angle;
+            ray.cover = Self::tube_cover(&b, origin, dir, half, (c0, c1)).or_handed(handed);
+            for (probe, &half) in ray.probes.iter_mut().zip(&params.probe_half_angles) {
+                if half > 0.0 {
+                    *probe = Self::tube_cover(&b, origin, dir, half, (c0, c1)).or_handed(handed);
+                }
+            }
+        }
+        ray
+    }
+
+    /// The cover of a ray clipped to the box `b` over `(c0, c1)` for the finer rays within
+    /// `half_angle` of it ([`WallBox::cone_interval`]): it starts where the first of them can
+    /// meet the box (never past `c0`, never before 0), and past where the last of them can leave
+    /// it (never before `c1`) the tube holds no domain ([`Cover::clear_from`]).
+    #[inline]
+    fn tube_cover(
+        b: &WallBox,
+        origin: Vec3,
+        dir: Vec3,
+        half_angle: f32,
+        (c0, c1): (f32, f32),
+    ) -> Cover {
+        let (enter, leave) = b.cone_interval(origin, dir, half_angle);
+        Cover {
+            clear_from: leave.max(c1),
+            ..Cover::from(enter.max(0.0).min(c0))
+        }
+    }
+
     /// The same ray, remembering the start depth the cascade handed it.
     pub fn with_handed(mut self, handed: f32) -> Self {
         self.handed = handed;
@@ -573,6 +756,9 @@ impl RayState {
         if self.status != RayStatus::Marching || self.refining() {
             return None;
         }
+        if params.clip_box.is_some() {
+            return self.begin_clipped_step(params);
+        }
         if self.t > self.t_exit || self.steps >= params.max_steps {
             self.status = RayStatus::Miss;
             return None;
@@ -591,6 +777,35 @@ impl RayState {
         self.cur_skipped = false;
         self.steps += 1;
         Some(Step::Sdf(self.t))
+    }
+
+    /// [`Self::begin_step`] of a ray clipped to the domain's box ([`MarchParams::clip_box`]):
+    /// every sample lies inside, so none queries the SDF; a step that passes the box's far wall
+    /// (`t_exit`) lands on it once, so a crossing between the last sample and the wall is
+    /// bracketed, and the ray ends at the next; but not after an infinite step (a constant
+    /// field's adaptive step, L = 0: no crossing anywhere), which the sphere-traced march ends
+    /// at once too. The samples are capped at `max_steps` too (the
+    /// default cap, 2/δ + 256, is never reached: a chord of the unit sphere takes at most
+    /// 2/δ + 2 samples of at least δ); a ray stopped by a lower cap records `max_steps` steps,
+    /// so it is counted and reported as capped ([`crate::frame::is_capped`]).
+    #[inline]
+    fn begin_clipped_step(&mut self, params: &MarchParams) -> Option<Step> {
+        if self.t > self.t_exit {
+            if !(self.prev_inside && self.prev_t < self.t_exit && self.t.is_finite()) {
+                self.status = RayStatus::Miss;
+                return None;
+            }
+            self.t = self.t_exit;
+        }
+        if self.skipped >= params.max_steps {
+            self.steps = params.max_steps;
+            self.status = RayStatus::Miss;
+            return None;
+        }
+        self.skipped += 1;
+        self.cur_skipped = true;
+        self.value_queries += 1;
+        Some(Step::Inside(self.t))
     }
 
     /// Takes the SDF sample of the current step; returns whether the value is needed (inside).
@@ -903,7 +1118,7 @@ pub fn march_ray(
         0,
         origin,
         dir,
-        RayState::new(t_start, t_exit),
+        RayState::start(params, origin, dir, (t_start, t_exit), f32::NEG_INFINITY),
     )];
     let mut fields = PointFields {
         sdf: |p| scene.sdf_at(p),
@@ -1082,8 +1297,10 @@ mod tests {
         let o = Vec3::new(0.0, 0.0, 3.0);
         let (t0, t1) = sphere_interval(o, -Vec3::Z).unwrap();
         for mode in MarchMode::ALL {
+            // The search of a wall the SDF finds, not the clipped box's.
             let with = RenderSettings {
                 kappa: Some(0.9),
+                box_clip: BoxClip::Off,
                 ..RenderSettings::mode(mode)
             };
             let [old, new] = without_and_with(with, o, -Vec3::Z, t0, t1);
@@ -1099,11 +1316,209 @@ mod tests {
         let o = Vec3::new(0.0, 0.0, 0.3);
         let (_, t1) = sphere_interval(o, Vec3::Z).unwrap();
         let crossing = 0.5 - delta / 2.0 - 0.3;
-        let with = RenderSettings::mode(MarchMode::Baseline);
+        let with = RenderSettings::mode(MarchMode::Baseline).unclipped();
         let [old, new] = without_and_with(with, o, Vec3::Z, 0.0, t1);
         assert_eq!(old.status, RayStatus::Miss, "{old:?}");
         assert_eq!(new.status, RayStatus::Hit, "{new:?}");
         assert!((new.t_hit - crossing).abs() < delta / 4.0, "{new:?}");
+        // Clipped to the box, both crossings are bracketed with no search and no SDF query:
+        // the entry's first sample and the exit's last lie on the wall.
+        for (o, dir, crossing) in [
+            (
+                Vec3::new(0.0, 0.0, 3.0),
+                -Vec3::Z,
+                3.0 - (0.5 - delta / 2.0),
+            ),
+            (Vec3::new(0.0, 0.0, 0.3), Vec3::Z, 0.5 - delta / 2.0 - 0.3),
+        ] {
+            let (t0, t1) = sphere_interval(o, dir).unwrap();
+            for mode in MarchMode::ALL {
+                let clipped = RenderSettings {
+                    wall_search: 0,
+                    ..RenderSettings::mode(mode)
+                };
+                let params = MarchParams::new(&scene, &clipped).unwrap();
+                assert!(params.clip_box.is_some());
+                let ray = march_ray(&scene, &params, o, dir, t0, t1);
+                assert_eq!(ray.status, RayStatus::Hit, "{mode:?}: {ray:?}");
+                assert!(
+                    (ray.t_hit - crossing).abs() < delta / 4.0,
+                    "{mode:?}: {ray:?}"
+                );
+                assert_eq!(ray.steps, 0, "{mode:?}: no SDF query");
+            }
+        }
+    }
+
+    /// A ray clipped to the box: the slab interval (an axis it runs parallel to included), the
+    /// miss of a ray that passes the box, and a march that starts on the near wall, ends on the
+    /// far wall and queries no SDF.
+    #[test]
+    fn a_clipped_ray_marches_from_wall_to_wall() {
+        let b = WallBox {
+            min: [-0.5, -0.25, -0.5],
+            max: [0.5, 0.25, 0.5],
+        };
+        let (t0, t1) = b
+            .ray_interval(Vec3::new(0.0, 0.0, 3.0), -Vec3::Z, 0.0)
+            .unwrap();
+        assert_eq!((t0, t1), (2.5, 3.5));
+        // Grown by 0.1 on every side.
+        let (g0, g1) = b
+            .ray_interval(Vec3::new(0.0, 0.0, 3.0), -Vec3::Z, 0.1)
+            .unwrap();
+        assert!((g0 - 2.4).abs() < 1e-6 && (g1 - 3.6).abs() < 1e-6);
+        // Parallel to the x and y slabs: inside them bounds nothing, outside misses.
+        assert!(
+            b.ray_interval(Vec3::new(0.0, 0.3, 3.0), -Vec3::Z, 0.0)
+                .is_none()
+        );
+        assert!(
+            b.ray_interval(Vec3::new(0.0, 0.3, 3.0), -Vec3::Z, 0.1)
+                .is_some()
+        );
+        // A diagonal ray through the corner region, and one that passes the box.
+        let d = Vec3::new(1.0, 0.1, 0.0).normalize();
+        assert!(b.ray_interval(Vec3::new(-1.0, 0.2, 0.0), d, 0.0).is_none());
+        assert!(b.ray_interval(Vec3::new(-1.0, 0.1, 0.0), d, 0.0).is_some());
+        assert!(
+            b.clip(Vec3::new(0.0, 0.0, 3.0), -Vec3::Z, (2.0, 2.4))
+                .is_none()
+        );
+        assert_eq!(
+            b.clip(Vec3::new(0.0, 0.0, 3.0), -Vec3::Z, (2.0, 3.0)),
+            Some((2.5, 3.0))
+        );
+
+        // The tangle's cube, from outside: the samples run from its near wall to its far wall.
+        let scene = Scene::tangle();
+        let params = MarchParams::new(&scene, &RenderSettings::mode(MarchMode::Baseline)).unwrap();
+        let clip = params.clip_box.unwrap();
+        let o = Vec3::new(0.05, 0.02, 3.0);
+        let (s0, s1) = sphere_interval(o, -Vec3::Z).unwrap();
+        let (c0, c1) = clip.clip(o, -Vec3::Z, (s0, s1)).unwrap();
+        let mut ray = RayState::start(&params, o, -Vec3::Z, (s0, s1), f32::NEG_INFINITY);
+        assert_eq!((ray.t, ray.t_exit), (c0, c1));
+        let mut depths = Vec::new();
+        while let Some(step) = ray.begin_step(&params) {
+            let Step::Inside(t) = step else {
+                panic!("an SDF query: {step:?}");
+            };
+            depths.push(t);
+            // A field with no crossing: every sample is marched to the end.
+            ray.on_value(params.iso + 1.0, LocalBound::NONE, &params);
+        }
+        assert_eq!(ray.status, RayStatus::Miss);
+        assert_eq!(ray.steps, 0);
+        assert_eq!(depths.first(), Some(&c0));
+        assert_eq!(depths.last(), Some(&c1), "the last sample on the far wall");
+        assert!(depths.windows(2).all(|w| w[1] > w[0]));
+        // After an infinite step (L = 0, adaptive: a constant field) no sample on the wall.
+        let flat = MarchParams {
+            lipschitz: 0.0,
+            adaptive: true,
+            ..params
+        };
+        let mut ray = RayState::start(&flat, o, -Vec3::Z, (s0, s1), f32::NEG_INFINITY);
+        let mut samples = 0;
+        while let Some(Step::Inside(_)) = ray.begin_step(&flat) {
+            samples += 1;
+            ray.on_value(flat.iso + 1e-5, LocalBound::NONE, &flat);
+        }
+        assert_eq!((ray.status, samples), (RayStatus::Miss, 1));
+        // A lower cap stops the samples and counts the ray as capped.
+        let capped = MarchParams {
+            max_steps: 3,
+            ..params
+        };
+        let mut ray = RayState::start(&capped, o, -Vec3::Z, (s0, s1), f32::NEG_INFINITY);
+        while ray.begin_step(&capped).is_some() {
+            ray.on_value(params.iso + 1.0, LocalBound::NONE, &capped);
+        }
+        assert_eq!(ray.skipped, 3);
+        assert!(crate::frame::is_capped(ray.steps, false, 3));
+    }
+
+    /// A clipped ray's cover starts where its tube first meets the box, before its own entry
+    /// (a finer ray through the tube may enter earlier), and once it reaches the far wall of
+    /// the tube's box it covers the rest of the tube (+∞), which the cascade hands down.
+    #[test]
+    fn a_clipped_ray_covers_its_tube_from_where_it_meets_the_box() {
+        let scene = Scene::tangle();
+        // Only under `all` do coarse passes clip (and track covers while clipped).
+        let all = RenderSettings {
+            box_clip: BoxClip::All,
+            ..RenderSettings::default()
+        };
+        let shown = RenderSettings {
+            box_clip: BoxClip::Shown,
+            ..RenderSettings::default()
+        };
+        let shown = MarchParams::new(&scene, &shown).unwrap();
+        assert!(shown.for_pass(false, 0.02, true).clip_box.is_none());
+        assert!(shown.for_pass(true, 0.02, false).clip_box.is_some());
+        let params = MarchParams::new(&scene, &all)
+            .unwrap()
+            .for_pass(false, 0.02, true);
+        let clip = params.clip_box.unwrap();
+        let half = params.cover_half_angle;
+        // Face on, the cone's rays enter the near face no sooner than this ray.
+        let o = Vec3::new(0.05, 0.02, 3.0);
+        let interval = sphere_interval(o, -Vec3::Z).unwrap();
+        let (c0, _) = clip.clip(o, -Vec3::Z, interval).unwrap();
+        let ray = RayState::start(&params, o, -Vec3::Z, interval, f32::NEG_INFINITY);
+        assert_eq!(ray.cover.covered, c0);
+        // Oblique: every ray within the half angle enters no sooner than the cover starts and
+        // leaves no later than `clear_from` (sampled on the cone's rim and inside it).
+        let dir = Vec3::new(0.15, 0.05, -1.0).normalize();
+        let interval = sphere_interval(o, dir).unwrap();
+        let (c0, c1) = clip.clip(o, dir, interval).unwrap();
+        let ray = RayState::start(&params, o, dir, interval, f32::NEG_INFINITY);
+        assert!(ray.cover.covered < c0 && c0 - ray.cover.covered < 4.0 * c0 * half);
+        assert!(ray.cover.clear_from >= c1 && ray.cover.clear_from - c1 < 4.0 * c1 * half);
+        let (u, v) = (
+            dir.any_orthonormal_vector(),
+            dir.cross(dir.any_orthonormal_vector()),
+        );
+        let (mut earliest, mut latest) = (f32::INFINITY, f32::NEG_INFINITY);
+        for k in 0..720 {
+            let a = k as f32 * std::f32::consts::TAU / 720.0;
+            for f in [1.0, 0.5] {
+                let off = f * half;
+                let d = (dir * off.cos() + (u * a.cos() + v * a.sin()) * off.sin()).normalize();
+                if let Some((e0, e1)) = clip.ray_interval(o, d, 0.0) {
+                    earliest = earliest.min(e0);
+                    latest = latest.max(e1);
+                }
+            }
+        }
+        assert!(
+            earliest >= ray.cover.covered,
+            "{earliest} < {:?}",
+            ray.cover
+        );
+        assert!(latest <= ray.cover.clear_from, "{latest} > {:?}", ray.cover);
+        assert!(earliest - ray.cover.covered < 0.1 * (c0 - ray.cover.covered) + 1e-4);
+        // The probes, at finer angles, start later.
+        assert!(ray.probes[0].covered > ray.cover.covered);
+        assert!(ray.probes[1].covered > ray.probes[0].covered);
+        // What it was handed past that is covered already.
+        let handed = RayState::start(&params, o, dir, interval, c0 + 0.1);
+        assert_eq!(handed.cover.covered, c0 + 0.1);
+        // A ball that joins the cover and reaches past `clear_from` covers the rest of the tube.
+        let mut c = ray.cover;
+        c.extend(c0, 10.0, half, 1);
+        assert_eq!(c.covered, f32::INFINITY);
+        let lod =
+            crate::cascade::LodCascade::new(&nif_core::Camera::orbit(0.0, 0.0, 3.0, 8, 8), &all);
+        let mut done = ray;
+        done.cover = c;
+        done.status = RayStatus::Miss;
+        assert_eq!(lod.handed_depth(&done, 0.02, &params), f32::INFINITY);
+        // A ball that leaves a gap after the start ends it there.
+        let mut c = ray.cover;
+        c.extend(c0 + 0.5, 0.1, half, 1);
+        assert!(!c.covering && c.covered == ray.cover.covered);
     }
 
     /// Under the step history each ball extends the covered depth by its reach across the
@@ -1234,7 +1649,11 @@ mod tests {
     #[test]
     fn a_sample_inside_the_last_inside_ball_skips_its_sdf_query() {
         let scene = Scene::tangle();
-        let on = MarchParams::new(&scene, &RenderSettings::mode(MarchMode::Baseline)).unwrap();
+        let on = MarchParams::new(
+            &scene,
+            &RenderSettings::mode(MarchMode::Baseline).unclipped(),
+        )
+        .unwrap();
         let off = MarchParams {
             inside_skip: false,
             ..on
@@ -1278,8 +1697,11 @@ mod tests {
     #[test]
     fn a_ray_that_skips_its_sdf_queries_still_reaches_the_cap() {
         let scene = Scene::tangle();
-        let mut params =
-            MarchParams::new(&scene, &RenderSettings::mode(MarchMode::Baseline)).unwrap();
+        let mut params = MarchParams::new(
+            &scene,
+            &RenderSettings::mode(MarchMode::Baseline).unclipped(),
+        )
+        .unwrap();
         params.max_steps = 3;
         // A ball that holds the whole ray, and a value that never crosses.
         let mut ray = RayState::new(0.0, 1.0);

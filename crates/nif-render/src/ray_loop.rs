@@ -218,25 +218,27 @@ pub struct Lane {
 
 impl Lane {
     /// The ray `origin + t·dir` of pixel `pixel`, starting at its sphere entry or at the depth
-    /// `handed` down by the cascade, whichever is further (−∞: none); a ray that misses the unit
-    /// sphere is finished before it starts.
-    pub fn new(pixel: usize, origin: Vec3, dir: Vec3, handed: f32) -> Self {
+    /// `handed` down by the cascade, whichever is further (−∞: none), clipped to the domain's
+    /// box where `params` ask ([`RayState::start`]); a ray that misses the unit sphere is
+    /// finished before it starts.
+    pub fn new(params: &MarchParams, pixel: usize, origin: Vec3, dir: Vec3, handed: f32) -> Self {
         match sphere_interval(origin, dir) {
             None => Self::with_ray(pixel, origin, dir, RayState::missed()),
-            Some(interval) => Self::entering(pixel, origin, dir, interval, handed),
+            Some(interval) => Self::entering(params, pixel, origin, dir, interval, handed),
         }
     }
 
     /// [`Self::new`] for a ray already known to enter the sphere over `(t0, t1)`
     /// ([`sphere_interval`]'s `Some`).
     pub fn entering(
+        params: &MarchParams,
         pixel: usize,
         origin: Vec3,
         dir: Vec3,
-        (t0, t1): (f32, f32),
+        interval: (f32, f32),
         handed: f32,
     ) -> Self {
-        let ray = RayState::new(t0.max(handed), t1).with_handed(handed);
+        let ray = RayState::start(params, origin, dir, interval, handed);
         Self::with_ray(pixel, origin, dir, ray)
     }
 
@@ -443,7 +445,7 @@ mod tests {
         let lanes: Vec<Lane> = (0..40)
             .map(|i| {
                 let d = (Vec3::new(i as f32 * 0.01 - 0.2, 0.05, 0.0) - eye).normalize();
-                Lane::new(i, eye, d, f32::NEG_INFINITY)
+                Lane::new(&params, i, eye, d, f32::NEG_INFINITY)
             })
             .collect();
         let mut together = lanes.clone();
@@ -471,7 +473,7 @@ mod tests {
         let mut lanes: Vec<Lane> = (0..256)
             .map(|i| {
                 let dir = cam.ray_dir(&basis, (i % 16) as f32 + 0.5, (i / 16) as f32 + 0.5);
-                Lane::new(i, cam.eye, dir, f32::NEG_INFINITY)
+                Lane::new(&params, i, cam.eye, dir, f32::NEG_INFINITY)
             })
             .collect();
         let mut fields = SceneFields::new(&scene);
@@ -499,7 +501,12 @@ mod tests {
             let cam = nif_core::Camera::orbit(eye_angle, 20.0, distance, 24, 24);
             let basis = cam.basis();
             for mode in [MarchMode::Baseline, MarchMode::Adaptive] {
-                let on = MarchParams::new(&scene, &RenderSettings::mode(mode)).unwrap();
+                // The box sphere traced, not clipped: the skip's own samples are the test.
+                let settings = RenderSettings {
+                    box_clip: crate::settings::BoxClip::Off,
+                    ..RenderSettings::mode(mode)
+                };
+                let on = MarchParams::new(&scene, &settings).unwrap();
                 let off = MarchParams {
                     inside_skip: false,
                     ..on
@@ -507,7 +514,7 @@ mod tests {
                 let (mut sdf_on, mut sdf_off, mut skipped) = (0, 0, 0);
                 for i in 0..24 * 24 {
                     let dir = cam.ray_dir(&basis, (i % 24) as f32 + 0.5, (i / 24) as f32 + 0.5);
-                    let lane = Lane::new(i, cam.eye, dir, f32::NEG_INFINITY);
+                    let lane = Lane::new(&on, i, cam.eye, dir, f32::NEG_INFINITY);
                     let run = |params: &MarchParams| {
                         let (mut values, mut sdfs) = (Vec::new(), 0);
                         let mut fields = PointFields {

@@ -58,6 +58,51 @@ impl std::str::FromStr for MarchMode {
     }
 }
 
+/// Which passes clip their rays to a box domain ([`RenderSettings::box_clip`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BoxClip {
+    /// None: the box's SDF is sphere traced like any domain's.
+    Off,
+    /// The pass whose hits are shown (a one-pass mode's only pass, the cascade's last): its
+    /// rays query no SDF. The cascade's coarse passes sphere trace the box and rescue at its
+    /// wall ([`RenderSettings::wall_rescue`]), whose samples before the wall let them hand
+    /// down deeper than clipped coarse rays can: the value queries of the traced frame, with
+    /// the last pass's SDF queries gone (`DESIGN.md`, "The box clip").
+    Shown,
+    /// Every pass, the cascade's coarse passes too: no SDF query at all and the fewest queries
+    /// in all, but more value queries in the finer passes of a grid's cascade (measured: the
+    /// same CPU time as the others).
+    #[default]
+    All,
+}
+
+impl BoxClip {
+    /// Its name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Off => "off",
+            Self::Shown => "shown",
+            Self::All => "all",
+        }
+    }
+}
+
+impl std::str::FromStr for BoxClip {
+    type Err = Error;
+
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "off" | "false" => Ok(Self::Off),
+            "shown" | "true" => Ok(Self::Shown),
+            "all" => Ok(Self::All),
+            _ => Err(Error::InvalidSettings(format!(
+                "{s:?} is not a box clip: off, shown or all"
+            ))),
+        }
+    }
+}
+
 /// How a coarse pass's depth is pulled back before a finer pass reuses it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -118,6 +163,11 @@ pub struct RenderSettings {
     /// an exact SDF; `false` queries the SDF at every sample, as the exhaustive references do.
     #[serde(default = "default_inside_skip")]
     pub inside_skip: bool,
+    /// In a domain that is an analytic axis-aligned box (every grid's): the rays of the passes
+    /// it names are clipped to the box at their start and march only inside it, with no SDF
+    /// query, their last sample on the box's far wall (`DESIGN.md`, "The box clip").
+    #[serde(default)]
+    pub box_clip: BoxClip,
 }
 
 fn default_wall_rescue() -> bool {
@@ -157,6 +207,7 @@ impl Default for RenderSettings {
             wall_search: DEFAULT_WALL_SEARCH,
             wall_rescue: true,
             inside_skip: true,
+            box_clip: BoxClip::All,
         }
     }
 }
@@ -173,6 +224,15 @@ impl RenderSettings {
     /// Steps per ray per pass on `scene`: [`Self::max_steps`], or the scene's default.
     pub fn max_steps_for(&self, scene: &nif_core::Scene) -> u32 {
         self.max_steps.unwrap_or_else(|| scene.default_max_steps())
+    }
+
+    /// These settings with [`Self::box_clip`] off: a box domain's SDF sphere traced like any
+    /// other's (what the wall search, the wall rescue and the inside skip act on).
+    pub fn unclipped(self) -> Self {
+        Self {
+            box_clip: BoxClip::Off,
+            ..self
+        }
     }
 
     /// Passes this render makes: K with the cascade, else 1.

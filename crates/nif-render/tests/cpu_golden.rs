@@ -170,7 +170,7 @@ fn lines() -> Vec<String> {
                 "lod literal",
                 RenderSettings {
                     retraction: Retraction::Literal,
-                    ..RenderSettings::mode(MarchMode::Lod)
+                    ..RenderSettings::mode(MarchMode::Lod).unclipped()
                 },
             ),
             (
@@ -200,8 +200,11 @@ fn lines() -> Vec<String> {
             out.push(format!("{name} cascade {miss:?}: {}", frame_line(&f)));
         }
         // One-lane marches (`march_ray`) of every 7th pixel, baseline at a fine step.
-        let mut params =
-            MarchParams::new(scene, &RenderSettings::mode(MarchMode::Baseline)).unwrap();
+        let mut params = MarchParams::new(
+            scene,
+            &RenderSettings::mode(MarchMode::Baseline).unclipped(),
+        )
+        .unwrap();
         params.delta /= 4.0;
         params.max_steps *= 4;
         let basis = cam.basis();
@@ -220,23 +223,53 @@ fn lines() -> Vec<String> {
             h.u32(r.status as u32);
         }
         out.push(format!("{name} march_ray: {:016x}", h.0));
+        // The default settings, whose box clip applies where the domain is a box.
+        if MarchParams::new(scene, &RenderSettings::default())
+            .unwrap()
+            .clip_box
+            .is_some()
+        {
+            for mode in MarchMode::ALL {
+                let f = cpu
+                    .render(scene, &cam, &RenderSettings::mode(mode))
+                    .unwrap();
+                out.push(format!(
+                    "{name} clipped {}: {}",
+                    mode.name(),
+                    frame_line(&f)
+                ));
+            }
+            for mode in [MarchMode::Lod, MarchMode::Combined] {
+                let st = RenderSettings {
+                    box_clip: nif_render::BoxClip::Shown,
+                    ..RenderSettings::mode(mode)
+                };
+                let f = cpu.render(scene, &cam, &st).unwrap();
+                out.push(format!(
+                    "{name} clipped shown {}: {}",
+                    mode.name(),
+                    frame_line(&f)
+                ));
+            }
+        }
     }
     out
 }
 
-/// The settings of `mode` with the derived retraction (the default before the step history).
+/// The settings of `mode` with the derived retraction (the default before the step history),
+/// a box domain sphere traced (the default before the box clip).
 fn derived(mode: MarchMode) -> RenderSettings {
     RenderSettings {
         retraction: Retraction::Derived,
-        ..RenderSettings::mode(mode)
+        ..RenderSettings::mode(mode).unclipped()
     }
 }
 
-/// The settings of `mode` with the step history.
+/// The settings of `mode` with the step history, a box domain sphere traced.
 fn history(mode: MarchMode) -> RenderSettings {
     RenderSettings {
         retraction: Retraction::History,
-        ..RenderSettings::mode(mode)
+        ..RenderSettings::mode(mode).unclipped()
     }
 }
 
@@ -287,6 +320,14 @@ fn history(mode: MarchMode) -> RenderSettings {
 /// pays: `tangle combined K=3 unrefined` (41,098 → 27,275 queries, one hit more, unrefined
 /// depths of the one-pass march) and `wall combined kappa 0.5` (14,609 → 12,038, the same hits,
 /// depths within 1.5e-5).
+///
+/// The box clip (issue 12, `RenderSettings::box_clip`, `all` by default) clips the rays of
+/// every pass (`shown`: of the shown pass only) to a box domain, which then queries no SDF.
+/// Every line above renders with it off (`unclipped`) and is as it was, bit for bit; the
+/// `clipped` lines are new, recorded from `--nocapture`: the default settings, and `shown`
+/// for the cascade modes, on the two scenes whose domain is a box (the tangle's cube). Every hit mask is that of the sphere-traced one-pass
+/// frames (`tangle` 459 hits, `tangle-inside` 1,822), where the sphere-traced cascade frames
+/// of `tangle-inside` lost 7 (1,815).
 const EXPECTED: &str = "\
 tangle baseline: hits 459 sdf 14410 value 32330 | color f506b439a26dfd17 depth eff7710088cef490 hit 2d9d100ee505e184 steps a44538c99b166a77 sdf a44538c99b166a77 value 40f5b6caf27b0847 totals 39dcf407c81c3848 passes b3d6aaebb51ac9b5
 tangle adaptive: hits 459 sdf 12130 value 13614 | color 516a8cb53773fe85 depth 0567ce430b91b9a9 hit 2d9d100ee505e184 steps a0a6d080c2fc149f sdf a0a6d080c2fc149f value f1da3f5ff2f51bff totals 49571a0412ccc4e1 passes 6c07e94e5b1b61bc
@@ -300,6 +341,12 @@ tangle combined kappa 0.5: hits 459 sdf 20997 value 13812 | color 516a8cb53773fe
 tangle cascade Contract: hits 459 sdf 12340 value 13809 | color 516a8cb53773fe85 depth 0567ce430b91b9a9 hit 2d9d100ee505e184 steps a0a6d080c2fc149f sdf a0a6d080c2fc149f value f1da3f5ff2f51bff totals 301e7a139f2638fa passes 38cdab8200383aad
 tangle cascade Handed: hits 459 sdf 12340 value 13809 | color 516a8cb53773fe85 depth 0567ce430b91b9a9 hit 2d9d100ee505e184 steps a0a6d080c2fc149f sdf a0a6d080c2fc149f value f1da3f5ff2f51bff totals 301e7a139f2638fa passes 38cdab8200383aad
 tangle march_ray: 9b9d417ae7325e8e
+tangle clipped baseline: hits 459 sdf 0 value 32336 | color 9628694d2f72ac1e depth 7953159598dd0e08 hit 2d9d100ee505e184 steps 282e145144b17b25 sdf 282e145144b17b25 value f54ff1d7f8d8a077 totals 8e779c2fefb43972 passes 422d29aa34a9827f
+tangle clipped adaptive: hits 459 sdf 0 value 13619 | color 516a8cb53773fe85 depth c156d328b6cb97d1 hit 2d9d100ee505e184 steps 282e145144b17b25 sdf 282e145144b17b25 value f3c332c8784c6c7c totals 920c9748d6c73b3c passes 683c78933895a681
+tangle clipped lod: hits 459 sdf 0 value 32852 | color 9628694d2f72ac1e depth 7953159598dd0e08 hit 2d9d100ee505e184 steps 282e145144b17b25 sdf 282e145144b17b25 value f54ff1d7f8d8a077 totals ea2f680ddc56355c passes b57f6fabb02ca713
+tangle clipped combined: hits 459 sdf 0 value 13815 | color 516a8cb53773fe85 depth c156d328b6cb97d1 hit 2d9d100ee505e184 steps 282e145144b17b25 sdf 282e145144b17b25 value f3c332c8784c6c7c totals 1f791de2a75d65a8 passes 90ec8932c7586687
+tangle clipped shown lod: hits 459 sdf 240 value 32968 | color 9628694d2f72ac1e depth 7953159598dd0e08 hit 2d9d100ee505e184 steps 282e145144b17b25 sdf 282e145144b17b25 value f54ff1d7f8d8a077 totals 331f6405d1542840 passes ebe1f0617cb28567
+tangle clipped shown combined: hits 459 sdf 210 value 13929 | color 516a8cb53773fe85 depth c156d328b6cb97d1 hit 2d9d100ee505e184 steps 282e145144b17b25 sdf 282e145144b17b25 value f3c332c8784c6c7c totals a47c5244cb91bd27 passes 1ad67dbafa0bf972
 tangle-inside baseline: hits 1822 sdf 25536 value 94082 | color e82312e75ca75c18 depth 887890bdbb704cb2 hit 0add1718d0180225 steps 39452a783b3e8871 sdf 39452a783b3e8871 value 4536204622f0048e totals 4b06fe6a09179da9 passes ad2ffcef3a509314
 tangle-inside adaptive: hits 1822 sdf 20103 value 47574 | color 2700315e75f84cc1 depth 4c9880460de607fb hit 0add1718d0180225 steps d64bd1ac149f6c42 sdf d64bd1ac149f6c42 value 0d73acc2c23df82d totals e8ea71a24e6c8142 passes 4bcd36c64af833a3
 tangle-inside lod: hits 1815 sdf 7847 value 60755 | color 3d8a0bf909af7de0 depth 8183b03ace46058c hit 9fd1396fb08e7c44 steps 052d0185c5ec972d sdf 052d0185c5ec972d value e80106a5f73276c2 totals 49534b136fed9102 passes e893ce6f451405be
@@ -312,6 +359,12 @@ tangle-inside combined kappa 0.5: hits 1815 sdf 10126 value 40858 | color 57ac1b
 tangle-inside cascade Contract: hits 1815 sdf 6931 value 40858 | color 85c7523d165eefae depth c94396e46007955f hit 9fd1396fb08e7c44 steps 2d1618405139b744 sdf 2d1618405139b744 value e7e326b4acf9a244 totals 8bdd2139ed7997b5 passes 08046c607f20cb53
 tangle-inside cascade Handed: hits 1822 sdf 20422 value 48215 | color 2700315e75f84cc1 depth 4c9880460de607fb hit 0add1718d0180225 steps d64bd1ac149f6c42 sdf d64bd1ac149f6c42 value 0d73acc2c23df82d totals 2cd92fa3dc873740 passes d66a3802f82e03a7
 tangle-inside march_ray: 0b0817d93314c720
+tangle-inside clipped baseline: hits 1822 sdf 0 value 94100 | color e82312e75ca75c18 depth 7e1232994f421fa6 hit 0add1718d0180225 steps 282e145144b17b25 sdf 282e145144b17b25 value 6962c0ed26c8a25c totals 75b3c8f525cb2fdb passes ad90fd5cb855a59e
+tangle-inside clipped adaptive: hits 1822 sdf 0 value 47574 | color d6d870be651f7503 depth 0028afaae44bcaef hit 0add1718d0180225 steps 282e145144b17b25 sdf 282e145144b17b25 value 0d73acc2c23df82d totals a6d6a079b5abb75e passes 297c63d4927d279f
+tangle-inside clipped lod: hits 1822 sdf 0 value 83036 | color 2f91de0ad958476f depth 610be80b2a55d7d6 hit 0add1718d0180225 steps 282e145144b17b25 sdf 282e145144b17b25 value 76d08ee6487e23c4 totals 87d8c421e52f7b0e passes 5b08e56ede47ab70
+tangle-inside clipped combined: hits 1822 sdf 0 value 48215 | color d6d870be651f7503 depth 0028afaae44bcaef hit 0add1718d0180225 steps 282e145144b17b25 sdf 282e145144b17b25 value 0d73acc2c23df82d totals 3ac54d5491c01fa4 passes 735b4d7603ee2963
+tangle-inside clipped shown lod: hits 1822 sdf 3396 value 82633 | color 7db59bd9a5e58e2c depth 559e36d54fcef7fd hit 0add1718d0180225 steps 282e145144b17b25 sdf 282e145144b17b25 value 30044ee4875f4fff totals 5a2974a50dc02471 passes e0b4c9bd0cfb6822
+tangle-inside clipped shown combined: hits 1822 sdf 2940 value 50674 | color 39b58d49f9b48e58 depth fa0b9429c7949645 hit 0add1718d0180225 steps 282e145144b17b25 sdf 282e145144b17b25 value 9cbb182b6b17999a totals c1c8d4882ee836d6 passes d8b4999ef32d5926
 random-nets baseline: hits 1055 sdf 8617 value 22012 | color 93aca2868dc37574 depth e78f184b950f62e2 hit 17315ff4a1dba984 steps 7224a8db183b3ed4 sdf 7224a8db183b3ed4 value f134c13914965229 totals 98598a8e448c3434 passes 10f75481be740785
 random-nets adaptive: hits 1053 sdf 7661 value 13438 | color 6b1b1d92f556a375 depth 2553a0db8891a386 hit 91f5600fa13768d4 steps 312384c0f8c83536 sdf 312384c0f8c83536 value 363ab565c6346e39 totals 7b1cd2cea79d6847 passes 74555d53a3635822
 random-nets lod: hits 1055 sdf 8138 value 25043 | color db9cd81817571db1 depth 2097581b0e511494 hit 17315ff4a1dba984 steps c47704ef123980b1 sdf c47704ef123980b1 value 40c6185bd62f3b5b totals bc74b66ab764313f passes ca9001d8080ef3cf

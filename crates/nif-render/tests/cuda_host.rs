@@ -75,7 +75,7 @@ static_assert(offsetof(Params, max_steps) == 96 && offsetof(Params, pass_width) 
 static_assert(offsetof(Params, band_start) == 128 && offsetof(Params, fine_width) == 144, "P");
 static_assert(offsetof(Params, pool_slot) == 140 && offsetof(Params, ray_budget) == 152, "P");
 static_assert(offsetof(Params, ray_iterations) == 156, "Params must match GpuParams");
-static_assert(offsetof(Params, wall_min) == 160 && offsetof(Params, wall_rescue) == 172, "P");
+static_assert(offsetof(Params, wall_min) == 160 && offsetof(Params, wall_mode) == 172, "P");
 static_assert(offsetof(Params, wall_max) == 176 && offsetof(Params, inside_skip) == 188, "P");
 template <size_t N> static void set_w(float (&dst)[N], const float* src, size_t n) {
     std::memcpy(dst, src, sizeof(float) * (n < N ? n : N));

@@ -177,7 +177,7 @@ fn bands_and_reuploads_change_nothing() {
     let a = one.render(&tangle, &cam, &s).expect("one dispatch");
     let b = banded.render(&tangle, &cam, &s).expect("banded");
     assert_eq!(a.color, b.color);
-    assert_eq!(a.steps, b.steps);
+    assert_eq!(a.queries(), b.queries());
     assert_eq!(a.stats.passes, b.stats.passes);
     assert!(a.stats.hits > 50);
 
@@ -194,12 +194,14 @@ fn bands_and_reuploads_change_nothing() {
         .render(&second, &cam, &s)
         .expect("second, same pipeline");
     let again = one.render(&first, &cam, &s).expect("first again");
+    // Queries, not steps: the cube's rays are clipped to it and take no step.
     assert_eq!(
-        f1.steps, again.steps,
+        f1.queries(),
+        again.queries(),
         "re-rendering the first net reproduces it"
     );
-    assert_ne!(
-        f1.steps, f2.steps,
+    assert!(
+        f1.queries() != f2.queries(),
         "the second net's weights were not uploaded"
     );
     let mut cpu = CpuRenderer::new();
@@ -246,21 +248,24 @@ fn capped_rays_match_the_cpu() {
 
 /// The inside skip on and off (`RenderSettings::inside_skip`): the wgpu backend is the CPU's
 /// either way, in every mode, and with it takes fewer SDF queries and the same value queries,
-/// from a camera inside the tangle's cube (whose SDF is exact, so no sample moves).
+/// from a camera inside the tangle's cube (whose SDF is exact, so no sample moves), the cube
+/// sphere traced (`--box-clip off`).
 #[test]
 fn the_inside_skip_on_and_off_match_the_cpu() {
     let scene = Scene::tangle();
     let cam = Camera::orbit(-40.0, 10.0, 0.9, 48, 40);
+    // The cube sphere traced: clipped to it, its rays take no SDF query to skip.
     let off = |mode| RenderSettings {
         inside_skip: false,
-        ..RenderSettings::mode(mode)
+        ..RenderSettings::mode(mode).unclipped()
     };
     let mut without = Vec::new();
     every_mode_against_the_cpu(&scene, &cam, off, |_, want, _| {
         without.push(want.stats.clone())
     });
     let mut k = 0;
-    every_mode_against_the_cpu(&scene, &cam, RenderSettings::mode, |mode, _, got| {
+    let on = |mode| RenderSettings::mode(mode).unclipped();
+    every_mode_against_the_cpu(&scene, &cam, on, |mode, _, got| {
         let before = &without[k];
         k += 1;
         assert!(
@@ -408,4 +413,25 @@ fn auto_and_wgpu_choices() {
         }
         Err(e) => assert!(matches!(e, Error::NoAdapter(_)), "{e}"),
     }
+}
+
+/// The box clip of the shown pass only (`BoxClip::Shown`: the cascade's coarse passes sphere
+/// trace the tangle's cube and rescue at its wall, its last pass clipped), against the CPU in
+/// every mode; the default (`BoxClip::All`) is every other parity scene on a box.
+#[test]
+fn the_box_clip_of_the_shown_pass_matches_the_cpu() {
+    let scene = Scene::tangle();
+    let cam = Camera::orbit(30.0, 20.0, 3.0, 48, 40);
+    let shown = |mode| RenderSettings {
+        box_clip: nif_render::BoxClip::Shown,
+        ..RenderSettings::mode(mode)
+    };
+    every_mode_against_the_cpu(&scene, &cam, shown, |mode, want, got| {
+        assert_eq!(
+            want.stats.passes.last().map(|p| p.sdf_queries),
+            Some(0),
+            "{mode:?}"
+        );
+        assert_eq!(got.stats.sdf_queries, want.stats.sdf_queries, "{mode:?}");
+    });
 }

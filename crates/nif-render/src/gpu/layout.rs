@@ -88,10 +88,13 @@ pub(crate) struct GpuParams {
     pub(crate) ray_budget: u32,
     /// The most loop iterations one ray takes.
     pub(crate) ray_iterations: u32,
-    /// The domain box's least corner, normalised (`MarchParams::wall_box`).
+    /// The domain box's least corner, normalised (`MarchParams::wall_box` or
+    /// `MarchParams::clip_box`).
     pub(crate) wall_min: [f32; 3],
-    /// Whether outside samples are rescued at the domain box (0/1; `MarchParams::wall_box`).
-    pub(crate) wall_rescue: u32,
+    /// What the march does with the domain box, bits: 1 rescue outside samples at it
+    /// (`MarchParams::wall_box`), 2 clip the rays of the pass whose hits are shown to it, 4
+    /// clip every pass's (`MarchParams::clip_box`, `MarchParams::clip_all`).
+    pub(crate) wall_mode: u32,
     /// The domain box's greatest corner.
     pub(crate) wall_max: [f32; 3],
     /// Samples inside an inside sample's ball take no SDF query (0/1;
@@ -140,9 +143,20 @@ impl GpuParams {
                 .saturating_add(params.refine_iterations)
                 .saturating_add(march::SHADE_QUERIES + 1),
             ray_budget: u32::MAX,
-            wall_min: params.wall_box.map_or([0.0; 3], |b| b.min),
-            wall_rescue: u32::from(params.wall_box.is_some()),
-            wall_max: params.wall_box.map_or([0.0; 3], |b| b.max),
+            wall_min: params
+                .clip_box
+                .or(params.wall_box)
+                .map_or([0.0; 3], |b| b.min),
+            wall_mode: u32::from(params.wall_box.is_some())
+                | match (params.clip_box.is_some(), params.clip_all) {
+                    (false, _) => 0,
+                    (true, false) => 2,
+                    (true, true) => 4,
+                },
+            wall_max: params
+                .clip_box
+                .or(params.wall_box)
+                .map_or([0.0; 3], |b| b.max),
             inside_skip: u32::from(params.inside_skip),
             ..Self::default()
         }
@@ -342,7 +356,7 @@ pub(crate) mod tests {
             max_steps, adaptive, refine, retraction,
             pass_width, pass_height, first_record, has_start,
             band_start, band_rows, shade_hits, pool_slot, fine_width, fine_height, ray_budget, ray_iterations,
-            wall_min, wall_rescue, wall_max, inside_skip,
+            wall_min, wall_mode, wall_max, inside_skip,
         );
         // Every byte of the struct is one of the fields listed.
         let covered: u32 = rust.iter().map(|f| f.2).sum();

@@ -77,6 +77,16 @@ impl Comparison {
 /// is a network (then its default), four times the fine scene's default step budget, and an SDF
 /// query at every sample (no [`RenderSettings::inside_skip`]).
 pub fn reference_frame(truth: &Scene, camera: &Camera) -> Result<Frame> {
+    reference_frame_with(truth, camera, |_| {})
+}
+
+/// [`reference_frame`] with its settings changed by `change` first (for example the box clip
+/// off, to measure what the clip changes in the reference itself).
+pub fn reference_frame_with(
+    truth: &Scene,
+    camera: &Camera,
+    change: impl FnOnce(&mut RenderSettings),
+) -> Result<Frame> {
     let mut fine = truth.clone();
     fine.step_delta /= REFERENCE_REFINEMENT;
     let settings = RenderSettings {
@@ -86,6 +96,8 @@ pub fn reference_frame(truth: &Scene, camera: &Camera) -> Result<Frame> {
         inside_skip: false,
         ..RenderSettings::mode(MarchMode::Baseline)
     };
+    let mut settings = settings;
+    change(&mut settings);
     CpuRenderer::new().render(&fine, camera, &settings)
 }
 

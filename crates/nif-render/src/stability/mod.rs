@@ -39,7 +39,7 @@ mod tables;
 pub use crate::cascade::MissHandDown;
 pub use measurement::{
     Comparison, REFERENCE_REFINEMENT, check_finite_networks, compare, measure, reference_frame,
-    render_cascade,
+    reference_frame_with, render_cascade,
 };
 pub use scenes::{
     SLAB_WAVE, aliased_slab_net_scene, bars_camera, empty_domain_net_scene, grazing_camera,

@@ -7,7 +7,8 @@
 //! Tolerances (the GPU may fuse multiply-adds and its `sin`/`exp` are not correctly rounded, so a
 //! sample within an ulp of the isovalue can fall the other way), counted over the pixels whose ray
 //! enters the bounding sphere in either frame (misses agree trivially and are left out): hit
-//! masks and last-pass step counts agree on at least [`HIT_AGREE`] and [`STEPS_AGREE`] of them;
+//! masks and last-pass step counts (for a ray clipped to a box domain, which takes no step, its
+//! value queries) agree on at least [`HIT_AGREE`] and [`STEPS_AGREE`] of them;
 //! queries (in all and per LoD pass) and each pass's steps and hits are within [`QUERIES_REL`] and
 //! [`PASS_HITS_REL`]; every pass that ran is also compared pixel by pixel where the backend
 //! keeps its records ([`Renderer::render_passes`]: the CPU, wgpu and CUDA do), its hits and steps
@@ -108,7 +109,8 @@ pub fn measure(cpu: &Frame, gpu: &Frame) -> Result<Agreement, String> {
             gpu.stats.passes.len()
         ));
     }
-    let enters = |f: &Frame, i: usize| f.steps[i] > 0 || f.sdf_queries[i] > 0;
+    // A ray clipped to a box domain takes no step (SDF query), only value queries.
+    let enters = |f: &Frame, i: usize| f.steps[i] > 0 || f.value_queries[i] > 0;
     let entered: Vec<usize> = (0..n)
         .filter(|&i| enters(cpu, i) || enters(gpu, i))
         .collect();
@@ -125,7 +127,10 @@ pub fn measure(cpu: &Frame, gpu: &Frame) -> Result<Agreement, String> {
         .count();
     let steps_same = entered
         .iter()
-        .filter(|&&i| cpu.steps[i] == gpu.steps[i])
+        .filter(|&&i| {
+            cpu.steps[i] == gpu.steps[i]
+                && (cpu.steps[i] > 0 || cpu.value_queries[i] == gpu.value_queries[i])
+        })
         .count();
     let (mut color_max, mut over, mut sum, mut both_hit) = (0u8, 0usize, 0.0f64, 0usize);
     for i in (0..n).filter(|&i| cpu.hit[i] && gpu.hit[i]) {
@@ -306,17 +311,17 @@ pub fn compare_passes(cpu: &[PassPixels], gpu: &[PassPixels]) -> Result<String, 
                 a.width, a.height, b.width, b.height
             ));
         }
+        // A clipped ray takes no step: its value queries count its samples.
+        let enters = |p: &PassPixels, i: usize| p.steps[i] > 0 || p.value_queries[i] > 0;
+        let same = |i: usize| {
+            a.steps[i] == b.steps[i] && (a.steps[i] > 0 || a.value_queries[i] == b.value_queries[i])
+        };
         let entered: Vec<usize> = (0..a.hit.len())
-            .filter(|&i| a.steps[i] > 0 || b.steps[i] > 0)
+            .filter(|&i| enters(a, i) || enters(b, i))
             .collect();
         let frac = |same: usize| same as f64 / entered.len().max(1) as f64;
         let hit = frac(entered.iter().filter(|&&i| a.hit[i] == b.hit[i]).count());
-        let steps = frac(
-            entered
-                .iter()
-                .filter(|&&i| a.steps[i] == b.steps[i])
-                .count(),
-        );
+        let steps = frac(entered.iter().filter(|&&i| same(i)).count());
         worst_hit = worst_hit.min(hit);
         worst_steps = worst_steps.min(steps);
         let at = |i: usize| (i as u32 % a.width, i as u32 / a.width);
@@ -324,7 +329,7 @@ pub fn compare_passes(cpu: &[PassPixels], gpu: &[PassPixels]) -> Result<String, 
             let i = entered
                 .iter()
                 .copied()
-                .find(|&i| a.hit[i] != b.hit[i] || a.steps[i] != b.steps[i])
+                .find(|&i| a.hit[i] != b.hit[i] || !same(i))
                 .unwrap_or(0);
             return Err(format!(
                 "pass {j} ({}×{}): hits agree on {:.3} %, steps on {:.3} % of {} entered pixels \

@@ -131,7 +131,7 @@ fn a_network_scene_has_no_closed_form_bricks() {
 /// Step 8, item 3: where the cascade cannot pay (the Gaussian bump with adaptive steps and the
 /// derived retraction, +26 % queries before) it falls back after pass 0 and costs at most that
 /// pass more than no cascade, with the same picture; where it pays (the tangle with fixed
-/// steps) it runs every pass. The step history pays on the bump: fewer queries than one pass,
+/// steps, its cube sphere traced) it runs every pass. The step history pays on the bump: fewer queries than one pass,
 /// the same hits on all but a few pixels in a thousand.
 #[test]
 fn the_cascade_is_never_much_worse_than_none() {
@@ -158,8 +158,10 @@ fn the_cascade_is_never_much_worse_than_none() {
         );
         assert_eq!(combined.depth, adaptive.depth);
         assert_eq!(combined.color, adaptive.color);
+        // The tangle's cube sphere traced: clipped to it, its fixed-step cascade has little
+        // left to save and may fall back (`cpu_contract`).
         let lod = CpuRenderer::new()
-            .render(&Scene::tangle(), &cam, &derived(MarchMode::Lod))
+            .render(&Scene::tangle(), &cam, &derived(MarchMode::Lod).unclipped())
             .unwrap();
         assert!(!lod.stats.fell_back && lod.stats.passes.len() == 4);
         let history = CpuRenderer::new()

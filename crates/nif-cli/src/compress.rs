@@ -526,7 +526,7 @@ pub(crate) fn demo(a: &DemoArgs) -> Result<()> {
     )?;
     if !quiet {
         println!(
-            "rendered {}×{} {} in {:.3} s: {:.2} queries/pixel → {} (steps: {})",
+            "rendered {}×{} {} in {:.3} s: {:.2} queries/pixel → {} (heat map of queries: {})",
             w,
             h,
             frame.stats.mode,

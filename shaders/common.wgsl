@@ -78,10 +78,13 @@ struct Params {
 // Per pixel of every pass, for the cascade: reached depth, slope, handed-down depth, and the
 // depth of the last inside sample (for the cascade's decision, `LodCascade::falls_back`).
 @group(0) @binding(3) var<storage, read_write> lod_state: array<vec4<f32>>;
-// Per march dispatch, how many of its band's pixels have been handed out (zeroed per frame).
+// Per dispatch (zeroed per frame): a start dispatch's queued pixels, a march dispatch's pixels taken.
 @group(0) @binding(4) var<storage, read_write> pool: array<atomic<u32>>;
 // The start depths handed to the next pass (its resolution).
 @group(0) @binding(5) var<storage, read_write> start: array<f32>;
+// The pixels of a march dispatch's band whose ray has a first step (`start_rays`), by index in
+// the band; their count is the pool counter of the dispatch before the march's.
+@group(0) @binding(6) var<storage, read_write> queue: array<u32>;
 
 fn inf() -> f32 {
     return P.infinity;

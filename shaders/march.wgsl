@@ -693,14 +693,41 @@ fn pool_take() -> u32 {
     return atomicAdd(&pool[P.pool_slot], 1u);
 }
 
-// One pass (or one band of rows of it): `cpu::march_pass` over the band's pixels, each `Lane::new`
-// marched by `RayLoop::step` until it ends, then `RayLoop::shade` (for a hit, when shading), the
-// lanes refilled from the pool as their rays end. 64 invocations a workgroup:
-// `layout::MARCH_GROUP` on the host.
+// The start of a band's rays, one pixel an invocation and no loop, before the band's `march`:
+// a ray with no first step (it misses the sphere or the box, or starts past its exit: most of a
+// cascade's finer pixels) leaves its record here, as `march` would, and every other pixel joins
+// the band's queue, which `march` takes its pixels from. So the lanes of a march vector all hold
+// rays that query: a lane whose ray ends with no query would otherwise hold the vector's network
+// evaluation at a fraction of its lanes. Its pool counter counts the queue. 64 invocations a
+// workgroup, in rows of `START_ROW_GROUPS` workgroups (`layout::MARCH_GROUP`,
+// `gpu::plan::START_ROW_GROUPS` on the host).
+@compute @workgroup_size(64, 1, 1)
+fn start_rays(@builtin(global_invocation_id) id: vec3<u32>) {
+    let k = id.x + id.y * START_ROW;
+    if k >= P.band_rows * P.pass_width {
+        return;
+    }
+    let i = P.band_start * P.pass_width + k;
+    let dir = pixel_dir(i);
+    var ray = ray_start(i, dir);
+    if begin_step(&ray) == STEP_NONE {
+        ray_record(i, ray, 0u, BACKGROUND);
+        return;
+    }
+    queue[atomicAdd(&pool[P.pool_slot], 1u)] = k;
+}
+
+// Invocations in a row of `start_rays`' grid: `gpu::plan::START_ROW_GROUPS` workgroups of 64.
+const START_ROW: u32 = 4194240u;
+
+// One pass (or one band of rows of it): `cpu::march_pass` over the band's queued pixels
+// (`start_rays`, the dispatch before), each `Lane::new` marched by `RayLoop::step` until it
+// ends, then `RayLoop::shade` (for a hit, when shading), the lanes refilled from the pool as
+// their rays end. 64 invocations a workgroup: `layout::MARCH_GROUP` on the host.
 @compute @workgroup_size(64, 1, 1)
 fn march() {
     let first = P.band_start * P.pass_width;
-    let count = P.band_rows * P.pass_width;
+    let count = atomicLoad(&pool[P.pool_slot - 1u]);
     let shading = P.shade_hits != 0u;
     let eye = P.eye;
     // The lane's ray: `i` its pixel, `have_ray` whether it holds one yet.
@@ -739,7 +766,7 @@ fn march() {
             if k >= count {
                 break;
             }
-            i = first + k;
+            i = first + queue[k];
             dir = pixel_dir(i);
             ray = ray_start(i, dir);
             have_ray = true;

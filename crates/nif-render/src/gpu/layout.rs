@@ -76,8 +76,9 @@ pub(crate) struct GpuParams {
     pub(crate) band_rows: u32,
     /// Shade hits (0/1; the last pass).
     pub(crate) shade_hits: u32,
-    /// The word of the pool buffer this march dispatch's invocations take pixels from (its
-    /// index in the frame's plan).
+    /// The word of the pool buffer this dispatch counts in (its index in the frame's plan): a
+    /// start dispatch's queued pixels, a march dispatch's pixels taken from that queue (the
+    /// count it reads from the slot before its own).
     pub(crate) pool_slot: u32,
     /// The finer pass the LoD kernel writes for: its width.
     pub(crate) fine_width: u32,

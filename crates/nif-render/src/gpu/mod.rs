@@ -27,7 +27,14 @@
 //! rays end instead of idling, masked but still paying for the network, until the slowest ray of
 //! the vector ends (`shaders/march.wgsl`). Each dispatch has only enough workgroups to fill the
 //! device ([`SOFTWARE_MARCH_GROUPS_PER_THREAD`], [`HARDWARE_MARCH_GROUPS`]), and on lavapipe
-//! enough that no invocation runs past its limit on loop iterations.
+//! enough that no invocation runs past its limit on loop iterations. The pool holds only the
+//! pixels whose ray has a first step: before each band's march, a loop-free kernel
+//! (`start_rays`, one pixel an invocation) starts every ray, records those with no step (a miss,
+//! or a start past the exit: 97 % of hydrogen's full-resolution pass under `combined`) and
+//! queues the rest. Without it such a pixel cost a lane one iteration of the loop, during which
+//! the vector evaluated the network for its other lanes at a fraction of its width (on lavapipe,
+//! `combined` ran hydrogen γ 50 at 29 % of the measured peak against 87–100 % for `adaptive`;
+//! with the queue 63–68 %: BENCHMARKS.md, "The start kernel").
 //!
 //! The adapter comes from the environment: `WGPU_BACKEND` (e.g. `vulkan`), `WGPU_ADAPTER_NAME`
 //! (a substring of the adapter's name, e.g. `llvmpipe`), `WGPU_POWER_PREF`; [`WgpuOptions`]
@@ -112,7 +119,7 @@ use crate::{BackendKind, Error, FrameRequest, Renderer, Result};
 use codegen::NetLayout;
 use device::DeviceHealth;
 use layout::RECORD_BYTES;
-use resources::{Binding, Buffers, MarchKey};
+use resources::{Binding, Buffers, MarchKey, MarchPipelines};
 
 #[doc(hidden)]
 pub use probe::cube_net_scene;
@@ -179,7 +186,7 @@ pub struct WgpuRenderer {
     poisoned: Option<String>,
     /// Per [`codegen::WeightBinding`], in `resources::binding_index` order.
     bindings: [Binding; 2],
-    marchers: HashMap<MarchKey, wgpu::ComputePipeline>,
+    marchers: HashMap<MarchKey, MarchPipelines>,
     slot_stride: u64,
     /// Workgroups of one march dispatch at most (see `plan::WgpuRenderer::march_groups`).
     max_march_groups: u32,

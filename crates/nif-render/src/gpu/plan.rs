@@ -18,8 +18,18 @@ use crate::{Error, Result};
 /// the march kernel's rays in flight would be lost.
 const LAVAPIPE_LOOP_LIMIT: u64 = 65_000;
 
+/// Workgroups in a row of a `start_rays` grid (`shaders/march.wgsl`'s `START_ROW` is this many
+/// times [`MARCH_GROUP`] invocations): the most one dimension of a dispatch may hold.
+pub(super) const START_ROW_GROUPS: u32 = 65_535;
+
 /// What the encoder runs, in order.
 pub(super) enum Dispatch {
+    /// `start_rays` over a band: records the pixels whose ray has no first step and queues the
+    /// rest for the [`Dispatch::March`] right after it, whose pool counter is the next slot.
+    Start {
+        params: GpuParams,
+        groups: (u32, u32),
+    },
     March {
         params: GpuParams,
         groups: (u32, u32),
@@ -62,7 +72,7 @@ impl FramePlan {
     /// their parameters lose the handed-down start depths.
     pub(super) fn fall_back(&mut self, last: usize) {
         for d in &mut self.plan[last..] {
-            if let Dispatch::March { params, .. } = d {
+            if let Dispatch::Start { params, .. } | Dispatch::March { params, .. } = d {
                 params.has_start = 0;
             }
         }
@@ -81,7 +91,7 @@ pub(super) fn submission_chunks(plan: &[Dispatch], budget: u64) -> Vec<std::ops:
                     * u64::from(params.pass_width)
                     * u64::from(params.max_steps.max(1))
             }
-            Dispatch::Upscale { .. } => 0,
+            Dispatch::Start { .. } | Dispatch::Upscale { .. } => 0,
         };
         if k > start && used.saturating_add(cost) > budget {
             chunks.push(start..k);
@@ -132,6 +142,15 @@ impl WgpuRenderer {
                 pb.band_start = row0;
                 pb.band_rows = band;
                 pb.shade_hits = u32::from(pass.last);
+                pb.pool_slot = plan.len() as u32;
+                let groups = (w * band).div_ceil(MARCH_GROUP);
+                plan.push(Dispatch::Start {
+                    params: pb,
+                    groups: (
+                        groups.min(START_ROW_GROUPS),
+                        groups.div_ceil(START_ROW_GROUPS),
+                    ),
+                });
                 pb.pool_slot = plan.len() as u32;
                 plan.push(Dispatch::March {
                     params: pb,
@@ -203,7 +222,8 @@ impl WgpuRenderer {
         });
         for (k, d) in fp.plan.iter().enumerate().take(range.end).skip(range.start) {
             let (pipe, groups) = match d {
-                Dispatch::March { groups, .. } => (pipeline, groups),
+                Dispatch::Start { groups, .. } => (&pipeline.start, groups),
+                Dispatch::March { groups, .. } => (&pipeline.march, groups),
                 Dispatch::Upscale { groups, .. } => (&binding.upscale, groups),
             };
             pass.set_pipeline(pipe);
@@ -222,7 +242,9 @@ impl WgpuRenderer {
         let stride = self.slot_stride as usize;
         let mut slots = vec![0u8; range.len() * stride];
         for (j, d) in fp.plan[range.clone()].iter().enumerate() {
-            let (Dispatch::March { params, .. } | Dispatch::Upscale { params, .. }) = d;
+            let (Dispatch::Start { params, .. }
+            | Dispatch::March { params, .. }
+            | Dispatch::Upscale { params, .. }) = d;
             slots[j * stride..j * stride + size_of::<GpuParams>()]
                 .copy_from_slice(bytemuck::bytes_of(params));
         }

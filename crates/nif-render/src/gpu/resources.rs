@@ -35,6 +35,12 @@ pub(super) struct Buffers {
         reason = "only the bind group reads it; kept to show what it binds"
     )]
     pub(super) start: wgpu::Buffer,
+    /// A band's pixels that march (`start_rays`, `shaders/march.wgsl`).
+    #[expect(
+        dead_code,
+        reason = "only the bind group reads it; kept to show what it binds"
+    )]
+    pub(super) queue: wgpu::Buffer,
     pub(super) staging: wgpu::Buffer,
     /// One per [`WeightBinding`], in [`binding_index`] order.
     pub(super) bind_groups: [wgpu::BindGroup; 2],
@@ -53,6 +59,13 @@ pub(super) fn binding_index(w: WeightBinding) -> usize {
         WeightBinding::Uniform => 0,
         WeightBinding::Storage => 1,
     }
+}
+
+/// The two entry points of one march shader: a band's ray starts (`start_rays`, no loop, one
+/// pixel an invocation) and its march over the pixels they queue (`march`).
+pub(super) struct MarchPipelines {
+    pub(super) start: wgpu::ComputePipeline,
+    pub(super) march: wgpu::ComputePipeline,
 }
 
 /// Pipelines kept at most; the cache is emptied beyond this.
@@ -97,6 +110,7 @@ pub(super) fn make_binding(
             storage_entry(3, false),
             storage_entry(4, false),
             storage_entry(5, false),
+            storage_entry(6, false),
         ],
     });
     let pipeline_layout = objects::pipeline_layout(device, "nif", &bind_layout);
@@ -160,11 +174,7 @@ impl WgpuRenderer {
 
     /// The march pipeline for `key`, built on first use; `params` is the shape's parameter buffer
     /// (baked into the code when the key says so).
-    pub(super) fn pipeline(
-        &mut self,
-        key: &MarchKey,
-        params: &[f32],
-    ) -> Result<&wgpu::ComputePipeline> {
+    pub(super) fn pipeline(&mut self, key: &MarchKey, params: &[f32]) -> Result<&MarchPipelines> {
         let shape = &key.shape;
         if !self.marchers.contains_key(key) {
             let src = shape.march_wgsl_with(key.baked.as_ref().map(|_| params));
@@ -177,13 +187,13 @@ impl WgpuRenderer {
                 &shape.to_string(),
                 &failing,
                 |module| {
-                    objects::compute_pipeline(
-                        &self.device,
-                        "nif march",
-                        Some(layout),
-                        module,
-                        "march",
-                    )
+                    let entry = |entry| {
+                        objects::compute_pipeline(&self.device, entry, Some(layout), module, entry)
+                    };
+                    MarchPipelines {
+                        start: entry("start_rays"),
+                        march: entry("march"),
+                    }
                 },
             )?;
             self.check_health()?;
@@ -265,6 +275,7 @@ impl WgpuRenderer {
             storage | wgpu::BufferUsages::COPY_DST,
         );
         let start = make("nif start", pass_cap * 4, storage);
+        let queue = make("nif queue", pass_cap * 4, storage);
         let staging = make(
             "nif staging",
             records * RECORD_BYTES,
@@ -312,6 +323,10 @@ impl WgpuRenderer {
                         binding: 5,
                         resource: start.as_entire_binding(),
                     },
+                    wgpu::BindGroupEntry {
+                        binding: 6,
+                        resource: queue.as_entire_binding(),
+                    },
                 ],
             })
         });
@@ -332,6 +347,7 @@ impl WgpuRenderer {
             lod_state,
             pool,
             start,
+            queue,
             staging,
             bind_groups,
         });

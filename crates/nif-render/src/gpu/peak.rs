@@ -3,7 +3,9 @@
 //! the device's own queue, once per renderer.
 //!
 //! One dispatch is [`PEAK_GROUPS`] workgroups of 64 invocations of
-//! [`codegen::PEAK_FLOPS_PER_INVOCATION`] operations (0.5 GFLOP). After an untimed dispatch (the
+//! [`codegen::PEAK_FLOPS_PER_INVOCATION`] operations (0.5 GFLOP), as a kernel of each of
+//! [`codegen::PEAK_CHAIN_COUNTS`] independent chains (the fastest counts: a CPU's vector
+//! registers hold fewer chains than a GPU's issue wants). After an untimed dispatch (the
 //! driver's build), the number of dispatches per submission doubles until a submission takes
 //! [`PEAK_MIN_SECONDS`]; the best of [`PEAK_TRIALS`] submissions of twice that many is the peak.
 //! The best, not the median: a shared machine only ever slows a trial down.
@@ -27,8 +29,18 @@ const PEAK_TRIALS: usize = 3;
 const PEAK_MAX_DISPATCHES: u32 = 1 << 15;
 
 impl WgpuRenderer {
-    /// Measures the FMA rate of this renderer's device, in GFLOP/s (an FMA counts two).
+    /// Measures the FMA rate of this renderer's device, in GFLOP/s (an FMA counts two): the
+    /// best of the peak kernel at each of [`codegen::PEAK_CHAIN_COUNTS`].
     pub(super) fn measure_peak(&mut self) -> Result<f64> {
+        let mut best = 0.0f64;
+        for chains in codegen::PEAK_CHAIN_COUNTS {
+            best = best.max(self.measure_peak_with(chains)?);
+        }
+        Ok(best)
+    }
+
+    /// [`Self::measure_peak`] with `chains` FMA chains per invocation.
+    fn measure_peak_with(&mut self, chains: usize) -> Result<f64> {
         self.check_health()?;
         let what = "the peak kernel";
         let failing = format!("{}: {what}", self.name);
@@ -47,7 +59,7 @@ impl WgpuRenderer {
             });
             (pipeline, out, group)
         };
-        let src = codegen::peak_wgsl();
+        let src = codegen::peak_wgsl(chains);
         let (pipeline, _out, group) =
             objects::build_wgsl(&self.device, "nif peak", src, what, &failing, peak)?;
         let timeout = self.options.timeout;

@@ -77,7 +77,7 @@ mod wgsl;
 
 use dialect::Dialect;
 use layer::Gen;
-pub use peak::{PEAK_CHAINS, PEAK_FLOPS_PER_INVOCATION, PEAK_STEPS};
+pub use peak::{PEAK_CHAIN_COUNTS, PEAK_FLOPS_PER_INVOCATION, PEAK_FMAS};
 use value::ValueNetAt;
 pub use wgsl::{
     COMMON_WGSL, LOD_WGSL, MARCH_WGSL, PEAK_WGSL, SHADE_WGSL, SINE_WGSL, lod_wgsl, peak_wgsl,

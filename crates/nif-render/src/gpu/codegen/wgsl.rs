@@ -25,9 +25,9 @@ pub fn lod_wgsl() -> String {
     format!("{COMMON_WGSL}\n{LOD_WGSL}\n")
 }
 
-/// The peak module: the generated FMA chains (`codegen::peak`) and `shaders/peak.wgsl`.
-pub fn peak_wgsl() -> String {
-    format!("{}\n{PEAK_WGSL}\n", super::peak::peak_chains(&Wgsl))
+/// The peak module of `chains` FMA chains (`codegen::peak`) and `shaders/peak.wgsl`.
+pub fn peak_wgsl(chains: usize) -> String {
+    format!("{}\n{PEAK_WGSL}\n", super::peak::peak_chains(&Wgsl, chains))
 }
 
 /// Parses and validates a WGSL module with naga, as wgpu will; an error names `what` (the

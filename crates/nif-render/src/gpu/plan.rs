@@ -305,3 +305,23 @@ impl WgpuRenderer {
         if rows >= 8 { rows / 8 * 8 } else { rows }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `start_rays` numbers its invocations in rows of `START_ROW` (`shaders/march.wgsl`): the
+    /// host's rows of [`START_ROW_GROUPS`] workgroups of [`MARCH_GROUP`], within a dispatch's
+    /// limit of 65,535 workgroups a dimension.
+    #[test]
+    fn the_start_kernel_rows_are_the_hosts() {
+        let row = START_ROW_GROUPS * MARCH_GROUP;
+        let decl = format!("const START_ROW: u32 = {row}u;");
+        assert!(super::super::codegen::MARCH_WGSL.contains(&decl), "{decl}");
+        assert!(START_ROW_GROUPS <= 65_535);
+        assert!(
+            super::super::codegen::MARCH_WGSL.contains("@workgroup_size(64, 1, 1)\nfn start_rays")
+        );
+        assert_eq!(MARCH_GROUP, 64);
+    }
+}

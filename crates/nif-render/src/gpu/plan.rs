@@ -21,6 +21,7 @@ const LAVAPIPE_LOOP_LIMIT: u64 = 65_000;
 /// Workgroups in a row of a `start_rays` grid (`shaders/march.wgsl`'s `START_ROW` is this many
 /// times [`MARCH_GROUP`] invocations): the most one dimension of a dispatch may hold.
 pub(super) const START_ROW_GROUPS: u32 = 65_535;
+const _: () = assert!(START_ROW_GROUPS <= 65_535);
 
 /// What the encoder runs, in order.
 pub(super) enum Dispatch {
@@ -318,7 +319,6 @@ mod tests {
         let row = START_ROW_GROUPS * MARCH_GROUP;
         let decl = format!("const START_ROW: u32 = {row}u;");
         assert!(super::super::codegen::MARCH_WGSL.contains(&decl), "{decl}");
-        assert!(START_ROW_GROUPS <= 65_535);
         assert!(
             super::super::codegen::MARCH_WGSL.contains("@workgroup_size(64, 1, 1)\nfn start_rays")
         );

@@ -246,6 +246,40 @@ fn capped_rays_match_the_cpu() {
     });
 }
 
+/// A band of more pixels than one row of the start kernel's grid holds (4,194,240: 65,535
+/// workgroups of 64, the most one dimension of a dispatch takes), so `start_rays` runs on a
+/// two-row grid: a 4096×2048 frame in one band (no step budget per dispatch), and every pixel of
+/// the second row is started, queued and marched as the CPU does (hits and queries, total and
+/// per pixel).
+#[test]
+fn a_band_past_one_row_of_start_groups_matches_the_cpu() {
+    let Some((_turn, mut gpu)) = parity::turn_and(&DEVICE, || {
+        gpu(WgpuOptions {
+            max_steps_per_dispatch: u64::MAX,
+            ..Default::default()
+        })
+    }) else {
+        return;
+    };
+    let scene = Scene::tangle();
+    let cam = Camera::orbit(30.0, 20.0, 3.0, 4096, 2048);
+    let s = RenderSettings {
+        max_steps: Some(4),
+        ..RenderSettings::mode(MarchMode::Baseline)
+    };
+    let want = CpuRenderer::new().render(&scene, &cam, &s).expect("cpu");
+    let got = gpu.render(&scene, &cam, &s).expect("gpu");
+    assert!(want.stats.hits > 10_000, "{}", want.stats.hits);
+    assert_eq!(got.stats.hits, want.stats.hits);
+    assert_eq!(got.stats.sdf_queries, want.stats.sdf_queries);
+    assert_eq!(got.stats.value_queries, want.stats.value_queries);
+    // The pixels past the first row of start groups, one by one.
+    let row = 65_535 * 64;
+    assert!(want.hit.len() > row && want.hit[row..].iter().any(|&h| h));
+    assert_eq!(got.hit[row..], want.hit[row..]);
+    assert_eq!(got.queries()[row..], want.queries()[row..]);
+}
+
 /// The inside skip on and off (`RenderSettings::inside_skip`): the wgpu backend is the CPU's
 /// either way, in every mode, and with it takes fewer SDF queries and the same value queries,
 /// from a camera inside the tangle's cube (whose SDF is exact, so no sample moves), the cube

@@ -33,8 +33,8 @@
 //! or a start past the exit: 97 % of hydrogen's full-resolution pass under `combined`) and
 //! queues the rest. Without it such a pixel cost a lane one iteration of the loop, during which
 //! the vector evaluated the network for its other lanes at a fraction of its width (on lavapipe,
-//! `combined` ran hydrogen γ 50 at 29 % of the measured peak against 87–100 % for `adaptive`;
-//! with the queue 63–68 %: BENCHMARKS.md, "The start kernel").
+//! `combined` ran hydrogen γ 50 ×2.2 faster with the queue, the network's rate 8.5 → 18.4
+//! GFLOP/s, where `adaptive` runs it at 25–32: BENCHMARKS.md, "The start kernel").
 //!
 //! The adapter comes from the environment: `WGPU_BACKEND` (e.g. `vulkan`), `WGPU_ADAPTER_NAME`
 //! (a substring of the adapter's name, e.g. `llvmpipe`), `WGPU_POWER_PREF`; [`WgpuOptions`]

@@ -305,7 +305,7 @@ impl MarchParams {
     }
 
     /// The radius around a sample of residual `r` (local slope bound `local`) within which no
-    /// crossing lies, for [`RayState::extend_covers`]: `|r|/L`, or with local bounds the longer of that
+    /// crossing lies, for `RayState::extend_covers`: `|r|/L`, or with local bounds the longer of that
     /// and `min(|r|/L_local, side)`: the adaptive step ([`Self::inside_step`]) without its δ
     /// floor (the fixed-step modes ignore local bounds here too); 0 without a bound.
     #[inline]
@@ -529,7 +529,7 @@ pub struct RayState {
     /// wall search first queries the SDF there ([`Wall::ExitEnd`]).
     pub prev_skipped: bool,
     /// Under [`Retraction::History`], in a coarse pass: what the balls of this ray's samples
-    /// cover of every finer ray through its pixel ([`Self::extend_covers`]); its depth is
+    /// cover of every finer ray through its pixel (`RayState::extend_covers`); its depth is
     /// what the cascade hands down. The start itself otherwise (−∞ for a ray that misses the
     /// sphere).
     pub cover: Cover,
@@ -677,7 +677,7 @@ impl RayState {
     /// ([`MarchParams::clip_box`]), it starts at the box's near wall instead (or `handed`) and
     /// leaves at its far wall; a ray that misses the box is [`Self::missed`]. A clipped ray's
     /// covers ([`Self::cover`], [`Self::probes`]) start where the tube they stand for first
-    /// meets the box ([`Self::tube_entry`]), or at `handed` if that is further: the finer rays
+    /// meets the box (`Self::tube_cover`), or at `handed` if that is further: the finer rays
     /// have no domain to cover before it.
     pub fn start(
         params: &MarchParams,

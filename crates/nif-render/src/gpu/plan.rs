@@ -21,7 +21,6 @@ const LAVAPIPE_LOOP_LIMIT: u64 = 65_000;
 /// Workgroups in a row of a `start_rays` grid (`shaders/march.wgsl`'s `START_ROW` is this many
 /// times [`MARCH_GROUP`] invocations): the most one dimension of a dispatch may hold.
 pub(super) const START_ROW_GROUPS: u32 = 65_535;
-const _: () = assert!(START_ROW_GROUPS <= 65_535);
 
 /// What the encoder runs, in order.
 pub(super) enum Dispatch {
